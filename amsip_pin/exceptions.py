@@ -1,0 +1,72 @@
+"""Exceptions of amsip_pin: one base class, specific subclasses carrying the useful facts."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+
+class AmsipError(Exception):
+    """Base of every exception amsip_pin raises."""
+
+
+class RobotLoadError(AmsipError):
+    """A robot description could not be loaded (missing file, invalid URDF, unsupported joint)."""
+
+
+class UnknownRobotError(AmsipError, KeyError):
+    """A robot name that `load_robot` does not know."""
+
+    def __init__(self, name: str, known: Iterable[str]):
+        self.name, self.known = name, tuple(known)
+        super().__init__(f"unknown robot {name!r}; known robots: {', '.join(self.known)} "
+                         "(or pass the path of a URDF file)")
+
+    def __str__(self) -> str:  # KeyError would otherwise quote the message
+        return self.args[0]
+
+
+class UnknownFrameError(AmsipError, KeyError):
+    """A frame name that the model does not have; lists the valid names."""
+
+    def __init__(self, name: str, valid: Iterable[str]):
+        self.name, self.valid = name, tuple(valid)
+        super().__init__(f"unknown frame {name!r}; valid frames: {', '.join(self.valid)}")
+
+    def __str__(self) -> str:
+        return self.args[0]
+
+
+class ShapeError(AmsipError, ValueError):
+    """An array of the wrong shape; says the expected and the given shape."""
+
+    def __init__(self, what: str, expected: str, given: tuple):
+        self.what, self.expected, self.given = what, expected, tuple(given)
+        super().__init__(f"{what} must have shape {expected}, got {self.given}")
+
+
+class NonFiniteError(AmsipError, ValueError):
+    """NaN or inf where finite numbers are required."""
+
+
+class SceneError(AmsipError, ValueError):
+    """An invalid scene primitive or scene parameter."""
+
+
+class SettingError(AmsipError, ValueError):
+    """A setting outside its allowed range; names the setting and the range."""
+
+    def __init__(self, name: str, value, allowed: str):
+        self.name, self.value, self.allowed = name, value, allowed
+        super().__init__(f"invalid {name}={value!r}; allowed: {allowed}")
+
+
+class UnreachablePathError(AmsipError, ValueError):
+    """A desired hand path leaves the robot's reachable workspace."""
+
+
+class RunFileError(AmsipError, OSError):
+    """A run file that cannot be written or read."""
+
+
+class ViewerError(AmsipError, RuntimeError):
+    """The MeshCat server or the browser view failed (start-up, time-out)."""

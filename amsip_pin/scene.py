@@ -1,0 +1,237 @@
+"""Scene primitives, link-segment distances, the potential and AMSIP (SPEC section 3).
+
+A `Scene` holds the target object (the workpiece the hand works on; by convention the first
+primitive) and optional obstacles, as boxes, spheres and capsules. Each link point i has a link
+segment (a capsule); d_i is the clearance between that capsule and the nearest primitive
+(0 when touching or penetrating). The potential factor is phi(d) = 1 - exp(-(d / rho)^2) and
+
+    AMSIP = sum_i w_i * phi(d_i).
+
+Distances are computed in closed form, batched over configurations (the exact distance from
+coal is the test oracle).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .exceptions import SceneError, ShapeError
+from .manipulability import _out, shape_indices_from
+from .robot import Robot
+
+
+def _vec3(name: str, v) -> np.ndarray:
+    a = np.asarray(v, dtype=float)
+    if a.shape != (3,):
+        raise ShapeError(name, "(3,)", a.shape)
+    if not np.all(np.isfinite(a)):
+        raise SceneError(f"{name} must be finite, got {a.tolist()}")
+    return a
+
+
+def _positive(name: str, x, allow_zero: bool = False) -> None:
+    x = np.asarray(x, dtype=float)
+    bad = (x < 0) if allow_zero else (x <= 0)
+    if not np.all(np.isfinite(x)) or np.any(bad):
+        rng = ">= 0" if allow_zero else "> 0"
+        raise SceneError(f"{name} must be {rng} [m], got {x.tolist()}")
+
+
+@dataclass(frozen=True)
+class Box:
+    """A box: `center` [m] (world), edge lengths `size` [m], optional `rotation` (3x3, world)."""
+
+    center: tuple
+    size: tuple
+    rotation: tuple | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "center", tuple(_vec3("Box.center", self.center)))
+        _positive("Box.size", _vec3("Box.size", self.size))
+        object.__setattr__(self, "size", tuple(float(s) for s in self.size))
+        if self.rotation is not None:
+            R = np.asarray(self.rotation, float)
+            if R.shape != (3, 3):
+                raise ShapeError("Box.rotation", "(3, 3)", R.shape)
+            if not np.allclose(R.T @ R, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+                raise SceneError("Box.rotation must be a rotation matrix (orthonormal, det +1)")
+            object.__setattr__(self, "rotation", tuple(map(tuple, R)))
+
+    @property
+    def R(self) -> np.ndarray:
+        return np.eye(3) if self.rotation is None else np.asarray(self.rotation)
+
+
+@dataclass(frozen=True)
+class Sphere:
+    """A sphere: `center` [m] (world), `radius` [m]."""
+
+    center: tuple
+    radius: float
+
+    def __post_init__(self):
+        object.__setattr__(self, "center", tuple(_vec3("Sphere.center", self.center)))
+        _positive("Sphere.radius", self.radius)
+        object.__setattr__(self, "radius", float(self.radius))
+
+
+@dataclass(frozen=True)
+class Capsule:
+    """A capsule: the points within `radius` [m] of the segment from `a` to `b` [m] (world)."""
+
+    a: tuple
+    b: tuple
+    radius: float
+
+    def __post_init__(self):
+        object.__setattr__(self, "a", tuple(_vec3("Capsule.a", self.a)))
+        object.__setattr__(self, "b", tuple(_vec3("Capsule.b", self.b)))
+        _positive("Capsule.radius", self.radius, allow_zero=True)
+        object.__setattr__(self, "radius", float(self.radius))
+
+
+Primitive = Box | Sphere | Capsule
+
+
+@dataclass(frozen=True)
+class Scene:
+    """The target object (first primitive) and obstacles, with the potential's range `rho` [m]."""
+
+    primitives: tuple = field(default_factory=tuple)
+    rho: float = 0.10
+
+    def __post_init__(self):
+        prims = tuple(self.primitives)
+        for p in prims:
+            if not isinstance(p, Box | Sphere | Capsule):
+                raise SceneError(f"scene primitives must be Box, Sphere or Capsule, got {p!r}")
+        object.__setattr__(self, "primitives", prims)
+        _positive("Scene.rho", self.rho)
+        object.__setattr__(self, "rho", float(self.rho))
+
+    @property
+    def target(self):
+        """The target object (first primitive), or None for an empty scene."""
+        return self.primitives[0] if self.primitives else None
+
+    def potential(self, d: np.ndarray) -> np.ndarray:
+        """phi(d) = 1 - exp(-(d / rho)^2): 0 at contact, -> 1 far away."""
+        return 1.0 - np.exp(-(np.asarray(d) / self.rho) ** 2)
+
+    def distances(self, a: np.ndarray, b: np.ndarray, radii) -> np.ndarray:
+        """Clearance of capsules (segments a-b, shape (..., 3), `radii` broadcastable) to the scene.
+
+        Returns the minimum over primitives of max(0, distance between the two surfaces),
+        shape (...). +inf for an empty scene.
+        """
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        d = np.full(a.shape[:-1], np.inf)
+        for prim in self.primitives:
+            d = np.minimum(d, primitive_distance(prim, a, b))
+        return np.clip(d - np.asarray(radii, float), 0.0, None)
+
+
+# ----- closed-form distances: segment [a, b] to a primitive (batched over leading axes) -----
+
+
+def segment_point_distance(a, b, p) -> np.ndarray:
+    """Distance from segments [a, b] (..., 3) to points p (..., 3)."""
+    ab = b - a
+    L2 = np.einsum("...i,...i->...", ab, ab)
+    t = np.clip(np.einsum("...i,...i->...", p - a, ab) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
+    return np.linalg.norm(a + t[..., None] * ab - p, axis=-1)
+
+
+def segment_segment_distance(a, b, c, d) -> np.ndarray:
+    """Distance between segments [a, b] and [c, d] (..., 3) (Ericson, Real-Time Collision
+    Detection, 5.1.9, with the degenerate cases handled)."""
+    a, b, c, d = np.broadcast_arrays(a, b, c, d)
+    d1, d2, r = b - a, d - c, a - c
+    A = np.einsum("...i,...i->...", d1, d1)
+    E = np.einsum("...i,...i->...", d2, d2)
+    F = np.einsum("...i,...i->...", d2, r)
+    C = np.einsum("...i,...i->...", d1, r)
+    B = np.einsum("...i,...i->...", d1, d2)
+    tiny = 1e-300
+    denom = A * E - B * B
+    # s on the infinite lines, clamped; parallel segments take s = 0
+    s = np.where(denom > 1e-14 * np.maximum(A * E, tiny),
+                 np.clip((B * F - C * E) / np.where(denom > 0, denom, 1.0), 0.0, 1.0), 0.0)
+    s = np.where(A <= tiny, 0.0, s)
+    t = np.where(E <= tiny, 0.0, (B * s + F) / np.where(E > tiny, E, 1.0))
+    # t outside [0, 1]: clamp t and recompute s
+    t_c = np.clip(t, 0.0, 1.0)
+    s_re = np.clip((t_c * B - C) / np.where(A > tiny, A, 1.0), 0.0, 1.0)
+    s = np.where((t != t_c) & (A > tiny), s_re, s)
+    t = t_c
+    return np.linalg.norm((a + s[..., None] * d1) - (c + t[..., None] * d2), axis=-1)
+
+
+def segment_box_distance(a, b, center, half, R) -> np.ndarray:
+    """Distance from segments [a, b] (..., 3) to a solid box (0 when they intersect).
+
+    In the box frame the squared distance f(t) of the point a + t (b - a) to the box is a
+    convex piecewise quadratic in t, with breakpoints where a coordinate crosses a face plane.
+    On each piece f is a sum of squares over the axes outside the slab, whose minimiser is
+    closed-form; the minimum over all pieces (clamped to the piece) is exact.
+    """
+    Rt = np.asarray(R).T
+    pa = (np.asarray(a) - center) @ Rt.T
+    pb = (np.asarray(b) - center) @ Rt.T
+    u = pb - pa
+    # breakpoints: t where pa + t u = +-half, per axis (6), plus 0 and 1
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tb = np.concatenate([(-half - pa) / u, (half - pa) / u], axis=-1)
+    tb = np.where(np.isfinite(tb), np.clip(tb, 0.0, 1.0), 0.0)
+    ts = np.sort(np.concatenate([np.zeros(pa.shape[:-1] + (1,)), tb,
+                                 np.ones(pa.shape[:-1] + (1,))], axis=-1), axis=-1)  # (..., 8)
+    lo, hi = ts[..., :-1], ts[..., 1:]                                              # pieces (..., 7)
+    mid = 0.5 * (lo + hi)
+    pm = pa[..., None, :] + mid[..., None] * u[..., None, :]                        # (..., 7, 3)
+    below, above = pm < -half, pm > half
+    bound = np.where(below, -half, np.where(above, half, 0.0))
+    active = below | above
+    uu = u[..., None, :]
+    num = np.sum(np.where(active, (bound - pa[..., None, :]) * uu, 0.0), axis=-1)
+    den = np.sum(np.where(active, uu * uu, 0.0), axis=-1)
+    tstar = np.where(den > 0, num / np.where(den > 0, den, 1.0), mid)
+    tstar = np.clip(tstar, lo, hi)
+    p = pa[..., None, :] + tstar[..., None] * uu
+    excess = np.maximum(np.abs(p) - half, 0.0)
+    return np.sqrt(np.min(np.sum(excess * excess, axis=-1), axis=-1))
+
+
+def primitive_distance(prim, a, b) -> np.ndarray:
+    """Distance from segments [a, b] (..., 3) to the primitive's surface (negative never)."""
+    if isinstance(prim, Sphere):
+        return np.maximum(segment_point_distance(a, b, np.asarray(prim.center)) - prim.radius, 0.0)
+    if isinstance(prim, Capsule):
+        d = segment_segment_distance(a, b, np.asarray(prim.a), np.asarray(prim.b))
+        return np.maximum(d - prim.radius, 0.0)
+    if isinstance(prim, Box):
+        return segment_box_distance(a, b, np.asarray(prim.center), 0.5 * np.asarray(prim.size),
+                                    prim.R)
+    raise SceneError(f"unknown primitive {prim!r}")
+
+
+# ----- public API ----------------------------------------------------------------------------
+
+
+def link_distances(robot: Robot, q, scene: Scene) -> np.ndarray:
+    """Clearance d_i [m] of every link segment's capsule to the scene: (k,) or (P, k)."""
+    kin = robot.kinematics(q)
+    radii = np.array([s.radius for s in robot.segments])
+    return _out(scene.distances(kin.seg_a, kin.seg_b, radii), kin.single)
+
+
+def amsip(robot: Robot, q, scene: Scene | None = None):
+    """AMSI with potential: sum_i w_i phi(d_i). Equals AMSI without a scene. float or (P,)."""
+    kin = robot.kinematics(q)
+    w = shape_indices_from(kin, robot.generic_ranks)
+    if scene is None or not scene.primitives:
+        return _out(w.sum(axis=-1), kin.single)
+    radii = np.array([s.radius for s in robot.segments])
+    phi = scene.potential(scene.distances(kin.seg_a, kin.seg_b, radii))
+    return _out((w * phi).sum(axis=-1), kin.single)
