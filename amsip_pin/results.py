@@ -1,0 +1,156 @@
+"""Run files: a simulation's record saved as NPZ (no pickle) with embedded JSON metadata.
+
+A run file is a ZIP of ``.npy`` arrays (readable by ``numpy.load(..., allow_pickle=False)``)
+plus ``metadata.json`` (package and dependency versions, seed, every setting). Entries carry
+a fixed timestamp, so the same run gives a bit-identical file. Files are written to a
+temporary file in the target folder and renamed, so nothing half-written is ever left.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import tempfile
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .exceptions import RunFileError
+
+#: Arrays every run records (SPEC section 6), with their shapes.
+RUN_ARRAYS = {
+    "t": "(T,) [s]",
+    "q": "(T, n) true joint angles [rad]",
+    "q_meas": "(T, n) measured joint angles [rad]",
+    "q_pred": "(T, p, n) q_hat(t_k + i t~) predicted at t_k [rad]",
+    "q_tilde": "(T, p, n) imaginary manipulator q~_d(t_k + i t~) [rad]",
+    "r": "(T, m) true hand position [m]",
+    "r_d": "(T, m) desired hand position [m]",
+    "amsi": "(T,) AMSI of the true configuration",
+    "amsip": "(T,) AMSIP of the true configuration",
+    "dist": "(T, k) link-segment clearances to the scene [m]",
+}
+_FIXED_DATE = (1980, 1, 1, 0, 0, 0)
+
+
+@dataclass(frozen=True, eq=False)
+class Run:
+    """The record of one simulation (SPEC section 6). Arrays are indexed by control step k.
+
+    ``q_pred[k, i]`` is the prediction of q(t_k + (i+1) t~) made at t_k from q_meas[k],
+    q_meas[k-1] (and q_meas[k-2]); ``q_tilde[k, i]`` is the GA's best shape for that time.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    q_meas: np.ndarray
+    q_pred: np.ndarray
+    q_tilde: np.ndarray
+    r: np.ndarray
+    r_d: np.ndarray
+    amsi: np.ndarray
+    amsip: np.ndarray
+    dist: np.ndarray
+    settings: dict = field(default_factory=dict)
+    metadata: dict = field(default_factory=dict)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {name: getattr(self, name) for name in RUN_ARRAYS}
+
+    def make_scenario(self):
+        """Rebuild the scenario (robot, scene, path) this run was made with."""
+        from .simulation import scenario
+
+        s = self.settings
+        return scenario(s["scenario"], **s.get("scenario_overrides", {}))
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the run file atomically (temp file in the same folder, then rename)."""
+        path = Path(path)
+        meta = {"format": "amsip_pin.run/1", "settings": self.settings, **self.metadata}
+        buf = io.BytesIO()
+        with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+            for name, arr in self.arrays().items():
+                info = zipfile.ZipInfo(f"{name}.npy", date_time=_FIXED_DATE)
+                info.compress_type = zipfile.ZIP_DEFLATED
+                b = io.BytesIO()
+                np.lib.format.write_array(b, np.ascontiguousarray(arr), allow_pickle=False)
+                zf.writestr(info, b.getvalue())
+            info = zipfile.ZipInfo("metadata.json", date_time=_FIXED_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            zf.writestr(info, json.dumps(meta, indent=1, sort_keys=True, default=_jsonable))
+        atomic_write_bytes(path, buf.getvalue())
+        return path
+
+
+def _jsonable(x):
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, Path):
+        return str(x)
+    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
+    """Write `data` to `path` via a temporary file in the same folder and a rename."""
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise RunFileError(f"cannot write {path}: folder {folder} does not exist")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    except OSError as exc:
+        raise RunFileError(f"cannot write {path}: {exc.strerror}") from exc
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise RunFileError(f"cannot write {path}: {exc.strerror or exc}") from exc
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def load_run(path: str | os.PathLike) -> Run:
+    """Read a run file written by `Run.save` (no pickle)."""
+    path = Path(path)
+    if not path.is_file():
+        raise RunFileError(f"run file not found: {path}")
+    try:
+        with np.load(path, allow_pickle=False) as npz, zipfile.ZipFile(path) as zf:
+            arrays = {name: npz[name] for name in RUN_ARRAYS}
+            meta = json.loads(zf.read("metadata.json"))
+    except (KeyError, ValueError, zipfile.BadZipFile, OSError) as exc:
+        raise RunFileError(f"{path} is not an amsip_pin run file: {exc}") from exc
+    settings = meta.pop("settings", {})
+    meta.pop("format", None)
+    return Run(**arrays, settings=settings, metadata=meta)
+
+
+def versions() -> dict[str, str]:
+    """Versions of amsip_pin and its main dependencies (for run metadata)."""
+    from importlib import metadata as md
+
+    out = {}
+    for dist in ("amsip_pin", "pin", "numpy", "numba", "example-robot-data", "meshcat",
+                 "matplotlib"):
+        try:
+            out[dist] = md.version(dist)
+        except md.PackageNotFoundError:
+            out[dist] = "not installed"
+    import platform
+
+    out["python"] = platform.python_version()
+    return out
