@@ -161,10 +161,10 @@ def segment_segment_distance(a, b, c, d) -> np.ndarray:
                  np.clip((B * F - C * E) / np.where(denom > 0, denom, 1.0), 0.0, 1.0), 0.0)
     s = np.where(A <= tiny, 0.0, s)
     t = np.where(E <= tiny, 0.0, (B * s + F) / np.where(E > tiny, E, 1.0))
-    # t outside [0, 1]: clamp t and recompute s
+    # t outside [0, 1], or [c, d] a point (t = 0): clamp t and recompute s
     t_c = np.clip(t, 0.0, 1.0)
     s_re = np.clip((t_c * B - C) / np.where(A > tiny, A, 1.0), 0.0, 1.0)
-    s = np.where((t != t_c) & (A > tiny), s_re, s)
+    s = np.where(((t != t_c) | (E <= tiny)) & (A > tiny), s_re, s)
     t = t_c
     return np.linalg.norm((a + s[..., None] * d1) - (c + t[..., None] * d2), axis=-1)
 
@@ -187,7 +187,7 @@ def segment_box_distance(a, b, center, half, R) -> np.ndarray:
     tb = np.where(np.isfinite(tb), np.clip(tb, 0.0, 1.0), 0.0)
     ts = np.sort(np.concatenate([np.zeros(pa.shape[:-1] + (1,)), tb,
                                  np.ones(pa.shape[:-1] + (1,))], axis=-1), axis=-1)  # (..., 8)
-    lo, hi = ts[..., :-1], ts[..., 1:]                                              # pieces (..., 7)
+    lo, hi = ts[..., :-1], ts[..., 1:]                                  # pieces (..., 7)
     mid = 0.5 * (lo + hi)
     pm = pa[..., None, :] + mid[..., None] * u[..., None, :]                        # (..., 7, 3)
     below, above = pm < -half, pm > half
