@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .exceptions import SettingError
 from .robot import Kinematics, Robot
 
 #: Singular value [m/rad] below which the pseudo-inverse is damped.
@@ -60,12 +61,15 @@ def null_space_projector(J: np.ndarray) -> np.ndarray:
 
 
 def elementary_symmetric(G: np.ndarray, p: int) -> np.ndarray:
-    """e_p of the eigenvalues of symmetric PSD matrices G (..., m, m): sum of p x p principal minors.
+    """e_p of the eigenvalues of symmetric PSD matrices G (..., m, m).
 
-    Closed forms for m <= 3 (trace; sum of 2x2 principal minors; determinant); eigenvalues
-    otherwise. Clipped at 0 against rounding.
+    e_p is the sum of the p x p principal minors (e_0 = 1, e_1 = trace, e_m = det). Closed
+    forms for m <= 3 (trace; sum of 2x2 principal minors; determinant); eigenvalues otherwise.
+    Clipped at 0 against rounding.
     """
     m = G.shape[-1]
+    if not 0 <= p <= m:
+        raise SettingError("p", p, f"0 <= p <= m = {m}")
     if p == 0:
         return np.ones(G.shape[:-2])
     if p == 1:
@@ -98,12 +102,17 @@ def avoidance_matrices_from(kin: Kinematics) -> np.ndarray:
 
 
 def shape_indices_from(kin: Kinematics, ranks) -> np.ndarray:
-    """Shape index w_i = sqrt(e_{p_i}(M_i M_i^T)) of every link point: shape (P, k)."""
+    """Shape index w_i = sqrt(e_{p_i}(M_i M_i^T)) of every link point: shape (P, k).
+
+    A link point of generic rank p_i = 0 (it cannot move while the hand is held) has w_i = 0,
+    not the empty product 1: its avoidance ellipsoid is a point.
+    """
     M = avoidance_matrices_from(kin)
     G = M @ np.swapaxes(M, -1, -2)                        # (P, k, m, m)
-    w = np.empty(G.shape[:2])
+    w = np.zeros(G.shape[:2])
     for i, p in enumerate(ranks):
-        w[:, i] = np.sqrt(elementary_symmetric(G[:, i], int(p)))
+        if int(p) > 0:
+            w[:, i] = np.sqrt(elementary_symmetric(G[:, i], int(p)))
     return w
 
 
@@ -124,7 +133,11 @@ def avoidance_matrices(robot: Robot, q) -> np.ndarray:
 
 
 def shape_indices(robot: Robot, q) -> np.ndarray:
-    """Shape indices w_i (volume measure of the avoidance ellipsoid, eq 6): (k,) or (P, k)."""
+    """Shape indices w_i (volume measure of the avoidance ellipsoid, eq 6): (k,) or (P, k).
+
+    w_i = product of the p_i largest singular values of M_i, p_i = `robot.generic_ranks[i]`
+    (0 for a link point of generic rank 0).
+    """
     kin = robot.kinematics(q)
     return _out(shape_indices_from(kin, robot.generic_ranks), kin.single)
 
@@ -133,8 +146,8 @@ def shape_indices_svd(robot: Robot, q) -> np.ndarray:
     """Reference path of `shape_indices`: product of the p_i largest singular values of M_i."""
     kin = robot.kinematics(q)
     s = np.linalg.svd(avoidance_matrices_from(kin), compute_uv=False)   # (P, k, m) descending
-    w = np.stack([np.prod(s[:, i, :p], axis=-1) for i, p in enumerate(robot.generic_ranks)],
-                 axis=-1)
+    w = np.stack([np.prod(s[:, i, :p], axis=-1) if p > 0 else np.zeros(s.shape[0])
+                  for i, p in enumerate(robot.generic_ranks)], axis=-1)
     return _out(w, kin.single)
 
 
