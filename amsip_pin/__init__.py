@@ -15,14 +15,17 @@ from .exceptions import (
     ViewerError,
 )
 from .manipulability import (
+    amsi,
     avoidance_ellipsoids,
     avoidance_matrices,
-    amsi,
     manipulability,
     shape_indices,
 )
+from .prediction import Predictor, noise_gain
+from .results import Run, load_run
 from .robot import Kinematics, LinkSegment, Robot, load_robot
 from .scene import Box, Capsule, Scene, Sphere, amsip, link_distances
+from .simulation import Scenario, StepFrame, scenario, simulate
 
 __version__ = "0.1.0"
 
@@ -33,5 +36,6 @@ __all__ = [
     "avoidance_ellipsoids", "avoidance_matrices", "amsi", "manipulability", "shape_indices",
     "Kinematics", "LinkSegment", "Robot", "load_robot",
     "Box", "Capsule", "Scene", "Sphere", "amsip", "link_distances",
+    "Predictor", "noise_gain", "Run", "load_run", "Scenario", "StepFrame", "scenario", "simulate",
     "__version__",
 ]

@@ -7,8 +7,16 @@ q' ~ (q(t) - q(t-h)) / h (eq 12) and q'' ~ (q'(t) - q'(t-h)) / h (eq 13) gives
     order 1 (eq 14): q^ = (1 + a) q(t) - a q(t-h)
     order 2 (eq 15): q^ = (1 + a + a^2/2) q(t) - (a + a^2) q(t-h) + (a^2/2) q(t-2h)
 
-Order 1 is exact for motion linear in time, order 2 for quadratic motion. White measurement
-noise of standard deviation sigma on each sample gives a prediction spread of
+Order 1 is exact for motion linear in time. The paper's order 2 (eq 15, ``form="paper"``,
+the default, used to reproduce the paper) is exact for linear motion but NOT for quadratic
+motion: its velocity estimate (eq 12) is a backward difference, which lags by h q''/2, so
+for q'' = const the prediction is off by -(a h^2 / 2) q'' = -(i t~ h / 2) q''. The
+``form="exact"`` variant is the quadratic (Lagrange) extrapolation through the three samples,
+
+    order 2, exact: q^ = (1 + 3a/2 + a^2/2) q(t) - (2a + a^2) q(t-h) + (a/2 + a^2/2) q(t-2h),
+
+exact for quadratic motion. (For order 1 both forms coincide.) White measurement noise of
+standard deviation sigma on each sample gives a prediction spread of
 sigma * sqrt(sum of squared coefficients) (`noise_gain`).
 """
 
@@ -21,21 +29,27 @@ import numpy as np
 from .exceptions import SettingError
 
 ORDERS = (1, 2)
+FORMS = ("paper", "exact")
 
 
-def prediction_coefficients(order: int, a) -> np.ndarray:
+def prediction_coefficients(order: int, a, form: str = "paper") -> np.ndarray:
     """Weights (c0, c1, c2) of q(t), q(t-h), q(t-2h): shape (..., 3), for a = i t~ / h."""
     if order not in ORDERS:
         raise SettingError("order", order, "1 or 2")
+    if form not in FORMS:
+        raise SettingError("prediction form", form, " | ".join(FORMS))
     a = np.asarray(a, dtype=float)
     if order == 1:
         return np.stack([1.0 + a, -a, np.zeros_like(a)], axis=-1)             # eq (14)
+    if form == "exact":
+        return np.stack([1.0 + 1.5 * a + 0.5 * a**2, -(2.0 * a + a**2), 0.5 * (a + a**2)],
+                        axis=-1)
     return np.stack([1.0 + a + 0.5 * a**2, -(a + a**2), 0.5 * a**2], axis=-1)  # eq (15)
 
 
-def noise_gain(order: int, a) -> np.ndarray:
+def noise_gain(order: int, a, form: str = "paper") -> np.ndarray:
     """Analytic ratio std(q^) / sigma for white noise on every sample (SPEC section 7)."""
-    return np.sqrt(np.sum(prediction_coefficients(order, a) ** 2, axis=-1))
+    return np.sqrt(np.sum(prediction_coefficients(order, a, form) ** 2, axis=-1))
 
 
 @dataclass(frozen=True)
@@ -47,12 +61,15 @@ class Predictor:
         h_s: Sampling step h [s] (> 0).
         preview_s: Preview time t~ [s] (> 0).
         n_preview: Number p of preview points (>= 1).
+        form: "paper" (eqs 14, 15 as printed) or "exact" (Lagrange extrapolation, exact for
+            polynomials of the order; differs from "paper" for order 2 only).
     """
 
     order: int
     h_s: float
     preview_s: float
     n_preview: int = 1
+    form: str = "paper"
     coefficients: np.ndarray = field(init=False, repr=False)  # (p, 3)
 
     def __post_init__(self):
@@ -65,7 +82,8 @@ class Predictor:
         if int(self.n_preview) != self.n_preview or self.n_preview < 1:
             raise SettingError("n_preview", self.n_preview, "an integer >= 1")
         a = np.arange(1, self.n_preview + 1) * self.preview_s / self.h_s
-        object.__setattr__(self, "coefficients", prediction_coefficients(self.order, a))
+        object.__setattr__(self, "coefficients", prediction_coefficients(self.order, a,
+                                                                        self.form))
 
     @property
     def a(self) -> np.ndarray:

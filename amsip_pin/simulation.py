@@ -263,6 +263,7 @@ def _check_positive(name: str, v, unit: str) -> float:
 def simulate(sc: Scenario | str, controller: str = "predictive", order: int = 2,
              preview_s: float = 0.3, n_preview: int = 3, h_s: float = 0.03,
              noise_std: float = 0.0, seed: int = 0, *, duration_s: float | None = None,
+             prediction_form: str = "paper",
              K_v: float = 2.0, K_p: float = 10.0, weights=None, mask=None,
              population: int = 64, gradient_gain: float = 50.0, ga_options: dict | None = None,
              callback: Callable[[StepFrame], None] | None = None,
@@ -273,6 +274,8 @@ def simulate(sc: Scenario | str, controller: str = "predictive", order: int = 2,
         sc: A `Scenario` or a scenario name.
         controller: "none" | "multi-preview" | "predictive" | "gradient".
         order: Prediction order, 1 (eq 14) or 2 (eq 15).
+        prediction_form: "paper" (eqs 14-15 as printed) or "exact" (Lagrange extrapolation;
+            see `amsip_pin.prediction`).
         preview_s: Preview time t~ [s] (> 0, a multiple of h_s).
         n_preview: Number p of preview points t_i* = t + i t~.
         h_s: RK4 step and sampling period h [s] (> 0).
@@ -317,7 +320,7 @@ def simulate(sc: Scenario | str, controller: str = "predictive", order: int = 2,
         raise SettingError("weights", weights, f"{n_preview} weights (one per preview point)")
     if len(law.mask) != n:
         raise SettingError("mask", mask, f"{n} entries (one per joint)")
-    predictor = Predictor(order, h_s, preview_s, n_preview)
+    predictor = Predictor(order, h_s, preview_s, n_preview, form=prediction_form)
     check_reachable(sc, duration + n_preview * preview_s)
 
     T = int(round(duration / h_s)) + 1
@@ -379,7 +382,8 @@ def simulate(sc: Scenario | str, controller: str = "predictive", order: int = 2,
         dist = np.full(w.shape, np.inf)
         amsip_v = w.sum(axis=-1)
     settings = dict(scenario=sc.name, scenario_overrides=sc.overrides, robot=robot.name,
-                    controller=controller, order=order, preview_s=preview_s,
+                    controller=controller, order=order, prediction_form=prediction_form,
+                    preview_s=preview_s,
                     n_preview=n_preview, h_s=h_s, noise_std=noise_std, seed=seed,
                     duration_s=duration, K_v=K_v, K_p=K_p, weights=list(law.weights),
                     mask=list(law.mask), population=population, gradient_gain=gradient_gain,
