@@ -345,3 +345,17 @@ def test_avoidance_ellipsoids(pa10, rng):
     M = ap.avoidance_matrices(pa10, Q)
     np.testing.assert_allclose(M @ np.swapaxes(M, -1, -2),
                                U @ (radii[..., None] ** 2 * np.swapaxes(U, -1, -2)), atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["pa10", "planar4", "panda"])
+def test_generic_ranks_do_not_depend_on_the_samples(name, robots):
+    """Generic ranks are a property of the model: other seeds and sample counts agree, and
+    even singular configurations (arm stretched) do not raise them."""
+    from amsip_pin.manipulability import compute_generic_ranks
+
+    robot = robots[name]
+    for seed, samples in ((1, 50), (2, 400)):
+        assert compute_generic_ranks(robot, samples=samples, seed=seed) == robot.generic_ranks
+    q_stretched = np.zeros((1, robot.nq))
+    s = np.linalg.svd(ap.avoidance_matrices(robot, q_stretched), compute_uv=False)[0]
+    assert np.all((s > 1e-8).sum(axis=-1) <= np.array(robot.generic_ranks))
