@@ -1,9 +1,32 @@
-"""The `amsip-pin` command line."""
+"""The `amsip-pin` command line: reproduce, figure, simulate, view, bench, demo."""
 
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def _add_simulate_flags(p: argparse.ArgumentParser) -> None:
+    from .control import CONTROLLERS
+    from .simulation import SCENARIOS
+
+    p.add_argument("--scenario", default="straight", help=" | ".join(SCENARIOS))
+    p.add_argument("--controller", default="predictive", help=" | ".join(CONTROLLERS))
+    p.add_argument("--order", type=int, default=2, help="prediction order, 1 or 2")
+    p.add_argument("--prediction-form", default="paper", help="paper | exact")
+    p.add_argument("--preview-s", type=float, default=0.3, help="preview time t~ [s]")
+    p.add_argument("--n-preview", type=int, default=3, help="number of preview points p")
+    p.add_argument("--h-s", type=float, default=0.03, help="RK4 step / sampling period [s]")
+    p.add_argument("--noise-std", type=float, default=0.0, help="joint-angle noise sigma [rad]")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--duration-s", type=float, default=None, help="default: the scenario's")
+    p.add_argument("--K-v", type=float, default=2.0, help="null-space gain [1/s]")
+    p.add_argument("--K-p", type=float, default=10.0, help="hand feedback gain [1/s]")
+    p.add_argument("--population", type=int, default=64, help="GA population per preview point")
+    p.add_argument("--back-and-forth", action="store_true", help="ping-pong along the path")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -12,9 +35,139 @@ def build_parser() -> argparse.ArgumentParser:
         description="Avoidance manipulability (AMSI/AMSIP), Multi-Preview and predictive "
                     "configuration control of redundant manipulators, on Pinocchio.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    demo = sub.add_parser("demo", help="print AMSI/AMSIP of the PA10 along a few configurations")
-    demo.add_argument("--robot", default="pa10")
+
+    p = sub.add_parser("reproduce", help="every paper figure plus summary.md / summary.json")
+    p.add_argument("--out", default="results", help="output folder (default: results)")
+    p.add_argument("--jobs", type=int, default=2, help="simulation processes (default: 2)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    p = sub.add_parser("figure", help="one paper figure as PNG")
+    p.add_argument("number", type=int, help="4, 6, 7, 8 ... 22")
+    p.add_argument("--out", default="results")
+
+    p = sub.add_parser("simulate", help="simulate a scenario, save the run (NPZ + JSON)")
+    _add_simulate_flags(p)
+    p.add_argument("--out", default=None, help="run file to write (.npz)")
+    p.add_argument("--view", action="store_true", help="stream the run live to MeshCat")
+    p.add_argument("--fps", type=float, default=30.0, help="live-view frame cap")
+    p.add_argument("--realtime", action="store_true", help="pace the live view to wall-clock")
+    p.add_argument("--html", default=None, help="also write a self-contained HTML replay")
+
+    p = sub.add_parser("view", help="MeshCat in the browser: replay a run, or a live run")
+    p.add_argument("run", nargs="?", default=None, help="run file; none: simulate live")
+    p.add_argument("--html", default=None, help="write the self-contained HTML replay")
+    p.add_argument("--seconds", type=float, default=None,
+                   help="keep the server this long (default: until Ctrl-C)")
+
+    p = sub.add_parser("bench", help="the benchmarks of benchmarks/")
+    p.add_argument("--json", default=None, help="write results as JSON")
+    p.add_argument("--quick", action="store_true", help="fewer repeats")
+
+    p = sub.add_parser("demo", help="print AMSI/AMSIP of a robot along a few configurations")
+    p.add_argument("--robot", default="pa10")
     return parser
+
+
+def _reproduce(args) -> int:
+    from .claims import reproduce
+
+    summary = reproduce(args.out, progress=not args.no_progress, jobs=args.jobs)
+    for c in summary.claims:
+        print(f"claim {c['id']}: {c['verdict']:<18} {c['claim']}")
+    print(f"wrote {len(summary.info['figures'])} figures, summary.md and summary.json to "
+          f"{args.out}/ in {summary.info['wall_s']:.1f} s")
+    return 0
+
+
+def _figure(args) -> int:
+    from .figures import make_figure
+
+    print(make_figure(args.number, args.out))
+    return 0
+
+
+def _simulation_kwargs(args) -> dict:
+    return dict(controller=args.controller, order=args.order, preview_s=args.preview_s,
+                n_preview=args.n_preview, h_s=args.h_s, noise_std=args.noise_std,
+                seed=args.seed, duration_s=args.duration_s, K_v=args.K_v, K_p=args.K_p,
+                population=args.population, prediction_form=args.prediction_form)
+
+
+def _simulate(args) -> int:
+    import numpy as np
+
+    from .simulation import scenario, simulate
+
+    overrides = {"back_and_forth": True} if args.back_and_forth else {}
+    if args.back_and_forth and args.duration_s:
+        overrides["duration_s"] = args.duration_s
+    sc = scenario(args.scenario, **overrides)
+    if args.out is not None:  # fail before the run if the file cannot be written
+        folder = Path(args.out).resolve().parent
+        if not folder.is_dir():
+            from .exceptions import RunFileError
+
+            raise RunFileError(f"cannot write {args.out}: folder {folder} does not exist")
+    if args.view:
+        from . import viz
+
+        with viz.LiveView(sc, fps=args.fps, realtime=args.realtime) as live:
+            print(f"MeshCat live view: {live.url}", flush=True)
+            run = simulate(sc, **_simulation_kwargs(args), callback=live.on_step)
+            print("run finished; Ctrl-C to stop the viewer", flush=True)
+            viz.wait()
+    else:
+        run = simulate(sc, **_simulation_kwargs(args))
+    err = np.linalg.norm(run.r - run.r_d, axis=1)
+    print(f"{args.scenario} / {args.controller}: {len(run.t)} steps, mean AMSIP "
+          f"{run.amsip.mean():.5f}, min clearance {run.dist.min() * 1e3:.1f} mm, RMS hand "
+          f"error {np.sqrt(np.mean(err**2)) * 1e3:.3f} mm")
+    if args.out:
+        print(f"wrote {run.save(args.out)}")
+    if args.html:
+        from . import viz
+
+        print(f"wrote {viz.export_html(run, args.html)}")
+    return 0
+
+
+def _view(args) -> int:
+    from . import viz
+    from .results import load_run
+
+    if args.run is None:
+        from .simulation import scenario, simulate
+
+        sc = scenario("straight")
+        with viz.LiveView(sc) as live:
+            print(f"MeshCat live view: {live.url}", flush=True)
+            simulate(sc, callback=live.on_step)
+            viz.wait(args.seconds)
+        return 0
+    run = load_run(args.run)
+    if args.html:
+        print(f"wrote {viz.export_html(run, args.html)}")
+        return 0
+    with viz.replay(run) as rv:
+        print(f"MeshCat replay: {rv.url}", flush=True)
+        viz.wait(args.seconds)
+    return 0
+
+
+def _bench(args) -> int:
+    import importlib.util
+
+    path = REPO / "benchmarks" / "run.py"
+    if not path.is_file():
+        from .exceptions import AmsipError
+
+        raise AmsipError(f"benchmarks not found at {path} (run from a clone of the repository)")
+    sys.path.insert(0, str(path.parent))
+    spec = importlib.util.spec_from_file_location("amsip_pin_benchmarks", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    argv = (["--json", args.json] if args.json else []) + (["--quick"] if args.quick else [])
+    return int(module.main(argv) or 0)
 
 
 def _demo(args) -> int:
@@ -24,14 +177,17 @@ def _demo(args) -> int:
 
     robot = load_robot(args.robot)
     scene = Scene([Box(center=(0.6, 0.0, 0.2), size=(0.3, 0.4, 0.4))])
-    rng = np.random.default_rng(0)
-    q = robot.random_q(rng, 5)
+    q = robot.random_q(np.random.default_rng(0), 5)
     print(f"{robot.name}: n = {robot.nq}, link points {robot.link_frames}, "
           f"generic ranks {robot.generic_ranks}")
-    for qi, a, ap_, w in zip(q, amsi(robot, q), amsip(robot, q, scene), manipulability(robot, q),
-                             strict=True):
-        print(f"q = {np.round(qi, 2)}  AMSI = {a:.5f}  AMSIP = {ap_:.5f}  Yoshikawa = {w:.5f}")
+    for qi, a, b, w in zip(q, amsi(robot, q), amsip(robot, q, scene), manipulability(robot, q),
+                           strict=True):
+        print(f"q = {np.round(qi, 2)}  AMSI = {a:.5f}  AMSIP = {b:.5f}  Yoshikawa = {w:.5f}")
     return 0
+
+
+COMMANDS = {"reproduce": _reproduce, "figure": _figure, "simulate": _simulate, "view": _view,
+            "bench": _bench, "demo": _demo}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -43,10 +199,13 @@ def main(argv: list[str] | None = None) -> int:
     from .exceptions import AmsipError
 
     try:
-        return {"demo": _demo}[args.command](args)
+        return COMMANDS[args.command](args)
     except AmsipError as exc:
         print(f"amsip-pin {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"amsip-pin {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -47,6 +47,30 @@ class RunCache:
     def __len__(self) -> int:
         return len(self._runs)
 
+    def prefill(self, specs, jobs: int = 1, on_done: Callable[[], None] | None = None) -> None:
+        """Simulate every (scenario name, settings) of `specs`, in `jobs` processes."""
+        todo = [(name, s) for name, s in specs
+                if (name, tuple(sorted(s.items()))) not in self._runs]
+        if jobs <= 1:
+            for name, s in todo:
+                self.get(name, **s)
+                if on_done:
+                    on_done()
+            return
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork")) as pool:
+            futures = [pool.submit(_simulate_spec, name, s) for name, s in todo]
+            for (name, s), fut in zip(todo, futures, strict=True):
+                self._runs[(name, tuple(sorted(s.items())))] = fut.result()
+                if on_done:
+                    on_done()
+
+
+def _simulate_spec(name: str, settings: dict) -> Run:
+    return simulate(scenario(name), **settings)
+
 
 def paper_run(cache: RunCache, order: int, preview_s: float = 0.3, h_s: float = H_S,
               noise_std: float = 0.0, seed: int = 0) -> Run:
