@@ -1,0 +1,75 @@
+"""The command line: help, errors as clear messages with exit code 2, set-up consistency."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from amsip_pin.cli import main
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def test_help_lists_every_command(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["--help"])
+    assert info.value.code == 0
+    out = capsys.readouterr().out
+    for command in ("reproduce", "figure", "simulate", "view", "bench"):
+        assert command in out
+
+
+def test_console_script_is_installed():
+    exe = Path(sys.executable).with_name("amsip-pin")
+    res = subprocess.run([str(exe), "--help"], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0 and "reproduce" in res.stdout
+
+
+def test_unknown_figure_is_a_clear_error(capsys, tmp_path):
+    assert main(["figure", "5", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "figure" in err and "22" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("flag, value, name", [
+    ("--h-s", "0", "h_s"), ("--preview-s", "-1", "preview_s"), ("--order", "3", "order"),
+    ("--controller", "pid", "controller"), ("--scenario", "zigzag", "scenario"),
+    ("--noise-std", "-0.1", "noise_std"), ("--duration-s", "0", "duration_s"),
+])
+def test_simulate_bad_settings(capsys, flag, value, name):
+    assert main(["simulate", flag, value]) == 2
+    err = capsys.readouterr().err
+    assert name in err and "allowed" in err
+
+
+def test_simulate_to_missing_folder_fails_before_running(capsys, tmp_path):
+    target = tmp_path / "no" / "run.npz"
+    assert main(["simulate", "--controller", "none", "--out", str(target)]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert not target.parent.exists()
+
+
+def test_simulate_writes_a_run(capsys, tmp_path):
+    target = tmp_path / "run.npz"
+    assert main(["simulate", "--controller", "none", "--duration-s", "1.0",
+                 "--out", str(target)]) == 0
+    assert target.is_file() and "RMS hand error" in capsys.readouterr().out
+
+
+def test_demo_prints_indices(capsys):
+    assert main(["demo"]) == 0
+    assert "AMSIP" in capsys.readouterr().out
+
+
+def test_ci_runs_the_readme_test_command():
+    readme = (REPO / "README.md").read_text()
+    quick = readme.split("## Quick start", 1)[1].split("\n## ", 1)[0]
+    commands = re.findall(r"```(?:bash|sh)?\n(.*?)```", quick, flags=re.S)
+    commands = [c.strip() for block in commands for c in block.strip().splitlines()
+                if c.strip() and not c.strip().startswith("#")]
+    assert len(commands) == 2, commands
+    assert "reproduce" in commands[0] and "pytest" in commands[1]
+    assert commands[1] in (REPO / ".ci" / "run").read_text()
