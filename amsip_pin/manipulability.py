@@ -44,6 +44,8 @@ def damped_pinv(J: np.ndarray, eps: float = PINV_EPS, lambda_max: float = PINV_L
     Returns:
         J^+ of shape (..., n, m); finite for every finite J.
     """
+    if J.ndim == 2:
+        return _damped_pinv_single(J, eps, lambda_max)
     G = J @ np.swapaxes(J, -1, -2)                       # (..., m, m)
     s_min2 = np.clip(np.linalg.eigvalsh(G)[..., 0], 0.0, None)
     lam2 = np.where(s_min2 < eps * eps, lambda_max**2 * (1.0 - s_min2 / (eps * eps)), 0.0)
@@ -52,6 +54,44 @@ def damped_pinv(J: np.ndarray, eps: float = PINV_EPS, lambda_max: float = PINV_L
     # J^+ = J^T G^-1 ; solve G X = J -> X = G^-1 J, J^+ = X^T
     X = np.linalg.solve(G_reg, J)
     return np.swapaxes(X, -1, -2)
+
+
+def _damped_pinv_single(J: np.ndarray, eps: float, lambda_max: float) -> np.ndarray:
+    """`damped_pinv` of one m x n Jacobian with few numpy calls (the control loop's path).
+
+    For m = 2, 3 the Gram matrix is inverted by its adjugate in plain floats, and the
+    eigen-decomposition is skipped when the AM-GM bound
+    s_min^2 >= det(G) / (trace(G) / (m - 1))^(m - 1) already proves s_min >= eps.
+    """
+    G = J @ J.T
+    m = G.shape[0]
+    if m not in (2, 3):
+        return damped_pinv(J[None], eps, lambda_max)[0]
+    g = G.tolist()
+    tr = sum(g[i][i] for i in range(m))
+    lam2 = 0.0
+    for _ in range(2):  # once undamped; again with lambda^2 when the bound fails
+        if m == 2:
+            (a, b), (_c, d) = g
+            a, d = a + lam2, d + lam2
+            det = a * d - b * b
+            adj = [[d, -b], [-b, a]]
+        else:
+            (a, b, c), (_b, d, e), (_c, _e, f) = g
+            a, d, f = a + lam2, d + lam2, f + lam2
+            A, B, C = d * f - e * e, c * e - b * f, b * e - c * d
+            det = a * A + b * B + c * C
+            adj = [[A, B, C], [B, a * f - c * c, b * c - a * e], [C, b * c - a * e, a * d - b * b]]
+        if lam2 > 0.0:
+            break
+        bound = det / (tr / (m - 1)) ** (m - 1) if tr > 0 else 0.0
+        if bound >= eps * eps:
+            break
+        s_min2 = max(float(np.linalg.eigvalsh(G)[0]), 0.0)
+        if s_min2 >= eps * eps:
+            break
+        lam2 = lambda_max**2 * (1.0 - s_min2 / (eps * eps))
+    return J.T @ (np.array(adj) / det)
 
 
 def null_space_projector(J: np.ndarray) -> np.ndarray:

@@ -50,8 +50,11 @@ class LinePath:
     duration_s: float
     mode: str = "once"
 
+    def __post_init__(self):
+        object.__setattr__(self, "_a", np.asarray(self.start, float))
+        object.__setattr__(self, "_ab", np.asarray(self.end, float) - self._a)
+
     def __call__(self, t: float):
-        a, b = np.asarray(self.start, float), np.asarray(self.end, float)
         T = self.duration_s
         if self.mode == "back-and-forth":
             s = 0.5 * (1.0 - np.cos(np.pi * t / T))
@@ -62,7 +65,7 @@ class LinePath:
             s, ds = t / T, 1.0 / T
         else:
             s, ds = 1.0, 0.0
-        return a + s * (b - a), ds * (b - a)
+        return self._a + s * self._ab, ds * self._ab
 
 
 @dataclass(frozen=True)

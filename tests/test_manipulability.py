@@ -359,3 +359,19 @@ def test_generic_ranks_do_not_depend_on_the_samples(name, robots):
     q_stretched = np.zeros((1, robot.nq))
     s = np.linalg.svd(ap.avoidance_matrices(robot, q_stretched), compute_uv=False)[0]
     assert np.all((s > 1e-8).sum(axis=-1) <= np.array(robot.generic_ranks))
+
+
+@pytest.mark.parametrize("m, n", [(3, 7), (2, 4)])
+@pytest.mark.parametrize("scale", [1.0, 1e-5, 0.0])
+def test_single_jacobian_pinv_path_equals_the_batched_path(m, n, scale):
+    """damped_pinv of one (m, n) J takes a closed-form path; it must equal the batch path,
+    also near (rank-deficient rows) and exactly at singularities."""
+    rng = np.random.default_rng(int(scale * 10) + m)
+    for trial in range(50):
+        J = rng.normal(size=(m, n)) * scale
+        if trial % 2:
+            J[0] = J[1] * (1 + 1e-9)
+        single, batch = damped_pinv(J), damped_pinv(J[None])[0]
+        assert np.all(np.isfinite(single))
+        np.testing.assert_allclose(single, batch, rtol=1e-9,
+                                   atol=1e-9 * max(1.0, np.abs(batch).max()))
