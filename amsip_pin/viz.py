@@ -73,13 +73,23 @@ COLORS = {
 CHROMIUM = "/usr/bin/chromium"
 #: Time-out [s] of one ZMQ request to the MeshCat server.
 ZMQ_TIMEOUT_S = 10.0
-#: Largest ellipsoid semi-axis drawn [m] (the automatic scale maps the largest radius to it).
-ELLIPSOID_SIZE_M = 0.12
+#: Drawn size [m] of a large ellipsoid semi-axis (see `_auto_ellipsoid_scale`).
+ELLIPSOID_SIZE_M = 0.15
 #: Semi-axis [m] of a degenerate (zero) ellipsoid axis: drawn flat, not invisible.
 ELLIPSOID_FLAT_M = 0.002
 
 _PATH_RADIUS_M = 0.004
 _TRACE_RADIUS_M = 0.003
+
+
+def _import_meshcat():
+    """Import meshcat without its DeprecationWarning (its visualizer imports the server module,
+    which installs pyzmq's deprecated tornado ioloop)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        import meshcat
+        import meshcat.geometry  # noqa: F401
+    return meshcat
 
 
 # ===== windows: where the commands go ============================================================
@@ -381,11 +391,14 @@ def _ellipsoid_transforms(robot, q, scale: float) -> tuple[np.ndarray, np.ndarra
     return kin.r_links, quat.reshape(T_, k, 4), sc
 
 
-def _auto_ellipsoid_scale(robot, q0) -> float:
+def _auto_ellipsoid_scale(robot, q0=None) -> float:
+    """Drawing scale of the ellipsoids, the same for every view of a robot: the 90th percentile
+    of the largest semi-axis over 200 seeded random configurations is drawn ELLIPSOID_SIZE_M."""
     from .manipulability import avoidance_ellipsoids
 
-    _, s = avoidance_ellipsoids(robot, np.asarray(q0, float))
-    big = float(np.max(s)) if np.size(s) else 0.0
+    q = robot.random_q(np.random.default_rng(5), 200, margin=0.05)
+    _, s = avoidance_ellipsoids(robot, q)
+    big = float(np.percentile(s.max(axis=(-1, -2)), 90)) if np.size(s) else 0.0
     return ELLIPSOID_SIZE_M / big if big > 1e-9 else 1.0
 
 
@@ -680,8 +693,9 @@ class LiveView:
         controller: The controller's name; the predicted ghosts are drawn only for
             "predictive" (None: drawn), the imaginary ones only for GA controllers.
         duration_s: Length of the desired path drawn [s] (default the scenario's).
-        ellipsoid_scale: [m per (m/rad)] drawn size of the ellipsoids (default: the largest
-            semi-axis at q0 is drawn as `ELLIPSOID_SIZE_M`).
+        ellipsoid_scale: Drawn length [m] per unit semi-axis [m/rad] (default: one scale per
+            robot, so that a large ellipsoid is drawn ELLIPSOID_SIZE_M; see
+            `_auto_ellipsoid_scale`).
         camera: (target, eye) world points [m], or None for a view fitted to the path.
     """
 
@@ -689,8 +703,7 @@ class LiveView:
                  server: MeshcatServer | None = None, *, n_preview: int = 3,
                  controller: str | None = None, duration_s: float | None = None,
                  ellipsoid_scale: float | None = None, camera=None):
-        import meshcat
-
+        meshcat = _import_meshcat()
         if not (np.isfinite(fps) and fps > 0):
             raise SettingError("fps", fps, "> 0 [frames/s]")
         self.fps, self.realtime = float(fps), bool(realtime)
@@ -855,8 +868,7 @@ class Replay:
 
     def __init__(self, run, server: MeshcatServer | None = None, *, scenario=None,
                  ellipsoid_scale=None, camera=None):
-        import meshcat
-
+        meshcat = _import_meshcat()
         self._own_server = server is None
         self.server = MeshcatServer() if server is None else server
         try:
@@ -919,8 +931,7 @@ def _legend_html(keys) -> str:
 
 
 def _html_document(commands: list[bytes], title: str, legend_keys=()) -> str:
-    import meshcat
-
+    meshcat = _import_meshcat()
     # the viewer script, read from the package (importing meshcat.servers.zmqserver here would
     # pull in tornado's deprecated zmq ioloop)
     js = (Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js").read_text(
@@ -974,8 +985,7 @@ def static_html(source, *, animate: bool = True, t_s: float | None = None, scena
         t_s: For a static run view: the time shown [s] (default the end).
         scenario: For a run: its scenario (default ``run.make_scenario()``).
     """
-    import meshcat
-
+    meshcat = _import_meshcat()
     window = _RecordingWindow()
     vis = meshcat.Visualizer(window=window)
     if hasattr(source, "q_tilde"):  # a Run
