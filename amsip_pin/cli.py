@@ -111,7 +111,8 @@ def _simulate(args) -> int:
     if args.view:
         from . import viz
 
-        with viz.LiveView(sc, fps=args.fps, realtime=args.realtime) as live:
+        with viz.LiveView(sc, fps=args.fps, realtime=args.realtime, controller=args.controller,
+                          n_preview=args.n_preview) as live:
             print(f"MeshCat live view: {live.url}", flush=True)
             run = simulate(sc, **_simulation_kwargs(args), callback=live.on_step)
             print("run finished; Ctrl-C to stop the viewer", flush=True)
@@ -139,9 +140,9 @@ def _view(args) -> int:
         from .simulation import scenario, simulate
 
         sc = scenario("straight")
-        with viz.LiveView(sc) as live:
+        with viz.LiveView(sc, controller="predictive") as live:
             print(f"MeshCat live view: {live.url}", flush=True)
-            simulate(sc, callback=live.on_step)
+            simulate(sc, controller="predictive", callback=live.on_step)
             viz.wait(args.seconds)
         return 0
     run = load_run(args.run)
