@@ -399,7 +399,7 @@ if HAVE_NUMBA:
             s = 0.0
         t = 0.0 if E <= tiny else (B * s + F) / E
         t_c = min(max(t, 0.0), 1.0)
-        if t != t_c and A > tiny:
+        if (t != t_c or E <= tiny) and A > tiny:  # E = 0: a point; s from the projection
             s = min(max((t_c * B - C) / A, 0.0), 1.0)
         t = t_c
         x0 = a0 + s * d10 - (c0 + t * d20)

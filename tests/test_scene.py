@@ -237,3 +237,17 @@ def test_amsip_drops_to_zero_at_contact(pa10, rng):
         scene = ap.Scene([ap.Sphere(center=mid + offset * normal, radius=0.01)])
         d1 = ap.link_distances(pa10, q, scene)[0]
         assert d1 == pytest.approx(max(offset - 0.08, 0.0), abs=1e-12)
+
+
+def test_compiled_evaluator_handles_point_capsules():
+    """Regression: the numba segment-segment distance kept s = 0 for a zero-length capsule."""
+    from amsip_pin.evaluator import PopulationEvaluator
+
+    robot = ap.load_robot("pa10")
+    scene = ap.Scene([ap.Capsule(a=(0.3, 0.1, 0.6), b=(0.3, 0.1, 0.6), radius=0.05),
+                      ap.Sphere(center=(0.4, 0.3, 0.6), radius=0.1)])
+    Q = robot.random_q(np.random.default_rng(0), 200)
+    want = ap.link_distances(robot, Q, scene)
+    for backend in ("numba", "numpy"):
+        got = PopulationEvaluator(robot, scene, backend=backend).evaluate(Q).dist
+        np.testing.assert_allclose(got, want, atol=1e-12)
