@@ -398,14 +398,15 @@ def simulate(sc: Scenario | str, controller: str = "predictive", order: int = 2,
 
 
 def _amsip_gradient(robot: Robot, scene: Scene, step: float = 1e-6):
-    """grad_q AMSIP by central differences, all 2n configurations in one batch."""
-    from .scene import amsip as amsip_fn
+    """grad_q AMSIP by central differences, all 2n configurations in one evaluator batch."""
+    from .evaluator import PopulationEvaluator
 
+    evaluator = PopulationEvaluator(robot, scene)
     n = robot.nq
     E = np.vstack([np.eye(n), -np.eye(n)]) * step
 
     def grad(q):
-        vals = np.asarray(amsip_fn(robot, q[None, :] + E, scene))
+        vals = evaluator.evaluate(q[None, :] + E).amsip
         return (vals[:n] - vals[n:]) / (2 * step)
 
     return grad
