@@ -29,6 +29,7 @@ mimic, composite, helical, universal joints) is rejected with a `RobotLoadError`
 from __future__ import annotations
 
 import os
+import time
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -49,7 +50,7 @@ except ImportError:  # pragma: no cover - exercised only without numba
 
 BACKENDS = ("auto", "numba", "numpy")
 #: Populations at least this large use the multi-threaded numba kernel.
-PARALLEL_MIN_P = 512
+PARALLEL_MIN_P = 128
 #: Hand error [m] below which the repair stops early (the step would not change q).
 REPAIR_TOL = 1e-9
 #: Individuals per chunk of the numpy backend (bounds its peak memory).
@@ -465,6 +466,15 @@ if HAVE_NUMBA:
         return np.sqrt(best)
 
     @_jit
+    def _u01(seed, k):
+        """k-th uniform in [0, 1) of the stream `seed`: splitmix64(seed + (k + 1) golden)."""
+        z = seed + np.uint64(k + 1) * np.uint64(0x9E3779B97F4A7C15)
+        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        z = z ^ (z >> np.uint64(31))
+        return np.float64(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+    @_jit
     def _frame_jacobian(f, jf, ji, o, z, pf, axes, Jt):
         """Task-axes position Jacobian of frame row f (parent joint jf), LOCAL_WORLD_ALIGNED:
         column of joint j = z_j x (p_f - o_j) (revolute) or z_j (prismatic), 0 off-support."""
@@ -492,14 +502,15 @@ if HAVE_NUMBA:
                         Jt[r, cidx] = z[j, 0] * dy - z[j, 1] * dx
 
     @_jit
-    def _range(lo_i, hi_i, mode, Q, P_pop, fit_old, elite, U, Z, ga_i, ga_f, Qout, targets,
+    def _range(lo_i, hi_i, mode, Q, P_pop, fit_old, seeds, ga_i, ga_f, Qout, targets,
                steps, tol, lower, upper, eps, lmax, ji, jd, fr, ft, axes, ranks, radii, par,
                rho, eps_fit, out_amsip, out_amsi, out_r, out_dist, out_w, out_fit, out_err):
         """Process individuals lo_i..hi_i-1 (rows of Q, or of the GA's flattened populations).
 
         mode 0: evaluate Q;  1: repair Q;  2: repair then evaluate Q;
-        mode 3: the GA: breed child p from population p // P_pop of Q (with fitness fit_old,
-                elites `elite`, uniforms U, normals Z), repair it, evaluate it and its fitness.
+        mode 3: the GA: breed child p from population p // P_pop of Q (fitness fit_old,
+                per-child random streams `seeds`, see `_u01`; the first ga_i[0] children of
+                each population are its best individuals), repair, evaluate, fitness.
         """
         nj = ji.shape[0]
         n = Q.shape[1]
@@ -537,16 +548,31 @@ if HAVE_NUMBA:
                 i = p - pop * P_pop
                 base = pop * P_pop
                 n_elite = ga_i[0]
-                if i < n_elite:
+                if i < n_elite:  # the i-th best of the population (ties: lowest index)
+                    f_prev = np.inf
+                    j_prev = -1
+                    for _ in range(i + 1):
+                        bj = -1
+                        for j in range(P_pop):
+                            fj = fit_old[base + j]
+                            if (fj < f_prev or (fj == f_prev and j > j_prev)) and (
+                                    bj < 0 or fj > fit_old[base + bj]):
+                                bj = j
+                        f_prev = fit_old[base + bj]
+                        j_prev = bj
                     for c in range(n):
-                        q[c] = Q[base + elite[pop, i], c]
+                        q[c] = Q[base + j_prev, c]
+                elif i >= P_pop - ga_i[2]:  # random immigrant, uniform within the limits
+                    off = 2 * ga_i[1] + 1 + 4 * n
+                    for c in range(n):
+                        q[c] = lower[c] + _u01(seeds[p], off + c) * (upper[c] - lower[c])
                 else:
                     tsize = ga_i[1]
                     par_ids = (0, 0)
                     for side in range(2):
                         best = -1
                         for t in range(tsize):
-                            cand = int(U[p, side * tsize + t] * P_pop)
+                            cand = int(_u01(seeds[p], side * tsize + t) * P_pop)
                             if cand >= P_pop:
                                 cand = P_pop - 1
                             if best < 0 or fit_old[base + cand] > fit_old[base + best]:
@@ -557,17 +583,20 @@ if HAVE_NUMBA:
                             par_ids = (par_ids[0], best)
                     ia = base + par_ids[0]
                     ib = base + par_ids[1]
-                    cross = U[p, 2 * tsize] < ga_f[0]
+                    cross = _u01(seeds[p], 2 * tsize) < ga_f[0]
                     alpha = ga_f[1]
                     off = 2 * tsize + 1
                     for c in range(n):
                         qa = Q[ia, c]
                         v = qa
                         if cross:  # blend crossover BLX-alpha
-                            v = qa + (-alpha + (1.0 + 2.0 * alpha) * U[p, off + c]) * (
+                            v = qa + (-alpha + (1.0 + 2.0 * alpha) * _u01(seeds[p], off + c)) * (
                                 Q[ib, c] - qa)
-                        if U[p, off + n + c] < ga_f[2]:  # Gaussian mutation
-                            v += ga_f[3] * Z[p, c]
+                        if _u01(seeds[p], off + n + c) < ga_f[2]:  # Gaussian mutation
+                            ua = _u01(seeds[p], off + 2 * n + 2 * c)
+                            ub = _u01(seeds[p], off + 2 * n + 2 * c + 1)
+                            v += ga_f[3] * np.sqrt(-2.0 * np.log(1.0 - ua)) * np.cos(
+                                2.0 * np.pi * ub)
                         q[c] = min(max(v, lower[c]), upper[c])
                 tgt = pop
             else:
@@ -749,14 +778,14 @@ if HAVE_NUMBA:
                 out_fit[p] = amsip * np.exp(-e2 / (eps_fit * eps_fit))
 
     @njit(cache=True, fastmath=False, error_model="numpy", parallel=True)
-    def _range_parallel(n_chunks, mode, Q, P_pop, fit_old, elite, U, Z, ga_i, ga_f, Qout,
+    def _range_parallel(n_chunks, mode, Q, P_pop, fit_old, seeds, ga_i, ga_f, Qout,
                         targets, steps, tol, lower, upper, eps, lmax, ji, jd, fr, ft, axes, ranks,
                         radii, par, rho, eps_fit, out_amsip, out_amsi, out_r, out_dist, out_w,
                         out_fit, out_err):
         n_rows = Qout.shape[0] if mode != 0 else Q.shape[0]
         for c in prange(n_chunks):
             _range(c * n_rows // n_chunks, (c + 1) * n_rows // n_chunks, mode, Q, P_pop,
-                   fit_old, elite, U, Z, ga_i, ga_f, Qout, targets, steps, tol, lower, upper, eps,
+                   fit_old, seeds, ga_i, ga_f, Qout, targets, steps, tol, lower, upper, eps,
                    lmax, ji, jd, fr, ft, axes, ranks, radii, par, rho, eps_fit, out_amsip,
                    out_amsi, out_r, out_dist, out_w, out_fit, out_err)
 
@@ -772,13 +801,18 @@ class PopulationEvaluator:
         scene: The scene for AMSIP's distances; None (or an empty scene) gives AMSIP = AMSI.
         backend: "numba" (compiled kernel), "numpy" (batched numpy) or "auto" (numba if
             available).
+        parallel: numba backend: "auto" (multi-threaded for >= `parallel_min_rows` rows when
+            timing says it is faster), True or False.
 
     Raises:
         SettingError: unknown backend, or "numba" requested without numba installed.
         RobotLoadError: the model has a joint other than 1-DOF revolute/prismatic.
     """
 
-    def __init__(self, robot: Robot, scene: Scene | None = None, backend: str = "auto"):
+    def __init__(self, robot: Robot, scene: Scene | None = None, backend: str = "auto",
+                 parallel="auto"):
+        if parallel not in ("auto", True, False):
+            raise SettingError("parallel", parallel, '"auto", True or False')
         if backend not in BACKENDS:
             raise SettingError("backend", backend, " | ".join(BACKENDS))
         if backend == "numba" and not HAVE_NUMBA:
@@ -791,8 +825,12 @@ class PopulationEvaluator:
         self.chain = chain_from_robot(robot)
         self._par, self._rho = pack_scene(self.scene)
         self.n_threads = numba.get_num_threads() if HAVE_NUMBA else 1
-        #: Populations (rows) at least this large use the multi-threaded kernel.
+        #: Populations (rows) at least this large may use the multi-threaded kernel.
         self.parallel_min_rows = PARALLEL_MIN_P
+        #: "auto" (by timing), True or False: use the multi-threaded kernel.
+        self.parallel = parallel
+        self._timings: dict = {}
+        self._calls = 0
 
     @property
     def m(self) -> int:
@@ -815,9 +853,9 @@ class PopulationEvaluator:
                tol: float = 0.0):
         """Run the compiled kernel (modes of `_range`); returns (Qout, outputs tuple).
 
-        `ga` = (P_pop, fit_old (rows,), elite (p, n_elite), U (rows, nu), Z (rows, n),
-        ga_i int64 [n_elite, tournament], ga_f [crossover_rate, blend_alpha, mutation_rate,
-        mutation_std]) for mode 3.
+        `ga` = (P_pop, fit_old (rows,), seeds (rows,) uint64,
+        ga_i int64 [n_elite, tournament, n_immigrants], ga_f [crossover_rate, blend_alpha,
+        mutation_rate, mutation_std]) for mode 3.
         """
         ch = self.chain
         rows, n = Q.shape
@@ -831,16 +869,44 @@ class PopulationEvaluator:
         if targets is None:
             targets = np.empty((0, m))
         if ga is None:
-            ga = (1, np.empty(0), np.empty((0, 0), np.int64), np.empty((0, 0)),
-                  np.empty((0, 0)), np.zeros(2, np.int64), np.zeros(4))
+            ga = (1, np.empty(0), np.empty(0, np.uint64), np.zeros(3, np.int64), np.zeros(4))
         args = (mode, Q, *ga, Qout, targets, steps, float(tol), ch.lower, ch.upper, PINV_EPS,
                 PINV_LAMBDA_MAX, ch.ji, ch.jd, ch.frame_joint, ch.frame_t, ch.axes,
                 ch.ranks, ch.radii, self._par, self._rho, float(eps_fit), *out, *out_ga)
-        if rows >= self.parallel_min_rows and self.n_threads > 1:
+        parallel = self._choose_parallel(mode, rows)
+        t0 = time.perf_counter()
+        if parallel:
             _range_parallel(2 * self.n_threads, *args)
         else:
             _range(0, rows, *args)
+        if self.parallel == "auto" and rows >= self.parallel_min_rows:
+            key = (mode, rows, parallel)
+            dt = time.perf_counter() - t0
+            old = self._timings.get(key)
+            self._timings[key] = dt if old is None else min(2.0 * old, 0.8 * old + 0.2 * dt)
         return Qout, out + out_ga
+
+    def _choose_parallel(self, mode: int, rows: int) -> bool:
+        """Serial or multi-threaded kernel (results are identical either way).
+
+        Below `parallel_min_rows` rows: serial. `parallel=True/False` forces the choice.
+        "auto": the faster of the two by their recent timings for this (mode, rows), trying
+        the other one every 32nd call, since on a shared machine a thread that the OS
+        preempts stalls the parallel kernel's barrier.
+        """
+        if self.n_threads < 2 or rows < self.parallel_min_rows or self.parallel is False:
+            return False
+        if self.parallel is True:
+            return True
+        self._calls += 1
+        t_par = self._timings.get((mode, rows, True))
+        t_ser = self._timings.get((mode, rows, False))
+        if t_par is None:
+            return True
+        if t_ser is None:
+            return False
+        best = t_par <= t_ser
+        return (not best) if self._calls % 32 == 0 else best
 
     # ----- public API ---------------------------------------------------------------------------
     def evaluate(self, Q) -> Evaluation:

@@ -98,11 +98,14 @@ def test_singular_and_near_singular_damping(pa10, rng, backend):
 
 def test_single_configuration_and_parallel_path(pa10, rng):
     scene = spatial_scene()
-    ev = PopulationEvaluator(pa10, scene, backend="numba")
     Q = pa10.random_q(rng, E.PARALLEL_MIN_P + 37)
-    e_par = ev.evaluate(Q)                        # multi-threaded kernel
-    ev.parallel_min_rows = 10**9
+    e_par = PopulationEvaluator(pa10, scene, backend="numba", parallel=True).evaluate(Q)
+    ev = PopulationEvaluator(pa10, scene, backend="numba", parallel=False)
     e_ser = ev.evaluate(Q)
+    auto = PopulationEvaluator(pa10, scene, backend="numba")
+    for _ in range(3):                            # "auto" tries both; results are identical
+        for a, b in zip(auto.evaluate(Q), e_ser, strict=True):
+            np.testing.assert_array_equal(a, b)
     for a, b in zip(e_par, e_ser, strict=True):
         np.testing.assert_array_equal(a, b)
     one = ev.evaluate(Q[3])
