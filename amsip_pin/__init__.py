@@ -1,6 +1,7 @@
 """amsip_pin: avoidance manipulability (AMSI/AMSIP), Multi-Preview and predictive
 configuration control of redundant manipulators, on Pinocchio."""
 
+from .evaluator import Evaluation, PopulationEvaluator
 from .exceptions import (
     AmsipError,
     NonFiniteError,
@@ -14,6 +15,7 @@ from .exceptions import (
     UnreachablePathError,
     ViewerError,
 )
+from .ga import GAResult, OneStepGA
 from .manipulability import (
     amsi,
     avoidance_ellipsoids,
@@ -37,5 +39,6 @@ __all__ = [
     "Kinematics", "LinkSegment", "Robot", "load_robot",
     "Box", "Capsule", "Scene", "Sphere", "amsip", "link_distances",
     "Predictor", "noise_gain", "Run", "load_run", "Scenario", "StepFrame", "scenario", "simulate",
+    "Evaluation", "PopulationEvaluator", "GAResult", "OneStepGA",
     "__version__",
 ]
