@@ -1,0 +1,276 @@
+"""Benchmarks of amsip_pin: AMSIP throughput of the population evaluator against the naive
+per-individual loop, GA generation time, and peak memory of one large evaluation.
+
+Run with `python benchmarks/run.py [--quick] [--json FILE] [--only NAME ...]` (or
+`amsip-pin bench`). Every benchmark is a function registered in `BENCHMARKS` that takes
+`quick: bool` and returns a JSON-able dict; add one with the `@benchmark("name")` decorator.
+The machine may be shared and noisy: compare figures measured in the same run (the ratios).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+#: name -> function(quick) -> dict
+BENCHMARKS: dict[str, Callable[[bool], dict]] = {}
+
+
+def benchmark(name: str):
+    """Register a benchmark function under `name`."""
+
+    def register(fn):
+        BENCHMARKS[name] = fn
+        return fn
+
+    return register
+
+
+def pa10_scene():
+    import amsip_pin as ap
+
+    return ap.Scene([ap.Box(center=(0.6, 0.0, 0.2), size=(0.3, 0.4, 0.4)),
+                     ap.Sphere(center=(0.4, 0.3, 0.6), radius=0.1),
+                     ap.Capsule(a=(0.3, -0.4, 0.0), b=(0.3, -0.4, 0.8), radius=0.05)],
+                    rho=0.10)
+
+
+def median_time(fn, repeats: int, min_time: float = 0.0) -> float:
+    """Median wall time [s] of `fn()` over `repeats` calls (at least `min_time` in total)."""
+    fn()
+    ts = []
+    t_total = time.perf_counter()
+    while len(ts) < repeats or time.perf_counter() - t_total < min_time:
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+        if len(ts) > 50 * repeats:
+            break
+    return float(np.median(ts))
+
+
+def naive_amsip(robot, Q, scene) -> np.ndarray:
+    """The loop a user writes first: Pinocchio + numpy.linalg, one configuration at a time."""
+    import pinocchio as pin
+
+    model, data = robot.model, robot.model.createData()
+    ref = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    ax = list(robot.task_axes)
+    radii = np.array([s.radius for s in robot.segments])
+    start = [model.getFrameId(s.start) for s in robot.segments]
+    end = [model.getFrameId(s.end) for s in robot.segments]
+    out = np.empty(len(Q))
+    for p, q in enumerate(Q):
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        J = pin.getFrameJacobian(model, data, robot.hand_frame_id, ref)[ax]
+        N = np.eye(robot.nq) - np.linalg.pinv(J) @ J
+        total = 0.0
+        for i, fid in enumerate(robot.link_frame_ids):
+            M = pin.getFrameJacobian(model, data, fid, ref)[ax] @ N
+            s = np.linalg.svd(M, compute_uv=False)
+            w = np.prod(s[:robot.generic_ranks[i]])
+            a = data.oMf[start[i]].translation
+            b = data.oMf[end[i]].translation
+            d = scene.distances(a, b, radii[i])
+            total += w * scene.potential(d)
+        out[p] = total
+    return out
+
+
+@benchmark("amsip_throughput")
+def bench_amsip_throughput(quick: bool) -> dict:
+    """AMSIP evaluations per second, PA10 + 3-primitive scene: vectorised vs naive loop."""
+    import amsip_pin as ap
+    from amsip_pin.evaluator import PopulationEvaluator
+
+    robot, scene = ap.load_robot("pa10"), pa10_scene()
+    rng = np.random.default_rng(0)
+    evs = {"numba": PopulationEvaluator(robot, scene, backend="numba"),
+           "numba_serial": PopulationEvaluator(robot, scene, backend="numba", parallel=False),
+           "numpy": PopulationEvaluator(robot, scene, backend="numpy")}
+    n_naive = 64 if quick else 256
+    Qn = robot.random_q(rng, n_naive)
+    assert np.allclose(naive_amsip(robot, Qn[:8], scene), evs["numba"].evaluate(Qn[:8]).amsip,
+                       atol=1e-10)
+    rows = []
+    for P in (64, 256, 1024, 4096):
+        Q = robot.random_q(rng, P)
+        row = {"P": P}
+        for name, ev in evs.items():
+            t = median_time(lambda ev=ev, Q=Q: ev.evaluate(Q), 5 if quick else 20,
+                            0.05 if quick else 0.3)
+            row[f"{name}_per_s"] = P / t
+        # the naive loop, measured in the same run on n_naive individuals
+        t = median_time(lambda: naive_amsip(robot, Qn, scene), 1 if quick else 3)
+        row["naive_per_s"] = n_naive / t
+        row["ratio_numba_vs_naive"] = row["numba_per_s"] / row["naive_per_s"]
+        row["ratio_numpy_vs_naive"] = row["numpy_per_s"] / row["naive_per_s"]
+        rows.append(row)
+    at1024 = next(r for r in rows if r["P"] == 1024)
+    return {"robot": "pa10", "primitives": 3, "rows": rows,
+            "target_1024_per_s": 1_000_000, "target_ratio": 50,
+            "meets_1024_per_s": at1024["numba_per_s"] >= 1_000_000,
+            "meets_ratio": at1024["ratio_numba_vs_naive"] >= 50}
+
+
+@benchmark("ga_generation")
+def bench_ga_generation(quick: bool) -> dict:
+    """One GA generation: 3 preview populations of 64 on PA10 with the scene, moving targets."""
+    import amsip_pin as ap
+
+    robot, scene = ap.load_robot("pa10"), pa10_scene()
+    q0 = np.array([0.0, 0.5, 0.0, 1.2, 0.0, 0.8, 0.0])
+    r0 = robot.hand_position(q0)
+    offs = np.array([[0.0, 0.01, 0.0], [0.0, 0.02, 0.0], [0.0, 0.03, 0.0]])
+    out = {"robot": "pa10", "n_preview": 3, "population": 64, "target_ms": 0.3}
+    for backend in ("numba", "numpy"):
+        ga = ap.OneStepGA(robot, scene, n_preview=3, population=64, seed=0, q0=q0,
+                          backend=backend)
+        n = (200 if quick else 1000) if backend == "numba" else (20 if quick else 100)
+        ts, errs = [], []
+        for k in range(n + 20):
+            T = r0 + offs + np.array([0.0, 1e-3 * k, 0.0])
+            t0 = time.perf_counter()
+            res = ga.step(T)
+            if k >= 20:
+                ts.append(time.perf_counter() - t0)
+                errs.append(float(res.hand_error.max()))
+        out[f"{backend}_median_ms"] = 1e3 * float(np.median(ts))
+        out[f"{backend}_p10_ms"] = 1e3 * float(np.quantile(ts, 0.1))
+        out[f"{backend}_max_hand_error_m"] = max(errs)
+    out["meets_target"] = out["numba_median_ms"] <= 0.3
+    return out
+
+
+_MEMORY_CHILD = r"""
+import json, resource, sys, tracemalloc
+import numpy as np
+sys.path.insert(0, {root!r})
+import amsip_pin as ap
+from amsip_pin.evaluator import PopulationEvaluator
+sys.path.insert(0, {bench!r})
+from run import pa10_scene
+robot, scene = ap.load_robot("pa10"), pa10_scene()
+ev = PopulationEvaluator(robot, scene, backend={backend!r})
+ev.evaluate(robot.random_q(np.random.default_rng(0), 64))
+Q = robot.random_q(np.random.default_rng(1), {P})
+rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+tracemalloc.start()
+e = ev.evaluate(Q)
+cur, peak = tracemalloc.get_traced_memory()
+rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(json.dumps({{"tracemalloc_peak_MB": peak / 2**20,
+                   "rss_peak_increase_MB": (rss1 - rss0) / 1024, "input_MB": Q.nbytes / 2**20,
+                   "finite": bool(np.isfinite(e.amsip).all())}}))
+"""
+
+
+@benchmark("peak_memory")
+def bench_peak_memory(quick: bool) -> dict:
+    """Extra peak memory of one evaluation at P = 65,536 (PA10 + scene), in a fresh process."""
+    P = 65_536
+    here = os.path.dirname(os.path.abspath(__file__))
+    out = {"P": P, "target_MB": 200}
+    for backend in ("numba", "numpy"):
+        code = _MEMORY_CHILD.format(root=os.path.dirname(here), bench=here, backend=backend,
+                                    P=P)
+        res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             check=False, timeout=600)
+        if res.returncode != 0:
+            out[backend] = {"error": res.stderr.strip()[-500:]}
+            continue
+        out[backend] = json.loads(res.stdout.strip().splitlines()[-1])
+    out["meets_target"] = all(
+        isinstance(out[b], dict) and "tracemalloc_peak_MB" in out[b]
+        and max(out[b]["tracemalloc_peak_MB"], out[b]["rss_peak_increase_MB"]) <= 200
+        for b in ("numba", "numpy"))
+    return out
+
+
+# ----- reporting ---------------------------------------------------------------------------------
+
+
+def print_report(results: dict) -> None:
+    r = results.get("amsip_throughput")
+    if r:
+        print("\nAMSIP evaluations/s, PA10 + 3 primitives (same run; ratios vs the naive loop)")
+        print(f"{'P':>6} {'numba':>12} {'numba 1-thr':>12} {'numpy':>12} {'naive':>10} "
+              f"{'numba/naive':>12} {'numpy/naive':>12}")
+        for row in r["rows"]:
+            print(f"{row['P']:>6} {row['numba_per_s']:>12,.0f} {row['numba_serial_per_s']:>12,.0f}"
+                  f" {row['numpy_per_s']:>12,.0f} {row['naive_per_s']:>10,.0f}"
+                  f" {row['ratio_numba_vs_naive']:>11.0f}x {row['ratio_numpy_vs_naive']:>11.0f}x")
+        print(f"target >= 1,000,000/s at P=1024: {r['meets_1024_per_s']}; "
+              f">= 50x naive: {r['meets_ratio']}")
+    g = results.get("ga_generation")
+    if g:
+        print("\nGA generation, 3 x 64 on PA10 + scene (moving targets)")
+        print(f"  numba: median {g['numba_median_ms']:.3f} ms (p10 {g['numba_p10_ms']:.3f}), "
+              f"max hand error of the best {g['numba_max_hand_error_m']:.1e} m")
+        print(f"  numpy: median {g['numpy_median_ms']:.3f} ms")
+        print(f"  target <= 0.3 ms median: {g['meets_target']}")
+    m = results.get("peak_memory")
+    if m:
+        print(f"\nPeak extra memory, one evaluation at P = {m['P']:,}")
+        for b in ("numba", "numpy"):
+            v = m[b]
+            if "error" in v:
+                print(f"  {b}: error {v['error']}")
+            else:
+                print(f"  {b}: tracemalloc peak {v['tracemalloc_peak_MB']:.1f} MB, "
+                      f"RSS peak increase {v['rss_peak_increase_MB']:.1f} MB "
+                      f"(input {v['input_MB']:.1f} MB)")
+        print(f"  target <= 200 MB: {m['meets_target']}")
+    for name, res in results.items():
+        if name not in ("amsip_throughput", "ga_generation", "peak_memory", "_meta"):
+            print(f"\n{name}: {json.dumps(res, indent=1)}")
+
+
+def write_json_atomic(path: str, data: dict) -> None:
+    d = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".bench-", suffix=".json", dir=d)
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(data, f, indent=2)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="amsip-pin bench", description=__doc__.split("\n")[0])
+    parser.add_argument("--json", metavar="FILE", help="write the results as JSON (atomically)")
+    parser.add_argument("--quick", action="store_true", help="fewer repeats")
+    parser.add_argument("--only", nargs="+", choices=sorted(BENCHMARKS), help="run only these")
+    args = parser.parse_args(argv)
+    names = args.only or list(BENCHMARKS)
+    results: dict = {"_meta": {"python": platform.python_version(), "machine": platform.machine(),
+                               "cpus": os.cpu_count(), "quick": args.quick,
+                               "time": time.strftime("%Y-%m-%dT%H:%M:%S")}}
+    for name in names:
+        t0 = time.perf_counter()
+        print(f"running {name} ...", flush=True)
+        results[name] = BENCHMARKS[name](args.quick)
+        results[name]["seconds"] = time.perf_counter() - t0
+    print_report(results)
+    if args.json:
+        write_json_atomic(args.json, results)
+        print(f"\nwrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    sys.exit(main())
