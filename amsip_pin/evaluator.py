@@ -883,7 +883,8 @@ class PopulationEvaluator:
             key = (mode, rows, parallel)
             dt = time.perf_counter() - t0
             old = self._timings.get(key)
-            self._timings[key] = dt if old is None else min(2.0 * old, 0.8 * old + 0.2 * dt)
+            # quick to believe an improvement, slow to believe one slow call (OS preemption)
+            self._timings[key] = dt if old is None or dt < old else 0.7 * old + 0.3 * dt
         return Qout, out + out_ga
 
     def _choose_parallel(self, mode: int, rows: int) -> bool:

@@ -125,7 +125,8 @@ def bench_amsip_throughput(quick: bool) -> dict:
 
 @benchmark("ga_generation")
 def bench_ga_generation(quick: bool) -> dict:
-    """One GA generation: 3 preview populations of 64 on PA10 with the scene, moving targets."""
+    """One GA generation: 3 preview populations of 64 on PA10 with the scene; the targets move
+    back and forth along y (amplitude 0.1 m, about 1.6 mm per step)."""
     import amsip_pin as ap
 
     robot, scene = ap.load_robot("pa10"), pa10_scene()
@@ -139,7 +140,7 @@ def bench_ga_generation(quick: bool) -> dict:
         n = (200 if quick else 1000) if backend == "numba" else (20 if quick else 100)
         ts, errs = [], []
         for k in range(n + 20):
-            T = r0 + offs + np.array([0.0, 1e-3 * k, 0.0])
+            T = r0 + offs + np.array([0.0, 0.1 * np.sin(2 * np.pi * k / 400), 0.0])
             t0 = time.perf_counter()
             res = ga.step(T)
             if k >= 20:
