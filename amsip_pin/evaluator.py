@@ -51,6 +51,9 @@ except ImportError:  # pragma: no cover - exercised only without numba
 BACKENDS = ("auto", "numba", "numpy")
 #: Populations at least this large use the multi-threaded numba kernel.
 PARALLEL_MIN_P = 128
+#: Spacing of the GA children's random counters: child p's stream starts at
+#: base + p * golden * 2^32 (mod 2^64), so streams never overlap below 2^32 draws each.
+SEED_STRIDE = (0x9E3779B97F4A7C15 << 32) % 2**64
 #: Hand error [m] below which the repair stops early (the step would not change q).
 REPAIR_TOL = 1e-9
 #: Individuals per chunk of the numpy backend (bounds its peak memory).
@@ -509,7 +512,7 @@ if HAVE_NUMBA:
 
         mode 0: evaluate Q;  1: repair Q;  2: repair then evaluate Q;
         mode 3: the GA: breed child p from population p // P_pop of Q (fitness fit_old,
-                per-child random streams `seeds`, see `_u01`; the first ga_i[0] children of
+                random streams from seeds[0], see `_u01`; the first ga_i[0] children of
                 each population are its best individuals), repair, evaluate, fitness.
         """
         nj = ji.shape[0]
@@ -547,6 +550,7 @@ if HAVE_NUMBA:
                 pop = p // P_pop
                 i = p - pop * P_pop
                 base = pop * P_pop
+                sp = seeds[0] + np.uint64(p) * np.uint64(SEED_STRIDE)  # this child's stream
                 n_elite = ga_i[0]
                 if i < n_elite:  # the i-th best of the population (ties: lowest index)
                     f_prev = np.inf
@@ -565,14 +569,14 @@ if HAVE_NUMBA:
                 elif i >= P_pop - ga_i[2]:  # random immigrant, uniform within the limits
                     off = 2 * ga_i[1] + 1 + 4 * n
                     for c in range(n):
-                        q[c] = lower[c] + _u01(seeds[p], off + c) * (upper[c] - lower[c])
+                        q[c] = lower[c] + _u01(sp, off + c) * (upper[c] - lower[c])
                 else:
                     tsize = ga_i[1]
                     par_ids = (0, 0)
                     for side in range(2):
                         best = -1
                         for t in range(tsize):
-                            cand = int(_u01(seeds[p], side * tsize + t) * P_pop)
+                            cand = int(_u01(sp, side * tsize + t) * P_pop)
                             if cand >= P_pop:
                                 cand = P_pop - 1
                             if best < 0 or fit_old[base + cand] > fit_old[base + best]:
@@ -583,18 +587,18 @@ if HAVE_NUMBA:
                             par_ids = (par_ids[0], best)
                     ia = base + par_ids[0]
                     ib = base + par_ids[1]
-                    cross = _u01(seeds[p], 2 * tsize) < ga_f[0]
+                    cross = _u01(sp, 2 * tsize) < ga_f[0]
                     alpha = ga_f[1]
                     off = 2 * tsize + 1
                     for c in range(n):
                         qa = Q[ia, c]
                         v = qa
                         if cross:  # blend crossover BLX-alpha
-                            v = qa + (-alpha + (1.0 + 2.0 * alpha) * _u01(seeds[p], off + c)) * (
+                            v = qa + (-alpha + (1.0 + 2.0 * alpha) * _u01(sp, off + c)) * (
                                 Q[ib, c] - qa)
-                        if _u01(seeds[p], off + n + c) < ga_f[2]:  # Gaussian mutation
-                            ua = _u01(seeds[p], off + 2 * n + 2 * c)
-                            ub = _u01(seeds[p], off + 2 * n + 2 * c + 1)
+                        if _u01(sp, off + n + c) < ga_f[2]:  # Gaussian mutation
+                            ua = _u01(sp, off + 2 * n + 2 * c)
+                            ub = _u01(sp, off + 2 * n + 2 * c + 1)
                             v += ga_f[3] * np.sqrt(-2.0 * np.log(1.0 - ua)) * np.cos(
                                 2.0 * np.pi * ub)
                         q[c] = min(max(v, lower[c]), upper[c])
@@ -853,7 +857,7 @@ class PopulationEvaluator:
                tol: float = 0.0):
         """Run the compiled kernel (modes of `_range`); returns (Qout, outputs tuple).
 
-        `ga` = (P_pop, fit_old (rows,), seeds (rows,) uint64,
+        `ga` = (P_pop, fit_old (rows,), base seed (1,) uint64,
         ga_i int64 [n_elite, tournament, n_immigrants], ga_f [crossover_rate, blend_alpha,
         mutation_rate, mutation_std]) for mode 3.
         """

@@ -31,7 +31,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .evaluator import PopulationEvaluator
+from .evaluator import SEED_STRIDE, PopulationEvaluator
 from .exceptions import SettingError, ShapeError
 from .robot import Robot
 from .scene import Scene
@@ -140,6 +140,9 @@ class OneStepGA:
             if not np.all(np.isfinite(q0)):
                 raise SettingError("q0", q0.tolist(), "finite joint angles [rad]")
             self.q0 = np.clip(q0, self.lower, self.upper)
+        self._ga_f = np.array([self.crossover_rate, self.blend_alpha, self.mutation_rate,
+                               self.mutation_std])
+        self._ga_i = np.array([self.n_elite, self.tournament, self.immigrants], np.int64)
         self._pop = self._initial(self.n_preview)    # (p, P, n)
         self._fit = None                              # (p, P) once evaluated
         self.generation = 0
@@ -176,17 +179,15 @@ class OneStepGA:
             return Qr.reshape(p, P, n), fitness.reshape(p, P), e.amsip.reshape(p, P), \
                 err.reshape(p, P)
         t = self.tournament
-        seeds = self.rng.integers(0, 2**63, size=p * P, dtype=np.int64).view(np.uint64)
-        ga_f = np.array([self.crossover_rate, self.blend_alpha, self.mutation_rate,
-                         self.mutation_std])
+        base = np.array([self.rng.bit_generator.random_raw()], np.uint64)
+        ga_f = self._ga_f
         if ev.backend == "numba":
-            ga = (P, np.ascontiguousarray(fit.reshape(-1)), seeds,
-                  np.array([self.n_elite, t, self.immigrants], np.int64), ga_f)
+            ga = (P, np.ascontiguousarray(fit.reshape(-1)), base, self._ga_i, ga_f)
             Qr, out = ev.kernel(3, np.ascontiguousarray(rows), targets, self.repair_steps, ga,
                                 eps_fit=self.error_eps, tol=self.repair_tol)
             amsip, fitness, err = out[0], out[5], out[6]
         else:
-            U, Z, V = draws_numpy(seeds, 2 * t + 1 + 2 * n, n, n)
+            U, Z, V = draws_numpy(child_seeds(base, p * P), 2 * t + 1 + 2 * n, n, n)
             elite = np.argsort(-fit, axis=1, kind="stable")[:, :self.n_elite]
             children = breed_numpy(pop, fit, elite, U, Z, t, ga_f, self.lower, self.upper)
             if self.immigrants:
@@ -204,11 +205,9 @@ class OneStepGA:
 
     @staticmethod
     def _result(pop, fit, amsip, err) -> GAResult:
-        b = np.argmax(fit, axis=1)
-        ix = np.arange(pop.shape[0])
-        return GAResult(best_q=pop[ix, b].copy(), best_fitness=fit[ix, b],
-                        hand_error=err[ix, b], population=pop, best_amsip=amsip[ix, b],
-                        fitness=fit)
+        b = fit.argmax(axis=1)
+        ix = (np.arange(pop.shape[0]), b)
+        return GAResult(pop[ix], fit[ix], err[ix], pop, amsip[ix], fit)
 
     # ----- public API ---------------------------------------------------------------------------
     def step(self, targets) -> GAResult:
@@ -290,13 +289,21 @@ def breed_numpy(pop, fit, elite, U, Z, tournament, ga_f, lower, upper) -> np.nda
 
 # ----- random numbers: one counter-based stream per child ------------------------------------
 #
-# Each generation draws one 63-bit seed per child from the GA's numpy Generator; the child's
-# k-th uniform is (splitmix64(seed + (k + 1) * golden) >> 11) * 2^-53 (evaluator._u01), so the
-# compiled kernel draws only the numbers it uses, in any order and on any thread. Columns:
+# Each generation draws one 64-bit base seed from the GA's numpy Generator (its bit generator's
+# raw output); child p's stream seed is base + p * SEED_STRIDE, and its k-th uniform is
+# (splitmix64(seed + (k + 1) * golden) >> 11) * 2^-53 (evaluator._u01), so the compiled kernel
+# draws only the numbers it uses, in any order and on any thread. Columns:
 # 0..2t-1 tournaments, 2t crossover, 2t+1+c blend of joint c, 2t+1+n+c mutation of joint c,
 # 2t+1+2n+2c and +1 the Box-Muller pair of joint c's normal, 2t+1+4n+c immigrant joint c.
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_STRIDE = np.uint64(SEED_STRIDE)
+
+
+def child_seeds(base: np.ndarray, rows: int) -> np.ndarray:
+    """The uint64 stream seed of each child, base + p * SEED_STRIDE (as the kernel)."""
+    with np.errstate(over="ignore"):
+        return base[0] + np.arange(rows, dtype=np.uint64) * _STRIDE
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
 _TWO_M53 = 1.0 / 9007199254740992.0
