@@ -5,8 +5,11 @@ The GA evaluates every individual of every preview population at every control p
 this module does it for a population `Q` of shape (P, n) in one batched computation, with no
 Python loop over individuals:
 
-    backend="numba"  one compiled kernel (numba, `parallel=True` over chunks of individuals for
-                     large P, serial for small P where thread start-up would dominate);
+    backend="numba"  one compiled kernel (numba, cache=True, fastmath=False); from
+                     `parallel_min_rows` (128) rows on it may run multi-threaded (prange over
+                     chunks of individuals), chosen by timing (`parallel="auto"`): on a shared
+                     machine a preempted thread stalls the parallel barrier. Results are
+                     identical either way;
     backend="numpy"  batched numpy: forward kinematics over (P, ...) arrays, then the core's own
                      batched `damped_pinv`, `elementary_symmetric` and `Scene.distances`.
     backend="auto"   numba if it imports, else numpy.
@@ -23,12 +26,17 @@ Pinocchio is the reference: the kinematic chain (parents, joint placements, join
 placements) is read once from `robot.model`. Supported joints: 1-DOF revolute (RX, RY, RZ,
 RevoluteUnaligned) and prismatic (PX, PY, PZ, PrismaticUnaligned) joints of a kinematic tree
 (serial chains in practice). Anything else (unbounded revolute, spherical, free-flyer, planar,
-mimic, composite, helical, universal joints) is rejected with a `RobotLoadError`.
+mimic, composite, helical, universal joints) is rejected with a `RobotLoadError`. The task
+space is any subset of the world axes (m <= 3).
+
+`repair` moves each individual with up to `steps` damped-least-squares steps and stops as soon
+as its hand error is below `tol`; `repair_evaluate` does both in one pass (the FK of the last
+iteration is reused by the evaluation when the repair has converged). Mode 3 of the kernel is
+the GA's whole generation (breeding, repair, evaluation, fitness), see `amsip_pin.ga`.
 """
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -991,11 +999,3 @@ class PopulationEvaluator:
         if isinstance(steps, bool) or not isinstance(steps, int | np.integer) or steps < 0:
             raise SettingError("steps", steps, "an integer >= 0")
         return int(steps)
-
-
-def numba_cache_dir() -> str | None:
-    """Where numba caches the compiled kernels (None without numba)."""
-    if not HAVE_NUMBA:
-        return None
-    return os.environ.get("NUMBA_CACHE_DIR") or os.path.join(os.path.dirname(__file__),
-                                                              "__pycache__")
