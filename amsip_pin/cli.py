@@ -62,6 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="the benchmarks of benchmarks/")
     p.add_argument("--json", default=None, help="write results as JSON")
     p.add_argument("--quick", action="store_true", help="fewer repeats")
+    p.add_argument("--only", nargs="+", default=None, help="run only these benchmarks")
 
     p = sub.add_parser("demo", help="print AMSI/AMSIP of a robot along a few configurations")
     p.add_argument("--robot", default="pa10")
@@ -167,7 +168,8 @@ def _bench(args) -> int:
     spec = importlib.util.spec_from_file_location("amsip_pin_benchmarks", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    argv = (["--json", args.json] if args.json else []) + (["--quick"] if args.quick else [])
+    argv = (["--json", args.json] if args.json else []) + (["--quick"] if args.quick else []) \
+        + (["--only", *args.only] if args.only else [])
     return int(module.main(argv) or 0)
 
 

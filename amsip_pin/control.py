@@ -11,16 +11,29 @@ evaluated with the *measured* joint angles. The laws differ in the redundant ter
 
 `K_p = 0` reproduces the paper's literal eq (7). `S` is the diagonal mask of the redundant
 joints used (eq 8).
+
+Stability of the predictive law. The prediction q^ is built from the measured angles, which
+the law itself moves: with l held over a step, each null-space mode follows the linear
+recursion x_{k+1} = x_k + h K_v (q~ - sum_j C_j x_{k-j}), C_j = sum_i k_i c_ij the
+weighted coefficients of eqs (14)/(15). Its characteristic polynomial
+z^3 - z^2 + h K_v (C_0 z^2 + C_1 z + C_2) must have all roots inside the unit circle. For
+order 1 this needs K_v < 1 / sum_i k_i i t~ (1.6 /s at t~ = 0.3 s, p = 3); for the paper's
+order 2 the a^2/2 terms allow only K_v of a few hundredths (0.068 /s at t~ = 0.3 s,
+h = 0.03 s). `predictive_loop_radius` computes the spectral radius and `stable_gain` the
+K_v that minimises it; `simulate` uses that gain by default for the predictive law and
+rejects a K_v that makes the loop unstable (unless `allow_unstable=True`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
 from .exceptions import SettingError
 from .manipulability import damped_pinv
+from .prediction import prediction_coefficients
 
 CONTROLLERS = ("none", "multi-preview", "predictive", "gradient")
 #: Controllers that need the 1-step GA's imaginary manipulators.
@@ -82,3 +95,52 @@ def joint_velocity(J_hand, r_hand, r_d, rdot_d, l, K_p: float, mask) -> np.ndarr
     task = J_pinv @ (rdot_d + K_p * (r_d - r_hand))
     Sl = np.asarray(mask) * l
     return task + Sl - J_pinv @ (J_hand @ Sl)
+
+
+def predictive_loop_radius(order: int, h_s: float, preview_s: float, weights, K_v: float,
+                           form: str = "paper") -> float:
+    """Spectral radius of the linearised predictive null-space loop (module docstring)."""
+    k = np.asarray(weights, float) / np.sum(weights)
+    a = np.arange(1, k.size + 1) * preview_s / h_s
+    C = k @ prediction_coefficients(order, a, form)                 # (3,)
+    g = h_s * K_v
+    return float(np.max(np.abs(np.roots([1.0, g * C[0] - 1.0, g * C[1], g * C[2]]))))
+
+
+def stable_gain(order: int, h_s: float, preview_s: float, weights, form: str = "paper",
+                K_max: float = 2.0) -> float:
+    """The K_v in (0, K_max] that minimises `predictive_loop_radius` (fastest stable decay)."""
+    return _stable_gain(order, float(h_s), float(preview_s),
+                        tuple(float(w) for w in np.ravel(weights)), form, float(K_max))
+
+
+@lru_cache(maxsize=256)
+def _stable_gain(order, h_s, preview_s, weights, form, K_max) -> float:
+    grid = np.geomspace(1e-4, K_max, 400)
+    radii = [predictive_loop_radius(order, h_s, preview_s, weights, K, form) for K in grid]
+    i = int(np.argmin(radii))
+    lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+    for _ in range(40):  # golden-section refinement of the bracket
+        m1, m2 = lo + 0.382 * (hi - lo), lo + 0.618 * (hi - lo)
+        if predictive_loop_radius(order, h_s, preview_s, weights, m1, form) < \
+                predictive_loop_radius(order, h_s, preview_s, weights, m2, form):
+            hi = m2
+        else:
+            lo = m1
+    return float(0.5 * (lo + hi))
+
+
+def stable_gain_limit(order: int, h_s: float, preview_s: float, weights,
+                      form: str = "paper") -> float:
+    """The largest K_v for which the predictive loop is stable (bisection above `stable_gain`)."""
+    lo = stable_gain(order, h_s, preview_s, weights, form, K_max=2.0 / h_s)
+    if predictive_loop_radius(order, h_s, preview_s, weights, lo, form) >= 1.0:
+        return 0.0
+    hi = 2.0 / h_s
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if predictive_loop_radius(order, h_s, preview_s, weights, mid, form) < 1.0:
+            lo = mid
+        else:
+            hi = mid
+    return float(lo)

@@ -26,7 +26,15 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from .control import CONTROLLERS, USES_GA, ControlLaw, joint_velocity
+from .control import (
+    CONTROLLERS,
+    USES_GA,
+    ControlLaw,
+    joint_velocity,
+    predictive_loop_radius,
+    stable_gain,
+    stable_gain_limit,
+)
 from .exceptions import SettingError, UnreachablePathError
 from .manipulability import damped_pinv, shape_indices_from
 from .prediction import ORDERS, Predictor
@@ -138,12 +146,13 @@ def solve_ik(robot: Robot, target, q_seed, iters: int = 200, tol_m: float = 1e-1
 
 def _straight(speed_m_s=0.05, back_and_forth=False, duration_s=None, **kw):
     robot = load_robot("pa10")
-    # the workpiece: a box in front of the robot; the hand runs 2 cm above its top, along its
-    # near edge, so that the plain pseudo-inverse ("none") brings the wrist segment within
-    # 2 cm of it; a sphere (a fixture) sits near the elbow's way.
+    # The workpiece (target object) is a box in front of the robot; the hand (a tool 0.10 m
+    # above the surface) runs along its near top edge. A spherical fixture hangs where the
+    # elbow passes: the plain pseudo-inverse ("none") brings the upper arm 11 mm and the
+    # forearm 19 mm from it, so avoidance matters.
     workpiece = Box(center=(0.55, 0.0, 0.20), size=(0.30, 0.90, 0.40))
-    scene = Scene([workpiece, Sphere(center=(0.25, 0.05, 0.85), radius=0.05)], rho=0.10)
-    start, end = np.array([0.40, -0.30, 0.42]), np.array([0.40, 0.30, 0.42])
+    scene = Scene([workpiece, Sphere(center=(0.12, 0.10, 0.86), radius=0.06)], rho=0.10)
+    start, end = np.array([0.40, -0.30, 0.50]), np.array([0.40, 0.30, 0.50])
     T = float(np.linalg.norm(end - start) / speed_m_s)
     path = LinePath(tuple(start), tuple(end), T, "back-and-forth" if back_and_forth else "once")
     q_seed = np.array([-0.6, 0.9, 0.0, 1.0, 0.0, 1.4, 0.0])
@@ -267,7 +276,8 @@ def simulate(sc: Scenario | str, controller: str = "predictive", order: int = 2,
              preview_s: float = 0.3, n_preview: int = 3, h_s: float = 0.03,
              noise_std: float = 0.0, seed: int = 0, *, duration_s: float | None = None,
              prediction_form: str = "paper",
-             K_v: float = 2.0, K_p: float = 10.0, weights=None, mask=None,
+             K_v: float | None = None, K_p: float = 10.0, weights=None, mask=None,
+             allow_unstable: bool = False,
              population: int = 64, gradient_gain: float = 50.0, ga_options: dict | None = None,
              callback: Callable[[StepFrame], None] | None = None,
              progress: Callable[[int, int], None] | None = None) -> Run:
@@ -285,7 +295,11 @@ def simulate(sc: Scenario | str, controller: str = "predictive", order: int = 2,
         noise_std: sigma [rad] of the white Gaussian noise on each measured joint angle (>= 0).
         seed: Seed of the noise and of the GA.
         duration_s: Simulated time [s] (> 0; default: the scenario's).
-        K_v: Null-space gain [1/s]. K_p: hand feedback gain [1/s] (0 = paper's eq 7).
+        K_v: Null-space gain [1/s]. Default: 2.0 for multi-preview; for predictive the gain
+            that makes its linearised discrete loop decay fastest (`control.stable_gain`).
+            A K_v that makes the predictive loop unstable is rejected.
+        K_p: Hand feedback gain [1/s] (0 = the paper's literal eq 7).
+        allow_unstable: Accept an unstable predictive K_v (to study the instability).
         weights: Preview weights k_i (default uniform; normalised to sum 1).
         mask: Redundant-joint mask S (default all joints).
         population: GA population per preview point.
@@ -316,11 +330,24 @@ def simulate(sc: Scenario | str, controller: str = "predictive", order: int = 2,
     duration = sc.duration_s if duration_s is None else _check_positive(
         "duration_s", duration_s, "[s]")
     robot, n = sc.robot, sc.robot.nq
-    law = ControlLaw(controller, K_p=K_p, K_v=K_v,
-                     weights=np.full(n_preview, 1.0 / n_preview) if weights is None else weights,
-                     mask=np.ones(n) if mask is None else mask, gradient_gain=gradient_gain)
-    if len(law.weights) != n_preview:
+    weights = np.full(n_preview, 1.0 / n_preview) if weights is None else weights
+    if np.ndim(weights) != 1 or len(weights) != n_preview:
         raise SettingError("weights", weights, f"{n_preview} weights (one per preview point)")
+    if K_v is None:
+        K_v = 2.0
+        if controller == "predictive":
+            K_v = stable_gain(order, h_s, preview_s, weights, prediction_form)
+    law = ControlLaw(controller, K_p=K_p, K_v=K_v, weights=weights,
+                     mask=np.ones(n) if mask is None else mask, gradient_gain=gradient_gain)
+    if controller == "predictive" and not allow_unstable:
+        radius = predictive_loop_radius(order, h_s, preview_s, law.weights, K_v,
+                                        prediction_form)
+        if radius >= 1.0:
+            limit = stable_gain_limit(order, h_s, preview_s, law.weights, prediction_form)
+            raise SettingError(
+                "K_v", K_v, f"0 <= K_v < {limit:.4g} /s: with order {order}, h_s = {h_s}, "
+                f"preview_s = {preview_s} the predictive loop's spectral radius is "
+                f"{radius:.3g} >= 1 (unstable; allow_unstable=True to run it anyway)")
     if len(law.mask) != n:
         raise SettingError("mask", mask, f"{n} entries (one per joint)")
     predictor = Predictor(order, h_s, preview_s, n_preview, form=prediction_form)

@@ -198,6 +198,81 @@ def bench_peak_memory(quick: bool) -> dict:
     return out
 
 
+@benchmark("control_period")
+def bench_control_period(quick: bool) -> dict:
+    """One control period on PA10 `straight`: 3 preview populations x 64 (one GA generation
+    each), prediction, control law, one RK4 step. Per-step time = difference of a long and a
+    short run (so set-up is excluded), median over repeats; real-time factor = h / period."""
+    import amsip_pin as ap
+
+    sc = ap.scenario("straight")
+    h = 0.03
+    long_s, short_s = (3.0, 0.3) if quick else (12.0, 0.6)
+    steps = int(round(long_s / h)) - int(round(short_s / h))
+    repeats = 3 if quick else 7
+    rows = []
+    for label, kw in (("predictive-2", dict(controller="predictive", order=2)),
+                      ("predictive-1", dict(controller="predictive", order=1)),
+                      ("multi-preview", dict(controller="multi-preview")),
+                      ("none", dict(controller="none"))):
+        ap.simulate(sc, duration_s=short_s, **kw)        # warm-up (numba, caches)
+        per_step = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            ap.simulate(sc, duration_s=long_s, **kw)
+            t1 = time.perf_counter()
+            ap.simulate(sc, duration_s=short_s, **kw)
+            t2 = time.perf_counter()
+            per_step.append(((t1 - t0) - (t2 - t1)) / steps)
+        med = float(np.median(per_step))
+        rows.append({"controller": label, "median_ms": med * 1e3,
+                     "min_ms": float(np.min(per_step)) * 1e3, "realtime_factor": h / med})
+    pred = rows[0]
+    return {"h_s": h, "rows": rows, "target_ms": 1.0,
+            "meets_target": pred["median_ms"] <= 1.0}
+
+
+def _tree_rss_mb(pid: int) -> float:
+    """Resident memory [MB] of a process and all its descendants (Linux /proc)."""
+    total, stack = 0.0, [pid]
+    while stack:
+        p = stack.pop()
+        try:
+            with open(f"/proc/{p}/status") as f:
+                for line in f:
+                    if line.startswith("VmRSS:"):
+                        total += float(line.split()[1]) / 1024.0
+            for task in os.listdir(f"/proc/{p}/task"):
+                with open(f"/proc/{p}/task/{task}/children") as f:
+                    stack += [int(c) for c in f.read().split()]
+        except (FileNotFoundError, ProcessLookupError, PermissionError):
+            continue
+    return total
+
+
+@benchmark("reproduce")
+def bench_reproduce(quick: bool) -> dict:
+    """Wall time and peak memory (sum over its processes) of `amsip-pin reproduce`."""
+    if quick:
+        return {"skipped": "use the full benchmark (no --quick) to time reproduce"}
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        proc = subprocess.Popen([sys.executable, "-m", "amsip_pin.cli", "reproduce", "--out",
+                                 tmp, "--no-progress"], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        peak = 0.0
+        while proc.poll() is None:
+            peak = max(peak, _tree_rss_mb(proc.pid))
+            time.sleep(0.1)
+        wall = time.perf_counter() - t0
+        out, err = proc.communicate()
+        n_png = len([f for f in os.listdir(tmp) if f.endswith(".png")])
+    if proc.returncode != 0:
+        return {"error": err.strip()[-800:]}
+    return {"wall_s": wall, "peak_rss_MB": peak, "figures": n_png, "target_wall_s": 60,
+            "target_MB": 500, "meets_target": wall <= 60 and peak <= 500}
+
+
 # ----- reporting ---------------------------------------------------------------------------------
 
 
@@ -232,8 +307,22 @@ def print_report(results: dict) -> None:
                       f"RSS peak increase {v['rss_peak_increase_MB']:.1f} MB "
                       f"(input {v['input_MB']:.1f} MB)")
         print(f"  target <= 200 MB: {m['meets_target']}")
+    c = results.get("control_period")
+    if c:
+        print(f"\nControl period on PA10 straight (h = {c['h_s']} s; GA 3 x 64, prediction, "
+              "law, RK4)")
+        for row in c["rows"]:
+            print(f"  {row['controller']:>14}: median {row['median_ms']:.3f} ms "
+                  f"(min {row['min_ms']:.3f}), {row['realtime_factor']:.0f}x real time")
+        print(f"  target <= 1 ms median (predictive): {c['meets_target']}")
+    rp = results.get("reproduce")
+    if rp and "wall_s" in rp:
+        print(f"\nreproduce: {rp['wall_s']:.1f} s wall, peak {rp['peak_rss_MB']:.0f} MB "
+              f"(all processes), {rp['figures']} figures; target <= 60 s and <= 500 MB: "
+              f"{rp['meets_target']}")
     for name, res in results.items():
-        if name not in ("amsip_throughput", "ga_generation", "peak_memory", "_meta"):
+        if name not in ("amsip_throughput", "ga_generation", "peak_memory", "control_period",
+                        "reproduce", "_meta"):
             print(f"\n{name}: {json.dumps(res, indent=1)}")
 
 
