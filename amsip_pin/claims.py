@@ -45,6 +45,13 @@ def _paper(order, preview_s=0.3, h_s=H_S, noise_std=0.0, seed=0) -> dict:
                 noise_std=noise_std, seed=seed)
 
 
+def _order2_gain(preview_s: float, h_s: float = H_S) -> float:
+    """The default (fastest stable) K_v of the order-2 predictive law."""
+    from .control import stable_gain
+
+    return stable_gain(2, h_s, preview_s, np.full(3, 1 / 3))
+
+
 def _table_settings(extra: dict, noise: float, seed: int) -> dict:
     s = _paper(extra.get("order", 2), noise_std=noise, seed=seed)
     s.update(extra)
@@ -56,6 +63,8 @@ def run_specs() -> list[tuple[str, dict]]:
     specs = [("planar", {"controller": "multi-preview"}), ("planar", {"controller": "none"})]
     specs += [("straight", _paper(o, p, seed=s)) for s in CLAIM_SEEDS for o in (1, 2)
               for p in PREVIEWS_S]
+    specs += [("straight", {**_paper(1, p, seed=s), "K_v": _order2_gain(p)})
+              for s in CLAIM_SEEDS for p in PREVIEWS_S]
     specs += [("straight", _paper(o, NOISE_PREVIEW_S, h, NOISE_STD)) for o in (1, 2)
               for h in NOISE_HS]
     specs += [("straight", _table_settings(extra, noise, seed)) for _, extra in TABLE_CONTROLLERS
@@ -147,22 +156,38 @@ def evaluate_claims(cache: RunCache) -> Summary:
         "verdict": "reproduced" if all(better) else ("partly reproduced" if any(better)
                                                      else "not reproduced")})
     # claim 2 ---------------------------------------------------------------------------------
-    rows, wins, losses = [], 0, 0
+    rows, wins, losses, same_gain_wins, same_gain_gap = [], 0, 0, 0, 0.0
     for p in PREVIEWS_S:
-        m = {o: [cache.get("straight", **_paper(o, p, seed=s)).amsip.mean() for s in CLAIM_SEEDS]
-             for o in (1, 2)}
+        runs = {o: [cache.get("straight", **_paper(o, p, seed=s)) for s in CLAIM_SEEDS]
+                for o in (1, 2)}
+        m = {o: [r.amsip.mean() for r in runs[o]] for o in (1, 2)}
+        same = [cache.get("straight", **{**_paper(1, p, seed=s), "K_v": _order2_gain(p)})
+                .amsip.mean() for s in CLAIM_SEEDS]
         d = np.array(m[2]) - np.array(m[1])
         se = d.std(ddof=1) / np.sqrt(d.size)
-        rows.append({"preview_s": p, "order1_mean_amsip": _mean_std(m[1]),
-                     "order2_mean_amsip": _mean_std(m[2]),
-                     "difference_2_minus_1": float(d.mean()), "difference_std_error": float(se)})
+        rows.append({"preview_s": p, "K_v_order1": runs[1][0].settings["K_v"],
+                     "K_v_order2": runs[2][0].settings["K_v"],
+                     "order1_mean_amsip": _mean_std(m[1]), "order2_mean_amsip": _mean_std(m[2]),
+                     "difference_2_minus_1": float(d.mean()), "difference_std_error": float(se),
+                     "order1_at_order2_gain_mean_amsip": _mean_std(same)})
         wins += d.mean() > se
         losses += d.mean() <= 0
+        same_gain_wins += np.mean(m[2]) > np.mean(same)
+        same_gain_gap = max(same_gain_gap, abs(np.mean(m[2]) / np.mean(same) - 1.0))
     claims.append({
         "id": 2, "claim": "Order 2 keeps a higher average AMSIP than order 1 (Figs 14-16).",
         "rule": f"mean AMSIP over the run, {len(CLAIM_SEEDS)} seeds; order 2 higher by more "
                 "than the standard error for every t~",
         "numbers": rows,
+        "explanation": "Each order runs at its default K_v, the gain that makes its discrete "
+                       "predictive loop decay fastest (amsip_pin.control.stable_gain). Eq (15) "
+                       "feeds back a^2/2-weighted second differences of the measured angles, so "
+                       "the order-2 loop is stable only for K_v of a few hundredths; order 1 "
+                       "allows ~1/(mean i t~). Any larger order-2 gain diverges (simulate "
+                       "rejects it). At the same (order-2) gain (last column) order 2 is "
+                       f"higher for {same_gain_wins} of {len(PREVIEWS_S)} preview times and "
+                       f"the two differ by at most {100 * same_gain_gap:.1f} %: what separates "
+                       "the orders is the admissible gain, not the prediction.",
         "verdict": "reproduced" if wins == len(PREVIEWS_S) else
                    ("not reproduced" if losses == len(PREVIEWS_S) else "partly reproduced")})
     # claim 3 and the noise gain table -----------------------------------------------------
@@ -212,9 +237,10 @@ def evaluate_claims(cache: RunCache) -> Summary:
         "numbers": rows4,
         "explanation": "The analytic noise gains differ by a factor of "
                        f"{noise_gain(2, 10.0) / noise_gain(1, 10.0):.1f} at h = 0.03 s "
-                       "(a = 10): the second-order term amplifies the measurement noise as "
-                       "a^2/2. Where the AMSIP ratio is near 1, the null-space term saturates "
-                       "the effect of both noisy predictions on the arm alike.",
+                       "(a = 10; measured ratios in the first column): the second-order term "
+                       "amplifies the measurement noise as a^2/2, so the two predictions are "
+                       "far from alike under noise. The AMSIP ratio also reflects the smaller "
+                       "admissible gain of order 2 (claim 2).",
         "verdict": "reproduced" if all(close) else ("partly reproduced" if any(close)
                                                     else "not reproduced")})
     # controller table ----------------------------------------------------------------------

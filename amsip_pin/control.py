@@ -17,10 +17,11 @@ the law itself moves: with l held over a step, each null-space mode follows the 
 recursion x_{k+1} = x_k + h K_v (q~ - sum_j C_j x_{k-j}), C_j = sum_i k_i c_ij the
 weighted coefficients of eqs (14)/(15). Its characteristic polynomial
 z^3 - z^2 + h K_v (C_0 z^2 + C_1 z + C_2) must have all roots inside the unit circle. For
-order 1 this needs K_v < 1 / sum_i k_i i t~ (1.6 /s at t~ = 0.3 s, p = 3); for the paper's
-order 2 the a^2/2 terms allow only K_v of a few hundredths (0.068 /s at t~ = 0.3 s,
-h = 0.03 s). `predictive_loop_radius` computes the spectral radius and `stable_gain` the
-K_v that minimises it; `simulate` uses that gain by default for the predictive law and
+order 1 (Jury) this needs K_v < min(1 / T, 2 / (h + 2 T)), T = sum_i k_i i t~ (1.63 /s at
+t~ = 0.3 s, h = 0.03 s, p = 3); for the paper's order 2 the a^2/2 terms allow only K_v of a
+few hundredths (0.068 /s at t~ = 0.3 s, h = 0.03 s). `predictive_loop_radius` computes the
+spectral radius and `stable_gain` the K_v that minimises it; `simulate` uses that gain by
+default for the predictive law and
 rejects a K_v that makes the loop unstable (unless `allow_unstable=True`).
 """
 

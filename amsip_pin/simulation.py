@@ -262,6 +262,26 @@ class _HandKinematics:
         return J, self.data.oMf[self.fid].translation[self.ax]
 
 
+#: GA settings of the on-line (1-step) use, over `OneStepGA`'s defaults. Random immigrants
+#: help the offline `solve` escape local peaks, but on-line they make the best individual jump
+#: to distant self-motion branches that the null-space law cannot reach (measured on
+#: `straight`: multi-preview mean AMSIP 0.0027 with 2 immigrants, 0.0325 without).
+ONLINE_GA_OPTIONS = {"immigrants": 0}
+
+
+def default_mask(robot: Robot, samples: int = 50, seed: int = 7) -> np.ndarray:
+    """Mask S of eq (8): every joint that moves the hand or a link point.
+
+    A joint whose Jacobian columns vanish for the hand and every link point at all sampled
+    configurations (the PA10's last roll W2, on whose axis the hand lies) changes nothing
+    the task or AMSIP sees; the GA leaves it random, so it is excluded from l(t).
+    """
+    kin = robot.kinematics(robot.random_q(np.random.default_rng(seed), samples))
+    cols = np.concatenate([np.abs(kin.J_hand), np.abs(kin.J_links).reshape(
+        samples, -1, robot.nq)], axis=1).max(axis=(0, 1))
+    return (cols > 1e-9).astype(float)
+
+
 def _check_positive(name: str, v, unit: str) -> float:
     try:
         v = float(v)
@@ -301,10 +321,11 @@ def simulate(sc: Scenario | str, controller: str = "predictive", order: int = 2,
         K_p: Hand feedback gain [1/s] (0 = the paper's literal eq 7).
         allow_unstable: Accept an unstable predictive K_v (to study the instability).
         weights: Preview weights k_i (default uniform; normalised to sum 1).
-        mask: Redundant-joint mask S (default all joints).
+        mask: Redundant-joint mask S (default: `default_mask`, every joint that moves the
+            hand or a link point).
         population: GA population per preview point.
         gradient_gain: k_g of the gradient baseline.
-        ga_options: Extra keyword arguments of `OneStepGA`.
+        ga_options: Keyword arguments of `OneStepGA`, over ONLINE_GA_OPTIONS.
         callback: Called with a `StepFrame` each control step (live viewers).
         progress: Called with (k, total steps) each step.
 
@@ -338,7 +359,8 @@ def simulate(sc: Scenario | str, controller: str = "predictive", order: int = 2,
         if controller == "predictive":
             K_v = stable_gain(order, h_s, preview_s, weights, prediction_form)
     law = ControlLaw(controller, K_p=K_p, K_v=K_v, weights=weights,
-                     mask=np.ones(n) if mask is None else mask, gradient_gain=gradient_gain)
+                     mask=default_mask(robot) if mask is None else mask,
+                     gradient_gain=gradient_gain)
     if controller == "predictive" and not allow_unstable:
         radius = predictive_loop_radius(order, h_s, preview_s, law.weights, K_v,
                                         prediction_form)
@@ -360,7 +382,8 @@ def simulate(sc: Scenario | str, controller: str = "predictive", order: int = 2,
         from .ga import OneStepGA
 
         ga = OneStepGA(robot, sc.scene, n_preview=n_preview, population=population,
-                       seed=int(rng.integers(2**63 - 1)), q0=sc.q0, **(ga_options or {}))
+                       seed=int(rng.integers(2**63 - 1)), q0=sc.q0,
+                       **{**ONLINE_GA_OPTIONS, **(ga_options or {})})
     grad_fn = _amsip_gradient(robot, sc.scene) if controller == "gradient" else None
     hand = _HandKinematics(robot)
 
