@@ -179,12 +179,14 @@ def evaluate_claims(cache: RunCache) -> Summary:
         "rule": f"mean AMSIP over the run, {len(CLAIM_SEEDS)} seeds; order 2 higher by more "
                 "than the standard error for every t~",
         "numbers": rows,
-        "explanation": "Each order runs at its default K_v, the gain that makes its discrete "
-                       "predictive loop decay fastest (amsip_pin.control.stable_gain). Eq (15) "
+        "explanation": "Each order runs at its default K_v, the largest gain whose discrete "
+                       "predictive loop is stable without ringing (amsip_pin.control."
+                       "stable_gain). Eq (15) "
                        "feeds back a^2/2-weighted second differences of the measured angles, so "
                        "the order-2 loop is stable only for K_v of a few hundredths; order 1 "
-                       "allows ~1/(mean i t~). Any larger order-2 gain diverges (simulate "
-                       "rejects it). At the same (order-2) gain (last column) order 2 is "
+                       "allows ~1/(mean i t~). An order-2 gain above its stability limit "
+                       "diverges (simulate rejects it). At the same (order-2) gain (last "
+                       "column) order 2 is "
                        f"higher for {same_gain_wins} of {len(PREVIEWS_S)} preview times and "
                        f"the two differ by at most {100 * same_gain_gap:.1f} %: what separates "
                        "the orders is the admissible gain, not the prediction.",

@@ -20,9 +20,11 @@ z^3 - z^2 + h K_v (C_0 z^2 + C_1 z + C_2) must have all roots inside the unit ci
 order 1 (Jury) this needs K_v < min(1 / T, 2 / (h + 2 T)), T = sum_i k_i i t~ (1.63 /s at
 t~ = 0.3 s, h = 0.03 s, p = 3); for the paper's order 2 the a^2/2 terms allow only K_v of a
 few hundredths (0.068 /s at t~ = 0.3 s, h = 0.03 s). `predictive_loop_radius` computes the
-spectral radius and `stable_gain` the K_v that minimises it; `simulate` uses that gain by
-default for the predictive law and
-rejects a K_v that makes the loop unstable (unless `allow_unstable=True`).
+spectral radius; `stable_gain` the largest K_v that keeps the loop stable without ringing
+(oscillating poles <= RINGING_MAX; the gain of the smallest spectral radius puts a pole
+near -1, and the arm rings at the sampling rate). `simulate` uses that gain by default for
+the predictive law and rejects a K_v that makes the loop unstable (unless
+`allow_unstable=True`).
 """
 
 from __future__ import annotations
@@ -98,37 +100,61 @@ def joint_velocity(J_hand, r_hand, r_d, rdot_d, l, K_p: float, mask) -> np.ndarr
     return task + Sl - J_pinv @ (J_hand @ Sl)
 
 
-def predictive_loop_radius(order: int, h_s: float, preview_s: float, weights, K_v: float,
-                           form: str = "paper") -> float:
-    """Spectral radius of the linearised predictive null-space loop (module docstring)."""
+#: Largest magnitude allowed for the loop's oscillating (negative or complex) poles in the
+#: default gain: above it the arm visibly rings at the sampling rate.
+RINGING_MAX = 0.5
+
+
+def predictive_loop_poles(order: int, h_s: float, preview_s: float, weights, K_v: float,
+                          form: str = "paper") -> np.ndarray:
+    """Poles of the linearised predictive null-space loop (module docstring)."""
     k = np.asarray(weights, float) / np.sum(weights)
     a = np.arange(1, k.size + 1) * preview_s / h_s
     C = k @ prediction_coefficients(order, a, form)                 # (3,)
     g = h_s * K_v
-    return float(np.max(np.abs(np.roots([1.0, g * C[0] - 1.0, g * C[1], g * C[2]]))))
+    return np.roots([1.0, g * C[0] - 1.0, g * C[1], g * C[2]])
+
+
+def predictive_loop_radius(order: int, h_s: float, preview_s: float, weights, K_v: float,
+                           form: str = "paper") -> float:
+    """Spectral radius of the linearised predictive null-space loop (< 1: stable)."""
+    return float(np.max(np.abs(predictive_loop_poles(order, h_s, preview_s, weights, K_v,
+                                                     form))))
+
+
+def _ringing(poles: np.ndarray) -> float:
+    oscillating = (np.abs(poles.imag) > 1e-12) | (poles.real <= 0)
+    oscillating &= np.abs(poles) > 1e-12
+    return float(np.max(np.abs(poles[oscillating]), initial=0.0))
 
 
 def stable_gain(order: int, h_s: float, preview_s: float, weights, form: str = "paper",
                 K_max: float = 2.0) -> float:
-    """The K_v in (0, K_max] that minimises `predictive_loop_radius` (fastest stable decay)."""
+    """Default K_v of the predictive law: the largest gain in (0, K_max] whose loop is stable
+    and rings little (every negative or complex pole of magnitude <= RINGING_MAX), i.e. the
+    fastest smooth convergence toward the imaginary manipulator."""
     return _stable_gain(order, float(h_s), float(preview_s),
                         tuple(float(w) for w in np.ravel(weights)), form, float(K_max))
 
 
 @lru_cache(maxsize=256)
 def _stable_gain(order, h_s, preview_s, weights, form, K_max) -> float:
-    grid = np.geomspace(1e-4, K_max, 400)
-    radii = [predictive_loop_radius(order, h_s, preview_s, weights, K, form) for K in grid]
-    i = int(np.argmin(radii))
-    lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
-    for _ in range(40):  # golden-section refinement of the bracket
-        m1, m2 = lo + 0.382 * (hi - lo), lo + 0.618 * (hi - lo)
-        if predictive_loop_radius(order, h_s, preview_s, weights, m1, form) < \
-                predictive_loop_radius(order, h_s, preview_s, weights, m2, form):
-            hi = m2
-        else:
-            lo = m1
-    return float(0.5 * (lo + hi))
+    def ok(K):
+        poles = predictive_loop_poles(order, h_s, preview_s, weights, K, form)
+        return np.max(np.abs(poles)) < 1.0 and _ringing(poles) <= RINGING_MAX
+
+    grid = np.geomspace(1e-5, K_max, 300)
+    good = [K for K in grid if ok(K)]
+    if not good:
+        return float(grid[0])
+    lo = good[-1]
+    if lo == grid[-1]:
+        return float(lo)
+    hi = grid[np.searchsorted(grid, lo) + 1]
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return float(lo)
 
 
 def stable_gain_limit(order: int, h_s: float, preview_s: float, weights,

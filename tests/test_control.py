@@ -5,7 +5,9 @@ import pytest
 
 import amsip_pin as ap
 from amsip_pin.control import (
+    RINGING_MAX,
     ControlLaw,
+    predictive_loop_poles,
     predictive_loop_radius,
     stable_gain,
     stable_gain_limit,
@@ -40,6 +42,10 @@ def test_stable_gain_is_stable_and_the_limit_is_sharp():
     for order, preview in [(1, 0.3), (1, 0.9), (2, 0.3), (2, 0.6)]:
         K = stable_gain(order, 0.03, preview, [1, 1, 1])
         assert predictive_loop_radius(order, 0.03, preview, [1, 1, 1], K) < 1
+        poles = predictive_loop_poles(order, 0.03, preview, [1, 1, 1], K)
+        ringing = np.abs(poles[(poles.real <= 0) | (np.abs(poles.imag) > 1e-12)])
+        assert ringing.max() <= RINGING_MAX + 1e-9
+        assert ringing.max() > 0.49   # the largest such gain: at the ringing bound
         lim = stable_gain_limit(order, 0.03, preview, [1, 1, 1])
         assert lim >= K
         assert predictive_loop_radius(order, 0.03, preview, [1, 1, 1], lim * 0.999) < 1
