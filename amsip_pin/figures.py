@@ -89,22 +89,35 @@ def _save(fig, out_dir: Path, number: int) -> Path:
 # ----- link-1 angle: actual vs predicted (figs 8-13, 17-22) -----------------------------------
 
 
-def plot_link1(run: Run, title: str, ax=None, joint: int = 0):
-    """Actual angle of joint 1 and the predictions, each drawn at the time it predicts."""
+def plot_link1(run: Run, title: str, ax=None, joint: int = 0, preview_points=None):
+    """Actual angle of joint 1 and the predictions, each drawn at the time it predicts.
+
+    `preview_points`: indices i - 1 of the predictions to draw (default: all; with noise
+    only the first, whose spread is the paper's subject, and the y range is clipped to the
+    0.5-99.5 % percentiles so the actual angle stays readable).
+    """
     own = ax is None
     if own:
         fig, ax = plt.subplots(figsize=(7, 3.8))
     s = run.settings
     ax.plot(run.t, np.degrees(run.q[:, joint]), "k-", lw=2, label="actual $q_1(t)$")
     colors = ["tab:red", "tab:orange", "tab:olive"]
-    for i in range(run.q_pred.shape[1]):
+    noisy = s["noise_std"] > 0
+    if preview_points is None:
+        preview_points = (0,) if noisy else range(run.q_pred.shape[1])
+    for i in preview_points:
         lead = (i + 1) * s["preview_s"]
         ax.plot(run.t + lead, np.degrees(run.q_pred[:, i, joint]), "-", lw=1.0,
                 color=colors[i % 3], alpha=0.9 if i == 0 else 0.5,
                 label=rf"predicted $\hat q_1(t)$, made {lead:.2f} s earlier")
-    if s["noise_std"] > 0:
+    if noisy:
         ax.plot(run.t, np.degrees(run.q_meas[:, joint]), ".", ms=2, color="grey",
                 label="measured (noisy)")
+        shown = np.degrees(np.concatenate([run.q_pred[:, i, joint] for i in preview_points]
+                                          + [run.q[:, joint]]))
+        lo, hi = np.percentile(shown, [0.5, 99.5])
+        pad = 0.05 * (hi - lo)
+        ax.set_ylim(lo - pad, hi + pad)
     ax.set_xlim(0, run.t[-1])
     ax.set_xlabel("time [s]")
     ax.set_ylabel("link 1 angle [deg]")
@@ -122,8 +135,9 @@ def _link1_figure(number: int, order: int, preview_s: float, h_s: float, noise_s
         run = paper_run(cache, order, preview_s, h_s, noise_std)
         noise = f", noise $\\sigma$ = {noise_std} rad" if noise_std else ""
         name = "first" if order == 1 else "second"
-        fig = plot_link1(run, f"Fig. {number}: actual and predictive angle of link 1, {name} "
-                              f"order ($\\tilde t$ = {preview_s} s, h = {h_s} s{noise})")
+        fig = plot_link1(run, f"Fig. {number}: link-1 angle, actual and predicted, {name} "
+                              f"order\n($\\tilde t$ = {preview_s} s, h = {h_s} s{noise}, "
+                              f"K_v = {run.settings['K_v']:.3g} /s)")
         return _save(fig, out_dir, number)
 
     make.__doc__ = (f"Fig. {number}: link-1 angle, order {order}, preview {preview_s} s, "
