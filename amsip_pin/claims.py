@@ -26,7 +26,16 @@ from pathlib import Path
 
 import numpy as np
 
-from .figures import FIGURES, H_S, NOISE_HS, NOISE_PREVIEW_S, NOISE_STD, PREVIEWS_S, RunCache
+from .figures import (
+    FIGURES,
+    H_S,
+    NOISE_HS,
+    NOISE_PREVIEW_S,
+    NOISE_STD,
+    PREVIEWS_S,
+    RunCache,
+    make_figure,
+)
 from .prediction import Predictor, noise_gain
 from .results import Run, atomic_write_text, versions
 
@@ -313,8 +322,13 @@ def summary_markdown(summary: Summary) -> str:
     return "\n".join(lines) + "\n"
 
 
-def reproduce(out_dir: str | Path = "results", progress: bool = True, jobs: int = 1) -> Summary:
-    """Make every figure and the claims summary in `out_dir`; returns the `Summary`."""
+def reproduce(out_dir: str | Path = "results", progress: bool = True, jobs: int = 1,
+              browser: bool = False) -> Summary:
+    """Make every figure and the claims summary in `out_dir`; returns the `Summary`.
+
+    `browser`: render figure 7 as the MeshCat view in headless Chromium (needs ~600 MB more
+    memory while it runs); by default it is a matplotlib view plus the HTML replay.
+    """
     from tqdm import tqdm
 
     t0 = time.perf_counter()
@@ -326,9 +340,9 @@ def reproduce(out_dir: str | Path = "results", progress: bool = True, jobs: int 
                disable=not progress)
     cache.prefill(specs, jobs=jobs, on_done=lambda: bar.update(1))
     figures = []
-    for number, make in FIGURES.items():
+    for number in FIGURES:
         bar.set_postfix_str(f"fig{number:02d}")
-        figures.append(make(cache, out).name)
+        figures.append(make_figure(number, out, cache, browser=browser).name)
         bar.update(1)
     bar.close()
     summary = evaluate_claims(cache)

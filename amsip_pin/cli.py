@@ -40,6 +40,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="results", help="output folder (default: results)")
     p.add_argument("--jobs", type=int, default=2, help="simulation processes (default: 2)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--meshcat-png", action="store_true",
+                   help="figure 7 as the MeshCat view in headless Chromium (~600 MB more)")
 
     p = sub.add_parser("figure", help="one paper figure as PNG")
     p.add_argument("number", type=int, help="4, 6, 7, 8 ... 22")
@@ -72,7 +74,8 @@ def build_parser() -> argparse.ArgumentParser:
 def _reproduce(args) -> int:
     from .claims import reproduce
 
-    summary = reproduce(args.out, progress=not args.no_progress, jobs=args.jobs)
+    summary = reproduce(args.out, progress=not args.no_progress, jobs=args.jobs,
+                        browser=args.meshcat_png)
     for c in summary.claims:
         print(f"claim {c['id']}: {c['verdict']:<18} {c['claim']}")
     print(f"wrote {len(summary.info['figures'])} figures, summary.md and summary.json to "

@@ -307,14 +307,9 @@ def draw_scene_3d(ax, scene):
 
 
 def draw_pa10_3d(ax, robot, q, **kw):
+    """Stick figure: base, first segment start (shoulder), link points, hand."""
     kin = robot.kinematics(q)
-    data = robot.model.createData()
-    import pinocchio as pin
-
-    pin.framesForwardKinematics(robot.model, data, q)
-    pts = [np.zeros(3), data.oMf[robot.frame_id(robot.segments[0].start)].translation]
-    pts += list(kin.r_links[0]) + [kin.r_hand[0]]
-    pts = np.array(pts)
+    pts = np.vstack([np.zeros(3), kin.seg_a[0, 0], kin.r_links[0], kin.r_hand[0]])
     ax.plot(*pts.T, "-o", ms=3, **kw)
 
 
@@ -343,31 +338,41 @@ def fig06(cache: RunCache, out_dir: Path) -> Path:
     return _save(fig, out_dir, 6)
 
 
-def fig07(cache: RunCache, out_dir: Path) -> Path:
-    """Fig. 7: screenshot of the simulation: the MeshCat view rendered in headless Chromium.
+def fig07(cache: RunCache, out_dir: Path, browser: bool = True) -> Path:
+    """Fig. 7: screen shot of the simulation, plus ``fig07.html``, the MeshCat replay.
 
-    Falls back to a matplotlib close-up (noted in the figure) when no browser is available.
+    With `browser` the PNG is the MeshCat view rendered in headless Chromium (about 600 MB
+    more memory while it runs); otherwise, or when no browser is available, a matplotlib
+    close-up of the arm with its imaginary manipulators at mid-run.
     """
-    run = paper_run(cache, 2)
+    run = paper_run(cache, 1)
     path = Path(out_dir) / "fig07.png"
-    try:
-        from .viz import screenshot_png
+    from . import viz
 
-        return Path(screenshot_png(run, path))
-    except Exception as exc:  # no browser on this machine: draw the fallback
-        reason = f"{type(exc).__name__}: {exc}"
+    viz.export_html(run, Path(out_dir) / "fig07.html")
+    note = "matplotlib view; `amsip-pin figure 7` renders the MeshCat view"
+    if browser:
+        try:
+            return Path(viz.screenshot_png(run, path, t_s=run.t[len(run.t) // 2]))
+        except Exception as exc:  # no browser on this machine: draw the matplotlib view
+            note = f"no browser ({type(exc).__name__}): matplotlib view"
     sc = scenario("straight")
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
     draw_scene_3d(ax, sc.scene)
     k = len(run.t) // 2
-    draw_pa10_3d(ax, sc.robot, run.q[k], color="tab:blue", lw=3)
+    draw_pa10_3d(ax, sc.robot, run.q[k], color="tab:blue", lw=3, label="arm q(t)")
     for i in range(run.q_tilde.shape[1]):
-        draw_pa10_3d(ax, sc.robot, run.q_tilde[k, i], color="tab:green", lw=1, alpha=0.5)
-    ax.plot(*run.r_d.T, "r-", lw=2)
+        draw_pa10_3d(ax, sc.robot, run.q_tilde[k, i], color="tab:green", lw=1, alpha=0.6,
+                     label=r"imaginary arms $\tilde q_d(t_i^*)$" if i == 0 else None)
+    ax.plot(*run.r_d.T, "r-", lw=2, label="target trajectory")
+    ax.set_xlim(-0.2, 0.7)
+    ax.set_ylim(-0.45, 0.45)
+    ax.set_zlim(0, 1.0)
     ax.view_init(elev=15, azim=-30)
-    ax.set_title("Fig. 7 (fallback, no browser): arm and imaginary arms (green)\n"
-                 + reason[:90], fontsize=8)
+    ax.legend(fontsize=8)
+    ax.set_title(f"Fig. 7: the arm and its imaginary manipulators at t = {run.t[k]:.1f} s "
+                 f"(predictive, order 1)\n({note}; replay: fig07.html)", fontsize=8)
     return _save(fig, out_dir, 7)
 
 
@@ -386,10 +391,16 @@ for _n, _h in zip((20, 21, 22), NOISE_HS, strict=True):
     FIGURES[_n] = _link1_figure(_n, 2, NOISE_PREVIEW_S, _h, NOISE_STD)
 
 
-def make_figure(number: int, out_dir: str | Path = "results", cache: RunCache | None = None):
-    """Write ``figNN.png`` of paper figure `number` into `out_dir`; returns its path."""
+def make_figure(number: int, out_dir: str | Path = "results", cache: RunCache | None = None,
+                browser: bool = True):
+    """Write ``figNN.png`` of paper figure `number` into `out_dir`; returns its path.
+
+    `browser`: figure 7 as the MeshCat view in headless Chromium (else matplotlib).
+    """
     if number not in FIGURES:
         raise SettingError("figure", number, ", ".join(str(n) for n in FIGURES))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    if number == 7:
+        return fig07(cache or RunCache(), out, browser=browser)
     return FIGURES[number](cache or RunCache(), out)

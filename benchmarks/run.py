@@ -233,14 +233,16 @@ def bench_control_period(quick: bool) -> dict:
 
 
 def _tree_rss_mb(pid: int) -> float:
-    """Resident memory [MB] of a process and all its descendants (Linux /proc)."""
+    """Memory [MB] of a process and all its descendants (Linux /proc): the sum of their
+    proportional set sizes (Pss), so pages shared between processes (forked workers, the
+    browser's processes) count once, not once per process as with RSS."""
     total, stack = 0.0, [pid]
     while stack:
         p = stack.pop()
         try:
-            with open(f"/proc/{p}/status") as f:
+            with open(f"/proc/{p}/smaps_rollup") as f:
                 for line in f:
-                    if line.startswith("VmRSS:"):
+                    if line.startswith("Pss:"):
                         total += float(line.split()[1]) / 1024.0
             for task in os.listdir(f"/proc/{p}/task"):
                 with open(f"/proc/{p}/task/{task}/children") as f:
@@ -269,7 +271,7 @@ def bench_reproduce(quick: bool) -> dict:
         n_png = len([f for f in os.listdir(tmp) if f.endswith(".png")])
     if proc.returncode != 0:
         return {"error": err.strip()[-800:]}
-    return {"wall_s": wall, "peak_rss_MB": peak, "figures": n_png, "target_wall_s": 60,
+    return {"wall_s": wall, "peak_pss_MB": peak, "figures": n_png, "target_wall_s": 60,
             "target_MB": 500, "meets_target": wall <= 60 and peak <= 500}
 
 
@@ -317,8 +319,8 @@ def print_report(results: dict) -> None:
         print(f"  target <= 1 ms median (predictive): {c['meets_target']}")
     rp = results.get("reproduce")
     if rp and "wall_s" in rp:
-        print(f"\nreproduce: {rp['wall_s']:.1f} s wall, peak {rp['peak_rss_MB']:.0f} MB "
-              f"(all processes), {rp['figures']} figures; target <= 60 s and <= 500 MB: "
+        print(f"\nreproduce: {rp['wall_s']:.1f} s wall, peak {rp['peak_pss_MB']:.0f} MB "
+              f"(Pss, all processes), {rp['figures']} figures; target <= 60 s and <= 500 MB: "
               f"{rp['meets_target']}")
     for name, res in results.items():
         if name not in ("amsip_throughput", "ga_generation", "peak_memory", "control_period",
