@@ -197,8 +197,9 @@ def evaluate_claims(cache: RunCache) -> Summary:
                        "diverges (simulate rejects it). At the same (order-2) gain (last "
                        "column) order 2 is "
                        f"higher for {same_gain_wins} of {len(PREVIEWS_S)} preview times and "
-                       f"the two differ by at most {100 * same_gain_gap:.1f} %: what separates "
-                       "the orders is the admissible gain, not the prediction.",
+                       f"the two differ by at most {100 * same_gain_gap:.1f} %: at that gain "
+                       "neither moves the arm much, and what separates the orders is the "
+                       "admissible gain, not the prediction.",
         "verdict": "reproduced" if wins == len(PREVIEWS_S) else
                    ("not reproduced" if losses == len(PREVIEWS_S) else "partly reproduced")})
     # claim 3 and the noise gain table -----------------------------------------------------
