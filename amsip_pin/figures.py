@@ -131,8 +131,9 @@ def plot_link1(run: Run, title: str, ax=None, joint: int = 0, preview_points=Non
 
 
 def _link1_figure(number: int, order: int, preview_s: float, h_s: float, noise_std: float):
-    def make(cache: RunCache, out_dir: Path) -> Path:
-        run = paper_run(cache, order, preview_s, h_s, noise_std)
+    def make(cache: RunCache, out_dir: Path, preview_s: float = preview_s, h_s: float = h_s,
+             noise_std: float = noise_std, seed: int = 0) -> Path:
+        run = paper_run(cache, order, preview_s, h_s, noise_std, seed)
         noise = f", noise $\\sigma$ = {noise_std} rad" if noise_std else ""
         name = "first" if order == 1 else "second"
         fig = plot_link1(run, f"Fig. {number}: link-1 angle, actual and predicted, {name} "
@@ -142,6 +143,7 @@ def _link1_figure(number: int, order: int, preview_s: float, h_s: float, noise_s
 
     make.__doc__ = (f"Fig. {number}: link-1 angle, order {order}, preview {preview_s} s, "
                     f"h = {h_s} s, noise {noise_std} rad.")
+    make.settings = dict(preview_s=preview_s, h_s=h_s, noise_std=noise_std, seed=0)
     return make
 
 
@@ -149,10 +151,10 @@ def _link1_figure(number: int, order: int, preview_s: float, h_s: float, noise_s
 
 
 def _amsip_figure(number: int, preview_s: float):
-    def make(cache: RunCache, out_dir: Path) -> Path:
+    def make(cache: RunCache, out_dir: Path, preview_s: float = preview_s, seed: int = 0) -> Path:
         fig, ax = plt.subplots(figsize=(7, 3.8))
         for order, color in ((1, "tab:blue"), (2, "tab:red")):
-            run = paper_run(cache, order, preview_s)
+            run = paper_run(cache, order, preview_s, seed=seed)
             ax.plot(run.t, run.amsip, color=color,
                     label=f"order {order}: mean AMSIP {run.amsip.mean():.4f}")
             ax.axhline(run.amsip.mean(), color=color, ls="--", lw=0.8)
@@ -166,6 +168,7 @@ def _amsip_figure(number: int, preview_s: float):
         return _save(fig, out_dir, number)
 
     make.__doc__ = f"Fig. {number}: AMSIP over time, order 1 vs 2, preview {preview_s} s."
+    make.settings = dict(preview_s=preview_s, seed=0)
     return make
 
 
@@ -404,3 +407,29 @@ def make_figure(number: int, out_dir: str | Path = "results", cache: RunCache | 
     if number == 7:
         return fig07(cache or RunCache(), out, browser=browser)
     return FIGURES[number](cache or RunCache(), out)
+
+
+def example_main(number: int, argv: list[str] | None = None) -> Path:
+    """The command line of ``examples/figNN_*.py``: figure `number`, its settings as flags.
+
+    Every figure takes ``--out DIR``; the link-1 figures also ``--preview-s``, ``--h-s``,
+    ``--noise-std``, ``--seed``, and the AMSIP figures ``--preview-s``, ``--seed``, with the
+    paper's values as defaults.
+    """
+    import argparse
+
+    if number not in FIGURES:
+        raise SettingError("figure", number, ", ".join(str(n) for n in FIGURES))
+    make = FIGURES[number]
+    defaults = getattr(make, "settings", {})
+    parser = argparse.ArgumentParser(description=(make.__doc__ or "").strip().splitlines()[0])
+    parser.add_argument("--out", default="results", help="output folder (default: results)")
+    for key, value in defaults.items():
+        parser.add_argument("--" + key.replace("_", "-"), type=type(value), default=value,
+                            help=f"default: {value}")
+    args = parser.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = make(RunCache(), out, **{key: getattr(args, key) for key in defaults})
+    print(f"wrote {path}")
+    return path
