@@ -288,6 +288,18 @@ if HAVE_NUMBA:
     _jit = njit(cache=True, fastmath=False, error_model="numpy", nogil=True)
 
     @_jit
+    def _gram(A, G):
+        """G = A A^T for an m x n matrix A, into the preallocated m x m G."""
+        m, n = A.shape
+        for a in range(m):
+            for c in range(a + 1):
+                acc = 0.0
+                for d in range(n):
+                    acc += A[a, d] * A[c, d]
+                G[a, c] = acc
+                G[c, a] = acc
+
+    @_jit
     def _pinv_factor(J, eps, lmax, G, L):
         """Cholesky factor L of G_reg = J J^T + lambda^2 I with the core's damping rule.
 
@@ -296,14 +308,8 @@ if HAVE_NUMBA:
         Newton on the characteristic polynomial from the left (increasing and concave there,
         so the iterates rise monotonically to the root).
         """
-        m, n = J.shape
-        for a in range(m):
-            for c in range(a + 1):
-                acc = 0.0
-                for d in range(n):
-                    acc += J[a, d] * J[c, d]
-                G[a, c] = acc
-                G[c, a] = acc
+        m = J.shape[0]
+        _gram(J, G)
         if m == 1:
             s2 = G[0, 0]
         elif m == 2:
@@ -736,13 +742,7 @@ if HAVE_NUMBA:
                             for c in range(m):
                                 acc -= C[a, c] * J[c, d]
                             Mi[a, d] = acc
-                    for a in range(m):
-                        for c in range(a + 1):
-                            acc = 0.0
-                            for d in range(n):
-                                acc += Mi[a, d] * Mi[c, d]
-                            Gi[a, c] = acc
-                            Gi[c, a] = acc
+                    _gram(Mi, Gi)
                     out_w[p, i] = np.sqrt(_elem_sym(Gi, ranks[i]))
                 break
             if mode != 0:
