@@ -37,7 +37,7 @@ from .figures import (
     make_figure,
 )
 from .prediction import Predictor, noise_gain
-from .results import Run, atomic_write_text, versions
+from .results import Run, atomic_write_text, ensure_folder, versions
 
 CLAIM_SEEDS = (0, 1, 2)
 TABLE_SEEDS = (0, 1, 2, 3, 4)
@@ -334,7 +334,7 @@ def reproduce(out_dir: str | Path = "results", progress: bool = True, jobs: int 
 
     t0 = time.perf_counter()
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = ensure_folder(out)
     cache = RunCache()
     specs = run_specs()
     bar = tqdm(total=len(specs) + len(FIGURES), desc="reproduce", unit="step",

@@ -23,7 +23,9 @@ def _add_simulate_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--noise-std", type=float, default=0.0, help="joint-angle noise sigma [rad]")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--duration-s", type=float, default=None, help="default: the scenario's")
-    p.add_argument("--K-v", type=float, default=2.0, help="null-space gain [1/s]")
+    p.add_argument("--K-v", type=float, default=None,
+                   help="null-space gain [1/s] (default: 2 for multi-preview; for predictive "
+                        "the largest stable gain without ringing)")
     p.add_argument("--K-p", type=float, default=10.0, help="hand feedback gain [1/s]")
     p.add_argument("--population", type=int, default=64, help="GA population per preview point")
     p.add_argument("--back-and-forth", action="store_true", help="ping-pong along the path")
@@ -54,6 +56,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fps", type=float, default=30.0, help="live-view frame cap")
     p.add_argument("--realtime", action="store_true", help="pace the live view to wall-clock")
     p.add_argument("--html", default=None, help="also write a self-contained HTML replay")
+    p.add_argument("--seconds", type=float, default=None,
+                   help="with --view: keep the viewer this long after the run "
+                        "(default: until Ctrl-C)")
 
     p = sub.add_parser("view", help="MeshCat in the browser: replay a run, or a live run")
     p.add_argument("run", nargs="?", default=None, help="run file; none: simulate live")
@@ -119,8 +124,9 @@ def _simulate(args) -> int:
                           n_preview=args.n_preview) as live:
             print(f"MeshCat live view: {live.url}", flush=True)
             run = simulate(sc, **_simulation_kwargs(args), callback=live.on_step)
-            print("run finished; Ctrl-C to stop the viewer", flush=True)
-            viz.wait()
+            if args.seconds is None:
+                print("run finished; Ctrl-C to stop the viewer", flush=True)
+            viz.wait(args.seconds)
     else:
         run = simulate(sc, **_simulation_kwargs(args))
     err = np.linalg.norm(run.r - run.r_d, axis=1)

@@ -18,7 +18,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .exceptions import SettingError  # noqa: E402
-from .results import Run, atomic_write_bytes  # noqa: E402
+from .results import Run, atomic_write_bytes, ensure_folder  # noqa: E402
 from .simulation import scenario, simulate  # noqa: E402
 
 #: The paper's settings (section V).
@@ -403,7 +403,7 @@ def make_figure(number: int, out_dir: str | Path = "results", cache: RunCache | 
     if number not in FIGURES:
         raise SettingError("figure", number, ", ".join(str(n) for n in FIGURES))
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = ensure_folder(out)
     if number == 7:
         return fig07(cache or RunCache(), out, browser=browser)
     return FIGURES[number](cache or RunCache(), out)
@@ -429,7 +429,7 @@ def example_main(number: int, argv: list[str] | None = None) -> Path:
                             help=f"default: {value}")
     args = parser.parse_args(argv)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = ensure_folder(out)
     path = make(RunCache(), out, **{key: getattr(args, key) for key in defaults})
     print(f"wrote {path}")
     return path

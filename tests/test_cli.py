@@ -73,3 +73,19 @@ def test_ci_runs_the_readme_test_command():
     assert len(commands) == 2, commands
     assert "reproduce" in commands[0] and "pytest" in commands[1]
     assert commands[1] in (REPO / ".ci" / "run").read_text()
+
+
+def test_reproduce_into_a_file_is_a_clear_error(capsys, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["reproduce", "--out", str(blocker / "results"), "--no-progress"]) == 2
+    assert "cannot create the output folder" in capsys.readouterr().err
+    assert main(["figure", "6", "--out", str(blocker / "r")]) == 2
+
+
+def test_simulate_defaults_run_every_controller(capsys):
+    for controller in ("none", "multi-preview", "predictive", "gradient"):
+        assert main(["simulate", "--controller", controller, "--duration-s", "0.3"]) == 0
+    assert main(["simulate", "--controller", "predictive", "--K-v", "5",
+                 "--duration-s", "0.3"]) == 2
+    assert "K_v" in capsys.readouterr().err
