@@ -190,6 +190,35 @@ class Robot:
         r = kin.r_hand[:, list(self.task_axes)]
         return r[0] if kin.single else r
 
+    def jacobian(self, q, frame: str | None = None) -> np.ndarray:
+        """Position Jacobian of a frame's origin in world axes (task axes rows).
+
+        Args:
+            q: Joint angles [rad], shape (n,) or (P, n).
+            frame: Any frame name of the model (default: the hand frame).
+
+        Returns:
+            Shape (m, n) or (P, m, n) [m/rad].
+        """
+        fid = self.frame_id(self.hand_frame if frame is None else frame)
+        q, single = self.check_q(q)
+        data = self.model.createData()
+        ref = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        J = np.stack([pin.computeFrameJacobian(self.model, data, qp, fid, ref)[:3]
+                      for qp in q])[:, list(self.task_axes)]
+        return J[0] if single else J
+
+    def frame_position(self, q, frame: str | None = None) -> np.ndarray:
+        """World position [m] of a frame's origin: shape (3,) or (P, 3)."""
+        fid = self.frame_id(self.hand_frame if frame is None else frame)
+        q, single = self.check_q(q)
+        data = self.model.createData()
+        r = np.empty((q.shape[0], 3))
+        for p, qp in enumerate(q):
+            pin.framesForwardKinematics(self.model, data, qp)
+            r[p] = data.oMf[fid].translation
+        return r[0] if single else r
+
 
 @dataclass(frozen=True)
 class Kinematics:

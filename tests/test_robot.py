@@ -165,3 +165,14 @@ def test_kinematics_single_and_batched(pa10, rng):
             np.testing.assert_array_equal(getattr(ks, name)[0], getattr(kb, name)[p])
     np.testing.assert_array_equal(pa10.hand_position(Q[1]), pa10.hand_position(Q)[1])
     assert pa10.kinematics(Q.tolist()).J_hand.shape == (4, 3, 7)   # lists accepted
+
+
+def test_jacobian_and_frame_position_of_any_frame_match_kinematics():
+    robot = ap.load_robot("pa10")
+    q = robot.random_q(np.random.default_rng(11), 5)
+    kin = robot.kinematics(q)
+    np.testing.assert_allclose(robot.jacobian(q), kin.J_hand, atol=1e-14)
+    np.testing.assert_allclose(robot.jacobian(q[0], "elbow"), kin.J_links[0, 0], atol=1e-14)
+    np.testing.assert_allclose(robot.frame_position(q, "wrist"), kin.r_links[:, 1], atol=1e-14)
+    with pytest.raises(ap.UnknownFrameError, match="elbow"):
+        robot.jacobian(q, "knee")
