@@ -47,6 +47,8 @@ TABLE_CONTROLLERS = (("none", {"controller": "none"}),
                      ("predictive-1", {"controller": "predictive", "order": 1}),
                      ("predictive-2", {"controller": "predictive", "order": 2}))
 TABLE_NOISE = (0.0, NOISE_STD)
+#: The paper's future work: Multi-Preview versus predictive control on a curved path.
+CURVE_SEEDS = (0, 1, 2)
 
 
 def _paper(order, preview_s=0.3, h_s=H_S, noise_std=0.0, seed=0) -> dict:
@@ -78,6 +80,8 @@ def run_specs() -> list[tuple[str, dict]]:
               for h in NOISE_HS]
     specs += [("straight", _table_settings(extra, noise, seed)) for _, extra in TABLE_CONTROLLERS
               for noise in TABLE_NOISE for seed in TABLE_SEEDS]
+    specs += [("curve", _table_settings(extra, 0.0, seed)) for _, extra in TABLE_CONTROLLERS
+              for seed in CURVE_SEEDS]
     out, seen = [], set()
     for sc, s in specs:
         key = (sc, tuple(sorted(s.items())))
@@ -134,10 +138,12 @@ class Summary:
     noise_gain: list
     controllers: list
     info: dict
+    curve: list = None
 
     def to_json(self) -> str:
         return json.dumps({"claims": self.claims, "noise_gain": self.noise_gain,
-                           "controllers": self.controllers, "info": self.info}, indent=1)
+                           "controllers": self.controllers, "curve": self.curve,
+                           "info": self.info}, indent=1)
 
 
 def evaluate_claims(cache: RunCache) -> Summary:
@@ -263,7 +269,13 @@ def evaluate_claims(cache: RunCache) -> Summary:
                   for s in TABLE_SEEDS]
             table.append({"controller": label, "noise_std": noise,
                           **{k: _mean_std([m[k] for m in ms]) for k in ms[0]}})
-    return Summary(claims, gain_rows, table, {})
+    curve = []
+    for label, extra in TABLE_CONTROLLERS:
+        ms = [controller_metrics(cache.get("curve", **_table_settings(extra, 0.0, s)))
+              for s in CURVE_SEEDS]
+        curve.append({"controller": label, "noise_std": 0.0,
+                      **{k: _mean_std([m[k] for m in ms]) for k in ms[0]}})
+    return Summary(claims, gain_rows, table, {}, curve)
 
 
 # ----- report ------------------------------------------------------------------------------------
@@ -304,15 +316,17 @@ def summary_markdown(summary: Summary) -> str:
               "|---|---|---|---|---|---|"]
     lines += [f"| {r['order']} | {r['h_s']} | {r['a']:.0f} | {r['measured_gain']:.2f} | "
               f"{r['analytic_gain']:.2f} | {r['ratio']:.3f} |" for r in summary.noise_gain]
-    lines += ["", "## Controllers on `straight` (mean ± std over "
-              f"{len(TABLE_SEEDS)} seeds)", "",
-              "| controller | noise σ [rad] | mean AMSIP | min link–object distance [mm] | "
-              "RMS hand error [mm] | max hand error [mm] |", "|---|---|---|---|---|---|"]
-    for r in summary.controllers:
-        lines.append(f"| {r['controller']} | {r['noise_std']} | {_pm(r['mean_amsip'])} | "
-                     f"{_pm(r['min_distance_m'], 1e3, '.1f')} | "
-                     f"{_pm(r['rms_hand_error_m'], 1e3, '.3f')} | "
-                     f"{_pm(r['max_hand_error_m'], 1e3, '.2f')} |")
+    for title, rows, seeds in (("Controllers on `straight`", summary.controllers, TABLE_SEEDS),
+                               ("The paper's future work: controllers on `curve` (an arc), "
+                                "noise-free", summary.curve or [], CURVE_SEEDS)):
+        lines += ["", f"## {title} (mean ± std over {len(seeds)} seeds)", "",
+                  "| controller | noise σ [rad] | mean AMSIP | min link–object distance [mm] | "
+                  "RMS hand error [mm] | max hand error [mm] |", "|---|---|---|---|---|---|"]
+        for r in rows:
+            lines.append(f"| {r['controller']} | {r['noise_std']} | {_pm(r['mean_amsip'])} | "
+                         f"{_pm(r['min_distance_m'], 1e3, '.1f')} | "
+                         f"{_pm(r['rms_hand_error_m'], 1e3, '.3f')} | "
+                         f"{_pm(r['max_hand_error_m'], 1e3, '.2f')} |")
     info = summary.info
     if info:
         lines += ["", "## Run", "", f"- runs simulated: {info.get('runs')}",

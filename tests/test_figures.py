@@ -43,7 +43,7 @@ def test_reproduce_specs_are_unique_and_valid():
     specs = run_specs()
     keys = [(s, tuple(sorted(d.items()))) for s, d in specs]
     assert len(keys) == len(set(keys))
-    assert {s for s, _ in specs} == {"straight", "planar"}
+    assert {s for s, _ in specs} == {"straight", "planar", "curve"}
 
 
 def test_future_error_and_noise_spread_measure_what_they_say():
