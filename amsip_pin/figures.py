@@ -60,7 +60,17 @@ class RunCache:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
-        with ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork")) as pool:
+        # Compile the numba kernels once, here, into numba's on-disk cache: otherwise every
+        # worker compiles them on a fresh install. Workers are spawned, not forked: after a
+        # parallel kernel ran, this process uses OpenMP, and OpenMP does not survive fork().
+        first_ga = next((i for i, (_, s) in enumerate(todo)
+                         if s.get("controller") in ("multi-preview", "predictive")), None)
+        if first_ga is not None:
+            name, s = todo.pop(first_ga)
+            self.get(name, **s)
+            if on_done:
+                on_done()
+        with ProcessPoolExecutor(jobs, mp_context=mp.get_context("spawn")) as pool:
             futures = [pool.submit(_simulate_spec, name, s) for name, s in todo]
             for (name, s), fut in zip(todo, futures, strict=True):
                 self._runs[(name, tuple(sorted(s.items())))] = fut.result()
