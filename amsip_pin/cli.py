@@ -76,8 +76,33 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _writable_file(path: str | None, what: str) -> None:
+    """Fail before any work if `path` (an output file) cannot be written."""
+    if path is None:
+        return
+    import os
+
+    from .exceptions import RunFileError
+
+    folder = Path(path).resolve().parent
+    if not folder.is_dir():
+        raise RunFileError(f"cannot write the {what} {path}: folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise RunFileError(f"cannot write the {what} {path}: folder {folder} is not writable")
+
+
+def _check_seconds(seconds) -> None:
+    from .validation import check_number
+
+    if seconds is not None:
+        check_number("seconds", seconds, lo=0.0)
+
+
 def _reproduce(args) -> int:
     from .claims import reproduce
+    from .validation import check_number
+
+    check_number("jobs", args.jobs, lo=1, integer=True)
 
     summary = reproduce(args.out, progress=not args.no_progress, jobs=args.jobs,
                         browser=args.meshcat_png)
@@ -111,12 +136,9 @@ def _simulate(args) -> int:
     if args.back_and_forth and args.duration_s:
         overrides["duration_s"] = args.duration_s
     sc = scenario(args.scenario, **overrides)
-    if args.out is not None:  # fail before the run if the file cannot be written
-        folder = Path(args.out).resolve().parent
-        if not folder.is_dir():
-            from .exceptions import RunFileError
-
-            raise RunFileError(f"cannot write {args.out}: folder {folder} does not exist")
+    _writable_file(args.out, "run file")     # fail before the run, not after it
+    _writable_file(args.html, "HTML replay")
+    _check_seconds(args.seconds)
     if args.view:
         from . import viz
 
@@ -146,6 +168,8 @@ def _view(args) -> int:
     from . import viz
     from .results import load_run
 
+    _writable_file(args.html, "HTML replay")
+    _check_seconds(args.seconds)
     if args.run is None:
         from .simulation import scenario, simulate
 
@@ -168,6 +192,7 @@ def _view(args) -> int:
 def _bench(args) -> int:
     import importlib.util
 
+    _writable_file(args.json, "benchmark JSON")
     path = REPO / "benchmarks" / "run.py"
     if not path.is_file():
         from .exceptions import AmsipError

@@ -37,6 +37,7 @@ import numpy as np
 from .exceptions import SettingError
 from .manipulability import damped_pinv
 from .prediction import prediction_coefficients
+from .validation import check_array, check_number
 
 CONTROLLERS = ("none", "multi-preview", "predictive", "gradient")
 #: Controllers that need the 1-step GA's imaginary manipulators.
@@ -67,16 +68,15 @@ class ControlLaw:
         if self.controller not in CONTROLLERS:
             raise SettingError("controller", self.controller, " | ".join(CONTROLLERS))
         for name in ("K_p", "K_v", "gradient_gain"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v >= 0):
-                raise SettingError(name, v, ">= 0")
-        w = np.asarray(self.weights, float)
-        if w.ndim != 1 or w.size == 0 or np.any(w < 0) or not np.isfinite(w).all() or w.sum() <= 0:
+            object.__setattr__(self, name, check_number(name, getattr(self, name), lo=0.0))
+        w = check_array("weights", self.weights, (-1,), "(p,): one weight >= 0 per preview point",
+                        setting=True)
+        if w.size == 0 or np.any(w < 0) or w.sum() <= 0:
             raise SettingError("weights", self.weights, "one weight >= 0 per preview point, "
                                "not all 0 (they are normalised to sum 1)")
         object.__setattr__(self, "weights", tuple(w / w.sum()))
-        s = np.asarray(self.mask, float)
-        if s.ndim != 1 or not np.all((s == 0) | (s == 1)):
+        s = check_array("mask", self.mask, (-1,), "(n,): 0 or 1 per joint", setting=True)
+        if not np.all((s == 0) | (s == 1)):
             raise SettingError("mask", self.mask, "one 0 or 1 per joint")
         object.__setattr__(self, "mask", tuple(s))
 

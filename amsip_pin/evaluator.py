@@ -47,6 +47,7 @@ from .exceptions import RobotLoadError, SettingError, ShapeError
 from .manipulability import PINV_EPS, PINV_LAMBDA_MAX, damped_pinv, elementary_symmetric
 from .robot import Robot
 from .scene import Box, Capsule, Scene, Sphere
+from .validation import check_array, check_number, check_robot
 
 try:  # numba is a declared dependency; the numpy path keeps working without it
     import numba
@@ -831,7 +832,7 @@ class PopulationEvaluator:
             raise SettingError("backend", backend, "numpy (numba is not installed)")
         if scene is not None and not isinstance(scene, Scene):
             raise SettingError("scene", scene, "an amsip_pin.Scene or None")
-        self.robot = robot
+        self.robot = check_robot(robot)
         self.scene = scene if scene is not None and scene.primitives else None
         self.backend = ("numba" if HAVE_NUMBA else "numpy") if backend == "auto" else backend
         self.chain = chain_from_robot(robot)
@@ -850,8 +851,9 @@ class PopulationEvaluator:
 
     # ----- input checking ---------------------------------------------------------------------
     def _check_targets(self, targets, P: int) -> np.ndarray:
-        t = np.asarray(targets, dtype=float)
         m = self.robot.m
+        t = check_array("targets", targets, None, f"({m},) or ({P}, {m}) hand positions [m]",
+                        finite=False)
         if t.shape == (m,):
             t = np.broadcast_to(t, (P, m))
         elif t.shape != (P, m):
@@ -963,6 +965,7 @@ class PopulationEvaluator:
         """
         Q, single = self.robot.check_q(Q)
         steps = self._check_steps(steps)
+        tol = check_number("tol", tol, lo=0.0)
         T = self._check_targets(targets, Q.shape[0])
         Q = np.ascontiguousarray(Q)
         if steps == 0:
@@ -982,6 +985,7 @@ class PopulationEvaluator:
         """
         Q, single = self.robot.check_q(Q)
         steps = self._check_steps(steps)
+        tol = check_number("tol", tol, lo=0.0)
         T = self._check_targets(targets, Q.shape[0])
         Q = np.ascontiguousarray(Q)
         if self.backend == "numba":

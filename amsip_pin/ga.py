@@ -32,9 +32,10 @@ from typing import NamedTuple
 import numpy as np
 
 from .evaluator import SEED_STRIDE, PopulationEvaluator
-from .exceptions import SettingError, ShapeError
+from .exceptions import SettingError
 from .robot import Robot
 from .scene import Scene
+from .validation import check_array, check_number, check_robot
 
 
 class GAResult(NamedTuple):
@@ -46,22 +47,6 @@ class GAResult(NamedTuple):
     population: np.ndarray    # (p, P, n) [rad] the repaired, evaluated populations
     best_amsip: np.ndarray    # (p,) AMSIP of the best individual
     fitness: np.ndarray       # (p, P) fitness of every individual
-
-
-def _number(name, value, lo=None, hi=None, integer=False, lo_open=False):
-    ok = isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
-    if ok and integer:
-        ok = float(value) == int(value)
-    if ok:
-        v = float(value)
-        ok = np.isfinite(v) and (lo is None or (v > lo if lo_open else v >= lo)) and (
-            hi is None or v <= hi)
-    if not ok:
-        kind = "an integer" if integer else "a number"
-        lo_s = "" if lo is None else (f" > {lo}" if lo_open else f" >= {lo}")
-        hi_s = "" if hi is None else f" <= {hi}"
-        raise SettingError(name, value, f"{kind}{lo_s}{hi_s}".strip())
-    return int(value) if integer else float(value)
 
 
 class OneStepGA:
@@ -101,21 +86,21 @@ class OneStepGA:
                  mutation_std: float = 0.05, tournament: int = 2, n_elite: int = 2,
                  repair_steps: int = 3, repair_tol: float = 1e-6, error_eps: float = 2e-3,
                  init_std: float = 0.3, immigrants: int = 2, backend: str = "auto"):
-        self.robot = robot
-        self.n_preview = _number("n_preview", n_preview, lo=1, integer=True)
-        self.population = _number("population", population, lo=4, integer=True)
-        self.crossover_rate = _number("crossover_rate", crossover_rate, 0.0, 1.0)
-        self.blend_alpha = _number("blend_alpha", blend_alpha, lo=0.0)
-        self.mutation_rate = _number("mutation_rate", mutation_rate, 0.0, 1.0)
-        self.mutation_std = _number("mutation_std", mutation_std, lo=0.0)
-        self.tournament = _number("tournament", tournament, 1, self.population, integer=True)
-        self.n_elite = _number("n_elite", n_elite, 0, self.population - 1, integer=True)
-        self.immigrants = _number("immigrants", immigrants, 0, self.population - 1 - self.n_elite,
-                                  integer=True)
-        self.repair_steps = _number("repair_steps", repair_steps, lo=0, integer=True)
-        self.repair_tol = _number("repair_tol", repair_tol, lo=0.0)
-        self.error_eps = _number("error_eps", error_eps, lo=0.0, lo_open=True)
-        self.init_std = _number("init_std", init_std, lo=0.0)
+        self.robot = check_robot(robot)
+        self.n_preview = check_number("n_preview", n_preview, lo=1, integer=True)
+        self.population = check_number("population", population, lo=4, integer=True)
+        self.crossover_rate = check_number("crossover_rate", crossover_rate, 0.0, 1.0)
+        self.blend_alpha = check_number("blend_alpha", blend_alpha, lo=0.0)
+        self.mutation_rate = check_number("mutation_rate", mutation_rate, 0.0, 1.0)
+        self.mutation_std = check_number("mutation_std", mutation_std, lo=0.0)
+        self.tournament = check_number("tournament", tournament, 1, self.population, integer=True)
+        self.n_elite = check_number("n_elite", n_elite, 0, self.population - 1, integer=True)
+        self.immigrants = check_number("immigrants", immigrants, 0,
+                                       self.population - 1 - self.n_elite, integer=True)
+        self.repair_steps = check_number("repair_steps", repair_steps, lo=0, integer=True)
+        self.repair_tol = check_number("repair_tol", repair_tol, lo=0.0)
+        self.error_eps = check_number("error_eps", error_eps, lo=0.0, lo_open=True)
+        self.init_std = check_number("init_std", init_std, lo=0.0)
         if isinstance(seed, np.random.Generator):
             self.rng = seed
         else:
@@ -134,11 +119,7 @@ class OneStepGA:
                                    "not finite, so no uniform initial population")
             self.q0 = None
         else:
-            q0 = np.asarray(q0, dtype=float)
-            if q0.shape != (robot.nq,):
-                raise ShapeError("q0", f"({robot.nq},)", q0.shape)
-            if not np.all(np.isfinite(q0)):
-                raise SettingError("q0", q0.tolist(), "finite joint angles [rad]")
+            q0 = check_array("q0", q0, (robot.nq,), f"({robot.nq},) joint angles [rad]")
             self.q0 = np.clip(q0, self.lower, self.upper)
         self._ga_f = np.array([self.crossover_rate, self.blend_alpha, self.mutation_rate,
                                self.mutation_std])
@@ -157,12 +138,8 @@ class OneStepGA:
         return np.clip(pop, self.lower, self.upper)
 
     def _check_targets(self, targets, p: int) -> np.ndarray:
-        t = np.asarray(targets, dtype=float)
         m = self.robot.m
-        if t.shape != (p, m):
-            raise ShapeError("targets", f"({p}, {m}) (n_preview, task dimension)", t.shape)
-        if not np.all(np.isfinite(t)):
-            raise SettingError("targets", t.tolist(), "finite hand positions [m]")
+        t = check_array("targets", targets, (p, m), f"({p}, {m}) (n_preview, task dimension)")
         return np.ascontiguousarray(t)
 
     def _generation(self, pop: np.ndarray, fit: np.ndarray | None, targets: np.ndarray):
@@ -239,10 +216,8 @@ class OneStepGA:
             `GAResult` without the p axis; best_* is the best individual seen over all
             generations, population the last one (P, n).
         """
-        generations = _number("generations", generations, lo=1, integer=True)
-        t = np.asarray(target, dtype=float)
-        if t.shape != (self.robot.m,):
-            raise ShapeError("target", f"({self.robot.m},)", t.shape)
+        generations = check_number("generations", generations, lo=1, integer=True)
+        t = check_array("target", target, (self.robot.m,), f"({self.robot.m},) hand position [m]")
         T = self._check_targets(t[None], 1)
         pop, fit = self._initial(1), None
         best = None

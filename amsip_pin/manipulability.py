@@ -24,6 +24,7 @@ import numpy as np
 
 from .exceptions import SettingError
 from .robot import Kinematics, Robot
+from .validation import check_robot
 
 #: Singular value [m/rad] below which the pseudo-inverse is damped.
 PINV_EPS = 1e-4
@@ -168,7 +169,7 @@ def _out(x: np.ndarray, single: bool):
 
 def avoidance_matrices(robot: Robot, q) -> np.ndarray:
     """Avoidance matrices M_i (eq 4) of every link point: (k, m, n) or (P, k, m, n)."""
-    kin = robot.kinematics(q)
+    kin = check_robot(robot).kinematics(q)
     return _out(avoidance_matrices_from(kin), kin.single)
 
 
@@ -178,13 +179,13 @@ def shape_indices(robot: Robot, q) -> np.ndarray:
     w_i = product of the p_i largest singular values of M_i, p_i = `robot.generic_ranks[i]`
     (0 for a link point of generic rank 0).
     """
-    kin = robot.kinematics(q)
+    kin = check_robot(robot).kinematics(q)
     return _out(shape_indices_from(kin, robot.generic_ranks), kin.single)
 
 
 def shape_indices_svd(robot: Robot, q) -> np.ndarray:
     """Reference path of `shape_indices`: product of the p_i largest singular values of M_i."""
-    kin = robot.kinematics(q)
+    kin = check_robot(robot).kinematics(q)
     s = np.linalg.svd(avoidance_matrices_from(kin), compute_uv=False)   # (P, k, m) descending
     w = np.stack([np.prod(s[:, i, :p], axis=-1) if p > 0 else np.zeros(s.shape[0])
                   for i, p in enumerate(robot.generic_ranks)], axis=-1)
@@ -193,13 +194,13 @@ def shape_indices_svd(robot: Robot, q) -> np.ndarray:
 
 def amsi(robot: Robot, q):
     """Avoidance Manipulability Shape Index: AMSI = sum_i w_i. float or (P,)."""
-    kin = robot.kinematics(q)
+    kin = check_robot(robot).kinematics(q)
     return _out(shape_indices_from(kin, robot.generic_ranks).sum(axis=-1), kin.single)
 
 
 def manipulability(robot: Robot, q):
     """Yoshikawa manipulability of the hand position, sqrt(det(J_n J_n^T)). float or (P,)."""
-    kin = robot.kinematics(q)
+    kin = check_robot(robot).kinematics(q)
     G = kin.J_hand @ np.swapaxes(kin.J_hand, -1, -2)
     return _out(np.sqrt(np.clip(np.linalg.det(G), 0.0, None)), kin.single)
 
@@ -213,7 +214,7 @@ def avoidance_ellipsoids(robot: Robot, q):
         (axes, radii): unit axes U of shape (k, m, m) or (P, k, m, m) (columns), and semi-axis
         lengths of shape (k, m) or (P, k, m) [m/s per unit |l|]. Degenerate axes have radius 0.
     """
-    kin = robot.kinematics(q)
+    kin = check_robot(robot).kinematics(q)
     U, s, _ = np.linalg.svd(avoidance_matrices_from(kin))
     return _out(U, kin.single), _out(s, kin.single)
 

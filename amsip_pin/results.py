@@ -69,7 +69,7 @@ class Run:
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write the run file atomically (temp file in the same folder, then rename)."""
-        path = Path(path)
+        path = _as_path(path)
         meta = {"format": "amsip_pin.run/1", "settings": self.settings, **self.metadata}
         buf = io.BytesIO()
         with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
@@ -137,9 +137,15 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"))
 
 
+def _as_path(path) -> Path:
+    if not isinstance(path, str | os.PathLike) or not str(path):
+        raise RunFileError(f"a run file path must be a non-empty str or os.PathLike, got {path!r}")
+    return Path(path)
+
+
 def load_run(path: str | os.PathLike) -> Run:
     """Read a run file written by `Run.save` (no pickle)."""
-    path = Path(path)
+    path = _as_path(path)
     if not path.is_file():
         raise RunFileError(f"run file not found: {path}")
     try:
@@ -148,6 +154,9 @@ def load_run(path: str | os.PathLike) -> Run:
             meta = json.loads(zf.read("metadata.json"))
     except (KeyError, ValueError, zipfile.BadZipFile, OSError) as exc:
         raise RunFileError(f"{path} is not an amsip_pin run file: {exc}") from exc
+    if not isinstance(meta, dict) or not isinstance(meta.get("settings", {}), dict):
+        raise RunFileError(f"{path} is not an amsip_pin run file: metadata.json is not an "
+                           "object with settings")
     settings = meta.pop("settings", {})
     meta.pop("format", None)
     return Run(**arrays, settings=settings, metadata=meta)

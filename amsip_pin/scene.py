@@ -20,10 +20,18 @@ import numpy as np
 from .exceptions import SceneError, ShapeError
 from .manipulability import _out, shape_indices_from
 from .robot import Robot
+from .validation import check_robot, check_scene
+
+
+def _as_float_array(name: str, v) -> np.ndarray:
+    try:
+        return np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        raise SceneError(f"{name} must be numbers [m], got {v!r}") from None
 
 
 def _vec3(name: str, v) -> np.ndarray:
-    a = np.asarray(v, dtype=float)
+    a = _as_float_array(name, v)
     if a.shape != (3,):
         raise ShapeError(name, "(3,)", a.shape)
     if not np.all(np.isfinite(a)):
@@ -32,7 +40,9 @@ def _vec3(name: str, v) -> np.ndarray:
 
 
 def _positive(name: str, x, allow_zero: bool = False) -> None:
-    x = np.asarray(x, dtype=float)
+    x = _as_float_array(name, x)
+    if x.ndim != 0 and name.endswith(("radius", "rho")):
+        raise SceneError(f"{name} must be one number [m], got {x.tolist()}")
     bad = (x < 0) if allow_zero else (x <= 0)
     if not np.all(np.isfinite(x)) or np.any(bad):
         rng = ">= 0" if allow_zero else "> 0"
@@ -103,7 +113,13 @@ class Scene:
     rho: float = 0.10
 
     def __post_init__(self):
-        prims = tuple(self.primitives)
+        if isinstance(self.primitives, Box | Sphere | Capsule):
+            raise SceneError("Scene takes a list of primitives: Scene([primitive, ...])")
+        try:
+            prims = tuple(self.primitives)
+        except TypeError:
+            raise SceneError(f"Scene takes a list of Box, Sphere or Capsule primitives, got "
+                             f"{self.primitives!r}") from None
         for p in prims:
             if not isinstance(p, Box | Sphere | Capsule):
                 raise SceneError(f"scene primitives must be Box, Sphere or Capsule, got {p!r}")
@@ -221,14 +237,16 @@ def primitive_distance(prim, a, b) -> np.ndarray:
 
 def link_distances(robot: Robot, q, scene: Scene) -> np.ndarray:
     """Clearance d_i [m] of every link segment's capsule to the scene: (k,) or (P, k)."""
-    kin = robot.kinematics(q)
+    scene = check_scene(scene, allow_none=False)
+    kin = check_robot(robot).kinematics(q)
     radii = np.array([s.radius for s in robot.segments])
     return _out(scene.distances(kin.seg_a, kin.seg_b, radii), kin.single)
 
 
 def amsip(robot: Robot, q, scene: Scene | None = None):
     """AMSI with potential: sum_i w_i phi(d_i). Equals AMSI without a scene. float or (P,)."""
-    kin = robot.kinematics(q)
+    scene = check_scene(scene)
+    kin = check_robot(robot).kinematics(q)
     w = shape_indices_from(kin, robot.generic_ranks)
     if scene is None or not scene.primitives:
         return _out(w.sum(axis=-1), kin.single)

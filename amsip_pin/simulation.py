@@ -41,6 +41,7 @@ from .prediction import ORDERS, Predictor
 from .results import Run, versions
 from .robot import Robot, load_robot
 from .scene import Box, Capsule, Scene, Sphere
+from .validation import check_array, check_number
 
 # ----- paths -----------------------------------------------------------------------------------
 
@@ -200,10 +201,11 @@ def scenario(name: str = "straight", **overrides) -> Scenario:
     if unknown:
         raise SettingError("scenario override", sorted(unknown)[0],
                            ", ".join(sorted(_SCENARIO_KEYS)))
-    if "speed_m_s" in overrides and not overrides["speed_m_s"] > 0:
-        raise SettingError("speed_m_s", overrides["speed_m_s"], "> 0 [m/s]")
-    if "duration_s" in overrides and not (overrides["duration_s"] or 0) > 0:
-        raise SettingError("duration_s", overrides["duration_s"], "> 0 [s]")
+    for key in ("speed_m_s", "duration_s"):
+        if overrides.get(key) is not None:
+            overrides[key] = check_number(key, overrides[key], lo=0.0, lo_open=True)
+    if "back_and_forth" in overrides and not isinstance(overrides["back_and_forth"], bool):
+        raise SettingError("back_and_forth", overrides["back_and_forth"], "True or False")
     robot, scene, path, q0, duration = _BUILDERS[name](**overrides)
     return Scenario(name, robot, scene, path, q0, float(duration), dict(overrides))
 
@@ -267,6 +269,10 @@ class _HandKinematics:
 #: to distant self-motion branches that the null-space law cannot reach (measured on
 #: `straight`: multi-preview mean AMSIP 0.0027 with 2 immigrants, 0.0325 without).
 ONLINE_GA_OPTIONS = {"immigrants": 0}
+#: Keyword arguments `ga_options` may set.
+GA_OPTION_NAMES = frozenset({"crossover_rate", "blend_alpha", "mutation_rate", "mutation_std",
+                             "tournament", "n_elite", "repair_steps", "repair_tol",
+                             "error_eps", "init_std", "immigrants", "backend"})
 
 
 def default_mask(robot: Robot, samples: int = 50, seed: int = 7) -> np.ndarray:
@@ -280,16 +286,6 @@ def default_mask(robot: Robot, samples: int = 50, seed: int = 7) -> np.ndarray:
     cols = np.concatenate([np.abs(kin.J_hand), np.abs(kin.J_links).reshape(
         samples, -1, robot.nq)], axis=1).max(axis=(0, 1))
     return (cols > 1e-9).astype(float)
-
-
-def _check_positive(name: str, v, unit: str) -> float:
-    try:
-        v = float(v)
-    except (TypeError, ValueError):
-        raise SettingError(name, v, f"a number > 0 {unit}") from None
-    if not (np.isfinite(v) and v > 0):
-        raise SettingError(name, v, f"> 0 {unit}")
-    return v
 
 
 def simulate(sc: Scenario | str, controller: str = "predictive", order: int = 2,
@@ -313,16 +309,18 @@ def simulate(sc: Scenario | str, controller: str = "predictive", order: int = 2,
         n_preview: Number p of preview points t_i* = t + i t~.
         h_s: RK4 step and sampling period h [s] (> 0).
         noise_std: sigma [rad] of the white Gaussian noise on each measured joint angle (>= 0).
-        seed: Seed of the noise and of the GA.
-        duration_s: Simulated time [s] (> 0; default: the scenario's).
+        seed: Seed (integer >= 0) of the noise and of the GA, as two independent streams.
+        duration_s: Simulated time [s] (>= h_s; default: the scenario's), rounded to a whole
+            number of steps (the settings record the simulated time).
         K_v: Null-space gain [1/s]. Default: 2.0 for multi-preview; for predictive the gain
             that makes its linearised discrete loop decay fastest (`control.stable_gain`).
             A K_v that makes the predictive loop unstable is rejected.
         K_p: Hand feedback gain [1/s] (0 = the paper's literal eq 7).
         allow_unstable: Accept an unstable predictive K_v (to study the instability).
         weights: Preview weights k_i (default uniform; normalised to sum 1).
-        mask: Redundant-joint mask S (default: `default_mask`, every joint that moves the
-            hand or a link point).
+        mask: Redundant-joint mask S of eq (8), one 0/1 per joint (default: all joints, as
+            SPEC section 5; "auto": `default_mask`, every joint that moves the hand or a link
+            point).
         population: GA population per preview point.
         gradient_gain: k_g of the gradient baseline.
         ga_options: Keyword arguments of `OneStepGA`, over ONLINE_GA_OPTIONS.
@@ -334,33 +332,51 @@ def simulate(sc: Scenario | str, controller: str = "predictive", order: int = 2,
     """
     if isinstance(sc, str):
         sc = scenario(sc)
+    if not isinstance(sc, Scenario):
+        raise SettingError("scenario", type(sc).__name__,
+                           "an ap.Scenario or one of " + " | ".join(SCENARIOS))
     if controller not in CONTROLLERS:
         raise SettingError("controller", controller, " | ".join(CONTROLLERS))
     if order not in ORDERS:
         raise SettingError("order", order, "1 or 2")
-    h_s = _check_positive("h_s", h_s, "[s]")
-    preview_s = _check_positive("preview_s", preview_s, "[s]")
+    h_s = check_number("h_s", h_s, lo=0.0, lo_open=True)
+    preview_s = check_number("preview_s", preview_s, lo=0.0, lo_open=True)
     ratio = preview_s / h_s
     if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
         raise SettingError("preview_s", preview_s, f"a multiple of h_s = {h_s} s")
-    if int(n_preview) != n_preview or n_preview < 1:
-        raise SettingError("n_preview", n_preview, "an integer >= 1")
-    n_preview = int(n_preview)
-    if not (np.isfinite(noise_std) and noise_std >= 0):
-        raise SettingError("noise_std", noise_std, ">= 0 [rad]")
-    duration = sc.duration_s if duration_s is None else _check_positive(
-        "duration_s", duration_s, "[s]")
+    n_preview = check_number("n_preview", n_preview, lo=1, integer=True)
+    noise_std = check_number("noise_std", noise_std, lo=0.0)
+    seed = check_number("seed", seed, lo=0, integer=True)
+    duration = sc.duration_s if duration_s is None else check_number(
+        "duration_s", duration_s, lo=0.0, lo_open=True)
+    n_steps = int(round(duration / h_s))
+    if n_steps < 1:
+        raise SettingError("duration_s", duration, f">= h_s = {h_s} s (at least one step)")
+    population = check_number("population", population, lo=4, integer=True)
     robot, n = sc.robot, sc.robot.nq
-    weights = np.full(n_preview, 1.0 / n_preview) if weights is None else weights
-    if np.ndim(weights) != 1 or len(weights) != n_preview:
-        raise SettingError("weights", weights, f"{n_preview} weights (one per preview point)")
+    weights = check_array("weights", np.full(n_preview, 1.0 / n_preview) if weights is None
+                          else weights, (n_preview,), f"({n_preview},): one weight per preview "
+                          "point", setting=True)
+    if isinstance(mask, str) and mask == "auto":
+        mask = default_mask(robot)
+    mask = check_array("mask", np.ones(n) if mask is None else mask, (n,),
+                       f"({n},): 0 or 1 per joint, or 'auto'", setting=True)
+    if ga_options is not None and not isinstance(ga_options, dict):
+        raise SettingError("ga_options", ga_options, "a dict of OneStepGA keyword arguments")
+    for name, fn in (("callback", callback), ("progress", progress)):
+        if fn is not None and not callable(fn):
+            raise SettingError(name, fn, "a callable or None")
+    ga_options = dict(ga_options or {})
+    unknown = set(ga_options) - GA_OPTION_NAMES
+    if unknown:
+        raise SettingError("ga_options", sorted(unknown)[0], ", ".join(sorted(GA_OPTION_NAMES)))
     if K_v is None:
         K_v = 2.0
         if controller == "predictive":
             K_v = stable_gain(order, h_s, preview_s, weights, prediction_form)
-    law = ControlLaw(controller, K_p=K_p, K_v=K_v, weights=weights,
-                     mask=default_mask(robot) if mask is None else mask,
-                     gradient_gain=gradient_gain)
+    law = ControlLaw(controller, K_p=check_number("K_p", K_p, lo=0.0),
+                     K_v=check_number("K_v", K_v, lo=0.0), weights=weights, mask=mask,
+                     gradient_gain=check_number("gradient_gain", gradient_gain, lo=0.0))
     if controller == "predictive" and not allow_unstable:
         radius = predictive_loop_radius(order, h_s, preview_s, law.weights, K_v,
                                         prediction_form)
@@ -370,20 +386,21 @@ def simulate(sc: Scenario | str, controller: str = "predictive", order: int = 2,
                 "K_v", K_v, f"0 <= K_v < {limit:.4g} /s: with order {order}, h_s = {h_s}, "
                 f"preview_s = {preview_s} the predictive loop's spectral radius is "
                 f"{radius:.3g} >= 1 (unstable; allow_unstable=True to run it anyway)")
-    if len(law.mask) != n:
-        raise SettingError("mask", mask, f"{n} entries (one per joint)")
     predictor = Predictor(order, h_s, preview_s, n_preview, form=prediction_form)
     check_reachable(sc, duration + n_preview * preview_s)
 
-    T = int(round(duration / h_s)) + 1
-    rng = np.random.default_rng(seed)
+    T = n_steps + 1
+    duration = n_steps * h_s                      # the simulated time, a whole number of steps
+    # independent streams: the noise is the same for every controller with the same seed
+    noise_seq, ga_seq = np.random.SeedSequence(seed).spawn(2)
+    rng = np.random.default_rng(noise_seq)
     ga = None
     if controller in USES_GA:
         from .ga import OneStepGA
 
         ga = OneStepGA(robot, sc.scene, n_preview=n_preview, population=population,
-                       seed=int(rng.integers(2**63 - 1)), q0=sc.q0,
-                       **{**ONLINE_GA_OPTIONS, **(ga_options or {})})
+                       seed=np.random.default_rng(ga_seq), q0=sc.q0,
+                       **{**ONLINE_GA_OPTIONS, **ga_options})
     grad_fn = _amsip_gradient(robot, sc.scene) if controller == "gradient" else None
     hand = _HandKinematics(robot)
 
@@ -440,7 +457,7 @@ def simulate(sc: Scenario | str, controller: str = "predictive", order: int = 2,
                     n_preview=n_preview, h_s=h_s, noise_std=noise_std, seed=seed,
                     duration_s=duration, K_v=K_v, K_p=K_p, weights=list(law.weights),
                     mask=list(law.mask), population=population, gradient_gain=gradient_gain,
-                    ga_options=ga_options or {}, link_frames=list(robot.link_frames),
+                    ga_options=ga_options, link_frames=list(robot.link_frames),
                     hand_frame=robot.hand_frame)
     return Run(t=t_arr, q=q_true, q_meas=q_meas, q_pred=q_pred, q_tilde=q_tilde,
                r=kin.r_hand[:, list(robot.task_axes)], r_d=r_d, amsi=w.sum(axis=-1),

@@ -89,3 +89,15 @@ def test_simulate_defaults_run_every_controller(capsys):
     assert main(["simulate", "--controller", "predictive", "--K-v", "5",
                  "--duration-s", "0.3"]) == 2
     assert "K_v" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["simulate", "--controller", "none", "--html", "/nonexistent/x.html"], "does not exist"),
+    (["simulate", "--controller", "none", "--view", "--seconds", "-1"], "seconds"),
+    (["bench", "--json", "/nonexistent/b.json"], "does not exist"),
+    (["reproduce", "--jobs", "0"], "jobs"),
+    (["simulate", "--seed", "-1"], "seed"),
+])
+def test_bad_outputs_and_numbers_fail_before_any_work(capsys, argv, needle):
+    assert main(argv) == 2
+    assert needle in capsys.readouterr().err
