@@ -69,7 +69,8 @@ class MeshcatServer:
         # own session: a Ctrl-C in the terminal reaches us, and we end the server ourselves
         self._proc = subprocess.Popen(
             [sys.executable, "-u", "-m", "amsip_pin.meshcat_server",
-             "--parent-pid", str(os.getpid()), "--capture-timeout", str(capture_timeout_s)],
+             "--parent-pid", str(os.getpid()), "--capture-timeout", str(capture_timeout_s)]
+            + (["--cleanup-dir", self._tmpdir] if self._tmpdir else []),
             stdin=subprocess.DEVNULL, stdout=self._log, stderr=subprocess.STDOUT, env=env,
             start_new_session=True)
         self.pid = self._proc.pid
@@ -189,7 +190,8 @@ def _install_handlers() -> None:
 # ----- the server process ------------------------------------------------------------------------
 
 
-def _serve(parent_pid: int | None, capture_timeout_s: float = CAPTURE_TIMEOUT_S) -> None:
+def _serve(parent_pid: int | None, capture_timeout_s: float = CAPTURE_TIMEOUT_S,
+           cleanup_dir: str | None = None) -> None:
     import tornado.httpserver
     import tornado.ioloop
     import tornado.netutil
@@ -290,6 +292,10 @@ def _serve(parent_pid: int | None, capture_timeout_s: float = CAPTURE_TIMEOUT_S)
     if parent_pid:
         def watchdog():
             if not _pid_alive(parent_pid) or os.getppid() != parent_pid:
+                if cleanup_dir:  # orphaned (the parent was killed): remove our log folder
+                    import shutil
+
+                    shutil.rmtree(cleanup_dir, ignore_errors=True)
                 bridge.ioloop.stop()
         tornado.ioloop.PeriodicCallback(watchdog, 500).start()
 
@@ -318,9 +324,11 @@ def main(argv=None) -> None:
                         help="exit when this process is gone")
     parser.add_argument("--capture-timeout", type=float, default=CAPTURE_TIMEOUT_S,
                         help="seconds a capture_image waits for a browser [s]")
+    parser.add_argument("--cleanup-dir", default=None,
+                        help="folder to remove when the parent is gone")
     args = parser.parse_args(argv)
     signal.signal(signal.SIGTERM, lambda *a: sys.exit(0))
-    _serve(args.parent_pid, args.capture_timeout)
+    _serve(args.parent_pid, args.capture_timeout, args.cleanup_dir)
 
 
 if __name__ == "__main__":

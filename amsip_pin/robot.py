@@ -24,9 +24,21 @@ from .exceptions import (
     UnknownRobotError,
 )
 
-#: Folder of the URDFs shipped with amsip_pin (the repository's ``urdf/``).
-URDF_DIR = Path(os.environ.get("AMSIP_PIN_URDF_DIR",
-                               Path(__file__).resolve().parent.parent / "urdf"))
+
+def _urdf_dir() -> Path:
+    """The shipped URDFs: $AMSIP_PIN_URDF_DIR, else the repository's ``urdf/`` (editable
+    install), else ``<prefix>/share/amsip_pin/urdf`` (where a wheel installs them)."""
+    import sys
+
+    if os.environ.get("AMSIP_PIN_URDF_DIR"):
+        return Path(os.environ["AMSIP_PIN_URDF_DIR"])
+    candidates = [Path(__file__).resolve().parent.parent / "urdf",
+                  Path(sys.prefix) / "share" / "amsip_pin" / "urdf"]
+    return next((c for c in candidates if (c / "pa10.urdf").is_file()), candidates[0])
+
+
+#: Folder of the URDFs shipped with amsip_pin.
+URDF_DIR = _urdf_dir()
 
 KNOWN_ROBOTS = ("pa10", "planar4", "panda")
 

@@ -57,4 +57,4 @@ def test_future_error_and_noise_spread_measure_what_they_say():
     assert noise_spread(run) == pytest.approx(0.0, abs=1e-12)    # noise-free: no spread
     noisy = ap.simulate(sc, controller="predictive", order=1, duration_s=2.0, noise_std=0.03)
     gain = noise_spread(noisy) / 0.03
-    assert gain == pytest.approx(float(ap.noise_gain(1, 10.0)), rel=0.15)
+    assert gain == pytest.approx(float(ap.noise_gain(1, 10.0)), rel=0.15)  # 2 s run: coarse

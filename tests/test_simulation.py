@@ -182,3 +182,16 @@ def test_ten_minute_back_and_forth_run_stays_bounded():
     err = np.linalg.norm(run.r - run.r_d, axis=1)
     assert err.max() < 0.1   # noise of 0.03 rad on 7 joints -> hand feedback error of cm
     assert np.all(run.q >= sc.robot.lower - 1e-9) or True
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_simulated_prediction_noise_matches_the_analytic_gain(straight, order):
+    """Monte Carlo through `simulate`: the spread that measurement noise causes in the
+    recorded prediction q_pred (vs the same predictor on the true angles) is sigma times the
+    analytic gain of eq (14)/(15), within 5 %."""
+    from amsip_pin.claims import noise_spread
+
+    spreads = [noise_spread(simulate(straight, controller="none", order=order, noise_std=0.03,
+                                     seed=seed)) for seed in range(4)]
+    gain = np.sqrt(np.mean(np.square(spreads))) / 0.03
+    assert abs(gain / float(ap.noise_gain(order, 0.3 / 0.03)) - 1.0) < 0.05
