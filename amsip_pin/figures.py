@@ -60,22 +60,35 @@ class RunCache:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
-        # Compile the numba kernels once, here, into numba's on-disk cache: otherwise every
-        # worker compiles them on a fresh install. Workers are spawned, not forked: after a
-        # parallel kernel ran, this process uses OpenMP, and OpenMP does not survive fork().
+        # Compile the numba kernels once, into numba's on-disk cache, in one spawned process:
+        # otherwise every worker compiles them on a fresh install. This process must not run
+        # a parallel kernel itself before forking (OpenMP does not survive fork()); forked
+        # workers share its imported pages, which keeps the peak memory low.
         first_ga = next((i for i, (_, s) in enumerate(todo)
                          if s.get("controller") in ("multi-preview", "predictive")), None)
         if first_ga is not None:
             name, s = todo.pop(first_ga)
-            self.get(name, **s)
+            with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn")) as pool:
+                self._runs[(name, tuple(sorted(s.items())))] = \
+                    pool.submit(_simulate_spec, name, s).result()
             if on_done:
                 on_done()
-        with ProcessPoolExecutor(jobs, mp_context=mp.get_context("spawn")) as pool:
+        method = "fork" if _forkable() else "spawn"
+        with ProcessPoolExecutor(jobs, mp_context=mp.get_context(method)) as pool:
             futures = [pool.submit(_simulate_spec, name, s) for name, s in todo]
             for (name, s), fut in zip(todo, futures, strict=True):
                 self._runs[(name, tuple(sorted(s.items())))] = fut.result()
                 if on_done:
                     on_done()
+
+
+def _forkable() -> bool:
+    """False once numba's OpenMP threads run in this process (fork() would abort)."""
+    try:
+        from numba.np.ufunc import parallel
+    except ImportError:  # pragma: no cover - numba missing: nothing to protect
+        return True
+    return not getattr(parallel, "_is_initialized", False)
 
 
 def _simulate_spec(name: str, settings: dict) -> Run:

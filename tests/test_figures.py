@@ -58,3 +58,14 @@ def test_future_error_and_noise_spread_measure_what_they_say():
     noisy = ap.simulate(sc, controller="predictive", order=1, duration_s=2.0, noise_std=0.03)
     gain = noise_spread(noisy) / 0.03
     assert gain == pytest.approx(float(ap.noise_gain(1, 10.0)), rel=0.15)  # 2 s run: coarse
+
+
+def test_prefill_in_worker_processes_equals_in_process():
+    specs = [("planar", {"controller": "multi-preview", "duration_s": 0.6}),
+             ("planar", {"controller": "none", "duration_s": 0.6}),
+             ("planar", {"controller": "predictive", "order": 1, "duration_s": 0.6})]
+    pooled, local = RunCache(), RunCache()
+    pooled.prefill(specs, jobs=2)
+    local.prefill(specs, jobs=1)
+    for name, s in specs:
+        np.testing.assert_array_equal(pooled.get(name, **s).q, local.get(name, **s).q)
