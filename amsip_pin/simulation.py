@@ -267,7 +267,7 @@ class _HandKinematics:
 #: GA settings of the on-line (1-step) use, over `OneStepGA`'s defaults. Random immigrants
 #: help the offline `solve` escape local peaks, but on-line they make the best individual jump
 #: to distant self-motion branches that the null-space law cannot reach (measured on
-#: `straight`: multi-preview mean AMSIP 0.0027 with 2 immigrants, 0.0325 without).
+#: `straight`: multi-preview mean AMSIP 0.0027 with 2 immigrants, 0.033 without).
 ONLINE_GA_OPTIONS = {"immigrants": 0}
 #: Keyword arguments `ga_options` may set.
 GA_OPTION_NAMES = frozenset({"crossover_rate", "blend_alpha", "mutation_rate", "mutation_std",
