@@ -35,6 +35,7 @@ from .figures import (
     PREVIEWS_S,
     RunCache,
     make_figure,
+    paper_settings,
 )
 from .prediction import Predictor, noise_gain
 from .results import Run, atomic_write_text, ensure_folder, versions
@@ -51,11 +52,6 @@ TABLE_NOISE = (0.0, NOISE_STD)
 CURVE_SEEDS = (0, 1, 2)
 
 
-def _paper(order, preview_s=0.3, h_s=H_S, noise_std=0.0, seed=0) -> dict:
-    return dict(controller="predictive", order=order, preview_s=preview_s, h_s=h_s,
-                noise_std=noise_std, seed=seed)
-
-
 def _order2_gain(preview_s: float, h_s: float = H_S) -> float:
     """The default (fastest stable) K_v of the order-2 predictive law."""
     from .control import stable_gain
@@ -64,7 +60,7 @@ def _order2_gain(preview_s: float, h_s: float = H_S) -> float:
 
 
 def _table_settings(extra: dict, noise: float, seed: int) -> dict:
-    s = _paper(extra.get("order", 2), noise_std=noise, seed=seed)
+    s = paper_settings(extra.get("order", 2), noise_std=noise, seed=seed)
     s.update(extra)
     return s
 
@@ -72,11 +68,11 @@ def _table_settings(extra: dict, noise: float, seed: int) -> dict:
 def run_specs() -> list[tuple[str, dict]]:
     """Every (scenario, settings) `reproduce` simulates, each once."""
     specs = [("planar", {"controller": "multi-preview"}), ("planar", {"controller": "none"})]
-    specs += [("straight", _paper(o, p, seed=s)) for s in CLAIM_SEEDS for o in (1, 2)
+    specs += [("straight", paper_settings(o, p, seed=s)) for s in CLAIM_SEEDS for o in (1, 2)
               for p in PREVIEWS_S]
-    specs += [("straight", {**_paper(1, p, seed=s), "K_v": _order2_gain(p)})
+    specs += [("straight", {**paper_settings(1, p, seed=s), "K_v": _order2_gain(p)})
               for s in CLAIM_SEEDS for p in PREVIEWS_S]
-    specs += [("straight", _paper(o, NOISE_PREVIEW_S, h, NOISE_STD)) for o in (1, 2)
+    specs += [("straight", paper_settings(o, NOISE_PREVIEW_S, h, NOISE_STD)) for o in (1, 2)
               for h in NOISE_HS]
     specs += [("straight", _table_settings(extra, noise, seed)) for _, extra in TABLE_CONTROLLERS
               for noise in TABLE_NOISE for seed in TABLE_SEEDS]
@@ -153,10 +149,10 @@ def evaluate_claims(cache: RunCache) -> Summary:
     rows = []
     for order in (1, 2):
         for p in PREVIEWS_S:
-            e_pred, e_hold = zip(*(future_error(cache.get("straight", **_paper(order, p, seed=s)))
-                                   for s in CLAIM_SEEDS), strict=True)
-            e1_pred, e1_hold = zip(*(future_error(cache.get("straight", **_paper(order, p, seed=s)),
-                                                  joint=0) for s in CLAIM_SEEDS), strict=True)
+            runs = [cache.get("straight", **paper_settings(order, p, seed=s))
+                    for s in CLAIM_SEEDS]
+            e_pred, e_hold = zip(*(future_error(r) for r in runs), strict=True)
+            e1_pred, e1_hold = zip(*(future_error(r, joint=0) for r in runs), strict=True)
             rows.append({"order": order, "preview_s": p,
                          "rms_prediction_error_rad": float(np.mean(e_pred)),
                          "rms_no_motion_error_rad": float(np.mean(e_hold)),
@@ -173,10 +169,10 @@ def evaluate_claims(cache: RunCache) -> Summary:
     # claim 2 ---------------------------------------------------------------------------------
     rows, wins, losses, same_gain_wins, same_gain_gap = [], 0, 0, 0, 0.0
     for p in PREVIEWS_S:
-        runs = {o: [cache.get("straight", **_paper(o, p, seed=s)) for s in CLAIM_SEEDS]
+        runs = {o: [cache.get("straight", **paper_settings(o, p, seed=s)) for s in CLAIM_SEEDS]
                 for o in (1, 2)}
         m = {o: [r.amsip.mean() for r in runs[o]] for o in (1, 2)}
-        same = [cache.get("straight", **{**_paper(1, p, seed=s), "K_v": _order2_gain(p)})
+        same = [cache.get("straight", **{**paper_settings(1, p, seed=s), "K_v": _order2_gain(p)})
                 .amsip.mean() for s in CLAIM_SEEDS]
         d = np.array(m[2]) - np.array(m[1])
         se = d.std(ddof=1) / np.sqrt(d.size)
@@ -213,7 +209,7 @@ def evaluate_claims(cache: RunCache) -> Summary:
     for order in (1, 2):
         spreads = []
         for h in NOISE_HS:
-            run = cache.get("straight", **_paper(order, NOISE_PREVIEW_S, h, NOISE_STD))
+            run = cache.get("straight", **paper_settings(order, NOISE_PREVIEW_S, h, NOISE_STD))
             spread = noise_spread(run)
             a = NOISE_PREVIEW_S / h
             gain_rows.append({"order": order, "h_s": h, "a": a,

@@ -95,11 +95,17 @@ def _simulate_spec(name: str, settings: dict) -> Run:
     return simulate(scenario(name), **settings)
 
 
+def paper_settings(order: int, preview_s: float = 0.3, h_s: float = H_S,
+                   noise_std: float = 0.0, seed: int = 0) -> dict:
+    """`simulate` settings of the paper's predictive runs (section V)."""
+    return dict(controller="predictive", order=order, preview_s=preview_s, h_s=h_s,
+                noise_std=noise_std, seed=seed)
+
+
 def paper_run(cache: RunCache, order: int, preview_s: float = 0.3, h_s: float = H_S,
               noise_std: float = 0.0, seed: int = 0) -> Run:
     """The predictive run of the paper's straight case with the given settings."""
-    return cache.get("straight", controller="predictive", order=order, preview_s=preview_s,
-                     h_s=h_s, noise_std=noise_std, seed=seed)
+    return cache.get("straight", **paper_settings(order, preview_s, h_s, noise_std, seed))
 
 
 def _save(fig, out_dir: Path, number: int) -> Path:

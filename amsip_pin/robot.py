@@ -43,6 +43,18 @@ URDF_DIR = _urdf_dir()
 KNOWN_ROBOTS = ("pa10", "planar4", "panda")
 
 
+def _task_axes(task_axes) -> tuple[int, ...]:
+    allowed = "distinct world axes among 0, 1, 2, e.g. (0, 1, 2) or (0, 1)"
+    try:
+        axes = tuple(task_axes)
+    except TypeError:
+        raise SettingError("task_axes", task_axes, allowed) from None
+    if not axes or not all(isinstance(a, int | np.integer) and not isinstance(a, bool)
+                           and 0 <= a <= 2 for a in axes) or len(set(axes)) != len(axes):
+        raise SettingError("task_axes", task_axes, allowed)
+    return tuple(int(a) for a in axes)
+
+
 @dataclass(frozen=True)
 class LinkSegment:
     """The capsule of a link point, used for distances: from frame `start` to frame `end`."""
@@ -81,11 +93,7 @@ class Robot:
 
     def __post_init__(self):
         set_ = object.__setattr__
-        axes = tuple(self.task_axes)
-        if (not axes or len(set(axes)) != len(axes)
-                or not all(isinstance(a, int | np.integer) and 0 <= a <= 2 for a in axes)):
-            raise SettingError("task_axes", self.task_axes,
-                               "distinct world axes among 0, 1, 2, e.g. (0, 1, 2) or (0, 1)")
+        set_(self, "task_axes", _task_axes(self.task_axes))
         if len(self.segments) != len(self.link_frames):
             raise SettingError("segments", len(self.segments),
                                f"one LinkSegment per link frame ({len(self.link_frames)})")
@@ -328,18 +336,6 @@ def _build_model(urdf_path: Path) -> pin.Model:
     return model
 
 
-def _task_axes(task_axes) -> tuple[int, ...]:
-    allowed = "distinct world axes among 0, 1, 2, e.g. (0, 1, 2) or (0, 1)"
-    try:
-        axes = tuple(task_axes)
-    except TypeError:
-        raise SettingError("task_axes", task_axes, allowed) from None
-    if not axes or not all(isinstance(a, int | np.integer) and not isinstance(a, bool)
-                           and 0 <= a <= 2 for a in axes) or len(set(axes)) != len(axes):
-        raise SettingError("task_axes", task_axes, allowed)
-    return tuple(int(a) for a in axes)
-
-
 def load_robot(name_or_path: str | os.PathLike, *, link_frames=None, hand_frame=None,
                link_radii=None, task_axes=None, link_lengths=None) -> Robot:
     """Load a robot by name or from a URDF file.
@@ -436,5 +432,5 @@ def load_robot(name_or_path: str | os.PathLike, *, link_frames=None, hand_frame=
                      for s, e, r in zip(starts, link_frames, radii, strict=True))
     name = key if key in KNOWN_ROBOTS else model.name
     return Robot(name=name, model=model, link_frames=link_frames, hand_frame=hand_frame,
-                 segments=segments, task_axes=_task_axes(task_axes),
+                 segments=segments, task_axes=task_axes,
                  urdf_path=Path(path) if path is not None else None, package_dirs=pkg)
