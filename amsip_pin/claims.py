@@ -80,7 +80,7 @@ def run_specs() -> list[tuple[str, dict]]:
               for seed in CURVE_SEEDS]
     out, seen = [], set()
     for sc, s in specs:
-        key = (sc, tuple(sorted(s.items())))
+        key = RunCache._key(sc, s)
         if key not in seen:
             seen.add(key)
             out.append((sc, s))

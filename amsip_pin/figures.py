@@ -32,16 +32,17 @@ NOISE_PREVIEW_S = 0.3
 class RunCache:
     """Memoised `simulate` calls keyed by scenario and settings."""
 
-    def __init__(self, progress: Callable[[str], None] | None = None):
+    def __init__(self):
         self._runs: dict = {}
-        self._progress = progress
+
+    @staticmethod
+    def _key(scenario_name: str, settings: dict) -> tuple:
+        return scenario_name, tuple(sorted(settings.items()))
 
     def get(self, scenario_name: str = "straight", **settings) -> Run:
-        key = (scenario_name, tuple(sorted(settings.items())))
+        key = self._key(scenario_name, settings)
         if key not in self._runs:
             self._runs[key] = simulate(scenario(scenario_name), **settings)
-            if self._progress:
-                self._progress(f"{scenario_name} {settings}")
         return self._runs[key]
 
     def __len__(self) -> int:
@@ -50,7 +51,7 @@ class RunCache:
     def prefill(self, specs, jobs: int = 1, on_done: Callable[[], None] | None = None) -> None:
         """Simulate every (scenario name, settings) of `specs`, in `jobs` processes."""
         todo = [(name, s) for name, s in specs
-                if (name, tuple(sorted(s.items()))) not in self._runs]
+                if self._key(name, s) not in self._runs]
         if jobs <= 1:
             for name, s in todo:
                 self.get(name, **s)
@@ -69,7 +70,7 @@ class RunCache:
         if first_ga is not None:
             name, s = todo.pop(first_ga)
             with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn")) as pool:
-                self._runs[(name, tuple(sorted(s.items())))] = \
+                self._runs[self._key(name, s)] = \
                     pool.submit(_simulate_spec, name, s).result()
             if on_done:
                 on_done()
@@ -77,7 +78,7 @@ class RunCache:
         with ProcessPoolExecutor(jobs, mp_context=mp.get_context(method)) as pool:
             futures = [pool.submit(_simulate_spec, name, s) for name, s in todo]
             for (name, s), fut in zip(todo, futures, strict=True):
-                self._runs[(name, tuple(sorted(s.items())))] = fut.result()
+                self._runs[self._key(name, s)] = fut.result()
                 if on_done:
                     on_done()
 

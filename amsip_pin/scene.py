@@ -243,13 +243,19 @@ def link_distances(robot: Robot, q, scene: Scene) -> np.ndarray:
     return _out(scene.distances(kin.seg_a, kin.seg_b, radii), kin.single)
 
 
+def amsip_terms(kin, robot: Robot, scene: Scene | None):
+    """From precomputed kinematics: shape indices w (P, k), clearances d (P, k) [m] (inf
+    without a scene) and AMSIP = sum_i w_i phi(d_i) (P,)."""
+    w = shape_indices_from(kin, robot.generic_ranks)
+    if scene is None or not scene.primitives:
+        return w, np.full(w.shape, np.inf), w.sum(axis=-1)
+    radii = np.array([s.radius for s in robot.segments])
+    d = scene.distances(kin.seg_a, kin.seg_b, radii)
+    return w, d, (w * scene.potential(d)).sum(axis=-1)
+
+
 def amsip(robot: Robot, q, scene: Scene | None = None):
     """AMSI with potential: sum_i w_i phi(d_i). Equals AMSI without a scene. float or (P,)."""
     scene = check_scene(scene)
     kin = check_robot(robot).kinematics(q)
-    w = shape_indices_from(kin, robot.generic_ranks)
-    if scene is None or not scene.primitives:
-        return _out(w.sum(axis=-1), kin.single)
-    radii = np.array([s.radius for s in robot.segments])
-    phi = scene.potential(scene.distances(kin.seg_a, kin.seg_b, radii))
-    return _out((w * phi).sum(axis=-1), kin.single)
+    return _out(amsip_terms(kin, robot, scene)[2], kin.single)

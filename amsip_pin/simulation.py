@@ -36,11 +36,11 @@ from .control import (
     stable_gain_limit,
 )
 from .exceptions import SettingError, UnreachablePathError
-from .manipulability import damped_pinv, shape_indices_from
+from .manipulability import damped_pinv
 from .prediction import ORDERS, Predictor
 from .results import Run, versions
 from .robot import Robot, load_robot
-from .scene import Box, Capsule, Scene, Sphere
+from .scene import Box, Capsule, Scene, Sphere, amsip_terms
 from .validation import check_array, check_number
 
 # ----- paths -----------------------------------------------------------------------------------
@@ -122,6 +122,19 @@ class Scenario:
 SCENARIOS = ("straight", "planar", "curve")
 
 
+class _HandKinematics:
+    """Hand position and Jacobian of one configuration (owns its pin.Data workspace)."""
+
+    def __init__(self, robot: Robot):
+        self.model, self.data = robot.model, robot.model.createData()
+        self.fid, self.ax = robot.hand_frame_id, list(robot.task_axes)
+
+    def __call__(self, q):
+        J = pin.computeFrameJacobian(self.model, self.data, q, self.fid,
+                                     pin.LOCAL_WORLD_ALIGNED)[:3][self.ax]
+        return J, self.data.oMf[self.fid].translation[self.ax]
+
+
 def solve_ik(robot: Robot, target, q_seed, iters: int = 200, tol_m: float = 1e-10,
              q_rest=None, rest_gain: float = 0.1) -> tuple[np.ndarray, float]:
     """Hand-position IK by damped least squares from `q_seed`, staying near `q_rest`.
@@ -130,12 +143,11 @@ def solve_ik(robot: Robot, target, q_seed, iters: int = 200, tol_m: float = 1e-1
     """
     q = np.array(q_seed, float)
     q_rest = q if q_rest is None else np.asarray(q_rest, float)
-    model, data, fid, ax = robot.model, robot.model.createData(), robot.hand_frame_id, \
-        list(robot.task_axes)
+    hand = _HandKinematics(robot)
     err = np.inf
     for _ in range(iters):
-        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3][ax]
-        e = np.asarray(target) - data.oMf[fid].translation[ax]
+        J, r = hand(q)
+        e = np.asarray(target) - r
         err = float(np.linalg.norm(e))
         if err < tol_m:
             break
@@ -251,19 +263,6 @@ class StepFrame(NamedTuple):
     r_d: np.ndarray      # (m,) desired hand position [m]
 
 
-class _HandKinematics:
-    """Hand position and Jacobian of one configuration (owns its pin.Data workspace)."""
-
-    def __init__(self, robot: Robot):
-        self.model, self.data = robot.model, robot.model.createData()
-        self.fid, self.ax = robot.hand_frame_id, list(robot.task_axes)
-
-    def __call__(self, q):
-        J = pin.computeFrameJacobian(self.model, self.data, q, self.fid,
-                                     pin.LOCAL_WORLD_ALIGNED)[:3][self.ax]
-        return J, self.data.oMf[self.fid].translation[self.ax]
-
-
 #: GA settings of the on-line (1-step) use, over `OneStepGA`'s defaults. Random immigrants
 #: help the offline `solve` escape local peaks, but on-line they make the best individual jump
 #: to distant self-motion branches that the null-space law cannot reach (measured on
@@ -312,8 +311,9 @@ def simulate(sc: Scenario | str, controller: str = "predictive", order: int = 2,
         seed: Seed (integer >= 0) of the noise and of the GA, as two independent streams.
         duration_s: Simulated time [s] (>= h_s; default: the scenario's), rounded to a whole
             number of steps (the settings record the simulated time).
-        K_v: Null-space gain [1/s]. Default: 2.0 for multi-preview; for predictive the gain
-            that makes its linearised discrete loop decay fastest (`control.stable_gain`).
+        K_v: Null-space gain [1/s]. Default: 2.0 for multi-preview; for predictive the
+            largest gain whose linearised discrete loop is stable without ringing
+            (`control.stable_gain`).
             A K_v that makes the predictive loop unstable is rejected.
         K_p: Hand feedback gain [1/s] (0 = the paper's literal eq 7).
         allow_unstable: Accept an unstable predictive K_v (to study the instability).
@@ -443,14 +443,7 @@ def simulate(sc: Scenario | str, controller: str = "predictive", order: int = 2,
 
     # quantities of the true configuration, batched
     kin = robot.kinematics(q_true)
-    w = shape_indices_from(kin, robot.generic_ranks)
-    radii = np.array([s.radius for s in robot.segments])
-    if sc.scene.primitives:
-        dist = sc.scene.distances(kin.seg_a, kin.seg_b, radii)
-        amsip_v = (w * sc.scene.potential(dist)).sum(axis=-1)
-    else:
-        dist = np.full(w.shape, np.inf)
-        amsip_v = w.sum(axis=-1)
+    w, dist, amsip_v = amsip_terms(kin, robot, sc.scene)
     settings = dict(scenario=sc.name, scenario_overrides=sc.overrides, robot=robot.name,
                     controller=controller, order=order, prediction_form=prediction_form,
                     preview_s=preview_s,
