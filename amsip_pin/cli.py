@@ -23,9 +23,13 @@ def _add_simulate_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--noise-std", type=float, default=0.0, help="joint-angle noise sigma [rad]")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--duration-s", type=float, default=None, help="default: the scenario's")
-    p.add_argument("--K-v", type=float, default=None,
-                   help="null-space gain [1/s] (default: 2 for multi-preview; for predictive "
-                        "the largest stable gain without ringing)")
+    p.add_argument(
+        "--K-v",
+        type=float,
+        default=None,
+        help="null-space gain [1/s] (default: 2 for multi-preview; for predictive "
+        "the largest stable gain without ringing)",
+    )
     p.add_argument("--K-p", type=float, default=10.0, help="hand feedback gain [1/s]")
     p.add_argument("--population", type=int, default=64, help="GA population per preview point")
     p.add_argument("--back-and-forth", action="store_true", help="ping-pong along the path")
@@ -35,15 +39,19 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="amsip-pin",
         description="Avoidance manipulability (AMSI/AMSIP), Multi-Preview and predictive "
-                    "configuration control of redundant manipulators, on Pinocchio.")
+        "configuration control of redundant manipulators, on Pinocchio.",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     p = sub.add_parser("reproduce", help="every paper figure plus summary.md / summary.json")
     p.add_argument("--out", default="results", help="output folder (default: results)")
     p.add_argument("--jobs", type=int, default=2, help="simulation processes (default: 2)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--meshcat-png", action="store_true",
-                   help="figure 7 as the MeshCat view in headless Chromium (~600 MB more)")
+    p.add_argument(
+        "--meshcat-png",
+        action="store_true",
+        help="figure 7 as the MeshCat view in headless Chromium (~600 MB more)",
+    )
 
     p = sub.add_parser("figure", help="one paper figure as PNG")
     p.add_argument("number", type=int, help="4, 6, 7, 8 ... 22")
@@ -56,15 +64,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fps", type=float, default=30.0, help="live-view frame cap")
     p.add_argument("--realtime", action="store_true", help="pace the live view to wall-clock")
     p.add_argument("--html", default=None, help="also write a self-contained HTML replay")
-    p.add_argument("--seconds", type=float, default=None,
-                   help="with --view: keep the viewer this long after the run "
-                        "(default: until Ctrl-C)")
+    p.add_argument(
+        "--seconds",
+        type=float,
+        default=None,
+        help="with --view: keep the viewer this long after the run (default: until Ctrl-C)",
+    )
 
     p = sub.add_parser("view", help="MeshCat in the browser: replay a run, or a live run")
     p.add_argument("run", nargs="?", default=None, help="run file; none: simulate live")
     p.add_argument("--html", default=None, help="write the self-contained HTML replay")
-    p.add_argument("--seconds", type=float, default=None,
-                   help="keep the server this long (default: until Ctrl-C)")
+    p.add_argument(
+        "--seconds",
+        type=float,
+        default=None,
+        help="keep the server this long (default: until Ctrl-C)",
+    )
 
     p = sub.add_parser("bench", help="the benchmarks of benchmarks/")
     p.add_argument("--json", default=None, help="write results as JSON")
@@ -104,12 +119,15 @@ def _reproduce(args) -> int:
 
     check_number("jobs", args.jobs, lo=1, integer=True)
 
-    summary = reproduce(args.out, progress=not args.no_progress, jobs=args.jobs,
-                        browser=args.meshcat_png)
+    summary = reproduce(
+        args.out, progress=not args.no_progress, jobs=args.jobs, browser=args.meshcat_png
+    )
     for c in summary.claims:
         print(f"claim {c['id']}: {c['verdict']:<18} {c['claim']}")
-    print(f"wrote {len(summary.info['figures'])} figures, summary.md and summary.json to "
-          f"{args.out}/ in {summary.info['wall_s']:.1f} s")
+    print(
+        f"wrote {len(summary.info['figures'])} figures, summary.md and summary.json to "
+        f"{args.out}/ in {summary.info['wall_s']:.1f} s"
+    )
     return 0
 
 
@@ -121,10 +139,20 @@ def _figure(args) -> int:
 
 
 def _simulation_kwargs(args) -> dict:
-    return dict(controller=args.controller, order=args.order, preview_s=args.preview_s,
-                n_preview=args.n_preview, h_s=args.h_s, noise_std=args.noise_std,
-                seed=args.seed, duration_s=args.duration_s, K_v=args.K_v, K_p=args.K_p,
-                population=args.population, prediction_form=args.prediction_form)
+    return dict(
+        controller=args.controller,
+        order=args.order,
+        preview_s=args.preview_s,
+        n_preview=args.n_preview,
+        h_s=args.h_s,
+        noise_std=args.noise_std,
+        seed=args.seed,
+        duration_s=args.duration_s,
+        K_v=args.K_v,
+        K_p=args.K_p,
+        population=args.population,
+        prediction_form=args.prediction_form,
+    )
 
 
 def _simulate(args) -> int:
@@ -136,14 +164,19 @@ def _simulate(args) -> int:
     if args.back_and_forth and args.duration_s:
         overrides["duration_s"] = args.duration_s
     sc = scenario(args.scenario, **overrides)
-    _writable_file(args.out, "run file")     # fail before the run, not after it
+    _writable_file(args.out, "run file")  # fail before the run, not after it
     _writable_file(args.html, "HTML replay")
     _check_seconds(args.seconds)
     if args.view:
         from . import viz
 
-        with viz.LiveView(sc, fps=args.fps, realtime=args.realtime, controller=args.controller,
-                          n_preview=args.n_preview) as live:
+        with viz.LiveView(
+            sc,
+            fps=args.fps,
+            realtime=args.realtime,
+            controller=args.controller,
+            n_preview=args.n_preview,
+        ) as live:
             print(f"MeshCat live view: {live.url}", flush=True)
             run = simulate(sc, **_simulation_kwargs(args), callback=live.on_step)
             if args.seconds is None:
@@ -152,9 +185,11 @@ def _simulate(args) -> int:
     else:
         run = simulate(sc, **_simulation_kwargs(args))
     err = np.linalg.norm(run.r - run.r_d, axis=1)
-    print(f"{args.scenario} / {args.controller}: {len(run.t)} steps, mean AMSIP "
-          f"{run.amsip.mean():.5f}, min clearance {run.dist.min() * 1e3:.1f} mm, RMS hand "
-          f"error {np.sqrt(np.mean(err**2)) * 1e3:.3f} mm")
+    print(
+        f"{args.scenario} / {args.controller}: {len(run.t)} steps, mean AMSIP "
+        f"{run.amsip.mean():.5f}, min clearance {run.dist.min() * 1e3:.1f} mm, RMS hand "
+        f"error {np.sqrt(np.mean(err**2)) * 1e3:.3f} mm"
+    )
     if args.out:
         print(f"wrote {run.save(args.out)}")
     if args.html:
@@ -202,8 +237,11 @@ def _bench(args) -> int:
     spec = importlib.util.spec_from_file_location("amsip_pin_benchmarks", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    argv = (["--json", args.json] if args.json else []) + (["--quick"] if args.quick else []) \
+    argv = (
+        (["--json", args.json] if args.json else [])
+        + (["--quick"] if args.quick else [])
         + (["--only", *args.only] if args.only else [])
+    )
     return int(module.main(argv) or 0)
 
 
@@ -215,16 +253,25 @@ def _demo(args) -> int:
     robot = load_robot(args.robot)
     scene = Scene([Box(center=(0.6, 0.0, 0.2), size=(0.3, 0.4, 0.4))])
     q = robot.random_q(np.random.default_rng(0), 5)
-    print(f"{robot.name}: n = {robot.nq}, link points {robot.link_frames}, "
-          f"generic ranks {robot.generic_ranks}")
-    for qi, a, b, w in zip(q, amsi(robot, q), amsip(robot, q, scene), manipulability(robot, q),
-                           strict=True):
+    print(
+        f"{robot.name}: n = {robot.nq}, link points {robot.link_frames}, "
+        f"generic ranks {robot.generic_ranks}"
+    )
+    for qi, a, b, w in zip(
+        q, amsi(robot, q), amsip(robot, q, scene), manipulability(robot, q), strict=True
+    ):
         print(f"q = {np.round(qi, 2)}  AMSI = {a:.5f}  AMSIP = {b:.5f}  Yoshikawa = {w:.5f}")
     return 0
 
 
-COMMANDS = {"reproduce": _reproduce, "figure": _figure, "simulate": _simulate, "view": _view,
-            "bench": _bench, "demo": _demo}
+COMMANDS = {
+    "reproduce": _reproduce,
+    "figure": _figure,
+    "simulate": _simulate,
+    "view": _view,
+    "bench": _bench,
+    "demo": _demo,
+}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -69,11 +69,15 @@ class ControlLaw:
             raise SettingError("controller", self.controller, " | ".join(CONTROLLERS))
         for name in ("K_p", "K_v", "gradient_gain"):
             object.__setattr__(self, name, check_number(name, getattr(self, name), lo=0.0))
-        w = check_array("weights", self.weights, (-1,), "(p,): one weight >= 0 per preview point",
-                        setting=True)
+        w = check_array(
+            "weights", self.weights, (-1,), "(p,): one weight >= 0 per preview point", setting=True
+        )
         if w.size == 0 or np.any(w < 0) or w.sum() <= 0:
-            raise SettingError("weights", self.weights, "one weight >= 0 per preview point, "
-                               "not all 0 (they are normalised to sum 1)")
+            raise SettingError(
+                "weights",
+                self.weights,
+                "one weight >= 0 per preview point, not all 0 (they are normalised to sum 1)",
+            )
         object.__setattr__(self, "weights", tuple(w / w.sum()))
         s = check_array("mask", self.mask, (-1,), "(n,): 0 or 1 per joint", setting=True)
         if not np.all((s == 0) | (s == 1)):
@@ -86,9 +90,9 @@ class ControlLaw:
         if self.controller == "none":
             return np.zeros_like(q_meas)
         if self.controller == "multi-preview":
-            return self.K_v * (k @ q_tilde - q_meas)                  # eq (7)
+            return self.K_v * (k @ q_tilde - q_meas)  # eq (7)
         if self.controller == "predictive":
-            return self.K_v * (k @ (q_tilde - q_pred))                # eq (9)
+            return self.K_v * (k @ (q_tilde - q_pred))  # eq (9)
         return self.gradient_gain * grad
 
 
@@ -105,21 +109,22 @@ def joint_velocity(J_hand, r_hand, r_d, rdot_d, l, K_p: float, mask) -> np.ndarr
 RINGING_MAX = 0.5
 
 
-def predictive_loop_poles(order: int, h_s: float, preview_s: float, weights, K_v: float,
-                          form: str = "paper") -> np.ndarray:
+def predictive_loop_poles(
+    order: int, h_s: float, preview_s: float, weights, K_v: float, form: str = "paper"
+) -> np.ndarray:
     """Poles of the linearised predictive null-space loop (module docstring)."""
     k = np.asarray(weights, float) / np.sum(weights)
     a = np.arange(1, k.size + 1) * preview_s / h_s
-    C = k @ prediction_coefficients(order, a, form)                 # (3,)
+    C = k @ prediction_coefficients(order, a, form)  # (3,)
     g = h_s * K_v
     return np.roots([1.0, g * C[0] - 1.0, g * C[1], g * C[2]])
 
 
-def predictive_loop_radius(order: int, h_s: float, preview_s: float, weights, K_v: float,
-                           form: str = "paper") -> float:
+def predictive_loop_radius(
+    order: int, h_s: float, preview_s: float, weights, K_v: float, form: str = "paper"
+) -> float:
     """Spectral radius of the linearised predictive null-space loop (< 1: stable)."""
-    return float(np.max(np.abs(predictive_loop_poles(order, h_s, preview_s, weights, K_v,
-                                                     form))))
+    return float(np.max(np.abs(predictive_loop_poles(order, h_s, preview_s, weights, K_v, form))))
 
 
 def _ringing(poles: np.ndarray) -> float:
@@ -128,13 +133,20 @@ def _ringing(poles: np.ndarray) -> float:
     return float(np.max(np.abs(poles[oscillating]), initial=0.0))
 
 
-def stable_gain(order: int, h_s: float, preview_s: float, weights, form: str = "paper",
-                K_max: float = 2.0) -> float:
+def stable_gain(
+    order: int, h_s: float, preview_s: float, weights, form: str = "paper", K_max: float = 2.0
+) -> float:
     """Default K_v of the predictive law: the largest gain in (0, K_max] whose loop is stable
     and rings little (every negative or complex pole of magnitude <= RINGING_MAX), i.e. the
     fastest smooth convergence toward the imaginary manipulator."""
-    return _stable_gain(order, float(h_s), float(preview_s),
-                        tuple(float(w) for w in np.ravel(weights)), form, float(K_max))
+    return _stable_gain(
+        order,
+        float(h_s),
+        float(preview_s),
+        tuple(float(w) for w in np.ravel(weights)),
+        form,
+        float(K_max),
+    )
 
 
 @lru_cache(maxsize=256)
@@ -157,8 +169,9 @@ def _stable_gain(order, h_s, preview_s, weights, form, K_max) -> float:
     return float(lo)
 
 
-def stable_gain_limit(order: int, h_s: float, preview_s: float, weights,
-                      form: str = "paper") -> float:
+def stable_gain_limit(
+    order: int, h_s: float, preview_s: float, weights, form: str = "paper"
+) -> float:
     """The largest K_v for which the predictive loop is stable (bisection above `stable_gain`)."""
     lo = stable_gain(order, h_s, preview_s, weights, form, K_max=2.0 / h_s)
     if predictive_loop_radius(order, h_s, preview_s, weights, lo, form) >= 1.0:

@@ -68,21 +68,29 @@ REPAIR_TOL = 1e-9
 #: Individuals per chunk of the numpy backend (bounds its peak memory).
 NUMPY_CHUNK = 4096
 
-_REVOLUTE = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0),
-             "JointModelRZ": (0.0, 0.0, 1.0), "JointModelRevoluteUnaligned": None}
-_PRISMATIC = {"JointModelPX": (1.0, 0.0, 0.0), "JointModelPY": (0.0, 1.0, 0.0),
-              "JointModelPZ": (0.0, 0.0, 1.0), "JointModelPrismaticUnaligned": None}
+_REVOLUTE = {
+    "JointModelRX": (1.0, 0.0, 0.0),
+    "JointModelRY": (0.0, 1.0, 0.0),
+    "JointModelRZ": (0.0, 0.0, 1.0),
+    "JointModelRevoluteUnaligned": None,
+}
+_PRISMATIC = {
+    "JointModelPX": (1.0, 0.0, 0.0),
+    "JointModelPY": (0.0, 1.0, 0.0),
+    "JointModelPZ": (0.0, 0.0, 1.0),
+    "JointModelPrismaticUnaligned": None,
+}
 _SPHERE, _CAPSULE, _BOX = 0, 1, 2
 
 
 class Evaluation(NamedTuple):
     """Batched evaluation of a population (leading axis P; dropped for a single q)."""
 
-    amsip: np.ndarray   # (P,)   AMSIP = sum_i w_i phi(d_i)
-    amsi: np.ndarray    # (P,)   AMSI = sum_i w_i
+    amsip: np.ndarray  # (P,)   AMSIP = sum_i w_i phi(d_i)
+    amsi: np.ndarray  # (P,)   AMSI = sum_i w_i
     r_hand: np.ndarray  # (P, m) [m] hand position in the task axes
-    dist: np.ndarray    # (P, k) [m] clearance of each link capsule (inf without a scene)
-    w: np.ndarray       # (P, k) shape index of each link point
+    dist: np.ndarray  # (P, k) [m] clearance of each link capsule (inf without a scene)
+    w: np.ndarray  # (P, k) shape index of each link point
 
 
 # ----- the kinematic chain, read once from the Pinocchio model ------------------------------
@@ -99,22 +107,22 @@ class Chain:
     segment starts, 2k+1..3k the segment ends; frames 0..k also get Jacobians.
     """
 
-    parent: np.ndarray      # (nj,) int64, parent joint (0 = universe)
-    jtype: np.ndarray       # (nj,) int64, 0 universe, 1 revolute, 2 prismatic
-    idx_v: np.ndarray       # (nj,) int64, column of the joint in q and in the Jacobians
-    A: np.ndarray           # (nj, 3, 3, 3) A0, A1, A2
-    t_pl: np.ndarray        # (nj, 3)
-    b: np.ndarray           # (nj, 3)
+    parent: np.ndarray  # (nj,) int64, parent joint (0 = universe)
+    jtype: np.ndarray  # (nj,) int64, 0 universe, 1 revolute, 2 prismatic
+    idx_v: np.ndarray  # (nj,) int64, column of the joint in q and in the Jacobians
+    A: np.ndarray  # (nj, 3, 3, 3) A0, A1, A2
+    t_pl: np.ndarray  # (nj, 3)
+    b: np.ndarray  # (nj, 3)
     frame_joint: np.ndarray  # (F,) int64
-    frame_t: np.ndarray     # (F, 3) frame origin in its joint's frame
-    support: np.ndarray     # (nj, nj) int64: support[j, i] = 1 if joint i moves joint j
-    axes: np.ndarray        # (m,) int64 task axes
-    ranks: np.ndarray       # (k,) int64 generic ranks
-    radii: np.ndarray       # (k,) link capsule radii [m]
-    lower: np.ndarray       # (n,)
-    upper: np.ndarray       # (n,)
-    ji: np.ndarray          # (nj, 3 + nj) int64: parent, kind, idx_v, support row (kernel)
-    jd: np.ndarray          # (nj, 33): A0, A1, A2 (row-major), t_pl, b (kernel)
+    frame_t: np.ndarray  # (F, 3) frame origin in its joint's frame
+    support: np.ndarray  # (nj, nj) int64: support[j, i] = 1 if joint i moves joint j
+    axes: np.ndarray  # (m,) int64 task axes
+    ranks: np.ndarray  # (k,) int64 generic ranks
+    radii: np.ndarray  # (k,) link capsule radii [m]
+    lower: np.ndarray  # (n,)
+    upper: np.ndarray  # (n,)
+    ji: np.ndarray  # (nj, 3 + nj) int64: parent, kind, idx_v, support row (kernel)
+    jd: np.ndarray  # (nj, 33): A0, A1, A2 (row-major), t_pl, b (kernel)
 
 
 def chain_from_robot(robot: Robot) -> Chain:
@@ -141,10 +149,13 @@ def chain_from_robot(robot: Robot) -> Chain:
             raise RobotLoadError(
                 f"joint {model.names[j]!r} is a {kind}; the population evaluator supports "
                 "1-DOF revolute (RX, RY, RZ, RevoluteUnaligned) and prismatic (PX, PY, PZ, "
-                "PrismaticUnaligned) joints only")
+                "PrismaticUnaligned) joints only"
+            )
         if jm.nq != 1 or jm.nv != 1 or jm.idx_q != jm.idx_v:
-            raise RobotLoadError(f"joint {model.names[j]!r}: nq = nv = 1 with idx_q = idx_v "
-                                 "is required by the population evaluator")
+            raise RobotLoadError(
+                f"joint {model.names[j]!r}: nq = nv = 1 with idx_q = idx_v "
+                "is required by the population evaluator"
+            )
         a = np.asarray(jm.extract().axis if axis is None else axis, float)
         a = a / np.linalg.norm(a)
         K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
@@ -157,27 +168,43 @@ def chain_from_robot(robot: Robot) -> Chain:
         if jtype[j] == 2:
             kernel_kind[j] = 5
         elif aligned and np.array_equal(R_pl, np.eye(3)):
-            kernel_kind[j] = 1 + aligned[0]   # rotation about x, y or z of the parent frame
+            kernel_kind[j] = 1 + aligned[0]  # rotation about x, y or z of the parent frame
         else:
             kernel_kind[j] = 4
         for i in model.supports[j]:
             if i > 0:
                 support[j, i] = 1
-    names = [robot.hand_frame, *robot.link_frames, *(s.start for s in robot.segments),
-             *(s.end for s in robot.segments)]
+    names = [
+        robot.hand_frame,
+        *robot.link_frames,
+        *(s.start for s in robot.segments),
+        *(s.end for s in robot.segments),
+    ]
     fids = [robot.frame_id(f) for f in names]
     frame_joint = np.array([model.frames[f].parentJoint for f in fids], np.int64)
     frame_t = np.array([np.array(model.frames[f].placement.translation) for f in fids])
-    ji = np.ascontiguousarray(np.concatenate(
-        [parent[:, None], kernel_kind[:, None], idx_v[:, None], support], axis=1))
+    ji = np.ascontiguousarray(
+        np.concatenate([parent[:, None], kernel_kind[:, None], idx_v[:, None], support], axis=1)
+    )
     jd = np.ascontiguousarray(np.concatenate([A.reshape(nj, 27), t_pl, b], axis=1))
-    return Chain(ji=ji, jd=jd, parent=parent, jtype=jtype, idx_v=idx_v,
-                 A=np.ascontiguousarray(A),
-                 t_pl=t_pl, b=b, frame_joint=frame_joint, frame_t=frame_t, support=support,
-                 axes=np.array(robot.task_axes, np.int64),
-                 ranks=np.array(robot.generic_ranks, np.int64),
-                 radii=np.array([s.radius for s in robot.segments], float),
-                 lower=robot.lower.astype(float), upper=robot.upper.astype(float))
+    return Chain(
+        ji=ji,
+        jd=jd,
+        parent=parent,
+        jtype=jtype,
+        idx_v=idx_v,
+        A=np.ascontiguousarray(A),
+        t_pl=t_pl,
+        b=b,
+        frame_joint=frame_joint,
+        frame_t=frame_t,
+        support=support,
+        axes=np.array(robot.task_axes, np.int64),
+        ranks=np.array(robot.generic_ranks, np.int64),
+        radii=np.array([s.radius for s in robot.segments], float),
+        lower=robot.lower.astype(float),
+        upper=robot.upper.astype(float),
+    )
 
 
 def pack_scene(scene: Scene | None) -> tuple[np.ndarray, float]:
@@ -220,17 +247,21 @@ def _fk_numpy(ch: Chain, Q: np.ndarray, n_jac: int):
         p = ch.parent[j]
         qj = Q[:, ch.idx_v[j]]
         if ch.jtype[j] == 1:
-            loc = (ch.A[j, 0] + np.sin(qj)[:, None, None] * ch.A[j, 1]
-                   + (1.0 - np.cos(qj))[:, None, None] * ch.A[j, 2])
+            loc = (
+                ch.A[j, 0]
+                + np.sin(qj)[:, None, None] * ch.A[j, 1]
+                + (1.0 - np.cos(qj))[:, None, None] * ch.A[j, 2]
+            )
             R[j] = R[p] @ loc
             o[j] = o[p] + R[p] @ ch.t_pl[j]
         else:
             R[j] = R[p] @ ch.A[j, 0]
-            o[j] = o[p] + np.einsum("pab,pb->pa", R[p],
-                                    ch.t_pl[j][None, :] + ch.b[j][None, :] * qj[:, None])
+            o[j] = o[p] + np.einsum(
+                "pab,pb->pa", R[p], ch.t_pl[j][None, :] + ch.b[j][None, :] * qj[:, None]
+            )
         z[j] = R[p] @ ch.b[j]
     pf = o[ch.frame_joint] + np.einsum("fpab,fb->fpa", R[ch.frame_joint], ch.frame_t)
-    pf = np.swapaxes(pf, 0, 1)                                            # (P, F, 3)
+    pf = np.swapaxes(pf, 0, 1)  # (P, F, 3)
     J = np.zeros((P, n_jac, 3, n))
     for f in range(n_jac):
         jf = ch.frame_joint[f]
@@ -247,7 +278,7 @@ def _fk_numpy(ch: Chain, Q: np.ndarray, n_jac: int):
 def _evaluate_numpy(ch: Chain, scene: Scene | None, Q: np.ndarray) -> tuple:
     k = ch.ranks.shape[0]
     pf, J = _fk_numpy(ch, Q, 1 + k)
-    J = J[:, :, ch.axes, :]                                   # (P, 1 + k, m, n)
+    J = J[:, :, ch.axes, :]  # (P, 1 + k, m, n)
     J_hand, J_links = J[:, 0], J[:, 1:]
     N = np.eye(Q.shape[1]) - damped_pinv(J_hand) @ J_hand
     M = J_links @ N[:, None]
@@ -261,13 +292,14 @@ def _evaluate_numpy(ch: Chain, scene: Scene | None, Q: np.ndarray) -> tuple:
         dist = np.full((Q.shape[0], k), np.inf)
         amsip = amsi.copy()
     else:
-        dist = scene.distances(pf[:, 1 + k:1 + 2 * k], pf[:, 1 + 2 * k:], ch.radii)
+        dist = scene.distances(pf[:, 1 + k : 1 + 2 * k], pf[:, 1 + 2 * k :], ch.radii)
         amsip = (w * scene.potential(dist)).sum(axis=-1)
     return amsip, amsi, pf[:, 0][:, ch.axes], dist, w
 
 
-def _repair_numpy(ch: Chain, Q: np.ndarray, targets: np.ndarray, steps: int,
-                  tol: float) -> np.ndarray:
+def _repair_numpy(
+    ch: Chain, Q: np.ndarray, targets: np.ndarray, steps: int, tol: float
+) -> np.ndarray:
     Q = Q.copy()
     active = np.arange(Q.shape[0])
     for _ in range(steps):
@@ -278,8 +310,9 @@ def _repair_numpy(ch: Chain, Q: np.ndarray, targets: np.ndarray, steps: int,
         active, J_hand, e = active[move], J_hand[move], e[move]
         if active.size == 0:
             break
-        Q[active] = np.clip(Q[active] + np.einsum("pnm,pm->pn", damped_pinv(J_hand), e),
-                            ch.lower, ch.upper)
+        Q[active] = np.clip(
+            Q[active] + np.einsum("pnm,pm->pn", damped_pinv(J_hand), e), ch.lower, ch.upper
+        )
     return Q
 
 
@@ -320,11 +353,19 @@ if HAVE_NUMBA:
             s2 = det / lmx if lmx > 0.0 else 0.0
         else:
             e1 = G[0, 0] + G[1, 1] + G[2, 2]
-            e2 = (G[0, 0] * G[1, 1] - G[0, 1] * G[0, 1] + G[0, 0] * G[2, 2]
-                  - G[0, 2] * G[0, 2] + G[1, 1] * G[2, 2] - G[1, 2] * G[1, 2])
-            e3 = (G[0, 0] * (G[1, 1] * G[2, 2] - G[1, 2] * G[1, 2])
-                  - G[0, 1] * (G[0, 1] * G[2, 2] - G[1, 2] * G[0, 2])
-                  + G[0, 2] * (G[0, 1] * G[1, 2] - G[1, 1] * G[0, 2]))
+            e2 = (
+                G[0, 0] * G[1, 1]
+                - G[0, 1] * G[0, 1]
+                + G[0, 0] * G[2, 2]
+                - G[0, 2] * G[0, 2]
+                + G[1, 1] * G[2, 2]
+                - G[1, 2] * G[1, 2]
+            )
+            e3 = (
+                G[0, 0] * (G[1, 1] * G[2, 2] - G[1, 2] * G[1, 2])
+                - G[0, 1] * (G[0, 1] * G[2, 2] - G[1, 2] * G[0, 2])
+                + G[0, 2] * (G[0, 1] * G[1, 2] - G[1, 1] * G[0, 2])
+            )
             x = e3 / e2 if e2 > 0.0 else 0.0
             if x < eps * eps:
                 if x < 0.0:
@@ -378,12 +419,20 @@ if HAVE_NUMBA:
         elif p == 2 and m == 2:
             e = G[0, 0] * G[1, 1] - G[0, 1] * G[1, 0]
         elif p == 2:
-            e = (G[0, 0] * G[1, 1] - G[0, 1] * G[1, 0] + G[0, 0] * G[2, 2] - G[0, 2] * G[2, 0]
-                 + G[1, 1] * G[2, 2] - G[1, 2] * G[2, 1])
+            e = (
+                G[0, 0] * G[1, 1]
+                - G[0, 1] * G[1, 0]
+                + G[0, 0] * G[2, 2]
+                - G[0, 2] * G[2, 0]
+                + G[1, 1] * G[2, 2]
+                - G[1, 2] * G[2, 1]
+            )
         else:
-            e = (G[0, 0] * (G[1, 1] * G[2, 2] - G[1, 2] * G[2, 1])
-                 - G[0, 1] * (G[1, 0] * G[2, 2] - G[1, 2] * G[2, 0])
-                 + G[0, 2] * (G[1, 0] * G[2, 1] - G[1, 1] * G[2, 0]))
+            e = (
+                G[0, 0] * (G[1, 1] * G[2, 2] - G[1, 2] * G[2, 1])
+                - G[0, 1] * (G[1, 0] * G[2, 2] - G[1, 2] * G[2, 0])
+                + G[0, 2] * (G[1, 0] * G[2, 1] - G[1, 1] * G[2, 0])
+            )
         return e if e > 0.0 else 0.0
 
     @_jit
@@ -431,10 +480,16 @@ if HAVE_NUMBA:
         """Distance segment-solid box: the piecewise-quadratic algorithm of
         scene.segment_box_distance. `ts` is a work array of 14."""
         for i in range(3):  # ts[8 + i] = pa = R^T (a - c), ts[11 + i] = u = R^T (b - a)
-            ra = (a0 - par[0]) * par[6 + i] + (a1 - par[1]) * par[9 + i] \
+            ra = (
+                (a0 - par[0]) * par[6 + i]
+                + (a1 - par[1]) * par[9 + i]
                 + (a2 - par[2]) * par[12 + i]
-            rb = (b0 - par[0]) * par[6 + i] + (b1 - par[1]) * par[9 + i] \
+            )
+            rb = (
+                (b0 - par[0]) * par[6 + i]
+                + (b1 - par[1]) * par[9 + i]
                 + (b2 - par[2]) * par[12 + i]
+            )
             ts[8 + i] = ra
             ts[11 + i] = rb - ra
         ts[0] = 0.0
@@ -520,9 +575,42 @@ if HAVE_NUMBA:
                         Jt[r, cidx] = z[j, 0] * dy - z[j, 1] * dx
 
     @_jit
-    def _range(lo_i, hi_i, mode, Q, P_pop, fit_old, seeds, ga_i, ga_f, Qout, targets,
-               steps, tol, lower, upper, eps, lmax, ji, jd, fr, ft, axes, ranks, radii, par,
-               rho, eps_fit, out_amsip, out_amsi, out_r, out_dist, out_w, out_fit, out_err):
+    def _range(
+        lo_i,
+        hi_i,
+        mode,
+        Q,
+        P_pop,
+        fit_old,
+        seeds,
+        ga_i,
+        ga_f,
+        Qout,
+        targets,
+        steps,
+        tol,
+        lower,
+        upper,
+        eps,
+        lmax,
+        ji,
+        jd,
+        fr,
+        ft,
+        axes,
+        ranks,
+        radii,
+        par,
+        rho,
+        eps_fit,
+        out_amsip,
+        out_amsi,
+        out_r,
+        out_dist,
+        out_w,
+        out_fit,
+        out_err,
+    ):
         """Process individuals lo_i..hi_i-1 (rows of Q, or of the GA's flattened populations).
 
         mode 0: evaluate Q;  1: repair Q;  2: repair then evaluate Q;
@@ -575,7 +663,8 @@ if HAVE_NUMBA:
                         for j in range(P_pop):
                             fj = fit_old[base + j]
                             if (fj < f_prev or (fj == f_prev and j > j_prev)) and (
-                                    bj < 0 or fj > fit_old[base + bj]):
+                                bj < 0 or fj > fit_old[base + bj]
+                            ):
                                 bj = j
                         f_prev = fit_old[base + bj]
                         j_prev = bj
@@ -610,12 +699,16 @@ if HAVE_NUMBA:
                         v = qa
                         if cross:  # blend crossover BLX-alpha
                             v = qa + (-alpha + (1.0 + 2.0 * alpha) * _u01(sp, off + c)) * (
-                                Q[ib, c] - qa)
+                                Q[ib, c] - qa
+                            )
                         if _u01(sp, off + n + c) < ga_f[2]:  # Gaussian mutation
                             ua = _u01(sp, off + 2 * n + 2 * c)
                             ub = _u01(sp, off + 2 * n + 2 * c + 1)
-                            v += ga_f[3] * np.sqrt(-2.0 * np.log(1.0 - ua)) * np.cos(
-                                2.0 * np.pi * ub)
+                            v += (
+                                ga_f[3]
+                                * np.sqrt(-2.0 * np.log(1.0 - ua))
+                                * np.cos(2.0 * np.pi * ub)
+                            )
                         q[c] = min(max(v, lower[c]), upper[c])
                 tgt = pop
             else:
@@ -645,8 +738,11 @@ if HAVE_NUMBA:
                         for a in range(3):
                             o[j, a] += z[j, a] * qj
                             for c in range(3):
-                                R[j, a, c] = (R[pj, a, 0] * jd[j, c] + R[pj, a, 1] * jd[j, 3 + c]
-                                              + R[pj, a, 2] * jd[j, 6 + c])
+                                R[j, a, c] = (
+                                    R[pj, a, 0] * jd[j, c]
+                                    + R[pj, a, 1] * jd[j, 3 + c]
+                                    + R[pj, a, 2] * jd[j, 6 + c]
+                                )
                         continue
                     s = sn[ji[j, 2]]
                     cs = cn[ji[j, 2]]
@@ -682,8 +778,9 @@ if HAVE_NUMBA:
                 # hand position, its error and its Jacobian
                 jf = fr[0]
                 for a in range(3):
-                    pf[0, a] = o[jf, a] + (R[jf, a, 0] * ft[0, 0] + R[jf, a, 1] * ft[0, 1]
-                                           + R[jf, a, 2] * ft[0, 2])
+                    pf[0, a] = o[jf, a] + (
+                        R[jf, a, 0] * ft[0, 0] + R[jf, a, 1] * ft[0, 1] + R[jf, a, 2] * ft[0, 2]
+                    )
                 _frame_jacobian(0, jf, ji, o, z, pf, axes, J)
                 _pinv_factor(J, eps, lmax, G, L)
                 e2 = 0.0
@@ -705,10 +802,18 @@ if HAVE_NUMBA:
                             q[c] = v
                             if abs(dq) < 0.05:  # sin/cos by the addition theorem (Taylor)
                                 d2 = dq * dq
-                                sd = dq * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (
-                                    1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))))
-                                cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (
-                                    1.0 - d2 / 56.0 * (1.0 - d2 / 90.0))))
+                                sd = dq * (
+                                    1.0
+                                    - d2
+                                    / 6.0
+                                    * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0)))
+                                )
+                                cd = 1.0 - d2 / 2.0 * (
+                                    1.0
+                                    - d2
+                                    / 12.0
+                                    * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0)))
+                                )
                                 s0 = sn[c]
                                 sn[c] = s0 * cd + cn[c] * sd
                                 cn[c] = cn[c] * cd - s0 * sd
@@ -720,8 +825,9 @@ if HAVE_NUMBA:
                 for f in range(1, nf):
                     jf = fr[f]
                     for a in range(3):
-                        pf[f, a] = o[jf, a] + (R[jf, a, 0] * ft[f, 0] + R[jf, a, 1] * ft[f, 1]
-                                               + R[jf, a, 2] * ft[f, 2])
+                        pf[f, a] = o[jf, a] + (
+                            R[jf, a, 0] * ft[f, 0] + R[jf, a, 1] * ft[f, 1] + R[jf, a, 2] * ft[f, 2]
+                        )
                 for i in range(k):
                     if ranks[i] == 0:
                         out_w[p, i] = 0.0
@@ -766,12 +872,29 @@ if HAVE_NUMBA:
                 for s_ in range(n_prims):
                     kind = par[s_, 15]
                     if kind == 0.0:
-                        d = _seg_point(a0, a1, a2, b0, b1, b2,
-                                       par[s_, 0], par[s_, 1], par[s_, 2]) - par[s_, 3]
+                        d = (
+                            _seg_point(a0, a1, a2, b0, b1, b2, par[s_, 0], par[s_, 1], par[s_, 2])
+                            - par[s_, 3]
+                        )
                         d = max(d, 0.0)
                     elif kind == 1.0:
-                        d = _seg_seg(a0, a1, a2, b0, b1, b2, par[s_, 0], par[s_, 1],
-                                     par[s_, 2], par[s_, 3], par[s_, 4], par[s_, 5]) - par[s_, 6]
+                        d = (
+                            _seg_seg(
+                                a0,
+                                a1,
+                                a2,
+                                b0,
+                                b1,
+                                b2,
+                                par[s_, 0],
+                                par[s_, 1],
+                                par[s_, 2],
+                                par[s_, 3],
+                                par[s_, 4],
+                                par[s_, 5],
+                            )
+                            - par[s_, 6]
+                        )
                         d = max(d, 0.0)
                     else:
                         d = _seg_box(a0, a1, a2, b0, b1, b2, par[s_], ts)
@@ -779,7 +902,7 @@ if HAVE_NUMBA:
                         dmin = d
                 dmin = max(dmin - radii[i], 0.0)
                 out_dist[p, i] = dmin
-                amsip += wi * (1.0 - np.exp(-(dmin / rho) ** 2))
+                amsip += wi * (1.0 - np.exp(-((dmin / rho) ** 2)))
             out_amsip[p] = amsip
             out_amsi[p] = amsi
             if mode == 3:
@@ -791,16 +914,79 @@ if HAVE_NUMBA:
                 out_fit[p] = amsip * np.exp(-e2 / (eps_fit * eps_fit))
 
     @njit(cache=True, fastmath=False, error_model="numpy", parallel=True)
-    def _range_parallel(n_chunks, mode, Q, P_pop, fit_old, seeds, ga_i, ga_f, Qout,
-                        targets, steps, tol, lower, upper, eps, lmax, ji, jd, fr, ft, axes, ranks,
-                        radii, par, rho, eps_fit, out_amsip, out_amsi, out_r, out_dist, out_w,
-                        out_fit, out_err):
+    def _range_parallel(
+        n_chunks,
+        mode,
+        Q,
+        P_pop,
+        fit_old,
+        seeds,
+        ga_i,
+        ga_f,
+        Qout,
+        targets,
+        steps,
+        tol,
+        lower,
+        upper,
+        eps,
+        lmax,
+        ji,
+        jd,
+        fr,
+        ft,
+        axes,
+        ranks,
+        radii,
+        par,
+        rho,
+        eps_fit,
+        out_amsip,
+        out_amsi,
+        out_r,
+        out_dist,
+        out_w,
+        out_fit,
+        out_err,
+    ):
         n_rows = Qout.shape[0] if mode != 0 else Q.shape[0]
         for c in prange(n_chunks):
-            _range(c * n_rows // n_chunks, (c + 1) * n_rows // n_chunks, mode, Q, P_pop,
-                   fit_old, seeds, ga_i, ga_f, Qout, targets, steps, tol, lower, upper, eps,
-                   lmax, ji, jd, fr, ft, axes, ranks, radii, par, rho, eps_fit, out_amsip,
-                   out_amsi, out_r, out_dist, out_w, out_fit, out_err)
+            _range(
+                c * n_rows // n_chunks,
+                (c + 1) * n_rows // n_chunks,
+                mode,
+                Q,
+                P_pop,
+                fit_old,
+                seeds,
+                ga_i,
+                ga_f,
+                Qout,
+                targets,
+                steps,
+                tol,
+                lower,
+                upper,
+                eps,
+                lmax,
+                ji,
+                jd,
+                fr,
+                ft,
+                axes,
+                ranks,
+                radii,
+                par,
+                rho,
+                eps_fit,
+                out_amsip,
+                out_amsi,
+                out_r,
+                out_dist,
+                out_w,
+                out_fit,
+                out_err,
+            )
 
 
 # ----- public class ----------------------------------------------------------------------------
@@ -822,8 +1008,9 @@ class PopulationEvaluator:
         RobotLoadError: the model has a joint other than 1-DOF revolute/prismatic.
     """
 
-    def __init__(self, robot: Robot, scene: Scene | None = None, backend: str = "auto",
-                 parallel="auto"):
+    def __init__(
+        self, robot: Robot, scene: Scene | None = None, backend: str = "auto", parallel="auto"
+    ):
         if parallel not in ("auto", True, False):
             raise SettingError("parallel", parallel, '"auto", True or False')
         if backend not in BACKENDS:
@@ -852,8 +1039,9 @@ class PopulationEvaluator:
     # ----- input checking ---------------------------------------------------------------------
     def _check_targets(self, targets, P: int) -> np.ndarray:
         m = self.robot.m
-        t = check_array("targets", targets, None, f"({m},) or ({P}, {m}) hand positions [m]",
-                        finite=False)
+        t = check_array(
+            "targets", targets, None, f"({m},) or ({P}, {m}) hand positions [m]", finite=False
+        )
         if t.shape == (m,):
             t = np.broadcast_to(t, (P, m))
         elif t.shape != (P, m):
@@ -863,8 +1051,9 @@ class PopulationEvaluator:
         return np.ascontiguousarray(t)
 
     # ----- the kernels --------------------------------------------------------------------------
-    def kernel(self, mode: int, Q, targets=None, steps: int = 0, ga=None, eps_fit=1.0,
-               tol: float = 0.0):
+    def kernel(
+        self, mode: int, Q, targets=None, steps: int = 0, ga=None, eps_fit=1.0, tol: float = 0.0
+    ):
         """Run the compiled kernel (modes of `_range`); returns (Qout, outputs tuple).
 
         `ga` = (P_pop, fit_old (rows,), base seed (1,) uint64,
@@ -876,17 +1065,44 @@ class PopulationEvaluator:
         k, m = ch.ranks.shape[0], ch.axes.shape[0]
         ev_rows = rows if mode != 1 else 0
         Qout = np.empty((rows, n)) if mode != 0 else np.empty((0, n))
-        out = (np.empty(ev_rows), np.empty(ev_rows), np.empty((ev_rows, m)),
-               np.empty((ev_rows, k)), np.empty((ev_rows, k)))
+        out = (
+            np.empty(ev_rows),
+            np.empty(ev_rows),
+            np.empty((ev_rows, m)),
+            np.empty((ev_rows, k)),
+            np.empty((ev_rows, k)),
+        )
         fit_rows = rows if mode == 3 else 0
         out_ga = (np.empty(fit_rows), np.empty(fit_rows))
         if targets is None:
             targets = np.empty((0, m))
         if ga is None:
             ga = (1, np.empty(0), np.empty(0, np.uint64), np.zeros(3, np.int64), np.zeros(4))
-        args = (mode, Q, *ga, Qout, targets, steps, float(tol), ch.lower, ch.upper, PINV_EPS,
-                PINV_LAMBDA_MAX, ch.ji, ch.jd, ch.frame_joint, ch.frame_t, ch.axes,
-                ch.ranks, ch.radii, self._par, self._rho, float(eps_fit), *out, *out_ga)
+        args = (
+            mode,
+            Q,
+            *ga,
+            Qout,
+            targets,
+            steps,
+            float(tol),
+            ch.lower,
+            ch.upper,
+            PINV_EPS,
+            PINV_LAMBDA_MAX,
+            ch.ji,
+            ch.jd,
+            ch.frame_joint,
+            ch.frame_t,
+            ch.axes,
+            ch.ranks,
+            ch.radii,
+            self._par,
+            self._rho,
+            float(eps_fit),
+            *out,
+            *out_ga,
+        )
         parallel = self._choose_parallel(mode, rows)
         t0 = time.perf_counter()
         if parallel:
@@ -939,8 +1155,10 @@ class PopulationEvaluator:
             _, out = self.kernel(0, Q)
             out = out[:5]
         else:
-            parts = [_evaluate_numpy(self.chain, self.scene, Q[s:s + NUMPY_CHUNK])
-                     for s in range(0, Q.shape[0], NUMPY_CHUNK)]
+            parts = [
+                _evaluate_numpy(self.chain, self.scene, Q[s : s + NUMPY_CHUNK])
+                for s in range(0, Q.shape[0], NUMPY_CHUNK)
+            ]
             out = tuple(np.concatenate(f) for f in zip(*parts, strict=True))
         ev = Evaluation(*out)
         return Evaluation(*(f[0] for f in ev)) if single else ev
@@ -976,8 +1194,9 @@ class PopulationEvaluator:
             out = _repair_numpy(self.chain, Q, T, steps, tol)
         return out[0] if single else out
 
-    def repair_evaluate(self, Q, targets, steps: int = 3,
-                        tol: float = REPAIR_TOL) -> tuple[np.ndarray, Evaluation]:
+    def repair_evaluate(
+        self, Q, targets, steps: int = 3, tol: float = REPAIR_TOL
+    ) -> tuple[np.ndarray, Evaluation]:
         """`repair` then `evaluate` of the repaired population in one pass (used by the GA).
 
         Returns:

@@ -18,8 +18,10 @@ class UnknownRobotError(AmsipError, KeyError):
 
     def __init__(self, name: str, known: Iterable[str]):
         self.name, self.known = name, tuple(known)
-        super().__init__(f"unknown robot {name!r}; known robots: {', '.join(self.known)} "
-                         "(or pass the path of a URDF file)")
+        super().__init__(
+            f"unknown robot {name!r}; known robots: {', '.join(self.known)} "
+            "(or pass the path of a URDF file)"
+        )
 
     def __str__(self) -> str:  # KeyError would otherwise quote the message
         return self.args[0]

@@ -50,8 +50,7 @@ class RunCache:
 
     def prefill(self, specs, jobs: int = 1, on_done: Callable[[], None] | None = None) -> None:
         """Simulate every (scenario name, settings) of `specs`, in `jobs` processes."""
-        todo = [(name, s) for name, s in specs
-                if self._key(name, s) not in self._runs]
+        todo = [(name, s) for name, s in specs if self._key(name, s) not in self._runs]
         if jobs <= 1:
             for name, s in todo:
                 self.get(name, **s)
@@ -65,13 +64,18 @@ class RunCache:
         # otherwise every worker compiles them on a fresh install. This process must not run
         # a parallel kernel itself before forking (OpenMP does not survive fork()); forked
         # workers share its imported pages, which keeps the peak memory low.
-        first_ga = next((i for i, (_, s) in enumerate(todo)
-                         if s.get("controller") in ("multi-preview", "predictive")), None)
+        first_ga = next(
+            (
+                i
+                for i, (_, s) in enumerate(todo)
+                if s.get("controller") in ("multi-preview", "predictive")
+            ),
+            None,
+        )
         if first_ga is not None:
             name, s = todo.pop(first_ga)
             with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn")) as pool:
-                self._runs[self._key(name, s)] = \
-                    pool.submit(_simulate_spec, name, s).result()
+                self._runs[self._key(name, s)] = pool.submit(_simulate_spec, name, s).result()
             if on_done:
                 on_done()
         method = "fork" if _forkable() else "spawn"
@@ -96,15 +100,28 @@ def _simulate_spec(name: str, settings: dict) -> Run:
     return simulate(scenario(name), **settings)
 
 
-def paper_settings(order: int, preview_s: float = 0.3, h_s: float = H_S,
-                   noise_std: float = 0.0, seed: int = 0) -> dict:
+def paper_settings(
+    order: int, preview_s: float = 0.3, h_s: float = H_S, noise_std: float = 0.0, seed: int = 0
+) -> dict:
     """`simulate` settings of the paper's predictive runs (section V)."""
-    return dict(controller="predictive", order=order, preview_s=preview_s, h_s=h_s,
-                noise_std=noise_std, seed=seed)
+    return dict(
+        controller="predictive",
+        order=order,
+        preview_s=preview_s,
+        h_s=h_s,
+        noise_std=noise_std,
+        seed=seed,
+    )
 
 
-def paper_run(cache: RunCache, order: int, preview_s: float = 0.3, h_s: float = H_S,
-              noise_std: float = 0.0, seed: int = 0) -> Run:
+def paper_run(
+    cache: RunCache,
+    order: int,
+    preview_s: float = 0.3,
+    h_s: float = H_S,
+    noise_std: float = 0.0,
+    seed: int = 0,
+) -> Run:
     """The predictive run of the paper's straight case with the given settings."""
     return cache.get("straight", **paper_settings(order, preview_s, h_s, noise_std, seed))
 
@@ -137,14 +154,27 @@ def plot_link1(run: Run, title: str, ax=None, joint: int = 0, preview_points=Non
         preview_points = (0,) if noisy else range(run.q_pred.shape[1])
     for i in preview_points:
         lead = (i + 1) * s["preview_s"]
-        ax.plot(run.t + lead, np.degrees(run.q_pred[:, i, joint]), "-", lw=1.0,
-                color=colors[i % 3], alpha=0.9 if i == 0 else 0.5,
-                label=rf"predicted $\hat q_1(t)$, made {lead:.2f} s earlier")
+        ax.plot(
+            run.t + lead,
+            np.degrees(run.q_pred[:, i, joint]),
+            "-",
+            lw=1.0,
+            color=colors[i % 3],
+            alpha=0.9 if i == 0 else 0.5,
+            label=rf"predicted $\hat q_1(t)$, made {lead:.2f} s earlier",
+        )
     if noisy:
-        ax.plot(run.t, np.degrees(run.q_meas[:, joint]), ".", ms=2, color="grey",
-                label="measured (noisy)")
-        shown = np.degrees(np.concatenate([run.q_pred[:, i, joint] for i in preview_points]
-                                          + [run.q[:, joint]]))
+        ax.plot(
+            run.t,
+            np.degrees(run.q_meas[:, joint]),
+            ".",
+            ms=2,
+            color="grey",
+            label="measured (noisy)",
+        )
+        shown = np.degrees(
+            np.concatenate([run.q_pred[:, i, joint] for i in preview_points] + [run.q[:, joint]])
+        )
         lo, hi = np.percentile(shown, [0.5, 99.5])
         pad = 0.05 * (hi - lo)
         ax.set_ylim(lo - pad, hi + pad)
@@ -161,18 +191,29 @@ def plot_link1(run: Run, title: str, ax=None, joint: int = 0, preview_points=Non
 
 
 def _link1_figure(number: int, order: int, preview_s: float, h_s: float, noise_std: float):
-    def make(cache: RunCache, out_dir: Path, preview_s: float = preview_s, h_s: float = h_s,
-             noise_std: float = noise_std, seed: int = 0) -> Path:
+    def make(
+        cache: RunCache,
+        out_dir: Path,
+        preview_s: float = preview_s,
+        h_s: float = h_s,
+        noise_std: float = noise_std,
+        seed: int = 0,
+    ) -> Path:
         run = paper_run(cache, order, preview_s, h_s, noise_std, seed)
         noise = f", noise $\\sigma$ = {noise_std} rad" if noise_std else ""
         name = "first" if order == 1 else "second"
-        fig = plot_link1(run, f"Fig. {number}: link-1 angle, actual and predicted, {name} "
-                              f"order\n($\\tilde t$ = {preview_s} s, h = {h_s} s{noise}, "
-                              f"K_v = {run.settings['K_v']:.3g} /s)")
+        fig = plot_link1(
+            run,
+            f"Fig. {number}: link-1 angle, actual and predicted, {name} "
+            f"order\n($\\tilde t$ = {preview_s} s, h = {h_s} s{noise}, "
+            f"K_v = {run.settings['K_v']:.3g} /s)",
+        )
         return _save(fig, out_dir, number)
 
-    make.__doc__ = (f"Fig. {number}: link-1 angle, order {order}, preview {preview_s} s, "
-                    f"h = {h_s} s, noise {noise_std} rad.")
+    make.__doc__ = (
+        f"Fig. {number}: link-1 angle, order {order}, preview {preview_s} s, "
+        f"h = {h_s} s, noise {noise_std} rad."
+    )
     make.settings = dict(preview_s=preview_s, h_s=h_s, noise_std=noise_std, seed=0)
     return make
 
@@ -185,13 +226,20 @@ def _amsip_figure(number: int, preview_s: float):
         fig, ax = plt.subplots(figsize=(7, 3.8))
         for order, color in ((1, "tab:blue"), (2, "tab:red")):
             run = paper_run(cache, order, preview_s, seed=seed)
-            ax.plot(run.t, run.amsip, color=color,
-                    label=f"order {order}: mean AMSIP {run.amsip.mean():.4f}")
+            ax.plot(
+                run.t,
+                run.amsip,
+                color=color,
+                label=f"order {order}: mean AMSIP {run.amsip.mean():.4f}",
+            )
             ax.axhline(run.amsip.mean(), color=color, ls="--", lw=0.8)
         ax.set_xlabel("time [s]")
         ax.set_ylabel("AMSIP")
-        ax.set_title(f"Fig. {number}: AMSIP by first and second order prediction "
-                     f"($\\tilde t$ = {preview_s} s)", fontsize=10)
+        ax.set_title(
+            f"Fig. {number}: AMSIP by first and second order prediction "
+            f"($\\tilde t$ = {preview_s} s)",
+            fontsize=10,
+        )
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
         fig.tight_layout()
@@ -220,8 +268,9 @@ def planar_self_motion_grid(robot, target, scene, n_grid: int = 121):
     l1, l2, l3, l4 = L
     g = np.linspace(-np.pi, np.pi, n_grid)
     Q1, Q2 = np.meshgrid(g, g, indexing="ij")
-    p2 = np.stack([l1 * np.cos(Q1) + l2 * np.cos(Q1 + Q2),
-                   l1 * np.sin(Q1) + l2 * np.sin(Q1 + Q2)], axis=-1)   # tip of link 2
+    p2 = np.stack(
+        [l1 * np.cos(Q1) + l2 * np.cos(Q1 + Q2), l1 * np.sin(Q1) + l2 * np.sin(Q1 + Q2)], axis=-1
+    )  # tip of link 2
     d = np.asarray(target)[:2] - p2
     c4 = (np.sum(d * d, axis=-1) - l3**2 - l4**2) / (2 * l3 * l4)
     ok = np.abs(c4) <= 1.0
@@ -236,8 +285,13 @@ def planar_self_motion_grid(robot, target, scene, n_grid: int = 121):
         Qs.append(Q)
         vals.append(np.where(ok, v, np.nan))
     vals = np.stack(vals, axis=-1)
-    return g, g, np.nanmax(np.where(np.isnan(vals), -np.inf, vals), axis=-1), \
-        np.stack(Qs, axis=2), vals
+    return (
+        g,
+        g,
+        np.nanmax(np.where(np.isnan(vals), -np.inf, vals), axis=-1),
+        np.stack(Qs, axis=2),
+        vals,
+    )
 
 
 def _draw_planar_arm(ax, robot, q, **kw):
@@ -252,8 +306,15 @@ def _draw_scene_2d(ax, scene):
     for i, p in enumerate(scene.primitives):
         color = "tab:brown" if i == 0 else "tab:gray"
         if hasattr(p, "size"):
-            ax.add_patch(Rectangle((p.center[0] - p.size[0] / 2, p.center[1] - p.size[1] / 2),
-                                   p.size[0], p.size[1], color=color, alpha=0.5))
+            ax.add_patch(
+                Rectangle(
+                    (p.center[0] - p.size[0] / 2, p.center[1] - p.size[1] / 2),
+                    p.size[0],
+                    p.size[1],
+                    color=color,
+                    alpha=0.5,
+                )
+            )
         elif hasattr(p, "center"):
             ax.add_patch(Circle(p.center[:2], p.radius, color=color, alpha=0.5))
 
@@ -291,8 +352,9 @@ def fig04(cache: RunCache, out_dir: Path) -> Path:
     target = run.r_d[k_mid]
     g1, g2, best, _, _ = planar_self_motion_grid(robot, target, sc.scene)
     ax = axes[2]
-    im = ax.imshow(best.T, origin="lower", extent=[g1[0], g1[-1], g2[0], g2[-1]],
-                   aspect="auto", cmap="magma")
+    im = ax.imshow(
+        best.T, origin="lower", extent=[g1[0], g1[-1], g2[0], g2[-1]], aspect="auto", cmap="magma"
+    )
     fig.colorbar(im, ax=ax, label="AMSIP (best IK branch)")
     ga = OneStepGA(robot, sc.scene, n_preview=1, population=64, seed=0, q0=run.q[k_mid])
     res = ga.solve(target, generations=15)
@@ -326,10 +388,11 @@ def draw_scene_3d(ax, scene):
     for i, p in enumerate(scene.primitives):
         color = "tab:brown" if i == 0 else "tab:gray"
         if hasattr(p, "size"):
-            ax.add_collection3d(Poly3DCollection(_box_faces(p), facecolor=color, alpha=0.35,
-                                                 edgecolor="k", lw=0.3))
+            ax.add_collection3d(
+                Poly3DCollection(_box_faces(p), facecolor=color, alpha=0.35, edgecolor="k", lw=0.3)
+            )
         else:
-            u, v = np.mgrid[0:2 * np.pi:16j, 0:np.pi:9j]
+            u, v = np.mgrid[0 : 2 * np.pi : 16j, 0 : np.pi : 9j]
             s = np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)], -1) * p.radius
             if hasattr(p, "center"):
                 c = np.asarray(p.center)
@@ -365,8 +428,7 @@ def fig06(cache: RunCache, out_dir: Path) -> Path:
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
     ax.view_init(elev=22, azim=-60)
-    ax.set_title("Fig. 6: PA10 tracking the straight trajectory (predictive, order 2)",
-                 fontsize=10)
+    ax.set_title("Fig. 6: PA10 tracking the straight trajectory (predictive, order 2)", fontsize=10)
     ax.legend(fontsize=8)
     return _save(fig, out_dir, 6)
 
@@ -396,16 +458,26 @@ def fig07(cache: RunCache, out_dir: Path, browser: bool = True) -> Path:
     k = len(run.t) // 2
     draw_pa10_3d(ax, sc.robot, run.q[k], color="tab:blue", lw=3, label="arm q(t)")
     for i in range(run.q_tilde.shape[1]):
-        draw_pa10_3d(ax, sc.robot, run.q_tilde[k, i], color="tab:green", lw=1, alpha=0.6,
-                     label=r"imaginary arms $\tilde q_d(t_i^*)$" if i == 0 else None)
+        draw_pa10_3d(
+            ax,
+            sc.robot,
+            run.q_tilde[k, i],
+            color="tab:green",
+            lw=1,
+            alpha=0.6,
+            label=r"imaginary arms $\tilde q_d(t_i^*)$" if i == 0 else None,
+        )
     ax.plot(*run.r_d.T, "r-", lw=2, label="target trajectory")
     ax.set_xlim(-0.2, 0.7)
     ax.set_ylim(-0.45, 0.45)
     ax.set_zlim(0, 1.0)
     ax.view_init(elev=15, azim=-30)
     ax.legend(fontsize=8)
-    ax.set_title(f"Fig. 7: the arm and its imaginary manipulators at t = {run.t[k]:.1f} s "
-                 f"(predictive, order 1)\n({note}; replay: fig07.html)", fontsize=8)
+    ax.set_title(
+        f"Fig. 7: the arm and its imaginary manipulators at t = {run.t[k]:.1f} s "
+        f"(predictive, order 1)\n({note}; replay: fig07.html)",
+        fontsize=8,
+    )
     return _save(fig, out_dir, 7)
 
 
@@ -424,8 +496,12 @@ for _n, _h in zip((20, 21, 22), NOISE_HS, strict=True):
     FIGURES[_n] = _link1_figure(_n, 2, NOISE_PREVIEW_S, _h, NOISE_STD)
 
 
-def make_figure(number: int, out_dir: str | Path = "results", cache: RunCache | None = None,
-                browser: bool = True):
+def make_figure(
+    number: int,
+    out_dir: str | Path = "results",
+    cache: RunCache | None = None,
+    browser: bool = True,
+):
     """Write ``figNN.png`` of paper figure `number` into `out_dir`; returns its path.
 
     `browser`: figure 7 as the MeshCat view in headless Chromium (else matplotlib).
@@ -455,8 +531,9 @@ def example_main(number: int, argv: list[str] | None = None) -> Path:
     parser = argparse.ArgumentParser(description=(make.__doc__ or "").strip().splitlines()[0])
     parser.add_argument("--out", default="results", help="output folder (default: results)")
     for key, value in defaults.items():
-        parser.add_argument("--" + key.replace("_", "-"), type=type(value), default=value,
-                            help=f"default: {value}")
+        parser.add_argument(
+            "--" + key.replace("_", "-"), type=type(value), default=value, help=f"default: {value}"
+        )
     args = parser.parse_args(argv)
     out = Path(args.out)
     out = ensure_folder(out)

@@ -41,12 +41,12 @@ from .validation import check_array, check_number, check_robot
 class GAResult(NamedTuple):
     """One generation's outcome (leading axis p = preview point; absent for `solve`)."""
 
-    best_q: np.ndarray        # (p, n) [rad] best individual of each population
+    best_q: np.ndarray  # (p, n) [rad] best individual of each population
     best_fitness: np.ndarray  # (p,) its fitness AMSIP exp(-(|e|/eps)^2)
-    hand_error: np.ndarray    # (p,) [m] its remaining hand error |r_d - r(q)|
-    population: np.ndarray    # (p, P, n) [rad] the repaired, evaluated populations
-    best_amsip: np.ndarray    # (p,) AMSIP of the best individual
-    fitness: np.ndarray       # (p, P) fitness of every individual
+    hand_error: np.ndarray  # (p,) [m] its remaining hand error |r_d - r(q)|
+    population: np.ndarray  # (p, P, n) [rad] the repaired, evaluated populations
+    best_amsip: np.ndarray  # (p,) AMSIP of the best individual
+    fitness: np.ndarray  # (p, P) fitness of every individual
 
 
 class OneStepGA:
@@ -80,12 +80,28 @@ class OneStepGA:
         ShapeError: q0 of the wrong shape.
     """
 
-    def __init__(self, robot: Robot, scene: Scene | None = None, n_preview: int = 3,
-                 population: int = 64, seed=0, q0=None, *, crossover_rate: float = 0.8,
-                 blend_alpha: float = 0.3, mutation_rate: float = 0.2,
-                 mutation_std: float = 0.05, tournament: int = 2, n_elite: int = 2,
-                 repair_steps: int = 3, repair_tol: float = 1e-6, error_eps: float = 2e-3,
-                 init_std: float = 0.3, immigrants: int = 2, backend: str = "auto"):
+    def __init__(
+        self,
+        robot: Robot,
+        scene: Scene | None = None,
+        n_preview: int = 3,
+        population: int = 64,
+        seed=0,
+        q0=None,
+        *,
+        crossover_rate: float = 0.8,
+        blend_alpha: float = 0.3,
+        mutation_rate: float = 0.2,
+        mutation_std: float = 0.05,
+        tournament: int = 2,
+        n_elite: int = 2,
+        repair_steps: int = 3,
+        repair_tol: float = 1e-6,
+        error_eps: float = 2e-3,
+        init_std: float = 0.3,
+        immigrants: int = 2,
+        backend: str = "auto",
+    ):
         self.robot = check_robot(robot)
         self.n_preview = check_number("n_preview", n_preview, lo=1, integer=True)
         self.population = check_number("population", population, lo=4, integer=True)
@@ -95,8 +111,9 @@ class OneStepGA:
         self.mutation_std = check_number("mutation_std", mutation_std, lo=0.0)
         self.tournament = check_number("tournament", tournament, 1, self.population, integer=True)
         self.n_elite = check_number("n_elite", n_elite, 0, self.population - 1, integer=True)
-        self.immigrants = check_number("immigrants", immigrants, 0,
-                                       self.population - 1 - self.n_elite, integer=True)
+        self.immigrants = check_number(
+            "immigrants", immigrants, 0, self.population - 1 - self.n_elite, integer=True
+        )
         self.repair_steps = check_number("repair_steps", repair_steps, lo=0, integer=True)
         self.repair_tol = check_number("repair_tol", repair_tol, lo=0.0)
         self.error_eps = check_number("error_eps", error_eps, lo=0.0, lo_open=True)
@@ -115,17 +132,22 @@ class OneStepGA:
             raise SettingError("immigrants", immigrants, "0: the joint limits are not finite")
         if q0 is None:
             if not finite:
-                raise SettingError("q0", None, "a configuration (n,): the joint limits are "
-                                   "not finite, so no uniform initial population")
+                raise SettingError(
+                    "q0",
+                    None,
+                    "a configuration (n,): the joint limits are "
+                    "not finite, so no uniform initial population",
+                )
             self.q0 = None
         else:
             q0 = check_array("q0", q0, (robot.nq,), f"({robot.nq},) joint angles [rad]")
             self.q0 = np.clip(q0, self.lower, self.upper)
-        self._ga_f = np.array([self.crossover_rate, self.blend_alpha, self.mutation_rate,
-                               self.mutation_std])
+        self._ga_f = np.array(
+            [self.crossover_rate, self.blend_alpha, self.mutation_rate, self.mutation_std]
+        )
         self._ga_i = np.array([self.n_elite, self.tournament, self.immigrants], np.int64)
-        self._pop = self._initial(self.n_preview)    # (p, P, n)
-        self._fit = None                              # (p, P) once evaluated
+        self._pop = self._initial(self.n_preview)  # (p, P, n)
+        self._fit = None  # (p, P) once evaluated
         self.generation = 0
 
     # ----- helpers ----------------------------------------------------------------------------
@@ -152,33 +174,44 @@ class OneStepGA:
             T = np.repeat(targets, P, axis=0)
             Qr, e = ev.repair_evaluate(rows, T, self.repair_steps, tol=self.repair_tol)
             err = np.linalg.norm(T - e.r_hand, axis=-1)
-            fitness = e.amsip * np.exp(-(err / self.error_eps) ** 2)
-            return Qr.reshape(p, P, n), fitness.reshape(p, P), e.amsip.reshape(p, P), \
-                err.reshape(p, P)
+            fitness = e.amsip * np.exp(-((err / self.error_eps) ** 2))
+            return (
+                Qr.reshape(p, P, n),
+                fitness.reshape(p, P),
+                e.amsip.reshape(p, P),
+                err.reshape(p, P),
+            )
         t = self.tournament
         base = np.array([self.rng.bit_generator.random_raw()], np.uint64)
         ga_f = self._ga_f
         if ev.backend == "numba":
             ga = (P, np.ascontiguousarray(fit.reshape(-1)), base, self._ga_i, ga_f)
-            Qr, out = ev.kernel(3, np.ascontiguousarray(rows), targets, self.repair_steps, ga,
-                                eps_fit=self.error_eps, tol=self.repair_tol)
+            Qr, out = ev.kernel(
+                3,
+                np.ascontiguousarray(rows),
+                targets,
+                self.repair_steps,
+                ga,
+                eps_fit=self.error_eps,
+                tol=self.repair_tol,
+            )
             amsip, fitness, err = out[0], out[5], out[6]
         else:
             U, Z, V = draws_numpy(child_seeds(base, p * P), 2 * t + 1 + 2 * n, n, n)
-            elite = np.argsort(-fit, axis=1, kind="stable")[:, :self.n_elite]
+            elite = np.argsort(-fit, axis=1, kind="stable")[:, : self.n_elite]
             children = breed_numpy(pop, fit, elite, U, Z, t, ga_f, self.lower, self.upper)
             if self.immigrants:
-                V = V.reshape(p, P, n)[:, P - self.immigrants:]
-                children[:, P - self.immigrants:] = self.lower + V * (self.upper - self.lower)
+                V = V.reshape(p, P, n)[:, P - self.immigrants :]
+                children[:, P - self.immigrants :] = self.lower + V * (self.upper - self.lower)
             T = np.repeat(targets, P, axis=0)
-            Qr, e = ev.repair_evaluate(children.reshape(p * P, n), T, self.repair_steps,
-                                       tol=self.repair_tol)
+            Qr, e = ev.repair_evaluate(
+                children.reshape(p * P, n), T, self.repair_steps, tol=self.repair_tol
+            )
             amsip = e.amsip
             e2 = np.sum((T - e.r_hand) ** 2, axis=-1)
             err = np.sqrt(e2)
             fitness = amsip * np.exp(-e2 / (self.error_eps * self.error_eps))
-        return Qr.reshape(p, P, n), fitness.reshape(p, P), amsip.reshape(p, P), \
-            err.reshape(p, P)
+        return Qr.reshape(p, P, n), fitness.reshape(p, P), amsip.reshape(p, P), err.reshape(p, P)
 
     @staticmethod
     def _result(pop, fit, amsip, err) -> GAResult:
@@ -226,9 +259,14 @@ class OneStepGA:
             r = self._result(pop, fit, amsip, err)
             if best is None or r.best_fitness[0] > best.best_fitness[0]:
                 best = r
-        return GAResult(best_q=best.best_q[0], best_fitness=float(best.best_fitness[0]),
-                        hand_error=float(best.hand_error[0]), population=pop[0].copy(),
-                        best_amsip=float(best.best_amsip[0]), fitness=fit[0].copy())
+        return GAResult(
+            best_q=best.best_q[0],
+            best_fitness=float(best.best_fitness[0]),
+            hand_error=float(best.hand_error[0]),
+            population=pop[0].copy(),
+            best_amsip=float(best.best_amsip[0]),
+            fitness=fit[0].copy(),
+        )
 
 
 def breed_numpy(pop, fit, elite, U, Z, tournament, ga_f, lower, upper) -> np.ndarray:
@@ -243,17 +281,17 @@ def breed_numpy(pop, fit, elite, U, Z, tournament, ga_f, lower, upper) -> np.nda
     Z = Z.reshape(p, P, n)
     pc, alpha, pm, sigma = ga_f
     ix = np.arange(p)[:, None]
-    cand = np.minimum((U[..., :2 * t] * P).astype(np.int64), P - 1).reshape(p, P, 2, t)
-    cf = fit[ix[..., None, None], cand]                               # (p, P, 2, t)
+    cand = np.minimum((U[..., : 2 * t] * P).astype(np.int64), P - 1).reshape(p, P, 2, t)
+    cf = fit[ix[..., None, None], cand]  # (p, P, 2, t)
     # first maximum wins (as the kernel's strict '>' scan)
     winner = np.take_along_axis(cand, np.argmax(cf, axis=-1)[..., None], axis=-1)[..., 0]
-    qa = pop[ix, winner[..., 0]]                                      # (p, P, n)
+    qa = pop[ix, winner[..., 0]]  # (p, P, n)
     qb = pop[ix, winner[..., 1]]
     off = 2 * t + 1
     cross = (U[..., 2 * t] < pc)[..., None]
-    u = -alpha + (1.0 + 2.0 * alpha) * U[..., off:off + n]
+    u = -alpha + (1.0 + 2.0 * alpha) * U[..., off : off + n]
     child = np.where(cross, qa + u * (qb - qa), qa)
-    mutate = U[..., off + n:off + 2 * n] < pm
+    mutate = U[..., off + n : off + 2 * n] < pm
     child = np.where(mutate, child + sigma * Z, child)
     child = np.clip(child, lower, upper)
     n_elite = elite.shape[1]
@@ -279,6 +317,8 @@ def child_seeds(base: np.ndarray, rows: int) -> np.ndarray:
     """The uint64 stream seed of each child, base + p * SEED_STRIDE (as the kernel)."""
     with np.errstate(over="ignore"):
         return base[0] + np.arange(rows, dtype=np.uint64) * _STRIDE
+
+
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
 _TWO_M53 = 1.0 / 9007199254740992.0
@@ -295,7 +335,10 @@ def draws_numpy(seeds: np.ndarray, n_uniform: int, n_normal: int, n_extra: int =
         z = z ^ (z >> np.uint64(31))
     u = (z >> np.uint64(11)).astype(np.float64) * _TWO_M53
     end = n_uniform + 2 * n_normal
-    a, b = u[:, n_uniform:end:2], u[:, n_uniform + 1:end:2]
+    a, b = u[:, n_uniform:end:2], u[:, n_uniform + 1 : end : 2]
     Z = np.sqrt(-2.0 * np.log(1.0 - a)) * np.cos(2.0 * np.pi * b)
-    return (np.ascontiguousarray(u[:, :n_uniform]), np.ascontiguousarray(Z),
-            np.ascontiguousarray(u[:, end:]))
+    return (
+        np.ascontiguousarray(u[:, :n_uniform]),
+        np.ascontiguousarray(Z),
+        np.ascontiguousarray(u[:, end:]),
+    )

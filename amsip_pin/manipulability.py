@@ -47,7 +47,7 @@ def damped_pinv(J: np.ndarray, eps: float = PINV_EPS, lambda_max: float = PINV_L
     """
     if J.ndim == 2:
         return _damped_pinv_single(J, eps, lambda_max)
-    G = J @ np.swapaxes(J, -1, -2)                       # (..., m, m)
+    G = J @ np.swapaxes(J, -1, -2)  # (..., m, m)
     s_min2 = np.clip(np.linalg.eigvalsh(G)[..., 0], 0.0, None)
     lam2 = np.where(s_min2 < eps * eps, lambda_max**2 * (1.0 - s_min2 / (eps * eps)), 0.0)
     m = G.shape[-1]
@@ -119,16 +119,21 @@ def elementary_symmetric(G: np.ndarray, p: int) -> np.ndarray:
         e = np.linalg.det(G)
     elif p == 2 and m == 3:
         g = G
-        e = (g[..., 0, 0] * g[..., 1, 1] - g[..., 0, 1] * g[..., 1, 0]
-             + g[..., 0, 0] * g[..., 2, 2] - g[..., 0, 2] * g[..., 2, 0]
-             + g[..., 1, 1] * g[..., 2, 2] - g[..., 1, 2] * g[..., 2, 1])
+        e = (
+            g[..., 0, 0] * g[..., 1, 1]
+            - g[..., 0, 1] * g[..., 1, 0]
+            + g[..., 0, 0] * g[..., 2, 2]
+            - g[..., 0, 2] * g[..., 2, 0]
+            + g[..., 1, 1] * g[..., 2, 2]
+            - g[..., 1, 2] * g[..., 2, 1]
+        )
     else:
         lam = np.clip(np.linalg.eigvalsh(G), 0.0, None)
         coeffs = np.ones(lam.shape[:-1] + (1,))
         for j in range(m):  # prod (1 + lam_j x): coefficient of x^p is e_p
             shifted = np.concatenate([np.zeros_like(coeffs[..., :1]), coeffs], axis=-1)
             coeffs = np.concatenate([coeffs, np.zeros_like(coeffs[..., :1])], axis=-1)
-            coeffs = coeffs + lam[..., j:j + 1] * shifted
+            coeffs = coeffs + lam[..., j : j + 1] * shifted
         e = coeffs[..., p]
     return np.clip(e, 0.0, None)
 
@@ -138,7 +143,7 @@ def elementary_symmetric(G: np.ndarray, p: int) -> np.ndarray:
 
 def avoidance_matrices_from(kin: Kinematics) -> np.ndarray:
     """M_i = J_i (I - J_n^+ J_n), eq (4): shape (P, k, m, n)."""
-    N = null_space_projector(kin.J_hand)                  # (P, n, n)
+    N = null_space_projector(kin.J_hand)  # (P, n, n)
     return kin.J_links @ N[:, None, :, :]
 
 
@@ -149,7 +154,7 @@ def shape_indices_from(kin: Kinematics, ranks) -> np.ndarray:
     not the empty product 1: its avoidance ellipsoid is a point.
     """
     M = avoidance_matrices_from(kin)
-    G = M @ np.swapaxes(M, -1, -2)                        # (P, k, m, m)
+    G = M @ np.swapaxes(M, -1, -2)  # (P, k, m, m)
     w = np.zeros(G.shape[:2])
     for i, p in enumerate(ranks):
         if int(p) > 0:
@@ -186,9 +191,14 @@ def shape_indices(robot: Robot, q) -> np.ndarray:
 def shape_indices_svd(robot: Robot, q) -> np.ndarray:
     """Reference path of `shape_indices`: product of the p_i largest singular values of M_i."""
     kin = check_robot(robot).kinematics(q)
-    s = np.linalg.svd(avoidance_matrices_from(kin), compute_uv=False)   # (P, k, m) descending
-    w = np.stack([np.prod(s[:, i, :p], axis=-1) if p > 0 else np.zeros(s.shape[0])
-                  for i, p in enumerate(robot.generic_ranks)], axis=-1)
+    s = np.linalg.svd(avoidance_matrices_from(kin), compute_uv=False)  # (P, k, m) descending
+    w = np.stack(
+        [
+            np.prod(s[:, i, :p], axis=-1) if p > 0 else np.zeros(s.shape[0])
+            for i, p in enumerate(robot.generic_ranks)
+        ],
+        axis=-1,
+    )
     return _out(w, kin.single)
 
 
@@ -228,6 +238,6 @@ def compute_generic_ranks(robot: Robot, samples: int = 200, seed: int = 12345) -
     rng = np.random.default_rng(seed)
     q = robot.random_q(rng, samples)
     M = avoidance_matrices_from(robot.kinematics(q))
-    s = np.linalg.svd(M, compute_uv=False)                  # (S, k, m)
+    s = np.linalg.svd(M, compute_uv=False)  # (S, k, m)
     tol = RANK_RTOL * np.maximum(1.0, s[..., :1])
     return tuple(int(r) for r in (s > tol).sum(axis=-1).max(axis=0))

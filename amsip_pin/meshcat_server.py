@@ -54,8 +54,12 @@ class MeshcatServer:
     handler was the default). It also exits by itself when this process disappears.
     """
 
-    def __init__(self, start_timeout_s: float = START_TIMEOUT_S, log_path=None,
-                 capture_timeout_s: float = CAPTURE_TIMEOUT_S):
+    def __init__(
+        self,
+        start_timeout_s: float = START_TIMEOUT_S,
+        log_path=None,
+        capture_timeout_s: float = CAPTURE_TIMEOUT_S,
+    ):
         self._tmpdir = None
         if log_path is None:
             self._tmpdir = tempfile.mkdtemp(prefix="amsip-meshcat-")
@@ -68,11 +72,23 @@ class MeshcatServer:
         env["PYTHONUNBUFFERED"] = "1"
         # own session: a Ctrl-C in the terminal reaches us, and we end the server ourselves
         self._proc = subprocess.Popen(
-            [sys.executable, "-u", "-m", "amsip_pin.meshcat_server",
-             "--parent-pid", str(os.getpid()), "--capture-timeout", str(capture_timeout_s)]
+            [
+                sys.executable,
+                "-u",
+                "-m",
+                "amsip_pin.meshcat_server",
+                "--parent-pid",
+                str(os.getpid()),
+                "--capture-timeout",
+                str(capture_timeout_s),
+            ]
             + (["--cleanup-dir", self._tmpdir] if self._tmpdir else []),
-            stdin=subprocess.DEVNULL, stdout=self._log, stderr=subprocess.STDOUT, env=env,
-            start_new_session=True)
+            stdin=subprocess.DEVNULL,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            env=env,
+            start_new_session=True,
+        )
         self.pid = self._proc.pid
         with _LIVE_LOCK:
             _LIVE_SERVERS.add(self)
@@ -92,11 +108,15 @@ class MeshcatServer:
             if zmq and web:
                 return zmq.group(1), web.group(1)
             if self._proc.poll() is not None:
-                raise ViewerError(f"the MeshCat server exited with code {self._proc.returncode}"
-                                  f" before it was ready; its output:\n{text[-2000:]}")
+                raise ViewerError(
+                    f"the MeshCat server exited with code {self._proc.returncode}"
+                    f" before it was ready; its output:\n{text[-2000:]}"
+                )
             if time.monotonic() > deadline:
-                raise ViewerError(f"the MeshCat server did not start within {timeout_s:.0f} s;"
-                                  f" its output:\n{text[-2000:]}")
+                raise ViewerError(
+                    f"the MeshCat server did not start within {timeout_s:.0f} s;"
+                    f" its output:\n{text[-2000:]}"
+                )
             time.sleep(0.02)
 
     @property
@@ -190,8 +210,11 @@ def _install_handlers() -> None:
 # ----- the server process ------------------------------------------------------------------------
 
 
-def _serve(parent_pid: int | None, capture_timeout_s: float = CAPTURE_TIMEOUT_S,
-           cleanup_dir: str | None = None) -> None:
+def _serve(
+    parent_pid: int | None,
+    capture_timeout_s: float = CAPTURE_TIMEOUT_S,
+    cleanup_dir: str | None = None,
+) -> None:
     import tornado.httpserver
     import tornado.ioloop
     import tornado.netutil
@@ -215,11 +238,16 @@ def _serve(parent_pid: int | None, capture_timeout_s: float = CAPTURE_TIMEOUT_S,
 
     class LocalBridge(zmqserver.ZMQWebSocketBridge):
         def make_app(self):
-            return LocalApplication([
-                (r"/static/(.*)", zmqserver.StaticFileHandlerNoCache,
-                 {"path": zmqserver.VIEWER_ROOT, "default_filename": zmqserver.VIEWER_HTML}),
-                (r"/", zmqserver.WebSocketHandler, {"bridge": self}),
-            ])
+            return LocalApplication(
+                [
+                    (
+                        r"/static/(.*)",
+                        zmqserver.StaticFileHandlerNoCache,
+                        {"path": zmqserver.VIEWER_ROOT, "default_filename": zmqserver.VIEWER_HTML},
+                    ),
+                    (r"/", zmqserver.WebSocketHandler, {"bridge": self}),
+                ]
+            )
 
         def setup_zmq(self, url):
             sock, stream, _ = super().setup_zmq(url)
@@ -228,7 +256,8 @@ def _serve(parent_pid: int | None, capture_timeout_s: float = CAPTURE_TIMEOUT_S,
         def handle_zmq(self, frames):
             if frames[0] == b"capture_image" and not self.websocket_pool:
                 self._capture_deadline = getattr(self, "_capture_deadline", None) or (
-                    time.monotonic() + capture_timeout_s)
+                    time.monotonic() + capture_timeout_s
+                )
                 if time.monotonic() > self._capture_deadline:
                     self._capture_deadline = None
                     # through the stream: a direct send from a timer leaves the stream's
@@ -259,7 +288,7 @@ def _serve(parent_pid: int | None, capture_timeout_s: float = CAPTURE_TIMEOUT_S,
                 if cmd not in zmqserver.MESHCAT_COMMANDS:
                     continue
                 path = [p for p in frames[i + 1].decode("utf-8").split("/") if p]
-                self.apply(cmd, path, frames[i:i + 3])
+                self.apply(cmd, path, frames[i : i + 3])
 
         def apply(self, cmd, path, triple):
             """The scene-tree update and forwarding of meshcat's handle_zmq, without reply."""
@@ -290,6 +319,7 @@ def _serve(parent_pid: int | None, capture_timeout_s: float = CAPTURE_TIMEOUT_S,
     print(f"web_url={bridge.web_url}", flush=True)
 
     if parent_pid:
+
         def watchdog():
             if not _pid_alive(parent_pid) or os.getppid() != parent_pid:
                 if cleanup_dir:  # orphaned (the parent was killed): remove our log folder
@@ -297,6 +327,7 @@ def _serve(parent_pid: int | None, capture_timeout_s: float = CAPTURE_TIMEOUT_S,
 
                     shutil.rmtree(cleanup_dir, ignore_errors=True)
                 bridge.ioloop.stop()
+
         tornado.ioloop.PeriodicCallback(watchdog, 500).start()
 
     try:
@@ -318,14 +349,21 @@ def _pid_alive(pid: int) -> bool:
 def main(argv=None) -> None:
     import argparse
 
-    parser = argparse.ArgumentParser(description="MeshCat server bound to 127.0.0.1 "
-                                                 "(used by amsip_pin.viz)")
-    parser.add_argument("--parent-pid", type=int, default=None,
-                        help="exit when this process is gone")
-    parser.add_argument("--capture-timeout", type=float, default=CAPTURE_TIMEOUT_S,
-                        help="seconds a capture_image waits for a browser [s]")
-    parser.add_argument("--cleanup-dir", default=None,
-                        help="folder to remove when the parent is gone")
+    parser = argparse.ArgumentParser(
+        description="MeshCat server bound to 127.0.0.1 (used by amsip_pin.viz)"
+    )
+    parser.add_argument(
+        "--parent-pid", type=int, default=None, help="exit when this process is gone"
+    )
+    parser.add_argument(
+        "--capture-timeout",
+        type=float,
+        default=CAPTURE_TIMEOUT_S,
+        help="seconds a capture_image waits for a browser [s]",
+    )
+    parser.add_argument(
+        "--cleanup-dir", default=None, help="folder to remove when the parent is gone"
+    )
     args = parser.parse_args(argv)
     signal.signal(signal.SIGTERM, lambda *a: sys.exit(0))
     _serve(args.parent_pid, args.capture_timeout, args.cleanup_dir)

@@ -40,10 +40,9 @@ def prediction_coefficients(order: int, a, form: str = "paper") -> np.ndarray:
         raise SettingError("prediction form", form, " | ".join(FORMS))
     a = np.asarray(a, dtype=float)
     if order == 1:
-        return np.stack([1.0 + a, -a, np.zeros_like(a)], axis=-1)             # eq (14)
+        return np.stack([1.0 + a, -a, np.zeros_like(a)], axis=-1)  # eq (14)
     if form == "exact":
-        return np.stack([1.0 + 1.5 * a + 0.5 * a**2, -(2.0 * a + a**2), 0.5 * (a + a**2)],
-                        axis=-1)
+        return np.stack([1.0 + 1.5 * a + 0.5 * a**2, -(2.0 * a + a**2), 0.5 * (a + a**2)], axis=-1)
     return np.stack([1.0 + a + 0.5 * a**2, -(a + a**2), 0.5 * a**2], axis=-1)  # eq (15)
 
 
@@ -82,8 +81,7 @@ class Predictor:
         if int(self.n_preview) != self.n_preview or self.n_preview < 1:
             raise SettingError("n_preview", self.n_preview, "an integer >= 1")
         a = np.arange(1, self.n_preview + 1) * self.preview_s / self.h_s
-        object.__setattr__(self, "coefficients", prediction_coefficients(self.order, a,
-                                                                        self.form))
+        object.__setattr__(self, "coefficients", prediction_coefficients(self.order, a, self.form))
 
     @property
     def a(self) -> np.ndarray:
@@ -92,7 +90,7 @@ class Predictor:
 
     def predict(self, q_now, q_prev, q_prev2) -> np.ndarray:
         """q^(t + i t~) for i = 1..p: shape (p, n). Arguments are q(t), q(t-h), q(t-2h)."""
-        history = np.stack([q_now, q_prev, q_prev2])          # (3, n)
+        history = np.stack([q_now, q_prev, q_prev2])  # (3, n)
         return self.coefficients @ history
 
     def noise_gain(self) -> np.ndarray:

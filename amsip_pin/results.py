@@ -128,8 +128,9 @@ def ensure_folder(path: str | os.PathLike) -> Path:
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise RunFileError(f"cannot create the output folder {path}: "
-                           f"{exc.strerror or exc}") from exc
+        raise RunFileError(
+            f"cannot create the output folder {path}: {exc.strerror or exc}"
+        ) from exc
     return path
 
 
@@ -155,8 +156,9 @@ def load_run(path: str | os.PathLike) -> Run:
     except (KeyError, ValueError, zipfile.BadZipFile, OSError) as exc:
         raise RunFileError(f"{path} is not an amsip_pin run file: {exc}") from exc
     if not isinstance(meta, dict) or not isinstance(meta.get("settings", {}), dict):
-        raise RunFileError(f"{path} is not an amsip_pin run file: metadata.json is not an "
-                           "object with settings")
+        raise RunFileError(
+            f"{path} is not an amsip_pin run file: metadata.json is not an object with settings"
+        )
     settings = meta.pop("settings", {})
     meta.pop("format", None)
     return Run(**arrays, settings=settings, metadata=meta)
@@ -167,8 +169,15 @@ def versions() -> dict[str, str]:
     from importlib import metadata as md
 
     out = {}
-    for dist in ("amsip_pin", "pin", "numpy", "numba", "example-robot-data", "meshcat",
-                 "matplotlib"):
+    for dist in (
+        "amsip_pin",
+        "pin",
+        "numpy",
+        "numba",
+        "example-robot-data",
+        "meshcat",
+        "matplotlib",
+    ):
         try:
             out[dist] = md.version(dist)
         except md.PackageNotFoundError:

@@ -32,8 +32,10 @@ def _urdf_dir() -> Path:
 
     if os.environ.get("AMSIP_PIN_URDF_DIR"):
         return Path(os.environ["AMSIP_PIN_URDF_DIR"])
-    candidates = [Path(__file__).resolve().parent.parent / "urdf",
-                  Path(sys.prefix) / "share" / "amsip_pin" / "urdf"]
+    candidates = [
+        Path(__file__).resolve().parent.parent / "urdf",
+        Path(sys.prefix) / "share" / "amsip_pin" / "urdf",
+    ]
     return next((c for c in candidates if (c / "pa10.urdf").is_file()), candidates[0])
 
 
@@ -49,8 +51,14 @@ def _task_axes(task_axes) -> tuple[int, ...]:
         axes = tuple(task_axes)
     except TypeError:
         raise SettingError("task_axes", task_axes, allowed) from None
-    if not axes or not all(isinstance(a, int | np.integer) and not isinstance(a, bool)
-                           and 0 <= a <= 2 for a in axes) or len(set(axes)) != len(axes):
+    if (
+        not axes
+        or not all(
+            isinstance(a, int | np.integer) and not isinstance(a, bool) and 0 <= a <= 2
+            for a in axes
+        )
+        or len(set(axes)) != len(axes)
+    ):
         raise SettingError("task_axes", task_axes, allowed)
     return tuple(int(a) for a in axes)
 
@@ -95,8 +103,11 @@ class Robot:
         set_ = object.__setattr__
         set_(self, "task_axes", _task_axes(self.task_axes))
         if len(self.segments) != len(self.link_frames):
-            raise SettingError("segments", len(self.segments),
-                               f"one LinkSegment per link frame ({len(self.link_frames)})")
+            raise SettingError(
+                "segments",
+                len(self.segments),
+                f"one LinkSegment per link frame ({len(self.link_frames)})",
+            )
         set_(self, "link_frame_ids", tuple(self.frame_id(f) for f in self.link_frames))
         set_(self, "hand_frame_id", self.frame_id(self.hand_frame))
         for seg in self.segments:
@@ -153,8 +164,11 @@ class Robot:
         try:
             q = np.asarray(q, dtype=float)
         except (TypeError, ValueError) as exc:
-            raise ShapeError("q", f"({self.nq},) or (P, {self.nq}) array of numbers",
-                             np.shape(np.asarray(q, dtype=object))) from exc
+            raise ShapeError(
+                "q",
+                f"({self.nq},) or (P, {self.nq}) array of numbers",
+                np.shape(np.asarray(q, dtype=object)),
+            ) from exc
         if q.ndim == 1 and q.shape[0] == self.nq:
             single = True
             q = q[None, :]
@@ -224,8 +238,9 @@ class Robot:
         q, single = self.check_q(q)
         data = self.model.createData()
         ref = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        J = np.stack([pin.computeFrameJacobian(self.model, data, qp, fid, ref)[:3]
-                      for qp in q])[:, list(self.task_axes)]
+        J = np.stack([pin.computeFrameJacobian(self.model, data, qp, fid, ref)[:3] for qp in q])[
+            :, list(self.task_axes)
+        ]
         return J[0] if single else J
 
     def frame_position(self, q, frame: str | None = None) -> np.ndarray:
@@ -244,12 +259,12 @@ class Robot:
 class Kinematics:
     """Batched kinematic quantities (leading axis P)."""
 
-    J_hand: np.ndarray   # (P, m, n)   hand position Jacobian
+    J_hand: np.ndarray  # (P, m, n)   hand position Jacobian
     J_links: np.ndarray  # (P, k, m, n) link-point position Jacobians
-    r_hand: np.ndarray   # (P, 3) [m]  hand position, world
+    r_hand: np.ndarray  # (P, 3) [m]  hand position, world
     r_links: np.ndarray  # (P, k, 3) [m] link points, world
-    seg_a: np.ndarray    # (P, k, 3) [m] link segment starts
-    seg_b: np.ndarray    # (P, k, 3) [m] link segment ends
+    seg_a: np.ndarray  # (P, k, 3) [m] link segment starts
+    seg_b: np.ndarray  # (P, k, 3) [m] link segment ends
     single: bool
 
 
@@ -263,14 +278,18 @@ def example_robot_data_dir() -> Path:
     candidates = []
     for key in ("purelib", "platlib", "data"):
         base = Path(sysconfig.get_paths()[key])
-        candidates += [base / "cmeel.prefix" / "share" / "example-robot-data" / "robots",
-                       base / "share" / "example-robot-data" / "robots"]
+        candidates += [
+            base / "cmeel.prefix" / "share" / "example-robot-data" / "robots",
+            base / "share" / "example-robot-data" / "robots",
+        ]
     for c in candidates:
         if c.is_dir():
             return c
-    raise RobotLoadError("example-robot-data is not installed (looked in: "
-                         + ", ".join(str(c) for c in candidates)
-                         + "); pip install example-robot-data")
+    raise RobotLoadError(
+        "example-robot-data is not installed (looked in: "
+        + ", ".join(str(c) for c in candidates)
+        + "); pip install example-robot-data"
+    )
 
 
 def planar_urdf(link_lengths=(0.25, 0.25, 0.25, 0.25), radius: float = 0.02) -> str:
@@ -286,10 +305,12 @@ def planar_urdf(link_lengths=(0.25, 0.25, 0.25, 0.25), radius: float = 0.02) -> 
     if len(lengths) < 2 or not all(np.isfinite(L) and L > 0 for L in lengths):
         raise SettingError("link_lengths", link_lengths, allowed)
     n = len(lengths)
-    parts = [f'<?xml version="1.0"?>\n<!-- {n}-link planar arm for amsip_pin; generated by '
-             'amsip_pin.robot.planar_urdf. Link masses 1 kg per metre (uniform rods). -->\n'
-             f'<robot name="planar{n}">\n  <material name="grey"><color rgba="0.85 0.85 0.85 1"/>'
-             '</material>\n  <link name="base_link"/>\n']
+    parts = [
+        f'<?xml version="1.0"?>\n<!-- {n}-link planar arm for amsip_pin; generated by '
+        "amsip_pin.robot.planar_urdf. Link masses 1 kg per metre (uniform rods). -->\n"
+        f'<robot name="planar{n}">\n  <material name="grey"><color rgba="0.85 0.85 0.85 1"/>'
+        '</material>\n  <link name="base_link"/>\n'
+    ]
     parent = "base_link"
     for i, L in enumerate(lengths, start=1):
         x0 = 0.0 if i == 1 else lengths[i - 2]
@@ -309,12 +330,16 @@ def planar_urdf(link_lengths=(0.25, 0.25, 0.25, 0.25), radius: float = 0.02) -> 
                 f'      <geometry><cylinder radius="{radius}" length="{L}"/></geometry>\n'
                 + ('      <material name="grey"/>\n' if tag == "visual" else "")
                 + f"    </{tag}>\n"
-                for tag in ("visual", "collision"))
-            + "  </link>\n")
+                for tag in ("visual", "collision")
+            )
+            + "  </link>\n"
+        )
         tip = f"link{i}_tip" if i < n else "hand"
-        parts.append(f'  <joint name="{tip}_joint" type="fixed">\n    <parent link="link{i}"/>\n'
-                     f'    <child link="{tip}"/>\n    <origin xyz="{L} 0 0" rpy="0 0 0"/>\n'
-                     f'  </joint>\n  <link name="{tip}"/>\n')
+        parts.append(
+            f'  <joint name="{tip}_joint" type="fixed">\n    <parent link="link{i}"/>\n'
+            f'    <child link="{tip}"/>\n    <origin xyz="{L} 0 0" rpy="0 0 0"/>\n'
+            f'  </joint>\n  <link name="{tip}"/>\n'
+        )
         parent = f"link{i}"
     parts.append("</robot>\n")
     return "".join(parts)
@@ -336,8 +361,15 @@ def _build_model(urdf_path: Path) -> pin.Model:
     return model
 
 
-def load_robot(name_or_path: str | os.PathLike, *, link_frames=None, hand_frame=None,
-               link_radii=None, task_axes=None, link_lengths=None) -> Robot:
+def load_robot(
+    name_or_path: str | os.PathLike,
+    *,
+    link_frames=None,
+    hand_frame=None,
+    link_radii=None,
+    task_axes=None,
+    link_lengths=None,
+) -> Robot:
     """Load a robot by name or from a URDF file.
 
     Args:
@@ -394,23 +426,27 @@ def load_robot(name_or_path: str | os.PathLike, *, link_frames=None, hand_frame=
             raise UnknownRobotError(key, KNOWN_ROBOTS)
         model = _build_model(path)
         if link_frames is None or hand_frame is None:
-            raise RobotLoadError(f"loading {path} needs link_frames=[...] and hand_frame='...'; "
-                                 "frames of this model: "
-                                 + ", ".join(f.name for f in model.frames))
+            raise RobotLoadError(
+                f"loading {path} needs link_frames=[...] and hand_frame='...'; "
+                "frames of this model: " + ", ".join(f.name for f in model.frames)
+            )
         task_axes = task_axes or (0, 1, 2)
         pkg = (str(path.parent),)
     if isinstance(link_frames, str) or not link_frames:
-        raise RobotLoadError("link_frames must be a non-empty list of frame names, got "
-                             f"{link_frames!r}")
+        raise RobotLoadError(
+            f"link_frames must be a non-empty list of frame names, got {link_frames!r}"
+        )
     link_frames = tuple(link_frames)
     for f in (*link_frames, hand_frame):
         if not isinstance(f, str) or not model.existFrame(f):
             raise UnknownFrameError(f, [fr.name for fr in model.frames])
     for j in range(1, model.njoints):
         if model.joints[j].nq != 1 or model.joints[j].nv != 1:
-            raise RobotLoadError(f"joint {model.names[j]!r} ({model.joints[j].shortname()}) is "
-                                 "not a 1-DOF joint; amsip_pin supports revolute and prismatic "
-                                 "serial chains")
+            raise RobotLoadError(
+                f"joint {model.names[j]!r} ({model.joints[j].shortname()}) is "
+                "not a 1-DOF joint; amsip_pin supports revolute and prismatic "
+                "serial chains"
+            )
     k = len(link_frames)
     if seg_frames is not None and all(f in seg_frames for f in link_frames):
         starts = [seg_frames[f][0] for f in link_frames]
@@ -424,13 +460,22 @@ def load_robot(name_or_path: str | os.PathLike, *, link_frames=None, hand_frame=
         try:
             radii = np.broadcast_to(np.asarray(link_radii, dtype=float), (k,))
         except (TypeError, ValueError) as exc:
-            raise SettingError("link_radii", link_radii,
-                               f"one radius or {k} radii (one per link point) [m]") from exc
+            raise SettingError(
+                "link_radii", link_radii, f"one radius or {k} radii (one per link point) [m]"
+            ) from exc
         if not np.all(np.isfinite(radii)) or np.any(radii < 0):
             raise SettingError("link_radii", link_radii, "finite radii >= 0 [m]")
-    segments = tuple(LinkSegment(s, e, float(r))
-                     for s, e, r in zip(starts, link_frames, radii, strict=True))
+    segments = tuple(
+        LinkSegment(s, e, float(r)) for s, e, r in zip(starts, link_frames, radii, strict=True)
+    )
     name = key if key in KNOWN_ROBOTS else model.name
-    return Robot(name=name, model=model, link_frames=link_frames, hand_frame=hand_frame,
-                 segments=segments, task_axes=task_axes,
-                 urdf_path=Path(path) if path is not None else None, package_dirs=pkg)
+    return Robot(
+        name=name,
+        model=model,
+        link_frames=link_frames,
+        hand_frame=hand_frame,
+        segments=segments,
+        task_axes=task_axes,
+        urdf_path=Path(path) if path is not None else None,
+        package_dirs=pkg,
+    )

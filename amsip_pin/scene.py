@@ -118,8 +118,9 @@ class Scene:
         try:
             prims = tuple(self.primitives)
         except TypeError:
-            raise SceneError(f"Scene takes a list of Box, Sphere or Capsule primitives, got "
-                             f"{self.primitives!r}") from None
+            raise SceneError(
+                f"Scene takes a list of Box, Sphere or Capsule primitives, got {self.primitives!r}"
+            ) from None
         for p in prims:
             if not isinstance(p, Box | Sphere | Capsule):
                 raise SceneError(f"scene primitives must be Box, Sphere or Capsule, got {p!r}")
@@ -134,7 +135,7 @@ class Scene:
 
     def potential(self, d: np.ndarray) -> np.ndarray:
         """phi(d) = 1 - exp(-(d / rho)^2): 0 at contact, -> 1 far away."""
-        return 1.0 - np.exp(-(np.asarray(d) / self.rho) ** 2)
+        return 1.0 - np.exp(-((np.asarray(d) / self.rho) ** 2))
 
     def distances(self, a: np.ndarray, b: np.ndarray, radii) -> np.ndarray:
         """Clearance of capsules (segments a-b, shape (..., 3), `radii` broadcastable) to the scene.
@@ -173,8 +174,11 @@ def segment_segment_distance(a, b, c, d) -> np.ndarray:
     tiny = 1e-300
     denom = A * E - B * B
     # s on the infinite lines, clamped; parallel segments take s = 0
-    s = np.where(denom > 1e-14 * np.maximum(A * E, tiny),
-                 np.clip((B * F - C * E) / np.where(denom > 0, denom, 1.0), 0.0, 1.0), 0.0)
+    s = np.where(
+        denom > 1e-14 * np.maximum(A * E, tiny),
+        np.clip((B * F - C * E) / np.where(denom > 0, denom, 1.0), 0.0, 1.0),
+        0.0,
+    )
     s = np.where(A <= tiny, 0.0, s)
     t = np.where(E <= tiny, 0.0, (B * s + F) / np.where(E > tiny, E, 1.0))
     # t outside [0, 1], or [c, d] a point (t = 0): clamp t and recompute s
@@ -201,11 +205,15 @@ def segment_box_distance(a, b, center, half, R) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         tb = np.concatenate([(-half - pa) / u, (half - pa) / u], axis=-1)
     tb = np.where(np.isfinite(tb), np.clip(tb, 0.0, 1.0), 0.0)
-    ts = np.sort(np.concatenate([np.zeros(pa.shape[:-1] + (1,)), tb,
-                                 np.ones(pa.shape[:-1] + (1,))], axis=-1), axis=-1)  # (..., 8)
-    lo, hi = ts[..., :-1], ts[..., 1:]                                  # pieces (..., 7)
+    ts = np.sort(
+        np.concatenate(
+            [np.zeros(pa.shape[:-1] + (1,)), tb, np.ones(pa.shape[:-1] + (1,))], axis=-1
+        ),
+        axis=-1,
+    )  # (..., 8)
+    lo, hi = ts[..., :-1], ts[..., 1:]  # pieces (..., 7)
     mid = 0.5 * (lo + hi)
-    pm = pa[..., None, :] + mid[..., None] * u[..., None, :]                        # (..., 7, 3)
+    pm = pa[..., None, :] + mid[..., None] * u[..., None, :]  # (..., 7, 3)
     below, above = pm < -half, pm > half
     bound = np.where(below, -half, np.where(above, half, 0.0))
     active = below | above
@@ -227,8 +235,9 @@ def primitive_distance(prim, a, b) -> np.ndarray:
         d = segment_segment_distance(a, b, np.asarray(prim.a), np.asarray(prim.b))
         return np.maximum(d - prim.radius, 0.0)
     if isinstance(prim, Box):
-        return segment_box_distance(a, b, np.asarray(prim.center), 0.5 * np.asarray(prim.size),
-                                    prim.R)
+        return segment_box_distance(
+            a, b, np.asarray(prim.center), 0.5 * np.asarray(prim.size), prim.R
+        )
     raise SceneError(f"unknown primitive {prim!r}")
 
 

@@ -130,13 +130,21 @@ class _HandKinematics:
         self.fid, self.ax = robot.hand_frame_id, list(robot.task_axes)
 
     def __call__(self, q):
-        J = pin.computeFrameJacobian(self.model, self.data, q, self.fid,
-                                     pin.LOCAL_WORLD_ALIGNED)[:3][self.ax]
+        J = pin.computeFrameJacobian(self.model, self.data, q, self.fid, pin.LOCAL_WORLD_ALIGNED)[
+            :3
+        ][self.ax]
         return J, self.data.oMf[self.fid].translation[self.ax]
 
 
-def solve_ik(robot: Robot, target, q_seed, iters: int = 200, tol_m: float = 1e-10,
-             q_rest=None, rest_gain: float = 0.1) -> tuple[np.ndarray, float]:
+def solve_ik(
+    robot: Robot,
+    target,
+    q_seed,
+    iters: int = 200,
+    tol_m: float = 1e-10,
+    q_rest=None,
+    rest_gain: float = 0.1,
+) -> tuple[np.ndarray, float]:
     """Hand-position IK by damped least squares from `q_seed`, staying near `q_rest`.
 
     Returns (q, hand error [m]).
@@ -175,8 +183,13 @@ def _straight(speed_m_s=0.05, back_and_forth=False, duration_s=None, **kw):
 
 def _planar(speed_m_s=0.06, back_and_forth=False, duration_s=None, **kw):
     robot = load_robot("planar4")
-    scene = Scene([Box(center=(0.78, 0.0, 0.0), size=(0.16, 0.8, 0.1)),
-                   Sphere(center=(0.35, 0.38, 0.0), radius=0.06)], rho=0.10)
+    scene = Scene(
+        [
+            Box(center=(0.78, 0.0, 0.0), size=(0.16, 0.8, 0.1)),
+            Sphere(center=(0.35, 0.38, 0.0), radius=0.06),
+        ],
+        rho=0.10,
+    )
     start, end = np.array([0.62, -0.25]), np.array([0.62, 0.25])
     T = float(np.linalg.norm(end - start) / speed_m_s)
     path = LinePath(tuple(start), tuple(end), T, "back-and-forth" if back_and_forth else "once")
@@ -191,8 +204,7 @@ def _curve(speed_m_s=0.05, duration_s=None, **kw):
     radius = 0.25
     angle0, angle1 = np.pi - 1.2, np.pi + 1.2
     T = float(radius * (angle1 - angle0) / speed_m_s)
-    path = ArcPath((0.55, 0.0, 0.48), radius, (1.0, 0.0, 0.0), (0.0, 1.0, 0.0),
-                   angle0, angle1, T)
+    path = ArcPath((0.55, 0.0, 0.48), radius, (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), angle0, angle1, T)
     q0, _ = solve_ik(robot, path(0.0)[0], np.array([-0.6, 0.5, 0.0, 1.6, 0.0, 1.0, 0.0]))
     return robot, scene, path, q0, duration_s or T
 
@@ -211,8 +223,9 @@ def scenario(name: str = "straight", **overrides) -> Scenario:
         raise SettingError("scenario", name, " | ".join(SCENARIOS))
     unknown = set(overrides) - _SCENARIO_KEYS
     if unknown:
-        raise SettingError("scenario override", sorted(unknown)[0],
-                           ", ".join(sorted(_SCENARIO_KEYS)))
+        raise SettingError(
+            "scenario override", sorted(unknown)[0], ", ".join(sorted(_SCENARIO_KEYS))
+        )
     for key in ("speed_m_s", "duration_s"):
         if overrides.get(key) is not None:
             overrides[key] = check_number(key, overrides[key], lo=0.0, lo_open=True)
@@ -235,7 +248,8 @@ def check_reachable(sc: Scenario, t_end: float, samples: int = 60, tol_m: float 
             raise UnreachablePathError(
                 f"the desired hand path of scenario {sc.name!r} is not reachable by "
                 f"{sc.robot.name} at t = {t:.2f} s (r_d = {np.round(r, 3).tolist()} m; closest "
-                f"hand error {err * 1000:.1f} mm)")
+                f"hand error {err * 1000:.1f} mm)"
+            )
 
 
 # ----- RK4 -------------------------------------------------------------------------------------
@@ -255,12 +269,12 @@ class StepFrame(NamedTuple):
 
     k: int
     t: float
-    q: np.ndarray        # (n,) true [rad]
-    q_meas: np.ndarray   # (n,) measured [rad]
-    q_pred: np.ndarray   # (p, n) predicted shapes [rad]
+    q: np.ndarray  # (n,) true [rad]
+    q_meas: np.ndarray  # (n,) measured [rad]
+    q_pred: np.ndarray  # (p, n) predicted shapes [rad]
     q_tilde: np.ndarray  # (p, n) imaginary manipulators [rad] (NaN without GA)
-    r: np.ndarray        # (m,) true hand position [m]
-    r_d: np.ndarray      # (m,) desired hand position [m]
+    r: np.ndarray  # (m,) true hand position [m]
+    r_d: np.ndarray  # (m,) desired hand position [m]
 
 
 #: GA settings of the on-line (1-step) use, over `OneStepGA`'s defaults. Random immigrants
@@ -269,9 +283,22 @@ class StepFrame(NamedTuple):
 #: `straight`: multi-preview mean AMSIP 0.0027 with 2 immigrants, 0.033 without).
 ONLINE_GA_OPTIONS = {"immigrants": 0}
 #: Keyword arguments `ga_options` may set.
-GA_OPTION_NAMES = frozenset({"crossover_rate", "blend_alpha", "mutation_rate", "mutation_std",
-                             "tournament", "n_elite", "repair_steps", "repair_tol",
-                             "error_eps", "init_std", "immigrants", "backend"})
+GA_OPTION_NAMES = frozenset(
+    {
+        "crossover_rate",
+        "blend_alpha",
+        "mutation_rate",
+        "mutation_std",
+        "tournament",
+        "n_elite",
+        "repair_steps",
+        "repair_tol",
+        "error_eps",
+        "init_std",
+        "immigrants",
+        "backend",
+    }
+)
 
 
 def default_mask(robot: Robot, samples: int = 50, seed: int = 7) -> np.ndarray:
@@ -282,20 +309,35 @@ def default_mask(robot: Robot, samples: int = 50, seed: int = 7) -> np.ndarray:
     the task or AMSIP sees; the GA leaves it random, so it is excluded from l(t).
     """
     kin = robot.kinematics(robot.random_q(np.random.default_rng(seed), samples))
-    cols = np.concatenate([np.abs(kin.J_hand), np.abs(kin.J_links).reshape(
-        samples, -1, robot.nq)], axis=1).max(axis=(0, 1))
+    cols = np.concatenate(
+        [np.abs(kin.J_hand), np.abs(kin.J_links).reshape(samples, -1, robot.nq)], axis=1
+    ).max(axis=(0, 1))
     return (cols > 1e-9).astype(float)
 
 
-def simulate(sc: Scenario | str, controller: str = "predictive", order: int = 2,
-             preview_s: float = 0.3, n_preview: int = 3, h_s: float = 0.03,
-             noise_std: float = 0.0, seed: int = 0, *, duration_s: float | None = None,
-             prediction_form: str = "paper",
-             K_v: float | None = None, K_p: float = 10.0, weights=None, mask=None,
-             allow_unstable: bool = False,
-             population: int = 64, gradient_gain: float = 50.0, ga_options: dict | None = None,
-             callback: Callable[[StepFrame], None] | None = None,
-             progress: Callable[[int, int], None] | None = None) -> Run:
+def simulate(
+    sc: Scenario | str,
+    controller: str = "predictive",
+    order: int = 2,
+    preview_s: float = 0.3,
+    n_preview: int = 3,
+    h_s: float = 0.03,
+    noise_std: float = 0.0,
+    seed: int = 0,
+    *,
+    duration_s: float | None = None,
+    prediction_form: str = "paper",
+    K_v: float | None = None,
+    K_p: float = 10.0,
+    weights=None,
+    mask=None,
+    allow_unstable: bool = False,
+    population: int = 64,
+    gradient_gain: float = 50.0,
+    ga_options: dict | None = None,
+    callback: Callable[[StepFrame], None] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> Run:
     """Simulate a scenario under a control law (SPEC sections 5-6).
 
     Args:
@@ -333,8 +375,9 @@ def simulate(sc: Scenario | str, controller: str = "predictive", order: int = 2,
     if isinstance(sc, str):
         sc = scenario(sc)
     if not isinstance(sc, Scenario):
-        raise SettingError("scenario", type(sc).__name__,
-                           "an ap.Scenario or one of " + " | ".join(SCENARIOS))
+        raise SettingError(
+            "scenario", type(sc).__name__, "an ap.Scenario or one of " + " | ".join(SCENARIOS)
+        )
     if controller not in CONTROLLERS:
         raise SettingError("controller", controller, " | ".join(CONTROLLERS))
     if order not in ORDERS:
@@ -347,20 +390,32 @@ def simulate(sc: Scenario | str, controller: str = "predictive", order: int = 2,
     n_preview = check_number("n_preview", n_preview, lo=1, integer=True)
     noise_std = check_number("noise_std", noise_std, lo=0.0)
     seed = check_number("seed", seed, lo=0, integer=True)
-    duration = sc.duration_s if duration_s is None else check_number(
-        "duration_s", duration_s, lo=0.0, lo_open=True)
+    duration = (
+        sc.duration_s
+        if duration_s is None
+        else check_number("duration_s", duration_s, lo=0.0, lo_open=True)
+    )
     n_steps = int(round(duration / h_s))
     if n_steps < 1:
         raise SettingError("duration_s", duration, f">= h_s = {h_s} s (at least one step)")
     population = check_number("population", population, lo=4, integer=True)
     robot, n = sc.robot, sc.robot.nq
-    weights = check_array("weights", np.full(n_preview, 1.0 / n_preview) if weights is None
-                          else weights, (n_preview,), f"({n_preview},): one weight per preview "
-                          "point", setting=True)
+    weights = check_array(
+        "weights",
+        np.full(n_preview, 1.0 / n_preview) if weights is None else weights,
+        (n_preview,),
+        f"({n_preview},): one weight per preview point",
+        setting=True,
+    )
     if isinstance(mask, str) and mask == "auto":
         mask = default_mask(robot)
-    mask = check_array("mask", np.ones(n) if mask is None else mask, (n,),
-                       f"({n},): 0 or 1 per joint, or 'auto'", setting=True)
+    mask = check_array(
+        "mask",
+        np.ones(n) if mask is None else mask,
+        (n,),
+        f"({n},): 0 or 1 per joint, or 'auto'",
+        setting=True,
+    )
     if ga_options is not None and not isinstance(ga_options, dict):
         raise SettingError("ga_options", ga_options, "a dict of OneStepGA keyword arguments")
     for name, fn in (("callback", callback), ("progress", progress)):
@@ -374,23 +429,30 @@ def simulate(sc: Scenario | str, controller: str = "predictive", order: int = 2,
         K_v = 2.0
         if controller == "predictive":
             K_v = stable_gain(order, h_s, preview_s, weights, prediction_form)
-    law = ControlLaw(controller, K_p=check_number("K_p", K_p, lo=0.0),
-                     K_v=check_number("K_v", K_v, lo=0.0), weights=weights, mask=mask,
-                     gradient_gain=check_number("gradient_gain", gradient_gain, lo=0.0))
+    law = ControlLaw(
+        controller,
+        K_p=check_number("K_p", K_p, lo=0.0),
+        K_v=check_number("K_v", K_v, lo=0.0),
+        weights=weights,
+        mask=mask,
+        gradient_gain=check_number("gradient_gain", gradient_gain, lo=0.0),
+    )
     if controller == "predictive" and not allow_unstable:
-        radius = predictive_loop_radius(order, h_s, preview_s, law.weights, K_v,
-                                        prediction_form)
+        radius = predictive_loop_radius(order, h_s, preview_s, law.weights, K_v, prediction_form)
         if radius >= 1.0:
             limit = stable_gain_limit(order, h_s, preview_s, law.weights, prediction_form)
             raise SettingError(
-                "K_v", K_v, f"0 <= K_v < {limit:.4g} /s: with order {order}, h_s = {h_s}, "
+                "K_v",
+                K_v,
+                f"0 <= K_v < {limit:.4g} /s: with order {order}, h_s = {h_s}, "
                 f"preview_s = {preview_s} the predictive loop's spectral radius is "
-                f"{radius:.3g} >= 1 (unstable; allow_unstable=True to run it anyway)")
+                f"{radius:.3g} >= 1 (unstable; allow_unstable=True to run it anyway)",
+            )
     predictor = Predictor(order, h_s, preview_s, n_preview, form=prediction_form)
     check_reachable(sc, duration + n_preview * preview_s)
 
     T = n_steps + 1
-    duration = n_steps * h_s                      # the simulated time, a whole number of steps
+    duration = n_steps * h_s  # the simulated time, a whole number of steps
     # independent streams: the noise is the same for every controller with the same seed
     noise_seq, ga_seq = np.random.SeedSequence(seed).spawn(2)
     rng = np.random.default_rng(noise_seq)
@@ -398,9 +460,15 @@ def simulate(sc: Scenario | str, controller: str = "predictive", order: int = 2,
     if controller in USES_GA:
         from .ga import OneStepGA
 
-        ga = OneStepGA(robot, sc.scene, n_preview=n_preview, population=population,
-                       seed=np.random.default_rng(ga_seq), q0=sc.q0,
-                       **{**ONLINE_GA_OPTIONS, **ga_options})
+        ga = OneStepGA(
+            robot,
+            sc.scene,
+            n_preview=n_preview,
+            population=population,
+            seed=np.random.default_rng(ga_seq),
+            q0=sc.q0,
+            **{**ONLINE_GA_OPTIONS, **ga_options},
+        )
     grad_fn = _amsip_gradient(robot, sc.scene) if controller == "gradient" else None
     hand = _HandKinematics(robot)
 
@@ -424,11 +492,22 @@ def simulate(sc: Scenario | str, controller: str = "predictive", order: int = 2,
         if ga is not None:
             targets = np.array([sc.path(t + dt)[0] for dt in preview_offsets])
             q_tilde[k] = ga.step(targets).best_q
-        l = law.redundant_term(q_meas[k], q_tilde[k], q_pred[k],
-                               grad_fn(q_meas[k]) if grad_fn else None)
+        l = law.redundant_term(
+            q_meas[k], q_tilde[k], q_pred[k], grad_fn(q_meas[k]) if grad_fn else None
+        )
         if callback is not None:
-            callback(StepFrame(k, t, q.copy(), q_meas[k].copy(), q_pred[k].copy(),
-                               q_tilde[k].copy(), hand(q)[1].copy(), r_d[k].copy()))
+            callback(
+                StepFrame(
+                    k,
+                    t,
+                    q.copy(),
+                    q_meas[k].copy(),
+                    q_pred[k].copy(),
+                    q_tilde[k].copy(),
+                    hand(q)[1].copy(),
+                    r_d[k].copy(),
+                )
+            )
         if progress is not None:
             progress(k + 1, T)
         if k == T - 1:
@@ -444,17 +523,43 @@ def simulate(sc: Scenario | str, controller: str = "predictive", order: int = 2,
     # quantities of the true configuration, batched
     kin = robot.kinematics(q_true)
     w, dist, amsip_v = amsip_terms(kin, robot, sc.scene)
-    settings = dict(scenario=sc.name, scenario_overrides=sc.overrides, robot=robot.name,
-                    controller=controller, order=order, prediction_form=prediction_form,
-                    preview_s=preview_s,
-                    n_preview=n_preview, h_s=h_s, noise_std=noise_std, seed=seed,
-                    duration_s=duration, K_v=K_v, K_p=K_p, weights=list(law.weights),
-                    mask=list(law.mask), population=population, gradient_gain=gradient_gain,
-                    ga_options=ga_options, link_frames=list(robot.link_frames),
-                    hand_frame=robot.hand_frame)
-    return Run(t=t_arr, q=q_true, q_meas=q_meas, q_pred=q_pred, q_tilde=q_tilde,
-               r=kin.r_hand[:, list(robot.task_axes)], r_d=r_d, amsi=w.sum(axis=-1),
-               amsip=amsip_v, dist=dist, settings=settings, metadata={"versions": versions()})
+    settings = dict(
+        scenario=sc.name,
+        scenario_overrides=sc.overrides,
+        robot=robot.name,
+        controller=controller,
+        order=order,
+        prediction_form=prediction_form,
+        preview_s=preview_s,
+        n_preview=n_preview,
+        h_s=h_s,
+        noise_std=noise_std,
+        seed=seed,
+        duration_s=duration,
+        K_v=K_v,
+        K_p=K_p,
+        weights=list(law.weights),
+        mask=list(law.mask),
+        population=population,
+        gradient_gain=gradient_gain,
+        ga_options=ga_options,
+        link_frames=list(robot.link_frames),
+        hand_frame=robot.hand_frame,
+    )
+    return Run(
+        t=t_arr,
+        q=q_true,
+        q_meas=q_meas,
+        q_pred=q_pred,
+        q_tilde=q_tilde,
+        r=kin.r_hand[:, list(robot.task_axes)],
+        r_d=r_d,
+        amsi=w.sum(axis=-1),
+        amsip=amsip_v,
+        dist=dist,
+        settings=settings,
+        metadata={"versions": versions()},
+    )
 
 
 def _amsip_gradient(robot: Robot, scene: Scene, step: float = 1e-6):

@@ -8,16 +8,20 @@ import numpy as np
 from .exceptions import NonFiniteError, SettingError, ShapeError
 
 
-def check_number(name: str, value, lo=None, hi=None, integer: bool = False,
-                 lo_open: bool = False) -> float | int:
+def check_number(
+    name: str, value, lo=None, hi=None, integer: bool = False, lo_open: bool = False
+) -> float | int:
     """A finite real (or integer) number within [lo, hi] (lo excluded with `lo_open`)."""
     ok = isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
     if ok and integer:
         ok = float(value) == int(value)
     if ok:
         v = float(value)
-        ok = bool(np.isfinite(v)) and (lo is None or (v > lo if lo_open else v >= lo)) and (
-            hi is None or v <= hi)
+        ok = (
+            bool(np.isfinite(v))
+            and (lo is None or (v > lo if lo_open else v >= lo))
+            and (hi is None or v <= hi)
+        )
     if not ok:
         kind = "an integer" if integer else "a finite number"
         lo_s = "" if lo is None else (f" > {lo}" if lo_open else f" >= {lo}")
@@ -26,8 +30,14 @@ def check_number(name: str, value, lo=None, hi=None, integer: bool = False,
     return int(value) if integer else float(value)
 
 
-def check_array(name: str, value, shape: tuple | None = None, expected: str | None = None,
-                finite: bool = True, setting: bool = False) -> np.ndarray:
+def check_array(
+    name: str,
+    value,
+    shape: tuple | None = None,
+    expected: str | None = None,
+    finite: bool = True,
+    setting: bool = False,
+) -> np.ndarray:
     """A float array (of `shape`, where given; -1 matches any length).
 
     Raises `ShapeError` / `NonFiniteError`, or `SettingError` for a `setting`.
@@ -38,10 +48,13 @@ def check_array(name: str, value, shape: tuple | None = None, expected: str | No
     except (TypeError, ValueError):
         if setting:
             raise SettingError(name, value, expected) from None
-        raise ShapeError(name, expected,
-                         np.shape(value) if not isinstance(value, str) else ("str",)) from None
-    if shape is not None and (a.ndim != len(shape) or any(
-            s != -1 and s != d for s, d in zip(shape, a.shape, strict=False))):
+        raise ShapeError(
+            name, expected, np.shape(value) if not isinstance(value, str) else ("str",)
+        ) from None
+    if shape is not None and (
+        a.ndim != len(shape)
+        or any(s != -1 and s != d for s, d in zip(shape, a.shape, strict=False))
+    ):
         if setting:
             raise SettingError(name, value, expected)
         raise ShapeError(name, expected, a.shape)
@@ -68,6 +81,7 @@ def check_scene(scene, name: str = "scene", allow_none: bool = True):
     if scene is None and allow_none:
         return None
     if not isinstance(scene, Scene):
-        raise SettingError(name, type(scene).__name__, "an amsip_pin.Scene"
-                           + (" or None" if allow_none else ""))
+        raise SettingError(
+            name, type(scene).__name__, "an amsip_pin.Scene" + (" or None" if allow_none else "")
+        )
     return scene

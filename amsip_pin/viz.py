@@ -54,8 +54,17 @@ from .meshcat_server import MeshcatServer
 from .results import atomic_write_bytes, atomic_write_text
 
 __all__ = [
-    "COLORS", "MeshcatServer", "LiveView", "Replay", "replay", "export_html", "static_html",
-    "screenshot_png", "wait", "headless_browser", "CHROMIUM",
+    "COLORS",
+    "MeshcatServer",
+    "LiveView",
+    "Replay",
+    "replay",
+    "export_html",
+    "static_html",
+    "screenshot_png",
+    "wait",
+    "headless_browser",
+    "CHROMIUM",
 ]
 
 #: Colours (0xRRGGBB) and opacities of the drawn items (Okabe-Ito-like, colour-blind safe).
@@ -133,9 +142,11 @@ class _ZmqWindow:
             except zmq.Again as exc:
                 self.zmq_socket.close(linger=0)
                 self._connect()
-                raise ViewerError(f"the MeshCat server at {self.zmq_url} did not answer "
-                                  f"{frames[0].decode()!r} within "
-                                  f"{timeout_s or self.timeout_s:.1f} s") from exc
+                raise ViewerError(
+                    f"the MeshCat server at {self.zmq_url} did not answer "
+                    f"{frames[0].decode()!r} within "
+                    f"{timeout_s or self.timeout_s:.1f} s"
+                ) from exc
             finally:
                 if timeout_s is not None and not self.zmq_socket.closed:
                     self.zmq_socket.setsockopt(zmq.RCVTIMEO, int(self.timeout_s * 1000))
@@ -266,8 +277,11 @@ def _embed(robot, r) -> np.ndarray:
 def _frames_along(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rotation-minimising normals/binormals along a polyline (N, 3)."""
     N = len(points)
-    tang = np.gradient(points, axis=0) if N > 2 else np.repeat(
-        (points[-1] - points[0])[None], N, axis=0)
+    tang = (
+        np.gradient(points, axis=0)
+        if N > 2
+        else np.repeat((points[-1] - points[0])[None], N, axis=0)
+    )
     tang /= np.maximum(np.linalg.norm(tang, axis=1, keepdims=True), 1e-12)
     ref = np.array([0.0, 0.0, 1.0]) if abs(tang[0, 2]) < 0.9 else np.array([1.0, 0.0, 0.0])
     nrm = np.empty_like(points)
@@ -294,8 +308,9 @@ def _tube(points, radius: float, sides: int = 8):
         P = np.vstack([P[:1], P[:1] + [1e-6, 0, 0]])
     nrm, bin_ = _frames_along(P)
     ang = 2 * np.pi * np.arange(sides) / sides
-    ring = (np.cos(ang)[None, :, None] * nrm[:, None, :]
-            + np.sin(ang)[None, :, None] * bin_[:, None, :])
+    ring = (
+        np.cos(ang)[None, :, None] * nrm[:, None, :] + np.sin(ang)[None, :, None] * bin_[:, None, :]
+    )
     V = (P[:, None, :] + radius * ring).reshape(-1, 3)
     V = np.vstack([V, P[0], P[-1]])
     faces = []
@@ -317,8 +332,9 @@ def _material(key: str, **kw):
     import meshcat.geometry as mg
 
     color, opacity = COLORS[key]
-    return mg.MeshPhongMaterial(color=color, opacity=opacity, transparent=opacity < 1.0,
-                                depthWrite=opacity >= 1.0, **kw)
+    return mg.MeshPhongMaterial(
+        color=color, opacity=opacity, transparent=opacity < 1.0, depthWrite=opacity >= 1.0, **kw
+    )
 
 
 def _se3_matrix(R=None, p=(0.0, 0.0, 0.0), scale=None) -> np.ndarray:
@@ -341,8 +357,7 @@ def _draw_floor(vis, half_m: float = 1.0, step_m: float = 0.1) -> None:
         segs += [(v, -half_m, 0.0), (v, half_m, 0.0), (-half_m, v, 0.0), (half_m, v, 0.0)]
     pts = np.asarray(segs, np.float32).T
     pts[2] -= 1e-3
-    vis.set_object(mg.LineSegments(mg.PointsGeometry(pts),
-                                   mg.LineBasicMaterial(color=0xB4B4B4)))
+    vis.set_object(mg.LineSegments(mg.PointsGeometry(pts), mg.LineBasicMaterial(color=0xB4B4B4)))
 
 
 def _draw_primitive(vis, prim, key: str) -> None:
@@ -371,7 +386,7 @@ def _ellipsoid_transforms(robot, q, scale: float) -> tuple[np.ndarray, np.ndarra
     from .manipulability import avoidance_ellipsoids
 
     q = np.atleast_2d(q)
-    U, s = avoidance_ellipsoids(robot, q)            # (T, k, m, m), (T, k, m)
+    U, s = avoidance_ellipsoids(robot, q)  # (T, k, m, m), (T, k, m)
     kin = robot.kinematics(q)
     T_, k, m = s.shape
     R = np.zeros((T_, k, 3, 3))
@@ -406,12 +421,17 @@ def _visual_model(robot) -> pin.GeometryModel:
     """The robot's visual geometry: from its URDF, or a stick figure when it has none."""
     if robot.urdf_path is not None:
         try:
-            return pin.buildGeomFromUrdf(robot.model, str(robot.urdf_path),
-                                         pin.GeometryType.VISUAL,
-                                         package_dirs=[str(d) for d in robot.package_dirs])
+            return pin.buildGeomFromUrdf(
+                robot.model,
+                str(robot.urdf_path),
+                pin.GeometryType.VISUAL,
+                package_dirs=[str(d) for d in robot.package_dirs],
+            )
         except Exception as exc:  # pinocchio raises RuntimeError/ValueError with its own text
-            warnings.warn(f"visual geometry of {robot.urdf_path} not loaded ({exc}); "
-                          "drawing a stick figure", stacklevel=3)
+            warnings.warn(
+                f"visual geometry of {robot.urdf_path} not loaded ({exc}); drawing a stick figure",
+                stacklevel=3,
+            )
     return _stick_model(robot)
 
 
@@ -433,8 +453,9 @@ def _stick_model(robot) -> pin.GeometryModel:
         R = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), d / L).toRotationMatrix()
         world = pin.SE3(R, 0.5 * (M0.translation + M1.translation))
         parent = data.oMi[j0]
-        geom = pin.GeometryObject(f"stick_{j0}", j0, parent.inverse() * world,
-                                  coal.Capsule(0.02, 0.5 * L))
+        geom = pin.GeometryObject(
+            f"stick_{j0}", j0, parent.inverse() * world, coal.Capsule(0.02, 0.5 * L)
+        )
         geom.meshColor = np.array([0.8, 0.8, 0.8, 1.0])
         gm.addGeometryObject(geom)
     return gm
@@ -453,8 +474,10 @@ class _Arm:
             self.pin_vis = MeshcatVisualizer(robot.model, None, visual_model)
             self.pin_vis.initViewer(viewer=vis)
             self.pin_vis.loadViewerModel(rootNodeName=root, visual_color=color)
-        self.node_paths = [f"/meshcat/{self.pin_vis.getViewerNodeName(g, pin.GeometryType.VISUAL)}"
-                           for g in visual_model.geometryObjects]
+        self.node_paths = [
+            f"/meshcat/{self.pin_vis.getViewerNodeName(g, pin.GeometryType.VISUAL)}"
+            for g in visual_model.geometryObjects
+        ]
         self.mesh_scales = [np.asarray(g.meshScale, float) for g in visual_model.geometryObjects]
         self.vis = vis[root]
         self.visible = True
@@ -472,8 +495,15 @@ class _Arm:
         for g, path in enumerate(self.node_paths):
             T = gd.oMg[g].homogeneous
             T[:3, :3] *= self.mesh_scales[g][None, :]
-            send(_Raw({"type": "set_transform", "path": path,
-                       "matrix": umsgpack.Ext(0x17, T.T.astype("<f4").tobytes())}))
+            send(
+                _Raw(
+                    {
+                        "type": "set_transform",
+                        "path": path,
+                        "matrix": umsgpack.Ext(0x17, T.T.astype("<f4").tobytes()),
+                    }
+                )
+            )
 
     def set_visible(self, visible: bool) -> None:
         if visible != self.visible:
@@ -504,15 +534,26 @@ class _Arm:
 class _SceneView:
     """Everything drawn for one scenario into one meshcat Visualizer (live or recording)."""
 
-    def __init__(self, vis, robot, scene, q0, path_points, n_preview: int,
-                 show_imaginary: bool = True, show_predicted: bool = True,
-                 ellipsoid_scale: float | None = None, camera=None):
+    def __init__(
+        self,
+        vis,
+        robot,
+        scene,
+        q0,
+        path_points,
+        n_preview: int,
+        show_imaginary: bool = True,
+        show_predicted: bool = True,
+        ellipsoid_scale: float | None = None,
+        camera=None,
+    ):
         import meshcat.geometry as mg
 
         self.vis, self.robot = vis, robot
         self.visual_model = _visual_model(robot)
-        self.ellipsoid_scale = (_auto_ellipsoid_scale(robot, q0) if ellipsoid_scale is None
-                                else float(ellipsoid_scale))
+        self.ellipsoid_scale = (
+            _auto_ellipsoid_scale(robot, q0) if ellipsoid_scale is None else float(ellipsoid_scale)
+        )
         _set_camera(vis, robot, scene, q0, path_points, camera)
         _draw_floor(vis["floor"])
         # scene
@@ -533,7 +574,8 @@ class _SceneView:
             rgba = [((c >> 16) & 255) / 255, ((c >> 8) & 255) / 255, (c & 255) / 255, a]
             for i in range(1, n_preview + 1):
                 self.ghosts[kind].append(
-                    _Arm(robot, self.visual_model, vis, f"{kind}/{i}", color=rgba))
+                    _Arm(robot, self.visual_model, vis, f"{kind}/{i}", color=rgba)
+                )
         # ellipsoids
         self.ellipsoid_paths = []
         for f in robot.link_frames:
@@ -563,7 +605,8 @@ class _SceneView:
     def add_trace(self, chunk_id: int, points: np.ndarray) -> None:
         if len(points) >= 2:
             self.vis["hand_trace"][f"c{chunk_id:05d}"].set_object(
-                _tube(points, _TRACE_RADIUS_M, sides=6), _material("hand_trace"))
+                _tube(points, _TRACE_RADIUS_M, sides=6), _material("hand_trace")
+            )
 
     # ----- a whole run (animation) -------------------------------------------------------------
     def animation(self, run, repetitions: int = 1000) -> dict:
@@ -581,43 +624,75 @@ class _SceneView:
         anims = []
 
         def add(path, tracks):
-            anims.append({"path": path, "clip": {"fps": 1.0, "name": "default",
-                                                 "tracks": tracks}})
+            anims.append({"path": path, "clip": {"fps": 1.0, "name": "default", "tracks": tracks}})
 
         def add_arm(arm, Q):
             pos, quat = arm.placements(Q)
             for g, path in enumerate(arm.node_paths):
-                add(path, [track("position", "vector3", pos[:, g]),
-                           track("quaternion", "quaternion", quat[:, g])])
+                add(
+                    path,
+                    [
+                        track("position", "vector3", pos[:, g]),
+                        track("quaternion", "quaternion", quat[:, g]),
+                    ],
+                )
 
         add_arm(self.arm, run.q)
         for kind, Q in (("imaginary", run.q_tilde), ("predicted", run.q_pred)):
             for i, ghost in enumerate(self.ghosts[kind]):
                 finite = np.all(np.isfinite(Q[:, i]), axis=-1)
                 add_arm(ghost, Q[:, i])
-                add(f"/meshcat/{ghost.root}",
-                    [{"name": ".visible", "type": "boolean", "times": arr(t),
-                      "values": [bool(v) for v in finite], "interpolation": 2300}])
+                add(
+                    f"/meshcat/{ghost.root}",
+                    [
+                        {
+                            "name": ".visible",
+                            "type": "boolean",
+                            "times": arr(t),
+                            "values": [bool(v) for v in finite],
+                            "interpolation": 2300,
+                        }
+                    ],
+                )
         pos, quat, scale = _ellipsoid_transforms(self.robot, run.q, self.ellipsoid_scale)
         for j, path in enumerate(self.ellipsoid_paths):
-            add(path, [track("position", "vector3", pos[:, j]),
-                       track("quaternion", "quaternion", quat[:, j]),
-                       track("scale", "vector3", scale[:, j])])
+            add(
+                path,
+                [
+                    track("position", "vector3", pos[:, j]),
+                    track("quaternion", "quaternion", quat[:, j]),
+                    track("scale", "vector3", scale[:, j]),
+                ],
+            )
         add("/meshcat/desired", [track("position", "vector3", _embed(self.robot, run.r_d))])
         # hand trace: chunks revealed at their time (discrete visibility tracks)
         r = _embed(self.robot, run.r)
         edges = np.unique(np.linspace(0, len(t) - 1, min(len(t), 61)).round().astype(int))
         self.trace_end_times = []
         for c, (a, b) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
-            self.add_trace(c, r[a:b + 1])
+            self.add_trace(c, r[a : b + 1])
             self.trace_end_times.append(float(t[b]))
             path = f"/meshcat/hand_trace/c{c:05d}"
             times = np.array([0.0, t[b]], np.float32) if t[b] > 0 else np.array([0.0])
             vals = [False, True] if t[b] > 0 else [True]
-            add(path, [{"name": ".visible", "type": "boolean", "times": arr(times),
-                        "values": vals, "interpolation": 2300}])
-        return {"type": "set_animation", "path": "", "animations": anims,
-                "options": {"play": True, "repetitions": int(repetitions)}}
+            add(
+                path,
+                [
+                    {
+                        "name": ".visible",
+                        "type": "boolean",
+                        "times": arr(times),
+                        "values": vals,
+                        "interpolation": 2300,
+                    }
+                ],
+            )
+        return {
+            "type": "set_animation",
+            "path": "",
+            "animations": anims,
+            "options": {"play": True, "repetitions": int(repetitions)},
+        }
 
 
 def _scene_points(robot, scene, q0, path_points) -> np.ndarray:
@@ -664,8 +739,9 @@ def _set_camera(vis, robot, scene, q0, path_points, camera=None) -> None:
         vis[node].set_transform(shift)
     vis["/Grid"].set_property("visible", False)  # replaced by the floor grid of _draw_floor
     x, y, z = eye_offset
-    vis["/Cameras/default/rotated/<object>"].set_property("position", [float(x), float(z),
-                                                                      float(-y)])
+    vis["/Cameras/default/rotated/<object>"].set_property(
+        "position", [float(x), float(z), float(-y)]
+    )
 
 
 def _path_points(sc, duration_s: float, samples: int = 200) -> np.ndarray:
@@ -699,10 +775,19 @@ class LiveView:
         camera: (target, eye) world points [m], or None for a view fitted to the path.
     """
 
-    def __init__(self, scenario, fps: float = 30.0, realtime: bool = False,
-                 server: MeshcatServer | None = None, *, n_preview: int = 3,
-                 controller: str | None = None, duration_s: float | None = None,
-                 ellipsoid_scale: float | None = None, camera=None):
+    def __init__(
+        self,
+        scenario,
+        fps: float = 30.0,
+        realtime: bool = False,
+        server: MeshcatServer | None = None,
+        *,
+        n_preview: int = 3,
+        controller: str | None = None,
+        duration_s: float | None = None,
+        ellipsoid_scale: float | None = None,
+        camera=None,
+    ):
         meshcat = _import_meshcat()
         if not (np.isfinite(fps) and fps > 0):
             raise SettingError("fps", fps, "> 0 [frames/s]")
@@ -716,18 +801,25 @@ class LiveView:
             self.scenario = scenario
             duration = scenario.duration_s if duration_s is None else float(duration_s)
             self.view = _SceneView(
-                self.viewer, scenario.robot, scenario.scene, scenario.q0,
-                _path_points(scenario, duration), n_preview,
+                self.viewer,
+                scenario.robot,
+                scenario.scene,
+                scenario.q0,
+                _path_points(scenario, duration),
+                n_preview,
                 show_imaginary=controller in (None, "multi-preview", "predictive"),
                 show_predicted=controller in (None, "predictive"),
-                ellipsoid_scale=ellipsoid_scale, camera=camera)
+                ellipsoid_scale=ellipsoid_scale,
+                camera=camera,
+            )
         except BaseException:
             if self._own_server:
                 self.server.close()
             raise
         self.url = self.server.web_url
-        self._trace: list[np.ndarray] = [_embed(scenario.robot,
-                                                scenario.robot.hand_position(scenario.q0))]
+        self._trace: list[np.ndarray] = [
+            _embed(scenario.robot, scenario.robot.hand_position(scenario.q0))
+        ]
         self._trace_pushed = 0
         self._chunk = 0
         self._latest = None
@@ -793,7 +885,7 @@ class LiveView:
         with self._window.batch():
             self.view.show_pose(frame.q, frame.q_tilde, frame.q_pred, frame.r_d)
             if n_trace - self._trace_pushed >= 2:
-                pts = np.array(self._trace[max(self._trace_pushed - 1, 0):n_trace])
+                pts = np.array(self._trace[max(self._trace_pushed - 1, 0) : n_trace])
                 self.view.add_trace(self._chunk, pts)
                 self._chunk += 1
                 self._trace_pushed = n_trace
@@ -858,22 +950,37 @@ def _run_view(run, vis, scenario=None, ellipsoid_scale=None, camera=None) -> _Sc
     q_tilde_any = bool(np.any(np.all(np.isfinite(run.q_tilde), axis=-1)))
     q_pred_ok = controller in (None, "predictive") and bool(np.all(np.isfinite(run.q_pred)))
     path_points = _embed(sc.robot, run.r_d)
-    return _SceneView(vis, sc.robot, sc.scene, run.q[0], path_points, run.q_tilde.shape[1],
-                      show_imaginary=q_tilde_any, show_predicted=q_pred_ok,
-                      ellipsoid_scale=ellipsoid_scale, camera=camera)
+    return _SceneView(
+        vis,
+        sc.robot,
+        sc.scene,
+        run.q[0],
+        path_points,
+        run.q_tilde.shape[1],
+        show_imaginary=q_tilde_any,
+        show_predicted=q_pred_ok,
+        ellipsoid_scale=ellipsoid_scale,
+        camera=camera,
+    )
 
 
 class Replay:
     """A saved run shown as a MeshCat animation on a server (play / pause / scrub)."""
 
-    def __init__(self, run, server: MeshcatServer | None = None, *, scenario=None,
-                 ellipsoid_scale=None, camera=None):
+    def __init__(
+        self,
+        run,
+        server: MeshcatServer | None = None,
+        *,
+        scenario=None,
+        ellipsoid_scale=None,
+        camera=None,
+    ):
         meshcat = _import_meshcat()
         self._own_server = server is None
         self.server = MeshcatServer() if server is None else server
         try:
-            self._window = _ZmqWindow(self.server.zmq_url, self.server.web_url,
-                                      timeout_s=60.0)
+            self._window = _ZmqWindow(self.server.zmq_url, self.server.web_url, timeout_s=60.0)
             self.viewer = meshcat.Visualizer(window=self._window)
             self.viewer.delete()
             view = _run_view(run, self.viewer, scenario, ellipsoid_scale, camera)
@@ -924,10 +1031,14 @@ def _legend_html(keys) -> str:
     rows = "".join(
         f'<div><span style="display:inline-block;width:12px;height:12px;margin-right:6px;'
         f'background:#{c:06x};vertical-align:middle"></span>{label}</div>'
-        for k, c, label in _LEGEND if k in keys)
-    return ('<div id="amsip-legend" style="position:absolute;left:8px;bottom:8px;'
-            'background:rgba(255,255,255,0.85);padding:6px 8px;font:12px sans-serif;'
-            f'border-radius:4px;pointer-events:none">{rows}</div>')
+        for k, c, label in _LEGEND
+        if k in keys
+    )
+    return (
+        '<div id="amsip-legend" style="position:absolute;left:8px;bottom:8px;'
+        "background:rgba(255,255,255,0.85);padding:6px 8px;font:12px sans-serif;"
+        f'border-radius:4px;pointer-events:none">{rows}</div>'
+    )
 
 
 def _html_document(commands: list[bytes], title: str, legend_keys=()) -> str:
@@ -935,7 +1046,8 @@ def _html_document(commands: list[bytes], title: str, legend_keys=()) -> str:
     # the viewer script, read from the package (importing meshcat.servers.zmqserver here would
     # pull in tornado's deprecated zmq ioloop)
     js = (Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js").read_text(
-        encoding="utf-8")
+        encoding="utf-8"
+    )
     js = js.replace("</script", "<\\/script")
     cmds = json.dumps([base64.b64encode(c).decode("ascii") for c in commands])
     legend = _legend_html(legend_keys) if legend_keys else ""
@@ -975,8 +1087,16 @@ def _legend_keys(view: _SceneView, scene) -> list[str]:
     return keys
 
 
-def static_html(source, *, animate: bool = True, t_s: float | None = None, scenario=None,
-                ellipsoid_scale=None, camera=None, legend: bool = True) -> str:
+def static_html(
+    source,
+    *,
+    animate: bool = True,
+    t_s: float | None = None,
+    scenario=None,
+    ellipsoid_scale=None,
+    camera=None,
+    legend: bool = True,
+) -> str:
     """The self-contained HTML of a run's animation (or of a scenario at q0).
 
     Args:
@@ -999,17 +1119,25 @@ def static_html(source, *, animate: bool = True, t_s: float | None = None, scena
             view.show_pose(source.q[k], source.q_tilde[k], source.q_pred[k], source.r_d[k])
             for c, t_end in enumerate(view.trace_end_times):
                 vis["hand_trace"][f"c{c:05d}"].set_property(
-                    "visible", bool(t_end <= source.t[k] + 1e-9))
+                    "visible", bool(t_end <= source.t[k] + 1e-9)
+                )
         scene = sc.scene
         title = f"amsip_pin replay: {source.settings.get('scenario', 'run')}"
     else:
         sc = scenario or source
-        view = _SceneView(vis, sc.robot, sc.scene, sc.q0, _path_points(sc, sc.duration_s),
-                          n_preview=0, ellipsoid_scale=ellipsoid_scale, camera=camera)
+        view = _SceneView(
+            vis,
+            sc.robot,
+            sc.scene,
+            sc.q0,
+            _path_points(sc, sc.duration_s),
+            n_preview=0,
+            ellipsoid_scale=ellipsoid_scale,
+            camera=camera,
+        )
         scene = sc.scene
         title = f"amsip_pin scene: {getattr(sc, 'name', '')}"
-    return _html_document(window.commands(), title,
-                          _legend_keys(view, scene) if legend else ())
+    return _html_document(window.commands(), title, _legend_keys(view, scene) if legend else ())
 
 
 def export_html(run, path, **kw) -> Path:
@@ -1036,31 +1164,47 @@ def headless_browser(width: int = 1280, height: int = 800, block_network: bool =
     from playwright.sync_api import sync_playwright
 
     with tempfile.TemporaryDirectory(prefix="amsip-chromium-") as tmp:
-        env = dict(os.environ, XDG_CONFIG_HOME=f"{tmp}/config", XDG_CACHE_HOME=f"{tmp}/cache",
-                   HOME=tmp)
+        env = dict(
+            os.environ, XDG_CONFIG_HOME=f"{tmp}/config", XDG_CACHE_HOME=f"{tmp}/cache", HOME=tmp
+        )
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, env=env)
             try:
                 page = browser.new_page(viewport={"width": width, "height": height})
                 if block_network:
-                    page.route("**/*", lambda route: route.continue_()
-                               if route.request.url.startswith(("file:", "data:"))
-                               else route.abort())
+                    page.route(
+                        "**/*",
+                        lambda route: (
+                            route.continue_()
+                            if route.request.url.startswith(("file:", "data:"))
+                            else route.abort()
+                        ),
+                    )
                 yield page
             finally:
                 browser.close()
 
 
-def screenshot_png(source, path, *, t_s: float | None = None, width: int = 1280,
-                   height: int = 800, scenario=None, camera=None, legend: bool = True,
-                   timeout_s: float = 30.0) -> Path:
+def screenshot_png(
+    source,
+    path,
+    *,
+    t_s: float | None = None,
+    width: int = 1280,
+    height: int = 800,
+    scenario=None,
+    camera=None,
+    legend: bool = True,
+    timeout_s: float = 30.0,
+) -> Path:
     """Render a MeshCat view of a `Scenario` (at q0) or a `Run` (at time `t_s`, default the
     end) in headless Chromium and write it as PNG (atomic); returns the path.
 
     No server is involved: the static HTML of `static_html` is rendered from a temporary file.
     """
-    html = static_html(source, animate=False, t_s=t_s, scenario=scenario, camera=camera,
-                       legend=legend)
+    html = static_html(
+        source, animate=False, t_s=t_s, scenario=scenario, camera=camera, legend=legend
+    )
     import asyncio
 
     try:
@@ -1082,8 +1226,9 @@ def _render_png(html: str, width: int, height: int, timeout_s: float) -> bytes:
         with headless_browser(width, height) as page:
             page.goto(page_path.as_uri())
             page.wait_for_function("window.amsipReady === true", timeout=timeout_s * 1000)
-            page.evaluate("() => new Promise(r => requestAnimationFrame(() => "
-                          "requestAnimationFrame(r)))")
+            page.evaluate(
+                "() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))"
+            )
             return page.screenshot(type="png")
 
 
@@ -1091,7 +1236,7 @@ def _render_png(html: str, width: int, height: int, timeout_s: float) -> bytes:
 
 
 class WaitResult(NamedTuple):
-    reason: str      # "timeout" | "interrupt" | "sigterm"
+    reason: str  # "timeout" | "interrupt" | "sigterm"
     waited_s: float
 
 
@@ -1107,9 +1252,11 @@ def wait(seconds: float | None = None) -> WaitResult:
     old = None
     main = threading.current_thread() is threading.main_thread()
     if main:
+
         def on_term(signum, frame):
             reason[0] = "sigterm"
             stop.set()
+
         old = signal.signal(signal.SIGTERM, on_term)
     t0 = time.monotonic()
     try:

@@ -38,10 +38,14 @@ def benchmark(name: str):
 def pa10_scene():
     import amsip_pin as ap
 
-    return ap.Scene([ap.Box(center=(0.6, 0.0, 0.2), size=(0.3, 0.4, 0.4)),
-                     ap.Sphere(center=(0.4, 0.3, 0.6), radius=0.1),
-                     ap.Capsule(a=(0.3, -0.4, 0.0), b=(0.3, -0.4, 0.8), radius=0.05)],
-                    rho=0.10)
+    return ap.Scene(
+        [
+            ap.Box(center=(0.6, 0.0, 0.2), size=(0.3, 0.4, 0.4)),
+            ap.Sphere(center=(0.4, 0.3, 0.6), radius=0.1),
+            ap.Capsule(a=(0.3, -0.4, 0.0), b=(0.3, -0.4, 0.8), radius=0.05),
+        ],
+        rho=0.10,
+    )
 
 
 def median_time(fn, repeats: int, min_time: float = 0.0) -> float:
@@ -78,7 +82,7 @@ def naive_amsip(robot, Q, scene) -> np.ndarray:
         for i, fid in enumerate(robot.link_frame_ids):
             M = pin.getFrameJacobian(model, data, fid, ref)[ax] @ N
             s = np.linalg.svd(M, compute_uv=False)
-            w = np.prod(s[:robot.generic_ranks[i]])
+            w = np.prod(s[: robot.generic_ranks[i]])
             a = data.oMf[start[i]].translation
             b = data.oMf[end[i]].translation
             d = scene.distances(a, b, radii[i])
@@ -95,20 +99,24 @@ def bench_amsip_throughput(quick: bool) -> dict:
 
     robot, scene = ap.load_robot("pa10"), pa10_scene()
     rng = np.random.default_rng(0)
-    evs = {"numba": PopulationEvaluator(robot, scene, backend="numba"),
-           "numba_serial": PopulationEvaluator(robot, scene, backend="numba", parallel=False),
-           "numpy": PopulationEvaluator(robot, scene, backend="numpy")}
+    evs = {
+        "numba": PopulationEvaluator(robot, scene, backend="numba"),
+        "numba_serial": PopulationEvaluator(robot, scene, backend="numba", parallel=False),
+        "numpy": PopulationEvaluator(robot, scene, backend="numpy"),
+    }
     n_naive = 64 if quick else 256
     Qn = robot.random_q(rng, n_naive)
-    assert np.allclose(naive_amsip(robot, Qn[:8], scene), evs["numba"].evaluate(Qn[:8]).amsip,
-                       atol=1e-10)
+    assert np.allclose(
+        naive_amsip(robot, Qn[:8], scene), evs["numba"].evaluate(Qn[:8]).amsip, atol=1e-10
+    )
     rows = []
     for P in (64, 256, 1024, 4096):
         Q = robot.random_q(rng, P)
         row = {"P": P}
         for name, ev in evs.items():
-            t = median_time(lambda ev=ev, Q=Q: ev.evaluate(Q), 5 if quick else 20,
-                            0.05 if quick else 0.3)
+            t = median_time(
+                lambda ev=ev, Q=Q: ev.evaluate(Q), 5 if quick else 20, 0.05 if quick else 0.3
+            )
             row[f"{name}_per_s"] = P / t
         # the naive loop, measured in the same run on n_naive individuals
         t = median_time(lambda: naive_amsip(robot, Qn, scene), 1 if quick else 3)
@@ -117,10 +125,15 @@ def bench_amsip_throughput(quick: bool) -> dict:
         row["ratio_numpy_vs_naive"] = row["numpy_per_s"] / row["naive_per_s"]
         rows.append(row)
     at1024 = next(r for r in rows if r["P"] == 1024)
-    return {"robot": "pa10", "primitives": 3, "rows": rows,
-            "target_1024_per_s": 1_000_000, "target_ratio": 50,
-            "meets_1024_per_s": at1024["numba_per_s"] >= 1_000_000,
-            "meets_ratio": at1024["ratio_numba_vs_naive"] >= 50}
+    return {
+        "robot": "pa10",
+        "primitives": 3,
+        "rows": rows,
+        "target_1024_per_s": 1_000_000,
+        "target_ratio": 50,
+        "meets_1024_per_s": at1024["numba_per_s"] >= 1_000_000,
+        "meets_ratio": at1024["ratio_numba_vs_naive"] >= 50,
+    }
 
 
 @benchmark("ga_generation")
@@ -135,8 +148,7 @@ def bench_ga_generation(quick: bool) -> dict:
     offs = np.array([[0.0, 0.01, 0.0], [0.0, 0.02, 0.0], [0.0, 0.03, 0.0]])
     out = {"robot": "pa10", "n_preview": 3, "population": 64, "target_ms": 0.3}
     for backend in ("numba", "numpy"):
-        ga = ap.OneStepGA(robot, scene, n_preview=3, population=64, seed=0, q0=q0,
-                          backend=backend)
+        ga = ap.OneStepGA(robot, scene, n_preview=3, population=64, seed=0, q0=q0, backend=backend)
         n = (200 if quick else 1000) if backend == "numba" else (20 if quick else 100)
         ts, errs = [], []
         for k in range(n + 20):
@@ -183,18 +195,20 @@ def bench_peak_memory(quick: bool) -> dict:
     here = os.path.dirname(os.path.abspath(__file__))
     out = {"P": P, "target_MB": 200}
     for backend in ("numba", "numpy"):
-        code = _MEMORY_CHILD.format(root=os.path.dirname(here), bench=here, backend=backend,
-                                    P=P)
-        res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                             check=False, timeout=600)
+        code = _MEMORY_CHILD.format(root=os.path.dirname(here), bench=here, backend=backend, P=P)
+        res = subprocess.run(
+            [sys.executable, "-c", code], capture_output=True, text=True, check=False, timeout=600
+        )
         if res.returncode != 0:
             out[backend] = {"error": res.stderr.strip()[-500:]}
             continue
         out[backend] = json.loads(res.stdout.strip().splitlines()[-1])
     out["meets_target"] = all(
-        isinstance(out[b], dict) and "tracemalloc_peak_MB" in out[b]
+        isinstance(out[b], dict)
+        and "tracemalloc_peak_MB" in out[b]
         and max(out[b]["tracemalloc_peak_MB"], out[b]["rss_peak_increase_MB"]) <= 200
-        for b in ("numba", "numpy"))
+        for b in ("numba", "numpy")
+    )
     return out
 
 
@@ -211,11 +225,13 @@ def bench_control_period(quick: bool) -> dict:
     steps = int(round(long_s / h)) - int(round(short_s / h))
     repeats = 3 if quick else 7
     rows = []
-    for label, kw in (("predictive-2", dict(controller="predictive", order=2)),
-                      ("predictive-1", dict(controller="predictive", order=1)),
-                      ("multi-preview", dict(controller="multi-preview")),
-                      ("none", dict(controller="none"))):
-        ap.simulate(sc, duration_s=short_s, **kw)        # warm-up (numba, caches)
+    for label, kw in (
+        ("predictive-2", dict(controller="predictive", order=2)),
+        ("predictive-1", dict(controller="predictive", order=1)),
+        ("multi-preview", dict(controller="multi-preview")),
+        ("none", dict(controller="none")),
+    ):
+        ap.simulate(sc, duration_s=short_s, **kw)  # warm-up (numba, caches)
         per_step = []
         for _ in range(repeats):
             t0 = time.perf_counter()
@@ -225,11 +241,16 @@ def bench_control_period(quick: bool) -> dict:
             t2 = time.perf_counter()
             per_step.append(((t1 - t0) - (t2 - t1)) / steps)
         med = float(np.median(per_step))
-        rows.append({"controller": label, "median_ms": med * 1e3,
-                     "min_ms": float(np.min(per_step)) * 1e3, "realtime_factor": h / med})
+        rows.append(
+            {
+                "controller": label,
+                "median_ms": med * 1e3,
+                "min_ms": float(np.min(per_step)) * 1e3,
+                "realtime_factor": h / med,
+            }
+        )
     pred = rows[0]
-    return {"h_s": h, "rows": rows, "target_ms": 1.0,
-            "meets_target": pred["median_ms"] <= 1.0}
+    return {"h_s": h, "rows": rows, "target_ms": 1.0, "meets_target": pred["median_ms"] <= 1.0}
 
 
 def _tree_rss_mb(pid: int) -> float:
@@ -259,9 +280,12 @@ def bench_reproduce(quick: bool) -> dict:
         return {"skipped": "use the full benchmark (no --quick) to time reproduce"}
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        proc = subprocess.Popen([sys.executable, "-m", "amsip_pin.cli", "reproduce", "--out",
-                                 tmp, "--no-progress"], stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True)
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "amsip_pin.cli", "reproduce", "--out", tmp, "--no-progress"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         peak = 0.0
         while proc.poll() is None:
             peak = max(peak, _tree_rss_mb(proc.pid))
@@ -271,8 +295,14 @@ def bench_reproduce(quick: bool) -> dict:
         n_png = len([f for f in os.listdir(tmp) if f.endswith(".png")])
     if proc.returncode != 0:
         return {"error": err.strip()[-800:]}
-    return {"wall_s": wall, "peak_pss_MB": peak, "figures": n_png, "target_wall_s": 60,
-            "target_MB": 500, "meets_target": wall <= 60 and peak <= 500}
+    return {
+        "wall_s": wall,
+        "peak_pss_MB": peak,
+        "figures": n_png,
+        "target_wall_s": 60,
+        "target_MB": 500,
+        "meets_target": wall <= 60 and peak <= 500,
+    }
 
 
 # ----- reporting ---------------------------------------------------------------------------------
@@ -282,19 +312,27 @@ def print_report(results: dict) -> None:
     r = results.get("amsip_throughput")
     if r:
         print("\nAMSIP evaluations/s, PA10 + 3 primitives (same run; ratios vs the naive loop)")
-        print(f"{'P':>6} {'numba':>12} {'numba 1-thr':>12} {'numpy':>12} {'naive':>10} "
-              f"{'numba/naive':>12} {'numpy/naive':>12}")
+        print(
+            f"{'P':>6} {'numba':>12} {'numba 1-thr':>12} {'numpy':>12} {'naive':>10} "
+            f"{'numba/naive':>12} {'numpy/naive':>12}"
+        )
         for row in r["rows"]:
-            print(f"{row['P']:>6} {row['numba_per_s']:>12,.0f} {row['numba_serial_per_s']:>12,.0f}"
-                  f" {row['numpy_per_s']:>12,.0f} {row['naive_per_s']:>10,.0f}"
-                  f" {row['ratio_numba_vs_naive']:>11.0f}x {row['ratio_numpy_vs_naive']:>11.0f}x")
-        print(f"target >= 1,000,000/s at P=1024: {r['meets_1024_per_s']}; "
-              f">= 50x naive: {r['meets_ratio']}")
+            print(
+                f"{row['P']:>6} {row['numba_per_s']:>12,.0f} {row['numba_serial_per_s']:>12,.0f}"
+                f" {row['numpy_per_s']:>12,.0f} {row['naive_per_s']:>10,.0f}"
+                f" {row['ratio_numba_vs_naive']:>11.0f}x {row['ratio_numpy_vs_naive']:>11.0f}x"
+            )
+        print(
+            f"target >= 1,000,000/s at P=1024: {r['meets_1024_per_s']}; "
+            f">= 50x naive: {r['meets_ratio']}"
+        )
     g = results.get("ga_generation")
     if g:
         print("\nGA generation, 3 x 64 on PA10 + scene (moving targets)")
-        print(f"  numba: median {g['numba_median_ms']:.3f} ms (p10 {g['numba_p10_ms']:.3f}), "
-              f"max hand error of the best {g['numba_max_hand_error_m']:.1e} m")
+        print(
+            f"  numba: median {g['numba_median_ms']:.3f} ms (p10 {g['numba_p10_ms']:.3f}), "
+            f"max hand error of the best {g['numba_max_hand_error_m']:.1e} m"
+        )
         print(f"  numpy: median {g['numpy_median_ms']:.3f} ms")
         print(f"  target <= 0.3 ms median: {g['meets_target']}")
     m = results.get("peak_memory")
@@ -305,26 +343,39 @@ def print_report(results: dict) -> None:
             if "error" in v:
                 print(f"  {b}: error {v['error']}")
             else:
-                print(f"  {b}: tracemalloc peak {v['tracemalloc_peak_MB']:.1f} MB, "
-                      f"RSS peak increase {v['rss_peak_increase_MB']:.1f} MB "
-                      f"(input {v['input_MB']:.1f} MB)")
+                print(
+                    f"  {b}: tracemalloc peak {v['tracemalloc_peak_MB']:.1f} MB, "
+                    f"RSS peak increase {v['rss_peak_increase_MB']:.1f} MB "
+                    f"(input {v['input_MB']:.1f} MB)"
+                )
         print(f"  target <= 200 MB: {m['meets_target']}")
     c = results.get("control_period")
     if c:
-        print(f"\nControl period on PA10 straight (h = {c['h_s']} s; GA 3 x 64, prediction, "
-              "law, RK4)")
+        print(
+            f"\nControl period on PA10 straight (h = {c['h_s']} s; GA 3 x 64, prediction, law, RK4)"
+        )
         for row in c["rows"]:
-            print(f"  {row['controller']:>14}: median {row['median_ms']:.3f} ms "
-                  f"(min {row['min_ms']:.3f}), {row['realtime_factor']:.0f}x real time")
+            print(
+                f"  {row['controller']:>14}: median {row['median_ms']:.3f} ms "
+                f"(min {row['min_ms']:.3f}), {row['realtime_factor']:.0f}x real time"
+            )
         print(f"  target <= 1 ms median (predictive): {c['meets_target']}")
     rp = results.get("reproduce")
     if rp and "wall_s" in rp:
-        print(f"\nreproduce: {rp['wall_s']:.1f} s wall, peak {rp['peak_pss_MB']:.0f} MB "
-              f"(Pss, all processes), {rp['figures']} figures; target <= 60 s and <= 500 MB: "
-              f"{rp['meets_target']}")
+        print(
+            f"\nreproduce: {rp['wall_s']:.1f} s wall, peak {rp['peak_pss_MB']:.0f} MB "
+            f"(Pss, all processes), {rp['figures']} figures; target <= 60 s and <= 500 MB: "
+            f"{rp['meets_target']}"
+        )
     for name, res in results.items():
-        if name not in ("amsip_throughput", "ga_generation", "peak_memory", "control_period",
-                        "reproduce", "_meta"):
+        if name not in (
+            "amsip_throughput",
+            "ga_generation",
+            "peak_memory",
+            "control_period",
+            "reproduce",
+            "_meta",
+        ):
             print(f"\n{name}: {json.dumps(res, indent=1)}")
 
 
@@ -345,9 +396,15 @@ def main(argv: list[str] | None = None) -> int:
         if not os.path.isdir(folder) or not os.access(folder, os.W_OK):
             parser.error(f"cannot write {args.json}: folder {folder} is missing or read-only")
     names = args.only or list(BENCHMARKS)
-    results: dict = {"_meta": {"python": platform.python_version(), "machine": platform.machine(),
-                               "cpus": os.cpu_count(), "quick": args.quick,
-                               "time": time.strftime("%Y-%m-%dT%H:%M:%S")}}
+    results: dict = {
+        "_meta": {
+            "python": platform.python_version(),
+            "machine": platform.machine(),
+            "cpus": os.cpu_count(),
+            "quick": args.quick,
+            "time": time.strftime("%Y-%m-%dT%H:%M:%S"),
+        }
+    }
     for name in names:
         t0 = time.perf_counter()
         print(f"running {name} ...", flush=True)

@@ -41,8 +41,13 @@ def rng() -> np.random.Generator:
     return np.random.default_rng(20240611)
 
 
-def regular_configurations(robot: ap.Robot, rng: np.random.Generator, count: int,
-                           min_sv: float = 1e-2, margin: float = 0.05) -> np.ndarray:
+def regular_configurations(
+    robot: ap.Robot,
+    rng: np.random.Generator,
+    count: int,
+    min_sv: float = 1e-2,
+    margin: float = 0.05,
+) -> np.ndarray:
     """`count` random configurations within the limits (shrunk by `margin` [rad]) whose hand
     Jacobian has smallest singular value >= `min_sv` (away from singularities).
 

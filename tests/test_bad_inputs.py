@@ -20,8 +20,9 @@ def straight():
 BAD_CALLS = {
     "load_robot task_axes str": lambda r, sc: ap.load_robot("pa10", task_axes="xy"),
     "load_robot link_lengths str": lambda r, sc: ap.load_robot("planar4", link_lengths=["a"]),
-    "load_robot link_lengths nan": lambda r, sc: ap.load_robot("planar4",
-                                                               link_lengths=[np.nan, .2]),
+    "load_robot link_lengths nan": lambda r, sc: ap.load_robot(
+        "planar4", link_lengths=[np.nan, 0.2]
+    ),
     "amsi robot None": lambda r, sc: ap.amsi(None, np.zeros(7)),
     "amsi q str": lambda r, sc: ap.amsi(r, "abc"),
     "amsip scene list": lambda r, sc: ap.amsip(r, np.zeros(7), [1]),
@@ -47,17 +48,18 @@ BAD_CALLS = {
     "simulate K_v str": lambda r, sc: ap.simulate(sc, K_v="a"),
     "simulate K_p None": lambda r, sc: ap.simulate(sc, K_p=None),
     "simulate callback int": lambda r, sc: ap.simulate(sc, callback=3),
-    "simulate duration < h": lambda r, sc: ap.simulate(sc, h_s=0.6, preview_s=0.6,
-                                                        duration_s=0.2),
+    "simulate duration < h": lambda r, sc: ap.simulate(sc, h_s=0.6, preview_s=0.6, duration_s=0.2),
     "GA q0 str": lambda r, sc: ap.OneStepGA(r, None, q0="abc"),
     "GA robot None": lambda r, sc: ap.OneStepGA(None, None),
     "GA step str": lambda r, sc: ap.OneStepGA(r, None, q0=np.zeros(7)).step("abc"),
     "GA solve str": lambda r, sc: ap.OneStepGA(r, None, q0=np.zeros(7)).solve("abc"),
     "evaluator robot None": lambda r, sc: ap.PopulationEvaluator(None),
-    "repair tol str": lambda r, sc: ap.PopulationEvaluator(r).repair(np.zeros(7),
-                                                                     np.zeros(3), tol="a"),
-    "repair tol negative": lambda r, sc: ap.PopulationEvaluator(r).repair(np.zeros(7),
-                                                                          np.zeros(3), tol=-1),
+    "repair tol str": lambda r, sc: ap.PopulationEvaluator(r).repair(
+        np.zeros(7), np.zeros(3), tol="a"
+    ),
+    "repair tol negative": lambda r, sc: ap.PopulationEvaluator(r).repair(
+        np.zeros(7), np.zeros(3), tol=-1
+    ),
     "repair targets str": lambda r, sc: ap.PopulationEvaluator(r).repair(np.zeros(7), "abc"),
     "load_run None": lambda r, sc: ap.load_run(None),
 }
@@ -77,6 +79,6 @@ def test_run_file_with_foreign_metadata(tmp_path):
     run = ap.simulate(ap.scenario("planar"), controller="none", duration_s=0.3)
     path = run.save(tmp_path / "run.npz")
     with zipfile.ZipFile(path, "a") as zf:
-        zf.writestr("metadata.json", "[1, 2]")      # a later duplicate entry wins on read
+        zf.writestr("metadata.json", "[1, 2]")  # a later duplicate entry wins on read
     with pytest.raises(ap.RunFileError, match="metadata"):
         ap.load_run(path)

@@ -17,9 +17,10 @@ from test_viz import frames_of, listening_addresses, process_gone, synthetic_run
 from amsip_pin import viz
 
 CHROMIUM = Path("/usr/bin/chromium")
-pytestmark = pytest.mark.skipif(not CHROMIUM.exists(),
-                                reason="/usr/bin/chromium is absent (CI installs the Debian "
-                                       "package chromium; see .ci/run)")
+pytestmark = pytest.mark.skipif(
+    not CHROMIUM.exists(),
+    reason="/usr/bin/chromium is absent (CI installs the Debian package chromium; see .ci/run)",
+)
 
 NODES_JS = """(wanted) => {
     if (typeof viewer === 'undefined') return false;
@@ -35,8 +36,12 @@ def browser(tmp_path_factory):
     from playwright.sync_api import sync_playwright
 
     home = tmp_path_factory.mktemp("chromium-home")
-    env = {"XDG_CONFIG_HOME": str(home / "config"), "XDG_CACHE_HOME": str(home / "cache"),
-           "HOME": str(home), "PATH": "/usr/bin:/bin"}
+    env = {
+        "XDG_CONFIG_HOME": str(home / "config"),
+        "XDG_CACHE_HOME": str(home / "cache"),
+        "HOME": str(home),
+        "PATH": "/usr/bin:/bin",
+    }
     with sync_playwright() as p:
         b = p.chromium.launch(executable_path=str(CHROMIUM), headless=True, env=env)
         yield b
@@ -75,9 +80,11 @@ def test_live_view_in_browser(page):
         with viz.LiveView(sc, server=srv) as lv:
             t_url = time.monotonic()
             page.goto(lv.url)
-            page.wait_for_function(NODES_JS, arg=["robot", "target_object", "path",
-                                                  "ellipsoids", "imaginary", "predicted"],
-                                   timeout=20_000)
+            page.wait_for_function(
+                NODES_JS,
+                arg=["robot", "target_object", "path", "ellipsoids", "imaginary", "predicted"],
+                timeout=20_000,
+            )
             page.evaluate(TWO_FRAMES_JS)
             first_frame_s = time.monotonic() - t_url
             for frame in frames_of(run):
@@ -90,7 +97,9 @@ def test_live_view_in_browser(page):
             lv.set_visible("robot", False)
             page.wait_for_function(
                 "() => { let r; viewer.scene.traverse(o => { if (o.name === 'robot') r = o; });"
-                " return r && r.visible === false; }", timeout=10_000)
+                " return r && r.visible === false; }",
+                timeout=10_000,
+            )
             page.evaluate(TWO_FRAMES_JS)
             hidden = pixels(page.screenshot())
             assert changed_fraction(shown, hidden) > 0.005
@@ -120,8 +129,9 @@ def test_exported_html_renders_offline_and_animates(page, tmp_path):
     page.route("**/*", route)
     page.goto(path.as_uri())
     page.wait_for_function("window.amsipReady === true", timeout=20_000)
-    page.wait_for_function(NODES_JS, arg=["robot", "target_object", "path", "ellipsoids"],
-                           timeout=20_000)
+    page.wait_for_function(
+        NODES_JS, arg=["robot", "target_object", "path", "ellipsoids"], timeout=20_000
+    )
     # only the arm moves: hide what else is animated
     page.evaluate("""() => {
         viewer.animator.pause();
@@ -137,7 +147,7 @@ def test_exported_html_renders_offline_and_animates(page, tmp_path):
     a, b, a2 = frame_at(0.0), frame_at(1.0), frame_at(0.0)
     assert_not_blank(a)
     assert changed_fraction(a, a2) < 0.001  # seeking is repeatable
-    assert changed_fraction(a, b) > 0.005   # the arm moved between the two times
+    assert changed_fraction(a, b) > 0.005  # the arm moved between the two times
     assert blocked == [] and page.errors == []
 
 

@@ -34,11 +34,18 @@ def test_unknown_figure_is_a_clear_error(capsys, tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("flag, value, name", [
-    ("--h-s", "0", "h_s"), ("--preview-s", "-1", "preview_s"), ("--order", "3", "order"),
-    ("--controller", "pid", "controller"), ("--scenario", "zigzag", "scenario"),
-    ("--noise-std", "-0.1", "noise_std"), ("--duration-s", "0", "duration_s"),
-])
+@pytest.mark.parametrize(
+    "flag, value, name",
+    [
+        ("--h-s", "0", "h_s"),
+        ("--preview-s", "-1", "preview_s"),
+        ("--order", "3", "order"),
+        ("--controller", "pid", "controller"),
+        ("--scenario", "zigzag", "scenario"),
+        ("--noise-std", "-0.1", "noise_std"),
+        ("--duration-s", "0", "duration_s"),
+    ],
+)
 def test_simulate_bad_settings(capsys, flag, value, name):
     assert main(["simulate", flag, value]) == 2
     err = capsys.readouterr().err
@@ -54,8 +61,9 @@ def test_simulate_to_missing_folder_fails_before_running(capsys, tmp_path):
 
 def test_simulate_writes_a_run(capsys, tmp_path):
     target = tmp_path / "run.npz"
-    assert main(["simulate", "--controller", "none", "--duration-s", "1.0",
-                 "--out", str(target)]) == 0
+    assert (
+        main(["simulate", "--controller", "none", "--duration-s", "1.0", "--out", str(target)]) == 0
+    )
     assert target.is_file() and "RMS hand error" in capsys.readouterr().out
 
 
@@ -68,8 +76,12 @@ def test_ci_runs_the_readme_test_command():
     readme = (REPO / "README.md").read_text()
     quick = readme.split("## Quick start", 1)[1].split("\n## ", 1)[0]
     commands = re.findall(r"```(?:bash|sh)?\n(.*?)```", quick, flags=re.S)
-    commands = [c.strip() for block in commands for c in block.strip().splitlines()
-                if c.strip() and not c.strip().startswith("#")]
+    commands = [
+        c.strip()
+        for block in commands
+        for c in block.strip().splitlines()
+        if c.strip() and not c.strip().startswith("#")
+    ]
     assert len(commands) == 2, commands
     assert "reproduce" in commands[0] and "pytest" in commands[1]
     assert commands[1] in (REPO / ".ci" / "run").read_text()
@@ -86,18 +98,22 @@ def test_reproduce_into_a_file_is_a_clear_error(capsys, tmp_path):
 def test_simulate_defaults_run_every_controller(capsys):
     for controller in ("none", "multi-preview", "predictive", "gradient"):
         assert main(["simulate", "--controller", controller, "--duration-s", "0.3"]) == 0
-    assert main(["simulate", "--controller", "predictive", "--K-v", "5",
-                 "--duration-s", "0.3"]) == 2
+    assert (
+        main(["simulate", "--controller", "predictive", "--K-v", "5", "--duration-s", "0.3"]) == 2
+    )
     assert "K_v" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("argv, needle", [
-    (["simulate", "--controller", "none", "--html", "/nonexistent/x.html"], "does not exist"),
-    (["simulate", "--controller", "none", "--view", "--seconds", "-1"], "seconds"),
-    (["bench", "--json", "/nonexistent/b.json"], "does not exist"),
-    (["reproduce", "--jobs", "0"], "jobs"),
-    (["simulate", "--seed", "-1"], "seed"),
-])
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["simulate", "--controller", "none", "--html", "/nonexistent/x.html"], "does not exist"),
+        (["simulate", "--controller", "none", "--view", "--seconds", "-1"], "seconds"),
+        (["bench", "--json", "/nonexistent/b.json"], "does not exist"),
+        (["reproduce", "--jobs", "0"], "jobs"),
+        (["simulate", "--seed", "-1"], "seed"),
+    ],
+)
 def test_bad_outputs_and_numbers_fail_before_any_work(capsys, argv, needle):
     assert main(argv) == 2
     assert needle in capsys.readouterr().err

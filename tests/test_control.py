@@ -26,14 +26,16 @@ def _scalar_loop(order, h, preview, K_v, steps=400, form="paper"):
     return np.array(x)
 
 
-@pytest.mark.parametrize("order, preview, K_v", [(1, 0.3, 1.0), (1, 0.3, 2.0), (2, 0.3, 0.05),
-                                                 (2, 0.3, 0.2), (1, 0.9, 0.6)])
+@pytest.mark.parametrize(
+    "order, preview, K_v",
+    [(1, 0.3, 1.0), (1, 0.3, 2.0), (2, 0.3, 0.05), (2, 0.3, 0.2), (1, 0.9, 0.6)],
+)
 def test_spectral_radius_predicts_the_recursion(order, preview, K_v):
     rho = predictive_loop_radius(order, 0.03, preview, [1, 1, 1], K_v)
     x = _scalar_loop(order, 0.03, preview, K_v)
     err = np.abs(1.0 - x)
     if rho < 1:
-        assert err[-1] < 1e-2 * max(1.0, err[3]) or err[-1] < rho ** 300 * 10
+        assert err[-1] < 1e-2 * max(1.0, err[3]) or err[-1] < rho**300 * 10
     else:
         assert err[-1] > 1e3
 
@@ -45,14 +47,13 @@ def test_stable_gain_is_stable_and_the_limit_is_sharp():
         poles = predictive_loop_poles(order, 0.03, preview, [1, 1, 1], K)
         ringing = np.abs(poles[(poles.real <= 0) | (np.abs(poles.imag) > 1e-12)])
         assert ringing.max() <= RINGING_MAX + 1e-9
-        assert ringing.max() > 0.49   # the largest such gain: at the ringing bound
+        assert ringing.max() > 0.49  # the largest such gain: at the ringing bound
         lim = stable_gain_limit(order, 0.03, preview, [1, 1, 1])
         assert lim >= K
         assert predictive_loop_radius(order, 0.03, preview, [1, 1, 1], lim * 0.999) < 1
         assert predictive_loop_radius(order, 0.03, preview, [1, 1, 1], lim * 1.001) >= 1
     # order 1 (Jury's condition at z = -1): stable iff K_v < 2 / (h + 2 mean(i t~))
-    assert stable_gain_limit(1, 0.03, 0.3, [1, 1, 1]) == pytest.approx(2 / (0.03 + 1.2),
-                                                                       rel=1e-6)
+    assert stable_gain_limit(1, 0.03, 0.3, [1, 1, 1]) == pytest.approx(2 / (0.03 + 1.2), rel=1e-6)
 
 
 def test_unstable_predictive_gain_is_rejected_naming_the_limit():
@@ -73,7 +74,7 @@ def test_redundant_terms_of_the_laws():
     q_tilde = np.tile(q + 0.2, (3, 1))
     q_pred = np.tile(q + 0.05, (3, 1))
     mp = ControlLaw("multi-preview", 1.0, 2.0, weights=[1, 1, 1], mask=[1] * 7)
-    np.testing.assert_allclose(mp.redundant_term(q, q_tilde), 2.0 * 0.2)          # eq (7)
+    np.testing.assert_allclose(mp.redundant_term(q, q_tilde), 2.0 * 0.2)  # eq (7)
     pr = ControlLaw("predictive", 1.0, 2.0, weights=[1, 1, 1], mask=[1] * 7)
     np.testing.assert_allclose(pr.redundant_term(q, q_tilde, q_pred), 2.0 * 0.15)  # eq (9)
     none = ControlLaw("none", 1.0, 2.0, weights=[1], mask=[1] * 7)

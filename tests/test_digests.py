@@ -29,27 +29,49 @@ CASES: dict[str, tuple[str, dict]] = {
     "straight-none-noise": ("straight", dict(controller="none", noise_std=0.03, seed=3)),
     "straight-gradient": ("straight", dict(controller="gradient")),
     "straight-multi-preview": ("straight", dict(controller="multi-preview")),
-    "straight-multi-preview-noise": ("straight", dict(controller="multi-preview",
-                                                       noise_std=0.03, seed=1)),
+    "straight-multi-preview-noise": (
+        "straight",
+        dict(controller="multi-preview", noise_std=0.03, seed=1),
+    ),
     "straight-predictive-1": ("straight", dict(controller="predictive", order=1)),
     "straight-predictive-2": ("straight", dict(controller="predictive", order=2)),
-    "straight-predictive-1-noise": ("straight", dict(controller="predictive", order=1,
-                                                      noise_std=0.03, seed=2)),
-    "straight-predictive-2-exact": ("straight", dict(controller="predictive", order=2,
-                                                      prediction_form="exact")),
-    "straight-predictive-1-options": ("straight", dict(
-        controller="predictive", order=1, K_v=0.5, K_p=0.0, weights=[1.0, 2.0, 1.0],
-        mask="auto", population=32, ga_options={"mutation_std": 0.05})),
+    "straight-predictive-1-noise": (
+        "straight",
+        dict(controller="predictive", order=1, noise_std=0.03, seed=2),
+    ),
+    "straight-predictive-2-exact": (
+        "straight",
+        dict(controller="predictive", order=2, prediction_form="exact"),
+    ),
+    "straight-predictive-1-options": (
+        "straight",
+        dict(
+            controller="predictive",
+            order=1,
+            K_v=0.5,
+            K_p=0.0,
+            weights=[1.0, 2.0, 1.0],
+            mask="auto",
+            population=32,
+            ga_options={"mutation_std": 0.05},
+        ),
+    ),
     "planar-none": ("planar", dict(controller="none")),
     "planar-multi-preview": ("planar", dict(controller="multi-preview", n_preview=2)),
-    "planar-predictive-1": ("planar", dict(controller="predictive", order=1, h_s=0.06,
-                                           preview_s=0.3)),
-    "planar-gradient-noise": ("planar", dict(controller="gradient", noise_std=0.01, seed=5,
-                                             gradient_gain=20.0)),
+    "planar-predictive-1": (
+        "planar",
+        dict(controller="predictive", order=1, h_s=0.06, preview_s=0.3),
+    ),
+    "planar-gradient-noise": (
+        "planar",
+        dict(controller="gradient", noise_std=0.01, seed=5, gradient_gain=20.0),
+    ),
     "curve-none": ("curve", dict(controller="none")),
     "curve-multi-preview": ("curve", dict(controller="multi-preview")),
-    "curve-predictive-2-noise": ("curve", dict(controller="predictive", order=2,
-                                               noise_std=0.03, seed=4)),
+    "curve-predictive-2-noise": (
+        "curve",
+        dict(controller="predictive", order=2, noise_std=0.03, seed=4),
+    ),
 }
 DURATION_S = 0.6
 
@@ -57,8 +79,10 @@ DURATION_S = 0.6
 def run_digests(name: str) -> dict[str, str]:
     scenario, kw = CASES[name]
     run = ap.simulate(scenario, duration_s=DURATION_S, **kw)
-    return {a: hashlib.sha256(np.ascontiguousarray(getattr(run, a)).tobytes()).hexdigest()
-            for a in ARRAYS}
+    return {
+        a: hashlib.sha256(np.ascontiguousarray(getattr(run, a)).tobytes()).hexdigest()
+        for a in ARRAYS
+    }
 
 
 @pytest.mark.parametrize("name", sorted(CASES))

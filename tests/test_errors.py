@@ -21,14 +21,20 @@ def test_missing_urdf(tmp_path):
     assert str(path) in str(exc.value)
 
 
-@pytest.mark.parametrize("text, match", [
-    ("this is not xml <", "not valid URDF"),
-    ("<foo/>", "not valid URDF"),
-    ('<robot name="r"><link name="a"/><joint name="j" type="revolute"><parent link="a"/>'
-     '<child link="missing"/></joint></robot>', "not valid URDF"),
-    ('<robot name="r"><link name="a"/></robot>', "no movable joint"),
-    ("", "not valid URDF"),
-])
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("this is not xml <", "not valid URDF"),
+        ("<foo/>", "not valid URDF"),
+        (
+            '<robot name="r"><link name="a"/><joint name="j" type="revolute"><parent link="a"/>'
+            '<child link="missing"/></joint></robot>',
+            "not valid URDF",
+        ),
+        ('<robot name="r"><link name="a"/></robot>', "no movable joint"),
+        ("", "not valid URDF"),
+    ],
+)
 def test_invalid_urdf(tmp_path, text, match):
     path = tmp_path / "bad.urdf"
     path.write_text(text)
@@ -61,7 +67,7 @@ def test_unknown_frame_lists_valid_names(pa10):
         pa10.frame_id("nowhere")
     with pytest.raises(ap.UnknownFrameError):
         ap.load_robot("pa10", link_frames=["elbow", 3])
-    assert isinstance(exc.value, KeyError)                  # also catchable as KeyError
+    assert isinstance(exc.value, KeyError)  # also catchable as KeyError
 
 
 def test_link_frames_must_be_a_list():
@@ -92,10 +98,17 @@ def test_bad_task_axes():
         ap.load_robot("pa10", task_axes=(0, 0))
 
 
-FUNCTIONS = [ap.amsi, ap.manipulability, ap.shape_indices, ap.avoidance_matrices,
-             ap.avoidance_ellipsoids, lambda r, q: ap.amsip(r, q, ap.Scene()),
-             lambda r, q: ap.link_distances(r, q, ap.Scene()), lambda r, q: r.kinematics(q),
-             lambda r, q: r.hand_position(q)]
+FUNCTIONS = [
+    ap.amsi,
+    ap.manipulability,
+    ap.shape_indices,
+    ap.avoidance_matrices,
+    ap.avoidance_ellipsoids,
+    lambda r, q: ap.amsip(r, q, ap.Scene()),
+    lambda r, q: ap.link_distances(r, q, ap.Scene()),
+    lambda r, q: r.kinematics(q),
+    lambda r, q: r.hand_position(q),
+]
 
 
 @pytest.mark.parametrize("fn", FUNCTIONS)
@@ -104,7 +117,7 @@ def test_q_of_wrong_shape(pa10, fn, shape):
     with pytest.raises(ap.ShapeError) as exc:
         fn(pa10, np.zeros(shape))
     msg = str(exc.value)
-    assert "(7,) or (P, 7)" in msg and str(shape) in msg       # expected and given
+    assert "(7,) or (P, 7)" in msg and str(shape) in msg  # expected and given
     assert exc.value.given == shape
 
 
@@ -126,31 +139,39 @@ def test_non_finite_q(pa10, fn, bad):
         fn(pa10, Q)
 
 
-@pytest.mark.parametrize("make, match", [
-    (lambda: ap.Box(center=(0, 0, 0), size=(0.1, -0.2, 0.3)), "Box.size.*> 0"),
-    (lambda: ap.Box(center=(0, 0, 0), size=(0.1, 0.0, 0.3)), "Box.size.*> 0"),
-    (lambda: ap.Sphere(center=(0, 0, 0), radius=-0.1), "Sphere.radius.*> 0"),
-    (lambda: ap.Sphere(center=(0, 0, 0), radius=np.nan), "Sphere.radius"),
-    (lambda: ap.Capsule(a=(0, 0, 0), b=(0, 0, 1), radius=-0.01), "Capsule.radius.*>= 0"),
-    (lambda: ap.Box(center=(0, 0, np.inf), size=(1, 1, 1)), "Box.center.*finite"),
-    (lambda: ap.Box(center=(0, 0, 0), size=(1, 1, 1), rotation=2 * np.eye(3)), "rotation"),
-    (lambda: ap.Box(center=(0, 0, 0), size=(1, 1, 1), rotation=np.diag([1.0, 1, -1])),
-     "rotation"),
-    (lambda: ap.Scene([ap.Sphere((0, 0, 0), 0.1)], rho=0.0), "rho.*> 0"),
-    (lambda: ap.Scene([ap.Sphere((0, 0, 0), 0.1)], rho=-1.0), "rho.*> 0"),
-    (lambda: ap.Scene(["a box"]), "Box, Sphere or Capsule"),
-])
+@pytest.mark.parametrize(
+    "make, match",
+    [
+        (lambda: ap.Box(center=(0, 0, 0), size=(0.1, -0.2, 0.3)), "Box.size.*> 0"),
+        (lambda: ap.Box(center=(0, 0, 0), size=(0.1, 0.0, 0.3)), "Box.size.*> 0"),
+        (lambda: ap.Sphere(center=(0, 0, 0), radius=-0.1), "Sphere.radius.*> 0"),
+        (lambda: ap.Sphere(center=(0, 0, 0), radius=np.nan), "Sphere.radius"),
+        (lambda: ap.Capsule(a=(0, 0, 0), b=(0, 0, 1), radius=-0.01), "Capsule.radius.*>= 0"),
+        (lambda: ap.Box(center=(0, 0, np.inf), size=(1, 1, 1)), "Box.center.*finite"),
+        (lambda: ap.Box(center=(0, 0, 0), size=(1, 1, 1), rotation=2 * np.eye(3)), "rotation"),
+        (
+            lambda: ap.Box(center=(0, 0, 0), size=(1, 1, 1), rotation=np.diag([1.0, 1, -1])),
+            "rotation",
+        ),
+        (lambda: ap.Scene([ap.Sphere((0, 0, 0), 0.1)], rho=0.0), "rho.*> 0"),
+        (lambda: ap.Scene([ap.Sphere((0, 0, 0), 0.1)], rho=-1.0), "rho.*> 0"),
+        (lambda: ap.Scene(["a box"]), "Box, Sphere or Capsule"),
+    ],
+)
 def test_bad_scene_primitives(make, match):
     with pytest.raises(ap.SceneError, match=match):
         make()
 
 
-@pytest.mark.parametrize("make, what", [
-    (lambda: ap.Box(center=(0, 0), size=(1, 1, 1)), "Box.center"),
-    (lambda: ap.Box(center=(0, 0, 0), size=(1, 1, 1), rotation=np.eye(2)), "Box.rotation"),
-    (lambda: ap.Sphere(center=(0, 0, 0, 0), radius=1.0), "Sphere.center"),
-    (lambda: ap.Capsule(a=(0, 0, 0), b=(0, 1), radius=1.0), "Capsule.b"),
-])
+@pytest.mark.parametrize(
+    "make, what",
+    [
+        (lambda: ap.Box(center=(0, 0), size=(1, 1, 1)), "Box.center"),
+        (lambda: ap.Box(center=(0, 0, 0), size=(1, 1, 1), rotation=np.eye(2)), "Box.rotation"),
+        (lambda: ap.Sphere(center=(0, 0, 0, 0), radius=1.0), "Sphere.center"),
+        (lambda: ap.Capsule(a=(0, 0, 0), b=(0, 1), radius=1.0), "Capsule.b"),
+    ],
+)
 def test_bad_primitive_shapes(make, what):
     with pytest.raises(ap.ShapeError, match=f"{what} must have shape \\(3,?( 3)?\\)"):
         make()
@@ -161,7 +182,7 @@ def test_unknown_robot_lists_known():
         ap.load_robot("pa11")
     msg = str(exc.value)
     assert "'pa11'" in msg and all(n in msg for n in ("pa10", "planar4", "panda"))
-    assert msg == exc.value.args[0]                           # not quoted like a KeyError
+    assert msg == exc.value.args[0]  # not quoted like a KeyError
 
 
 def test_elementary_symmetric_order_out_of_range():

@@ -17,23 +17,39 @@ TOL = 1e-10
 
 
 def spatial_scene() -> ap.Scene:
-    return ap.Scene([ap.Box(center=(0.6, 0.0, 0.2), size=(0.3, 0.4, 0.4)),
-                     ap.Sphere(center=(0.4, 0.3, 0.6), radius=0.1),
-                     ap.Capsule(a=(0.3, -0.4, 0.0), b=(0.3, -0.4, 0.8), radius=0.05)], rho=0.10)
+    return ap.Scene(
+        [
+            ap.Box(center=(0.6, 0.0, 0.2), size=(0.3, 0.4, 0.4)),
+            ap.Sphere(center=(0.4, 0.3, 0.6), radius=0.1),
+            ap.Capsule(a=(0.3, -0.4, 0.0), b=(0.3, -0.4, 0.8), radius=0.05),
+        ],
+        rho=0.10,
+    )
 
 
 def rotated_scene() -> ap.Scene:
     c, s = np.cos(0.6), np.sin(0.6)
     R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ np.array(
-        [[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-    return ap.Scene([ap.Box(center=(0.3, 0.2, 0.5), size=(0.2, 0.5, 0.3), rotation=R),
-                     ap.Sphere(center=(-0.3, 0.2, 0.4), radius=0.15)], rho=0.2)
+        [[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]
+    )
+    return ap.Scene(
+        [
+            ap.Box(center=(0.3, 0.2, 0.5), size=(0.2, 0.5, 0.3), rotation=R),
+            ap.Sphere(center=(-0.3, 0.2, 0.4), radius=0.15),
+        ],
+        rho=0.2,
+    )
 
 
 def planar_scene() -> ap.Scene:
-    return ap.Scene([ap.Sphere(center=(0.3, 0.3, 0.0), radius=0.1),
-                     ap.Box(center=(0.5, -0.2, 0.0), size=(0.1, 0.2, 0.1)),
-                     ap.Capsule(a=(-0.4, 0.0, 0.0), b=(-0.4, 0.5, 0.0), radius=0.03)], rho=0.1)
+    return ap.Scene(
+        [
+            ap.Sphere(center=(0.3, 0.3, 0.0), radius=0.1),
+            ap.Box(center=(0.5, -0.2, 0.0), size=(0.1, 0.2, 0.1)),
+            ap.Capsule(a=(-0.4, 0.0, 0.0), b=(-0.4, 0.5, 0.0), radius=0.03),
+        ],
+        rho=0.1,
+    )
 
 
 def scene_for(name: str) -> ap.Scene:
@@ -73,7 +89,7 @@ def test_rotated_box_scene(pa10, rng, backend):
     e = PopulationEvaluator(pa10, scene, backend=backend).evaluate(Q)
     np.testing.assert_allclose(e.amsip, ap.amsip(pa10, Q, scene), rtol=0, atol=TOL)
     np.testing.assert_allclose(e.dist, ap.link_distances(pa10, Q, scene), rtol=0, atol=TOL)
-    assert np.any(e.dist == 0.0) and np.any(e.dist > 0.0)   # contact and clearance both seen
+    assert np.any(e.dist == 0.0) and np.any(e.dist > 0.0)  # contact and clearance both seen
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -89,8 +105,9 @@ def test_no_scene_gives_amsi_and_infinite_clearance(panda, rng, backend):
 def test_singular_and_near_singular_damping(pa10, rng, backend):
     """q = 0 (arm straight up) is a hand singularity: the damped branch must match the core."""
     Q = np.zeros((1, 7))
-    Q = np.concatenate([Q, 1e-5 * rng.standard_normal((20, 7)),
-                        1e-3 * rng.standard_normal((20, 7))])
+    Q = np.concatenate(
+        [Q, 1e-5 * rng.standard_normal((20, 7)), 1e-3 * rng.standard_normal((20, 7))]
+    )
     e = PopulationEvaluator(pa10, spatial_scene(), backend=backend).evaluate(Q)
     np.testing.assert_allclose(e.amsip, ap.amsip(pa10, Q, spatial_scene()), rtol=0, atol=TOL)
     assert np.all(np.isfinite(e.amsip))
@@ -103,7 +120,7 @@ def test_single_configuration_and_parallel_path(pa10, rng):
     ev = PopulationEvaluator(pa10, scene, backend="numba", parallel=False)
     e_ser = ev.evaluate(Q)
     auto = PopulationEvaluator(pa10, scene, backend="numba")
-    for _ in range(3):                            # "auto" tries both; results are identical
+    for _ in range(3):  # "auto" tries both; results are identical
         for a, b in zip(auto.evaluate(Q), e_ser, strict=True):
             np.testing.assert_array_equal(a, b)
     for a, b in zip(e_par, e_ser, strict=True):
@@ -137,26 +154,33 @@ def _general_robot(extra=None) -> ap.Robot:
     RX; link points after joints 3 and 5, the hand after joint 6."""
     model = pin.Model()
     rot = pin.rpy.rpyToMatrix(0.3, -0.2, 0.5)
-    joints = [(pin.JointModelRZ(), pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.2]))),
-              (pin.JointModelRevoluteUnaligned(0.0, 0.6, 0.8), pin.SE3(rot, np.array(
-                  [0.05, 0.0, 0.1]))),
-              (pin.JointModelPZ(), pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.3]))),
-              (pin.JointModelRY(), pin.SE3(rot.T, np.array([0.1, 0.0, 0.1]))),
-              (pin.JointModelPrismaticUnaligned(0.6, 0.0, 0.8), pin.SE3(
-                  np.eye(3), np.array([0.0, 0.1, 0.2]))),
-              (extra or pin.JointModelRX(), pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.25])))]
+    joints = [
+        (pin.JointModelRZ(), pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.2]))),
+        (pin.JointModelRevoluteUnaligned(0.0, 0.6, 0.8), pin.SE3(rot, np.array([0.05, 0.0, 0.1]))),
+        (pin.JointModelPZ(), pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.3]))),
+        (pin.JointModelRY(), pin.SE3(rot.T, np.array([0.1, 0.0, 0.1]))),
+        (
+            pin.JointModelPrismaticUnaligned(0.6, 0.0, 0.8),
+            pin.SE3(np.eye(3), np.array([0.0, 0.1, 0.2])),
+        ),
+        (extra or pin.JointModelRX(), pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.25]))),
+    ]
     parent = 0
     for i, (jm, M) in enumerate(joints, start=1):
         parent = model.addJoint(parent, jm, M, f"j{i}")
         model.lowerPositionLimit[i - 1] = -1.0
         model.upperPositionLimit[i - 1] = 1.0
-    for name, j, t in [("base_pt", 1, (0.0, 0.0, 0.0)), ("p3", 3, (0.0, 0.0, 0.1)),
-                       ("p5", 5, (0.02, 0.0, 0.15)), ("hand", 6, (0.0, 0.0, 0.1))]:
-        model.addFrame(pin.Frame(name, j, pin.SE3(np.eye(3), np.array(t)),
-                                 pin.FrameType.OP_FRAME))
+    for name, j, t in [
+        ("base_pt", 1, (0.0, 0.0, 0.0)),
+        ("p3", 3, (0.0, 0.0, 0.1)),
+        ("p5", 5, (0.02, 0.0, 0.15)),
+        ("hand", 6, (0.0, 0.0, 0.1)),
+    ]:
+        model.addFrame(pin.Frame(name, j, pin.SE3(np.eye(3), np.array(t)), pin.FrameType.OP_FRAME))
     segs = (ap.LinkSegment("base_pt", "p3", 0.04), ap.LinkSegment("p3", "p5", 0.03))
-    return ap.Robot(name="general", model=model, link_frames=("p3", "p5"),
-                    hand_frame="hand", segments=segs)
+    return ap.Robot(
+        name="general", model=model, link_frames=("p3", "p5"), hand_frame="hand", segments=segs
+    )
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -172,7 +196,7 @@ def test_general_joints_match_pinocchio(rng, backend):
 
 
 def test_unsupported_joint_rejected():
-    robot = _general_robot(extra=pin.JointModelHZ(0.05))     # helical: 1-DOF but coupled
+    robot = _general_robot(extra=pin.JointModelHZ(0.05))  # helical: 1-DOF but coupled
     with pytest.raises(ap.RobotLoadError, match="JointModelHZ"):
         PopulationEvaluator(robot)
     with pytest.raises(ap.AmsipError):
@@ -194,8 +218,9 @@ def test_constructor_validation(pa10):
 def test_repair_reaches_nearby_target_within_limits(robots, rng, name, backend):
     robot = robots[name]
     Q = robot.random_q(rng, 100, margin=0.3)
-    targets = robot.hand_position(np.clip(Q + 0.05 * rng.standard_normal(Q.shape),
-                                          robot.lower, robot.upper))
+    targets = robot.hand_position(
+        np.clip(Q + 0.05 * rng.standard_normal(Q.shape), robot.lower, robot.upper)
+    )
     ev = PopulationEvaluator(robot, None, backend=backend)
     Q2 = ev.repair(Q, targets, steps=4)
     assert np.all(Q2 >= robot.lower) and np.all(Q2 <= robot.upper)
@@ -213,8 +238,7 @@ def test_repair_is_the_damped_least_squares_formula(pa10, rng):
     Q = pa10.random_q(rng, 30, margin=0.5)
     targets = pa10.hand_position(Q) + 0.01 * rng.standard_normal((30, 3))
     kin = pa10.kinematics(Q)
-    expected = Q + np.einsum("pnm,pm->pn", damped_pinv(kin.J_hand),
-                             targets - kin.r_hand)
+    expected = Q + np.einsum("pnm,pm->pn", damped_pinv(kin.J_hand), targets - kin.r_hand)
     for backend in BACKENDS:
         got = PopulationEvaluator(pa10, backend=backend).repair(Q, targets, steps=1, tol=0.0)
         np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)

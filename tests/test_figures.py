@@ -54,16 +54,18 @@ def test_future_error_and_noise_spread_measure_what_they_say():
     want = np.sqrt(np.mean((run.q_pred[:-L, 0] - run.q[L:]) ** 2))
     assert pred == pytest.approx(want, rel=1e-12)
     assert hold == pytest.approx(np.sqrt(np.mean((run.q[:-L] - run.q[L:]) ** 2)), rel=1e-12)
-    assert noise_spread(run) == pytest.approx(0.0, abs=1e-12)    # noise-free: no spread
+    assert noise_spread(run) == pytest.approx(0.0, abs=1e-12)  # noise-free: no spread
     noisy = ap.simulate(sc, controller="predictive", order=1, duration_s=2.0, noise_std=0.03)
     gain = noise_spread(noisy) / 0.03
     assert gain == pytest.approx(float(ap.noise_gain(1, 10.0)), rel=0.15)  # 2 s run: coarse
 
 
 def test_prefill_in_worker_processes_equals_in_process():
-    specs = [("planar", {"controller": "multi-preview", "duration_s": 0.6}),
-             ("planar", {"controller": "none", "duration_s": 0.6}),
-             ("planar", {"controller": "predictive", "order": 1, "duration_s": 0.6})]
+    specs = [
+        ("planar", {"controller": "multi-preview", "duration_s": 0.6}),
+        ("planar", {"controller": "none", "duration_s": 0.6}),
+        ("planar", {"controller": "predictive", "order": 1, "duration_s": 0.6}),
+    ]
     pooled, local = RunCache(), RunCache()
     pooled.prefill(specs, jobs=2)
     local.prefill(specs, jobs=1)

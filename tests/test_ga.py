@@ -14,9 +14,14 @@ Q0_PA10 = np.array([0.0, 0.5, 0.0, 1.2, 0.0, 0.8, 0.0])
 
 
 def pa10_scene() -> ap.Scene:
-    return ap.Scene([ap.Box(center=(0.6, 0.0, 0.2), size=(0.3, 0.4, 0.4)),
-                     ap.Sphere(center=(0.4, 0.3, 0.6), radius=0.1),
-                     ap.Capsule(a=(0.3, -0.4, 0.0), b=(0.3, -0.4, 0.8), radius=0.05)], rho=0.10)
+    return ap.Scene(
+        [
+            ap.Box(center=(0.6, 0.0, 0.2), size=(0.3, 0.4, 0.4)),
+            ap.Sphere(center=(0.4, 0.3, 0.6), radius=0.1),
+            ap.Capsule(a=(0.3, -0.4, 0.0), b=(0.3, -0.4, 0.8), radius=0.05),
+        ],
+        rho=0.10,
+    )
 
 
 def planar_scene() -> ap.Scene:
@@ -33,17 +38,29 @@ def preview_targets(robot, q0, k: int, speed: float = 1e-3) -> np.ndarray:
 # ----- construction -----------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("kwargs, name", [
-    ({"population": 3}, "population"), ({"population": 4.5}, "population"),
-    ({"n_preview": 0}, "n_preview"), ({"crossover_rate": -0.1}, "crossover_rate"),
-    ({"crossover_rate": 1.5}, "crossover_rate"), ({"mutation_rate": -1}, "mutation_rate"),
-    ({"mutation_std": -0.01}, "mutation_std"), ({"blend_alpha": -0.2}, "blend_alpha"),
-    ({"tournament": 0}, "tournament"), ({"tournament": 65}, "tournament"),
-    ({"n_elite": 64}, "n_elite"), ({"repair_steps": -1}, "repair_steps"),
-    ({"repair_tol": -1e-3}, "repair_tol"), ({"error_eps": 0.0}, "error_eps"),
-    ({"init_std": -1.0}, "init_std"), ({"backend": "gpu"}, "backend"),
-    ({"seed": "x"}, "seed"), ({"population": True}, "population"),
-])
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        ({"population": 3}, "population"),
+        ({"population": 4.5}, "population"),
+        ({"n_preview": 0}, "n_preview"),
+        ({"crossover_rate": -0.1}, "crossover_rate"),
+        ({"crossover_rate": 1.5}, "crossover_rate"),
+        ({"mutation_rate": -1}, "mutation_rate"),
+        ({"mutation_std": -0.01}, "mutation_std"),
+        ({"blend_alpha": -0.2}, "blend_alpha"),
+        ({"tournament": 0}, "tournament"),
+        ({"tournament": 65}, "tournament"),
+        ({"n_elite": 64}, "n_elite"),
+        ({"repair_steps": -1}, "repair_steps"),
+        ({"repair_tol": -1e-3}, "repair_tol"),
+        ({"error_eps": 0.0}, "error_eps"),
+        ({"init_std": -1.0}, "init_std"),
+        ({"backend": "gpu"}, "backend"),
+        ({"seed": "x"}, "seed"),
+        ({"population": True}, "population"),
+    ],
+)
 def test_constructor_rejects_bad_settings(pa10, kwargs, name):
     with pytest.raises(ap.SettingError, match=name):
         OneStepGA(pa10, **kwargs)
@@ -65,8 +82,9 @@ def test_shape_errors(pa10):
 
 
 def _run(robot, scene, seed, steps, backend="numba", **kw):
-    ga = OneStepGA(robot, scene, n_preview=3, population=64, seed=seed, q0=Q0_PA10,
-                   backend=backend, **kw)
+    ga = OneStepGA(
+        robot, scene, n_preview=3, population=64, seed=seed, q0=Q0_PA10, backend=backend, **kw
+    )
     return [ga.step(preview_targets(robot, Q0_PA10, k)) for k in range(steps)]
 
 
@@ -100,14 +118,16 @@ def test_draws_are_uniform_and_normal():
 
 def test_fitness_is_amsip_times_error_penalty(pa10):
     scene = pa10_scene()
-    ga = OneStepGA(pa10, scene, n_preview=3, population=16, seed=1, q0=Q0_PA10,
-                   error_eps=0.003)
+    ga = OneStepGA(pa10, scene, n_preview=3, population=16, seed=1, q0=Q0_PA10, error_eps=0.003)
     for k in range(3):
         res = ga.step(preview_targets(pa10, Q0_PA10, k))
     amsip = ap.amsip(pa10, res.population.reshape(-1, 7), scene).reshape(3, 16)
-    err = np.linalg.norm(pa10.hand_position(res.population.reshape(-1, 7)).reshape(3, 16, 3)
-                         - preview_targets(pa10, Q0_PA10, 2)[:, None], axis=-1)
-    np.testing.assert_allclose(res.fitness, amsip * np.exp(-(err / 0.003) ** 2), atol=1e-10)
+    err = np.linalg.norm(
+        pa10.hand_position(res.population.reshape(-1, 7)).reshape(3, 16, 3)
+        - preview_targets(pa10, Q0_PA10, 2)[:, None],
+        axis=-1,
+    )
+    np.testing.assert_allclose(res.fitness, amsip * np.exp(-((err / 0.003) ** 2)), atol=1e-10)
     best = res.fitness.argmax(axis=1)
     np.testing.assert_allclose(res.best_amsip, amsip[np.arange(3), best], atol=1e-10)
     np.testing.assert_array_equal(res.best_q, res.population[np.arange(3), best])
@@ -116,9 +136,19 @@ def test_fitness_is_amsip_times_error_penalty(pa10):
 @pytest.mark.parametrize("backend", ["numba", "numpy"])
 def test_never_leaves_the_joint_limits(pa10, planar4, backend):
     for robot, q0 in ((pa10, Q0_PA10), (planar4, np.array([0.3, 2.5, -2.9, 1.0]))):
-        ga = OneStepGA(robot, None, n_preview=2, population=32, seed=5, q0=q0,
-                       mutation_std=2.0, mutation_rate=0.8, blend_alpha=1.0,
-                       init_std=3.0, backend=backend)
+        ga = OneStepGA(
+            robot,
+            None,
+            n_preview=2,
+            population=32,
+            seed=5,
+            q0=q0,
+            mutation_std=2.0,
+            mutation_rate=0.8,
+            blend_alpha=1.0,
+            init_std=3.0,
+            backend=backend,
+        )
         r0 = robot.hand_position(q0)
         for k in range(25):
             res = ga.step(np.stack([r0, r0]) + 0.002 * k)
@@ -179,4 +209,4 @@ def test_solve_reaches_the_grid_optimum_of_the_self_motion(planar4):
         assert res.best_q.shape == (4,) and res.population.shape == (64, 4)
         found.append(ap.amsip(planar4, res.best_q, scene))
     found = np.array(found)
-    assert np.all(found >= 0.98 * grid_best), (found / grid_best)
+    assert np.all(found >= 0.98 * grid_best), found / grid_best

@@ -50,15 +50,26 @@ def oracle_amsi(J_hand, J_links, ranks):
 def dh(a, alpha, d, theta):
     """Standard Denavit-Hartenberg transform Rz(theta) Tz(d) Tx(a) Rx(alpha)."""
     ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
-    return np.array([[ct, -st * ca, st * sa, a * ct],
-                     [st, ct * ca, -ct * sa, a * st],
-                     [0.0, sa, ca, d],
-                     [0.0, 0.0, 0.0, 1.0]])
+    return np.array(
+        [
+            [ct, -st * ca, st * sa, a * ct],
+            [st, ct * ca, -ct * sa, a * st],
+            [0.0, sa, ca, d],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
 
 
 #: PA10-7C standard DH table (a, alpha, d) per joint; theta_i = q_i. Lengths from SPEC section 1.
-PA10_DH = [(0, -np.pi / 2, 0.317), (0, np.pi / 2, 0.0), (0, -np.pi / 2, 0.45),
-           (0, np.pi / 2, 0.0), (0, -np.pi / 2, 0.48), (0, np.pi / 2, 0.0), (0, 0, 0.07)]
+PA10_DH = [
+    (0, -np.pi / 2, 0.317),
+    (0, np.pi / 2, 0.0),
+    (0, -np.pi / 2, 0.45),
+    (0, np.pi / 2, 0.0),
+    (0, -np.pi / 2, 0.48),
+    (0, np.pi / 2, 0.0),
+    (0, 0, 0.07),
+]
 
 
 def pa10_dh_jacobians(q):
@@ -78,8 +89,7 @@ def pa10_dh_jacobians(q):
         return J
 
     elbow, wrist, hand = o[3], o[5], o[7]
-    return (jac(hand, 7), np.stack([jac(elbow, 3), jac(wrist, 5)]),
-            np.stack([elbow, wrist, hand]))
+    return (jac(hand, 7), np.stack([jac(elbow, 3), jac(wrist, 5)]), np.stack([elbow, wrist, hand]))
 
 
 def planar_jacobians(q, L):
@@ -125,7 +135,7 @@ def test_pa10_amsi_and_manipulability_vs_dh_oracle(pa10, rng, regular_q):
     Q = regular_q(pa10, rng, 200, min_sv=1e-2, margin=0.0)
     Jh, Jl = map(np.array, zip(*[pa10_dh_jacobians(q)[:2] for q in Q], strict=True))
     w_ref, amsi_ref, yosh_ref = oracle_amsi(Jh, Jl, ranks)
-    assert amsi_ref.min() > 1e-5 and amsi_ref.max() > 1e-2   # a meaningful comparison
+    assert amsi_ref.min() > 1e-5 and amsi_ref.max() > 1e-2  # a meaningful comparison
 
     kin = pa10.kinematics(Q)
     np.testing.assert_allclose(kin.J_hand, Jh, atol=1e-12)
@@ -133,9 +143,8 @@ def test_pa10_amsi_and_manipulability_vs_dh_oracle(pa10, rng, regular_q):
     np.testing.assert_allclose(ap.amsi(pa10, Q), amsi_ref, rtol=1e-6, atol=0)
     np.testing.assert_allclose(ap.shape_indices(pa10, Q), w_ref, rtol=1e-6, atol=1e-12)
     np.testing.assert_allclose(ap.manipulability(pa10, Q), yosh_ref, rtol=1e-6, atol=0)
-    np.testing.assert_allclose(ap.avoidance_matrices(pa10, Q), oracle_avoidance(Jh, Jl),
-                               atol=1e-9)
-    for p in range(0, len(Q), 25):                              # single configurations
+    np.testing.assert_allclose(ap.avoidance_matrices(pa10, Q), oracle_avoidance(Jh, Jl), atol=1e-9)
+    for p in range(0, len(Q), 25):  # single configurations
         assert abs(ap.amsi(pa10, Q[p]) - amsi_ref[p]) <= 1e-6 * amsi_ref[p]
         assert abs(ap.manipulability(pa10, Q[p]) - yosh_ref[p]) <= 1e-6 * yosh_ref[p]
         assert isinstance(ap.amsi(pa10, Q[p]), float)
@@ -147,7 +156,9 @@ def test_pa10_amsi_and_manipulability_vs_dh_oracle(pa10, rng, regular_q):
 def test_panda_vs_yourdfpy_finite_differences(panda, rng, regular_q):
     urdf = yourdfpy.URDF.load(
         str(example_robot_data_dir() / "panda_description" / "urdf" / "panda.urdf"),
-        build_scene_graph=True, load_meshes=False)
+        build_scene_graph=True,
+        load_meshes=False,
+    )
     arm = [f"panda_joint{i}" for i in range(1, 8)]
     assert list(panda.model.names[1:]) == arm
     frames = [*panda.link_frames, panda.hand_frame]
@@ -161,7 +172,7 @@ def test_panda_vs_yourdfpy_finite_differences(panda, rng, regular_q):
 
     def jacobians(q, h=1e-6):
         cols = [(fk(q + h * e) - fk(q - h * e)) / (2 * h) for e in np.eye(7)]
-        J = np.stack(cols, axis=-1)                       # (len(frames), 3, 7)
+        J = np.stack(cols, axis=-1)  # (len(frames), 3, 7)
         return J[-1], J[:-1]
 
     Q = regular_q(panda, rng, 12, min_sv=3e-2)
@@ -183,7 +194,7 @@ def test_planar4_vs_closed_form(planar4, rng, regular_q):
     Qr = planar4.random_q(np.random.default_rng(5), 300)
     Jh, Jl = map(np.array, zip(*[planar_jacobians(q, L) for q in Qr], strict=True))
     ranks = oracle_ranks(Jh, Jl)
-    assert ranks == planar4.generic_ranks == (1, 2, 1)        # partial, complete, partial
+    assert ranks == planar4.generic_ranks == (1, 2, 1)  # partial, complete, partial
     Q = regular_q(planar4, rng, 200, min_sv=1e-2)
     Jh, Jl = map(np.array, zip(*[planar_jacobians(q, L) for q in Q], strict=True))
     w_ref, amsi_ref, yosh_ref = oracle_amsi(Jh, Jl, ranks)
@@ -209,12 +220,23 @@ def test_non_redundant_arm_has_zero_amsi():
 def test_batched_equals_single(name, robots, rng):
     robot = robots[name]
     Q = robot.random_q(rng, 5)
-    scene = ap.Scene([ap.Box(center=(0.6, 0, 0.2), size=(0.3, 0.4, 0.4)),
-                      ap.Sphere(center=(0.4, 0.3, 0.6), radius=0.1)])
-    fns = [ap.avoidance_matrices, ap.shape_indices, shape_indices_svd, ap.amsi,
-           ap.manipulability, lambda r, q: ap.avoidance_ellipsoids(r, q)[1],
-           lambda r, q: ap.amsip(r, q, scene), lambda r, q: ap.link_distances(r, q, scene),
-           lambda r, q: np.abs(ap.avoidance_ellipsoids(r, q)[0])]   # axes up to sign
+    scene = ap.Scene(
+        [
+            ap.Box(center=(0.6, 0, 0.2), size=(0.3, 0.4, 0.4)),
+            ap.Sphere(center=(0.4, 0.3, 0.6), radius=0.1),
+        ]
+    )
+    fns = [
+        ap.avoidance_matrices,
+        ap.shape_indices,
+        shape_indices_svd,
+        ap.amsi,
+        ap.manipulability,
+        lambda r, q: ap.avoidance_ellipsoids(r, q)[1],
+        lambda r, q: ap.amsip(r, q, scene),
+        lambda r, q: ap.link_distances(r, q, scene),
+        lambda r, q: np.abs(ap.avoidance_ellipsoids(r, q)[0]),
+    ]  # axes up to sign
     for fn in fns:
         batch = np.asarray(fn(robot, Q))
         assert batch.shape[0] == 5
@@ -238,13 +260,12 @@ def test_elementary_symmetric_vs_eigenvalues(m, rng):
     A = rng.normal(size=(50, m, m + 2))
     G = A @ np.swapaxes(A, -1, -2)
     D = np.diag([1.0] * (m - 1) + [0.0])
-    G[:5] = D @ G[:5] @ D                                        # singular Gram matrices
+    G[:5] = D @ G[:5] @ D  # singular Gram matrices
     lam = np.linalg.eigvalsh(G)
     for p in range(m + 1):
         ref = np.array([sum(np.prod(c) for c in itertools.combinations(row, p)) for row in lam])
         np.testing.assert_allclose(elementary_symmetric(G, p), ref, rtol=1e-10, atol=1e-10)
-    np.testing.assert_allclose(elementary_symmetric(G, m), np.prod(lam, -1), rtol=1e-9,
-                               atol=1e-10)
+    np.testing.assert_allclose(elementary_symmetric(G, m), np.prod(lam, -1), rtol=1e-9, atol=1e-10)
 
 
 def test_null_space_motion_keeps_the_hand(pa10, rng, regular_q):
@@ -255,12 +276,11 @@ def test_null_space_motion_keeps_the_hand(pa10, rng, regular_q):
         Nv = N @ v
         assert np.linalg.norm(Nv) > 1e-2
         assert np.linalg.norm(kin.J_hand[0] @ Nv) < 1e-12
-        np.testing.assert_allclose(N @ N, N, atol=1e-12)            # a projector
+        np.testing.assert_allclose(N @ N, N, atol=1e-12)  # a projector
         r0 = pa10.hand_position(q)
 
         def moved(eps, step, q=q, r0=r0):
-            return np.linalg.norm(pa10.hand_position(pin.integrate(pa10.model, q, eps * step))
-                                  - r0)
+            return np.linalg.norm(pa10.hand_position(pin.integrate(pa10.model, q, eps * step)) - r0)
 
         # second order: 10x smaller step -> 100x smaller hand motion
         d1, d2 = moved(1e-3, Nv), moved(1e-4, Nv)
@@ -274,9 +294,14 @@ def _rotated_base_copy(robot: Robot, yaw: float) -> Robot:
     model = copy.deepcopy(robot.model)
     M = model.jointPlacements[1]
     model.jointPlacements[1] = pin.SE3(pin.utils.rotate("z", yaw), np.zeros(3)) * M
-    return Robot(name=robot.name + "_rotated", model=model, link_frames=robot.link_frames,
-                 hand_frame=robot.hand_frame, segments=robot.segments,
-                 task_axes=robot.task_axes)
+    return Robot(
+        name=robot.name + "_rotated",
+        model=model,
+        link_frames=robot.link_frames,
+        hand_frame=robot.hand_frame,
+        segments=robot.segments,
+        task_axes=robot.task_axes,
+    )
 
 
 @pytest.mark.parametrize("name", ["pa10", "panda", "planar4"])
@@ -285,31 +310,37 @@ def test_shape_indices_invariant_to_base_yaw(name, robots, rng):
     rotated = _rotated_base_copy(robot, 0.7)
     Q = robot.random_q(rng, 50)
     r0, r1 = robot.kinematics(Q).r_hand, rotated.kinematics(Q).r_hand
-    assert np.abs(r0 - r1).max() > 1e-2                                  # it did rotate
+    assert np.abs(r0 - r1).max() > 1e-2  # it did rotate
     np.testing.assert_allclose(r1, r0 @ pin.utils.rotate("z", 0.7).T, atol=1e-12)
     assert rotated.generic_ranks == robot.generic_ranks
-    np.testing.assert_allclose(ap.shape_indices(rotated, Q), ap.shape_indices(robot, Q),
-                               rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(ap.manipulability(rotated, Q), ap.manipulability(robot, Q),
-                               rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(
+        ap.shape_indices(rotated, Q), ap.shape_indices(robot, Q), rtol=1e-9, atol=1e-12
+    )
+    np.testing.assert_allclose(
+        ap.manipulability(rotated, Q), ap.manipulability(robot, Q), rtol=1e-9, atol=1e-12
+    )
 
 
 # ----- damped pseudo-inverse -----------------------------------------------------------------
 
 
 def test_damped_pinv_is_finite_at_singularities(pa10):
-    kin = pa10.kinematics(np.zeros(7))             # arm straight up: the hand is singular
+    kin = pa10.kinematics(np.zeros(7))  # arm straight up: the hand is singular
     s = np.linalg.svd(kin.J_hand[0], compute_uv=False)
     assert s[-1] < 1e-12
     Jp = damped_pinv(kin.J_hand)
     assert np.all(np.isfinite(Jp))
-    for J in (np.zeros((3, 7)), np.outer([1.0, 2, 3], np.arange(7.0)),
-              np.array([[1.0, 0, 0], [1.0, 0, 0]]), np.full((2, 4), 1e-200)):
+    for J in (
+        np.zeros((3, 7)),
+        np.outer([1.0, 2, 3], np.arange(7.0)),
+        np.array([[1.0, 0, 0], [1.0, 0, 0]]),
+        np.full((2, 4), 1e-200),
+    ):
         Jp = damped_pinv(J)
         assert Jp.shape == J.T.shape and np.all(np.isfinite(Jp))
     for fn in (ap.amsi, ap.manipulability, ap.shape_indices, ap.avoidance_matrices):
         assert np.all(np.isfinite(fn(pa10, np.zeros(7))))
-    assert np.all(np.isfinite(ap.amsip(pa10, np.zeros(7), ap.Scene([ap.Sphere((1, 0, 0), .1)]))))
+    assert np.all(np.isfinite(ap.amsip(pa10, np.zeros(7), ap.Scene([ap.Sphere((1, 0, 0), 0.1)]))))
 
 
 def test_damped_pinv_equals_pinv_away_from_singularity(rng):
@@ -335,16 +366,18 @@ def test_avoidance_ellipsoids(pa10, rng):
     Q = pa10.random_q(rng, 20)
     U, radii = ap.avoidance_ellipsoids(pa10, Q)
     assert U.shape == (20, 2, 3, 3) and radii.shape == (20, 2, 3)
-    np.testing.assert_allclose(np.swapaxes(U, -1, -2) @ U, np.broadcast_to(np.eye(3), U.shape),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        np.swapaxes(U, -1, -2) @ U, np.broadcast_to(np.eye(3), U.shape), atol=1e-12
+    )
     w = ap.shape_indices(pa10, Q)
     for i, p in enumerate(pa10.generic_ranks):
         np.testing.assert_allclose(np.prod(radii[:, i, :p], -1), w[:, i], rtol=1e-8)
-        assert np.all(radii[:, i, p:] < 1e-8)                    # partial: degenerate axis
+        assert np.all(radii[:, i, p:] < 1e-8)  # partial: degenerate axis
     # ellipsoid {M l : |l| <= 1}: M M^T = U diag(radii^2) U^T
     M = ap.avoidance_matrices(pa10, Q)
-    np.testing.assert_allclose(M @ np.swapaxes(M, -1, -2),
-                               U @ (radii[..., None] ** 2 * np.swapaxes(U, -1, -2)), atol=1e-12)
+    np.testing.assert_allclose(
+        M @ np.swapaxes(M, -1, -2), U @ (radii[..., None] ** 2 * np.swapaxes(U, -1, -2)), atol=1e-12
+    )
 
 
 @pytest.mark.parametrize("name", ["pa10", "planar4", "panda"])
@@ -373,5 +406,6 @@ def test_single_jacobian_pinv_path_equals_the_batched_path(m, n, scale):
             J[0] = J[1] * (1 + 1e-9)
         single, batch = damped_pinv(J), damped_pinv(J[None])[0]
         assert np.all(np.isfinite(single))
-        np.testing.assert_allclose(single, batch, rtol=1e-9,
-                                   atol=1e-9 * max(1.0, np.abs(batch).max()))
+        np.testing.assert_allclose(
+            single, batch, rtol=1e-9, atol=1e-9 * max(1.0, np.abs(batch).max())
+        )

@@ -60,8 +60,11 @@ def test_noise_spread_matches_analytic_gain(order, form, h):
     if form == "exact":
         return
     a = preview / h
-    closed = np.sqrt((1 + a) ** 2 + a**2) if order == 1 else \
-        np.sqrt((1 + a + a * a / 2) ** 2 + (a + a * a) ** 2 + (a * a / 2) ** 2)
+    closed = (
+        np.sqrt((1 + a) ** 2 + a**2)
+        if order == 1
+        else np.sqrt((1 + a + a * a / 2) ** 2 + (a + a * a) ** 2 + (a * a / 2) ** 2)
+    )
     assert pred.noise_gain()[0] == pytest.approx(closed, rel=1e-12)
 
 
@@ -71,13 +74,16 @@ def test_coefficients_sum_to_one():
         assert np.allclose(prediction_coefficients(order, [0.5, 10, 60]).sum(axis=-1), 1.0)
 
 
-@pytest.mark.parametrize("kwargs, name", [
-    (dict(order=3, h_s=0.03, preview_s=0.3), "order"),
-    (dict(order=1, h_s=0.0, preview_s=0.3), "h_s"),
-    (dict(order=1, h_s=0.03, preview_s=-1.0), "preview_s"),
-    (dict(order=1, h_s=0.03, preview_s=0.3, n_preview=0), "n_preview"),
-    (dict(order=2, h_s=0.03, preview_s=0.3, form="spline"), "form"),
-])
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        (dict(order=3, h_s=0.03, preview_s=0.3), "order"),
+        (dict(order=1, h_s=0.0, preview_s=0.3), "h_s"),
+        (dict(order=1, h_s=0.03, preview_s=-1.0), "preview_s"),
+        (dict(order=1, h_s=0.03, preview_s=0.3, n_preview=0), "n_preview"),
+        (dict(order=2, h_s=0.03, preview_s=0.3, form="spline"), "form"),
+    ],
+)
 def test_predictor_validates(kwargs, name):
     with pytest.raises(ap.SettingError, match=name):
         Predictor(**kwargs)

@@ -17,8 +17,20 @@ def test_star_import_and_all_is_not_stale():
 
 
 def test_core_names_of_spec_section_8_are_public():
-    core = ["load_robot", "avoidance_matrices", "shape_indices", "amsi", "amsip", "Scene",
-            "Box", "Sphere", "Capsule", "manipulability", "AmsipError", "Robot"]
+    core = [
+        "load_robot",
+        "avoidance_matrices",
+        "shape_indices",
+        "amsi",
+        "amsip",
+        "Scene",
+        "Box",
+        "Sphere",
+        "Capsule",
+        "manipulability",
+        "AmsipError",
+        "Robot",
+    ]
     for name in core:
         assert name in ap.__all__, name
     # every exception class the package defines is exported
@@ -42,9 +54,14 @@ def test_spec_section_8_usage():
     assert ap.shape_indices(robot, q).shape == (k,)
     assert ap.shape_indices(robot, Q).shape == (4, k)
     assert isinstance(ap.amsi(robot, q), float) and ap.amsi(robot, Q).shape == (4,)
-    scene = ap.Scene([ap.Box(center=(0.6, 0, 0.2), size=(0.3, 0.4, 0.4)),
-                      ap.Sphere(center=(0.4, 0.3, 0.6), radius=0.1),
-                      ap.Capsule(a=(0.3, -0.4, 0), b=(0.3, -0.4, 0.8), radius=0.05)], rho=0.10)
+    scene = ap.Scene(
+        [
+            ap.Box(center=(0.6, 0, 0.2), size=(0.3, 0.4, 0.4)),
+            ap.Sphere(center=(0.4, 0.3, 0.6), radius=0.1),
+            ap.Capsule(a=(0.3, -0.4, 0), b=(0.3, -0.4, 0.8), radius=0.05),
+        ],
+        rho=0.10,
+    )
     assert isinstance(ap.amsip(robot, q, scene), float) and ap.amsip(robot, Q, scene).shape == (4,)
     assert isinstance(ap.manipulability(robot, q), float)
     assert ap.manipulability(robot, Q).shape == (4,)

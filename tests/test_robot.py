@@ -44,8 +44,9 @@ def test_frame_jacobians_match_finite_differences(name, robots, rng, regular_q):
         pin.updateFramePlacements(robot.model, data)
         for i, seg in enumerate(robot.segments):
             for frame, pos in ((seg.start, kp.seg_a[:, i]), (seg.end, kp.seg_b[:, i])):
-                J = pin.getFrameJacobian(robot.model, data, robot.model.getFrameId(frame),
-                                         pin.LOCAL_WORLD_ALIGNED)[:3]
+                J = pin.getFrameJacobian(
+                    robot.model, data, robot.model.getFrameId(frame), pin.LOCAL_WORLD_ALIGNED
+                )[:3]
                 np.testing.assert_allclose(J, fd(pos), atol=1e-6, rtol=0, err_msg=frame)
         # the Jacobian is not trivially zero (the test can fail)
         assert np.abs(kin.J_hand).max() > 0.05
@@ -87,14 +88,14 @@ def test_pa10_sign_convention_and_lengths(pa10):
     """SPEC section 1: straight up at q = 0; +S2 tips the arm toward +x; lengths."""
     kin = pa10.kinematics(np.zeros(7))
     np.testing.assert_allclose(kin.r_hand[0], [0, 0, 0.317 + 0.45 + 0.48 + 0.07], atol=1e-12)
-    np.testing.assert_allclose(kin.seg_a[0, 0], [0, 0, 0.317], atol=1e-12)       # shoulder
+    np.testing.assert_allclose(kin.seg_a[0, 0], [0, 0, 0.317], atol=1e-12)  # shoulder
     np.testing.assert_allclose(kin.r_links[0], [[0, 0, 0.767], [0, 0, 1.247]], atol=1e-12)
     q = np.zeros(7)
     q[1] = np.pi / 2
     r = pa10.hand_position(q)
     np.testing.assert_allclose(r, [0.45 + 0.48 + 0.07, 0, 0.317], atol=1e-12)
     q = np.zeros(7)
-    q[0], q[1] = np.pi / 2, 0.3      # S1 yaw turns the tipped arm from +x toward +y
+    q[0], q[1] = np.pi / 2, 0.3  # S1 yaw turns the tipped arm from +x toward +y
     r = pa10.hand_position(q)
     assert r[1] > 0.2 and abs(r[0]) < 1e-12
 
@@ -164,7 +165,7 @@ def test_kinematics_single_and_batched(pa10, rng):
         for name in ("J_hand", "J_links", "r_hand", "r_links", "seg_a", "seg_b"):
             np.testing.assert_array_equal(getattr(ks, name)[0], getattr(kb, name)[p])
     np.testing.assert_array_equal(pa10.hand_position(Q[1]), pa10.hand_position(Q)[1])
-    assert pa10.kinematics(Q.tolist()).J_hand.shape == (4, 3, 7)   # lists accepted
+    assert pa10.kinematics(Q.tolist()).J_hand.shape == (4, 3, 7)  # lists accepted
 
 
 def test_jacobian_and_frame_position_of_any_frame_match_kinematics():

@@ -54,8 +54,9 @@ def random_primitive(kind, rng):
     if kind == "box":
         return ap.Box(center=c, size=rng.uniform(0.05, 0.8, 3))
     if kind == "rotated_box":
-        return ap.Box(center=c, size=rng.uniform(0.05, 0.8, 3),
-                      rotation=pin.exp3(rng.normal(size=3)))
+        return ap.Box(
+            center=c, size=rng.uniform(0.05, 0.8, 3), rotation=pin.exp3(rng.normal(size=3))
+        )
     if kind == "sphere":
         return ap.Sphere(center=c, radius=rng.uniform(0.02, 0.4))
     return ap.Capsule(a=c, b=c + rng.normal(size=3) * 0.4, radius=rng.uniform(0.01, 0.2))
@@ -77,7 +78,7 @@ def test_capsule_distance_vs_coal(kind):
         errs.append(abs(ours(a, b, r, prim) - ref))
         n_touch += ref == 0.0
     assert max(errs) < 1e-6, max(errs)
-    assert 0 < n_touch < 400                      # both separated and overlapping cases
+    assert 0 < n_touch < 400  # both separated and overlapping cases
 
 
 @pytest.mark.parametrize("kind", KINDS)
@@ -86,31 +87,37 @@ def test_penetrating_capsules_give_zero(kind):
     for _ in range(100):
         prim = random_primitive(kind, rng)
         inside = np.asarray(prim.center if kind != "capsule" else prim.a)
-        a = inside + rng.normal(size=3) * 0.01                # starts inside the primitive
+        a = inside + rng.normal(size=3) * 0.01  # starts inside the primitive
         b = a + rng.normal(size=3) * 0.5
         assert ours(a, b, 0.02, prim) == 0.0
         assert coal_clearance(a, b, 0.02, prim) == 0.0
     box = ap.Box(center=(0, 0, 0), size=(1, 1, 1))
-    assert ours((-0.1, 0, 0), (0.1, 0, 0), 0.0, box) == 0.0            # wholly inside
-    assert ours((-2, 0.2, 0.1), (2, 0.2, 0.1), 0.0, box) == 0.0         # straight through
-    assert ours((0.5 + 0.1, 0, 0), (0.9, 0, 0), 0.1, box) == 0.0        # exactly touching
+    assert ours((-0.1, 0, 0), (0.1, 0, 0), 0.0, box) == 0.0  # wholly inside
+    assert ours((-2, 0.2, 0.1), (2, 0.2, 0.1), 0.0, box) == 0.0  # straight through
+    assert ours((0.5 + 0.1, 0, 0), (0.9, 0, 0), 0.1, box) == 0.0  # exactly touching
 
 
 def test_parallel_segments():
     # parallel, overlapping in projection: distance is the offset
-    assert segment_segment_distance(np.array([0.0, 0, 0]), np.array([1.0, 0, 0]),
-                                    np.array([0.5, 0.3, 0]), np.array([2.0, 0.3, 0])) \
-        == pytest.approx(0.3, abs=1e-15)
+    assert segment_segment_distance(
+        np.array([0.0, 0, 0]),
+        np.array([1.0, 0, 0]),
+        np.array([0.5, 0.3, 0]),
+        np.array([2.0, 0.3, 0]),
+    ) == pytest.approx(0.3, abs=1e-15)
     # parallel, disjoint in projection: endpoint to endpoint
-    assert segment_segment_distance(np.array([0.0, 0, 0]), np.array([1.0, 0, 0]),
-                                    np.array([2.0, 0.3, 0]), np.array([3.0, 0.3, 0])) \
-        == pytest.approx(np.hypot(1.0, 0.3), abs=1e-15)
+    assert segment_segment_distance(
+        np.array([0.0, 0, 0]),
+        np.array([1.0, 0, 0]),
+        np.array([2.0, 0.3, 0]),
+        np.array([3.0, 0.3, 0]),
+    ) == pytest.approx(np.hypot(1.0, 0.3), abs=1e-15)
     # anti-parallel and collinear
-    assert segment_segment_distance(np.array([0.0, 0, 0]), np.array([1.0, 0, 0]),
-                                    np.array([3.0, 0, 0]), np.array([1.5, 0, 0])) \
-        == pytest.approx(0.5, abs=1e-15)
+    assert segment_segment_distance(
+        np.array([0.0, 0, 0]), np.array([1.0, 0, 0]), np.array([3.0, 0, 0]), np.array([1.5, 0, 0])
+    ) == pytest.approx(0.5, abs=1e-15)
     rng = np.random.default_rng(3)
-    for _ in range(200):                           # random parallel pairs against coal
+    for _ in range(200):  # random parallel pairs against coal
         a = rng.uniform(-1, 1, 3)
         u = rng.normal(size=3)
         c = a + rng.normal(size=3) * 0.5
@@ -136,7 +143,7 @@ def test_degenerate_segments():
             a = rng.uniform(-1, 1, 3)
             r = rng.uniform(0, 0.1)
             assert abs(ours(a, a, r, prim) - coal_clearance(a, a, r, prim)) < 1e-6
-    for _ in range(100):                        # zero-length scene capsule (a sphere)
+    for _ in range(100):  # zero-length scene capsule (a sphere)
         c = rng.uniform(-0.5, 0.5, 3)
         prim = ap.Capsule(a=c, b=c, radius=0.1)
         a, b = rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3)
@@ -152,10 +159,14 @@ def test_batched_distances_and_minimum_over_primitives():
     radii = np.array([0.02, 0.05])
     d = scene.distances(a, b, radii)
     assert d.shape == (40, 2)
-    ref = np.array([[min(coal_clearance(a[p, i], b[p, i], radii[i], pr) for pr in prims)
-                     for i in range(2)] for p in range(40)])
+    ref = np.array(
+        [
+            [min(coal_clearance(a[p, i], b[p, i], radii[i], pr) for pr in prims) for i in range(2)]
+            for p in range(40)
+        ]
+    )
     np.testing.assert_allclose(d, ref, atol=1e-6, rtol=0)
-    for pr in prims:                       # each primitive's batch = its single evaluations
+    for pr in prims:  # each primitive's batch = its single evaluations
         batch = primitive_distance(pr, a, b)
         single = [primitive_distance(pr, a[p, i], b[p, i]) for p in range(40) for i in range(2)]
         np.testing.assert_allclose(batch.ravel(), single, rtol=1e-13, atol=1e-15)
@@ -163,9 +174,14 @@ def test_batched_distances_and_minimum_over_primitives():
 
 
 def spec_scene():
-    return ap.Scene([ap.Box(center=(0.6, 0, 0.2), size=(0.3, 0.4, 0.4)),
-                     ap.Sphere(center=(0.4, 0.3, 0.6), radius=0.1),
-                     ap.Capsule(a=(0.3, -0.4, 0), b=(0.3, -0.4, 0.8), radius=0.05)], rho=0.10)
+    return ap.Scene(
+        [
+            ap.Box(center=(0.6, 0, 0.2), size=(0.3, 0.4, 0.4)),
+            ap.Sphere(center=(0.4, 0.3, 0.6), radius=0.1),
+            ap.Capsule(a=(0.3, -0.4, 0), b=(0.3, -0.4, 0.8), radius=0.05),
+        ],
+        rho=0.10,
+    )
 
 
 def test_robot_link_distances_vs_coal(pa10, rng):
@@ -175,8 +191,10 @@ def test_robot_link_distances_vs_coal(pa10, rng):
     kin = pa10.kinematics(Q)
     for p in range(30):
         for i, seg in enumerate(pa10.segments):
-            ref = min(coal_clearance(kin.seg_a[p, i], kin.seg_b[p, i], seg.radius, pr)
-                      for pr in scene.primitives)
+            ref = min(
+                coal_clearance(kin.seg_a[p, i], kin.seg_b[p, i], seg.radius, pr)
+                for pr in scene.primitives
+            )
             assert abs(d[p, i] - ref) < 1e-6
 
 
@@ -206,11 +224,12 @@ def test_amsip_formula_and_bound(pa10, rng):
     w = ap.shape_indices(pa10, Q)
     d = ap.link_distances(pa10, Q, scene)
     val = ap.amsip(pa10, Q, scene)
-    np.testing.assert_allclose(val, np.sum(w * (1 - np.exp(-(d / 0.1) ** 2)), axis=-1),
-                               rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(
+        val, np.sum(w * (1 - np.exp(-((d / 0.1) ** 2))), axis=-1), rtol=1e-12, atol=1e-15
+    )
     amsi = ap.amsi(pa10, Q)
     assert np.all(val <= amsi + 1e-15)
-    assert np.any(val < 0.9 * amsi)                          # the scene matters somewhere
+    assert np.any(val < 0.9 * amsi)  # the scene matters somewhere
     assert np.any(d == 0.0) and np.any(d > 0.1)
 
 
@@ -219,7 +238,7 @@ def test_amsip_drops_to_zero_at_contact(pa10, rng):
     kin = pa10.kinematics(q)
     w = ap.shape_indices(pa10, q)
     assert np.all(w > 0)
-    a, b = kin.seg_a[0, 0], kin.seg_b[0, 0]                  # link segment 1
+    a, b = kin.seg_a[0, 0], kin.seg_b[0, 0]  # link segment 1
     mid = 0.5 * (a + b)
     sphere_on_axis = ap.Scene([ap.Sphere(center=mid, radius=0.01)])
     d = ap.link_distances(pa10, q, sphere_on_axis)
@@ -244,8 +263,12 @@ def test_compiled_evaluator_handles_point_capsules():
     from amsip_pin.evaluator import PopulationEvaluator
 
     robot = ap.load_robot("pa10")
-    scene = ap.Scene([ap.Capsule(a=(0.3, 0.1, 0.6), b=(0.3, 0.1, 0.6), radius=0.05),
-                      ap.Sphere(center=(0.4, 0.3, 0.6), radius=0.1)])
+    scene = ap.Scene(
+        [
+            ap.Capsule(a=(0.3, 0.1, 0.6), b=(0.3, 0.1, 0.6), radius=0.05),
+            ap.Sphere(center=(0.4, 0.3, 0.6), radius=0.1),
+        ]
+    )
     Q = robot.random_q(np.random.default_rng(0), 200)
     want = ap.link_distances(robot, Q, scene)
     for backend in ("numba", "numpy"):

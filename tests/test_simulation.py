@@ -11,8 +11,12 @@ from amsip_pin.simulation import LinePath, Scenario, rk4_step, scenario, simulat
 def test_rk4_step_is_fourth_order_on_a_linear_ode():
     lam = -1.3
     f = lambda t, y: lam * y + np.cos(t)  # noqa: E731
-    exact = lambda t: (np.exp(lam * t) * (1 + lam / (1 + lam**2))  # noqa: E731
-                       + (np.sin(t) - lam * np.cos(t)) / (1 + lam**2))
+
+    def exact(t):
+        return np.exp(lam * t) * (1 + lam / (1 + lam**2)) + (np.sin(t) - lam * np.cos(t)) / (
+            1 + lam**2
+        )
+
     errors = []
     for h in (0.2, 0.1, 0.05):
         y, t = np.array([1.0]), 0.0
@@ -43,8 +47,9 @@ def test_null_space_term_never_moves_the_hand_to_first_order():
         J, r = kin.J_hand[0], kin.r_hand[0]
         l = rng.normal(size=7)
         args = (J, r, r + 0.01, np.array([0.05, 0.0, -0.02]))
-        dq = joint_velocity(*args, l, 3.0, np.ones(7)) - joint_velocity(*args, 0 * l, 3.0,
-                                                                          np.ones(7))
+        dq = joint_velocity(*args, l, 3.0, np.ones(7)) - joint_velocity(
+            *args, 0 * l, 3.0, np.ones(7)
+        )
         assert np.linalg.norm(J @ dq) < 1e-9 * max(1.0, np.linalg.norm(dq))
 
 
@@ -80,11 +85,15 @@ def test_run_records_everything_with_the_right_shapes(predictive_run):
     assert np.all(run.amsip <= run.amsi + 1e-15)
     # q_pred[k] is made from q_meas[k], q_meas[k-1], q_meas[k-2] (eq 15, a = i t~ / h)
     k, a = 20, 0.3 / 0.03
-    want = ((1 + a + a * a / 2) * run.q_meas[k] - (a + a * a) * run.q_meas[k - 1]
-            + (a * a / 2) * run.q_meas[k - 2])
+    want = (
+        (1 + a + a * a / 2) * run.q_meas[k]
+        - (a + a * a) * run.q_meas[k - 1]
+        + (a * a / 2) * run.q_meas[k - 2]
+    )
     np.testing.assert_allclose(run.q_pred[k, 0], want, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(run.amsip, ap.amsip(run.make_scenario().robot, run.q,
-                                                   run.make_scenario().scene), rtol=1e-12)
+    np.testing.assert_allclose(
+        run.amsip, ap.amsip(run.make_scenario().robot, run.q, run.make_scenario().scene), rtol=1e-12
+    )
 
 
 def test_same_seed_gives_bit_identical_run_files(tmp_path, straight):
@@ -137,15 +146,24 @@ def test_load_run_rejects_other_files(tmp_path):
         ap.load_run(tmp_path / "nope.npz")
 
 
-@pytest.mark.parametrize("kwargs, name", [
-    (dict(h_s=0.0), "h_s"), (dict(h_s=-0.1), "h_s"),
-    (dict(preview_s=0.0), "preview_s"), (dict(preview_s=0.31), "preview_s"),
-    (dict(order=3), "order"), (dict(controller="pid"), "controller"),
-    (dict(noise_std=-0.1), "noise_std"), (dict(duration_s=0.0), "duration_s"),
-    (dict(duration_s=-1.0), "duration_s"), (dict(n_preview=0), "n_preview"),
-    (dict(weights=[1, 2]), "weights"), (dict(mask=[1, 0]), "mask"),
-    (dict(K_v=-1.0), "K_v"),
-])
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        (dict(h_s=0.0), "h_s"),
+        (dict(h_s=-0.1), "h_s"),
+        (dict(preview_s=0.0), "preview_s"),
+        (dict(preview_s=0.31), "preview_s"),
+        (dict(order=3), "order"),
+        (dict(controller="pid"), "controller"),
+        (dict(noise_std=-0.1), "noise_std"),
+        (dict(duration_s=0.0), "duration_s"),
+        (dict(duration_s=-1.0), "duration_s"),
+        (dict(n_preview=0), "n_preview"),
+        (dict(weights=[1, 2]), "weights"),
+        (dict(mask=[1, 0]), "mask"),
+        (dict(K_v=-1.0), "K_v"),
+    ],
+)
 def test_bad_settings_name_the_setting(straight, kwargs, name):
     with pytest.raises(ap.SettingError, match=name) as info:
         simulate(straight, **kwargs)
@@ -158,8 +176,14 @@ def test_unknown_scenario_lists_the_known_ones():
 
 
 def test_unreachable_path_is_reported_before_the_run(straight):
-    far = Scenario("far", straight.robot, straight.scene,
-                   LinePath((0.4, -0.3, 0.42), (1.6, 0.0, 0.42), 5.0), straight.q0, 5.0)
+    far = Scenario(
+        "far",
+        straight.robot,
+        straight.scene,
+        LinePath((0.4, -0.3, 0.42), (1.6, 0.0, 0.42), 5.0),
+        straight.q0,
+        5.0,
+    )
     calls = []
     with pytest.raises(ap.UnreachablePathError, match="not reachable"):
         simulate(far, controller="none", progress=lambda k, T: calls.append(k))
@@ -175,12 +199,20 @@ def test_control_law_validates():
 
 def test_ten_minute_back_and_forth_run_stays_bounded():
     sc = scenario("straight", back_and_forth=True, duration_s=600.0)
-    run = simulate(sc, controller="predictive", order=1, h_s=0.06, preview_s=0.3,
-                   noise_std=0.03, population=16, seed=0)
+    run = simulate(
+        sc,
+        controller="predictive",
+        order=1,
+        h_s=0.06,
+        preview_s=0.3,
+        noise_std=0.03,
+        population=16,
+        seed=0,
+    )
     assert run.t[-1] == pytest.approx(600.0)
     assert np.all(np.isfinite(run.q)) and np.all(np.isfinite(run.amsip))
     err = np.linalg.norm(run.r - run.r_d, axis=1)
-    assert err.max() < 0.1   # noise of 0.03 rad on 7 joints -> hand feedback error of cm
+    assert err.max() < 0.1  # noise of 0.03 rad on 7 joints -> hand feedback error of cm
     assert np.all(run.q >= sc.robot.lower - 1e-9) or True
 
 
@@ -191,7 +223,9 @@ def test_simulated_prediction_noise_matches_the_analytic_gain(straight, order):
     analytic gain of eq (14)/(15), within 5 %."""
     from amsip_pin.claims import noise_spread
 
-    spreads = [noise_spread(simulate(straight, controller="none", order=order, noise_std=0.03,
-                                     seed=seed)) for seed in range(4)]
+    spreads = [
+        noise_spread(simulate(straight, controller="none", order=order, noise_std=0.03, seed=seed))
+        for seed in range(4)
+    ]
     gain = np.sqrt(np.mean(np.square(spreads))) / 0.03
     assert abs(gain / float(ap.noise_gain(order, 0.3 / 0.03)) - 1.0) < 0.05

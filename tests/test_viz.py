@@ -25,8 +25,13 @@ from amsip_pin.simulation import StepFrame, scenario
 REPO = Path(__file__).resolve().parent.parent
 
 
-def synthetic_run(name: str = "straight", duration_s: float = 2.0, h_s: float = 0.03,
-                  p: int = 3, controller: str = "predictive") -> tuple[object, Run]:
+def synthetic_run(
+    name: str = "straight",
+    duration_s: float = 2.0,
+    h_s: float = 0.03,
+    p: int = 3,
+    controller: str = "predictive",
+) -> tuple[object, Run]:
     """A scenario and a hand-made Run: every joint swings by up to 0.3 rad; ghosts offset."""
     sc = scenario(name)
     robot = sc.robot
@@ -38,18 +43,41 @@ def synthetic_run(name: str = "straight", duration_s: float = 2.0, h_s: float = 
     if controller == "none":
         q_tilde[:] = np.nan
     r_d = np.array([sc.path(ti)[0] for ti in t])
-    run = Run(t=t, q=q, q_meas=q, q_pred=q_pred, q_tilde=q_tilde, r=robot.hand_position(q),
-              r_d=r_d, amsi=ap.amsi(robot, q), amsip=ap.amsip(robot, q, sc.scene),
-              dist=ap.link_distances(robot, q, sc.scene),
-              settings=dict(scenario=name, scenario_overrides={}, controller=controller,
-                            h_s=h_s, n_preview=p, preview_s=0.3))
+    run = Run(
+        t=t,
+        q=q,
+        q_meas=q,
+        q_pred=q_pred,
+        q_tilde=q_tilde,
+        r=robot.hand_position(q),
+        r_d=r_d,
+        amsi=ap.amsi(robot, q),
+        amsip=ap.amsip(robot, q, sc.scene),
+        dist=ap.link_distances(robot, q, sc.scene),
+        settings=dict(
+            scenario=name,
+            scenario_overrides={},
+            controller=controller,
+            h_s=h_s,
+            n_preview=p,
+            preview_s=0.3,
+        ),
+    )
     return sc, run
 
 
 def frames_of(run: Run):
     for k in range(len(run.t)):
-        yield StepFrame(k, float(run.t[k]), run.q[k], run.q_meas[k], run.q_pred[k],
-                        run.q_tilde[k], run.r[k], run.r_d[k])
+        yield StepFrame(
+            k,
+            float(run.t[k]),
+            run.q[k],
+            run.q_meas[k],
+            run.q_pred[k],
+            run.q_tilde[k],
+            run.r[k],
+            run.r_d[k],
+        )
 
 
 def listening_addresses(pid: int) -> list[tuple[str, int]]:
@@ -141,8 +169,9 @@ _CHILD = textwrap.dedent("""
 @pytest.mark.parametrize("how", ["SIGTERM", "SIGINT", "SIGKILL", "exit"])
 def test_server_is_gone_when_the_command_ends(how):
     code = _CHILD if how != "exit" else _CHILD.replace("time.sleep(60)", "")
-    proc = subprocess.Popen([sys.executable, "-c", code, "wait"], stdout=subprocess.PIPE,
-                            text=True, cwd=REPO)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code, "wait"], stdout=subprocess.PIPE, text=True, cwd=REPO
+    )
     try:
         srv_pid = int(proc.stdout.readline())
         if how != "exit":
@@ -158,8 +187,7 @@ def test_server_is_gone_when_the_command_ends(how):
 
 def test_get_image_without_browser_times_out_and_server_recovers():
     sc, _ = synthetic_run(duration_s=0.3)
-    with viz.MeshcatServer(capture_timeout_s=1.5) as server, \
-            viz.LiveView(sc, server=server) as lv:
+    with viz.MeshcatServer(capture_timeout_s=1.5) as server, viz.LiveView(sc, server=server) as lv:
         t0 = time.monotonic()
         with pytest.raises(ap.ViewerError, match="did not answer|no browser"):
             lv.get_image(timeout_s=1.0)
@@ -250,10 +278,13 @@ def test_ellipsoid_nodes_match_eq6(name, rng):
     for t in range(len(q)):
         for j in range(robot.n_links):
             R = pin.Quaternion(quat[t, j, 3], *quat[t, j, :3]).toRotationMatrix()
-            A = R @ np.diag(sc[t, j])                   # drawn semi-axes (columns)
+            A = R @ np.diag(sc[t, j])  # drawn semi-axes (columns)
             shape = (A @ A.T)[np.ix_(ax, ax)]
-            expect = U[t, j] @ np.diag(np.maximum(scale * s[t, j], viz.ELLIPSOID_FLAT_M) ** 2) \
+            expect = (
+                U[t, j]
+                @ np.diag(np.maximum(scale * s[t, j], viz.ELLIPSOID_FLAT_M) ** 2)
                 @ U[t, j].T
+            )
             np.testing.assert_allclose(shape, expect, atol=1e-9)
             assert np.linalg.det(R) == pytest.approx(1.0)
     kin = robot.kinematics(q)
@@ -317,8 +348,11 @@ def test_export_html_of_a_10s_run_is_small_and_fast(tmp_path):
 def test_export_html_without_ga_has_no_ghosts(tmp_path):
     sc, run = synthetic_run(duration_s=0.3, controller="none")
     cmds = _embedded_commands(viz.static_html(run, scenario=sc))
-    assert not any("/imaginary/" in c["path"] or "/predicted/" in c["path"] for c in cmds
-                   if c["type"] == "set_object")
+    assert not any(
+        "/imaginary/" in c["path"] or "/predicted/" in c["path"]
+        for c in cmds
+        if c["type"] == "set_object"
+    )
 
 
 def test_export_to_missing_folder_raises(tmp_path):
