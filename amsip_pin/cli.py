@@ -107,15 +107,15 @@ def _writable_file(path: str | None, what: str) -> None:
 
 
 def _check_seconds(seconds) -> None:
-    from .validation import check_number
+    from ._checks import check_number
 
     if seconds is not None:
         check_number("seconds", seconds, lo=0.0)
 
 
 def _reproduce(args) -> int:
+    from ._checks import check_number
     from .claims import reproduce
-    from .validation import check_number
 
     check_number("jobs", args.jobs, lo=1, integer=True)
 

@@ -34,10 +34,10 @@ from functools import lru_cache
 
 import numpy as np
 
+from ._checks import check_array, check_number
 from .exceptions import SettingError
 from .manipulability import damped_pinv
 from .prediction import prediction_coefficients
-from .validation import check_array, check_number
 
 CONTROLLERS = ("none", "multi-preview", "predictive", "gradient")
 #: Controllers that need the 1-step GA's imaginary manipulators.

@@ -43,11 +43,11 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ._checks import check_array, check_number
 from .exceptions import RobotLoadError, SettingError, ShapeError
 from .manipulability import PINV_EPS, PINV_LAMBDA_MAX, damped_pinv, elementary_symmetric
-from .robot import Robot
+from .robot import Robot, check_robot
 from .scene import Box, Capsule, Scene, Sphere
-from .validation import check_array, check_number, check_robot
 
 try:  # numba is a declared dependency; the numpy path keeps working without it
     import numba

@@ -31,11 +31,11 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ._checks import check_array, check_number
 from .evaluator import SEED_STRIDE, PopulationEvaluator
 from .exceptions import SettingError
-from .robot import Robot
+from .robot import Robot, check_robot
 from .scene import Scene
-from .validation import check_array, check_number, check_robot
 
 
 class GAResult(NamedTuple):

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from ._linalg import RANK_RTOL, null_space_projector
 from .exceptions import (
     NonFiniteError,
     RobotLoadError,
@@ -112,8 +113,6 @@ class Robot:
         set_(self, "hand_frame_id", self.frame_id(self.hand_frame))
         for seg in self.segments:
             self.frame_id(seg.start), self.frame_id(seg.end)
-        from .manipulability import compute_generic_ranks  # one-way: robot <- manipulability
-
         set_(self, "generic_ranks", compute_generic_ranks(self))
 
     # ----- facts ---------------------------------------------------------------------------
@@ -269,6 +268,27 @@ class Kinematics:
 
 
 # ----- loading -------------------------------------------------------------------------------
+
+
+def compute_generic_ranks(robot: Robot, samples: int = 200, seed: int = 12345) -> tuple[int, ...]:
+    """Generic rank p_i of every avoidance matrix: max numerical rank over random configurations.
+
+    Computed from the model (never hard-coded): `samples` uniform configurations within the
+    limits, rank = number of singular values above RANK_RTOL * max(1, largest).
+    """
+    rng = np.random.default_rng(seed)
+    kin = robot.kinematics(robot.random_q(rng, samples))
+    M = kin.J_links @ null_space_projector(kin.J_hand)[:, None, :, :]  # eq (4)
+    s = np.linalg.svd(M, compute_uv=False)  # (S, k, m)
+    tol = RANK_RTOL * np.maximum(1.0, s[..., :1])
+    return tuple(int(r) for r in (s > tol).sum(axis=-1).max(axis=0))
+
+
+def check_robot(robot: object, name: str = "robot") -> Robot:
+    """An `amsip_pin.Robot` (as `load_robot` returns)."""
+    if not isinstance(robot, Robot):
+        raise SettingError(name, type(robot).__name__, "an amsip_pin.Robot (ap.load_robot(...))")
+    return robot
 
 
 def example_robot_data_dir() -> Path:

@@ -17,10 +17,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .exceptions import SceneError, ShapeError
+from .exceptions import SceneError, SettingError, ShapeError
 from .manipulability import _out, shape_indices_from
-from .robot import Robot
-from .validation import check_robot, check_scene
+from .robot import Robot, check_robot
 
 
 def _as_float_array(name: str, v) -> np.ndarray:
@@ -151,6 +150,17 @@ class Scene:
 
 
 # ----- closed-form distances: segment [a, b] to a primitive (batched over leading axes) -----
+
+
+def check_scene(scene: object, name: str = "scene", allow_none: bool = True) -> Scene | None:
+    """An `amsip_pin.Scene` (or None where allowed)."""
+    if scene is None and allow_none:
+        return None
+    if not isinstance(scene, Scene):
+        raise SettingError(
+            name, type(scene).__name__, "an amsip_pin.Scene" + (" or None" if allow_none else "")
+        )
+    return scene
 
 
 def segment_point_distance(a, b, p) -> np.ndarray:

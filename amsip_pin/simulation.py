@@ -26,6 +26,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from ._checks import check_array, check_number
 from .control import (
     CONTROLLERS,
     USES_GA,
@@ -41,7 +42,6 @@ from .prediction import ORDERS, Predictor
 from .results import Run, versions
 from .robot import Robot, load_robot
 from .scene import Box, Capsule, Scene, Sphere, amsip_terms
-from .validation import check_array, check_number
 
 # ----- paths -----------------------------------------------------------------------------------
 

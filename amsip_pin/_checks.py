@@ -1,5 +1,6 @@
 """Input checks shared by the public API: every bad value becomes an `AmsipError` subclass
-that names the setting and what is allowed."""
+that names the setting and what is allowed. Imports nothing of the package but its
+exceptions (every other module may use it)."""
 
 from __future__ import annotations
 
@@ -63,25 +64,3 @@ def check_array(
             raise SettingError(name, value, expected + ", finite")
         raise NonFiniteError(f"{name} contains NaN or inf: {a.tolist()}")
     return a
-
-
-def check_robot(robot, name: str = "robot"):
-    """An `amsip_pin.Robot` (as `load_robot` returns)."""
-    from .robot import Robot
-
-    if not isinstance(robot, Robot):
-        raise SettingError(name, type(robot).__name__, "an amsip_pin.Robot (ap.load_robot(...))")
-    return robot
-
-
-def check_scene(scene, name: str = "scene", allow_none: bool = True):
-    """An `amsip_pin.Scene` (or None where allowed)."""
-    from .scene import Scene
-
-    if scene is None and allow_none:
-        return None
-    if not isinstance(scene, Scene):
-        raise SettingError(
-            name, type(scene).__name__, "an amsip_pin.Scene" + (" or None" if allow_none else "")
-        )
-    return scene
