@@ -1,6 +1,7 @@
 """amsip_pin: avoidance manipulability (AMSI/AMSIP), Multi-Preview and predictive
 configuration control of redundant manipulators, on Pinocchio."""
 
+from .estimation import Predictor, noise_gain
 from .evaluator import Evaluation, PopulationEvaluator
 from .exceptions import (
     AmsipError,
@@ -15,7 +16,7 @@ from .exceptions import (
     UnreachablePathError,
     ViewerError,
 )
-from .ga import GAResult, OneStepGA
+from .ga import GAOptions, GAResult, OneStepGA
 from .manipulability import (
     amsi,
     avoidance_ellipsoids,
@@ -23,11 +24,19 @@ from .manipulability import (
     manipulability,
     shape_indices,
 )
-from .prediction import Predictor, noise_gain
 from .results import Run, load_run
 from .robot import Kinematics, LinkSegment, Robot, load_robot
 from .scene import Box, Capsule, Scene, Sphere, amsip, link_distances
-from .simulation import Scenario, StepFrame, scenario, simulate
+from .sim import (
+    ArcPath,
+    LinePath,
+    Scenario,
+    SimSettings,
+    StepFrame,
+    register_scenario,
+    scenario,
+    simulate,
+)
 
 __version__ = "0.1.0"
 
@@ -63,11 +72,16 @@ __all__ = [
     "Run",
     "load_run",
     "Scenario",
+    "SimSettings",
     "StepFrame",
+    "ArcPath",
+    "LinePath",
+    "register_scenario",
     "scenario",
     "simulate",
     "Evaluation",
     "PopulationEvaluator",
+    "GAOptions",
     "GAResult",
     "OneStepGA",
     "__version__",

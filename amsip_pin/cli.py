@@ -3,36 +3,77 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+from dataclasses import MISSING, fields
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 
 
 def _add_simulate_flags(p: argparse.ArgumentParser) -> None:
-    from .control import CONTROLLERS
-    from .simulation import SCENARIOS
+    """One flag per `SimSettings` field (--K-v for K_v, ...); defaults come from the fields."""
+    from .control import law_names
+    from .sim import SimSettings
+    from .sim.scenarios import scenario_names
 
-    p.add_argument("--scenario", default="straight", help=" | ".join(SCENARIOS))
-    p.add_argument("--controller", default="predictive", help=" | ".join(CONTROLLERS))
-    p.add_argument("--order", type=int, default=2, help="prediction order, 1 or 2")
-    p.add_argument("--prediction-form", default="paper", help="paper | exact")
-    p.add_argument("--preview-s", type=float, default=0.3, help="preview time t~ [s]")
-    p.add_argument("--n-preview", type=int, default=3, help="number of preview points p")
-    p.add_argument("--h-s", type=float, default=0.03, help="RK4 step / sampling period [s]")
-    p.add_argument("--noise-std", type=float, default=0.0, help="joint-angle noise sigma [rad]")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--duration-s", type=float, default=None, help="default: the scenario's")
+    choices = {"scenario": scenario_names(), "controller": law_names()}
+    for f in fields(SimSettings):
+        flag = "--" + f.name.replace("_", "-")
+        default = f.default if f.default is not MISSING else f.default_factory()  # type: ignore[misc]
+        shown = default.to_dict() if hasattr(default, "to_dict") else default
+        help_ = f.metadata.get("help", "")
+        if f.name in choices:
+            help_ += ": " + " | ".join(choices[f.name])
+        help_ += f" (default: {shown})"
+        kw: dict = {"default": None, "dest": f.name, "help": help_.replace("%", "%%")}
+        if isinstance(default, bool):
+            p.add_argument(flag, action="store_true", **{**kw, "default": None})
+        elif f.name in ("weights",):
+            p.add_argument(flag, nargs="+", type=float, metavar="K", **kw)
+        elif f.name == "mask":
+            p.add_argument(flag, nargs="+", metavar="S", **kw)
+        elif isinstance(default, dict) or hasattr(default, "to_dict"):
+            p.add_argument(flag, type=json.loads, metavar="JSON", **kw)
+        elif isinstance(default, int):
+            p.add_argument(flag, type=int, **kw)
+        elif isinstance(default, float) or f.name in ("duration_s", "K_v"):
+            p.add_argument(flag, type=float, **kw)
+        else:
+            p.add_argument(flag, **kw)
     p.add_argument(
-        "--K-v",
-        type=float,
-        default=None,
-        help="null-space gain [1/s] (default: 2 for multi-preview; for predictive "
-        "the largest stable gain without ringing)",
+        "--back-and-forth",
+        action="store_true",
+        help="ping-pong along the path (scenario override back_and_forth; with --duration-s, "
+        "also the scenario's duration)",
     )
-    p.add_argument("--K-p", type=float, default=10.0, help="hand feedback gain [1/s]")
-    p.add_argument("--population", type=int, default=64, help="GA population per preview point")
-    p.add_argument("--back-and-forth", action="store_true", help="ping-pong along the path")
+
+
+def _settings_from_args(args: argparse.Namespace):
+    """The `SimSettings` of the flags given (the others keep the fields' defaults)."""
+    from .sim import SimSettings
+
+    given = {
+        n: getattr(args, n) for n in SimSettings.field_names() if getattr(args, n, None) is not None
+    }
+    if "mask" in given:
+        m = given["mask"]
+        given["mask"] = m[0] if m == ["auto"] else [_number("mask", x) for x in m]
+    if args.back_and_forth:
+        overrides = dict(given.get("scenario_overrides", {}), back_and_forth=True)
+        if args.duration_s:
+            overrides["duration_s"] = args.duration_s
+        given["scenario_overrides"] = overrides
+    return SimSettings(**given)
+
+
+def _number(name: str, text: str) -> float:
+    from .exceptions import SettingError
+
+    try:
+        return float(text)
+    except ValueError:
+        raise SettingError(name, text, "numbers (0 or 1 per joint) or 'auto'") from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -115,7 +156,7 @@ def _check_seconds(seconds) -> None:
 
 def _reproduce(args) -> int:
     from ._checks import check_number
-    from .claims import reproduce
+    from .paper.claims import reproduce
 
     check_number("jobs", args.jobs, lo=1, integer=True)
 
@@ -132,38 +173,19 @@ def _reproduce(args) -> int:
 
 
 def _figure(args) -> int:
-    from .figures import make_figure
+    from .paper.figures import make_figure
 
     print(make_figure(args.number, args.out))
     return 0
 
 
-def _simulation_kwargs(args) -> dict:
-    return dict(
-        controller=args.controller,
-        order=args.order,
-        preview_s=args.preview_s,
-        n_preview=args.n_preview,
-        h_s=args.h_s,
-        noise_std=args.noise_std,
-        seed=args.seed,
-        duration_s=args.duration_s,
-        K_v=args.K_v,
-        K_p=args.K_p,
-        population=args.population,
-        prediction_form=args.prediction_form,
-    )
-
-
 def _simulate(args) -> int:
     import numpy as np
 
-    from .simulation import scenario, simulate
+    from .sim import scenario, simulate
 
-    overrides = {"back_and_forth": True} if args.back_and_forth else {}
-    if args.back_and_forth and args.duration_s:
-        overrides["duration_s"] = args.duration_s
-    sc = scenario(args.scenario, **overrides)
+    settings = _settings_from_args(args)
+    sc = scenario(settings.scenario, **settings.scenario_overrides)
     _writable_file(args.out, "run file")  # fail before the run, not after it
     _writable_file(args.html, "HTML replay")
     _check_seconds(args.seconds)
@@ -174,19 +196,19 @@ def _simulate(args) -> int:
             sc,
             fps=args.fps,
             realtime=args.realtime,
-            controller=args.controller,
-            n_preview=args.n_preview,
+            controller=settings.controller,
+            n_preview=settings.n_preview,
         ) as live:
             print(f"MeshCat live view: {live.url}", flush=True)
-            run = simulate(sc, **_simulation_kwargs(args), callback=live.on_step)
+            run = simulate(settings, callback=live.on_step)
             if args.seconds is None:
                 print("run finished; Ctrl-C to stop the viewer", flush=True)
             viz.wait(args.seconds)
     else:
-        run = simulate(sc, **_simulation_kwargs(args))
+        run = simulate(settings)
     err = np.linalg.norm(run.r - run.r_d, axis=1)
     print(
-        f"{args.scenario} / {args.controller}: {len(run.t)} steps, mean AMSIP "
+        f"{settings.scenario} / {settings.controller}: {len(run.t)} steps, mean AMSIP "
         f"{run.amsip.mean():.5f}, min clearance {run.dist.min() * 1e3:.1f} mm, RMS hand "
         f"error {np.sqrt(np.mean(err**2)) * 1e3:.3f} mm"
     )
@@ -206,7 +228,7 @@ def _view(args) -> int:
     _writable_file(args.html, "HTML replay")
     _check_seconds(args.seconds)
     if args.run is None:
-        from .simulation import scenario, simulate
+        from .sim import scenario, simulate
 
         sc = scenario("straight")
         with viz.LiveView(sc, controller="predictive") as live:

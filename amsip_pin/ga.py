@@ -27,12 +27,13 @@ sequence of calls give identical results.
 
 from __future__ import annotations
 
+from dataclasses import asdict, dataclass, fields, replace
 from typing import NamedTuple
 
 import numpy as np
 
 from ._checks import check_array, check_number
-from .evaluator import SEED_STRIDE, PopulationEvaluator
+from .evaluator import BACKENDS, SEED_STRIDE, PopulationEvaluator
 from .exceptions import SettingError
 from .robot import Robot, check_robot
 from .scene import Scene
@@ -49,18 +50,12 @@ class GAResult(NamedTuple):
     fitness: np.ndarray  # (p, P) fitness of every individual
 
 
-class OneStepGA:
-    """Multi-Preview 1-step GA: one population per preview point, one generation per `step`.
+@dataclass(frozen=True)
+class GAOptions:
+    """The operator settings of `OneStepGA` (validated at construction; the ranges that
+    depend on the population size are checked by the GA).
 
     Args:
-        robot: The robot.
-        scene: Scene for AMSIP (None: AMSIP = AMSI).
-        n_preview: Number p of preview points (populations), >= 1.
-        population: Individuals P per population, >= 4.
-        seed: Seed of the `numpy.random.Generator` (or a Generator).
-        q0: Initial configuration [rad] (n,): the initial populations are q0 (first
-            individual, exactly) and q0 + N(0, init_std^2) per joint, clipped to the limits.
-            None: uniform within the limits (which must then be finite).
         crossover_rate: Probability of blend crossover per child, in [0, 1].
         blend_alpha: BLX-alpha extension, >= 0.
         mutation_rate: Probability of mutating each joint of a child, in [0, 1].
@@ -75,6 +70,78 @@ class OneStepGA:
             drawn uniformly within the limits (keeps exploring other peaks), 0..P-1-n_elite.
         backend: Evaluator backend, "auto" | "numba" | "numpy".
 
+    """
+
+    crossover_rate: float = 0.8
+    blend_alpha: float = 0.3
+    mutation_rate: float = 0.2
+    mutation_std: float = 0.05
+    tournament: int = 2
+    n_elite: int = 2
+    repair_steps: int = 3
+    repair_tol: float = 1e-6
+    error_eps: float = 2e-3
+    init_std: float = 0.3
+    immigrants: int = 2
+    backend: str = "auto"
+
+    def __post_init__(self) -> None:
+        checks = {
+            "crossover_rate": dict(lo=0.0, hi=1.0),
+            "blend_alpha": dict(lo=0.0),
+            "mutation_rate": dict(lo=0.0, hi=1.0),
+            "mutation_std": dict(lo=0.0),
+            "tournament": dict(lo=1, integer=True),
+            "n_elite": dict(lo=0, integer=True),
+            "repair_steps": dict(lo=0, integer=True),
+            "repair_tol": dict(lo=0.0),
+            "error_eps": dict(lo=0.0, lo_open=True),
+            "init_std": dict(lo=0.0),
+            "immigrants": dict(lo=0, integer=True),
+        }
+        for name, kw in checks.items():
+            object.__setattr__(self, name, check_number(name, getattr(self, name), **kw))
+        if self.backend not in BACKENDS:
+            raise SettingError("backend", self.backend, " | ".join(BACKENDS))
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        """The option names."""
+        return tuple(f.name for f in fields(cls))
+
+    @classmethod
+    def merged(cls, base: GAOptions | dict | None, overrides: dict | None = None) -> GAOptions:
+        """`base` (options, a dict of fields, or None: the defaults) with `overrides`."""
+        if base is not None and not isinstance(base, GAOptions | dict):
+            raise SettingError("ga_options", base, "a GAOptions or a dict of its fields")
+        values = dict(base) if isinstance(base, dict) else {}
+        values.update(overrides or {})
+        unknown = set(values) - set(cls.names())
+        if unknown:
+            raise SettingError("ga_options", sorted(unknown)[0], ", ".join(sorted(cls.names())))
+        start = base if isinstance(base, GAOptions) else cls()
+        return replace(start, **values) if values else start
+
+    def to_dict(self) -> dict:
+        """Every option, JSON-safe."""
+        return asdict(self)
+
+
+class OneStepGA:
+    """Multi-Preview 1-step GA: one population per preview point, one generation per `step`.
+
+    Args:
+        robot: The robot.
+        scene: Scene for AMSIP (None: AMSIP = AMSI).
+        n_preview: Number p of preview points (populations), >= 1.
+        population: Individuals P per population, >= 4.
+        seed: Seed of the `numpy.random.Generator` (or a Generator).
+        q0: Initial configuration [rad] (n,): the initial populations are q0 (first
+            individual, exactly) and q0 + N(0, init_std^2) per joint, clipped to the limits.
+            None: uniform within the limits (which must then be finite).
+        options: The GA's operator settings (`GAOptions`; default: its defaults).
+        **overrides: Fields of `GAOptions` that replace those of `options`.
+
     Raises:
         SettingError: a setting outside its range.
         ShapeError: q0 of the wrong shape.
@@ -88,36 +155,33 @@ class OneStepGA:
         population: int = 64,
         seed=0,
         q0=None,
-        *,
-        crossover_rate: float = 0.8,
-        blend_alpha: float = 0.3,
-        mutation_rate: float = 0.2,
-        mutation_std: float = 0.05,
-        tournament: int = 2,
-        n_elite: int = 2,
-        repair_steps: int = 3,
-        repair_tol: float = 1e-6,
-        error_eps: float = 2e-3,
-        init_std: float = 0.3,
-        immigrants: int = 2,
-        backend: str = "auto",
+        options: GAOptions | None = None,
+        **overrides,
     ):
+        opts = GAOptions.merged(options, overrides)
+        self.options = opts
         self.robot = check_robot(robot)
         self.n_preview = check_number("n_preview", n_preview, lo=1, integer=True)
         self.population = check_number("population", population, lo=4, integer=True)
-        self.crossover_rate = check_number("crossover_rate", crossover_rate, 0.0, 1.0)
-        self.blend_alpha = check_number("blend_alpha", blend_alpha, lo=0.0)
-        self.mutation_rate = check_number("mutation_rate", mutation_rate, 0.0, 1.0)
-        self.mutation_std = check_number("mutation_std", mutation_std, lo=0.0)
-        self.tournament = check_number("tournament", tournament, 1, self.population, integer=True)
-        self.n_elite = check_number("n_elite", n_elite, 0, self.population - 1, integer=True)
+        for name in (
+            "crossover_rate",
+            "blend_alpha",
+            "mutation_rate",
+            "mutation_std",
+            "repair_steps",
+            "repair_tol",
+            "error_eps",
+            "init_std",
+        ):
+            setattr(self, name, getattr(opts, name))
+        # the ranges that depend on the population size
+        P = self.population
+        self.tournament = check_number("tournament", opts.tournament, 1, P, integer=True)
+        self.n_elite = check_number("n_elite", opts.n_elite, 0, P - 1, integer=True)
         self.immigrants = check_number(
-            "immigrants", immigrants, 0, self.population - 1 - self.n_elite, integer=True
+            "immigrants", opts.immigrants, 0, P - 1 - self.n_elite, integer=True
         )
-        self.repair_steps = check_number("repair_steps", repair_steps, lo=0, integer=True)
-        self.repair_tol = check_number("repair_tol", repair_tol, lo=0.0)
-        self.error_eps = check_number("error_eps", error_eps, lo=0.0, lo_open=True)
-        self.init_std = check_number("init_std", init_std, lo=0.0)
+        immigrants, backend = opts.immigrants, opts.backend
         if isinstance(seed, np.random.Generator):
             self.rng = seed
         else:

@@ -1,98 +1,12 @@
-"""Configuration prediction from past measurements (paper eqs 10-15).
+"""Former home of the predictors; they live in `amsip_pin.estimation` now (kept as an alias
+so that ``from amsip_pin.prediction import Predictor`` keeps working)."""
 
-With a = i t~ / h (preview i·t~ in units of the sampling step h), the Taylor series
-q(t + i t~) ~ q(t) + i t~ q'(t) + (i t~)^2 q''(t) / 2 (eq 11) with backward differences
-q' ~ (q(t) - q(t-h)) / h (eq 12) and q'' ~ (q'(t) - q'(t-h)) / h (eq 13) gives
+from .estimation.finite_difference import (
+    FORMS,
+    ORDERS,
+    Predictor,
+    noise_gain,
+    prediction_coefficients,
+)
 
-    order 1 (eq 14): q^ = (1 + a) q(t) - a q(t-h)
-    order 2 (eq 15): q^ = (1 + a + a^2/2) q(t) - (a + a^2) q(t-h) + (a^2/2) q(t-2h)
-
-Order 1 is exact for motion linear in time. The paper's order 2 (eq 15, ``form="paper"``,
-the default, used to reproduce the paper) is exact for linear motion but NOT for quadratic
-motion: its velocity estimate (eq 12) is a backward difference, which lags by h q''/2, so
-for q'' = const the prediction is off by -(a h^2 / 2) q'' = -(i t~ h / 2) q''. The
-``form="exact"`` variant is the quadratic (Lagrange) extrapolation through the three samples,
-
-    order 2, exact: q^ = (1 + 3a/2 + a^2/2) q(t) - (2a + a^2) q(t-h) + (a/2 + a^2/2) q(t-2h),
-
-exact for quadratic motion. (For order 1 both forms coincide.) White measurement noise of
-standard deviation sigma on each sample gives a prediction spread of
-sigma * sqrt(sum of squared coefficients) (`noise_gain`).
-"""
-
-from __future__ import annotations
-
-from dataclasses import dataclass, field
-
-import numpy as np
-
-from .exceptions import SettingError
-
-ORDERS = (1, 2)
-FORMS = ("paper", "exact")
-
-
-def prediction_coefficients(order: int, a, form: str = "paper") -> np.ndarray:
-    """Weights (c0, c1, c2) of q(t), q(t-h), q(t-2h): shape (..., 3), for a = i t~ / h."""
-    if order not in ORDERS:
-        raise SettingError("order", order, "1 or 2")
-    if form not in FORMS:
-        raise SettingError("prediction form", form, " | ".join(FORMS))
-    a = np.asarray(a, dtype=float)
-    if order == 1:
-        return np.stack([1.0 + a, -a, np.zeros_like(a)], axis=-1)  # eq (14)
-    if form == "exact":
-        return np.stack([1.0 + 1.5 * a + 0.5 * a**2, -(2.0 * a + a**2), 0.5 * (a + a**2)], axis=-1)
-    return np.stack([1.0 + a + 0.5 * a**2, -(a + a**2), 0.5 * a**2], axis=-1)  # eq (15)
-
-
-def noise_gain(order: int, a, form: str = "paper") -> np.ndarray:
-    """Analytic ratio std(q^) / sigma for white noise on every sample (SPEC section 7)."""
-    return np.sqrt(np.sum(prediction_coefficients(order, a, form) ** 2, axis=-1))
-
-
-@dataclass(frozen=True)
-class Predictor:
-    """Predicts q(t + i t~), i = 1..p, from q(t), q(t-h), q(t-2h).
-
-    Args:
-        order: 1 (eq 14) or 2 (eq 15).
-        h_s: Sampling step h [s] (> 0).
-        preview_s: Preview time t~ [s] (> 0).
-        n_preview: Number p of preview points (>= 1).
-        form: "paper" (eqs 14, 15 as printed) or "exact" (Lagrange extrapolation, exact for
-            polynomials of the order; differs from "paper" for order 2 only).
-    """
-
-    order: int
-    h_s: float
-    preview_s: float
-    n_preview: int = 1
-    form: str = "paper"
-    coefficients: np.ndarray = field(init=False, repr=False)  # (p, 3)
-
-    def __post_init__(self):
-        if self.order not in ORDERS:
-            raise SettingError("order", self.order, "1 or 2")
-        if not (np.isfinite(self.h_s) and self.h_s > 0):
-            raise SettingError("h_s", self.h_s, "> 0 [s]")
-        if not (np.isfinite(self.preview_s) and self.preview_s > 0):
-            raise SettingError("preview_s", self.preview_s, "> 0 [s]")
-        if int(self.n_preview) != self.n_preview or self.n_preview < 1:
-            raise SettingError("n_preview", self.n_preview, "an integer >= 1")
-        a = np.arange(1, self.n_preview + 1) * self.preview_s / self.h_s
-        object.__setattr__(self, "coefficients", prediction_coefficients(self.order, a, self.form))
-
-    @property
-    def a(self) -> np.ndarray:
-        """i t~ / h for i = 1..p."""
-        return np.arange(1, self.n_preview + 1) * self.preview_s / self.h_s
-
-    def predict(self, q_now, q_prev, q_prev2) -> np.ndarray:
-        """q^(t + i t~) for i = 1..p: shape (p, n). Arguments are q(t), q(t-h), q(t-2h)."""
-        history = np.stack([q_now, q_prev, q_prev2])  # (3, n)
-        return self.coefficients @ history
-
-    def noise_gain(self) -> np.ndarray:
-        """Analytic std(q^) / sigma for each preview point, shape (p,)."""
-        return np.sqrt(np.sum(self.coefficients**2, axis=-1))
+__all__ = ["FORMS", "ORDERS", "Predictor", "noise_gain", "prediction_coefficients"]

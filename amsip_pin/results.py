@@ -4,6 +4,11 @@ A run file is a ZIP of ``.npy`` arrays (readable by ``numpy.load(..., allow_pick
 plus ``metadata.json`` (package and dependency versions, seed, every setting). Entries carry
 a fixed timestamp, so the same run gives a bit-identical file. Files are written to a
 temporary file in the target folder and renamed, so nothing half-written is ever left.
+
+Format versions: ``amsip_pin.run/2`` (written) adds optional arrays (`OPTIONAL_ARRAYS`, e.g.
+joint velocities and torques of a dynamic plant) and the run's resolved values
+(`Run.resolved`); ``settings`` is exactly `SimSettings.to_dict()`. Version-1 files (required
+arrays only, resolved values inside ``settings``) still load.
 """
 
 from __future__ import annotations
@@ -33,6 +38,17 @@ RUN_ARRAYS = {
     "amsip": "(T,) AMSIP of the true configuration",
     "dist": "(T, k) link-segment clearances to the scene [m]",
 }
+#: Arrays a run may record (a plant that has them), with their shapes.
+OPTIONAL_ARRAYS = {
+    "v": "(T, n) joint velocities [rad/s]",
+    "tau": "(T, n) joint torques [N m]",
+}
+#: The run-file format written; `load_run` reads every format of FORMATS.
+FORMAT = "amsip_pin.run/2"
+#: Version 1 had the required arrays only and no `resolved` metadata.
+FORMATS = ("amsip_pin.run/1", FORMAT)
+#: What version-1 files recorded in `settings` that version 2 records in `Run.resolved`.
+_V1_RESOLVED = ("robot", "K_v", "duration_s", "weights", "mask", "link_frames", "hand_frame")
 _FIXED_DATE = (1980, 1, 1, 0, 0, 0)
 
 
@@ -56,21 +72,33 @@ class Run:
     dist: np.ndarray
     settings: dict = field(default_factory=dict)
     metadata: dict = field(default_factory=dict)
+    v: np.ndarray | None = None
+    tau: np.ndarray | None = None
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {name: getattr(self, name) for name in RUN_ARRAYS}
+        """Every recorded array: the required ones, then the optional ones present."""
+        out = {name: getattr(self, name) for name in RUN_ARRAYS}
+        out.update({n: getattr(self, n) for n in OPTIONAL_ARRAYS if getattr(self, n) is not None})
+        return out
 
-    def make_scenario(self):
-        """Rebuild the scenario (robot, scene, path) this run was made with."""
-        from .simulation import scenario
+    @property
+    def resolved(self) -> dict:
+        """The values the run resolved from its settings and scenario: robot, K_v,
+        duration_s (the simulated time), n_steps, weights (normalised), mask, link_frames,
+        hand_frame, uses_plan, uses_prediction (from `settings` for version-1 files)."""
+        if "resolved" in self.metadata:
+            return self.metadata["resolved"]
+        return {k: self.settings[k] for k in _V1_RESOLVED if k in self.settings}
 
-        s = self.settings
-        return scenario(s["scenario"], **s.get("scenario_overrides", {}))
+    def make_scenario(self):  # TEMPORARY while viz moves to sim.scenario_of (import cycle)
+        from .sim.scenarios import scenario_of
+
+        return scenario_of(self)
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write the run file atomically (temp file in the same folder, then rename)."""
         path = _as_path(path)
-        meta = {"format": "amsip_pin.run/1", "settings": self.settings, **self.metadata}
+        meta = {"format": FORMAT, "settings": self.settings, **self.metadata}
         buf = io.BytesIO()
         with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
             for name, arr in self.arrays().items():
@@ -152,6 +180,7 @@ def load_run(path: str | os.PathLike) -> Run:
     try:
         with np.load(path, allow_pickle=False) as npz, zipfile.ZipFile(path) as zf:
             arrays = {name: npz[name] for name in RUN_ARRAYS}
+            arrays.update({name: npz[name] for name in OPTIONAL_ARRAYS if name in npz.files})
             meta = json.loads(zf.read("metadata.json"))
     except (KeyError, ValueError, zipfile.BadZipFile, OSError) as exc:
         raise RunFileError(f"{path} is not an amsip_pin run file: {exc}") from exc
@@ -159,8 +188,12 @@ def load_run(path: str | os.PathLike) -> Run:
         raise RunFileError(
             f"{path} is not an amsip_pin run file: metadata.json is not an object with settings"
         )
+    fmt = meta.pop("format", None)
+    if fmt not in FORMATS:
+        raise RunFileError(
+            f"{path} has run-file format {fmt!r}; this amsip_pin reads {' | '.join(FORMATS)}"
+        )
     settings = meta.pop("settings", {})
-    meta.pop("format", None)
     return Run(**arrays, settings=settings, metadata=meta)
 
 

@@ -6,7 +6,7 @@ import pytest
 import amsip_pin as ap
 from amsip_pin.control import (
     RINGING_MAX,
-    ControlLaw,
+    law_class,
     predictive_loop_poles,
     predictive_loop_radius,
     stable_gain,
@@ -61,7 +61,7 @@ def test_unstable_predictive_gain_is_rejected_naming_the_limit():
     with pytest.raises(ap.SettingError, match=r"K_v.*0 <= K_v < 0\.06"):
         simulate(sc, controller="predictive", order=2, K_v=2.0, duration_s=0.3)
     run = simulate(sc, controller="predictive", order=1, duration_s=0.3)
-    assert run.settings["K_v"] == pytest.approx(stable_gain(1, 0.03, 0.3, [1 / 3] * 3))
+    assert run.resolved["K_v"] == pytest.approx(stable_gain(1, 0.03, 0.3, [1 / 3] * 3))
 
 
 def test_default_mask_drops_joints_that_move_nothing():
@@ -73,9 +73,9 @@ def test_redundant_terms_of_the_laws():
     q = np.arange(7) * 0.1
     q_tilde = np.tile(q + 0.2, (3, 1))
     q_pred = np.tile(q + 0.05, (3, 1))
-    mp = ControlLaw("multi-preview", 1.0, 2.0, weights=[1, 1, 1], mask=[1] * 7)
+    mp = law_class("multi-preview")(K_p=1.0, K_v=2.0, weights=[1, 1, 1], mask=[1] * 7)
     np.testing.assert_allclose(mp.redundant_term(q, q_tilde), 2.0 * 0.2)  # eq (7)
-    pr = ControlLaw("predictive", 1.0, 2.0, weights=[1, 1, 1], mask=[1] * 7)
+    pr = law_class("predictive")(K_p=1.0, K_v=2.0, weights=[1, 1, 1], mask=[1] * 7)
     np.testing.assert_allclose(pr.redundant_term(q, q_tilde, q_pred), 2.0 * 0.15)  # eq (9)
-    none = ControlLaw("none", 1.0, 2.0, weights=[1], mask=[1] * 7)
+    none = law_class("none")(K_p=1.0, weights=[1], mask=[1] * 7)
     assert not none.redundant_term(q).any()

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import amsip_pin as ap
-from amsip_pin.control import ControlLaw, joint_velocity
-from amsip_pin.simulation import LinePath, Scenario, rk4_step, scenario, simulate
+from amsip_pin.control import joint_velocity, law_class
+from amsip_pin.sim import LinePath, Scenario, rk4_step, scenario, scenario_of, simulate
 
 
 def test_rk4_step_is_fourth_order_on_a_linear_ode():
@@ -92,7 +92,7 @@ def test_run_records_everything_with_the_right_shapes(predictive_run):
     )
     np.testing.assert_allclose(run.q_pred[k, 0], want, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(
-        run.amsip, ap.amsip(run.make_scenario().robot, run.q, run.make_scenario().scene), rtol=1e-12
+        run.amsip, ap.amsip(scenario_of(run).robot, run.q, scenario_of(run).scene), rtol=1e-12
     )
 
 
@@ -192,8 +192,8 @@ def test_unreachable_path_is_reported_before_the_run(straight):
 
 def test_control_law_validates():
     with pytest.raises(ap.SettingError, match="weights"):
-        ControlLaw("predictive", 1.0, 1.0, weights=[-1, 2], mask=[1] * 7)
-    law = ControlLaw("predictive", 1.0, 1.0, weights=[1, 1, 2], mask=[1] * 7)
+        law_class("predictive")(K_p=1.0, K_v=1.0, weights=[-1, 2], mask=[1] * 7)
+    law = law_class("predictive")(K_p=1.0, K_v=1.0, weights=[1, 1, 2], mask=[1] * 7)
     assert sum(law.weights) == pytest.approx(1.0)
 
 
@@ -221,7 +221,7 @@ def test_simulated_prediction_noise_matches_the_analytic_gain(straight, order):
     """Monte Carlo through `simulate`: the spread that measurement noise causes in the
     recorded prediction q_pred (vs the same predictor on the true angles) is sigma times the
     analytic gain of eq (14)/(15), within 5 %."""
-    from amsip_pin.claims import noise_spread
+    from amsip_pin.paper.claims import noise_spread
 
     spreads = [
         noise_spread(simulate(straight, controller="none", order=order, noise_std=0.03, seed=seed))

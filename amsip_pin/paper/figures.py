@@ -17,9 +17,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .exceptions import SettingError  # noqa: E402
-from .results import Run, atomic_write_bytes, ensure_folder  # noqa: E402
-from .simulation import scenario, simulate  # noqa: E402
+from ..control import law_class  # noqa: E402
+from ..exceptions import SettingError  # noqa: E402
+from ..results import Run, atomic_write_bytes, ensure_folder  # noqa: E402
+from ..sim import SimSettings, scenario, simulate  # noqa: E402
 
 #: The paper's settings (section V).
 H_S = 0.03
@@ -30,19 +31,19 @@ NOISE_PREVIEW_S = 0.3
 
 
 class RunCache:
-    """Memoised `simulate` calls keyed by scenario and settings."""
+    """Memoised `simulate` calls keyed by `SimSettings.key()`."""
 
-    def __init__(self):
-        self._runs: dict = {}
+    def __init__(self) -> None:
+        self._runs: dict[str, Run] = {}
 
     @staticmethod
-    def _key(scenario_name: str, settings: dict) -> tuple:
-        return scenario_name, tuple(sorted(settings.items()))
+    def _key(scenario_name: str, settings: dict) -> str:
+        return SimSettings(scenario=scenario_name, **settings).key()
 
     def get(self, scenario_name: str = "straight", **settings) -> Run:
         key = self._key(scenario_name, settings)
         if key not in self._runs:
-            self._runs[key] = simulate(scenario(scenario_name), **settings)
+            self._runs[key] = _simulate_spec(scenario_name, settings)
         return self._runs[key]
 
     def __len__(self) -> int:
@@ -68,7 +69,7 @@ class RunCache:
             (
                 i
                 for i, (_, s) in enumerate(todo)
-                if s.get("controller") in ("multi-preview", "predictive")
+                if law_class(s.get("controller", "predictive")).uses_plan
             ),
             None,
         )
@@ -97,7 +98,7 @@ def _forkable() -> bool:
 
 
 def _simulate_spec(name: str, settings: dict) -> Run:
-    return simulate(scenario(name), **settings)
+    return simulate(SimSettings(scenario=name, **settings))
 
 
 def paper_settings(
@@ -206,7 +207,7 @@ def _link1_figure(number: int, order: int, preview_s: float, h_s: float, noise_s
             run,
             f"Fig. {number}: link-1 angle, actual and predicted, {name} "
             f"order\n($\\tilde t$ = {preview_s} s, h = {h_s} s{noise}, "
-            f"K_v = {run.settings['K_v']:.3g} /s)",
+            f"K_v = {run.resolved['K_v']:.3g} /s)",
         )
         return _save(fig, out_dir, number)
 
@@ -261,7 +262,7 @@ def planar_self_motion_grid(robot, target, scene, n_grid: int = 121):
     configurations (n_grid, n_grid, 2, 4), AMSIP per branch (n_grid, n_grid, 2));
     unreachable cells are NaN.
     """
-    from .scene import amsip
+    from ..scene import amsip
 
     L = [float(robot.model.jointPlacements[j].translation[0]) for j in range(2, 5)]
     L.append(float(robot.model.frames[robot.hand_frame_id].placement.translation[0]))
@@ -321,7 +322,7 @@ def _draw_scene_2d(ax, scene):
 
 def fig04(cache: RunCache, out_dir: Path) -> Path:
     """Fig. 4: planar4 Multi-Preview: arm shapes, AMSIP over time, self-motion landscape."""
-    from .ga import OneStepGA
+    from ..ga import OneStepGA
 
     run = cache.get("planar", controller="multi-preview")
     sc = scenario("planar")
@@ -442,7 +443,7 @@ def fig07(cache: RunCache, out_dir: Path, browser: bool = True) -> Path:
     """
     run = paper_run(cache, 1)
     path = Path(out_dir) / "fig07.png"
-    from . import viz
+    from .. import viz
 
     viz.export_html(run, Path(out_dir) / "fig07.html")
     note = "matplotlib view; `amsip-pin figure 7` renders the MeshCat view"

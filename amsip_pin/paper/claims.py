@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..estimation import Predictor, noise_gain
+from ..results import Run, atomic_write_text, ensure_folder, versions
 from .figures import (
     FIGURES,
     H_S,
@@ -37,8 +39,6 @@ from .figures import (
     make_figure,
     paper_settings,
 )
-from .prediction import Predictor, noise_gain
-from .results import Run, atomic_write_text, ensure_folder, versions
 
 CLAIM_SEEDS = (0, 1, 2)
 TABLE_SEEDS = (0, 1, 2, 3, 4)
@@ -56,7 +56,7 @@ CURVE_SEEDS = (0, 1, 2)
 
 def _order2_gain(preview_s: float, h_s: float = H_S) -> float:
     """The default (fastest stable) K_v of the order-2 predictive law."""
-    from .control import stable_gain
+    from ..control import stable_gain
 
     return stable_gain(2, h_s, preview_s, np.full(3, 1 / 3))
 
@@ -229,8 +229,8 @@ def evaluate_claims(cache: RunCache) -> Summary:
         rows.append(
             {
                 "preview_s": p,
-                "K_v_order1": runs[1][0].settings["K_v"],
-                "K_v_order2": runs[2][0].settings["K_v"],
+                "K_v_order1": runs[1][0].resolved["K_v"],
+                "K_v_order2": runs[2][0].resolved["K_v"],
                 "order1_mean_amsip": _mean_std(m[1]),
                 "order2_mean_amsip": _mean_std(m[2]),
                 "difference_2_minus_1": float(d.mean()),

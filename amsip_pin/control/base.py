@@ -1,0 +1,214 @@
+"""The common form of the redundancy control laws (paper eqs 1, 7-9) and their registry.
+
+Every law commands
+
+    q'_d = J_n^+ (r'_d + K_p (r_d - r)) + (I - J_n^+ J_n) S l(t)
+
+evaluated with the *measured* joint angles; the laws differ in the redundant term l(t)
+(`ControlLaw.redundant_term`). `K_p = 0` reproduces the paper's literal eq (7); `S` is the
+diagonal mask of the redundant joints used (eq 8). Each law declares what it needs: the
+planner's imaginary manipulators (`uses_plan`), the estimator's predictions
+(`uses_prediction`). A law returns a `HeldCommand`: l(t) and the period's measurement
+error held over the step, which the plant evaluates at every integrator stage.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from typing import TYPE_CHECKING, ClassVar, Protocol
+
+import numpy as np
+
+from .._checks import check_array, check_number
+from ..exceptions import SettingError
+from ..manipulability import damped_pinv
+
+if TYPE_CHECKING:
+    from ..robot import Robot
+    from ..scene import Scene
+
+
+class LawSettings(Protocol):
+    """What a law reads of the run's settings (`ap.SimSettings` has it all)."""
+
+    @property
+    def controller(self) -> str: ...
+    @property
+    def order(self) -> int: ...
+    @property
+    def prediction_form(self) -> str: ...
+    @property
+    def preview_s(self) -> float: ...
+    @property
+    def n_preview(self) -> int: ...
+    @property
+    def h_s(self) -> float: ...
+    @property
+    def K_v(self) -> float | None: ...
+    @property
+    def K_p(self) -> float: ...
+    @property
+    def gradient_gain(self) -> float: ...
+    @property
+    def allow_unstable(self) -> bool: ...
+
+
+def joint_velocity(J_hand, r_hand, r_d, rdot_d, l, K_p: float, mask) -> np.ndarray:
+    """q'_d = J^+ (r'_d + K_p (r_d - r)) + (I - J^+ J) S l   (eq 1 with hand feedback)."""
+    J_pinv = damped_pinv(J_hand)
+    task = J_pinv @ (rdot_d + K_p * (r_d - r_hand))
+    Sl = np.asarray(mask) * l
+    return task + Sl - J_pinv @ (J_hand @ Sl)
+
+
+class HeldCommand:
+    """q'_d(t, q) over one control period, with l(t) and the measurement error held.
+
+    Args:
+        l: The redundant term (n,) of the period.
+        K_p: Hand feedback gain [1/s].
+        mask: Diagonal of S (n,).
+        hand: q -> (J_hand (m, n), r_hand (m,)) of a configuration.
+        path: t -> (r_d, r'_d) [m, m/s].
+        measure: q -> the configuration as the controller measures it (q + the period's
+            measurement error).
+    """
+
+    __slots__ = ("l", "K_p", "mask", "hand", "path", "measure")
+
+    def __init__(
+        self,
+        l: np.ndarray,
+        K_p: float,
+        mask: np.ndarray,
+        hand: Callable,
+        path: Callable,
+        measure: Callable[[np.ndarray], np.ndarray],
+    ):
+        self.l, self.K_p, self.mask = l, K_p, mask
+        self.hand, self.path, self.measure = hand, path, measure
+
+    def __call__(self, t: float, q: np.ndarray) -> np.ndarray:
+        J, r = self.hand(self.measure(q))
+        rd, rdot = self.path(t)
+        return joint_velocity(J, r, rd, rdot, self.l, self.K_p, self.mask)
+
+
+class ControlLaw(ABC):
+    """Base of the redundancy control laws (module docstring).
+
+    Args:
+        K_p: Hand-position feedback gain [1/s] (>= 0).
+        mask: Diagonal of S (n,), 0 or 1 per joint.
+        weights: Preview weights k_i (p,), each >= 0, not all 0; normalised to sum 1.
+    """
+
+    #: Name in the registry (the `controller` setting).
+    name: ClassVar[str] = ""
+    #: Needs the planner's imaginary manipulators q~_d(t + i t~).
+    uses_plan: ClassVar[bool] = False
+    #: Needs the estimator's predictions q^(t + i t~).
+    uses_prediction: ClassVar[bool] = False
+    #: The null-space gain K_v [1/s] of the laws that have one (None otherwise).
+    K_v: float | None = None
+
+    def __init__(self, K_p: float = 10.0, mask=None, weights=(1.0,)):
+        self.K_p = check_number("K_p", K_p, lo=0.0)
+        w = check_array(
+            "weights", weights, (-1,), "(p,): one weight >= 0 per preview point", setting=True
+        )
+        if w.size == 0 or np.any(w < 0) or w.sum() <= 0:
+            raise SettingError(
+                "weights",
+                weights,
+                "one weight >= 0 per preview point, not all 0 (they are normalised to sum 1)",
+            )
+        self.weights = tuple(w / w.sum())
+        self.mask: tuple | None = None
+        if mask is not None:
+            s = check_array("mask", mask, (-1,), "(n,): 0 or 1 per joint", setting=True)
+            if not np.all((s == 0) | (s == 1)):
+                raise SettingError("mask", mask, "one 0 or 1 per joint")
+            self.mask = tuple(s)
+
+    @abstractmethod
+    def redundant_term(self, q_meas: np.ndarray, q_tilde=None, q_pred=None) -> np.ndarray:
+        """l(t) of the law, shape (n,), before the mask S."""
+
+    def command(
+        self,
+        q_meas: np.ndarray,
+        q_tilde,
+        q_pred,
+        hand: Callable,
+        path: Callable,
+        measure: Callable[[np.ndarray], np.ndarray],
+    ) -> HeldCommand:
+        """The joint-velocity law of this period (l(t) held over the step)."""
+        mask = np.ones(q_meas.shape[-1]) if self.mask is None else np.asarray(self.mask)
+        return HeldCommand(
+            self.redundant_term(q_meas, q_tilde, q_pred), self.K_p, mask, hand, path, measure
+        )
+
+    # ----- construction from a run's settings ---------------------------------------------
+    @classmethod
+    def check_settings(cls, s: LawSettings, weights: np.ndarray) -> None:
+        """Reject settings this law cannot run with (called when the settings are made).
+
+        The base accepts every setting; laws with constraints override it.
+        """
+        return None
+
+    @classmethod
+    @abstractmethod
+    def from_settings(
+        cls,
+        s: LawSettings,
+        weights: np.ndarray,
+        mask: np.ndarray,
+        robot: Robot,
+        scene: Scene | None,
+    ) -> ControlLaw:
+        """The law of a run: `weights` (p,) as given (not yet normalised), `mask` (n,)."""
+
+
+_LAWS: dict[str, type[ControlLaw]] = {}
+
+
+def register_law(name: str) -> Callable[[type[ControlLaw]], type[ControlLaw]]:
+    """Class decorator: make a `ControlLaw` available as controller `name`."""
+
+    def add(cls: type[ControlLaw]) -> type[ControlLaw]:
+        cls.name = name
+        _LAWS[name] = cls
+        return cls
+
+    return add
+
+
+def law_names() -> tuple[str, ...]:
+    """Every registered controller name, in registration order."""
+    return tuple(_LAWS)
+
+
+def law_class(name: str) -> type[ControlLaw]:
+    """The control law registered as `name` (SettingError listing the names)."""
+    try:
+        return _LAWS[name]
+    except (KeyError, TypeError):
+        raise SettingError("controller", name, " | ".join(_LAWS)) from None
+
+
+def default_mask(robot: Robot, samples: int = 50, seed: int = 7) -> np.ndarray:
+    """Mask S of eq (8): every joint that moves the hand or a link point.
+
+    A joint whose Jacobian columns vanish for the hand and every link point at all sampled
+    configurations (the PA10's last roll W2, on whose axis the hand lies) changes nothing
+    the task or AMSIP sees; the GA leaves it random, so it is excluded from l(t).
+    """
+    kin = robot.kinematics(robot.random_q(np.random.default_rng(seed), samples))
+    cols = np.concatenate(
+        [np.abs(kin.J_hand), np.abs(kin.J_links).reshape(samples, -1, robot.nq)], axis=1
+    ).max(axis=(0, 1))
+    return (cols > 1e-9).astype(float)

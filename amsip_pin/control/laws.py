@@ -1,0 +1,149 @@
+"""The control laws, one class each (registered by their `controller` names):
+
+none           l = 0
+multi-preview  l = K_v (sum_i k_i q~_d(t_i*) - q(t))          eq (7), (8); sum k_i = 1
+predictive     l = K_v sum_i k_i (q~_d(t_i*) - q^(t_i*))       eq (9)
+gradient       l = k_g grad_q AMSIP(q)                         (local baseline, no GA)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .._checks import check_number
+from ..exceptions import SettingError
+from .base import ControlLaw, LawSettings, register_law
+from .stability import predictive_loop_radius, stable_gain, stable_gain_limit
+
+if TYPE_CHECKING:
+    from ..robot import Robot
+    from ..scene import Scene
+
+#: K_v [1/s] of multi-preview when none is given.
+DEFAULT_K_V = 2.0
+
+
+@register_law("none")
+class NoRedundancy(ControlLaw):
+    """The plain pseudo-inverse: l = 0 (the baseline without configuration control)."""
+
+    def redundant_term(self, q_meas, q_tilde=None, q_pred=None) -> np.ndarray:
+        return np.zeros_like(q_meas)
+
+    @classmethod
+    def from_settings(cls, s, weights, mask, robot, scene) -> NoRedundancy:
+        return cls(K_p=s.K_p, mask=mask, weights=weights)
+
+
+@register_law("multi-preview")
+class MultiPreview(ControlLaw):
+    """Multi-Preview control, eqs (7)-(8): l = K_v (sum_i k_i q~_d(t_i*) - q(t)).
+
+    Args:
+        K_v: Null-space gain [1/s] (>= 0).
+        K_p, mask, weights: as `ControlLaw`.
+    """
+
+    uses_plan = True
+
+    def __init__(self, K_p: float = 10.0, K_v: float = DEFAULT_K_V, mask=None, weights=(1.0,)):
+        super().__init__(K_p, mask, weights)
+        self.K_v = check_number("K_v", K_v, lo=0.0)
+
+    def redundant_term(self, q_meas, q_tilde=None, q_pred=None) -> np.ndarray:
+        return self.K_v * (np.asarray(self.weights) @ q_tilde - q_meas)  # eq (7)
+
+    @classmethod
+    def from_settings(cls, s, weights, mask, robot, scene) -> MultiPreview:
+        K_v = DEFAULT_K_V if s.K_v is None else s.K_v
+        return cls(K_p=s.K_p, K_v=K_v, mask=mask, weights=weights)
+
+
+@register_law("predictive")
+class Predictive(MultiPreview):
+    """Predictive control, eq (9): l = K_v sum_i k_i (q~_d(t_i*) - q^(t_i*)).
+
+    Without a K_v, the run uses the largest gain whose linearised discrete loop is stable
+    without ringing (`stable_gain`); a K_v that makes the loop unstable is rejected
+    (`allow_unstable=True` runs it anyway).
+    """
+
+    uses_prediction = True
+
+    def redundant_term(self, q_meas, q_tilde=None, q_pred=None) -> np.ndarray:
+        return self.K_v * (np.asarray(self.weights) @ (q_tilde - q_pred))  # eq (9)
+
+    @classmethod
+    def default_gain(cls, s: LawSettings, weights: np.ndarray) -> float:
+        return stable_gain(s.order, s.h_s, s.preview_s, weights, s.prediction_form)
+
+    @classmethod
+    def check_settings(cls, s: LawSettings, weights: np.ndarray) -> None:
+        if s.K_v is None or s.allow_unstable:
+            return
+        k = tuple(np.asarray(weights) / np.sum(weights))  # the law's normalised weights
+        radius = predictive_loop_radius(s.order, s.h_s, s.preview_s, k, s.K_v, s.prediction_form)
+        if radius >= 1.0:
+            limit = stable_gain_limit(s.order, s.h_s, s.preview_s, k, s.prediction_form)
+            raise SettingError(
+                "K_v",
+                s.K_v,
+                f"0 <= K_v < {limit:.4g} /s: with order {s.order}, h_s = {s.h_s}, "
+                f"preview_s = {s.preview_s} the predictive loop's spectral radius is "
+                f"{radius:.3g} >= 1 (unstable; allow_unstable=True to run it anyway)",
+            )
+
+    @classmethod
+    def from_settings(cls, s, weights, mask, robot, scene) -> Predictive:
+        K_v = cls.default_gain(s, weights) if s.K_v is None else s.K_v
+        return cls(K_p=s.K_p, K_v=K_v, mask=mask, weights=weights)
+
+
+@register_law("gradient")
+class AmsipGradient(ControlLaw):
+    """The local baseline: l = k_g grad_q AMSIP(q) of the measured configuration (no GA).
+
+    Args:
+        gradient: q (n,) -> grad_q AMSIP (n,) (`amsip_gradient`).
+        gradient_gain: k_g (>= 0).
+        K_p, mask, weights: as `ControlLaw`.
+    """
+
+    def __init__(
+        self,
+        gradient: Callable[[np.ndarray], np.ndarray],
+        gradient_gain: float = 50.0,
+        K_p: float = 10.0,
+        mask=None,
+        weights=(1.0,),
+    ):
+        super().__init__(K_p, mask, weights)
+        self.gradient = gradient
+        self.gradient_gain = check_number("gradient_gain", gradient_gain, lo=0.0)
+
+    def redundant_term(self, q_meas, q_tilde=None, q_pred=None) -> np.ndarray:
+        return self.gradient_gain * self.gradient(q_meas)
+
+    @classmethod
+    def from_settings(cls, s, weights, mask, robot, scene) -> AmsipGradient:
+        return cls(amsip_gradient(robot, scene), s.gradient_gain, s.K_p, mask, weights)
+
+
+def amsip_gradient(
+    robot: Robot, scene: Scene | None, step: float = 1e-6
+) -> Callable[[np.ndarray], np.ndarray]:
+    """grad_q AMSIP by central differences, all 2n configurations in one evaluator batch."""
+    from ..evaluator import PopulationEvaluator
+
+    evaluator = PopulationEvaluator(robot, scene)
+    n = robot.nq
+    E = np.vstack([np.eye(n), -np.eye(n)]) * step
+
+    def grad(q: np.ndarray) -> np.ndarray:
+        vals = evaluator.evaluate(q[None, :] + E).amsip
+        return (vals[:n] - vals[n:]) / (2 * step)
+
+    return grad

@@ -1,0 +1,162 @@
+"""Configuration prediction from past measurements (paper eqs 10-15).
+
+With a = i t~ / h (preview i·t~ in units of the sampling step h), the Taylor series
+q(t + i t~) ~ q(t) + i t~ q'(t) + (i t~)^2 q''(t) / 2 (eq 11) with backward differences
+q' ~ (q(t) - q(t-h)) / h (eq 12) and q'' ~ (q'(t) - q'(t-h)) / h (eq 13) gives
+
+    order 1 (eq 14): q^ = (1 + a) q(t) - a q(t-h)
+    order 2 (eq 15): q^ = (1 + a + a^2/2) q(t) - (a + a^2) q(t-h) + (a^2/2) q(t-2h)
+
+Order 1 is exact for motion linear in time. The paper's order 2 (eq 15, ``form="paper"``,
+the default, used to reproduce the paper) is exact for linear motion but NOT for quadratic
+motion: its velocity estimate (eq 12) is a backward difference, which lags by h q''/2, so
+for q'' = const the prediction is off by -(a h^2 / 2) q'' = -(i t~ h / 2) q''. The
+``form="exact"`` variant is the quadratic (Lagrange) extrapolation through the three samples,
+
+    order 2, exact: q^ = (1 + 3a/2 + a^2/2) q(t) - (2a + a^2) q(t-h) + (a/2 + a^2/2) q(t-2h),
+
+exact for quadratic motion. (For order 1 both forms coincide.) White measurement noise of
+standard deviation sigma on each sample gives a prediction spread of
+sigma * sqrt(sum of squared coefficients) (`noise_gain`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+
+from ..exceptions import SettingError
+from .base import Estimator, register_predictor
+
+ORDERS = (1, 2)
+FORMS = ("paper", "exact")
+
+
+def prediction_coefficients(order: int, a, form: str = "paper") -> np.ndarray:
+    """Weights (c0, c1, c2) of q(t), q(t-h), q(t-2h): shape (..., 3), for a = i t~ / h."""
+    if order not in ORDERS:
+        raise SettingError("order", order, "1 or 2")
+    if form not in FORMS:
+        raise SettingError("prediction form", form, " | ".join(FORMS))
+    a = np.asarray(a, dtype=float)
+    if order == 1:
+        return np.stack([1.0 + a, -a, np.zeros_like(a)], axis=-1)  # eq (14)
+    if form == "exact":
+        return np.stack([1.0 + 1.5 * a + 0.5 * a**2, -(2.0 * a + a**2), 0.5 * (a + a**2)], axis=-1)
+    return np.stack([1.0 + a + 0.5 * a**2, -(a + a**2), 0.5 * a**2], axis=-1)  # eq (15)
+
+
+def noise_gain(order: int, a, form: str = "paper") -> np.ndarray:
+    """Analytic ratio std(q^) / sigma for white noise on every sample (SPEC section 7)."""
+    return np.sqrt(np.sum(prediction_coefficients(order, a, form) ** 2, axis=-1))
+
+
+@dataclass(frozen=True)
+class Predictor:
+    """Predicts q(t + i t~), i = 1..p, from q(t), q(t-h), q(t-2h).
+
+    Args:
+        order: 1 (eq 14) or 2 (eq 15).
+        h_s: Sampling step h [s] (> 0).
+        preview_s: Preview time t~ [s] (> 0).
+        n_preview: Number p of preview points (>= 1).
+        form: "paper" (eqs 14, 15 as printed) or "exact" (Lagrange extrapolation, exact for
+            polynomials of the order; differs from "paper" for order 2 only).
+    """
+
+    order: int
+    h_s: float
+    preview_s: float
+    n_preview: int = 1
+    form: str = "paper"
+    coefficients: np.ndarray = field(init=False, repr=False)  # (p, 3)
+
+    def __post_init__(self):
+        if self.order not in ORDERS:
+            raise SettingError("order", self.order, "1 or 2")
+        if not (np.isfinite(self.h_s) and self.h_s > 0):
+            raise SettingError("h_s", self.h_s, "> 0 [s]")
+        if not (np.isfinite(self.preview_s) and self.preview_s > 0):
+            raise SettingError("preview_s", self.preview_s, "> 0 [s]")
+        if int(self.n_preview) != self.n_preview or self.n_preview < 1:
+            raise SettingError("n_preview", self.n_preview, "an integer >= 1")
+        a = np.arange(1, self.n_preview + 1) * self.preview_s / self.h_s
+        object.__setattr__(self, "coefficients", prediction_coefficients(self.order, a, self.form))
+
+    @property
+    def a(self) -> np.ndarray:
+        """i t~ / h for i = 1..p."""
+        return np.arange(1, self.n_preview + 1) * self.preview_s / self.h_s
+
+    def predict(self, q_now, q_prev, q_prev2) -> np.ndarray:
+        """q^(t + i t~) for i = 1..p: shape (p, n). Arguments are q(t), q(t-h), q(t-2h)."""
+        history = np.stack([q_now, q_prev, q_prev2])  # (3, n)
+        return self.coefficients @ history
+
+    def noise_gain(self) -> np.ndarray:
+        """Analytic std(q^) / sigma for each preview point, shape (p,)."""
+        return np.sqrt(np.sum(self.coefficients**2, axis=-1))
+
+
+class FiniteDifferencePredictor(Estimator):
+    """The estimator block of eqs (14)/(15): keeps the last three measurements.
+
+    Before three measurements have arrived, the missing past samples repeat the oldest one
+    (no motion assumed before t = 0). The command is not used: these predictors see only the
+    measured angles.
+
+    Args:
+        order: 1 (eq 14) or 2 (eq 15).
+        h_s: Sampling step h [s] (> 0).
+    """
+
+    form: ClassVar[str] = "paper"
+
+    def __init__(self, order: int, h_s: float):
+        if order not in ORDERS:
+            raise SettingError("order", order, "1 or 2")
+        if not (np.isfinite(h_s) and h_s > 0):
+            raise SettingError("h_s", h_s, "> 0 [s]")
+        self.order, self.h_s = order, h_s
+        self._coefficients: dict[tuple[float, ...], np.ndarray] = {}
+        self.reset()
+
+    def reset(self) -> None:
+        self._history: list[np.ndarray] = []  # q(t), q(t - h), q(t - 2h)
+
+    def update(self, q_meas: np.ndarray, command: np.ndarray | None = None) -> None:
+        h = self._history
+        self._history = [q_meas, *(h[:2] if h else [q_meas, q_meas])]
+
+    def coefficients(self, offsets_s: np.ndarray) -> np.ndarray:
+        """Weights (c0, c1, c2) of q(t), q(t-h), q(t-2h) for each offset: (p, 3)."""
+        key = tuple(float(x) for x in offsets_s)
+        if key not in self._coefficients:
+            a = np.asarray(offsets_s, float) / self.h_s
+            self._coefficients[key] = prediction_coefficients(self.order, a, self.form)
+        return self._coefficients[key]
+
+    def predict(self, offsets_s: np.ndarray) -> np.ndarray:
+        if not self._history:
+            raise SettingError("predict", "before update", "update() with a measurement first")
+        return self.coefficients(offsets_s) @ np.stack(self._history)
+
+    def noise_gain(self, offsets_s: np.ndarray) -> np.ndarray:
+        return np.sqrt(np.sum(self.coefficients(offsets_s) ** 2, axis=-1))
+
+
+@register_predictor("paper")
+class PaperPredictor(FiniteDifferencePredictor):
+    """Eqs (14)/(15) as printed (the default; reproduces the paper)."""
+
+    form = "paper"
+
+
+@register_predictor("exact")
+class LagrangePredictor(FiniteDifferencePredictor):
+    """Lagrange extrapolation through the last 2 or 3 samples: exact for polynomial motion
+    of the order (equal to eq 14 for order 1)."""
+
+    form = "exact"

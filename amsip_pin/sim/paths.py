@@ -1,0 +1,61 @@
+"""Desired hand paths: callables t -> (r_d(t), r'_d(t)) in the robot's task axes [m, m/s]."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class LinePath:
+    """Straight segment from `start` to `end` [m] in `duration_s` [s].
+
+    mode "once": constant speed, then held at `end` (so preview targets past the end stay
+    reachable). mode "back-and-forth": s(t) = (1 - cos(pi t / T)) / 2, a smooth ping-pong.
+    """
+
+    start: tuple
+    end: tuple
+    duration_s: float
+    mode: str = "once"
+
+    def __post_init__(self):
+        object.__setattr__(self, "_a", np.asarray(self.start, float))
+        object.__setattr__(self, "_ab", np.asarray(self.end, float) - self._a)
+
+    def __call__(self, t: float):
+        T = self.duration_s
+        if self.mode == "back-and-forth":
+            s = 0.5 * (1.0 - np.cos(np.pi * t / T))
+            ds = 0.5 * np.pi / T * np.sin(np.pi * t / T)
+        elif t < 0:
+            s, ds = 0.0, 0.0
+        elif t < T:
+            s, ds = t / T, 1.0 / T
+        else:
+            s, ds = 1.0, 0.0
+        return self._a + s * self._ab, ds * self._ab
+
+
+@dataclass(frozen=True)
+class ArcPath:
+    """Circular arc [m]: centre, radius, in the plane spanned by unit `u`, `v`; angle from
+    `angle0` to `angle1` [rad] at constant speed in `duration_s`, then held."""
+
+    center: tuple
+    radius: float
+    u: tuple
+    v: tuple
+    angle0: float
+    angle1: float
+    duration_s: float
+
+    def __call__(self, t: float):
+        c, u, v = (np.asarray(x, float) for x in (self.center, self.u, self.v))
+        s = min(max(t / self.duration_s, 0.0), 1.0)
+        w = (self.angle1 - self.angle0) / self.duration_s if 0 <= t < self.duration_s else 0.0
+        th = self.angle0 + s * (self.angle1 - self.angle0)
+        r = c + self.radius * (np.cos(th) * u + np.sin(th) * v)
+        rdot = self.radius * w * (-np.sin(th) * u + np.cos(th) * v)
+        return r, rdot

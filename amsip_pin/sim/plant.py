@@ -1,0 +1,49 @@
+"""The manipulator block. Today's plant is kinematic: the arm follows q' = q'_d exactly."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import NamedTuple
+
+import numpy as np
+
+
+def rk4_step(f: Callable, t: float, y: np.ndarray, h: float) -> np.ndarray:
+    """One classical Runge-Kutta step of y' = f(t, y)."""
+    return _rk4(f, t, y, h)[0]
+
+
+def _rk4(f: Callable, t: float, y: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    k1 = f(t, y)
+    k2 = f(t + 0.5 * h, y + 0.5 * h * k1)
+    k3 = f(t + 0.5 * h, y + 0.5 * h * k2)
+    k4 = f(t + h, y + h * k3)
+    return y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4), k1
+
+
+class PlantState(NamedTuple):
+    """The true state of the arm (a dynamic plant adds joint velocities)."""
+
+    q: np.ndarray  # (n,) joint angles [rad]
+
+
+class KinematicPlant:
+    """q' = q'_d(t, q), integrated by classical RK4 at step h_s.
+
+    The command is evaluated at every RK4 stage (stage time and state), so with exact
+    measurements this is plain RK4 of the closed loop. `last_command` is the commanded
+    joint velocity at the start of the last step [rad/s] (None before the first step).
+    """
+
+    def __init__(self, h_s: float):
+        self.h_s = h_s
+        self.last_command: np.ndarray | None = None
+
+    def initial(self, q0: np.ndarray) -> PlantState:
+        return PlantState(q0.copy())
+
+    def step(
+        self, t: float, state: PlantState, command: Callable[[float, np.ndarray], np.ndarray]
+    ) -> PlantState:
+        q, self.last_command = _rk4(command, t, state.q, self.h_s)
+        return PlantState(q)

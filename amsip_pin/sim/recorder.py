@@ -1,0 +1,85 @@
+"""The recording block: the arrays of a run, and what a live viewer gets each step."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from ..results import Run, versions
+from ..robot import Robot
+from ..scene import Scene, amsip_terms
+
+
+class StepFrame(NamedTuple):
+    """What a live viewer gets each control step."""
+
+    k: int
+    t: float
+    q: np.ndarray  # (n,) true [rad]
+    q_meas: np.ndarray  # (n,) measured [rad]
+    q_pred: np.ndarray  # (p, n) predicted shapes [rad]
+    q_tilde: np.ndarray  # (p, n) imaginary manipulators [rad] (NaN without GA)
+    r: np.ndarray  # (m,) true hand position [m]
+    r_d: np.ndarray  # (m,) desired hand position [m]
+
+
+class Recorder:
+    """Arrays indexed by control step k = 0..T-1 (SPEC section 6).
+
+    The quantities of the true configuration (hand position, AMSI, AMSIP, clearances) are
+    computed once, batched, by `run`.
+    """
+
+    def __init__(self, T: int, h_s: float, n: int, p: int, m: int):
+        self.t = np.arange(T) * h_s
+        self.q = np.empty((T, n))
+        self.q_meas = np.empty((T, n))
+        self.q_pred = np.empty((T, p, n))
+        self.q_tilde = np.full((T, p, n), np.nan)
+        self.r_d = np.empty((T, m))
+
+    def record(
+        self,
+        k: int,
+        q: np.ndarray,
+        q_meas: np.ndarray,
+        q_pred: np.ndarray,
+        q_tilde: np.ndarray | None,
+        r_d: np.ndarray,
+    ) -> None:
+        self.q[k], self.q_meas[k], self.q_pred[k], self.r_d[k] = q, q_meas, q_pred, r_d
+        if q_tilde is not None:
+            self.q_tilde[k] = q_tilde
+
+    def frame(self, k: int, r_hand: np.ndarray) -> StepFrame:
+        """Step k as a `StepFrame` (copies: the viewer may keep them)."""
+        return StepFrame(
+            k,
+            self.t[k],
+            self.q[k].copy(),
+            self.q_meas[k].copy(),
+            self.q_pred[k].copy(),
+            self.q_tilde[k].copy(),
+            r_hand.copy(),
+            self.r_d[k].copy(),
+        )
+
+    def run(self, robot: Robot, scene: Scene, settings: dict, resolved: dict) -> Run:
+        """The `Run` record, with the true configuration's quantities computed in one batch."""
+        kin = robot.kinematics(self.q)
+        w, dist, amsip_v = amsip_terms(kin, robot, scene)
+        return Run(
+            t=self.t,
+            q=self.q,
+            q_meas=self.q_meas,
+            q_pred=self.q_pred,
+            q_tilde=self.q_tilde,
+            r=kin.r_hand[:, list(robot.task_axes)],
+            r_d=self.r_d,
+            amsi=w.sum(axis=-1),
+            amsip=amsip_v,
+            dist=dist,
+            settings=settings,
+            metadata={"versions": versions(), "resolved": resolved},
+        )

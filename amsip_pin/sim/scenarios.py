@@ -1,0 +1,186 @@
+"""Scenarios: a robot, its scene, a desired hand path and the initial configuration.
+
+The built-in scenarios are registered by name ("straight", "planar", "curve");
+`register_scenario` adds one of your own, so that settings (and sweeps) can name it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+
+from .._checks import check_number
+from ..exceptions import SettingError, UnreachablePathError
+from ..ik import solve_ik
+from ..results import Run
+from ..robot import Robot, load_robot
+from ..scene import Box, Capsule, Scene, Sphere
+from .paths import ArcPath, LinePath
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A robot, its scene, a desired hand path and the initial configuration.
+
+    `path(t)` returns (r_d, r'_d) in the task axes of the robot [m, m/s].
+    """
+
+    name: str
+    robot: Robot
+    scene: Scene
+    path: Callable
+    q0: np.ndarray
+    duration_s: float
+    overrides: dict = field(default_factory=dict)
+
+
+SCENARIOS = ("straight", "planar", "curve")
+
+
+def _straight(speed_m_s=0.05, back_and_forth=False, duration_s=None, **kw):
+    robot = load_robot("pa10")
+    # The workpiece (target object) is a box in front of the robot; the hand (a tool 0.10 m
+    # above the surface) runs along its near top edge. A spherical fixture hangs where the
+    # elbow passes: the plain pseudo-inverse ("none") brings the upper arm 11 mm and the
+    # forearm 19 mm from it, so avoidance matters.
+    workpiece = Box(center=(0.55, 0.0, 0.20), size=(0.30, 0.90, 0.40))
+    scene = Scene([workpiece, Sphere(center=(0.12, 0.10, 0.86), radius=0.06)], rho=0.10)
+    start, end = np.array([0.40, -0.30, 0.50]), np.array([0.40, 0.30, 0.50])
+    T = float(np.linalg.norm(end - start) / speed_m_s)
+    path = LinePath(tuple(start), tuple(end), T, "back-and-forth" if back_and_forth else "once")
+    q_seed = np.array([-0.6, 0.9, 0.0, 1.0, 0.0, 1.4, 0.0])
+    q0, _ = solve_ik(robot, path(0.0)[0], q_seed)
+    return robot, scene, path, q0, duration_s or T
+
+
+def _planar(speed_m_s=0.06, back_and_forth=False, duration_s=None, **kw):
+    robot = load_robot("planar4")
+    scene = Scene(
+        [
+            Box(center=(0.78, 0.0, 0.0), size=(0.16, 0.8, 0.1)),
+            Sphere(center=(0.35, 0.38, 0.0), radius=0.06),
+        ],
+        rho=0.10,
+    )
+    start, end = np.array([0.62, -0.25]), np.array([0.62, 0.25])
+    T = float(np.linalg.norm(end - start) / speed_m_s)
+    path = LinePath(tuple(start), tuple(end), T, "back-and-forth" if back_and_forth else "once")
+    q0, _ = solve_ik(robot, path(0.0)[0], np.array([0.9, -0.9, -0.6, 0.4]))
+    return robot, scene, path, q0, duration_s or T
+
+
+def _curve(speed_m_s=0.05, duration_s=None, **kw):
+    robot = load_robot("pa10")
+    workpiece = Capsule(a=(0.55, 0.0, 0.0), b=(0.55, 0.0, 0.40), radius=0.12)
+    scene = Scene([workpiece], rho=0.10)
+    radius = 0.25
+    angle0, angle1 = np.pi - 1.2, np.pi + 1.2
+    T = float(radius * (angle1 - angle0) / speed_m_s)
+    path = ArcPath((0.55, 0.0, 0.48), radius, (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), angle0, angle1, T)
+    q0, _ = solve_ik(robot, path(0.0)[0], np.array([-0.6, 0.5, 0.0, 1.6, 0.0, 1.0, 0.0]))
+    return robot, scene, path, q0, duration_s or T
+
+
+#: Keyword overrides of the built-in scenarios.
+BUILTIN_OVERRIDES = ("speed_m_s", "back_and_forth", "duration_s")
+
+
+class _Entry(NamedTuple):
+    builder: Callable[..., Scenario]
+    overrides: tuple[str, ...]
+
+
+_SCENARIOS: dict[str, _Entry] = {}
+
+
+def register_scenario(
+    name: str, builder: Callable[..., Scenario], overrides: tuple[str, ...] = ()
+) -> None:
+    """Make `scenario(name, **kw)` (and settings naming `name`) build `builder(**kw)`.
+
+    Args:
+        name: The scenario's name (not one of the built-ins).
+        builder: Called with the keyword overrides; returns a `Scenario`.
+        overrides: The keyword overrides the builder accepts.
+    """
+    if not isinstance(name, str) or not name or name in SCENARIOS:
+        raise SettingError("scenario name", name, "a new name (not " + " | ".join(SCENARIOS) + ")")
+    if not callable(builder):
+        raise SettingError("builder", builder, "a callable returning an ap.Scenario")
+    _SCENARIOS[name] = _Entry(builder, tuple(overrides))
+
+
+def scenario_names() -> tuple[str, ...]:
+    """Every scenario name: the built-ins, then those registered."""
+    return tuple(_SCENARIOS)
+
+
+def check_scenario_name(name: object) -> str:
+    """A registered scenario name (SettingError listing them)."""
+    if not isinstance(name, str) or name not in _SCENARIOS:
+        raise SettingError("scenario", name, " | ".join(_SCENARIOS))
+    return name
+
+
+def _builtin(build: Callable) -> Callable[..., Scenario]:
+    def builder(name: str, **overrides) -> Scenario:
+        for key in ("speed_m_s", "duration_s"):
+            if overrides.get(key) is not None:
+                overrides[key] = check_number(key, overrides[key], lo=0.0, lo_open=True)
+        if "back_and_forth" in overrides and not isinstance(overrides["back_and_forth"], bool):
+            raise SettingError("back_and_forth", overrides["back_and_forth"], "True or False")
+        robot, scene, path, q0, duration = build(**overrides)
+        return Scenario(name, robot, scene, path, q0, float(duration), dict(overrides))
+
+    return builder
+
+
+for _name, _build in (("straight", _straight), ("planar", _planar), ("curve", _curve)):
+    _SCENARIOS[_name] = _Entry(_builtin(_build), BUILTIN_OVERRIDES)
+
+
+def scenario(name: str = "straight", **overrides) -> Scenario:
+    """A named scenario: "straight" (PA10 along a workpiece), "planar" (planar4, Fig. 4),
+    "curve" (PA10 along an arc, the paper's future work), or one `register_scenario` added.
+
+    Keyword overrides of the built-ins: speed_m_s [m/s], back_and_forth (bool),
+    duration_s [s].
+    """
+    entry = _SCENARIOS[check_scenario_name(name)]
+    unknown = set(overrides) - set(entry.overrides)
+    if unknown:
+        raise SettingError(
+            "scenario override", sorted(unknown)[0], ", ".join(sorted(entry.overrides)) or "none"
+        )
+    if name in SCENARIOS:
+        return entry.builder(name, **overrides)
+    sc = entry.builder(**overrides)
+    if not isinstance(sc, Scenario):
+        raise SettingError("builder of scenario " + name, type(sc).__name__, "an ap.Scenario")
+    return sc
+
+
+def scenario_of(run: Run) -> Scenario:
+    """Rebuild the scenario (robot, scene, path) a run was made with (by its name)."""
+    s = run.settings
+    return scenario(s["scenario"], **s.get("scenario_overrides", {}))
+
+
+def check_reachable(sc: Scenario, t_end: float, samples: int = 60, tol_m: float = 1e-4) -> None:
+    """Raise `UnreachablePathError` if the path leaves the workspace on [0, t_end].
+
+    Follows the path with warm-started IK at `samples` times; reports the first failure.
+    """
+    q = sc.q0
+    for t in np.linspace(0.0, t_end, samples):
+        r = sc.path(float(t))[0]
+        q, err = solve_ik(sc.robot, r, q, iters=100, tol_m=tol_m * 1e-3)
+        if err > tol_m:
+            raise UnreachablePathError(
+                f"the desired hand path of scenario {sc.name!r} is not reachable by "
+                f"{sc.robot.name} at t = {t:.2f} s (r_d = {np.round(r, 3).tolist()} m; closest "
+                f"hand error {err * 1000:.1f} mm)"
+            )

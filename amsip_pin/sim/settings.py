@@ -1,0 +1,223 @@
+"""`SimSettings`: every setting of a run, in one frozen, validated, JSON-safe object.
+
+The signature of `ap.simulate`, the CLI's flags, the run file's `settings` and the sweep and
+cache keys all come from its fields. Defaults that depend on other settings stay `None`
+here and are resolved by the simulation (the run records them under `Run.resolved`):
+`duration_s` (the scenario's), `K_v` (the law's default), `weights` (uniform), `mask` (all
+joints).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import InitVar, dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from .._checks import check_array, check_number
+from ..control import law_class
+from ..estimation import ORDERS, predictor_class
+from ..exceptions import SettingError
+from ..ga import GAOptions
+from .scenarios import check_scenario_name
+
+#: GA options of the on-line (1-step) use, over `GAOptions`' defaults. Random immigrants
+#: help the offline `solve` escape local peaks, but on-line they make the best individual jump
+#: to distant self-motion branches that the null-space law cannot reach (measured on
+#: `straight`: multi-preview mean AMSIP 0.0027 with 2 immigrants, 0.033 without).
+ONLINE_GA_OPTIONS = {"immigrants": 0}
+
+
+def _online_ga() -> GAOptions:
+    return GAOptions(**ONLINE_GA_OPTIONS)
+
+
+def _f(default: Any = None, help: str = "", **kw: Any) -> Any:
+    if "default_factory" in kw:
+        return field(default_factory=kw.pop("default_factory"), metadata={"help": help, **kw})
+    return field(default=default, metadata={"help": help, **kw})
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    """Every setting of one simulation run (SPEC sections 5-6), validated at construction.
+
+    Fields carry their units; `help` of each field's metadata is the CLI's help text.
+    Construct with keywords; `to_dict` / `from_dict` round-trip exactly through JSON;
+    `key()` is a stable hash of the canonical JSON.
+    """
+
+    scenario: str = _f("straight", "scenario name (straight | planar | curve, or registered)")
+    scenario_overrides: dict = _f(
+        help="keyword overrides of the scenario, e.g. speed_m_s, back_and_forth, duration_s",
+        default_factory=dict,
+    )
+    controller: str = _f("predictive", "control law")
+    order: int = _f(2, "prediction order, 1 (eq 14) or 2 (eq 15)")
+    prediction_form: str = _f("paper", "predictor: paper (eqs 14-15 as printed) | exact")
+    preview_s: float = _f(0.3, "preview time t~ [s] (> 0, a multiple of h_s)")
+    n_preview: int = _f(3, "number p of preview points t + i t~")
+    h_s: float = _f(0.03, "RK4 step and sampling period h [s]")
+    noise_std: float = _f(0.0, "joint-angle noise sigma [rad]")
+    seed: int = _f(0, "seed of the noise and of the GA (two independent streams)")
+    duration_s: float | None = _f(None, "simulated time [s] (default: the scenario's)")
+    K_v: float | None = _f(
+        None,
+        "null-space gain [1/s] (default: 2 for multi-preview; for predictive the largest "
+        "stable gain without ringing)",
+    )
+    K_p: float = _f(10.0, "hand feedback gain [1/s] (0: the paper's literal eq 7)")
+    weights: tuple[float, ...] | None = _f(None, "preview weights k_i (default uniform)")
+    mask: tuple[float, ...] | str | None = _f(
+        None, "redundant-joint mask S, one 0/1 per joint, or 'auto' (default: all joints)"
+    )
+    allow_unstable: bool = _f(False, "accept an unstable predictive K_v")
+    population: int = _f(64, "GA population per preview point")
+    gradient_gain: float = _f(50.0, "k_g of the gradient baseline")
+    ga_options: GAOptions = _f(
+        help="options of the 1-step GA (over the on-line defaults: no immigrants)",
+        default_factory=_online_ga,
+    )
+    #: True for the settings of a `Scenario` object given to `simulate` (its name need not
+    #: be registered).
+    given_scenario: InitVar[bool] = False
+
+    def __post_init__(self, given_scenario: bool) -> None:
+        set_ = object.__setattr__
+        set_(self, "_given_scenario", bool(given_scenario))
+        if not given_scenario:
+            check_scenario_name(self.scenario)
+        elif not isinstance(self.scenario, str):
+            raise SettingError("scenario", self.scenario, "a scenario name")
+        if not isinstance(self.scenario_overrides, dict):
+            raise SettingError(
+                "scenario_overrides", self.scenario_overrides, "a dict of scenario keywords"
+            )
+        set_(self, "scenario_overrides", dict(self.scenario_overrides))
+        law = law_class(self.controller)
+        if self.order not in ORDERS or isinstance(self.order, bool):
+            raise SettingError("order", self.order, "1 or 2")
+        set_(self, "order", int(self.order))
+        predictor_class(self.prediction_form)
+        h_s = check_number("h_s", self.h_s, lo=0.0, lo_open=True)
+        preview_s = check_number("preview_s", self.preview_s, lo=0.0, lo_open=True)
+        ratio = preview_s / h_s
+        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+            raise SettingError("preview_s", preview_s, f"a multiple of h_s = {h_s} s")
+        set_(self, "h_s", h_s)
+        set_(self, "preview_s", preview_s)
+        n_preview = check_number("n_preview", self.n_preview, lo=1, integer=True)
+        set_(self, "n_preview", n_preview)
+        set_(self, "noise_std", check_number("noise_std", self.noise_std, lo=0.0))
+        set_(self, "seed", check_number("seed", self.seed, lo=0, integer=True))
+        if self.duration_s is not None:
+            duration = check_number("duration_s", self.duration_s, lo=0.0, lo_open=True)
+            check_steps(duration, h_s)
+            set_(self, "duration_s", duration)
+        set_(self, "population", check_number("population", self.population, lo=4, integer=True))
+        if self.weights is not None:
+            w = check_array(
+                "weights",
+                self.weights,
+                (n_preview,),
+                f"({n_preview},): one weight per preview point",
+                setting=True,
+            )
+            if np.any(w < 0) or w.sum() <= 0:
+                raise SettingError(
+                    "weights",
+                    self.weights,
+                    "one weight >= 0 per preview point, not all 0 (they are normalised to sum 1)",
+                )
+            set_(self, "weights", tuple(float(x) for x in w))
+        set_(self, "mask", _check_mask(self.mask))
+        if not isinstance(self.allow_unstable, bool):
+            raise SettingError("allow_unstable", self.allow_unstable, "True or False")
+        if isinstance(self.ga_options, dict):
+            set_(self, "ga_options", GAOptions.merged(_online_ga(), self.ga_options))
+        elif not isinstance(self.ga_options, GAOptions):
+            raise SettingError(
+                "ga_options", self.ga_options, "a dict of OneStepGA keyword arguments"
+            )
+        set_(self, "K_p", check_number("K_p", self.K_p, lo=0.0))
+        if self.K_v is not None:
+            set_(self, "K_v", check_number("K_v", self.K_v, lo=0.0))
+        set_(self, "gradient_gain", check_number("gradient_gain", self.gradient_gain, lo=0.0))
+        law.check_settings(self, self.raw_weights())
+
+    # ----- derived --------------------------------------------------------------------------
+    def raw_weights(self) -> np.ndarray:
+        """The preview weights as given (uniform 1/p by default), before normalisation."""
+        if self.weights is None:
+            return np.full(self.n_preview, 1.0 / self.n_preview)
+        return np.asarray(self.weights, float)
+
+    def preview_offsets(self) -> np.ndarray:
+        """i t~ for i = 1..p [s]."""
+        return np.arange(1, self.n_preview + 1) * self.preview_s
+
+    # ----- serialisation --------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """Every field, JSON-safe (lists for tuples, a dict for the GA options)."""
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, GAOptions):
+                v = v.to_dict()
+            elif isinstance(v, tuple):
+                v = list(v)
+            elif isinstance(v, dict):
+                v = dict(v)
+            out[f.name] = v
+        return out
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> SimSettings:
+        """The settings of `to_dict` (or of a run file's `settings`); unknown keys rejected."""
+        if not isinstance(d, dict):
+            raise SettingError("settings", type(d).__name__, "a dict of SimSettings fields")
+        unknown = set(d) - set(cls.field_names())
+        if unknown:
+            raise SettingError("setting", sorted(unknown)[0], ", ".join(cls.field_names()))
+        return cls(**d)
+
+    @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        """Every setting's name, in field order."""
+        return tuple(f.name for f in fields(cls))
+
+    def canonical_json(self) -> str:
+        """`to_dict` as JSON with sorted keys and no spaces (the input of `key`)."""
+        return json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+
+    def key(self) -> str:
+        """A stable hash of the settings (16 hex digits of the SHA-256 of `canonical_json`)."""
+        return hashlib.sha256(self.canonical_json().encode()).hexdigest()[:16]
+
+    def replace(self, **changes: Any) -> SimSettings:
+        """A copy with `changes` (validated again)."""
+        given = getattr(self, "_given_scenario", False)
+        return type(self)(**{**self.to_dict(), **changes}, given_scenario=given)
+
+
+def check_steps(duration_s: float, h_s: float) -> int:
+    """The number of RK4 steps of `duration_s`, at least one (else SettingError)."""
+    n_steps = int(round(duration_s / h_s))
+    if n_steps < 1:
+        raise SettingError("duration_s", duration_s, f">= h_s = {h_s} s (at least one step)")
+    return n_steps
+
+
+def _check_mask(mask: object) -> tuple[float, ...] | str | None:
+    if mask is None:
+        return None
+    if isinstance(mask, str):
+        if mask == "auto":
+            return mask
+        raise SettingError("mask", mask, "(n,): 0 or 1 per joint, or 'auto'")
+    s = check_array("mask", mask, (-1,), "(n,): 0 or 1 per joint, or 'auto'", setting=True)
+    if s.size == 0 or not np.all((s == 0) | (s == 1)):
+        raise SettingError("mask", mask, "one 0 or 1 per joint")
+    return tuple(float(x) for x in s)
