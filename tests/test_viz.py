@@ -256,6 +256,18 @@ def test_live_view_hides_ghosts_without_ga(server):
         assert not any(g.visible for g in lv.view.ghosts["imaginary"])
 
 
+def test_live_view_ghosts_follow_the_control_law_registry(server):
+    """uses_plan / uses_prediction of the law decide the ghosts; None draws both."""
+    sc, _ = synthetic_run(duration_s=0.2)
+    for controller, expect in ((None, (3, 3)), ("predictive", (3, 3)), ("gradient", (0, 0))):
+        with viz.LiveView(sc, server=server, controller=controller) as lv:
+            got = (len(lv.view.ghosts["imaginary"]), len(lv.view.ghosts["predicted"]))
+        assert got == expect, controller
+    with pytest.raises(ap.SettingError, match="controller"):
+        viz.LiveView(sc, server=server, controller="no-such-law")
+    assert server.alive
+
+
 def test_bad_fps_is_rejected():
     sc, _ = synthetic_run(duration_s=0.1)
     with pytest.raises(ap.SettingError, match="fps"):
@@ -353,6 +365,23 @@ def test_export_html_without_ga_has_no_ghosts(tmp_path):
         for c in cmds
         if c["type"] == "set_object"
     )
+
+
+def test_export_draws_predicted_ghosts_only_for_a_law_that_predicts():
+    def ghost_kinds(run):
+        cmds = _embedded_commands(viz.static_html(run, scenario=sc))
+        return {
+            k
+            for c in cmds
+            if c["type"] == "set_object"
+            for k in ("imaginary", "predicted")
+            if f"/{k}/" in c["path"]
+        }
+
+    sc, run = synthetic_run(duration_s=0.3, controller="multi-preview")
+    assert ghost_kinds(run) == {"imaginary"}
+    del run.settings["controller"]  # a run file without a controller: drawn as for None
+    assert ghost_kinds(run) == {"imaginary", "predicted"}
 
 
 def test_export_to_missing_folder_raises(tmp_path):

@@ -12,8 +12,10 @@ meshcat 0.3.2's own server and launcher have pitfalls this module works around:
   of the ``with`` block, at interpreter exit, on SIGTERM and Ctrl-C, and the server itself
   exits when its parent process disappears.
 
-Run as ``python -m amsip_pin.meshcat_server [--parent-pid PID]``; it prints
-``zmq_url=...`` and ``web_url=...`` on two lines, then serves.
+Run as ``python -m amsip_pin.viz.server [--parent-pid PID]``; it prints
+``zmq_url=...`` and ``web_url=...`` on two lines, then serves. (`MeshcatServer` starts it
+with ``python -c "from amsip_pin.viz.server import main; main()" ...``: the same `main`,
+without runpy's warning that ``amsip_pin.viz`` imported this module before running it.)
 """
 
 from __future__ import annotations
@@ -27,9 +29,10 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
-from .exceptions import ViewerError
+from ..exceptions import ViewerError
 
 #: Time [s] the server answers a ``capture_image`` within, when no browser is connected.
 CAPTURE_TIMEOUT_S = 5.0
@@ -57,9 +60,9 @@ class MeshcatServer:
     def __init__(
         self,
         start_timeout_s: float = START_TIMEOUT_S,
-        log_path=None,
+        log_path: str | os.PathLike[str] | None = None,
         capture_timeout_s: float = CAPTURE_TIMEOUT_S,
-    ):
+    ) -> None:
         self._tmpdir = None
         if log_path is None:
             self._tmpdir = tempfile.mkdtemp(prefix="amsip-meshcat-")
@@ -67,7 +70,7 @@ class MeshcatServer:
         self.log_path = Path(log_path)
         self._log = open(self.log_path, "wb")  # noqa: SIM115 (closed in close())
         env = dict(os.environ)
-        pkg_root = str(Path(__file__).resolve().parent.parent)
+        pkg_root = str(Path(__file__).resolve().parents[2])
         env["PYTHONPATH"] = pkg_root + os.pathsep + env.get("PYTHONPATH", "")
         env["PYTHONUNBUFFERED"] = "1"
         # own session: a Ctrl-C in the terminal reaches us, and we end the server ourselves
@@ -75,8 +78,8 @@ class MeshcatServer:
             [
                 sys.executable,
                 "-u",
-                "-m",
-                "amsip_pin.meshcat_server",
+                "-c",
+                "from amsip_pin.viz.server import main; main()",
                 "--parent-pid",
                 str(os.getpid()),
                 "--capture-timeout",
@@ -121,7 +124,9 @@ class MeshcatServer:
 
     @property
     def web_port(self) -> int:
-        return int(re.search(r":(\d+)/", self.web_url).group(1))
+        port = re.search(r":(\d+)/", self.web_url)
+        assert port is not None, self.web_url  # web_url is always http://127.0.0.1:PORT/static/
+        return int(port.group(1))
 
     @property
     def alive(self) -> bool:
@@ -160,10 +165,10 @@ class MeshcatServer:
     def __enter__(self) -> MeshcatServer:
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def __del__(self):
+    def __del__(self) -> None:
         try:
             self.close()
         except Exception:  # interpreter shutdown: best effort
@@ -346,7 +351,7 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
-def main(argv=None) -> None:
+def main(argv: Sequence[str] | None = None) -> None:
     import argparse
 
     parser = argparse.ArgumentParser(
