@@ -90,11 +90,6 @@ class Run:
             return self.metadata["resolved"]
         return {k: self.settings[k] for k in _V1_RESOLVED if k in self.settings}
 
-    def make_scenario(self):  # TEMPORARY while viz moves to sim.scenario_of (import cycle)
-        from .sim.scenarios import scenario_of
-
-        return scenario_of(self)
-
     def save(self, path: str | os.PathLike) -> Path:
         """Write the run file atomically (temp file in the same folder, then rename)."""
         path = _as_path(path)

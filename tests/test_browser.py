@@ -17,10 +17,13 @@ from test_viz import frames_of, listening_addresses, process_gone, synthetic_run
 from amsip_pin import viz
 
 CHROMIUM = Path("/usr/bin/chromium")
-pytestmark = pytest.mark.skipif(
-    not CHROMIUM.exists(),
-    reason="/usr/bin/chromium is absent (CI installs the Debian package chromium; see .ci/run)",
-)
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(
+        not CHROMIUM.exists(),
+        reason="/usr/bin/chromium is absent (CI installs the Debian package chromium; see .ci/run)",
+    ),
+]
 
 NODES_JS = """(wanted) => {
     if (typeof viewer === 'undefined') return false;

@@ -60,6 +60,7 @@ def test_future_error_and_noise_spread_measure_what_they_say():
     assert gain == pytest.approx(float(ap.noise_gain(1, 10.0)), rel=0.15)  # 2 s run: coarse
 
 
+@pytest.mark.slow
 def test_prefill_in_worker_processes_equals_in_process():
     specs = [
         ("planar", {"controller": "multi-preview", "duration_s": 0.6}),

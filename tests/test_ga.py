@@ -194,6 +194,7 @@ def self_motion_grid(robot, target, n_grid: int = 360):
     return Q, np.linalg.norm(robot.hand_position(Q) - target, axis=1)
 
 
+@pytest.mark.slow
 def test_solve_reaches_the_grid_optimum_of_the_self_motion(planar4):
     target = np.array([0.45, 0.2])
     scene = planar_scene()

@@ -197,6 +197,7 @@ def test_control_law_validates():
     assert sum(law.weights) == pytest.approx(1.0)
 
 
+@pytest.mark.slow
 def test_ten_minute_back_and_forth_run_stays_bounded():
     sc = scenario("straight", back_and_forth=True, duration_s=600.0)
     run = simulate(

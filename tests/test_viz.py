@@ -148,6 +148,7 @@ def test_server_listens_on_localhost_only_and_is_killed_on_close(server):
     server.close()  # idempotent
 
 
+@pytest.mark.slow
 def test_two_servers_get_distinct_free_ports():
     with viz.MeshcatServer() as a, viz.MeshcatServer() as b:
         assert a.web_port != b.web_port and a.zmq_url != b.zmq_url
@@ -166,6 +167,7 @@ _CHILD = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("how", ["SIGTERM", "SIGINT", "SIGKILL", "exit"])
 def test_server_is_gone_when_the_command_ends(how):
     code = _CHILD if how != "exit" else _CHILD.replace("time.sleep(60)", "")
@@ -185,6 +187,7 @@ def test_server_is_gone_when_the_command_ends(how):
             proc.wait()
 
 
+@pytest.mark.slow
 def test_get_image_without_browser_times_out_and_server_recovers():
     sc, _ = synthetic_run(duration_s=0.3)
     with viz.MeshcatServer(capture_timeout_s=1.5) as server, viz.LiveView(sc, server=server) as lv:
@@ -214,6 +217,7 @@ def test_live_view_throttles_and_records_every_step(server):
     assert server.alive  # a server passed in is not ours to close
 
 
+@pytest.mark.slow
 def test_live_view_realtime_pacing(server):
     sc, run = synthetic_run(duration_s=0.5, h_s=0.05)
     with viz.LiveView(sc, realtime=True, server=server) as lv:
@@ -223,6 +227,7 @@ def test_live_view_realtime_pacing(server):
         assert time.monotonic() - t0 >= 0.5 - 0.02
 
 
+@pytest.mark.slow
 def test_live_view_slows_a_simulation_by_less_than_2x(server):
     """A stand-in simulation step of ~3 ms (a GA generation of the real one costs more)."""
     sc, run = synthetic_run(duration_s=3.0, h_s=0.01)

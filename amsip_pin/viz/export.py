@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike
 
 from ..exceptions import ViewerError
 from ..results import atomic_write_bytes, atomic_write_text
+from ..sim.scenarios import scenario_of
 from .drawing import COLORS, _embed, _ghost_flags, _path_points, _SceneView
 from .server import MeshcatServer
 from .transport import _import_meshcat, _Raw, _RecordingWindow, _ZmqWindow
@@ -35,7 +36,7 @@ CHROMIUM = "/usr/bin/chromium"
 
 
 def _run_view(run, vis, scenario=None, ellipsoid_scale=None, camera=None) -> _SceneView:
-    sc = run.make_scenario() if scenario is None else scenario
+    sc = scenario_of(run) if scenario is None else scenario
     controller = run.settings.get("controller")
     q_tilde_any = bool(np.any(np.all(np.isfinite(run.q_tilde), axis=-1)))
     q_pred_ok = _ghost_flags(controller)[1] and bool(np.all(np.isfinite(run.q_pred)))
@@ -100,7 +101,7 @@ class Replay:
 def replay(run: Run, server: MeshcatServer | None = None, **kw: Any) -> Replay:
     """Replay a `Run` as a MeshCat animation; returns a `Replay` (``.url``, ``.close()``).
 
-    Keyword arguments: scenario (default ``run.make_scenario()``), ellipsoid_scale, camera.
+    Keyword arguments: scenario (default ``ap.sim.scenario_of(run)``), ellipsoid_scale, camera.
     """
     return Replay(run, server, **kw)
 
@@ -193,14 +194,14 @@ def static_html(
         source: A `Run` or a `Scenario`.
         animate: For a run: include the animation (else the pose at `t_s` only).
         t_s: For a static run view: the time shown [s] (default the end).
-        scenario: For a run: its scenario (default ``run.make_scenario()``).
+        scenario: For a run: its scenario (default ``ap.sim.scenario_of(run)``).
     """
     meshcat = _import_meshcat()
     window = _RecordingWindow()
     vis = meshcat.Visualizer(window=window)
     if hasattr(source, "q_tilde"):  # a Run
         source = cast("Run", source)
-        sc = source.make_scenario() if scenario is None else scenario
+        sc = scenario_of(source) if scenario is None else scenario
         view = _run_view(source, vis, sc, ellipsoid_scale, camera)
         anim = view.animation(source)
         if animate:

@@ -1,0 +1,95 @@
+"""The package layout: no import cycles (module or function level), every module imports alone,
+and `from amsip_pin import *` gives exactly `__all__`."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parent.parent / "amsip_pin"
+
+
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+MODULES = {_module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
+
+
+def _imports(name: str, path: Path) -> set[str]:
+    """Package modules `name` imports anywhere in its code (functions included)."""
+    is_pkg = path.name == "__init__.py"
+    base = name.split(".") if is_pkg else name.split(".")[:-1]
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            targets = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                root = ".".join(base[: len(base) - node.level + 1])
+                mod = f"{root}.{node.module}" if node.module else root
+            else:
+                mod = node.module or ""
+            targets = [
+                f"{mod}.{a.name}" if f"{mod}.{a.name}" in MODULES else mod for a in node.names
+            ]
+        else:
+            continue
+        out |= {t for t in targets if t in MODULES and t != name}
+    return out
+
+
+def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(u: str) -> list[str] | None:
+        state[u] = 1
+        stack.append(u)
+        for v in sorted(graph[u]):
+            if state.get(v) == 1:
+                return stack[stack.index(v) :] + [v]
+            if v not in state and (found := visit(v)):
+                return found
+        state[u] = 2
+        stack.pop()
+        return None
+
+    for u in sorted(graph):
+        if u not in state and (found := visit(u)):
+            return found
+    return None
+
+
+def test_no_import_cycles_at_module_or_function_level():
+    graph = {name: _imports(name, path) for name, path in MODULES.items()}
+    # a package's __init__ re-exporting its modules is not a cycle with them
+    for name, deps in graph.items():
+        deps -= {d for d in deps if name.startswith(d + ".") and MODULES[d].name == "__init__.py"}
+    assert _cycle(graph) is None, " -> ".join(_cycle(graph) or [])
+
+
+def test_the_scanner_finds_a_cycle():
+    assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert _cycle({"a": {"b"}, "b": set()}) is None
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(n for n in MODULES if n != "amsip_pin"))
+def test_every_module_imports_alone(name):
+    if name == "amsip_pin.__main__":
+        pytest.skip("runs the CLI")
+    subprocess.run([sys.executable, "-c", f"import {name}"], check=True, timeout=120)
+
+
+def test_star_import_is_all():
+    ns: dict = {}
+    exec("from amsip_pin import *", ns)
+    import amsip_pin
+
+    assert set(ns) - {"__builtins__"} == set(amsip_pin.__all__)
