@@ -10,7 +10,12 @@ from .exceptions import NonFiniteError, SettingError, ShapeError
 
 
 def check_number(
-    name: str, value, lo=None, hi=None, integer: bool = False, lo_open: bool = False
+    name: str,
+    value,
+    lo: float | None = None,
+    hi: float | None = None,
+    integer: bool = False,
+    lo_open: bool = False,
 ) -> float | int:
     """A finite real (or integer) number within [lo, hi] (lo excluded with `lo_open`)."""
     ok = isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
@@ -29,6 +34,11 @@ def check_number(
         hi_s = "" if hi is None else f" <= {hi}"
         raise SettingError(name, value, f"{kind}{lo_s}{hi_s}".strip())
     return int(value) if integer else float(value)
+
+
+def check_int(name: str, value, lo: float | None = None, hi: float | None = None) -> int:
+    """An integer within [lo, hi] (`check_number` with integer=True, typed as `int`)."""
+    return int(check_number(name, value, lo, hi, integer=True))
 
 
 def check_array(

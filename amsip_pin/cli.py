@@ -20,7 +20,12 @@ def _add_simulate_flags(p: argparse.ArgumentParser) -> None:
     choices = {"scenario": scenario_names(), "controller": law_names()}
     for f in fields(SimSettings):
         flag = "--" + f.name.replace("_", "-")
-        default = f.default if f.default is not MISSING else f.default_factory()  # type: ignore[misc]
+        if f.default is not MISSING:
+            default = f.default
+        elif f.default_factory is not MISSING:
+            default = f.default_factory()
+        else:  # unreachable: every SimSettings field has a default
+            raise TypeError(f"SimSettings.{f.name} has no default")
         shown = default.to_dict() if hasattr(default, "to_dict") else default
         help_ = f.metadata.get("help", "")
         if f.name in choices:
@@ -155,10 +160,10 @@ def _check_seconds(seconds) -> None:
 
 
 def _reproduce(args) -> int:
-    from ._checks import check_number
+    from ._checks import check_int
     from .paper.claims import reproduce
 
-    check_number("jobs", args.jobs, lo=1, integer=True)
+    check_int("jobs", args.jobs, lo=1)
 
     summary = reproduce(
         args.out, progress=not args.no_progress, jobs=args.jobs, browser=args.meshcat_png
@@ -249,14 +254,16 @@ def _view(args) -> int:
 def _bench(args) -> int:
     import importlib.util
 
+    from .exceptions import AmsipError
+
     _writable_file(args.json, "benchmark JSON")
     path = REPO / "benchmarks" / "run.py"
     if not path.is_file():
-        from .exceptions import AmsipError
-
         raise AmsipError(f"benchmarks not found at {path} (run from a clone of the repository)")
     sys.path.insert(0, str(path.parent))
     spec = importlib.util.spec_from_file_location("amsip_pin_benchmarks", path)
+    if spec is None or spec.loader is None:
+        raise AmsipError(f"cannot load the benchmarks from {path}")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     argv = (

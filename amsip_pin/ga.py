@@ -28,11 +28,11 @@ sequence of calls give identical results.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields, replace
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from ._checks import check_array, check_number
+from ._checks import check_array, check_int, check_number
 from .evaluator import BACKENDS, SEED_STRIDE, PopulationEvaluator
 from .exceptions import SettingError
 from .robot import Robot, check_robot
@@ -40,13 +40,14 @@ from .scene import Scene
 
 
 class GAResult(NamedTuple):
-    """One generation's outcome (leading axis p = preview point; absent for `solve`)."""
+    """One generation's outcome (leading axis p = preview point; absent for `solve`, whose
+    best_fitness, hand_error and best_amsip are floats)."""
 
     best_q: np.ndarray  # (p, n) [rad] best individual of each population
-    best_fitness: np.ndarray  # (p,) its fitness AMSIP exp(-(|e|/eps)^2)
-    hand_error: np.ndarray  # (p,) [m] its remaining hand error |r_d - r(q)|
+    best_fitness: np.ndarray | float  # (p,) its fitness AMSIP exp(-(|e|/eps)^2)
+    hand_error: np.ndarray | float  # (p,) [m] its remaining hand error |r_d - r(q)|
     population: np.ndarray  # (p, P, n) [rad] the repaired, evaluated populations
-    best_amsip: np.ndarray  # (p,) AMSIP of the best individual
+    best_amsip: np.ndarray | float  # (p,) AMSIP of the best individual
     fitness: np.ndarray  # (p, P) fitness of every individual
 
 
@@ -86,7 +87,7 @@ class GAOptions:
     backend: str = "auto"
 
     def __post_init__(self) -> None:
-        checks = {
+        checks: dict[str, dict[str, Any]] = {
             "crossover_rate": dict(lo=0.0, hi=1.0),
             "blend_alpha": dict(lo=0.0),
             "mutation_rate": dict(lo=0.0, hi=1.0),
@@ -161,26 +162,21 @@ class OneStepGA:
         opts = GAOptions.merged(options, overrides)
         self.options = opts
         self.robot = check_robot(robot)
-        self.n_preview = check_number("n_preview", n_preview, lo=1, integer=True)
-        self.population = check_number("population", population, lo=4, integer=True)
-        for name in (
-            "crossover_rate",
-            "blend_alpha",
-            "mutation_rate",
-            "mutation_std",
-            "repair_steps",
-            "repair_tol",
-            "error_eps",
-            "init_std",
-        ):
-            setattr(self, name, getattr(opts, name))
+        self.n_preview = check_int("n_preview", n_preview, lo=1)
+        self.population = check_int("population", population, lo=4)
+        self.crossover_rate = opts.crossover_rate
+        self.blend_alpha = opts.blend_alpha
+        self.mutation_rate = opts.mutation_rate
+        self.mutation_std = opts.mutation_std
+        self.repair_steps = opts.repair_steps
+        self.repair_tol = opts.repair_tol
+        self.error_eps = opts.error_eps
+        self.init_std = opts.init_std
         # the ranges that depend on the population size
         P = self.population
-        self.tournament = check_number("tournament", opts.tournament, 1, P, integer=True)
-        self.n_elite = check_number("n_elite", opts.n_elite, 0, P - 1, integer=True)
-        self.immigrants = check_number(
-            "immigrants", opts.immigrants, 0, P - 1 - self.n_elite, integer=True
-        )
+        self.tournament = check_int("tournament", opts.tournament, 1, P)
+        self.n_elite = check_int("n_elite", opts.n_elite, 0, P - 1)
+        self.immigrants = check_int("immigrants", opts.immigrants, 0, P - 1 - self.n_elite)
         immigrants, backend = opts.immigrants, opts.backend
         if isinstance(seed, np.random.Generator):
             self.rng = seed
@@ -202,7 +198,7 @@ class OneStepGA:
                     "a configuration (n,): the joint limits are "
                     "not finite, so no uniform initial population",
                 )
-            self.q0 = None
+            self.q0: np.ndarray | None = None
         else:
             q0 = check_array("q0", q0, (robot.nq,), f"({robot.nq},) joint angles [rad]")
             self.q0 = np.clip(q0, self.lower, self.upper)
@@ -211,7 +207,7 @@ class OneStepGA:
         )
         self._ga_i = np.array([self.n_elite, self.tournament, self.immigrants], np.int64)
         self._pop = self._initial(self.n_preview)  # (p, P, n)
-        self._fit = None  # (p, P) once evaluated
+        self._fit: np.ndarray | None = None  # (p, P) once evaluated
         self.generation = 0
 
     # ----- helpers ----------------------------------------------------------------------------
@@ -278,10 +274,16 @@ class OneStepGA:
         return Qr.reshape(p, P, n), fitness.reshape(p, P), amsip.reshape(p, P), err.reshape(p, P)
 
     @staticmethod
-    def _result(pop, fit, amsip, err) -> GAResult:
+    def _best(pop, fit, amsip, err) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The best individual of each population: (q, fitness, hand error, AMSIP)."""
         b = fit.argmax(axis=1)
         ix = (np.arange(pop.shape[0]), b)
-        return GAResult(pop[ix], fit[ix], err[ix], pop, amsip[ix], fit)
+        return pop[ix], fit[ix], err[ix], amsip[ix]
+
+    @classmethod
+    def _result(cls, pop, fit, amsip, err) -> GAResult:
+        q, f, e, a = cls._best(pop, fit, amsip, err)
+        return GAResult(q, f, e, pop, a, fit)
 
     # ----- public API ---------------------------------------------------------------------------
     def step(self, targets) -> GAResult:
@@ -313,22 +315,27 @@ class OneStepGA:
             `GAResult` without the p axis; best_* is the best individual seen over all
             generations, population the last one (P, n).
         """
-        generations = check_number("generations", generations, lo=1, integer=True)
+        generations = check_int("generations", generations, lo=1)
         t = check_array("target", target, (self.robot.m,), f"({self.robot.m},) hand position [m]")
         T = self._check_targets(t[None], 1)
-        pop, fit = self._initial(1), None
-        best = None
+        pop = self._initial(1)
+        fit: np.ndarray | None = None
+        # the best (q, fitness, hand error, AMSIP) seen, each with the p axis of length 1
+        best: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
         for _ in range(generations):
             pop, fit, amsip, err = self._generation(pop, fit, T)
-            r = self._result(pop, fit, amsip, err)
-            if best is None or r.best_fitness[0] > best.best_fitness[0]:
+            r = self._best(pop, fit, amsip, err)
+            if best is None or r[1][0] > best[1][0]:
                 best = r
+        if best is None or fit is None:  # unreachable: generations >= 1
+            raise RuntimeError("no generation was run")
+        best_q, best_fitness, hand_error, best_amsip = best
         return GAResult(
-            best_q=best.best_q[0],
-            best_fitness=float(best.best_fitness[0]),
-            hand_error=float(best.hand_error[0]),
+            best_q=best_q[0],
+            best_fitness=float(best_fitness[0]),
+            hand_error=float(hand_error[0]),
             population=pop[0].copy(),
-            best_amsip=float(best.best_amsip[0]),
+            best_amsip=float(best_amsip[0]),
             fitness=fit[0].copy(),
         )
 

@@ -414,7 +414,7 @@ def load_robot(
         hand_frame = hand_frame or "hand"
         seg_frames = {"elbow": ("shoulder", 0.07), "wrist": ("elbow", 0.06)}
         task_axes = task_axes or (0, 1, 2)
-        pkg = ()
+        pkg: tuple[str, ...] = ()
     elif key == "planar4":
         if link_lengths is None:
             path = URDF_DIR / "planar4.urdf"
@@ -474,17 +474,17 @@ def load_robot(
     else:  # from the previous link point; the first from the first joint's frame
         starts = [model.names[1], *link_frames[:-1]]
         default_radii = [0.05] * k
-    if link_radii is None:
-        radii = default_radii
-    else:
+    radii: list[float] | np.ndarray = default_radii
+    if link_radii is not None:
         try:
-            radii = np.broadcast_to(np.asarray(link_radii, dtype=float), (k,))
+            given = np.broadcast_to(np.asarray(link_radii, dtype=float), (k,))
         except (TypeError, ValueError) as exc:
             raise SettingError(
                 "link_radii", link_radii, f"one radius or {k} radii (one per link point) [m]"
             ) from exc
-        if not np.all(np.isfinite(radii)) or np.any(radii < 0):
+        if not np.all(np.isfinite(given)) or np.any(given < 0):
             raise SettingError("link_radii", link_radii, "finite radii >= 0 [m]")
+        radii = given
     segments = tuple(
         LinkSegment(s, e, float(r)) for s, e, r in zip(starts, link_frames, radii, strict=True)
     )

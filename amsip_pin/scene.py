@@ -13,7 +13,9 @@ coal is the test oracle).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Literal, overload
 
 import numpy as np
 
@@ -108,7 +110,8 @@ Primitive = Box | Sphere | Capsule
 class Scene:
     """The target object (first primitive) and obstacles, with the potential's range `rho` [m]."""
 
-    primitives: tuple = field(default_factory=tuple)
+    #: Any sequence of primitives; stored as a tuple.
+    primitives: Sequence[Box | Sphere | Capsule] = field(default_factory=tuple)
     rho: float = 0.10
 
     def __post_init__(self):
@@ -152,6 +155,10 @@ class Scene:
 # ----- closed-form distances: segment [a, b] to a primitive (batched over leading axes) -----
 
 
+@overload
+def check_scene(scene: object, name: str = ..., *, allow_none: Literal[False]) -> Scene: ...
+@overload
+def check_scene(scene: object, name: str = ..., allow_none: bool = ...) -> Scene | None: ...
 def check_scene(scene: object, name: str = "scene", allow_none: bool = True) -> Scene | None:
     """An `amsip_pin.Scene` (or None where allowed)."""
     if scene is None and allow_none:

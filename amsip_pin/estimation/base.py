@@ -23,6 +23,11 @@ class Estimator(ABC):
     #: Name in the registry (the `prediction_form` setting).
     name: ClassVar[str] = ""
 
+    def __init__(self, order: int, h_s: float) -> None:
+        """The simulation builds every registered estimator as `cls(order, h_s)`: the
+        prediction order (the `order` setting) and the sampling step h [s]."""
+        self.order, self.h_s = order, h_s
+
     @abstractmethod
     def update(self, q_meas: np.ndarray, command: np.ndarray | None = None) -> None:
         """Take the measurement q_meas(t_k) (n,) [rad] and the last command (n,) [rad/s]."""

@@ -23,6 +23,7 @@ import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -69,7 +70,10 @@ def _table_settings(extra: dict, noise: float, seed: int) -> dict:
 
 def run_specs() -> list[tuple[str, dict]]:
     """Every (scenario, settings) `reproduce` simulates, each once."""
-    specs = [("planar", {"controller": "multi-preview"}), ("planar", {"controller": "none"})]
+    specs: list[tuple[str, dict[str, Any]]] = [
+        ("planar", {"controller": "multi-preview"}),
+        ("planar", {"controller": "none"}),
+    ]
     specs += [
         ("straight", paper_settings(o, p, seed=s))
         for s in CLAIM_SEEDS
@@ -162,7 +166,7 @@ class Summary:
     noise_gain: list
     controllers: list
     info: dict
-    curve: list = None
+    curve: list | None = None
 
     def to_json(self) -> str:
         return json.dumps(
@@ -181,7 +185,7 @@ def evaluate_claims(cache: RunCache) -> Summary:
     """Measure the four claims, the noise gains and the controller table from cached runs."""
     claims = []
     # claim 1 ---------------------------------------------------------------------------------
-    rows = []
+    rows: list[dict[str, Any]] = []
     for order in (1, 2):
         for p in PREVIEWS_S:
             runs = [cache.get("straight", **paper_settings(order, p, seed=s)) for s in CLAIM_SEEDS]
@@ -213,11 +217,11 @@ def evaluate_claims(cache: RunCache) -> Summary:
     # claim 2 ---------------------------------------------------------------------------------
     rows, wins, losses, same_gain_wins, same_gain_gap = [], 0, 0, 0, 0.0
     for p in PREVIEWS_S:
-        runs = {
+        by_order = {
             o: [cache.get("straight", **paper_settings(o, p, seed=s)) for s in CLAIM_SEEDS]
             for o in (1, 2)
         }
-        m = {o: [r.amsip.mean() for r in runs[o]] for o in (1, 2)}
+        m = {o: [r.amsip.mean() for r in by_order[o]] for o in (1, 2)}
         same = [
             cache.get(
                 "straight", **{**paper_settings(1, p, seed=s), "K_v": _order2_gain(p)}
@@ -229,8 +233,8 @@ def evaluate_claims(cache: RunCache) -> Summary:
         rows.append(
             {
                 "preview_s": p,
-                "K_v_order1": runs[1][0].resolved["K_v"],
-                "K_v_order2": runs[2][0].resolved["K_v"],
+                "K_v_order1": by_order[1][0].resolved["K_v"],
+                "K_v_order2": by_order[2][0].resolved["K_v"],
                 "order1_mean_amsip": _mean_std(m[1]),
                 "order2_mean_amsip": _mean_std(m[2]),
                 "difference_2_minus_1": float(d.mean()),

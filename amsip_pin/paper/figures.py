@@ -191,6 +191,11 @@ def plot_link1(run: Run, title: str, ax=None, joint: int = 0, preview_points=Non
     return ax
 
 
+#: The settings each parametrised figure takes as keywords (and `example_main` as flags),
+#: with the paper's values; filled by the figure factories below.
+FIGURE_SETTINGS: dict[int, dict[str, float]] = {}
+
+
 def _link1_figure(number: int, order: int, preview_s: float, h_s: float, noise_std: float):
     def make(
         cache: RunCache,
@@ -215,7 +220,7 @@ def _link1_figure(number: int, order: int, preview_s: float, h_s: float, noise_s
         f"Fig. {number}: link-1 angle, order {order}, preview {preview_s} s, "
         f"h = {h_s} s, noise {noise_std} rad."
     )
-    make.settings = dict(preview_s=preview_s, h_s=h_s, noise_std=noise_std, seed=0)
+    FIGURE_SETTINGS[number] = dict(preview_s=preview_s, h_s=h_s, noise_std=noise_std, seed=0)
     return make
 
 
@@ -247,7 +252,7 @@ def _amsip_figure(number: int, preview_s: float):
         return _save(fig, out_dir, number)
 
     make.__doc__ = f"Fig. {number}: AMSIP over time, order 1 vs 2, preview {preview_s} s."
-    make.settings = dict(preview_s=preview_s, seed=0)
+    FIGURE_SETTINGS[number] = dict(preview_s=preview_s, seed=0)
     return make
 
 
@@ -276,7 +281,7 @@ def planar_self_motion_grid(robot, target, scene, n_grid: int = 121):
     c4 = (np.sum(d * d, axis=-1) - l3**2 - l4**2) / (2 * l3 * l4)
     ok = np.abs(c4) <= 1.0
     c4 = np.clip(c4, -1, 1)
-    Qs, vals = [], []
+    Qs, branch_vals = [], []
     for sign in (1.0, -1.0):
         q4 = sign * np.arccos(c4)
         phi = np.arctan2(d[..., 1], d[..., 0]) - np.arctan2(l4 * np.sin(q4), l3 + l4 * np.cos(q4))
@@ -284,8 +289,8 @@ def planar_self_motion_grid(robot, target, scene, n_grid: int = 121):
         Q = np.stack([Q1, Q2, q3, q4], axis=-1)
         v = np.asarray(amsip(robot, Q.reshape(-1, 4), scene)).reshape(Q1.shape)
         Qs.append(Q)
-        vals.append(np.where(ok, v, np.nan))
-    vals = np.stack(vals, axis=-1)
+        branch_vals.append(np.where(ok, v, np.nan))
+    vals = np.stack(branch_vals, axis=-1)
     return (
         g,
         g,
@@ -528,7 +533,7 @@ def example_main(number: int, argv: list[str] | None = None) -> Path:
     if number not in FIGURES:
         raise SettingError("figure", number, ", ".join(str(n) for n in FIGURES))
     make = FIGURES[number]
-    defaults = getattr(make, "settings", {})
+    defaults = FIGURE_SETTINGS.get(number, {})
     parser = argparse.ArgumentParser(description=(make.__doc__ or "").strip().splitlines()[0])
     parser.add_argument("--out", default="results", help="output folder (default: results)")
     for key, value in defaults.items():

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -19,6 +20,10 @@ class LinePath:
     end: tuple
     duration_s: float
     mode: str = "once"
+
+    if TYPE_CHECKING:  # set by __post_init__ (at run time not dataclass fields)
+        _a: np.ndarray = field(init=False)  # start [m]
+        _ab: np.ndarray = field(init=False)  # end - start [m]
 
     def __post_init__(self):
         object.__setattr__(self, "_a", np.asarray(self.start, float))

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import check_array, check_number
+from .._checks import check_array, check_int, check_number
 from ..control import law_class
 from ..estimation import ORDERS, predictor_class
 from ..exceptions import SettingError
@@ -27,7 +27,7 @@ from .scenarios import check_scenario_name
 #: help the offline `solve` escape local peaks, but on-line they make the best individual jump
 #: to distant self-motion branches that the null-space law cannot reach (measured on
 #: `straight`: multi-preview mean AMSIP 0.0027 with 2 immigrants, 0.033 without).
-ONLINE_GA_OPTIONS = {"immigrants": 0}
+ONLINE_GA_OPTIONS: dict[str, Any] = {"immigrants": 0}
 
 
 def _online_ga() -> GAOptions:
@@ -108,15 +108,15 @@ class SimSettings:
             raise SettingError("preview_s", preview_s, f"a multiple of h_s = {h_s} s")
         set_(self, "h_s", h_s)
         set_(self, "preview_s", preview_s)
-        n_preview = check_number("n_preview", self.n_preview, lo=1, integer=True)
+        n_preview = check_int("n_preview", self.n_preview, lo=1)
         set_(self, "n_preview", n_preview)
         set_(self, "noise_std", check_number("noise_std", self.noise_std, lo=0.0))
-        set_(self, "seed", check_number("seed", self.seed, lo=0, integer=True))
+        set_(self, "seed", check_int("seed", self.seed, lo=0))
         if self.duration_s is not None:
             duration = check_number("duration_s", self.duration_s, lo=0.0, lo_open=True)
             check_steps(duration, h_s)
             set_(self, "duration_s", duration)
-        set_(self, "population", check_number("population", self.population, lo=4, integer=True))
+        set_(self, "population", check_int("population", self.population, lo=4))
         if self.weights is not None:
             w = check_array(
                 "weights",
