@@ -245,7 +245,7 @@ def test_optional_arrays_round_trip_and_unknown_formats_are_refused(tmp_path):
 
 
 def test_a_registered_scenario_is_named_by_settings():
-    from amsip_pin.sim.scenarios import _SCENARIOS
+    from amsip_pin.sim.scenarios import SCENARIO_REGISTRY
 
     def build(speed_m_s: float = 0.05) -> ap.Scenario:
         sc = ap.scenario("planar", speed_m_s=speed_m_s)
@@ -262,4 +262,16 @@ def test_a_registered_scenario_is_named_by_settings():
         with pytest.raises(ap.SettingError, match="scenario name"):
             ap.register_scenario("straight", build)
     finally:
-        _SCENARIOS.pop("planar-mine")
+        SCENARIO_REGISTRY.remove("planar-mine")
+
+
+def test_registries_refuse_a_taken_name_and_list_the_names_of_an_unknown_one():
+    from amsip_pin.control.base import LAWS
+    from amsip_pin.estimation.base import PREDICTORS
+
+    with pytest.raises(ap.SettingError, match="controller name"):
+        LAWS.add("none", law_class("none"))
+    with pytest.raises(ap.SettingError, match="none | multi-preview | predictive | gradient"):
+        law_class("pid")
+    with pytest.raises(ap.SettingError, match="paper | exact"):
+        PREDICTORS["kalman"]

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, ClassVar, Protocol
 import numpy as np
 
 from .._checks import check_array, check_number
+from .._registry import Registry
 from ..exceptions import SettingError
 from ..manipulability import damped_pinv
 
@@ -173,7 +174,8 @@ class ControlLaw(ABC):
         """The law of a run: `weights` (p,) as given (not yet normalised), `mask` (n,)."""
 
 
-_LAWS: dict[str, type[ControlLaw]] = {}
+#: The control laws by name (the `controller` setting).
+LAWS: Registry[type[ControlLaw]] = Registry("controller")
 
 
 def register_law(name: str) -> Callable[[type[ControlLaw]], type[ControlLaw]]:
@@ -181,23 +183,19 @@ def register_law(name: str) -> Callable[[type[ControlLaw]], type[ControlLaw]]:
 
     def add(cls: type[ControlLaw]) -> type[ControlLaw]:
         cls.name = name
-        _LAWS[name] = cls
-        return cls
+        return LAWS.add(name, cls)
 
     return add
 
 
 def law_names() -> tuple[str, ...]:
     """Every registered controller name, in registration order."""
-    return tuple(_LAWS)
+    return LAWS.names()
 
 
 def law_class(name: str) -> type[ControlLaw]:
     """The control law registered as `name` (SettingError listing the names)."""
-    try:
-        return _LAWS[name]
-    except (KeyError, TypeError):
-        raise SettingError("controller", name, " | ".join(_LAWS)) from None
+    return LAWS[name]
 
 
 def default_mask(robot: Robot, samples: int = 50, seed: int = 7) -> np.ndarray:

@@ -14,7 +14,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..exceptions import SettingError
+from .._registry import Registry
 
 
 class Estimator(ABC):
@@ -45,7 +45,8 @@ class Estimator(ABC):
         """Forget every measurement."""
 
 
-_PREDICTORS: dict[str, type[Estimator]] = {}
+#: The predictors by name (the `prediction_form` setting).
+PREDICTORS: Registry[type[Estimator]] = Registry("prediction_form")
 
 
 def register_predictor(name: str) -> Callable[[type[Estimator]], type[Estimator]]:
@@ -53,20 +54,16 @@ def register_predictor(name: str) -> Callable[[type[Estimator]], type[Estimator]
 
     def add(cls: type[Estimator]) -> type[Estimator]:
         cls.name = name
-        _PREDICTORS[name] = cls
-        return cls
+        return PREDICTORS.add(name, cls)
 
     return add
 
 
 def predictor_names() -> tuple[str, ...]:
     """Every registered predictor name, in registration order."""
-    return tuple(_PREDICTORS)
+    return PREDICTORS.names()
 
 
 def predictor_class(name: str) -> type[Estimator]:
     """The estimator class registered under `name` (SettingError listing the names)."""
-    try:
-        return _PREDICTORS[name]
-    except (KeyError, TypeError):
-        raise SettingError("prediction_form", name, " | ".join(_PREDICTORS)) from None
+    return PREDICTORS[name]

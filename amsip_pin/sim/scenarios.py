@@ -13,6 +13,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._checks import check_number
+from .._registry import Registry
 from ..exceptions import SettingError, UnreachablePathError
 from ..ik import solve_ik
 from ..results import Run
@@ -93,7 +94,8 @@ class _Entry(NamedTuple):
     overrides: tuple[str, ...]
 
 
-_SCENARIOS: dict[str, _Entry] = {}
+#: The scenarios by name (the `scenario` setting).
+SCENARIO_REGISTRY: Registry[_Entry] = Registry("scenario")
 
 
 def register_scenario(
@@ -101,28 +103,30 @@ def register_scenario(
 ) -> None:
     """Make `scenario(name, **kw)` (and settings naming `name`) build `builder(**kw)`.
 
+    Registering a name again replaces your earlier builder; the built-ins stay.
+
     Args:
         name: The scenario's name (not one of the built-ins).
         builder: Called with the keyword overrides; returns a `Scenario`.
         overrides: The keyword overrides the builder accepts.
     """
-    if not isinstance(name, str) or not name or name in SCENARIOS:
+    if name in SCENARIOS:
         raise SettingError("scenario name", name, "a new name (not " + " | ".join(SCENARIOS) + ")")
     if not callable(builder):
         raise SettingError("builder", builder, "a callable returning an ap.Scenario")
-    _SCENARIOS[name] = _Entry(builder, tuple(overrides))
+    if name in SCENARIO_REGISTRY:
+        SCENARIO_REGISTRY.remove(name)
+    SCENARIO_REGISTRY.add(name, _Entry(builder, tuple(overrides)))
 
 
 def scenario_names() -> tuple[str, ...]:
     """Every scenario name: the built-ins, then those registered."""
-    return tuple(_SCENARIOS)
+    return SCENARIO_REGISTRY.names()
 
 
 def check_scenario_name(name: object) -> str:
     """A registered scenario name (SettingError listing them)."""
-    if not isinstance(name, str) or name not in _SCENARIOS:
-        raise SettingError("scenario", name, " | ".join(_SCENARIOS))
-    return name
+    return SCENARIO_REGISTRY.check(name)
 
 
 def _builtin(build: Callable) -> Callable[..., Scenario]:
@@ -139,7 +143,7 @@ def _builtin(build: Callable) -> Callable[..., Scenario]:
 
 
 for _name, _build in (("straight", _straight), ("planar", _planar), ("curve", _curve)):
-    _SCENARIOS[_name] = _Entry(_builtin(_build), BUILTIN_OVERRIDES)
+    SCENARIO_REGISTRY.add(_name, _Entry(_builtin(_build), BUILTIN_OVERRIDES))
 
 
 def scenario(name: str = "straight", **overrides) -> Scenario:
@@ -149,7 +153,7 @@ def scenario(name: str = "straight", **overrides) -> Scenario:
     Keyword overrides of the built-ins: speed_m_s [m/s], back_and_forth (bool),
     duration_s [s].
     """
-    entry = _SCENARIOS[check_scenario_name(name)]
+    entry = SCENARIO_REGISTRY[name]
     unknown = set(overrides) - set(entry.overrides)
     if unknown:
         raise SettingError(
