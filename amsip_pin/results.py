@@ -40,7 +40,7 @@ RUN_ARRAYS = {
 }
 #: Arrays a run may record (a plant that has them), with their shapes.
 OPTIONAL_ARRAYS = {
-    "v": "(T, n) joint velocities [rad/s]",
+    "v": "(T, n) joint velocities [rad/s] (kinematic plant: the commanded q'_d(t_k))",
     "tau": "(T, n) joint torques [N m]",
 }
 #: The run-file format written; `load_run` reads every format of FORMATS.

@@ -16,7 +16,7 @@ import numpy as np
 from .._checks import check_number
 from ..exceptions import SettingError
 from .base import ControlLaw, LawSettings, register_law
-from .stability import predictive_loop_radius, stable_gain, stable_gain_limit
+from .stability import default_gain, gain_limit, loop_radius
 
 if TYPE_CHECKING:
     from ..robot import Robot
@@ -78,22 +78,25 @@ class Predictive(MultiPreview):
 
     @classmethod
     def default_gain(cls, s: LawSettings, weights: np.ndarray) -> float:
-        return stable_gain(s.order, s.h_s, s.preview_s, weights, s.prediction_form)
+        """The largest ringing-free stable K_v of the settings' predictor (`default_gain`)."""
+        w = tuple(float(x) for x in np.ravel(weights))
+        return default_gain(s.make_estimator(), s.preview_offsets(), w)
 
     @classmethod
     def check_settings(cls, s: LawSettings, weights: np.ndarray) -> None:
         if s.K_v is None or s.allow_unstable:
             return
         k = tuple(np.asarray(weights) / np.sum(weights))  # the law's normalised weights
-        radius = predictive_loop_radius(s.order, s.h_s, s.preview_s, k, s.K_v, s.prediction_form)
+        est, offsets = s.make_estimator(), s.preview_offsets()
+        radius = loop_radius(est, offsets, k, s.K_v)
         if radius >= 1.0:
-            limit = stable_gain_limit(s.order, s.h_s, s.preview_s, k, s.prediction_form)
+            limit = gain_limit(est, offsets, k)
             raise SettingError(
                 "K_v",
                 s.K_v,
-                f"0 <= K_v < {limit:.4g} /s: with order {s.order}, h_s = {s.h_s}, "
-                f"preview_s = {s.preview_s} the predictive loop's spectral radius is "
-                f"{radius:.3g} >= 1 (unstable; allow_unstable=True to run it anyway)",
+                f"0 <= K_v < {limit:.4g} /s: with predictor {est.name!r}, order {s.order}, "
+                f"h_s = {s.h_s}, preview_s = {s.preview_s} the predictive loop's spectral "
+                f"radius is {radius:.3g} >= 1 (unstable; allow_unstable=True to run it anyway)",
             )
 
     @classmethod

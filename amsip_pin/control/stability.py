@@ -11,37 +11,92 @@ spectral radius; `stable_gain` the largest K_v that keeps the loop stable withou
 near -1, and the arm rings at the sampling rate). `simulate` uses that gain by default for
 the predictive law and rejects a K_v that makes the loop unstable (unless
 `allow_unstable=True`).
+
+Every predictor: with the estimator as a linear system of one joint (`LinearModel`:
+s_k = A s_{k-1} + B_y y_k + B_u u_{k-1}, q^_i = C_i s_k) and the law u_k = -K_v sum_i k_i q^_i
+(the null-space mode, target 0) driving x_{k+1} = x_k + h u_k, the loop's state
+(x_k, s_{k-1}, u_{k-1}) evolves by one matrix whose eigenvalues are the poles
+(`loop_poles`). For a finite-impulse-response predictor (paper, lagrange, lsq) they are the
+roots of z^W (z - 1) + h K_v sum_j C_j z^(W-1-j), the polynomial above for W = 3.
+`default_gain` and `gain_limit` are the ringing-free default and the stability limit for
+any predictor (the limit by bisection: the largest K_v below which every gain is stable).
 """
 
 from __future__ import annotations
 
-from functools import lru_cache
-
 import numpy as np
 
-from ..estimation.finite_difference import prediction_coefficients
+from ..estimation import Estimator, predictor_class
 
 #: Largest magnitude allowed for the loop's oscillating (negative or complex) poles in the
 #: default gain: above it the arm visibly rings at the sampling rate.
 RINGING_MAX = 0.5
+#: Overshoot (as total variation beyond the unit step) allowed for the default gain of the
+#: predictors other than the paper's two FIR forms.
+OVERSHOOT_MAX = 0.05
+#: Largest magnitude of a pole with negative real part for that default (decays in ~10 steps).
+OSCILLATION_MAX = 0.9
+#: The predictor of each former `prediction_form`.
+FORM_PREDICTOR = {"paper": "paper", "exact": "lagrange"}
+#: Predictors whose default gain follows the pole rule (RINGING_MAX).
+POLE_RULE = ("paper", "lagrange")
 
 
-def predictive_loop_poles(
-    order: int, h_s: float, preview_s: float, weights, K_v: float, form: str = "paper"
-) -> np.ndarray:
-    """Poles of the linearised predictive null-space loop (module docstring)."""
+def loop_poles(est: Estimator, offsets_s: np.ndarray, weights, K_v: float) -> np.ndarray:
+    """Poles of the linearised predictive null-space loop with estimator `est` (docstring)."""
     k = np.asarray(weights, float) / np.sum(weights)
-    a = np.arange(1, k.size + 1) * preview_s / h_s
-    C = k @ prediction_coefficients(order, a, form)  # (3,)
-    g = h_s * K_v
-    return np.roots([1.0, g * C[0] - 1.0, g * C[1], g * C[2]])
+    g = est.h_s * K_v
+    fir = est.fir(offsets_s)
+    if fir is not None:
+        C = k @ fir  # (W,)
+        return np.roots([1.0, g * C[0] - 1.0, *(g * C[1:])])
+    A, B_y, B_u, Cm = est.linear_model(offsets_s)
+    c, m = k @ Cm, A.shape[0]
+    S = np.hstack([B_y[:, None], A, B_u[:, None]])  # s_k from z_k = (x_k, s_{k-1}, u_{k-1})
+    U = -K_v * (c @ S)  # u_k
+    X = np.eye(m + 2)[0] + est.h_s * U  # x_{k+1}
+    return np.linalg.eigvals(np.vstack([X, S, U]))
 
 
-def predictive_loop_radius(
-    order: int, h_s: float, preview_s: float, weights, K_v: float, form: str = "paper"
-) -> float:
-    """Spectral radius of the linearised predictive null-space loop (< 1: stable)."""
-    return float(np.max(np.abs(predictive_loop_poles(order, h_s, preview_s, weights, K_v, form))))
+def loop_radius(est: Estimator, offsets_s: np.ndarray, weights, K_v: float) -> float:
+    """Spectral radius of the loop (< 1: stable)."""
+    return float(np.max(np.abs(loop_poles(est, offsets_s, weights, K_v))))
+
+
+def step_response(
+    est: Estimator, offsets_s: np.ndarray, weights, K_v: float, steps: int = 2000
+) -> np.ndarray:
+    """x_k, k = 1..steps, of the linearised loop toward a unit target from rest."""
+    from scipy.signal import lfilter, ss2tf
+
+    k = np.asarray(weights, float) / np.sum(weights)
+    g = est.h_s * K_v
+    fir = est.fir(offsets_s)
+    if fir is not None:
+        C = k @ fir
+        return lfilter([0.0, g], [1.0, g * C[0] - 1.0, *(g * C[1:])], np.ones(steps))
+    A, B_y, B_u, Cm = est.linear_model(offsets_s)
+    c, m = k @ Cm, A.shape[0]
+    S = np.hstack([B_y[:, None], A, B_u[:, None]])
+    U = -K_v * (c @ S)
+    M = np.vstack([np.eye(m + 2)[0] + est.h_s * U, S, U])
+    b = np.zeros(m + 2)
+    b[0], b[-1] = g, K_v  # the target's share of x_{k+1} and u_k
+    num, den = ss2tf(M, b[:, None], np.eye(m + 2)[:1], np.zeros((1, 1)))
+    return lfilter(num[0], den, np.ones(steps))
+
+
+def _smooth(est: Estimator, offsets_s: np.ndarray, weights, K_v: float) -> bool:
+    """Stable, no pole with a negative real part (a mode alternating at the sampling rate,
+    which noise excites) beyond OSCILLATION_MAX, and a step response whose total variation
+    is at most (1 + OVERSHOOT_MAX)."""
+    poles = loop_poles(est, offsets_s, weights, K_v)
+    alternating = poles[poles.real < 0]  # modes that change sign from step to step
+    if np.max(np.abs(poles)) >= 1.0 or np.max(np.abs(alternating), initial=0.0) > OSCILLATION_MAX:
+        return False
+    x = step_response(est, offsets_s, weights, K_v)
+    tv = np.abs(np.diff(np.concatenate([[0.0], x]))).sum()
+    return bool(np.isfinite(tv) and tv <= 1.0 + OVERSHOOT_MAX)
 
 
 def _ringing(poles: np.ndarray) -> float:
@@ -50,27 +105,36 @@ def _ringing(poles: np.ndarray) -> float:
     return float(np.max(np.abs(poles[oscillating]), initial=0.0))
 
 
-def stable_gain(
-    order: int, h_s: float, preview_s: float, weights, form: str = "paper", K_max: float = 2.0
-) -> float:
+_DEFAULT_GAINS: dict[tuple, float] = {}
+
+
+def default_gain(est: Estimator, offsets_s: np.ndarray, weights, K_max: float = 2.0) -> float:
     """Default K_v of the predictive law: the largest gain in (0, K_max] whose loop is stable
-    and rings little (every negative or complex pole of magnitude <= RINGING_MAX), i.e. the
-    fastest smooth convergence toward the imaginary manipulator."""
-    return _stable_gain(
-        order,
-        float(h_s),
-        float(preview_s),
-        tuple(float(w) for w in np.ravel(weights)),
-        form,
-        float(K_max),
-    )
+    and smooth, i.e. the fastest smooth convergence toward the imaginary manipulator.
+
+    Smooth: for the paper's FIR predictors (`POLE_RULE`, three poles) every negative or
+    complex pole has magnitude <= RINGING_MAX (the first stage's rule, kept so the
+    reproduction stays put); for the others, whose long windows or filters have many small
+    oscillating poles of negligible weight, the loop's step response has a total variation
+    of at most 1 + OVERSHOOT_MAX (no visible overshoot or ringing)."""
+    w = tuple(float(x) for x in np.ravel(weights))
+    key = (est.analysis_key(offsets_s), w, float(K_max))
+    if key not in _DEFAULT_GAINS:
+        if len(_DEFAULT_GAINS) > 1024:
+            _DEFAULT_GAINS.clear()
+        _DEFAULT_GAINS[key] = _default_gain(est, offsets_s, w, float(K_max))
+    return _DEFAULT_GAINS[key]
 
 
-@lru_cache(maxsize=256)
-def _stable_gain(order, h_s, preview_s, weights, form, K_max) -> float:
-    def ok(K):
-        poles = predictive_loop_poles(order, h_s, preview_s, weights, K, form)
+def _default_gain(est: Estimator, offsets_s: np.ndarray, weights: tuple, K_max: float) -> float:
+    def by_poles(K):
+        poles = loop_poles(est, offsets_s, weights, K)
         return np.max(np.abs(poles)) < 1.0 and _ringing(poles) <= RINGING_MAX
+
+    def by_step(K):
+        return _smooth(est, offsets_s, weights, K)
+
+    ok = by_poles if est.name in POLE_RULE else by_step
 
     grid = np.geomspace(1e-5, K_max, 300)
     good = [K for K in grid if ok(K)]
@@ -86,18 +150,58 @@ def _stable_gain(order, h_s, preview_s, weights, form, K_max) -> float:
     return float(lo)
 
 
-def stable_gain_limit(
-    order: int, h_s: float, preview_s: float, weights, form: str = "paper"
-) -> float:
-    """The largest K_v for which the predictive loop is stable (bisection above `stable_gain`)."""
-    lo = stable_gain(order, h_s, preview_s, weights, form, K_max=2.0 / h_s)
-    if predictive_loop_radius(order, h_s, preview_s, weights, lo, form) >= 1.0:
+def gain_limit(est: Estimator, offsets_s: np.ndarray, weights) -> float:
+    """The largest K_v for which the loop is stable (bisection above `default_gain`, up to
+    2 / h; 0 if even the default is unstable)."""
+    h = est.h_s
+    lo = default_gain(est, offsets_s, weights, K_max=2.0 / h)
+    if loop_radius(est, offsets_s, weights, lo) >= 1.0:
         return 0.0
-    hi = 2.0 / h_s
+    hi = 2.0 / h
     for _ in range(60):
         mid = 0.5 * (lo + hi)
-        if predictive_loop_radius(order, h_s, preview_s, weights, mid, form) < 1.0:
+        if loop_radius(est, offsets_s, weights, mid) < 1.0:
             lo = mid
         else:
             hi = mid
     return float(lo)
+
+
+# ----- the former interface: the paper's FIR predictors by order and form -----------------
+
+
+def _fir(order: int, h_s: float, form: str) -> Estimator:
+    return predictor_class(FORM_PREDICTOR.get(form, form))(order, h_s)
+
+
+def _offsets(weights, preview_s: float) -> np.ndarray:
+    return np.arange(1, np.size(weights) + 1) * preview_s
+
+
+def predictive_loop_poles(
+    order: int, h_s: float, preview_s: float, weights, K_v: float, form: str = "paper"
+) -> np.ndarray:
+    """Poles of the loop with the paper's predictor of `order` (`form`: paper | exact)."""
+    return loop_poles(_fir(order, h_s, form), _offsets(weights, preview_s), weights, K_v)
+
+
+def predictive_loop_radius(
+    order: int, h_s: float, preview_s: float, weights, K_v: float, form: str = "paper"
+) -> float:
+    """Spectral radius of the loop with the paper's predictor (< 1: stable)."""
+    return float(np.max(np.abs(predictive_loop_poles(order, h_s, preview_s, weights, K_v, form))))
+
+
+def stable_gain(
+    order: int, h_s: float, preview_s: float, weights, form: str = "paper", K_max: float = 2.0
+) -> float:
+    """`default_gain` with the paper's predictor of `order`."""
+    w = tuple(float(x) for x in np.ravel(weights))
+    return default_gain(_fir(order, float(h_s), form), _offsets(w, float(preview_s)), w, K_max)
+
+
+def stable_gain_limit(
+    order: int, h_s: float, preview_s: float, weights, form: str = "paper"
+) -> float:
+    """`gain_limit` with the paper's predictor of `order`."""
+    return gain_limit(_fir(order, h_s, form), _offsets(weights, preview_s), weights)

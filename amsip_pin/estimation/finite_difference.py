@@ -22,15 +22,15 @@ sigma * sqrt(sum of squared coefficients) (`noise_gain`).
 
 from __future__ import annotations
 
+from abc import abstractmethod
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import Any
 
 import numpy as np
 
 from ..exceptions import SettingError
-from .base import Estimator, register_predictor
+from .base import ORDERS, Estimator, LinearModel, register_predictor
 
-ORDERS = (1, 2)
 FORMS = ("paper", "exact")
 
 
@@ -100,63 +100,71 @@ class Predictor:
         return np.sqrt(np.sum(self.coefficients**2, axis=-1))
 
 
-class FiniteDifferencePredictor(Estimator):
-    """The estimator block of eqs (14)/(15): keeps the last three measurements.
+class FIRPredictor(Estimator):
+    """A predictor linear in the last W measurements: q^(t + dt) = sum_j c_j(dt) q(t - j h).
 
-    Before three measurements have arrived, the missing past samples repeat the oldest one
-    (no motion assumed before t = 0). The command is not used: these predictors see only the
-    measured angles.
-
-    Args:
-        order: 1 (eq 14) or 2 (eq 15).
-        h_s: Sampling step h [s] (> 0).
+    Before W measurements have arrived, the missing past samples repeat the oldest one (no
+    motion assumed before t = 0). The command is not used.
     """
 
-    form: ClassVar[str] = "paper"
-
-    def __init__(self, order: int, h_s: float):
-        if order not in ORDERS:
-            raise SettingError("order", order, "1 or 2")
-        if not (np.isfinite(h_s) and h_s > 0):
-            raise SettingError("h_s", h_s, "> 0 [s]")
-        self.order, self.h_s = order, h_s
-        self._coefficients: dict[tuple[float, ...], np.ndarray] = {}
+    def __init__(self, order: int, h_s: float, noise_std: float = 0.0, **options: Any):
+        super().__init__(order, h_s, noise_std, **options)
+        self._fir: dict[tuple[float, ...], np.ndarray] = {}
         self.reset()
 
+    @property
+    def window(self) -> int:
+        """W, the number of measurements the prediction uses."""
+        return 3
+
+    @abstractmethod
+    def _coefficients(self, a: np.ndarray) -> np.ndarray:
+        """(p, W) coefficients for the offsets a = dt / h (in steps)."""
+
+    def fir(self, offsets_s: np.ndarray) -> np.ndarray:
+        key = tuple(float(x) for x in offsets_s)
+        if key not in self._fir:
+            self._fir[key] = self._coefficients(np.asarray(offsets_s, float) / self.h_s)
+        return self._fir[key]
+
     def reset(self) -> None:
-        self._history: list[np.ndarray] = []  # q(t), q(t - h), q(t - 2h)
+        self._history: list[np.ndarray] = []  # q(t), q(t - h), ..., q(t - (W-1) h)
 
     def update(self, q_meas: np.ndarray, command: np.ndarray | None = None) -> None:
         h = self._history
-        self._history = [q_meas, *(h[:2] if h else [q_meas, q_meas])]
-
-    def coefficients(self, offsets_s: np.ndarray) -> np.ndarray:
-        """Weights (c0, c1, c2) of q(t), q(t-h), q(t-2h) for each offset: (p, 3)."""
-        key = tuple(float(x) for x in offsets_s)
-        if key not in self._coefficients:
-            a = np.asarray(offsets_s, float) / self.h_s
-            self._coefficients[key] = prediction_coefficients(self.order, a, self.form)
-        return self._coefficients[key]
+        self._history = [q_meas, *h[: self.window - 1]] if h else [q_meas] * self.window
 
     def predict(self, offsets_s: np.ndarray) -> np.ndarray:
         if not self._history:
             raise SettingError("predict", "before update", "update() with a measurement first")
-        return self.coefficients(offsets_s) @ np.stack(self._history)
+        return self.fir(offsets_s) @ np.stack(self._history)
 
     def noise_gain(self, offsets_s: np.ndarray) -> np.ndarray:
-        return np.sqrt(np.sum(self.coefficients(offsets_s) ** 2, axis=-1))
+        return np.sqrt(np.sum(self.fir(offsets_s) ** 2, axis=-1))
+
+    def linear_model(self, offsets_s: np.ndarray) -> LinearModel:
+        W = self.window
+        A = np.eye(W, k=-1)  # shift register: s_k = (y_k, y_{k-1}, ..., y_{k-W+1})
+        B_y = np.eye(W)[0]
+        return LinearModel(A, B_y, np.zeros(W), self.fir(offsets_s))
 
 
 @register_predictor("paper")
-class PaperPredictor(FiniteDifferencePredictor):
+class PaperPredictor(FIRPredictor):
     """Eqs (14)/(15) as printed (the default; reproduces the paper)."""
 
-    form = "paper"
+    def _coefficients(self, a: np.ndarray) -> np.ndarray:
+        return prediction_coefficients(self.order, a, "paper")
 
 
-@register_predictor("exact")
-class LagrangePredictor(FiniteDifferencePredictor):
+@register_predictor("lagrange")
+class LagrangePredictor(FIRPredictor):
     """Lagrange extrapolation through the last 2 or 3 samples: exact for polynomial motion
-    of the order (equal to eq 14 for order 1)."""
+    of the order (equal to eq 14 for order 1; `prediction_form="exact"` is an alias)."""
 
-    form = "exact"
+    def _coefficients(self, a: np.ndarray) -> np.ndarray:
+        return prediction_coefficients(self.order, a, "exact")
+
+
+#: The former name of the paper's FIR predictors (kept for imports).
+FiniteDifferencePredictor = FIRPredictor

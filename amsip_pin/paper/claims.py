@@ -27,8 +27,10 @@ from typing import Any
 
 import numpy as np
 
-from ..estimation import Predictor, noise_gain
+from ..control.stability import FORM_PREDICTOR
+from ..estimation import Estimator, noise_gain, predictor_class
 from ..results import Run, atomic_write_text, ensure_folder, versions
+from ..sim import SimSettings
 from .figures import (
     FIGURES,
     H_S,
@@ -126,17 +128,34 @@ def future_error(run: Run, preview_index: int = 0, joint: int | None = None):
     )
 
 
-def noise_spread(run: Run, joint: int | None = None) -> float:
-    """std of the prediction caused by the measurement noise: q^(q_meas) - q^(q_true), i = 1."""
+def run_estimator(run: Run) -> Estimator:
+    """The estimator block a run was made with (from its settings)."""
     s = run.settings
-    pred = Predictor(
-        s["order"], s["h_s"], s["preview_s"], s["n_preview"], form=s.get("prediction_form", "paper")
-    )
-    q = run.q
-    clean = np.stack(
-        [pred.predict(q[k], q[max(k - 1, 0)], q[max(k - 2, 0)])[0] for k in range(2, len(q))]
-    )
-    diff = run.q_pred[2:, 0] - clean
+    if "predictor" not in s:  # a version-1 run file: the paper's FIR forms by name
+        form = s.get("prediction_form", "paper")
+        return predictor_class(FORM_PREDICTOR[form])(s["order"], s["h_s"])
+    return SimSettings.from_dict(s).make_estimator()
+
+
+def clean_predictions(run: Run) -> np.ndarray:
+    """The run's estimator fed with the true angles and the same commands: (T, p, n)."""
+    est, s = run_estimator(run), run.settings
+    offsets = np.arange(1, s["n_preview"] + 1) * s["preview_s"]
+    out = np.empty_like(run.q_pred)
+    for k in range(len(run.q)):
+        est.update(run.q[k], None if k == 0 or run.v is None else run.v[k - 1])
+        out[k] = est.predict(offsets)
+    return out
+
+
+def noise_spread(run: Run, joint: int | None = None) -> float:
+    """std of the prediction caused by the measurement noise, q^(q_meas) - q^(q_true) with the
+    same commands, at the first preview point; after the first 2 steps for the FIR
+    predictors, after 100 steps (3 s at h = 0.03 s) for the recursive filters, whose
+    analytic gain is their steady state's."""
+    est = run_estimator(run)
+    skip = 2 if est.fir(np.array([run.settings["preview_s"]])) is not None else 100
+    diff = run.q_pred[skip:, 0] - clean_predictions(run)[skip:, 0]
     sl = slice(None) if joint is None else joint
     return float(np.std(diff[:, sl]))
 

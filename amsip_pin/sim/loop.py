@@ -27,7 +27,7 @@ import numpy as np
 
 from .._checks import check_array
 from ..control import ControlLaw, default_mask, law_class
-from ..estimation import Estimator, predictor_class
+from ..estimation import Estimator
 from ..exceptions import SettingError
 from ..ga import OneStepGA
 from ..ik import HandKinematics
@@ -74,7 +74,7 @@ def simulate(
     ``simulate(settings)`` runs an `ap.SimSettings`; ``simulate("straight", **keywords)``
     and ``simulate(scenario_object, **keywords)`` build the settings from the keywords (the
     fields of `SimSettings`: controller, order, preview_s, n_preview, h_s, noise_std, seed,
-    duration_s, prediction_form, K_v, K_p, weights, mask, allow_unstable, population,
+    duration_s, predictor, predictor_options, K_v, K_p, weights, mask, allow_unstable, population,
     gradient_gain, ga_options). The run's `settings` equal ``settings.to_dict()``; the
     values the run resolved (K_v, duration, mask, ...) are in `Run.resolved`.
 
@@ -115,7 +115,10 @@ def run_simulation(
         if progress is not None:
             progress(k + 1, T)
         if k < T - 1:
-            state = sim.plant.step(t, state, command)
+            state, v = sim.plant.step(t, state, command)
+            rec.record_command(k, v)
+        else:
+            rec.record_command(k, command(t, state.q))
     return rec.run(sc.robot, sc.scene, sim.settings.to_dict(), sim.resolved)
 
 
@@ -127,7 +130,7 @@ def build_simulation(settings: SimSettings, sc: Scenario) -> Simulation:
     weights = settings.raw_weights()
     mask = _resolve_mask(settings.mask, robot)
     law = law_class(settings.controller).from_settings(settings, weights, mask, robot, sc.scene)
-    estimator = predictor_class(settings.prediction_form)(settings.order, settings.h_s)
+    estimator = settings.make_estimator()
     check_reachable(sc, duration + p * settings.preview_s)
     # independent streams: the noise is the same for every controller with the same seed
     noise_seq, ga_seq = np.random.SeedSequence(settings.seed).spawn(2)

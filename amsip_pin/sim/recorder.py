@@ -38,6 +38,7 @@ class Recorder:
         self.q_pred = np.empty((T, p, n))
         self.q_tilde = np.full((T, p, n), np.nan)
         self.r_d = np.empty((T, m))
+        self.v = np.empty((T, n))
 
     def record(
         self,
@@ -51,6 +52,10 @@ class Recorder:
         self.q[k], self.q_meas[k], self.q_pred[k], self.r_d[k] = q, q_meas, q_pred, r_d
         if q_tilde is not None:
             self.q_tilde[k] = q_tilde
+
+    def record_command(self, k: int, v: np.ndarray) -> None:
+        """The joint velocity [rad/s] commanded at t_k (the plant's first RK4 stage)."""
+        self.v[k] = v
 
     def frame(self, k: int, r_hand: np.ndarray) -> StepFrame:
         """Step k as a `StepFrame` (copies: the viewer may keep them)."""

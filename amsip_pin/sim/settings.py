@@ -18,7 +18,8 @@ import numpy as np
 
 from .._checks import check_array, check_int, check_number
 from ..control import law_class
-from ..estimation import ORDERS, predictor_class
+from ..control.stability import FORM_PREDICTOR
+from ..estimation import ORDERS, Estimator, predictor_class
 from ..exceptions import SettingError
 from ..ga import GAOptions
 from .scenarios import check_scenario_name
@@ -56,7 +57,11 @@ class SimSettings:
     )
     controller: str = _f("predictive", "control law")
     order: int = _f(2, "prediction order, 1 (eq 14) or 2 (eq 15)")
-    prediction_form: str = _f("paper", "predictor: paper (eqs 14-15 as printed) | exact")
+    predictor: str = _f("paper", "estimator of the predictive law")
+    predictor_options: dict = _f(help="options of the predictor", default_factory=dict)
+    prediction_form: str | None = _f(
+        None, "former name of the predictor: paper | exact (= predictor lagrange)"
+    )
     preview_s: float = _f(0.3, "preview time t~ [s] (> 0, a multiple of h_s)")
     n_preview: int = _f(3, "number p of preview points t + i t~")
     h_s: float = _f(0.03, "RK4 step and sampling period h [s]")
@@ -100,7 +105,7 @@ class SimSettings:
         if self.order not in ORDERS or isinstance(self.order, bool):
             raise SettingError("order", self.order, "1 or 2")
         set_(self, "order", int(self.order))
-        predictor_class(self.prediction_form)
+        self._resolve_predictor()
         h_s = check_number("h_s", self.h_s, lo=0.0, lo_open=True)
         preview_s = check_number("preview_s", self.preview_s, lo=0.0, lo_open=True)
         ratio = preview_s / h_s
@@ -147,7 +152,30 @@ class SimSettings:
         set_(self, "gradient_gain", check_number("gradient_gain", self.gradient_gain, lo=0.0))
         law.check_settings(self, self.raw_weights())
 
+    def _resolve_predictor(self) -> None:
+        form = self.prediction_form
+        if form is not None:
+            if form not in FORM_PREDICTOR:
+                raise SettingError("prediction_form", form, " | ".join(FORM_PREDICTOR))
+            if self.predictor not in ("paper", FORM_PREDICTOR[form]):
+                raise SettingError(
+                    "prediction_form",
+                    form,
+                    f"None with predictor={self.predictor!r} (prediction_form={form!r} means "
+                    f"predictor={FORM_PREDICTOR[form]!r})",
+                )
+            object.__setattr__(self, "predictor", FORM_PREDICTOR[form])
+        if not isinstance(self.predictor_options, dict):
+            raise SettingError("predictor_options", self.predictor_options, "a dict of options")
+        object.__setattr__(self, "predictor_options", dict(self.predictor_options))
+        self.make_estimator()  # validates the predictor's name and options
+
     # ----- derived --------------------------------------------------------------------------
+    def make_estimator(self) -> Estimator:
+        """The estimator block of these settings (predictor, order, h_s, noise_std, options)."""
+        cls = predictor_class(self.predictor)
+        return cls(self.order, self.h_s, self.noise_std, **self.predictor_options)
+
     def raw_weights(self) -> np.ndarray:
         """The preview weights as given (uniform 1/p by default), before normalisation."""
         if self.weights is None:

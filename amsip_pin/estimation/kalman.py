@@ -1,0 +1,109 @@
+"""A per-joint Kalman filter with a constant-velocity (order 1) or constant-acceleration
+(order 2) model, propagated to each preview time.
+
+State x = (q, q') or (q, q', q''), transition F(h) of the integrator chain, measurement
+y = q + v, v ~ N(0, R). Process noise: a piecewise-constant white acceleration (order 1) or
+jerk (order 2) of standard deviation `process_std`, Q = G G^T process_std^2 with
+G = (h^2/2, h) or (h^3/6, h^2/2, h). The filter runs with its time-varying gain from the
+first measurement (q = y, zero velocity and acceleration, their prior spread 1 rad/s and
+10 rad/s^2); the prediction is q^(t + dt) = H F(dt) x(t|t). The command is not used:
+the model is kinematic in the measurements alone (the `model` predictor uses the command).
+
+Defaults. R = `measurement_std`^2, default the run's `noise_std` (floored at 1e-3 rad, a
+Kalman filter needs R > 0; without noise the filter then follows the measurements closely).
+`process_std` defaults to 1 rad/s^2 (order 1) and 10 rad/s^3 (order 2): the size of the
+joint accelerations and jerks of the scenarios' motions (the PA10 on `straight` and
+`curve`: RMS joint acceleration 0.3-0.7 rad/s^2 under Multi-Preview control), so the model's
+random motion covers the real one; smaller values smooth more and lag more.
+
+Analysis: the steady-state gain K from the discrete algebraic Riccati equation gives the
+linear model s_k = (I - K H) F s_{k-1} + K y_k.
+"""
+
+from __future__ import annotations
+
+from math import factorial
+from typing import Any
+
+import numpy as np
+
+from .._checks import check_number
+from .base import Estimator, LinearModel, register_predictor
+
+#: Floor of the measurement noise [rad] of the filter's model.
+MEASUREMENT_STD_MIN = 1e-3
+#: Default process noise: white acceleration [rad/s^2] (order 1), jerk [rad/s^3] (order 2).
+PROCESS_STD = {1: 1.0, 2: 10.0}
+
+
+def transition(order: int, dt: float) -> np.ndarray:
+    """F(dt) of the integrator chain of the order: (order + 1, order + 1)."""
+    d = order + 1
+    F = np.zeros((d, d))
+    for i in range(d):
+        for j in range(i, d):
+            F[i, j] = dt ** (j - i) / factorial(j - i)
+    return F
+
+
+@register_predictor("kalman")
+class KalmanPredictor(Estimator):
+    """Per-joint Kalman filter (module docstring). Options: process_std (order 1: rad/s^2,
+    order 2: rad/s^3), measurement_std [rad] (default: the run's noise_std)."""
+
+    OPTIONS = {"process_std": None, "measurement_std": None}
+
+    def __init__(self, order: int, h_s: float, noise_std: float = 0.0, **options: Any):
+        super().__init__(order, h_s, noise_std, **options)
+        q = self.options["process_std"]
+        q = PROCESS_STD[self.order] if q is None else check_number("process_std", q, lo=0.0)
+        r = self.options["measurement_std"]
+        r = self.noise_std if r is None else check_number("measurement_std", r, lo=0.0)
+        self.process_std, self.measurement_std = float(q), max(float(r), MEASUREMENT_STD_MIN)
+        d = self.order + 1
+        self.F = transition(self.order, self.h_s)
+        G = np.array([self.h_s ** (d - i) / factorial(d - i) for i in range(d)])
+        self.Q = np.outer(G, G) * self.process_std**2
+        self.R = self.measurement_std**2
+        self.reset()
+
+    def reset(self) -> None:
+        self.x: np.ndarray | None = None  # (d, n)
+        self.P = np.diag([self.R, 1.0, 100.0][: self.order + 1])
+
+    def update(self, q_meas: np.ndarray, command: np.ndarray | None = None) -> None:
+        if self.x is None:
+            self.x = np.zeros((self.order + 1, q_meas.shape[-1]))
+            self.x[0] = q_meas
+            return
+        x = self.F @ self.x
+        P = self.F @ self.P @ self.F.T + self.Q
+        K = P[:, 0] / (P[0, 0] + self.R)
+        self.x = x + np.outer(K, q_meas - x[0])
+        self.P = P - np.outer(K, P[0])
+
+    def gain(self) -> np.ndarray:
+        """The filter's current gain K (d,)."""
+        P = self.F @ self.P @ self.F.T + self.Q
+        return P[:, 0] / (P[0, 0] + self.R)
+
+    def _output(self, offsets_s: np.ndarray) -> np.ndarray:
+        return np.stack([transition(self.order, float(dt))[0] for dt in offsets_s])  # (p, d)
+
+    def predict(self, offsets_s: np.ndarray) -> np.ndarray:
+        if self.x is None:
+            raise ValueError("update() with a measurement first")
+        return self._output(offsets_s) @ self.x
+
+    def steady_gain(self) -> np.ndarray:
+        """The steady-state gain K (d,) of the discrete algebraic Riccati equation."""
+        from scipy.linalg import solve_discrete_are
+
+        H = np.eye(self.order + 1)[:1]
+        P = solve_discrete_are(self.F.T, H.T, self.Q, np.array([[self.R]]))
+        return P[:, 0] / (P[0, 0] + self.R)
+
+    def linear_model(self, offsets_s: np.ndarray) -> LinearModel:
+        K, d = self.steady_gain(), self.order + 1
+        A = (np.eye(d) - np.outer(K, np.eye(d)[0])) @ self.F
+        return LinearModel(A, K, np.zeros(d), self._output(offsets_s))
