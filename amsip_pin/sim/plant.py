@@ -44,6 +44,7 @@ class KinematicPlant:
 
     def step(
         self, t: float, state: PlantState, command: Callable[[float, np.ndarray], np.ndarray]
-    ) -> PlantState:
+    ) -> tuple[PlantState, np.ndarray]:
+        """The state after one step, and the joint velocity commanded at its start."""
         q, self.last_command = _rk4(command, t, state.q, self.h_s)
-        return PlantState(q)
+        return PlantState(q), self.last_command
