@@ -11,10 +11,13 @@ the model is kinematic in the measurements alone (the `model` predictor uses the
 
 Defaults. R = `measurement_std`^2, default the run's `noise_std` (floored at 1e-3 rad, a
 Kalman filter needs R > 0; without noise the filter then follows the measurements closely).
-`process_std` defaults to 1 rad/s^2 (order 1) and 10 rad/s^3 (order 2): the size of the
-joint accelerations and jerks of the scenarios' motions (the PA10 on `straight` and
-`curve`: RMS joint acceleration 0.3-0.7 rad/s^2 under Multi-Preview control), so the model's
-random motion covers the real one; smaller values smooth more and lag more.
+`process_std` defaults to 1 rad/s^2 (order 1) and 0.3 rad/s^3 (order 2): measured on
+`straight` at sigma = 0.03 rad with the predictive law at K_v = 2 /s (3 seeds), they give
+the smallest RMS error against the true future at the first preview point among
+0.03-10: order 1 0.034 rad (0.1: 0.059, 3: 0.047), order 2 0.059 rad (0.03: 0.079,
+0.1: 0.066, 3: 0.061, 10: 0.077); the no-motion guess is off by 0.058-0.060 rad. The
+motion there is jerky (the GA's best shape moves in steps: RMS joint jerk 70 rad/s^3), so
+an acceleration estimate extrapolated over 0.3 s adds about as much error as it removes.
 
 Analysis: the steady-state gain K from the discrete algebraic Riccati equation gives the
 linear model s_k = (I - K H) F s_{k-1} + K y_k.
@@ -33,7 +36,7 @@ from .base import Estimator, LinearModel, register_predictor
 #: Floor of the measurement noise [rad] of the filter's model.
 MEASUREMENT_STD_MIN = 1e-3
 #: Default process noise: white acceleration [rad/s^2] (order 1), jerk [rad/s^3] (order 2).
-PROCESS_STD = {1: 1.0, 2: 10.0}
+PROCESS_STD = {1: 1.0, 2: 0.3}
 
 
 def transition(order: int, dt: float) -> np.ndarray:
@@ -49,7 +52,8 @@ def transition(order: int, dt: float) -> np.ndarray:
 @register_predictor("kalman")
 class KalmanPredictor(Estimator):
     """Per-joint Kalman filter (module docstring). Options: process_std (order 1: rad/s^2,
-    order 2: rad/s^3), measurement_std [rad] (default: the run's noise_std)."""
+    default 1; order 2: rad/s^3, default 0.3), measurement_std [rad] (default: the run's
+    noise_std)."""
 
     OPTIONS = {"process_std": None, "measurement_std": None}
 
