@@ -127,14 +127,12 @@ def default_gain(est: Estimator, offsets_s: np.ndarray, weights, K_max: float = 
 
 
 def _default_gain(est: Estimator, offsets_s: np.ndarray, weights: tuple, K_max: float) -> float:
-    def by_poles(K):
+    if est.name not in POLE_RULE:
+        return _default_gain_by_step(est, offsets_s, weights, K_max)
+
+    def ok(K):
         poles = loop_poles(est, offsets_s, weights, K)
         return np.max(np.abs(poles)) < 1.0 and _ringing(poles) <= RINGING_MAX
-
-    def by_step(K):
-        return _smooth(est, offsets_s, weights, K)
-
-    ok = by_poles if est.name in POLE_RULE else by_step
 
     grid = np.geomspace(1e-5, K_max, 300)
     good = [K for K in grid if ok(K)]
@@ -148,6 +146,25 @@ def _default_gain(est: Estimator, offsets_s: np.ndarray, weights: tuple, K_max: 
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if ok(mid) else (lo, mid)
     return float(lo)
+
+
+def _default_gain_by_step(
+    est: Estimator, offsets_s: np.ndarray, weights: tuple, K_max: float
+) -> float:
+    """The step rule, searched from K_max down a 40-point geometric grid, then bisected."""
+    grid = np.geomspace(1e-5, K_max, 40)
+    for i in range(grid.size - 1, -1, -1):
+        if _smooth(est, offsets_s, weights, float(grid[i])):
+            break
+    else:
+        return float(grid[0])
+    if i == grid.size - 1:
+        return float(grid[-1])
+    lo, hi = float(grid[i]), float(grid[i + 1])
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if _smooth(est, offsets_s, weights, mid) else (lo, mid)
+    return lo
 
 
 def gain_limit(est: Estimator, offsets_s: np.ndarray, weights) -> float:

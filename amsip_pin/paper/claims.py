@@ -103,6 +103,7 @@ def run_specs() -> list[tuple[str, dict]]:
         for _, extra in TABLE_CONTROLLERS
         for seed in CURVE_SEEDS
     ]
+    specs += [("straight", spec) for spec in _per_predictor_specs()]
     out, seen = [], set()
     for sc, s in specs:
         key = RunCache._key(sc, s)
@@ -186,6 +187,7 @@ class Summary:
     controllers: list
     info: dict
     curve: list | None = None
+    per_predictor: list | None = None
 
     def to_json(self) -> str:
         return json.dumps(
@@ -194,10 +196,99 @@ class Summary:
                 "noise_gain": self.noise_gain,
                 "controllers": self.controllers,
                 "curve": self.curve,
+                "per_predictor": self.per_predictor,
                 "info": self.info,
             },
             indent=1,
         )
+
+
+#: The predictors whose claims 2 and 4 are judged again (the paper's keep the headline).
+OTHER_PREDICTORS = ("lagrange", "lsq", "kalman", "model")
+
+
+def _predictor_settings(predictor: str, order: int, preview_s: float, h_s: float = H_S,
+                        noise_std: float = 0.0, seed: int = 0) -> dict:  # fmt: skip
+    return {**paper_settings(order, preview_s, h_s, noise_std, seed), "predictor": predictor}
+
+
+def _per_predictor_specs() -> list[dict]:
+    specs = [
+        _predictor_settings(pr, o, p, seed=s)
+        for pr in OTHER_PREDICTORS
+        for s in CLAIM_SEEDS
+        for o in (1, 2)
+        for p in PREVIEWS_S
+    ]
+    specs += [
+        _predictor_settings(pr, o, NOISE_PREVIEW_S, h, NOISE_STD)
+        for pr in OTHER_PREDICTORS
+        for o in (1, 2)
+        for h in NOISE_HS
+    ]
+    return specs
+
+
+def _verdict(hits: list[bool]) -> str:
+    return "reproduced" if all(hits) else ("partly reproduced" if any(hits) else "not reproduced")
+
+
+def claims_per_predictor(cache: RunCache) -> list[dict]:
+    """Claims 2 and 4 judged again with each other predictor, by the headline's rules, each
+    order at its default K_v."""
+    rows = []
+    for pr in OTHER_PREDICTORS:
+        wins, losses = 0, 0
+        for p in PREVIEWS_S:
+            m = {
+                o: np.array(
+                    [
+                        cache.get("straight", **_predictor_settings(pr, o, p, seed=s)).amsip.mean()
+                        for s in CLAIM_SEEDS
+                    ]
+                )  # fmt: skip
+                for o in (1, 2)
+            }
+            d = m[2] - m[1]
+            se = d.std(ddof=1) / np.sqrt(d.size)
+            wins += d.mean() > se
+            losses += d.mean() <= 0
+        verdict2 = (
+            "reproduced"
+            if wins == len(PREVIEWS_S)
+            else ("not reproduced" if losses == len(PREVIEWS_S) else "partly reproduced")
+        )
+        close, ratios = [], []
+        for h in NOISE_HS:
+            r = {
+                o: cache.get(
+                    "straight", **_predictor_settings(pr, o, NOISE_PREVIEW_S, h, NOISE_STD)
+                )
+                for o in (1, 2)
+            }
+            q = {
+                "spread": noise_spread(r[2], joint=0) / noise_spread(r[1], joint=0),
+                "error": future_error(r[2], joint=0)[0] / future_error(r[1], joint=0)[0],
+                "amsip": float(r[2].amsip.mean() / r[1].amsip.mean()),
+            }
+            ratios.append({"h_s": h, **q})
+            close += [0.8 <= v <= 1.25 for v in q.values()]
+        rows.append(
+            {
+                "predictor": pr,
+                "claim2_verdict": verdict2,
+                "claim2_order2_minus_order1_wins": int(wins),
+                "claim4_verdict": _verdict(close),
+                "claim4_ratios_2_over_1": ratios,
+                "K_v_order1": cache.get(
+                    "straight", **_predictor_settings(pr, 1, NOISE_PREVIEW_S)
+                ).resolved["K_v"],
+                "K_v_order2": cache.get(
+                    "straight", **_predictor_settings(pr, 2, NOISE_PREVIEW_S)
+                ).resolved["K_v"],
+            }
+        )
+    return rows
 
 
 def evaluate_claims(cache: RunCache) -> Summary:
@@ -392,7 +483,7 @@ def evaluate_claims(cache: RunCache) -> Summary:
                 **{k: _mean_std([m[k] for m in ms]) for k in ms[0]},
             }
         )
-    return Summary(claims, gain_rows, table, {}, curve)
+    return Summary(claims, gain_rows, table, {}, curve, claims_per_predictor(cache))
 
 
 # ----- report ------------------------------------------------------------------------------------
@@ -469,6 +560,31 @@ def summary_markdown(summary: Summary) -> str:
                 f"{_pm(r['min_distance_m'], 1e3, '.1f')} | "
                 f"{_pm(r['rms_hand_error_m'], 1e3, '.3f')} | "
                 f"{_pm(r['max_hand_error_m'], 1e3, '.2f')} |"
+            )
+    if summary.per_predictor:
+        lines += [
+            "",
+            "## Claims 2 and 4 with the other predictors",
+            "",
+            "The same rules, each predictor and order at its default K_v (the headline "
+            "verdicts above are the paper's predictors'). Claim 4 ratios: order 2 / order 1 "
+            "at h = " + " / ".join(str(h) for h in NOISE_HS) + " s.",
+            "",
+            "| predictor | K_v order 1 / 2 [1/s] | claim 2 | claim 4 | spread ratios | "
+            "prediction-error ratios | AMSIP ratios |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for r in summary.per_predictor:
+            rat = r["claim4_ratios_2_over_1"]
+            lines.append(
+                f"| {r['predictor']} | {r['K_v_order1']:.3g} / {r['K_v_order2']:.3g} | "
+                f"{r['claim2_verdict']} | {r['claim4_verdict']} | "
+                + " / ".join(f"{x['spread']:.2f}" for x in rat)
+                + " | "
+                + " / ".join(f"{x['error']:.2f}" for x in rat)
+                + " | "
+                + " / ".join(f"{x['amsip']:.2f}" for x in rat)
+                + " |"
             )
     info = summary.info
     if info:
