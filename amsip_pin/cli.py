@@ -127,6 +127,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="keep the server this long (default: until Ctrl-C)",
     )
 
+    p = sub.add_parser("study", help="a study: a grid of runs, a table and figures")
+    p.add_argument(
+        "name", choices=["predictors"], help="predictors: which predictor wins under noise"
+    )
+    p.add_argument("--out", default=None, help="output folder (default: results/study-NAME)")
+    p.add_argument("--jobs", type=int, default=2, help="simulation processes (default: 2)")
+    p.add_argument("--seeds", type=int, default=5, help="seeds per setting (default: 5)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
     p = sub.add_parser("bench", help="the benchmarks of benchmarks/")
     p.add_argument("--json", default=None, help="write results as JSON")
     p.add_argument("--quick", action="store_true", help="fewer repeats")
@@ -293,11 +302,27 @@ def _demo(args) -> int:
     return 0
 
 
+def _study(args) -> int:
+    from ._checks import check_int
+    from .studies.predictors import study_predictors
+
+    jobs = check_int("jobs", args.jobs, lo=1)
+    seeds = tuple(range(check_int("seeds", args.seeds, lo=1)))
+    out = args.out or f"results/study-{args.name}"
+    result = study_predictors(out, jobs=jobs, progress=not args.no_progress, seeds=seeds)
+    print(
+        f"wrote predictors.md, predictors.json and figures to {out}/ "
+        f"({result.info['runs']} runs in {result.info['wall_s']:.0f} s)"
+    )
+    return 0
+
+
 COMMANDS = {
     "reproduce": _reproduce,
     "figure": _figure,
     "simulate": _simulate,
     "view": _view,
+    "study": _study,
     "bench": _bench,
     "demo": _demo,
 }

@@ -4,20 +4,21 @@
 State x = (q, q') or (q, q', q''), transition F(h) of the integrator chain, measurement
 y = q + v, v ~ N(0, R). Process noise: a piecewise-constant white acceleration (order 1) or
 jerk (order 2) of standard deviation `process_std`, Q = G G^T process_std^2 with
-G = (h^2/2, h) or (h^3/6, h^2/2, h). The filter runs with its time-varying gain from the
-first measurement (q = y, zero velocity and acceleration, their prior spread 1 rad/s and
-10 rad/s^2); the prediction is q^(t + dt) = H F(dt) x(t|t). The command is not used:
+G = (h^2/2, h) or (h^3/6, h^2/2, h). The filter starts from the first measurement (q = y,
+zero velocity and acceleration) with its steady-state covariance, so its gain is the
+steady-state gain from the start (a broad prior would make the first predictions
+extrapolate wild acceleration estimates: 19 rad off within 10 steps in the closed loop);
+the prediction is q^(t + dt) = H F(dt) x(t|t). The command is not used:
 the model is kinematic in the measurements alone (the `model` predictor uses the command).
 
 Defaults. R = `measurement_std`^2, default the run's `noise_std` (floored at 1e-3 rad, a
 Kalman filter needs R > 0; without noise the filter then follows the measurements closely).
-`process_std` defaults to 1 rad/s^2 (order 1) and 0.3 rad/s^3 (order 2): measured on
+`process_std` defaults to 1 rad/s^2 (order 1) and 1 rad/s^3 (order 2): measured on
 `straight` at sigma = 0.03 rad with the predictive law at K_v = 2 /s (3 seeds), they give
 the smallest RMS error against the true future at the first preview point among
-0.03-10: order 1 0.034 rad (0.1: 0.059, 3: 0.047), order 2 0.059 rad (0.03: 0.079,
-0.1: 0.066, 3: 0.061, 10: 0.077); the no-motion guess is off by 0.058-0.060 rad. The
-motion there is jerky (the GA's best shape moves in steps: RMS joint jerk 70 rad/s^3), so
-an acceleration estimate extrapolated over 0.3 s adds about as much error as it removes.
+0.1-3: order 1 0.033 rad (0.3: 0.042, 3: 0.046), order 2 0.035 rad (0.1: 0.067,
+0.3: 0.044, 3: 0.039); the no-motion guess is off by 0.058-0.060 rad. Noise gains at
+t~ = 0.3 s, h = 0.03 s: 0.80 and 0.78 (first preview point).
 
 Analysis: the steady-state gain K from the discrete algebraic Riccati equation gives the
 linear model s_k = (I - K H) F s_{k-1} + K y_k.
@@ -36,7 +37,7 @@ from .base import Estimator, LinearModel, register_predictor
 #: Floor of the measurement noise [rad] of the filter's model.
 MEASUREMENT_STD_MIN = 1e-3
 #: Default process noise: white acceleration [rad/s^2] (order 1), jerk [rad/s^3] (order 2).
-PROCESS_STD = {1: 1.0, 2: 0.3}
+PROCESS_STD = {1: 1.0, 2: 1.0}
 
 
 def transition(order: int, dt: float) -> np.ndarray:
@@ -52,8 +53,7 @@ def transition(order: int, dt: float) -> np.ndarray:
 @register_predictor("kalman")
 class KalmanPredictor(Estimator):
     """Per-joint Kalman filter (module docstring). Options: process_std (order 1: rad/s^2,
-    default 1; order 2: rad/s^3, default 0.3), measurement_std [rad] (default: the run's
-    noise_std)."""
+    order 2: rad/s^3; default 1), measurement_std [rad] (default: the run's noise_std)."""
 
     OPTIONS = {"process_std": None, "measurement_std": None}
 
@@ -73,7 +73,7 @@ class KalmanPredictor(Estimator):
 
     def reset(self) -> None:
         self.x: np.ndarray | None = None  # (d, n)
-        self.P = np.diag([self.R, 1.0, 100.0][: self.order + 1])
+        self.P = self._steady_posterior()
 
     def update(self, q_meas: np.ndarray, command: np.ndarray | None = None) -> None:
         if self.x is None:
@@ -99,12 +99,20 @@ class KalmanPredictor(Estimator):
             raise ValueError("update() with a measurement first")
         return self._output(offsets_s) @ self.x
 
-    def steady_gain(self) -> np.ndarray:
-        """The steady-state gain K (d,) of the discrete algebraic Riccati equation."""
+    def _steady_prior(self) -> np.ndarray:
         from scipy.linalg import solve_discrete_are
 
         H = np.eye(self.order + 1)[:1]
-        P = solve_discrete_are(self.F.T, H.T, self.Q, np.array([[self.R]]))
+        return solve_discrete_are(self.F.T, H.T, self.Q, np.array([[self.R]]))
+
+    def _steady_posterior(self) -> np.ndarray:
+        P = self._steady_prior()
+        K = P[:, 0] / (P[0, 0] + self.R)
+        return P - np.outer(K, P[0])
+
+    def steady_gain(self) -> np.ndarray:
+        """The steady-state gain K (d,) of the discrete algebraic Riccati equation."""
+        P = self._steady_prior()
         return P[:, 0] / (P[0, 0] + self.R)
 
     def linear_model(self, offsets_s: np.ndarray) -> LinearModel:

@@ -87,4 +87,5 @@ class Recorder:
             dist=dist,
             settings=settings,
             metadata={"versions": versions(), "resolved": resolved},
+            v=self.v,
         )

@@ -1,0 +1,2 @@
+"""Studies: grids of runs that answer a question the paper leaves open, each a table
+(Markdown + JSON) and figures; built on the library like the paper's reproduction."""
