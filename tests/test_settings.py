@@ -80,7 +80,8 @@ def test_key_is_stable_across_processes_and_changes_with_every_field():
         assert out.stdout.strip() == s.key()
     changes = dict(
         scenario="curve", scenario_overrides={"speed_m_s": 0.04}, controller="none", order=1,
-        prediction_form="exact", predictor="kalman", predictor_options={"window": 10}, preview_s=0.6, n_preview=2, h_s=0.015, noise_std=0.01, seed=1,
+        prediction_form="exact", predictor="kalman", predictor_options={"window": 10},
+        preview_s=0.6, n_preview=2, h_s=0.015, noise_std=0.01, seed=1,
         duration_s=2.0, K_v=0.01, K_p=5.0, weights=[1, 1, 2], mask="auto", allow_unstable=True,
         population=32, gradient_gain=10.0, ga_options={"mutation_std": 0.1},
     )  # fmt: skip
@@ -274,5 +275,5 @@ def test_registries_refuse_a_taken_name_and_list_the_names_of_an_unknown_one():
         LAWS.add("none", law_class("none"))
     with pytest.raises(ap.SettingError, match="none | multi-preview | predictive | gradient"):
         law_class("pid")
-    with pytest.raises(ap.SettingError, match="paper | lagrange | lsq | kalman | model"):
+    with pytest.raises(ap.SettingError, match="paper | lagrange | kalman | lsq | model"):
         PREDICTORS["spline"]

@@ -151,11 +151,12 @@ def clean_predictions(run: Run) -> np.ndarray:
 
 def noise_spread(run: Run, joint: int | None = None) -> float:
     """std of the prediction caused by the measurement noise, q^(q_meas) - q^(q_true) with the
-    same commands, at the first preview point; after the first 2 steps for the FIR
-    predictors, after 100 steps (3 s at h = 0.03 s) for the recursive filters, whose
-    analytic gain is their steady state's."""
+    same commands, at the first preview point; once stationary: after the first W - 1 steps
+    (at least 2) for a FIR predictor of window W, whose first predictions repeat the first
+    sample; after 100 steps (3 s at h = 0.03 s) for the recursive filters."""
     est = run_estimator(run)
-    skip = 2 if est.fir(np.array([run.settings["preview_s"]])) is not None else 100
+    fir = est.fir(np.array([run.settings["preview_s"]]))
+    skip = 100 if fir is None else max(2, fir.shape[-1] - 1)
     diff = run.q_pred[skip:, 0] - clean_predictions(run)[skip:, 0]
     sl = slice(None) if joint is None else joint
     return float(np.std(diff[:, sl]))
