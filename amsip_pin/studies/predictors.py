@@ -223,6 +223,11 @@ def best_order2(result: StudyResult) -> dict | None:
     return min(pool, key=lambda r: r["rms_prediction_error_rad"]["mean"]) if pool else None
 
 
+def _limit(K: float) -> str:
+    """The stable limit; at the search's upper bound 2/h it is a lower bound."""
+    return f">= {K:.3g} (2/h)" if K >= 0.999 * 2.0 / H_S else f"{K:.3g}"
+
+
 def _fmt(d: dict | None, scale: float = 1.0, f: str = ".4f") -> str:
     return "–" if d is None else f"{d['mean'] * scale:{f}} ± {d['std'] * scale:{f}}"
 
@@ -246,7 +251,7 @@ def study_markdown(result: StudyResult) -> str:
         lines.append(
             f"| {f['predictor']} | {f['order']} | {f['noise_std']} | "
             f"{f['analytic_noise_gain']:.3g} | {f['K_v_default']:.3g} | "
-            f"{f['K_v_limit']:.3g} |"
+            f"{_limit(f['K_v_limit'])} |"
         )
     for sc in SCENARIOS:
         for noise in NOISES:
