@@ -27,10 +27,9 @@ from typing import Any
 
 import numpy as np
 
-from ..control.stability import FORM_PREDICTOR
-from ..estimation import Estimator, noise_gain, predictor_class
+from ..estimation import noise_gain
 from ..results import Run, atomic_write_text, ensure_folder, versions
-from ..sim import SimSettings
+from ..sim.metrics import clean_predictions, noise_spread, run_estimator  # noqa: F401
 from .figures import (
     FIGURES,
     H_S,
@@ -127,39 +126,6 @@ def future_error(run: Run, preview_index: int = 0, joint: int | None = None):
     return float(np.sqrt(np.mean((pred - future) ** 2))), float(
         np.sqrt(np.mean((hold - future) ** 2))
     )
-
-
-def run_estimator(run: Run) -> Estimator:
-    """The estimator block a run was made with (from its settings)."""
-    s = run.settings
-    if "predictor" not in s:  # a version-1 run file: the paper's FIR forms by name
-        form = s.get("prediction_form", "paper")
-        return predictor_class(FORM_PREDICTOR[form])(s["order"], s["h_s"])
-    return SimSettings.from_dict(s).make_estimator()
-
-
-def clean_predictions(run: Run) -> np.ndarray:
-    """The run's estimator fed with the true angles and the same commands: (T, p, n)."""
-    est, s = run_estimator(run), run.settings
-    offsets = np.arange(1, s["n_preview"] + 1) * s["preview_s"]
-    out = np.empty_like(run.q_pred)
-    for k in range(len(run.q)):
-        est.update(run.q[k], None if k == 0 or run.v is None else run.v[k - 1])
-        out[k] = est.predict(offsets)
-    return out
-
-
-def noise_spread(run: Run, joint: int | None = None) -> float:
-    """std of the prediction caused by the measurement noise, q^(q_meas) - q^(q_true) with the
-    same commands, at the first preview point; once stationary: after the first W - 1 steps
-    (at least 2) for a FIR predictor of window W, whose first predictions repeat the first
-    sample; after 100 steps (3 s at h = 0.03 s) for the recursive filters."""
-    est = run_estimator(run)
-    fir = est.fir(np.array([run.settings["preview_s"]]))
-    skip = 100 if fir is None else max(2, fir.shape[-1] - 1)
-    diff = run.q_pred[skip:, 0] - clean_predictions(run)[skip:, 0]
-    sl = slice(None) if joint is None else joint
-    return float(np.std(diff[:, sl]))
 
 
 def controller_metrics(run: Run) -> dict:

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..control.stability import default_gain, gain_limit
 from ..results import Run, atomic_write_bytes, atomic_write_text, ensure_folder, versions
-from ..sim import SimSettings
+from ..sim import SimSettings, metrics
 
 PREDICTORS = ("paper", "lagrange", "lsq", "kalman", "model")
 ORDERS = (1, 2)
@@ -134,24 +134,8 @@ def study_specs(seeds=SEEDS) -> list[tuple[str, dict[str, Any], dict[str, Any]]]
 
 
 def run_metrics(run: Run) -> dict[str, float]:
-    """Prediction, noise and control metrics of one run (first preview point)."""
-    from ..paper.claims import noise_spread
-
-    s = run.settings
-    L = int(round(s["preview_s"] / s["h_s"]))
-    future = run.q[L:]
-    err = np.linalg.norm(run.r - run.r_d, axis=1)
-    out = {
-        "rms_prediction_error_rad": float(np.sqrt(np.mean((run.q_pred[:-L, 0] - future) ** 2))),
-        "rms_no_motion_error_rad": float(np.sqrt(np.mean((run.q_meas[:-L] - future) ** 2))),
-        "mean_amsip": float(run.amsip.mean()),
-        "min_clearance_m": float(run.dist.min()),
-        "rms_hand_error_m": float(np.sqrt(np.mean(err**2))),
-        "K_v": float(run.resolved["K_v"]),
-    }
-    if s["noise_std"] > 0:
-        out["noise_gain_measured"] = noise_spread(run) / s["noise_std"]
-    return out
+    """`sim.metrics.run_metrics` without the entries that do not apply (NaN)."""
+    return {k: v for k, v in metrics.run_metrics(run).items() if np.isfinite(v)}
 
 
 def _aggregate(groups: dict[tuple, list[dict]], keys: dict[tuple, dict]) -> list[dict]:
