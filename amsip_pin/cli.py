@@ -136,6 +136,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=int, default=5, help="seeds per setting (default: 5)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
+    p = sub.add_parser("sweep", help="a parameter sweep on Dask into a Parquet table")
+    p.add_argument("spec", help="the sweep spec (TOML: [fixed], [grid], [[cases]])")
+    p.add_argument("--out", required=True, help="output folder (results.parquet, spec.json)")
+    p.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes")
+    p.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
+    p.add_argument("--dry-run", action="store_true", help="count the runs and estimate the time")
+    p.add_argument("--yes", action="store_true", help="allow more than 100,000 runs")
+    p.add_argument("--keep-runs", action="store_true", help="also save run files under runs/")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    p = sub.add_parser("sweep-report", help="summary.md and plots of a sweep's table")
+    p.add_argument("out", help="the sweep's output folder")
+
     p = sub.add_parser("bench", help="the benchmarks of benchmarks/")
     p.add_argument("--json", default=None, help="write results as JSON")
     p.add_argument("--quick", action="store_true", help="fewer repeats")
@@ -317,12 +330,52 @@ def _study(args) -> int:
     return 0
 
 
+def _sweep(args) -> int:
+    from ._checks import check_int
+    from .sweep import describe, estimate_s, load_spec, sweep
+    from .sweep.table import ResultsTable
+
+    workers = check_int("workers", args.workers, lo=1)
+    spec = load_spec(args.spec, confirm=args.yes)
+    if args.dry_run:
+        path = Path(args.out) / "results.parquet"
+        done = ResultsTable(path).keys if path.exists() else set()
+        todo = [s for s in spec.runs if s.key() not in done]
+        print(
+            f"{len(spec)} runs ({len(spec) - len(todo)} already in {path}); about "
+            f"{estimate_s(spec, workers) * len(todo) / max(1, len(spec)):.0f} s with "
+            f"{workers} workers"
+        )
+        return 0
+    result = sweep(
+        spec,
+        args.out,
+        workers=workers,
+        scheduler=args.scheduler,
+        keep_runs=args.keep_runs,
+        progress=not args.no_progress,
+        confirm=args.yes,
+    )
+    print(describe(result))
+    return 130 if result.interrupted else 0
+
+
+def _sweep_report(args) -> int:
+    from .sweep.report import sweep_report
+
+    for path in sweep_report(args.out):
+        print(f"wrote {path}")
+    return 0
+
+
 COMMANDS = {
     "reproduce": _reproduce,
     "figure": _figure,
     "simulate": _simulate,
     "view": _view,
     "study": _study,
+    "sweep": _sweep,
+    "sweep-report": _sweep_report,
     "bench": _bench,
     "demo": _demo,
 }

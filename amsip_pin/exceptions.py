@@ -72,3 +72,7 @@ class RunFileError(AmsipError, OSError):
 
 class ViewerError(AmsipError, RuntimeError):
     """The MeshCat server or the browser view failed (start-up, time-out)."""
+
+
+class SweepError(AmsipError, ValueError):
+    """A sweep spec that cannot run, or a results table that cannot be read or written."""

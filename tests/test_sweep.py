@@ -1,0 +1,248 @@
+"""Sweeps: specs validated before any run, a real LocalCluster on 127.0.0.1, the Parquet
+table with every run exactly once, worker death, reruns, errors, clean shutdown."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import psutil
+import pytest
+
+import amsip_pin as ap
+from amsip_pin.exceptions import SweepError
+from amsip_pin.sim.metrics import run_metrics
+from amsip_pin.sweep import MAX_RUNS_UNCONFIRMED, make_spec, read_rows, sweep
+from amsip_pin.sweep.runner import run_row
+
+SMALL = {"fixed": {"scenario": "planar", "duration_s": 0.6},
+         "grid": {"controller": ["none", "multi-preview"], "seed": [0, 1]}}  # fmt: skip
+
+
+# ----- specs (no cluster) ----------------------------------------------------------------------
+
+
+def test_spec_is_the_product_of_the_grid_for_each_case():
+    spec = make_spec(
+        {
+            "fixed": {"scenario": "planar"},
+            "grid": {"seed": [0, 1, 2]},
+            "cases": [{"controller": "none"}, {"controller": "predictive", "order": 1}],
+        }
+    )
+    assert len(spec) == 6
+    assert [s.controller for s in spec.runs] == ["none"] * 3 + ["predictive"] * 3
+    assert spec.axes == ("seed", "controller", "order")
+    # duplicates run once
+    assert len(make_spec({"grid": {"seed": [0, 0, 1]}})) == 2
+
+
+@pytest.mark.parametrize("data, needle", [
+    ({"grid": {"controler": ["none"]}}, "unknown setting 'controler'; valid settings: scenario"),
+    ({"fixed": {"speed": 1}}, "unknown setting 'speed'"),
+    ({"grid": {"order": [1, 3]}}, "the run with order=3: invalid order=3; allowed: 1 or 2"),
+    ({"grid": {"seed": []}}, "non-empty list"),
+    ({}, "the sweep is empty"),
+    ({"grid": {"seed": 3}}, "non-empty list"),
+    ({"grid": {"seed": [0]}, "cases": [{"seed": 1}]}, "sets the grid axis 'seed'"),
+    ({"grid": {"seed": [0]}, "extra": {}}, "unknown table 'extra'"),
+])  # fmt: skip
+def test_bad_specs_are_refused_before_any_run(data, needle):
+    with pytest.raises(SweepError, match=None) as info:
+        make_spec(data)
+    assert needle in str(info.value)
+
+
+def test_more_than_the_limit_needs_a_yes():
+    data = {"grid": {"seed": list(range(MAX_RUNS_UNCONFIRMED + 1))}}
+    with pytest.raises(SweepError, match="--yes"):
+        make_spec(data)
+
+
+def test_toml_specs_and_the_shipped_noise_study_load(tmp_path):
+    from amsip_pin.sweep import load_spec
+
+    spec = load_spec(Path(__file__).parent.parent / "studies" / "noise.toml")
+    assert len(spec) == 7 * 2 * 3 * 10 * 3
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[grid\nseed = [1]")
+    with pytest.raises(SweepError, match="not valid TOML"):
+        load_spec(bad)
+    with pytest.raises(SweepError, match="not found"):
+        load_spec(tmp_path / "nope.toml")
+
+
+# ----- one run ---------------------------------------------------------------------------------
+
+
+def test_a_row_equals_a_direct_simulation():
+    s = ap.SimSettings(scenario="planar", controller="multi-preview", noise_std=0.01, seed=3,
+                       duration_s=0.9)  # fmt: skip
+    row = run_row(s.to_dict())
+    m = run_metrics(ap.simulate(s))
+    assert row["status"] == "ok" and row["key"] == s.key()
+    for name in ("mean_amsip", "min_clearance_m", "rms_hand_error_m", "max_hand_error_m",
+                 "rms_prediction_error_rad", "noise_gain_measured"):  # fmt: skip
+        assert row[name] == m[name]
+    assert row["controller"] == "multi-preview" and row["seed"] == 3
+
+
+def test_a_failing_run_is_an_error_row():
+    s = ap.SimSettings(scenario="planar", controller="none", mask=[1, 1, 1], duration_s=0.3)
+    row = run_row(s.to_dict())
+    assert row["status"] == "error" and "mask" in row["error"]
+    assert np.isnan(row["mean_amsip"])
+
+
+def test_a_damaged_table_is_a_clear_error_and_nothing_else_is_lost(tmp_path):
+    (tmp_path / "results.parquet").write_bytes(b"not parquet")
+    (tmp_path / "runs").mkdir()
+    (tmp_path / "runs" / "keep.npz").write_bytes(b"x")
+    with pytest.raises(SweepError, match="results.parquet cannot be read"):
+        sweep(SMALL, tmp_path, progress=False)
+    assert (tmp_path / "results.parquet").read_bytes() == b"not parquet"
+    assert (tmp_path / "runs" / "keep.npz").exists()
+
+
+# ----- on a real LocalCluster ------------------------------------------------------------------
+
+
+def _listening_ports(pids: set[int]) -> list[tuple[str, int]]:
+    out = []
+    for c in psutil.net_connections(kind="inet"):
+        if c.status == psutil.CONN_LISTEN and c.pid in pids:
+            out.append((c.laddr.ip, c.laddr.port))
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_small_sweep_rows_rerun_and_loopback_only(tmp_path, monkeypatch):
+    seen: list[list[tuple[str, int]]] = []
+    import amsip_pin.sweep.execute as ex
+
+    real = ex.local_cluster
+
+    def spy(workers):
+        cluster = real(workers)
+        me = psutil.Process()
+        pids = {me.pid} | {p.pid for p in me.children(recursive=True)}
+        seen.append(_listening_ports(pids))
+        return cluster
+
+    monkeypatch.setattr(ex, "local_cluster", spy)
+    spec = {**SMALL, "cases": [{}, {"mask": [1, 1, 1]}]}  # the second case fails every run
+    result = sweep(spec, tmp_path, workers=2, progress=False)
+    assert result.ran == 8 and result.statuses == {"ok": 4, "error": 4}
+    df = pd.read_parquet(tmp_path / "results.parquet")
+    assert len(df) == 8 and df.key.is_unique
+    assert set(df.controller) == {"none", "multi-preview"} and set(df.seed) == {0, 1}
+    # the rows equal direct simulations
+    row = df[(df.controller == "multi-preview") & (df.seed == 1) & (df.status == "ok")].iloc[0]
+    direct = ap.simulate("planar", controller="multi-preview", seed=1, duration_s=0.6)
+    assert row.mean_amsip == float(direct.amsip.mean())
+    # every listening socket on the loopback
+    assert seen and seen[0] and all(ip == "127.0.0.1" for ip, _ in seen[0])
+    # a rerun adds no row and starts no cluster
+    monkeypatch.setattr(ex, "local_cluster", lambda w: pytest.fail("a rerun started a cluster"))
+    again = sweep(spec, tmp_path, workers=2, progress=False)
+    assert again.ran == 0 and again.skipped == 8
+    assert len(pd.read_parquet(tmp_path / "results.parquet")) == 8
+    # no process of the sweep is left (Python's own multiprocessing resource tracker, which
+    # lives as long as this interpreter, aside)
+    left = [p for p in psutil.Process().children(recursive=True)
+            if "resource_tracker" not in " ".join(p.cmdline())]  # fmt: skip
+    assert not left
+
+
+def _write_spec(path: Path, runs: int, duration_s: float) -> Path:
+    text = (
+        '[fixed]\nscenario = "planar"\ncontroller = "multi-preview"\n'
+        f"duration_s = {duration_s}\n[grid]\nseed = {list(range(runs))}\n"
+    )
+    path.write_text(text)
+    return path
+
+
+def _sweep_cli(spec: Path, out: Path) -> subprocess.Popen:
+    return subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "amsip_pin.cli",
+            "sweep",
+            str(spec),
+            "--out",
+            str(out),
+            "--workers",
+            "2",
+            "--no-progress",
+        ],  # fmt: skip
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+
+
+def _workers(proc: subprocess.Popen) -> list[psutil.Process]:
+    """The dask worker processes (spawned by the nannies, which run in the sweep's process)."""
+    kids = psutil.Process(proc.pid).children(recursive=True)
+    return [k for k in kids if "spawn_main" in " ".join(k.cmdline())]
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(400)
+def test_killing_a_worker_mid_sweep_loses_and_repeats_no_run(tmp_path):
+    spec = _write_spec(tmp_path / "spec.toml", 80, 6.0)
+    out = tmp_path / "out"
+    proc = _sweep_cli(spec, out)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and len(_workers(proc)) < 2:
+            time.sleep(0.2)
+        time.sleep(3.0)  # the workers import the package and take runs
+        victims = _workers(proc)
+        assert victims, "no worker process found"
+        assert proc.poll() is None, "the sweep ended before the kill"
+        os.kill(victims[0].pid, signal.SIGKILL)
+        stdout, stderr = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 0, stderr[-2000:]
+    df = pd.read_parquet(out / "results.parquet")
+    assert len(df) == 80 and df.key.is_unique and set(df.status) == {"ok"}
+    assert sorted(df.seed) == list(range(80))
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_sigint_stops_cleanly_keeping_what_finished(tmp_path):
+    spec = _write_spec(tmp_path / "spec.toml", 40, 1.5)
+    out = tmp_path / "out"
+    proc = _sweep_cli(spec, out)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and len(_workers(proc)) < 2:
+            time.sleep(0.2)
+        time.sleep(5.0)
+        family = [psutil.Process(proc.pid), *psutil.Process(proc.pid).children(recursive=True)]
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130
+    gone, alive = psutil.wait_procs(family, timeout=30)
+    assert not alive, [p.pid for p in alive]
+    rows = read_rows(out / "results.parquet")
+    assert 0 < len(rows) < 40 and len({r["key"] for r in rows}) == len(rows)
+    assert json.loads((out / "spec.json").read_text())["axes"] == ["seed"]
