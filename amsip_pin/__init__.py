@@ -1,6 +1,9 @@
 """amsip_pin: avoidance manipulability (AMSI/AMSIP), Multi-Preview and predictive
 configuration control of redundant manipulators, on Pinocchio."""
 
+from typing import Any
+
+from ._version import __version__
 from .estimation import Predictor, noise_gain
 from .evaluator import Evaluation, PopulationEvaluator
 from .exceptions import (
@@ -39,7 +42,15 @@ from .sim import (
     simulate,
 )
 
-__version__ = "0.1.0"
+
+def sweep(spec, out, client=None, **options) -> Any:
+    """Run a parameter sweep (`amsip_pin.sweeps.sweep`: a TOML path, a spec dict or a
+    `SweepSpec`, into the folder `out`; `client`: a `dask.distributed.Client`, None for a
+    LocalCluster). Imports Dask and pyarrow only when called."""
+    from .sweeps import sweep as run_sweep
+
+    return run_sweep(spec, out, client=client, **options)
+
 
 __all__ = [
     "AmsipError",
@@ -81,6 +92,7 @@ __all__ = [
     "register_scenario",
     "scenario",
     "simulate",
+    "sweep",
     "Evaluation",
     "PopulationEvaluator",
     "GAOptions",

@@ -332,8 +332,8 @@ def _study(args) -> int:
 
 def _sweep(args) -> int:
     from ._checks import check_int
-    from .sweep import describe, estimate_s, load_spec, sweep
-    from .sweep.table import ResultsTable
+    from .sweeps import describe, estimate_s, load_spec, sweep
+    from .sweeps.table import ResultsTable
 
     workers = check_int("workers", args.workers, lo=1)
     spec = load_spec(args.spec, confirm=args.yes)
@@ -361,7 +361,7 @@ def _sweep(args) -> int:
 
 
 def _sweep_report(args) -> int:
-    from .sweep.report import sweep_report
+    from .sweeps.report import sweep_report
 
     for path in sweep_report(args.out):
         print(f"wrote {path}")

@@ -19,8 +19,8 @@ import pytest
 import amsip_pin as ap
 from amsip_pin.exceptions import SweepError
 from amsip_pin.sim.metrics import run_metrics
-from amsip_pin.sweep import MAX_RUNS_UNCONFIRMED, make_spec, read_rows, sweep
-from amsip_pin.sweep.runner import run_row
+from amsip_pin.sweeps import MAX_RUNS_UNCONFIRMED, make_spec, read_rows, sweep
+from amsip_pin.sweeps.runner import run_row
 
 SMALL = {"fixed": {"scenario": "planar", "duration_s": 0.6},
          "grid": {"controller": ["none", "multi-preview"], "seed": [0, 1]}}  # fmt: skip
@@ -67,7 +67,7 @@ def test_more_than_the_limit_needs_a_yes():
 
 
 def test_toml_specs_and_the_shipped_noise_study_load(tmp_path):
-    from amsip_pin.sweep import load_spec
+    from amsip_pin.sweeps import load_spec
 
     spec = load_spec(Path(__file__).parent.parent / "studies" / "noise.toml")
     assert len(spec) == 7 * 2 * 3 * 10 * 3
@@ -126,7 +126,7 @@ def _listening_ports(pids: set[int]) -> list[tuple[str, int]]:
 @pytest.mark.timeout(300)
 def test_small_sweep_rows_rerun_and_loopback_only(tmp_path, monkeypatch):
     seen: list[list[tuple[str, int]]] = []
-    import amsip_pin.sweep.execute as ex
+    import amsip_pin.sweeps.execute as ex
 
     real = ex.local_cluster
 
@@ -139,7 +139,7 @@ def test_small_sweep_rows_rerun_and_loopback_only(tmp_path, monkeypatch):
 
     monkeypatch.setattr(ex, "local_cluster", spy)
     spec = {**SMALL, "cases": [{}, {"mask": [1, 1, 1]}]}  # the second case fails every run
-    result = sweep(spec, tmp_path, workers=2, progress=False)
+    result = ap.sweep(spec, tmp_path, workers=2, progress=False)
     assert result.ran == 8 and result.statuses == {"ok": 4, "error": 4}
     df = pd.read_parquet(tmp_path / "results.parquet")
     assert len(df) == 8 and df.key.is_unique

@@ -8,7 +8,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-from .. import __version__
+from .._version import __version__
 from ..exceptions import AmsipError
 from ..sim import SimSettings, simulate
 from ..sim.metrics import diverged, run_metrics
