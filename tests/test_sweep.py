@@ -246,3 +246,26 @@ def test_sigint_stops_cleanly_keeping_what_finished(tmp_path):
     rows = read_rows(out / "results.parquet")
     assert 0 < len(rows) < 40 and len({r["key"] for r in rows}) == len(rows)
     assert json.loads((out / "spec.json").read_text())["axes"] == ["seed"]
+
+
+def test_sweep_report_writes_the_summary_plots_and_the_noise_claims(tmp_path):
+    """A table made without a cluster (the same rows a worker returns)."""
+    from amsip_pin.sweeps import ResultsTable
+    from amsip_pin.sweeps.report import sweep_report
+
+    spec = make_spec({"fixed": {"scenario": "planar", "controller": "predictive",
+                                "duration_s": 0.6},
+                      "grid": {"noise_std": [0.0, 0.01], "order": [1, 2], "h_s": [0.03, 0.06],
+                               "seed": [0, 1]}})  # fmt: skip
+    table = ResultsTable(tmp_path / "results.parquet")
+    for s in spec.runs:
+        table.add(run_row(s.to_dict()))
+    table.flush()
+    (tmp_path / "spec.json").write_text(json.dumps({"axes": list(spec.axes)}))
+    written = sweep_report(tmp_path)
+    names = {p.name for p in written}
+    assert "summary.md" in names and "mean_amsip_vs_noise_std.png" in names
+    assert any(n.startswith("heatmap_mean_amsip_") for n in names)
+    text = (tmp_path / "summary.md").read_text()
+    assert "16 runs: 16 ok" in text
+    assert "| paper | 0.01 |" in text  # claims 3 and 4 judged at the noise level

@@ -94,7 +94,7 @@ def sweep_report(out_dir: str | Path) -> list[Path]:
             sub = ok[np.isfinite(ok[metric])]
             if sub.empty:
                 continue
-            fig, ax = plt.subplots(figsize=(7.5, 4.2))
+            fig, ax = plt.subplots(figsize=(10, 4.5))
             groups = sub.groupby(others, dropna=False) if others else [((), sub)]
             for label, g in groups:
                 stats = g.groupby(axis)[metric].agg(["mean", "std"]).reset_index()
@@ -111,10 +111,13 @@ def sweep_report(out_dir: str | Path) -> list[Path]:
                 and values[values > 0].min() * 20 < values.max()
             ):
                 ax.set_xscale("symlog", linthresh=values[values > 0].min())
+            y = sub[metric].to_numpy(float)
+            if y.min() > 0 and y.max() > 100 * y.min():
+                ax.set_yscale("log")
             ax.set_xlabel(axis)
             ax.set_ylabel(metric)
-            if len(ax.get_lines()) <= 12:
-                ax.legend(fontsize=6)
+            if len(ax.get_lines()) <= 24:
+                ax.legend(fontsize=5, loc="center left", bbox_to_anchor=(1.01, 0.5))
             ax.set_title(f"{metric} against {axis} (mean ± std over seeds)", fontsize=9)
             fig.tight_layout()
             written.append(_save(fig, out / f"{metric}_vs_{axis}.png"))
