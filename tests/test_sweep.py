@@ -226,14 +226,15 @@ def test_killing_a_worker_mid_sweep_loses_and_repeats_no_run(tmp_path):
 @pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_sigint_stops_cleanly_keeping_what_finished(tmp_path):
-    spec = _write_spec(tmp_path / "spec.toml", 40, 1.5)
+    spec = _write_spec(tmp_path / "spec.toml", 300, 6.0)
     out = tmp_path / "out"
     proc = _sweep_cli(spec, out)
     try:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and len(_workers(proc)) < 2:
             time.sleep(0.2)
-        time.sleep(5.0)
+        time.sleep(6.0)
+        assert proc.poll() is None, "the sweep ended before the signal"
         family = [psutil.Process(proc.pid), *psutil.Process(proc.pid).children(recursive=True)]
         proc.send_signal(signal.SIGINT)
         proc.communicate(timeout=120)
@@ -244,7 +245,7 @@ def test_sigint_stops_cleanly_keeping_what_finished(tmp_path):
     gone, alive = psutil.wait_procs(family, timeout=30)
     assert not alive, [p.pid for p in alive]
     rows = read_rows(out / "results.parquet")
-    assert 0 < len(rows) < 40 and len({r["key"] for r in rows}) == len(rows)
+    assert 0 < len(rows) < 300 and len({r["key"] for r in rows}) == len(rows)
     assert json.loads((out / "spec.json").read_text())["axes"] == ["seed"]
 
 
