@@ -32,6 +32,7 @@ from ..exceptions import SettingError
 from ..ga import OneStepGA
 from ..ik import HandKinematics
 from ..results import Run
+from .dynamics import DynamicPlant
 from .planner import PreviewPlanner
 from .plant import KinematicPlant
 from .recorder import Recorder, StepFrame
@@ -55,7 +56,7 @@ class Simulation:
     estimator: Estimator
     planner: PreviewPlanner | None
     law: ControlLaw
-    plant: KinematicPlant
+    plant: KinematicPlant | DynamicPlant
     hand: HandKinematics
     recorder: Recorder
     resolved: dict[str, Any]
@@ -115,10 +116,14 @@ def run_simulation(
         if progress is not None:
             progress(k + 1, T)
         if k < T - 1:
-            state, v = sim.plant.step(t, state, command)
-            rec.record_command(k, v)
+            new_state, v_cmd = sim.plant.step(t, state, command)
         else:
-            rec.record_command(k, command(t, state.q))
+            new_state, v_cmd = state, command(t, state.q)
+        rec.record_motion(k, *sim.plant.motion(state, v_cmd))
+        state = new_state
+    if isinstance(sim.plant, DynamicPlant):
+        sim.resolved["saturated_servo_steps"] = sim.plant.saturated_steps
+        sim.resolved["servo_steps"] = sim.plant.steps * sim.n_steps
     return rec.run(sc.robot, sc.scene, sim.settings.to_dict(), sim.resolved)
 
 
@@ -166,11 +171,19 @@ def build_simulation(settings: SimSettings, sc: Scenario) -> Simulation:
         estimator=estimator,
         planner=planner,
         law=law,
-        plant=KinematicPlant(settings.h_s),
+        plant=_plant(settings, robot),
         hand=HandKinematics(robot),
         recorder=Recorder(n_steps + 1, settings.h_s, n, p, robot.m),
         resolved=resolved,
     )
+
+
+def _plant(settings: SimSettings, robot) -> KinematicPlant | DynamicPlant:
+    if settings.plant == "dynamic":
+        return DynamicPlant(
+            robot, settings.h_s, settings.servo_bandwidth_hz, settings.servo_rate_hz
+        )
+    return KinematicPlant(settings.h_s)
 
 
 def _resolve_mask(mask: tuple[float, ...] | str | None, robot) -> np.ndarray:

@@ -1,4 +1,5 @@
-"""The manipulator block. Today's plant is kinematic: the arm follows q' = q'_d exactly."""
+"""The manipulator block: the kinematic plant (the arm follows q' = q'_d exactly; the default)
+and the state type it shares with the dynamic plant (`sim.dynamics`)."""
 
 from __future__ import annotations
 
@@ -25,6 +26,7 @@ class PlantState(NamedTuple):
     """The true state of the arm (a dynamic plant adds joint velocities)."""
 
     q: np.ndarray  # (n,) joint angles [rad]
+    v: np.ndarray | None = None  # (n,) joint velocities [rad/s] (a dynamic plant)
 
 
 class KinematicPlant:
@@ -41,6 +43,11 @@ class KinematicPlant:
 
     def initial(self, q0: np.ndarray) -> PlantState:
         return PlantState(q0.copy())
+
+    def motion(self, state: PlantState, v_cmd: np.ndarray) -> tuple[np.ndarray, None]:
+        """What the run records at a control instant: the commanded velocity (the arm's
+        velocity, for this plant), no torque."""
+        return v_cmd, None
 
     def step(
         self, t: float, state: PlantState, command: Callable[[float, np.ndarray], np.ndarray]

@@ -39,6 +39,7 @@ class Recorder:
         self.q_tilde = np.full((T, p, n), np.nan)
         self.r_d = np.empty((T, m))
         self.v = np.empty((T, n))
+        self.tau: np.ndarray | None = None
 
     def record(
         self,
@@ -53,9 +54,14 @@ class Recorder:
         if q_tilde is not None:
             self.q_tilde[k] = q_tilde
 
-    def record_command(self, k: int, v: np.ndarray) -> None:
-        """The joint velocity [rad/s] commanded at t_k (the plant's first RK4 stage)."""
+    def record_motion(self, k: int, v: np.ndarray, tau: np.ndarray | None) -> None:
+        """Joint velocities [rad/s] (kinematic plant: the commanded q'_d(t_k)) and torques
+        [N m] (dynamic plant only) at t_k."""
         self.v[k] = v
+        if tau is not None:
+            if self.tau is None:
+                self.tau = np.full_like(self.v, np.nan)
+            self.tau[k] = tau
 
     def frame(self, k: int, r_hand: np.ndarray) -> StepFrame:
         """Step k as a `StepFrame` (copies: the viewer may keep them)."""
@@ -88,4 +94,5 @@ class Recorder:
             settings=settings,
             metadata={"versions": versions(), "resolved": resolved},
             v=self.v,
+            tau=self.tau,
         )

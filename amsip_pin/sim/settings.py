@@ -22,12 +22,14 @@ from ..control.stability import FORM_PREDICTOR
 from ..estimation import ORDERS, Estimator, predictor_class
 from ..exceptions import SettingError
 from ..ga import GAOptions
+from .dynamics import servo_steps
 from .scenarios import check_scenario_name
 
 #: GA options of the on-line (1-step) use, over `GAOptions`' defaults. Random immigrants
 #: help the offline `solve` escape local peaks, but on-line they make the best individual jump
 #: to distant self-motion branches that the null-space law cannot reach (measured on
 #: `straight`: multi-preview mean AMSIP 0.0027 with 2 immigrants, 0.033 without).
+PLANTS = ("kinematic", "dynamic")
 ONLINE_GA_OPTIONS: dict[str, Any] = {"immigrants": 0}
 
 
@@ -79,6 +81,9 @@ class SimSettings:
         None, "redundant-joint mask S, one 0/1 per joint, or 'auto' (default: all joints)"
     )
     allow_unstable: bool = _f(False, "accept an unstable predictive K_v")
+    plant: str = _f("kinematic", "the arm: kinematic (follows q'_d exactly) | dynamic")
+    servo_bandwidth_hz: float = _f(5.0, "dynamic plant: joint-servo bandwidth [Hz]")
+    servo_rate_hz: float = _f(1000.0, "dynamic plant: servo rate [Hz], a multiple of 1 / h_s")
     population: int = _f(64, "GA population per preview point")
     gradient_gain: float = _f(50.0, "k_g of the gradient baseline")
     ga_options: GAOptions = _f(
@@ -138,6 +143,14 @@ class SimSettings:
                 )
             set_(self, "weights", tuple(float(x) for x in w))
         set_(self, "mask", _check_mask(self.mask))
+        if self.plant not in PLANTS:
+            raise SettingError("plant", self.plant, " | ".join(PLANTS))
+        bw = check_number("servo_bandwidth_hz", self.servo_bandwidth_hz, lo=0.0, lo_open=True)
+        set_(self, "servo_bandwidth_hz", bw)
+        rate = check_number("servo_rate_hz", self.servo_rate_hz, lo=0.0, lo_open=True)
+        set_(self, "servo_rate_hz", rate)
+        if self.plant == "dynamic":
+            servo_steps(h_s, rate)
         if not isinstance(self.allow_unstable, bool):
             raise SettingError("allow_unstable", self.allow_unstable, "True or False")
         if isinstance(self.ga_options, dict):

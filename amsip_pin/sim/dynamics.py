@@ -1,0 +1,174 @@
+"""The dynamic plant: the URDF's rigid-body dynamics (Pinocchio's ABA) under a joint servo.
+
+Each control period the law's joint velocity q'_d (evaluated once, at the period's start,
+with the measured angles: a zero-order hold) is clipped to the URDF's velocity limits and
+integrated into a reference q_ref(t) = q_ref(t_k) + (t - t_k) q'_d. A computed-torque
+servo at `servo_rate_hz` tracks it:
+
+    tau = RNEA(q, q', a_des) + D q',   a_des = K_p (q_ref - q) + K_d (q'_d - q'),
+    K_p = w^2, K_d = 2 w, w = 2 pi servo_bandwidth_hz,
+
+so that, unsaturated, every joint's error obeys e'' + 2 w e' + w^2 e = 0: critically damped,
+natural frequency w (10-90 % rise time 3.36 / w). Computed torque rather than PD with
+gravity compensation: with the model's inertia the bandwidth is the same on every joint and
+in every configuration, so "servo bandwidth" names one thing. tau is clipped to the URDF's
+effort limits (counted as saturated servo steps) and held over the servo step, over which
+the state (q, q') integrates M q'' = tau - C q' - g - D q' (ABA) by classical RK4: fourth
+order, so free motion conserves energy to ~1e-9 over seconds at 1 kHz, where a symplectic
+Euler step would oscillate by ~1e-3. D is the URDF's viscous joint damping.
+
+The measured angles come from q of this state (noise as for the kinematic plant); the run
+records the joint velocities q' and the torques tau at the control instants.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import pinocchio as pin
+
+from .._checks import check_number
+from ..exceptions import RobotLoadError, SettingError
+from ..robot import Robot
+from .plant import PlantState
+
+#: Default servo bandwidth [Hz] and rate [Hz].
+SERVO_BANDWIDTH_HZ = 5.0
+SERVO_RATE_HZ = 1000.0
+
+
+def check_inertias(robot: Robot) -> None:
+    """RobotLoadError unless every moving body has a positive mass and inertia."""
+    m = robot.model
+    bad = [
+        m.names[j]
+        for j in range(1, m.njoints)
+        if m.inertias[j].mass <= 0 or np.linalg.eigvalsh(m.inertias[j].inertia).min() < 0
+    ]
+    if bad or not np.all(np.linalg.eigvalsh(pin.crba(m, m.createData(), pin.neutral(m))) > 0):
+        raise RobotLoadError(
+            f"{robot.name} has no usable inertias for the dynamic plant (joints "
+            f"{', '.join(bad) or 'all'} carry zero mass or a non-positive inertia); give the "
+            "URDF <inertial> masses and inertias, or use plant='kinematic'"
+        )
+
+
+class DynamicPlant:
+    """Rigid-body dynamics under a computed-torque joint servo (module docstring).
+
+    Args:
+        robot: The robot (its URDF's inertias, effort and velocity limits, damping).
+        h_s: The control period h [s].
+        servo_bandwidth_hz: The servo's natural frequency w / 2 pi [Hz] (> 0).
+        servo_rate_hz: The servo rate [Hz]: a whole number of servo steps per period.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        h_s: float,
+        servo_bandwidth_hz: float = SERVO_BANDWIDTH_HZ,
+        servo_rate_hz: float = SERVO_RATE_HZ,
+    ):
+        check_inertias(robot)
+        self.model, self.data = robot.model, robot.model.createData()
+        self.h_s = h_s
+        bw = check_number("servo_bandwidth_hz", servo_bandwidth_hz, lo=0.0, lo_open=True)
+        self.steps = servo_steps(h_s, servo_rate_hz)
+        self.dt = h_s / self.steps
+        w = 2.0 * np.pi * bw
+        self.K_p, self.K_d = w * w, 2.0 * w
+        self.effort = np.asarray(self.model.effortLimit, float)
+        self.velocity = np.asarray(self.model.velocityLimit, float)
+        self.damping = np.asarray(self.model.damping, float)
+        self._damped = bool(np.any(self.damping != 0))
+        self.last_command: np.ndarray | None = None
+        self.tau = np.zeros(self.model.nv)  # the torque at the last control instant
+        self.saturated_steps = 0
+        self.q_ref = np.zeros(self.model.nq)
+
+    def initial(self, q0: np.ndarray) -> PlantState:
+        self.q_ref = np.array(q0, float)
+        self.saturated_steps = 0
+        self.tau = pin.rnea(
+            self.model, self.data, q0, np.zeros(self.model.nv), np.zeros(self.model.nv)
+        ).copy()
+        return PlantState(q0.copy(), np.zeros(self.model.nv))
+
+    def accel(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """q'' of the arm under joint torques tau (ABA, with the viscous damping)."""
+        if self._damped:
+            tau = tau - self.damping * v
+        return pin.aba(self.model, self.data, q, v, tau).copy()
+
+    def servo(
+        self, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray
+    ) -> tuple[np.ndarray, bool]:
+        """Computed torque toward (q_ref, v_ref), clipped to the effort limits."""
+        a_des = self.K_p * (q_ref - q) + self.K_d * (v_ref - v)
+        tau = pin.rnea(self.model, self.data, q, v, a_des)
+        if self._damped:
+            tau = tau + self.damping * v
+        if (np.abs(tau) > self.effort).any():
+            return np.clip(tau, -self.effort, self.effort), True
+        return tau.copy(), False
+
+    def integrate(
+        self, q: np.ndarray, v: np.ndarray, tau: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One servo step of (q, q') by classical RK4, tau held."""
+        dt, acc = self.dt, self.accel
+        h2, h6 = 0.5 * dt, dt / 6.0
+        a1 = acc(q, v, tau)
+        v2 = v + h2 * a1
+        a2 = acc(q + h2 * v, v2, tau)
+        v3 = v + h2 * a2
+        a3 = acc(q + h2 * v2, v3, tau)
+        v4 = v + dt * a3
+        a4 = acc(q + dt * v3, v4, tau)
+        return q + h6 * (v + 2.0 * (v2 + v3) + v4), v + h6 * (a1 + 2.0 * (a2 + a3) + a4)
+
+    def motion(self, state: PlantState, v_cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """What the run records at a control instant: the joint velocities and the torque
+        the servo applies then (after the last period: toward the final reference)."""
+        assert state.v is not None
+        if self.last_command is not v_cmd:  # the final instant: no step follows
+            v_ref = np.clip(v_cmd, -self.velocity, self.velocity)
+            self.tau = self.servo(state.q, state.v, self.q_ref, v_ref)[0]
+        return state.v, self.tau
+
+    def step(
+        self, t: float, state: PlantState, command: Callable[[float, np.ndarray], np.ndarray]
+    ) -> tuple[PlantState, np.ndarray]:
+        """One control period: the command at its start, then the servo steps."""
+        v_cmd = np.clip(command(t, state.q), -self.velocity, self.velocity)
+        self.last_command = v_cmd
+        q, v = state.q, state.v
+        assert v is not None
+        dt = self.dt
+        q_ref = self.q_ref
+        step_ref = dt * v_cmd
+        for i in range(self.steps):
+            tau, sat = self.servo(q, v, q_ref, v_cmd)
+            self.saturated_steps += sat
+            if i == 0:
+                self.tau = tau
+            q, v = self.integrate(q, v, tau)
+            q_ref = q_ref + step_ref
+        self.q_ref = self.q_ref + self.h_s * v_cmd
+        return PlantState(q, v), v_cmd
+
+
+def servo_steps(h_s: float, servo_rate_hz: float) -> int:
+    """Servo steps per control period (SettingError unless a whole number >= 1)."""
+    rate = check_number("servo_rate_hz", servo_rate_hz, lo=0.0, lo_open=True)
+    n = h_s * rate
+    if abs(n - round(n)) > 1e-9 * max(1.0, n) or round(n) < 1:
+        raise SettingError(
+            "servo_rate_hz",
+            servo_rate_hz,
+            f"a whole number of servo steps per control period h_s = {h_s} s "
+            f"(h_s x rate = {n:g}), e.g. {1.0 / h_s * max(1, round(n)):g}",
+        )
+    return int(round(n))
