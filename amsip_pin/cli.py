@@ -129,11 +129,18 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("study", help="a study: a grid of runs, a table and figures")
     p.add_argument(
-        "name", choices=["predictors"], help="predictors: which predictor wins under noise"
+        "name",
+        choices=["predictors", "dynamics"],
+        help="predictors: which predictor wins under noise; dynamics: a dynamic arm",
     )
     p.add_argument("--out", default=None, help="output folder (default: results/study-NAME)")
     p.add_argument("--jobs", type=int, default=2, help="simulation processes (default: 2)")
-    p.add_argument("--seeds", type=int, default=5, help="seeds per setting (default: 5)")
+    p.add_argument(
+        "--seeds",
+        type=int,
+        default=None,
+        help="seeds per setting (default: 5 for predictors, 2 for dynamics)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     p = sub.add_parser("sweep", help="a parameter sweep on Dask into a Parquet table")
@@ -317,11 +324,22 @@ def _demo(args) -> int:
 
 def _study(args) -> int:
     from ._checks import check_int
-    from .studies.predictors import study_predictors
 
     jobs = check_int("jobs", args.jobs, lo=1)
-    seeds = tuple(range(check_int("seeds", args.seeds, lo=1)))
+    n_seeds = args.seeds if args.seeds is not None else (2 if args.name == "dynamics" else 5)
+    seeds = tuple(range(check_int("seeds", n_seeds, lo=1)))
     out = args.out or f"results/study-{args.name}"
+    if args.name == "dynamics":
+        from .studies.dynamics import study_dynamics
+
+        res = study_dynamics(out, jobs=jobs, progress=not args.no_progress, seeds=seeds)
+        print(
+            f"wrote dynamics.md, dynamics.json and figures to {out}/ "
+            f"({res['info']['runs']} runs in {res['info']['wall_s']:.0f} s)"
+        )
+        return 0
+    from .studies.predictors import study_predictors
+
     result = study_predictors(out, jobs=jobs, progress=not args.no_progress, seeds=seeds)
     print(
         f"wrote predictors.md, predictors.json and figures to {out}/ "

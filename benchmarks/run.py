@@ -230,6 +230,7 @@ def bench_control_period(quick: bool) -> dict:
         ("predictive-1", dict(controller="predictive", order=1)),
         ("multi-preview", dict(controller="multi-preview")),
         ("none", dict(controller="none")),
+        ("predictive-2 dynamic", dict(controller="predictive", order=2, plant="dynamic")),
     ):
         ap.simulate(sc, duration_s=short_s, **kw)  # warm-up (numba, caches)
         per_step = []
@@ -249,8 +250,16 @@ def bench_control_period(quick: bool) -> dict:
                 "realtime_factor": h / med,
             }
         )
-    pred = rows[0]
-    return {"h_s": h, "rows": rows, "target_ms": 1.0, "meets_target": pred["median_ms"] <= 1.0}
+    pred, dyn = rows[0], rows[-1]
+    return {
+        "h_s": h,
+        "rows": rows,
+        "target_ms": 1.0,
+        "meets_target": pred["median_ms"] <= 1.0,
+        "dynamic_target_ms": 1.5,
+        "dynamic_meets_target": dyn["median_ms"] <= 1.5,
+        "dynamic_over_kinematic": dyn["median_ms"] / pred["median_ms"],
+    }
 
 
 def _tree_rss_mb(pid: int) -> float:

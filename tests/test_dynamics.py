@@ -165,3 +165,41 @@ def test_a_urdf_without_masses_is_refused_for_the_dynamic_plant_only(tmp_path):
     assert ap.simulate(sc, controller="none").q.shape == (11, 4)  # kinematic still works
     with pytest.raises(ap.RobotLoadError):
         ap.simulate(sc, controller="none", plant="dynamic")
+
+
+@pytest.mark.slow
+def test_the_dynamics_study_writes_its_table_and_figures(tmp_path, monkeypatch):
+    """The study on a reduced grid (one scenario, noise level, bandwidth pair and seed)."""
+    import json
+
+    import amsip_pin.studies.dynamics as study
+
+    monkeypatch.setattr(study, "SCENARIOS", ("straight",))
+    monkeypatch.setattr(study, "NOISES", (0.03,))
+    monkeypatch.setattr(study, "BANDWIDTHS_HZ", (2.0, 20.0))
+    monkeypatch.setattr(study, "CONTROLLERS", study.CONTROLLERS[:2] + study.CONTROLLERS[-1:])
+    result = study.study_dynamics(tmp_path, jobs=1, progress=False, seeds=(0,))
+    assert len(result["rows"]) == 6
+    for name in ("dynamics.md", "dynamics.json", "dynamics_link1.png"):
+        assert (tmp_path / name).stat().st_size > 300
+    rows = json.loads((tmp_path / "dynamics.json").read_text())["rows"]
+    assert {r["servo_bandwidth_hz"] for r in rows} == {2.0, 20.0}
+    assert all(0.0 <= r["oscillation_share"]["mean"] <= 1.0 for r in rows)
+
+
+def test_overshoot_and_oscillation_measure_what_they_say():
+    from amsip_pin.studies.dynamics import dynamics_metrics
+
+    run = ap.simulate("straight", controller="none", duration_s=3.0)
+    lagging = type(run)(**{**{k: getattr(run, k) for k in run.arrays()},
+                           "r": run.r_d - np.array([0.0, 0.002, 0.0]),  # 2 mm behind (+y path)
+                           "settings": run.settings, "metadata": run.metadata})  # fmt: skip
+    m = dynamics_metrics(lagging)
+    assert m["overshoot_m"] == 0.0 and m["rms_hand_error_m"] == pytest.approx(0.002)
+    t = run.t
+    ringing = type(run)(**{**{k: getattr(run, k) for k in run.arrays()},
+                           "r": run.r_d + 1e-3 * np.sin(2 * np.pi * 5.0 * t)[:, None]
+                           * np.array([0.0, 1.0, 0.0]),
+                           "settings": run.settings, "metadata": run.metadata})  # fmt: skip
+    m = dynamics_metrics(ringing)
+    assert m["oscillation_share"] > 0.95 and m["overshoot_m"] == pytest.approx(1e-3, rel=0.05)
