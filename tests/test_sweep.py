@@ -198,6 +198,12 @@ def _workers(proc: subprocess.Popen) -> list[psutil.Process]:
     return [k for k in kids if "spawn_main" in " ".join(k.cmdline())]
 
 
+def _wait_for_workers(proc: subprocess.Popen, count: int = 2, timeout_s: float = 120) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and len(_workers(proc)) < count:
+        time.sleep(0.2)
+
+
 @pytest.mark.slow
 @pytest.mark.timeout(400)
 def test_killing_a_worker_mid_sweep_loses_and_repeats_no_run(tmp_path):
@@ -205,9 +211,7 @@ def test_killing_a_worker_mid_sweep_loses_and_repeats_no_run(tmp_path):
     out = tmp_path / "out"
     proc = _sweep_cli(spec, out)
     try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and len(_workers(proc)) < 2:
-            time.sleep(0.2)
+        _wait_for_workers(proc)
         time.sleep(3.0)  # the workers import the package and take runs
         victims = _workers(proc)
         assert victims, "no worker process found"
@@ -230,9 +234,7 @@ def test_sigint_stops_cleanly_keeping_what_finished(tmp_path):
     out = tmp_path / "out"
     proc = _sweep_cli(spec, out)
     try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and len(_workers(proc)) < 2:
-            time.sleep(0.2)
+        _wait_for_workers(proc)
         time.sleep(6.0)
         assert proc.poll() is None, "the sweep ended before the signal"
         family = [psutil.Process(proc.pid), *psutil.Process(proc.pid).children(recursive=True)]

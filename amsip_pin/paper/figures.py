@@ -7,7 +7,6 @@ Runs are memoised by their settings, so `amsip-pin reproduce` simulates each set
 
 from __future__ import annotations
 
-import io
 from collections.abc import Callable
 from pathlib import Path
 
@@ -19,7 +18,7 @@ import numpy as np  # noqa: E402
 
 from ..control import law_class  # noqa: E402
 from ..exceptions import SettingError  # noqa: E402
-from ..results import Run, atomic_write_bytes, ensure_folder  # noqa: E402
+from ..results import Run, ensure_folder, save_figure  # noqa: E402
 from ..sim import SimSettings, scenario, simulate  # noqa: E402
 
 #: The paper's settings (section V).
@@ -128,10 +127,7 @@ def paper_run(
 
 
 def _save(fig, out_dir: Path, number: int) -> Path:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    return atomic_write_bytes(Path(out_dir) / f"fig{number:02d}.png", buf.getvalue())
+    return save_figure(fig, Path(out_dir) / f"fig{number:02d}.png")
 
 
 # ----- link-1 angle: actual vs predicted (figs 8-13, 17-22) -----------------------------------

@@ -18,7 +18,6 @@ time per controller) and ``dynamics_link1.png`` (link 1's actual and predicted a
 
 from __future__ import annotations
 
-import io
 import json
 import time
 from pathlib import Path
@@ -26,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from ..results import Run, atomic_write_bytes, atomic_write_text, ensure_folder, versions
+from ..results import Run, atomic_write_text, ensure_folder, save_figure, versions
 from ..sim.metrics import prediction_errors
 
 CONTROLLERS: tuple[tuple[str, dict[str, Any]], ...] = (
@@ -200,7 +199,7 @@ def _figures(cache: Any, out: Path) -> None:
     axes[0].set_ylabel("hand error |r - r_d| [mm]")
     axes[1].legend(fontsize=7)
     fig.tight_layout()
-    _save(fig, out / "dynamics_hand_error.png")
+    save_figure(fig, out / "dynamics_hand_error.png")
     label, kw = [c for c in CONTROLLERS if c[1]["controller"] == "predictive"][-1]
     run = cache.get(
         sc, **dict(kw, plant="dynamic", servo_bandwidth_hz=lo, noise_std=NOISES[-1], seed=0)
@@ -210,13 +209,4 @@ def _figures(cache: Any, out: Path) -> None:
         run, f"link 1 under dynamics: {label}, servo {lo:g} Hz, σ = {NOISES[-1]:g} rad", ax=ax
     )
     fig.tight_layout()
-    _save(fig, out / "dynamics_link1.png")
-
-
-def _save(fig: Any, path: Path) -> Path:
-    import matplotlib.pyplot as plt
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    return atomic_write_bytes(path, buf.getvalue())
+    save_figure(fig, out / "dynamics_link1.png")

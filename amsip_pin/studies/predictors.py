@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from ..control.stability import default_gain, gain_limit
-from ..results import Run, atomic_write_bytes, atomic_write_text, ensure_folder, versions
+from ..results import Run, atomic_write_text, ensure_folder, save_figure, versions
 from ..sim import SimSettings, metrics
 
 PREDICTORS = ("paper", "lagrange", "lsq", "kalman", "model")
@@ -268,8 +268,6 @@ def study_markdown(result: StudyResult) -> str:
 
 
 def _tradeoff_figure(result: StudyResult, path: Path) -> Path:
-    import io
-
     import matplotlib
 
     matplotlib.use("Agg")
@@ -299,15 +297,10 @@ def _tradeoff_figure(result: StudyResult, path: Path) -> Path:
         ax.legend(fontsize=8)
     axes[0].set_ylabel("RMS prediction error vs true future [rad]")
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    return atomic_write_bytes(path, buf.getvalue())
+    return save_figure(fig, path)
 
 
 def _fig21(cache: Any, best: dict, path: Path) -> Path:
-    import io
-
     import matplotlib
 
     matplotlib.use("Agg")
@@ -328,7 +321,4 @@ def _fig21(cache: Any, best: dict, path: Path) -> Path:
         ax=ax,
     )
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    return atomic_write_bytes(path, buf.getvalue())
+    return save_figure(fig, path)

@@ -10,14 +10,13 @@
 
 from __future__ import annotations
 
-import io
 import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..results import atomic_write_bytes, atomic_write_text
+from ..results import atomic_write_text, save_figure
 from .table import read_rows
 
 PLOTTED = ("mean_amsip", "rms_prediction_error_rad", "noise_gain_measured", "rms_hand_error_m")
@@ -50,15 +49,6 @@ def _axes(out: Path, df: Any) -> list[str]:
             if c in df and df[c].nunique() > 1
         ]
     return [a for a in axes if a in df]
-
-
-def _save(fig: Any, path: Path) -> Path:
-    import matplotlib.pyplot as plt
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
-    plt.close(fig)
-    return atomic_write_bytes(path, buf.getvalue())
 
 
 def _numeric(df: Any, axis: str) -> bool:
@@ -120,7 +110,7 @@ def sweep_report(out_dir: str | Path) -> list[Path]:
                 ax.legend(fontsize=5, loc="center left", bbox_to_anchor=(1.01, 0.5))
             ax.set_title(f"{metric} against {axis} (mean ± std over seeds)", fontsize=9)
             fig.tight_layout()
-            written.append(_save(fig, out / f"{metric}_vs_{axis}.png"))
+            written.append(save_figure(fig, out / f"{metric}_vs_{axis}.png"))
     if len(numeric) >= 2:
         a, b = numeric[:2]
         pivot = ok.pivot_table(index=a, columns=b, values="mean_amsip", aggfunc="mean")
@@ -132,7 +122,7 @@ def sweep_report(out_dir: str | Path) -> list[Path]:
         ax.set_ylabel(a)
         fig.colorbar(im, label="mean AMSIP")
         fig.tight_layout()
-        written.append(_save(fig, out / f"heatmap_mean_amsip_{a}_{b}.png"))
+        written.append(save_figure(fig, out / f"heatmap_mean_amsip_{a}_{b}.png"))
     if {"noise_std", "h_s", "order"} <= set(axes):
         lines += noise_claims_markdown(ok)
     lines += ["", "## Plots", ""] + [f"![{p.stem}]({p.name})" for p in written]
