@@ -14,8 +14,9 @@ gravity compensation: with the model's inertia the bandwidth is the same on ever
 in every configuration, so "servo bandwidth" names one thing. tau is clipped to the URDF's
 effort limits (counted as saturated servo steps) and held over the servo step, over which
 the state (q, q') integrates M q'' = tau - C q' - g - D q' (ABA) by classical RK4: fourth
-order, so free motion conserves energy to ~1e-9 over seconds at 1 kHz, where a symplectic
-Euler step would oscillate by ~1e-3. D is the URDF's viscous joint damping.
+order, so free motion conserves energy to 4e-8 (relative) over 2 s at 1 kHz, where a
+semi-implicit Euler step (one ABA call instead of four) drifts by 32 % in the same test (the
+Coriolis forces depend on q'). D is the URDF's viscous joint damping.
 
 The measured angles come from q of this state (noise as for the kinematic plant); the run
 records the joint velocities q' and the torques tau at the control instants.
