@@ -209,7 +209,7 @@ def test_exact_is_an_alias_of_lagrange_with_identical_results():
     (dict(predictor="lsq", predictor_options={"process_std": 1.0}), "predictor_options", "window"),
     (dict(predictor="kalman", predictor_options={"window": 9}), "predictor_options",
      "measurement_std, process_std"),
-    (dict(predictor="kalman", predictor_options={"process_std": -1.0}), "process_std", ">= 0"),
+    (dict(predictor="kalman", predictor_options={"process_std": -1.0}), "process_std", "> 0"),
     (dict(predictor="kalman", predictor_options={"measurement_std": -0.1}), "measurement_std",
      ">= 0"),
     (dict(predictor="model", predictor_options={"alpha": 0.0}), "alpha", "> 0.0"),
@@ -250,3 +250,11 @@ def test_the_study_writes_its_table_and_figures(tmp_path):
             and r["noise_std"] > 0 and r["K_v_mode"] == "2"]  # fmt: skip
     assert len(rows) == 2 and all("noise_gain_measured" in r for r in rows)
     assert "## `curve`, σ = 0.03 rad" in (tmp_path / "predictors.md").read_text()
+
+
+def test_kalman_needs_process_noise_and_its_loop_limit_is_unbounded():
+    with pytest.raises(ap.SettingError, match="process_std"):
+        ap.SimSettings(predictor="kalman", predictor_options={"process_std": 0.0})
+    est = predictor_class("kalman")(1, H, 0.03)
+    assert gain_limit(est, OFFSETS, W) == float("inf")  # stable for every K_v up to 2/h
+    assert loop_radius(est, OFFSETS, W, 2.0 / H) < 1.0

@@ -278,3 +278,13 @@ def test_registries_refuse_a_taken_name_and_list_the_names_of_an_unknown_one():
         law_class("pid")
     with pytest.raises(ap.SettingError, match="paper | lagrange | kalman | lsq | model"):
         PREDICTORS["spline"]
+
+
+def test_the_prediction_form_alias_resolves_to_one_key_and_overrides_are_checked():
+    exact = SimSettings(prediction_form="exact")
+    assert exact.predictor == "lagrange" and exact.prediction_form is None
+    assert exact.key() == SimSettings(predictor="lagrange").key()
+    assert SimSettings(prediction_form="paper").key() == SimSettings().key()
+    assert exact.replace(predictor="paper").predictor == "paper"
+    with pytest.raises(ap.SettingError, match="scenario override"):
+        SimSettings(scenario_overrides={"nonsense": 1})

@@ -272,3 +272,12 @@ def test_sweep_report_writes_the_summary_plots_and_the_noise_claims(tmp_path):
     text = (tmp_path / "summary.md").read_text()
     assert "16 runs: 16 ok" in text
     assert "| paper | 0.01 |" in text  # claims 3 and 4 judged at the noise level
+
+
+def test_a_second_sweep_into_the_same_folder_is_refused(tmp_path):
+    import fcntl
+
+    with open(tmp_path / ".sweep.lock", "w") as held:
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        with pytest.raises(SweepError, match="another sweep is writing"):
+            sweep(SMALL, tmp_path, progress=False)

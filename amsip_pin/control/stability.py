@@ -17,7 +17,7 @@ s_k = A s_{k-1} + B_y y_k + B_u u_{k-1}, q^_i = C_i s_k) and the law u_k = -K_v 
 (the null-space mode, target 0) driving x_{k+1} = x_k + h u_k, the loop's state
 (x_k, s_{k-1}, u_{k-1}) evolves by one matrix whose eigenvalues are the poles
 (`loop_poles`). For a finite-impulse-response predictor (paper, lagrange, lsq) they are the
-roots of z^W (z - 1) + h K_v sum_j C_j z^(W-1-j), the polynomial above for W = 3.
+roots of z^(W-1) (z - 1) + h K_v sum_j C_j z^(W-1-j), the polynomial above for W = 3.
 `default_gain` and `gain_limit` are the ringing-free default and the stability limit for
 any predictor (the limit by bisection: the largest K_v below which every gain is stable).
 """
@@ -66,7 +66,7 @@ def loop_radius(est: Estimator, offsets_s: np.ndarray, weights, K_v: float) -> f
 def step_response(
     est: Estimator, offsets_s: np.ndarray, weights, K_v: float, steps: int = 2000
 ) -> np.ndarray:
-    """x_k, k = 1..steps, of the linearised loop toward a unit target from rest."""
+    """x_k, k = 0..steps-1 (x_0 = 0), of the linearised loop toward a unit target from rest."""
     from scipy.signal import lfilter, ss2tf
 
     k = np.asarray(weights, float) / np.sum(weights)
@@ -168,13 +168,19 @@ def _default_gain_by_step(
 
 
 def gain_limit(est: Estimator, offsets_s: np.ndarray, weights) -> float:
-    """The largest K_v for which the loop is stable (bisection above `default_gain`, up to
-    2 / h; 0 if even the default is unstable)."""
+    """The largest K_v below which every gain is stable: the first unstable gain on a
+    geometric grid from `default_gain` up to 2 / h, refined by bisection; `inf` if the loop
+    is stable on the whole grid, 0 if even the default is unstable."""
     h = est.h_s
     lo = default_gain(est, offsets_s, weights, K_max=2.0 / h)
     if loop_radius(est, offsets_s, weights, lo) >= 1.0:
         return 0.0
-    hi = 2.0 / h
+    grid = np.geomspace(lo, 2.0 / h, 60)
+    unstable = [K for K in grid[1:] if loop_radius(est, offsets_s, weights, float(K)) >= 1.0]
+    if not unstable:
+        return float("inf")
+    hi = float(unstable[0])
+    lo = float(grid[np.searchsorted(grid, hi) - 1])
     for _ in range(60):
         mid = 0.5 * (lo + hi)
         if loop_radius(est, offsets_s, weights, mid) < 1.0:

@@ -60,7 +60,11 @@ class KalmanPredictor(Estimator):
     def __init__(self, order: int, h_s: float, noise_std: float = 0.0, **options: Any):
         super().__init__(order, h_s, noise_std, **options)
         q = self.options["process_std"]
-        q = PROCESS_STD[self.order] if q is None else check_number("process_std", q, lo=0.0)
+        q = (
+            PROCESS_STD[self.order]
+            if q is None
+            else check_number("process_std", q, lo=0.0, lo_open=True)
+        )
         r = self.options["measurement_std"]
         r = self.noise_std if r is None else check_number("measurement_std", r, lo=0.0)
         self.process_std, self.measurement_std = float(q), max(float(r), MEASUREMENT_STD_MIN)

@@ -45,7 +45,7 @@ def check_inertias(robot: Robot) -> None:
     bad = [
         m.names[j]
         for j in range(1, m.njoints)
-        if m.inertias[j].mass <= 0 or np.linalg.eigvalsh(m.inertias[j].inertia).min() < 0
+        if m.inertias[j].mass <= 0 or np.linalg.eigvalsh(m.inertias[j].inertia).min() <= 0
     ]
     if bad or not np.all(np.linalg.eigvalsh(pin.crba(m, m.createData(), pin.neutral(m))) > 0):
         raise RobotLoadError(
@@ -83,6 +83,12 @@ class DynamicPlant:
         self.effort = np.asarray(self.model.effortLimit, float)
         self.velocity = np.asarray(self.model.velocityLimit, float)
         self.damping = np.asarray(self.model.damping, float)
+        for what, limit in (("effort", self.effort), ("velocity", self.velocity)):
+            if not np.all(limit > 0):
+                raise RobotLoadError(
+                    f"{robot.name}: the URDF's {what} limits {limit.tolist()} are not all > 0; "
+                    "the dynamic plant clips to them (give every joint a positive limit)"
+                )
         self._damped = bool(np.any(self.damping != 0))
         self.last_command: np.ndarray | None = None
         self.tau = np.zeros(self.model.nv)  # the torque at the last control instant
@@ -92,6 +98,7 @@ class DynamicPlant:
     def initial(self, q0: np.ndarray) -> PlantState:
         self.q_ref = np.array(q0, float)
         self.saturated_steps = 0
+        self.last_command = None
         self.tau = pin.rnea(
             self.model, self.data, q0, np.zeros(self.model.nv), np.zeros(self.model.nv)
         ).copy()

@@ -103,6 +103,7 @@ def run_simulation(
     sc, rec, law = sim.scenario, sim.recorder, sim.law
     offsets, T = sim.settings.preview_offsets(), sim.n_steps + 1
     state = sim.plant.initial(sc.q0)
+    sim.estimator.reset()
     for k in range(T):
         t = rec.t[k]
         q_meas = sim.sensor.measure(state.q)

@@ -42,6 +42,7 @@ class KinematicPlant:
         self.last_command: np.ndarray | None = None
 
     def initial(self, q0: np.ndarray) -> PlantState:
+        self.last_command = None
         return PlantState(q0.copy())
 
     def motion(self, state: PlantState, v_cmd: np.ndarray) -> tuple[np.ndarray, None]:

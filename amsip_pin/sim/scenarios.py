@@ -146,6 +146,16 @@ for _name, _build in (("straight", _straight), ("planar", _planar), ("curve", _c
     SCENARIO_REGISTRY.add(_name, _Entry(_builtin(_build), BUILTIN_OVERRIDES))
 
 
+def check_overrides(name: str, overrides: dict) -> None:
+    """SettingError for a keyword override the scenario `name` does not take."""
+    allowed = SCENARIO_REGISTRY[name].overrides
+    unknown = set(overrides) - set(allowed)
+    if unknown:
+        raise SettingError(
+            "scenario override", sorted(unknown)[0], ", ".join(sorted(allowed)) or "none"
+        )
+
+
 def scenario(name: str = "straight", **overrides) -> Scenario:
     """A named scenario: "straight" (PA10 along a workpiece), "planar" (planar4, Fig. 4),
     "curve" (PA10 along an arc, the paper's future work), or one `register_scenario` added.
@@ -154,11 +164,7 @@ def scenario(name: str = "straight", **overrides) -> Scenario:
     duration_s [s].
     """
     entry = SCENARIO_REGISTRY[name]
-    unknown = set(overrides) - set(entry.overrides)
-    if unknown:
-        raise SettingError(
-            "scenario override", sorted(unknown)[0], ", ".join(sorted(entry.overrides)) or "none"
-        )
+    check_overrides(name, overrides)
     if name in SCENARIOS:
         return entry.builder(name, **overrides)
     sc = entry.builder(**overrides)

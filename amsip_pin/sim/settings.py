@@ -23,7 +23,7 @@ from ..estimation import ORDERS, Estimator, predictor_class
 from ..exceptions import SettingError
 from ..ga import GAOptions
 from .dynamics import servo_steps
-from .scenarios import check_scenario_name
+from .scenarios import check_overrides, check_scenario_name
 
 #: GA options of the on-line (1-step) use, over `GAOptions`' defaults. Random immigrants
 #: help the offline `solve` escape local peaks, but on-line they make the best individual jump
@@ -62,7 +62,9 @@ class SimSettings:
     predictor: str = _f("paper", "estimator of the predictive law")
     predictor_options: dict = _f(help="options of the predictor", default_factory=dict)
     prediction_form: str | None = _f(
-        None, "former name of the predictor: paper | exact (= predictor lagrange)"
+        None,
+        "former name of the predictor: paper | exact (= predictor lagrange); resolved "
+        "into `predictor` at construction (then None)",
     )
     preview_s: float = _f(0.3, "preview time t~ [s] (> 0, a multiple of h_s)")
     n_preview: int = _f(3, "number p of preview points t + i t~")
@@ -106,6 +108,8 @@ class SimSettings:
                 "scenario_overrides", self.scenario_overrides, "a dict of scenario keywords"
             )
         set_(self, "scenario_overrides", dict(self.scenario_overrides))
+        if not given_scenario:
+            check_overrides(self.scenario, self.scenario_overrides)
         law = law_class(self.controller)
         if self.order not in ORDERS or isinstance(self.order, bool):
             raise SettingError("order", self.order, "1 or 2")
@@ -178,6 +182,7 @@ class SimSettings:
                     f"predictor={FORM_PREDICTOR[form]!r})",
                 )
             object.__setattr__(self, "predictor", FORM_PREDICTOR[form])
+            object.__setattr__(self, "prediction_form", None)  # resolved: one key per run
         if not isinstance(self.predictor_options, dict):
             raise SettingError("predictor_options", self.predictor_options, "a dict of options")
         object.__setattr__(self, "predictor_options", dict(self.predictor_options))

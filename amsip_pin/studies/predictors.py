@@ -82,8 +82,13 @@ def predictor_facts(predictor: str, order: int, noise: float) -> dict[str, Any]:
         "noise_std": noise,
         "analytic_noise_gain": float(est.noise_gain(offsets)[0]),
         "K_v_default": default_gain(est, offsets, w),
-        "K_v_limit": gain_limit(est, offsets, w),
+        "K_v_limit": _finite(gain_limit(est, offsets, w)),
     }
+
+
+def _finite(x: float) -> float | None:
+    """None for an infinite limit (JSON has no infinity)."""
+    return float(x) if np.isfinite(x) else None
 
 
 def study_specs(seeds=SEEDS) -> list[tuple[str, dict[str, Any], dict[str, Any]]]:
@@ -122,7 +127,8 @@ def study_specs(seeds=SEEDS) -> list[tuple[str, dict[str, Any], dict[str, Any]]]
                         )
                         f = facts[(p, o, noise)]
                         # at K_v = 2 where the loop is stable there (and 2 is not the default)
-                        if f["K_v_limit"] > K_V_COMMON and f["K_v_default"] != K_V_COMMON:
+                        limit = np.inf if f["K_v_limit"] is None else f["K_v_limit"]
+                        if limit > K_V_COMMON and f["K_v_default"] != K_V_COMMON:
                             specs.append(
                                 (
                                     "predictive",
@@ -207,9 +213,9 @@ def best_order2(result: StudyResult) -> dict | None:
     return min(pool, key=lambda r: r["rms_prediction_error_rad"]["mean"]) if pool else None
 
 
-def _limit(K: float) -> str:
-    """The stable limit; at the search's upper bound 2/h it is a lower bound."""
-    return f">= {K:.3g} (2/h)" if K >= 0.999 * 2.0 / H_S else f"{K:.3g}"
+def _limit(K: float | None) -> str:
+    """The stable limit (None: every gain up to 2/h is stable)."""
+    return f"none below 2/h = {2.0 / H_S:.3g}" if K is None else f"{K:.3g}"
 
 
 def _fmt(d: dict | None, scale: float = 1.0, f: str = ".4f") -> str:

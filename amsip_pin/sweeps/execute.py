@@ -87,6 +87,63 @@ class _Terminate(Exception):
     pass
 
 
+class _Guard:
+    """SIGTERM raises `_Terminate` in the main thread while the sweep runs; `quiet` ignores
+    SIGTERM and SIGINT during the cleanup; the previous handlers come back on exit."""
+
+    def __init__(self) -> None:
+        self.saved: dict[int, Any] = {}
+
+    def __enter__(self) -> _Guard:
+        try:
+            self.saved = {sig: signal.getsignal(sig) for sig in (signal.SIGTERM, signal.SIGINT)}
+            signal.signal(signal.SIGTERM, self._raise)
+        except ValueError:  # not the main thread: leave the handlers alone
+            self.saved = {}
+        return self
+
+    @staticmethod
+    def _raise(signum: int, frame: Any) -> None:
+        raise _Terminate()
+
+    def quiet(self) -> None:
+        if self.saved:
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def __exit__(self, *exc: Any) -> None:
+        for sig, handler in self.saved.items():
+            signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
+
+
+class _exclusive:
+    """An exclusive lock on DIR/.sweep.lock for the sweep (SweepError if another sweep
+    writes DIR): two sweeps rewriting one table would drop each other's rows."""
+
+    def __init__(self, out: Path) -> None:
+        self.path = out / ".sweep.lock"
+        self.fd: Any = None
+
+    def __enter__(self) -> _exclusive:
+        import fcntl
+
+        self.fd = open(self.path, "w")  # noqa: SIM115 - held for the sweep
+        try:
+            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            self.fd.close()
+            raise SweepError(
+                f"another sweep is writing {self.path.parent}; wait for it or choose another --out"
+            ) from None
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        import fcntl
+
+        fcntl.flock(self.fd, fcntl.LOCK_UN)
+        self.fd.close()
+
+
 def sweep(
     spec: SweepSpec | str | Path | dict,
     out: str | Path,
@@ -133,62 +190,68 @@ def sweep(
     if keep_runs:
         runs_dir = str(ensure_folder(out / "runs"))
     from dask.distributed import Client, as_completed
+    from distributed.scheduler import KilledWorker
     from tqdm import tqdm
 
     cluster = own_client = None
-    previous = signal.getsignal(signal.SIGTERM)
-
-    def on_sigterm(signum: int, frame: Any) -> None:
-        raise _Terminate()
-
-    try:
-        signal.signal(signal.SIGTERM, on_sigterm)
-    except ValueError:  # not the main thread: leave the handler alone
-        previous = None
     futures: list[Any] = []
-    try:
-        if client is None:
-            if scheduler is not None:
-                client = own_client = Client(scheduler, timeout=30)
-            else:
-                cluster = local_cluster(workers)
-                client = own_client = Client(cluster)
-        settings = [s.to_dict() for s in todo]
-        futures = client.map(
-            run_row,
-            settings,
-            [runs_dir] * len(settings),
-            key=[f"amsip-run-{s.key()}" for s in todo],
-            pure=False,
-        )
-        by_key = {f.key: d for f, d in zip(futures, settings, strict=True)}
-        bar = tqdm(total=len(futures), desc="sweep", unit="run", disable=not progress)
-        last = time.monotonic()
-        for fut in as_completed(futures):
-            try:
-                row = fut.result()
-            except Exception as exc:  # noqa: BLE001 - the task failed (e.g. killed workers)
-                row = failed_row(by_key[fut.key], f"{type(exc).__name__}: {exc}")
-            table.add(row)
-            result.ran += 1
-            result.statuses[row["status"]] = result.statuses.get(row["status"], 0) + 1
-            bar.update(1)
-            if table.pending >= batch_rows or time.monotonic() - last >= batch_s:
-                table.flush()
-                last = time.monotonic()
-        bar.close()
-    except (KeyboardInterrupt, _Terminate):
-        result.interrupted = True
-        if client is not None and futures:
-            client.cancel(futures)
-    finally:
-        table.flush()
-        if own_client is not None:
-            own_client.close()
-        if cluster is not None:
-            cluster.close()
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+    by_key: dict[str, dict[str, Any]] = {}
+
+    def take(fut: Any) -> None:
+        """Write the row of a finished future; a task lost to the cluster (cancelled, a
+        broken connection) writes nothing, so a rerun runs it again."""
+        try:
+            row = fut.result()
+        except KilledWorker as exc:  # the run itself kills its workers: deterministic
+            row = failed_row(by_key[fut.key], f"KilledWorker: {exc}")
+        except Exception:  # noqa: BLE001 - lost with the cluster, not a result
+            result.statuses["lost"] = result.statuses.get("lost", 0) + 1
+            return
+        table.add(row)
+        result.ran += 1
+        result.statuses[row["status"]] = result.statuses.get(row["status"], 0) + 1
+
+    with _Guard() as guard, _exclusive(out):
+        try:
+            if client is None:
+                if scheduler is not None:
+                    client = own_client = Client(scheduler, timeout=30)
+                else:
+                    cluster = local_cluster(workers)
+                    client = own_client = Client(cluster)
+            settings = [s.to_dict() for s in todo]
+            futures = client.map(
+                run_row,
+                settings,
+                [runs_dir] * len(settings),
+                key=[f"amsip-run-{s.key()}" for s in todo],
+                pure=False,
+            )
+            by_key = {f.key: d for f, d in zip(futures, settings, strict=True)}
+            bar = tqdm(total=len(futures), desc="sweep", unit="run", disable=not progress)
+            last = time.monotonic()
+            for fut in as_completed(futures):
+                take(fut)
+                bar.update(1)
+                if table.pending >= batch_rows or time.monotonic() - last >= batch_s:
+                    table.flush()
+                    last = time.monotonic()
+            bar.close()
+        except (KeyboardInterrupt, _Terminate):
+            result.interrupted = True
+            guard.quiet()  # a second signal must not skip the cleanup below
+            for fut in futures:  # what finished is kept; the rest is cancelled
+                if fut.status == "finished":
+                    take(fut)
+            if client is not None and futures:
+                client.cancel(futures)
+        finally:
+            guard.quiet()
+            table.flush()
+            if own_client is not None:
+                own_client.close()
+            if cluster is not None:
+                cluster.close()
     result.wall_s = time.perf_counter() - t0
     return result
 

@@ -131,7 +131,8 @@ def sweep_report(out_dir: str | Path) -> list[Path]:
 
 
 def noise_claims(ok: Any) -> list[dict[str, Any]]:
-    """Claims 3 and 4 at each noise level and predictor (mean over seeds):
+    """Claims 3 and 4 at each noise level and predictor (mean over the seeds and the other
+    axes; "n/a" where a cell the rule needs has no ok run):
 
     - claim 3: the noise's influence on the prediction (noise gain x sigma) grows as h
       shrinks, for both orders;
@@ -150,10 +151,18 @@ def noise_claims(ok: Any) -> list[dict[str, Any]]:
                 ["noise_gain_measured", "rms_prediction_error_rad", "mean_amsip"]
             ].mean()
             hs = sorted(s.h_s.unique())
-            mono = all(
-                np.all(np.diff([m.loc[(o, h), "noise_gain_measured"] for h in hs[::-1]]) > 0)
+            # claim 3 needs each order at two or more step sizes; a missing cell is n/a
+            series = {
+                o: [m.loc[(o, h), "noise_gain_measured"] for h in hs[::-1] if (o, h) in m.index]
                 for o in (1, 2)
-                if (o, hs[0]) in m.index
+            }
+            judged = [v for v in series.values() if len(v) >= 2]
+            claim3 = (
+                "n/a"
+                if not judged
+                else "reproduced"
+                if all(np.all(np.diff(v) > 0) for v in judged)
+                else "not reproduced"
             )
             ratios = []
             for h in hs:
@@ -165,9 +174,11 @@ def noise_claims(ok: Any) -> list[dict[str, Any]]:
                 {
                     "predictor": pred,
                     "noise_std": float(sigma),
-                    "claim3": bool(mono),
-                    "claim4": "reproduced"
-                    if close and all(close)
+                    "claim3": claim3,
+                    "claim4": "n/a"
+                    if not close
+                    else "reproduced"
+                    if all(close)
                     else ("partly" if any(close) else "not reproduced"),
                     "ratios": [float(r) for r in ratios],
                 }
@@ -190,8 +201,6 @@ def noise_claims_markdown(ok: Any) -> list[str]:
     for r in noise_claims(ok):
         lines.append(
             f"| {r['predictor']} | {r['noise_std']:g} | "
-            f"{'reproduced' if r['claim3'] else 'not reproduced'} | {r['claim4']} | "
-            + ", ".join(f"{x:.2f}" for x in r["ratios"])
-            + " |"
+            f"{r['claim3']} | {r['claim4']} | " + ", ".join(f"{x:.2f}" for x in r["ratios"]) + " |"
         )
     return lines
