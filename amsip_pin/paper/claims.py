@@ -258,10 +258,8 @@ def claims_per_predictor(cache: RunCache) -> list[dict]:
     return rows
 
 
-def evaluate_claims(cache: RunCache) -> Summary:
-    """Measure the four claims, the noise gains and the controller table from cached runs."""
-    claims = []
-    # claim 1 ---------------------------------------------------------------------------------
+def _claim1(cache: RunCache) -> dict:
+    """Claim 1: the prediction tracks the future configuration (noise-free)."""
     rows: list[dict[str, Any]] = []
     for order in (1, 2):
         for p in PREVIEWS_S:
@@ -279,19 +277,20 @@ def evaluate_claims(cache: RunCache) -> Summary:
                 }
             )
     better = [r["rms_prediction_error_rad"] < r["rms_no_motion_error_rad"] for r in rows]
-    claims.append(
-        {
-            "id": 1,
-            "claim": "The predicted configuration tracks the actual future configuration.",
-            "rule": "RMS of q^(t+t~) - q(t+t~) (all joints, noise-free, h = 0.03 s, mean of "
-            f"{len(CLAIM_SEEDS)} seeds) below the no-motion guess q(t) - q(t+t~), every t~",
-            "numbers": rows,
-            "verdict": "reproduced"
-            if all(better)
-            else ("partly reproduced" if any(better) else "not reproduced"),
-        }
-    )
-    # claim 2 ---------------------------------------------------------------------------------
+    return {
+        "id": 1,
+        "claim": "The predicted configuration tracks the actual future configuration.",
+        "rule": "RMS of q^(t+t~) - q(t+t~) (all joints, noise-free, h = 0.03 s, mean of "
+        f"{len(CLAIM_SEEDS)} seeds) below the no-motion guess q(t) - q(t+t~), every t~",
+        "numbers": rows,
+        "verdict": "reproduced"
+        if all(better)
+        else ("partly reproduced" if any(better) else "not reproduced"),
+    }
+
+
+def _claim2(cache: RunCache) -> dict:
+    """Claim 2: order 2 keeps a higher mean AMSIP than order 1."""
     rows, wins, losses, same_gain_wins, same_gain_gap = [], 0, 0, 0, 0.0
     for p in PREVIEWS_S:
         by_order = {
@@ -323,31 +322,33 @@ def evaluate_claims(cache: RunCache) -> Summary:
         losses += d.mean() <= 0
         same_gain_wins += np.mean(m[2]) > np.mean(same)
         same_gain_gap = max(same_gain_gap, abs(np.mean(m[2]) / np.mean(same) - 1.0))
-    claims.append(
-        {
-            "id": 2,
-            "claim": "Order 2 keeps a higher average AMSIP than order 1 (Figs 14-16).",
-            "rule": f"mean AMSIP over the run, {len(CLAIM_SEEDS)} seeds; order 2 higher by more "
-            "than the standard error for every t~",
-            "numbers": rows,
-            "explanation": "Each order runs at its default K_v, the largest gain whose discrete "
-            "predictive loop is stable without ringing (amsip_pin.control."
-            "stable_gain). Eq (15) "
-            "feeds back a^2/2-weighted second differences of the measured angles, so "
-            "the order-2 loop is stable only for K_v of a few hundredths; order 1 "
-            "allows ~1/(mean i t~). An order-2 gain above its stability limit "
-            "diverges (simulate rejects it). At the same (order-2) gain (last "
-            "column) order 2 is "
-            f"higher for {same_gain_wins} of {len(PREVIEWS_S)} preview times and "
-            f"the two differ by at most {100 * same_gain_gap:.1f} %: at that gain "
-            "neither moves the arm much, and what separates the orders is the "
-            "admissible gain, not the prediction.",
-            "verdict": "reproduced"
-            if wins == len(PREVIEWS_S)
-            else ("not reproduced" if losses == len(PREVIEWS_S) else "partly reproduced"),
-        }
-    )
-    # claim 3 and the noise gain table -----------------------------------------------------
+    return {
+        "id": 2,
+        "claim": "Order 2 keeps a higher average AMSIP than order 1 (Figs 14-16).",
+        "rule": f"mean AMSIP over the run, {len(CLAIM_SEEDS)} seeds; order 2 higher by more "
+        "than the standard error for every t~",
+        "numbers": rows,
+        "explanation": "Each order runs at its default K_v, the largest gain whose discrete "
+        "predictive loop is stable without ringing (amsip_pin.control."
+        "stable_gain). Eq (15) "
+        "feeds back a^2/2-weighted second differences of the measured angles, so "
+        "the order-2 loop is stable only for K_v of a few hundredths; order 1 "
+        "allows ~1/(mean i t~). An order-2 gain above its stability limit "
+        "diverges (simulate rejects it). At the same (order-2) gain (last "
+        "column) order 2 is "
+        f"higher for {same_gain_wins} of {len(PREVIEWS_S)} preview times and "
+        f"the two differ by at most {100 * same_gain_gap:.1f} %: at that gain "
+        "neither moves the arm much, and what separates the orders is the "
+        "admissible gain, not the prediction.",
+        "verdict": "reproduced"
+        if wins == len(PREVIEWS_S)
+        else ("not reproduced" if losses == len(PREVIEWS_S) else "partly reproduced"),
+    }
+
+
+def _claim3(cache: RunCache) -> tuple[dict, list, list]:
+    """Claim 3 (noise matters more at smaller h), the noise-gain table and the rows claim 4
+    compares."""
     gain_rows, rows3 = [], []
     for order in (1, 2):
         spreads = []
@@ -379,19 +380,21 @@ def evaluate_claims(cache: RunCache) -> Summary:
             )
         rows3[-1]["monotonic"] = bool(np.all(np.diff(spreads) > 0))
     mono = [r["monotonic"] for r in rows3 if "monotonic" in r]
-    claims.append(
-        {
-            "id": 3,
-            "claim": "With noise, the smaller h, the larger the noise's influence (Figs 17-22).",
-            "rule": "link-1 prediction spread caused by the noise (sigma = 0.03 rad, t~ = 0.3 s) "
-            "grows as h goes 0.06 -> 0.03 -> 0.015 s, for both orders",
-            "numbers": rows3,
-            "verdict": "reproduced"
-            if all(mono)
-            else ("partly reproduced" if any(mono) else "not reproduced"),
-        }
-    )
-    # claim 4 ---------------------------------------------------------------------------------
+    claim = {
+        "id": 3,
+        "claim": "With noise, the smaller h, the larger the noise's influence (Figs 17-22).",
+        "rule": "link-1 prediction spread caused by the noise (sigma = 0.03 rad, t~ = 0.3 s) "
+        "grows as h goes 0.06 -> 0.03 -> 0.015 s, for both orders",
+        "numbers": rows3,
+        "verdict": "reproduced"
+        if all(mono)
+        else ("partly reproduced" if any(mono) else "not reproduced"),
+    }
+    return claim, gain_rows, rows3
+
+
+def _claim4(rows3: list) -> dict:
+    """Claim 4: under noise, the two orders perform almost the same."""
     rows4, close = [], []
     for h in NOISE_HS:
         r1 = next(r for r in rows3 if r["order"] == 1 and r["h_s"] == h)
@@ -404,25 +407,26 @@ def evaluate_claims(cache: RunCache) -> Summary:
         }
         rows4.append({"h_s": h, **ratios})
         close += [0.8 <= v <= 1.25 for v in ratios.values()]
-    claims.append(
-        {
-            "id": 4,
-            "claim": "Under noise, orders 1 and 2 perform almost the same.",
-            "rule": "order-2 / order-1 ratios of link-1 noise spread, RMS prediction error "
-            "and mean AMSIP all within 0.8-1.25",
-            "numbers": rows4,
-            "explanation": "The analytic noise gains differ by a factor of "
-            f"{noise_gain(2, 10.0) / noise_gain(1, 10.0):.1f} at h = 0.03 s "
-            "(a = 10; measured ratios in the first column): the second-order term "
-            "amplifies the measurement noise as a^2/2, so the two predictions are "
-            "far from alike under noise. The AMSIP ratio also reflects the smaller "
-            "admissible gain of order 2 (claim 2).",
-            "verdict": "reproduced"
-            if all(close)
-            else ("partly reproduced" if any(close) else "not reproduced"),
-        }
-    )
-    # controller table ----------------------------------------------------------------------
+    return {
+        "id": 4,
+        "claim": "Under noise, orders 1 and 2 perform almost the same.",
+        "rule": "order-2 / order-1 ratios of link-1 noise spread, RMS prediction error "
+        "and mean AMSIP all within 0.8-1.25",
+        "numbers": rows4,
+        "explanation": "The analytic noise gains differ by a factor of "
+        f"{noise_gain(2, 10.0) / noise_gain(1, 10.0):.1f} at h = 0.03 s "
+        "(a = 10; measured ratios in the first column): the second-order term "
+        "amplifies the measurement noise as a^2/2, so the two predictions are "
+        "far from alike under noise. The AMSIP ratio also reflects the smaller "
+        "admissible gain of order 2 (claim 2).",
+        "verdict": "reproduced"
+        if all(close)
+        else ("partly reproduced" if any(close) else "not reproduced"),
+    }
+
+
+def _controller_tables(cache: RunCache) -> tuple[list, list]:
+    """The controllers on `straight` (with and without noise) and on `curve`."""
     table = []
     for label, extra in TABLE_CONTROLLERS:
         for noise in TABLE_NOISE:
@@ -450,6 +454,14 @@ def evaluate_claims(cache: RunCache) -> Summary:
                 **{k: _mean_std([m[k] for m in ms]) for k in ms[0]},
             }
         )
+    return table, curve
+
+
+def evaluate_claims(cache: RunCache) -> Summary:
+    """Measure the four claims, the noise gains and the controller tables from cached runs."""
+    claim3, gain_rows, rows3 = _claim3(cache)
+    claims = [_claim1(cache), _claim2(cache), claim3, _claim4(rows3)]
+    table, curve = _controller_tables(cache)
     return Summary(claims, gain_rows, table, {}, curve, claims_per_predictor(cache))
 
 
