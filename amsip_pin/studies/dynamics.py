@@ -27,6 +27,7 @@ import numpy as np
 
 from ..results import Run, atomic_write_text, ensure_folder, save_figure, versions
 from ..sim.metrics import prediction_errors
+from ._stats import mean_std, pm
 
 CONTROLLERS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("none", {"controller": "none"}),
@@ -119,10 +120,7 @@ def study_dynamics(
             "servo_bandwidth_hz": bw,
             "controller": label,
         }
-        for name in ms[0]:
-            vals = np.array([m[name] for m in ms])
-            row[name] = {"mean": float(np.nanmean(vals)), "std": float(np.nanstd(vals))}
-        rows.append(row)
+        rows.append({**row, **mean_std(ms)})
     result = {
         "rows": rows,
         "info": {
@@ -136,10 +134,6 @@ def study_dynamics(
     atomic_write_text(out / "dynamics.md", dynamics_markdown(result))
     _figures(cache, out)
     return result
-
-
-def _pm(d: dict, scale: float = 1.0, f: str = ".2f") -> str:
-    return f"{d['mean'] * scale:{f}} ± {d['std'] * scale:{f}}"
 
 
 def dynamics_markdown(result: dict[str, Any]) -> str:
@@ -168,9 +162,11 @@ def dynamics_markdown(result: dict[str, Any]) -> str:
                     continue
                 lines.append(
                     f"| {r['servo_bandwidth_hz']:g} | {r['controller']} | "
-                    f"{_pm(r['rms_hand_error_m'], 1e3)} | {_pm(r['max_hand_error_m'], 1e3)} | "
-                    f"{_pm(r['overshoot_m'], 1e3)} | {_pm(r['oscillation_share'], 1, '.3f')} | "
-                    f"{_pm(r['mean_amsip'], 1, '.4f')} | {_pm(r['min_clearance_m'], 1e3, '.1f')} | "
+                    f"{pm(r['rms_hand_error_m'], 1e3, '.2f')} | "
+                    f"{pm(r['max_hand_error_m'], 1e3, '.2f')} | "
+                    f"{pm(r['overshoot_m'], 1e3, '.2f')} | "
+                    f"{pm(r['oscillation_share'], 1, '.3f')} | "
+                    f"{pm(r['mean_amsip'], 1, '.4f')} | {pm(r['min_clearance_m'], 1e3, '.1f')} | "
                     f"{r['saturated_share']['mean'] * 100:.2f} % |"
                 )
     lines += ["", f"{result['info']['runs']} runs in {result['info']['wall_s']:.0f} s."]

@@ -26,6 +26,7 @@ import numpy as np
 from ..control.stability import default_gain, gain_limit
 from ..results import Run, atomic_write_text, ensure_folder, save_figure, versions
 from ..sim import SimSettings, metrics
+from ._stats import mean_std, pm
 
 PREDICTORS = ("paper", "lagrange", "lsq", "kalman", "model")
 ORDERS = (1, 2)
@@ -147,10 +148,7 @@ def run_metrics(run: Run) -> dict[str, float]:
 def _aggregate(groups: dict[tuple, list[dict]], keys: dict[tuple, dict]) -> list[dict]:
     rows = []
     for g, ms in groups.items():
-        row = dict(keys[g])
-        for name in ms[0]:
-            vals = np.array([m[name] for m in ms])
-            row[name] = {"mean": float(vals.mean()), "std": float(vals.std())}
+        row = {**keys[g], **mean_std(ms)}
         row["seeds"] = len(ms)
         rows.append(row)
     return rows
@@ -218,10 +216,6 @@ def _limit(K: float | None) -> str:
     return f"none below 2/h = {2.0 / H_S:.3g}" if K is None else f"{K:.3g}"
 
 
-def _fmt(d: dict | None, scale: float = 1.0, f: str = ".4f") -> str:
-    return "–" if d is None else f"{d['mean'] * scale:{f}} ± {d['std'] * scale:{f}}"
-
-
 def study_markdown(result: StudyResult) -> str:
     facts = {(f["predictor"], f["order"], f["noise_std"]): f for f in result.predictors}
     lines = [
@@ -259,15 +253,15 @@ def study_markdown(result: StudyResult) -> str:
                     continue
                 pred = r["controller"] == "predictive"
                 fact = facts.get((r["predictor"], r["order"], noise))
-                measured = _fmt(r.get("noise_gain_measured"), 1, ".3g")
+                measured = pm(r.get("noise_gain_measured"), 1, ".3g")
                 gain = f"{fact['analytic_noise_gain']:.3g} ({measured})" if pred and fact else "–"
                 lines.append(
                     f"| {r['controller']} | {r['predictor']} | {r['order'] or '–'} | "
                     f"{r['K_v']['mean']:.3g} | {gain} | "
-                    f"{_fmt(r['rms_prediction_error_rad']) if pred else '–'} | "
-                    f"{_fmt(r['rms_no_motion_error_rad'])} | {_fmt(r['mean_amsip'])} | "
-                    f"{_fmt(r['min_clearance_m'], 1e3, '.1f')} | "
-                    f"{_fmt(r['rms_hand_error_m'], 1e3, '.2f')} |"
+                    f"{pm(r['rms_prediction_error_rad']) if pred else '–'} | "
+                    f"{pm(r['rms_no_motion_error_rad'])} | {pm(r['mean_amsip'])} | "
+                    f"{pm(r['min_clearance_m'], 1e3, '.1f')} | "
+                    f"{pm(r['rms_hand_error_m'], 1e3, '.2f')} |"
                 )
     lines += ["", f"{result.info.get('runs')} runs in {result.info.get('wall_s', 0):.0f} s."]
     return "\n".join(lines) + "\n"
