@@ -58,6 +58,28 @@ class LawSettings(Protocol):
     def allow_unstable(self) -> bool: ...
 
 
+def check_weights(
+    weights: object, shape: tuple = (-1,), expected: str = "(p,): one weight >= 0 per preview point"
+) -> np.ndarray:
+    """Preview weights k_i: each >= 0, not all 0 (SettingError naming the rule)."""
+    w = check_array("weights", weights, shape, expected, setting=True)
+    if w.size == 0 or np.any(w < 0) or w.sum() <= 0:
+        raise SettingError(
+            "weights",
+            weights,
+            "one weight >= 0 per preview point, not all 0 (they are normalised to sum 1)",
+        )
+    return w
+
+
+def check_mask(mask: object, expected: str = "(n,): 0 or 1 per joint") -> np.ndarray:
+    """The diagonal of S (eq 8): one 0 or 1 per joint (SettingError otherwise)."""
+    s = check_array("mask", mask, (-1,), expected, setting=True)
+    if s.size == 0 or not np.all((s == 0) | (s == 1)):
+        raise SettingError("mask", mask, "one 0 or 1 per joint")
+    return s
+
+
 def joint_velocity(J_hand, r_hand, r_d, rdot_d, l, K_p: float, mask) -> np.ndarray:
     """q'_d = J^+ (r'_d + K_p (r_d - r)) + (I - J^+ J) S l   (eq 1 with hand feedback)."""
     J_pinv = damped_pinv(J_hand)
@@ -119,22 +141,9 @@ class ControlLaw(ABC):
 
     def __init__(self, K_p: float = 10.0, mask=None, weights=(1.0,)):
         self.K_p = check_number("K_p", K_p, lo=0.0)
-        w = check_array(
-            "weights", weights, (-1,), "(p,): one weight >= 0 per preview point", setting=True
-        )
-        if w.size == 0 or np.any(w < 0) or w.sum() <= 0:
-            raise SettingError(
-                "weights",
-                weights,
-                "one weight >= 0 per preview point, not all 0 (they are normalised to sum 1)",
-            )
+        w = check_weights(weights)
         self.weights = tuple(w / w.sum())
-        self.mask: tuple | None = None
-        if mask is not None:
-            s = check_array("mask", mask, (-1,), "(n,): 0 or 1 per joint", setting=True)
-            if not np.all((s == 0) | (s == 1)):
-                raise SettingError("mask", mask, "one 0 or 1 per joint")
-            self.mask = tuple(s)
+        self.mask: tuple | None = None if mask is None else tuple(check_mask(mask))
 
     @abstractmethod
     def redundant_term(self, q_meas: np.ndarray, q_tilde=None, q_pred=None) -> np.ndarray:

@@ -283,9 +283,7 @@ def _claim1(cache: RunCache) -> dict:
         "rule": "RMS of q^(t+t~) - q(t+t~) (all joints, noise-free, h = 0.03 s, mean of "
         f"{len(CLAIM_SEEDS)} seeds) below the no-motion guess q(t) - q(t+t~), every t~",
         "numbers": rows,
-        "verdict": "reproduced"
-        if all(better)
-        else ("partly reproduced" if any(better) else "not reproduced"),
+        "verdict": _verdict(better),
     }
 
 
@@ -386,9 +384,7 @@ def _claim3(cache: RunCache) -> tuple[dict, list, list]:
         "rule": "link-1 prediction spread caused by the noise (sigma = 0.03 rad, t~ = 0.3 s) "
         "grows as h goes 0.06 -> 0.03 -> 0.015 s, for both orders",
         "numbers": rows3,
-        "verdict": "reproduced"
-        if all(mono)
-        else ("partly reproduced" if any(mono) else "not reproduced"),
+        "verdict": _verdict(mono),
     }
     return claim, gain_rows, rows3
 
@@ -419,9 +415,7 @@ def _claim4(rows3: list) -> dict:
         "amplifies the measurement noise as a^2/2, so the two predictions are "
         "far from alike under noise. The AMSIP ratio also reflects the smaller "
         "admissible gain of order 2 (claim 2).",
-        "verdict": "reproduced"
-        if all(close)
-        else ("partly reproduced" if any(close) else "not reproduced"),
+        "verdict": _verdict(close),
     }
 
 

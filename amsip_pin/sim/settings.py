@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import check_array, check_int, check_number
-from ..control import law_class
+from .._checks import check_int, check_number
+from ..control import check_mask, check_weights, law_class
 from ..control.stability import FORM_PREDICTOR
 from ..estimation import ORDERS, Estimator, predictor_class
 from ..exceptions import SettingError
@@ -132,19 +132,9 @@ class SimSettings:
             set_(self, "duration_s", duration)
         set_(self, "population", check_int("population", self.population, lo=4))
         if self.weights is not None:
-            w = check_array(
-                "weights",
-                self.weights,
-                (n_preview,),
-                f"({n_preview},): one weight per preview point",
-                setting=True,
+            w = check_weights(
+                self.weights, (n_preview,), f"({n_preview},): one weight per preview point"
             )
-            if np.any(w < 0) or w.sum() <= 0:
-                raise SettingError(
-                    "weights",
-                    self.weights,
-                    "one weight >= 0 per preview point, not all 0 (they are normalised to sum 1)",
-                )
             set_(self, "weights", tuple(float(x) for x in w))
         set_(self, "mask", _check_mask(self.mask))
         if self.plant not in PLANTS:
@@ -263,7 +253,4 @@ def _check_mask(mask: object) -> tuple[float, ...] | str | None:
         if mask == "auto":
             return mask
         raise SettingError("mask", mask, "(n,): 0 or 1 per joint, or 'auto'")
-    s = check_array("mask", mask, (-1,), "(n,): 0 or 1 per joint, or 'auto'", setting=True)
-    if s.size == 0 or not np.all((s == 0) | (s == 1)):
-        raise SettingError("mask", mask, "one 0 or 1 per joint")
-    return tuple(float(x) for x in s)
+    return tuple(float(x) for x in check_mask(mask, "(n,): 0 or 1 per joint, or 'auto'"))
