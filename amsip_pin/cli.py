@@ -1,4 +1,5 @@
-"""The `amsip-pin` command line: reproduce, figure, simulate, view, bench, demo."""
+"""The `amsip-pin` command line: reproduce, figure, simulate, view, study, sweep,
+bench-scenes, bench, demo."""
 
 from __future__ import annotations
 
@@ -155,6 +156,39 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("sweep-report", help="summary.md and plots of a sweep's table")
     p.add_argument("out", help="the sweep's output folder")
+
+    p = sub.add_parser(
+        "bench-scenes",
+        help="every controller x safety mode over random scenes: bench_scenes.parquet/.md/.json",
+    )
+    p.add_argument("--n", type=int, default=100, help="number of random scenes (default: 100)")
+    p.add_argument("--robot", default="pa10", help="pa10 | panda (default: pa10)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the scenes (default: 0)")
+    p.add_argument(
+        "--controllers",
+        nargs="+",
+        default=None,
+        help="controllers to run (default: every registered one)",
+    )
+    p.add_argument(
+        "--safety",
+        nargs="+",
+        default=None,
+        help="safety modes, off | on (default: every one this build has)",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="simulated time per run [s] (default: the path's)",
+    )
+    p.add_argument(
+        "--workers", type=int, default=1, help="1: this process; more: a Dask LocalCluster"
+    )
+    p.add_argument(
+        "--out", default=None, help="output folder (default: results/bench-scenes-ROBOT)"
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     p = sub.add_parser("bench", help="the benchmarks of benchmarks/")
     p.add_argument("--json", default=None, help="write results as JSON")
@@ -348,6 +382,29 @@ def _study(args) -> int:
     return 0
 
 
+def _bench_scenes(args) -> int:
+    from .studies.scenes import bench_scenes, summary_table
+
+    out = args.out or f"results/bench-scenes-{args.robot}"
+    result = bench_scenes(
+        out,
+        n=args.n,
+        robot=args.robot,
+        seed=args.seed,
+        controllers=args.controllers,
+        safety=args.safety,
+        duration_s=args.duration,
+        workers=args.workers,
+        progress=not args.no_progress,
+    )
+    print(summary_table(result.summary))
+    print(
+        f"wrote bench_scenes.parquet, bench_scenes.md and bench_scenes.json to {out}/ "
+        f"({result.info['runs']} runs in {result.info['wall_s']:.1f} s)"
+    )
+    return 0
+
+
 def _sweep(args) -> int:
     from ._checks import check_int
     from .sweeps import describe, estimate_s, load_spec, sweep
@@ -394,6 +451,7 @@ COMMANDS = {
     "study": _study,
     "sweep": _sweep,
     "sweep-report": _sweep_report,
+    "bench-scenes": _bench_scenes,
     "bench": _bench,
     "demo": _demo,
 }

@@ -5,11 +5,13 @@ from .loop import POSITIONAL, Simulation, build_simulation, run_simulation, simu
 from .paths import ArcPath, LinePath
 from .planner import PreviewPlanner
 from .plant import KinematicPlant, PlantState, rk4_step
+from .random_scenes import random_scene, random_scenes
 from .recorder import Recorder, StepFrame
 from .scenarios import (
     SCENARIOS,
     Scenario,
     check_reachable,
+    make_scenario,
     register_scenario,
     scenario,
     scenario_names,
@@ -35,6 +37,9 @@ __all__ = [
     "StepFrame",
     "build_simulation",
     "check_reachable",
+    "make_scenario",
+    "random_scene",
+    "random_scenes",
     "register_scenario",
     "rk4_step",
     "run_simulation",

@@ -19,6 +19,7 @@ The controller, the Jacobians and the estimator see only measured angles.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -37,7 +38,7 @@ from .planner import PreviewPlanner
 from .plant import KinematicPlant
 from .recorder import Recorder, StepFrame
 from .scenarios import SCENARIOS, Scenario, check_reachable, scenario_names
-from .scenarios import scenario as make_scenario
+from .scenarios import scenario as named_scenario
 from .sensor import JointSensor
 from .settings import SimSettings, check_steps
 
@@ -99,12 +100,18 @@ def run_simulation(
     callback: Callable[[StepFrame], None] | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> Run:
-    """Run the blocks of `sim` for its steps; the `Run` record."""
+    """Run the blocks of `sim` for its steps; the `Run` record.
+
+    The wall time of every control period (its blocks, and `callback` and `progress` when
+    given) is left in ``sim.recorder.period_s``, not in the `Run` (whose files stay
+    bit-identical run to run).
+    """
     sc, rec, law = sim.scenario, sim.recorder, sim.law
     offsets, T = sim.settings.preview_offsets(), sim.n_steps + 1
     state = sim.plant.initial(sc.q0)
     sim.estimator.reset()
     for k in range(T):
+        tic = time.perf_counter()
         t = rec.t[k]
         q_meas = sim.sensor.measure(state.q)
         sim.estimator.update(q_meas, sim.plant.last_command)
@@ -122,6 +129,7 @@ def run_simulation(
             new_state, v_cmd = state, command(t, state.q)
         rec.record_motion(k, *sim.plant.motion(state, v_cmd))
         state = new_state
+        rec.period_s[k] = time.perf_counter() - tic
     if isinstance(sim.plant, DynamicPlant):
         sim.resolved["saturated_servo_steps"] = sim.plant.saturated_steps
         sim.resolved["servo_steps"] = sim.plant.steps * sim.n_steps
@@ -214,10 +222,10 @@ def _settings_and_scenario(sc: object, args: tuple, keywords: dict) -> tuple[Sim
     if isinstance(sc, SimSettings):
         if keywords:
             sc = sc.replace(**keywords)
-        return sc, make_scenario(sc.scenario, **sc.scenario_overrides)
+        return sc, named_scenario(sc.scenario, **sc.scenario_overrides)
     if isinstance(sc, str):
         settings = SimSettings(scenario=sc, **_known(keywords))
-        return settings, make_scenario(settings.scenario, **settings.scenario_overrides)
+        return settings, named_scenario(settings.scenario, **settings.scenario_overrides)
     if isinstance(sc, Scenario):
         kw = _known(keywords)
         if "scenario" in kw or "scenario_overrides" in kw:

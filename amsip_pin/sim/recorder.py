@@ -40,6 +40,8 @@ class Recorder:
         self.r_d = np.empty((T, m))
         self.v = np.empty((T, n))
         self.tau: np.ndarray | None = None
+        #: Wall time of each control period [s], set by the loop; not part of the `Run`.
+        self.period_s = np.full(T, np.nan)
 
     def record(
         self,

@@ -6,19 +6,20 @@ The built-in scenarios are registered by name ("straight", "planar", "curve");
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
 
-from .._checks import check_number
+from .._checks import check_array, check_number
 from .._registry import Registry
 from ..exceptions import SettingError, UnreachablePathError
 from ..ik import solve_ik
 from ..results import Run
-from ..robot import Robot, load_robot
-from ..scene import Box, Capsule, Scene, Sphere
+from ..robot import Robot, check_robot, load_robot
+from ..scene import Box, Capsule, Scene, Sphere, check_scene
 from .paths import ArcPath, LinePath
 
 
@@ -194,3 +195,100 @@ def check_reachable(sc: Scenario, t_end: float, samples: int = 60, tol_m: float 
                 f"{sc.robot.name} at t = {t:.2f} s (r_d = {np.round(r, 3).tolist()} m; closest "
                 f"hand error {err * 1000:.1f} mm)"
             )
+
+
+#: IK start of `make_scenario`: the hand within this of r_d(0) [m].
+START_TOL_M = 1e-9
+#: Seeded random IK seeds `make_scenario` tries after the joint-range midpoint.
+START_SEEDS = 16
+
+
+def make_scenario(
+    robot: Robot | str | os.PathLike,
+    scene: Scene | None,
+    path: Callable,
+    duration_s: float,
+    q0=None,
+    *,
+    name: str = "custom",
+    q_seed=None,
+) -> Scenario:
+    """A `Scenario` from its parts: your arm, your scene, your path.
+
+    Args:
+        robot: An `ap.Robot`, or a name / URDF path for `ap.load_robot`.
+        scene: An `ap.Scene` (None: no objects).
+        path: t -> (r_d (m,), r'_d (m,)) [m, m/s] in the robot's task axes, e.g. an
+            `ap.LinePath` or an `ap.ArcPath`.
+        duration_s: Simulated time [s] > 0.
+        q0: Initial configuration (n,) [rad] within the joint limits; None: by IK, the hand
+            on r_d(0) to `START_TOL_M`, from `q_seed` if given, else from the joint-range
+            midpoint and then `START_SEEDS` seeded random configurations (the first that
+            reaches wins, so the result is reproducible).
+        name: The scenario's name (the runs' `scenario` setting).
+        q_seed: IK seed (n,) [rad] for q0 (None: as above).
+
+    Raises:
+        UnreachablePathError: No IK start reaches r_d(0), or the path leaves the workspace
+            on [0, duration_s] (warm-started IK along it, `check_reachable`).
+        SettingError: A bad duration, path, q0 or name.
+    """
+    robot = check_robot(robot) if isinstance(robot, Robot) else load_robot(robot)
+    scene = Scene() if scene is None else check_scene(scene, allow_none=False)
+    if not isinstance(name, str) or not name:
+        raise SettingError("name", name, "a non-empty scenario name")
+    duration_s = check_number("duration_s", duration_s, lo=0.0, lo_open=True)
+    r0 = _path_start(path, robot.m)
+    if q0 is None:
+        q0 = _ik_start(robot, r0, q_seed, name)
+    else:
+        q0 = _configuration("q0", q0, robot)
+    sc = Scenario(name, robot, scene, path, q0, duration_s)
+    check_reachable(sc, duration_s)
+    return sc
+
+
+def _configuration(what: str, q: object, robot: Robot) -> np.ndarray:
+    n = robot.nq
+    q = check_array(what, q, (n,), f"({n},) joint angles [rad] within the limits", setting=True)
+    if np.any(q < robot.lower) or np.any(q > robot.upper):
+        raise SettingError(
+            what,
+            np.round(q, 4).tolist(),
+            f"within the joint limits {np.round(robot.lower, 3).tolist()} .. "
+            f"{np.round(robot.upper, 3).tolist()} [rad]",
+        )
+    return q
+
+
+def _path_start(path: object, m: int) -> np.ndarray:
+    """r_d(0) of a path, checked: callable, returning two finite (m,) arrays."""
+    expected = f"a callable t -> (r_d ({m},), r'_d ({m},)) [m, m/s]"
+    if not callable(path):
+        raise SettingError("path", type(path).__name__, expected)
+    try:
+        r, rdot = path(0.0)
+    except (TypeError, ValueError):
+        raise SettingError("path", path, expected) from None
+    r = check_array("path r_d(0)", r, (m,), expected, setting=True)
+    check_array("path r'_d(0)", rdot, (m,), expected, setting=True)
+    return r
+
+
+def _ik_start(robot: Robot, r0: np.ndarray, q_seed: object, name: str) -> np.ndarray:
+    if q_seed is not None:
+        seeds = [_configuration("q_seed", q_seed, robot)]
+    else:
+        rng = np.random.default_rng(0)
+        seeds = [0.5 * (robot.lower + robot.upper), *robot.random_q(rng, START_SEEDS)]
+    best = np.inf
+    for seed in seeds:
+        q, err = solve_ik(robot, r0, seed)
+        if err < START_TOL_M:
+            return q
+        best = min(best, err)
+    raise UnreachablePathError(
+        f"the start of the path of scenario {name!r}, r_d(0) = {np.round(r0, 3).tolist()} m, "
+        f"is not reachable by {robot.name} (closest hand error {best * 1000:.1f} mm from "
+        f"{len(seeds)} IK seed(s)); give q0 or q_seed, or move the path"
+    )
