@@ -5,7 +5,6 @@ from .loop import POSITIONAL, Simulation, build_simulation, run_simulation, simu
 from .paths import ArcPath, LinePath
 from .planner import PreviewPlanner
 from .plant import KinematicPlant, PlantState, rk4_step
-from .random_scenes import random_scene, random_scenes
 from .recorder import Recorder, StepFrame
 from .scenarios import (
     SCENARIOS,
@@ -17,6 +16,7 @@ from .scenarios import (
     scenario_names,
     scenario_of,
 )
+from .scene_generator import random_scene, random_scenes
 from .sensor import JointSensor
 from .settings import ONLINE_GA_OPTIONS, SimSettings
 

@@ -45,7 +45,7 @@ from ..manipulability import manipulability
 from ..results import atomic_write_bytes, atomic_write_text, ensure_folder, versions
 from ..sim import SimSettings, build_simulation, run_simulation, scenario
 from ..sim.metrics import diverged
-from ..sim.random_scenes import WORKSPACES, random_scenes
+from ..sim.scene_generator import WORKSPACES, random_scenes
 
 #: The safety axis: mode -> SimSettings overrides.
 SAFETY_MODES: dict[str, dict[str, Any]] = {"off": {}, "on": {"safety": True}}

@@ -109,7 +109,8 @@ def random_scene(index: int, robot: str = "pa10", seed: int = 0) -> Scenario:
     - **path**: straight (length 0.15-0.30 m, random direction) or, with probability 1/2,
       a circular arc (radius 0.10-0.20 m, 0.8-1.6 rad, in a random plane), from a start at
       horizontal distance `rho_m`, azimuth `azimuth_rad` and height `z_m` of the robot's
-      `Workspace`; at 0.05 m/s, so 2-6 s long; the scenario's duration is the path's.
+      `Workspace`; at 0.05 m/s, so 3-6 s (lines) or 1.6-6.4 s (arcs) long; the
+      scenario's duration is the path's.
     - **reachable**: q0 by IK from the robot's home posture (joint 1 turned toward the
       start), the hand on r_d(0) to 1e-9 m; the reference motion, IK warm-started along
       25 samples of the path with the home posture as rest, keeps the hand within 1e-6 m

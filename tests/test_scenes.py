@@ -1,0 +1,381 @@
+"""Scenarios from parts (`make_scenario`, `LinePath`, `ArcPath`), reproducible random scenes
+(`random_scenes`) and the `bench-scenes` benchmark."""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import amsip_pin as ap
+from amsip_pin.cli import main
+from amsip_pin.scene import primitive_distance
+from amsip_pin.sim import check_reachable, scenario, scenario_of
+from amsip_pin.sim import scene_generator as rs
+from amsip_pin.studies import scenes as bench
+
+# ----- LinePath and ArcPath against closed forms ------------------------------------------
+
+
+def _central_difference(path, t: float, h: float = 1e-6) -> np.ndarray:
+    return (path(t + h)[0] - path(t - h)[0]) / (2 * h)
+
+
+def test_line_path_is_the_closed_form():
+    a, b, T = np.array([0.4, -0.3, 0.5]), np.array([0.1, 0.2, 0.8]), 4.0
+    path = ap.LinePath(tuple(a), tuple(b), T)
+    for t in (0.0, 0.7, 2.0, 3.99):
+        r, v = path(t)
+        np.testing.assert_allclose(r, a + (t / T) * (b - a), atol=1e-15)
+        np.testing.assert_allclose(v, (b - a) / T, atol=1e-15)
+    for t, held in ((-1.0, a), (T, b), (T + 2.0, b)):
+        r, v = path(t)
+        np.testing.assert_allclose(r, held, atol=1e-15)
+        np.testing.assert_array_equal(v, np.zeros(3))
+    assert path.length_m == pytest.approx(np.linalg.norm(b - a), rel=1e-15)
+
+
+def test_back_and_forth_line_is_the_cosine_ping_pong():
+    a, b, T = np.array([0.65, -0.2]), np.array([0.65, 0.2]), 2.0
+    path = ap.LinePath(start=tuple(a), end=tuple(b), duration_s=T, mode="back-and-forth")
+    for t in (0.0, 0.3, 1.0, 2.0, 3.1):
+        s = 0.5 * (1 - np.cos(np.pi * t / T))
+        np.testing.assert_allclose(path(t)[0], a + s * (b - a), atol=1e-15)
+        np.testing.assert_allclose(path(t)[1], _central_difference(path, t), atol=1e-8)
+    np.testing.assert_allclose(path(2 * T)[0], a, atol=1e-15)  # back at the start
+
+
+def test_arc_path_is_the_closed_form():
+    c, R = np.array([0.55, 0.0, 0.48]), 0.25
+    u, v = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.6, 0.8])
+    a0, a1, T = 0.3, -1.1, 3.0  # clockwise
+    path = ap.ArcPath(tuple(c), R, tuple(u), tuple(v), a0, a1, T)
+    for t in (0.0, 0.4, 1.5, 2.9):
+        th = a0 + (t / T) * (a1 - a0)
+        r, rdot = path(t)
+        np.testing.assert_allclose(r, c + R * (np.cos(th) * u + np.sin(th) * v), atol=1e-15)
+        assert np.linalg.norm(r - c) == pytest.approx(R, rel=1e-14)
+        assert np.linalg.norm(rdot) == pytest.approx(R * abs(a1 - a0) / T, rel=1e-12)
+        assert abs((r - c) @ rdot) < 1e-14  # tangent
+        if t > 0:  # (held before 0)
+            np.testing.assert_allclose(rdot, _central_difference(path, t), atol=1e-8)
+    end = c + R * (np.cos(a1) * u + np.sin(a1) * v)
+    for t in (T, T + 1.0):
+        np.testing.assert_allclose(path(t)[0], end, atol=1e-15)
+        np.testing.assert_array_equal(path(t)[1], np.zeros(3))
+    assert path.length_m == pytest.approx(R * 1.4)
+
+
+@pytest.mark.parametrize(
+    "make, name",
+    [
+        (lambda: ap.LinePath((0, 0, 0), (1, 0), 1.0), "LinePath.end"),
+        (lambda: ap.LinePath((0, 0, 0), (1, 0, 0), 0.0), "LinePath.duration_s"),
+        (lambda: ap.LinePath((0, 0, 0), (1, 0, 0), 1.0, "loop"), "LinePath.mode"),
+        (lambda: ap.LinePath((0, np.nan, 0), (1, 0, 0), 1.0), "LinePath.start"),
+        (lambda: ap.ArcPath((0, 0, 0), 0.1, (1, 0, 0), (0, 2, 0), 0, 1, 1.0), "ArcPath.v"),
+        (lambda: ap.ArcPath((0, 0, 0), 0.1, (1, 0, 0), (0.6, 0.8, 0), 0, 1, 1), "ArcPath.v"),
+        (lambda: ap.ArcPath((0, 0, 0), -0.1, (1, 0, 0), (0, 1, 0), 0, 1, 1.0), "ArcPath.radius"),
+        (lambda: ap.ArcPath((0, 0, 0), 0.1, (1, 0, 0), (0, 1, 0), 0, 1, -1), "ArcPath.duration_s"),
+    ],
+)
+def test_bad_paths_are_setting_errors(make, name):
+    with pytest.raises(ap.SettingError, match=name):
+        make()
+
+
+# ----- make_scenario -------------------------------------------------------------------------
+
+LINE = ap.LinePath((0.5, -0.2, 0.5), (0.5, 0.2, 0.5), 8.0)
+SCENE = ap.Scene([ap.Sphere((0.3, 0.3, 0.9), 0.05)])
+
+
+def test_make_scenario_finds_q0_by_ik_and_runs():
+    sc = ap.make_scenario("pa10", SCENE, LINE, 2.0)
+    assert sc.robot.name == "pa10" and sc.duration_s == 2.0 and sc.name == "custom"
+    assert np.linalg.norm(sc.robot.hand_position(sc.q0) - LINE(0.0)[0]) < 1e-6
+    assert np.all(sc.q0 >= sc.robot.lower) and np.all(sc.q0 <= sc.robot.upper)
+    run = ap.simulate(sc, controller="multi-preview")
+    assert run.settings["scenario"] == "custom" and len(run.t) == round(2.0 / 0.03) + 1
+    assert np.max(np.linalg.norm(run.r - run.r_d, axis=1)) < 1e-3
+
+
+def test_make_scenario_keeps_a_given_q0_and_takes_a_robot(pa10):
+    q0 = np.array([-0.6, 0.9, 0.0, 1.0, 0.0, 1.4, 0.0])
+    start = pa10.hand_position(q0)
+    path = ap.LinePath(tuple(start), tuple(start + [0.0, 0.1, 0.0]), 2.0)
+    sc = ap.make_scenario(pa10, None, path, 2.0, q0=q0, name="mine")
+    assert sc.robot is pa10 and sc.name == "mine" and sc.scene.primitives == ()
+    np.testing.assert_array_equal(sc.q0, q0)
+    again = ap.make_scenario(pa10, None, path, 2.0, q_seed=q0)
+    assert np.linalg.norm(pa10.hand_position(again.q0) - start) < 1e-6
+
+
+def test_a_made_scenario_registers_by_name():
+    made = ap.make_scenario("pa10", SCENE, LINE, 1.0, name="made")
+    ap.register_scenario("made", lambda: made)
+    try:
+        settings = ap.SimSettings(scenario="made", controller="gradient")
+        run = ap.simulate(settings)
+        direct = ap.simulate(made, controller="gradient")
+        np.testing.assert_array_equal(run.q, direct.q)
+        assert run.settings == settings.to_dict()
+    finally:
+        ap.sim.scenarios.SCENARIO_REGISTRY.remove("made")
+
+
+def test_make_scenario_errors(pa10):
+    far = ap.LinePath((2.5, -0.2, 0.5), (2.5, 0.2, 0.5), 8.0)
+    with pytest.raises(ap.UnreachablePathError, match="not reachable"):
+        ap.make_scenario("pa10", None, far, 2.0)
+    leaves = ap.LinePath((0.5, -0.2, 0.5), (2.5, 0.2, 0.5), 8.0)
+    with pytest.raises(ap.UnreachablePathError, match="not reachable"):
+        ap.make_scenario("pa10", None, leaves, 8.0)
+    for bad in (0.0, -1.0, float("nan"), "5"):
+        with pytest.raises(ap.SettingError, match="duration_s"):
+            ap.make_scenario("pa10", None, LINE, bad)
+    with pytest.raises(ap.SettingError, match="path"):
+        ap.make_scenario("pa10", None, "a line", 2.0)
+    with pytest.raises(ap.SettingError, match="path"):
+        ap.make_scenario("pa10", None, ap.LinePath((0.5, 0.2), (0.5, 0.3), 1.0), 2.0)
+    with pytest.raises(ap.SettingError, match="within the joint limits"):
+        ap.make_scenario(pa10, None, LINE, 2.0, q0=pa10.upper + 0.1)
+    with pytest.raises(ap.SettingError, match=r"\(7,\)"):
+        ap.make_scenario(pa10, None, LINE, 2.0, q0=np.zeros(6))
+    with pytest.raises(ap.SettingError, match="scene"):
+        ap.make_scenario(pa10, [ap.Sphere((0, 0, 0), 0.1)], LINE, 2.0)
+    with pytest.raises(ap.UnknownRobotError, match="pa10"):
+        ap.make_scenario("ur5", None, LINE, 2.0)
+
+
+# ----- random_scenes -------------------------------------------------------------------------
+
+
+def _fingerprint(sc: ap.Scenario) -> list[np.ndarray]:
+    """Every number of a scene: q0, the path at 50 times, the primitives' parameters."""
+    out = [sc.q0, np.array([sc.duration_s])]
+    out += [np.concatenate(sc.path(t)) for t in np.linspace(0, sc.duration_s + 1, 50)]
+    for p in sc.scene.primitives:
+        out.append(np.concatenate([np.ravel(np.asarray(v, float)) for v in vars(p).values()
+                                   if v is not None]))  # fmt: skip
+    return out
+
+
+def _identical(a: ap.Scenario, b: ap.Scenario) -> bool:
+    fa, fb = _fingerprint(a), _fingerprint(b)
+    return (
+        type(a.path) is type(b.path)
+        and [type(p) for p in a.scene.primitives] == [type(p) for p in b.scene.primitives]
+        and len(fa) == len(fb)
+        and all(
+            x.shape == y.shape and x.tobytes() == y.tobytes() for x, y in zip(fa, fb, strict=True)
+        )
+    )
+
+
+@pytest.mark.parametrize("robot", ["pa10", "panda"])
+def test_random_scenes_are_reproducible_per_seed(robot):
+    a, b = ap.random_scenes(6, robot=robot, seed=3), ap.random_scenes(6, robot=robot, seed=3)
+    assert all(x is not y and _identical(x, y) for x, y in zip(a, b, strict=True))
+    # scene i depends on (robot, seed, i) only
+    assert all(_identical(x, y) for x, y in zip(ap.random_scenes(3, robot, 3), a[:3], strict=True))
+    other = ap.random_scenes(6, robot=robot, seed=4)
+    assert not any(_identical(x, y) for x, y in zip(a, other, strict=True))
+    assert not any(_identical(x, y) for x, y in zip(a[:-1], a[1:], strict=True))  # scenes differ
+
+
+@pytest.mark.parametrize("robot", ["pa10", "panda"])
+def test_random_hand_paths_are_reachable_and_obstacles_clear_of_them(robot):
+    scenes = ap.random_scenes(12, robot=robot, seed=0)
+    for sc in scenes:
+        arm = sc.robot
+        assert arm.name == robot and sc.name == "random"
+        assert np.linalg.norm(arm.hand_position(sc.q0) - sc.path(0.0)[0]) < 1e-6
+        assert np.all(sc.q0 > arm.lower) and np.all(sc.q0 < arm.upper)
+        check_reachable(sc, sc.duration_s + 0.9, samples=40, tol_m=1e-6)  # + the preview
+        hand = np.array([sc.path(t)[0] for t in np.linspace(0, sc.duration_s, 400)])
+        start = ap.link_distances(arm, sc.q0, sc.scene)
+        assert start.min() >= rs.START_CLEARANCE_M - 1e-12
+        for prim in sc.scene.primitives:
+            d_hand = primitive_distance(prim, hand, hand)  # points: degenerate segments
+            assert d_hand.min() >= rs.HAND_MARGIN_M - 1e-12
+            if isinstance(prim, ap.Sphere):  # and by the sphere's own formula
+                d = np.linalg.norm(hand - prim.center, axis=1) - prim.radius
+                assert d.min() >= rs.HAND_MARGIN_M - 1e-12
+
+
+def test_random_scenes_draw_every_count_kind_and_path():
+    for robot in ("pa10", "panda"):
+        scenes = ap.random_scenes(30, robot=robot, seed=1)
+        counts = Counter(len(sc.scene.primitives) for sc in scenes)
+        kinds = Counter(type(p).__name__ for sc in scenes for p in sc.scene.primitives)
+        paths = Counter(type(sc.path).__name__ for sc in scenes)
+        assert set(counts) == {1, 2, 3, 4}, counts
+        assert set(kinds) == {"Sphere", "Box", "Capsule"}, kinds
+        assert set(paths) == {"LinePath", "ArcPath"}, paths
+        for sc in scenes:
+            assert 1.6 <= sc.duration_s <= 6.4 and sc.path.length_m == pytest.approx(
+                rs.SPEED_M_S * sc.duration_s
+            )
+
+
+def test_a_random_scene_is_the_registered_scenario_random():
+    sc = ap.random_scenes(3, robot="panda", seed=2)[2]
+    assert sc.overrides == {"robot": "panda", "seed": 2, "index": 2}
+    assert _identical(scenario("random", **sc.overrides), sc)
+    run = ap.simulate(sc, controller="none", duration_s=0.3)
+    assert run.settings["scenario"] == "random"
+    assert _identical(scenario_of(run), sc)
+    named = ap.simulate(ap.SimSettings(scenario="random", scenario_overrides=sc.overrides,
+                                       controller="none", duration_s=0.3))  # fmt: skip
+    np.testing.assert_array_equal(named.q, run.q)
+
+
+def test_random_scenes_bad_arguments():
+    with pytest.raises(ap.SettingError, match=r"n=0.*>= 1"):
+        ap.random_scenes(0)
+    with pytest.raises(ap.SettingError, match="pa10 | panda"):
+        ap.random_scenes(2, robot="planar4")
+    with pytest.raises(ap.SettingError, match="seed"):
+        ap.random_scenes(2, seed=-1)
+    with pytest.raises(ap.SettingError, match="index"):
+        scenario("random", index=-1)
+    with pytest.raises(ap.SettingError, match="index, robot, seed"):
+        scenario("random", size=3)
+
+
+# ----- bench-scenes --------------------------------------------------------------------------
+
+ROW_COLUMNS = [
+    "robot", "scene", "scene_seed", "path", "n_obstacles", "obstacles", "controller",
+    "safety", "status", "error", "success", "contact", "min_clearance_m", "mean_amsip",
+    "mean_manipulability", "rms_hand_error_m", "max_hand_error_m", "period_ms_median",
+    "period_ms_p95", "n_periods", "wall_s",
+]  # fmt: skip
+SUMMARY_COLUMNS = [
+    "controller", "safety", "runs", "errors", "success_pct", "min_clearance_m", "mean_amsip",
+    "mean_manipulability", "rms_hand_error_m", "period_ms_median", "period_ms_p95",
+]  # fmt: skip
+
+
+def test_bench_scenes_cli_end_to_end(tmp_path, capsys):
+    out = tmp_path / "bench"
+    argv = ["bench-scenes", "--n", "2", "--robot", "panda", "--seed", "5", "--controllers",
+            "none", "gradient", "--safety", "off", "--out", str(out), "--no-progress"]  # fmt: skip
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    assert "| none | off | 2 |" in printed and "4 runs" in printed
+    assert sorted(p.name for p in out.iterdir()) == [
+        "bench_scenes.json",
+        "bench_scenes.md",
+        "bench_scenes.parquet",
+    ]  # nothing half-written left behind
+    rows = pd.read_parquet(out / "bench_scenes.parquet")
+    assert list(rows.columns) == ROW_COLUMNS and len(rows) == 4
+    assert list(rows.controller) == ["none", "gradient"] * 2 and set(rows.safety) == {"off"}
+    assert list(rows.scene) == [0, 0, 1, 1] and set(rows.robot) == {"panda"}
+    assert (rows.status == "ok").all() and (rows.n_periods > 10).all()
+    scenes = ap.random_scenes(2, robot="panda", seed=5)
+    assert list(rows.n_obstacles) == [len(scenes[i].scene.primitives) for i in (0, 0, 1, 1)]
+    # the row's metrics against the run itself
+    run = ap.simulate(scenes[1], controller="gradient", seed=5)
+    err = np.linalg.norm(run.r - run.r_d, axis=1)
+    row = rows.iloc[3]
+    assert row.min_clearance_m == run.dist.min() and row.mean_amsip == run.amsip.mean()
+    assert row.max_hand_error_m == err.max()
+    yoshikawa = ap.manipulability(scenes[1].robot, run.q).mean()
+    assert row.mean_manipulability == pytest.approx(yoshikawa, rel=1e-12)
+    want = (rows.status == "ok") & ~rows.contact & (rows.max_hand_error_m < 0.005)
+    assert (rows.success == want).all()
+    assert (rows.contact == (rows.min_clearance_m <= 0)).all()
+    data = json.loads((out / "bench_scenes.json").read_text())
+    summary = data["summary"]
+    assert [list(s) for s in summary] == [SUMMARY_COLUMNS] * 2
+    for s in summary:
+        group = rows[rows.controller == s["controller"]]
+        assert s["runs"] == 2 and s["success_pct"] == 100.0 * group.success.mean()
+        assert s["min_clearance_m"] == group.min_clearance_m.min()
+        assert s["mean_amsip"] == pytest.approx(group.mean_amsip.mean(), rel=1e-12)
+        assert 0 < s["period_ms_median"] <= s["period_ms_p95"]
+    assert data["info"]["n"] == 2 and data["info"]["controllers"] == ["none", "gradient"]
+    md = (out / "bench_scenes.md").read_text()
+    assert "| controller | safety | runs | success % |" in md and "| gradient | off | 2 |" in md
+
+
+@pytest.mark.parametrize(
+    "flags, message",
+    [
+        (["--n", "0"], "n=0; allowed: an integer >= 1"),
+        (["--robot", "ur5"], "allowed: pa10 | panda"),
+        (["--controllers", "none", "neo2"], "allowed: none | multi-preview | predictive"),
+        (["--safety", "maybe"], "allowed: off"),
+        (["--workers", "0"], "workers"),
+        (["--duration", "-1"], "duration_s"),
+    ],
+)
+def test_bench_scenes_bad_arguments(tmp_path, capsys, flags, message):
+    assert main(["bench-scenes", *flags, "--out", str(tmp_path / "b"), "--no-progress"]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "b" / "bench_scenes.parquet").exists()
+
+
+def test_bad_bench_arguments_are_amsip_errors(tmp_path):
+    with pytest.raises(ap.SettingError, match="pa10 | panda"):
+        bench.bench_scenes(tmp_path, n=1, robot="planar4")
+    with pytest.raises(ap.SettingError, match="controller"):
+        bench.bench_scenes(tmp_path, n=1, controllers=["none", "nope"])
+    with pytest.raises(ap.SettingError, match="n=-3"):
+        bench.bench_scenes(tmp_path, n=-3)
+
+
+def test_controllers_default_to_the_registry():
+    from amsip_pin.control import law_names
+
+    assert bench.check_controllers(None) == law_names()
+    assert bench.check_controllers(["gradient", "none", "gradient"]) == ("gradient", "none")
+
+
+def test_a_safety_mode_this_build_cannot_run_is_skipped_or_refused(monkeypatch):
+    monkeypatch.setattr(bench, "SAFETY_MODES", {"off": {}, "later": {"no_such_field": True}})
+    modes, skipped = bench.safety_modes(None)
+    assert modes == ("off",) and len(skipped) == 1 and "no_such_field" in skipped[0]
+    with pytest.raises(ap.SettingError, match="later.*allowed: off"):
+        bench.safety_modes(["off", "later"])
+    assert bench.safety_modes(["off"]) == (("off",), [])
+
+
+def test_a_failing_run_is_an_error_row(monkeypatch):
+    def boom(*args, **kwargs):
+        raise ap.UnreachablePathError("the path left")
+
+    settings = bench.run_settings("pa10", 0, 0, "none", "off", 0.3)
+    monkeypatch.setattr(bench, "build_simulation", boom)
+    row, periods = bench.bench_row(settings, "off")
+    assert row["status"] == "error" and "the path left" in row["error"] and not row["success"]
+    assert periods == [] and np.isnan(row["mean_amsip"])
+    summary = bench.summarize([row], [periods])[0]
+    assert summary["errors"] == 1 and summary["success_pct"] == 0.0
+
+
+def test_the_loop_times_every_control_period():
+    from amsip_pin.sim import build_simulation, run_simulation
+
+    sc = ap.random_scenes(1)[0]
+    sim = build_simulation(ap.SimSettings(scenario="random", duration_s=0.3), sc)
+    run = run_simulation(sim)
+    assert sim.recorder.period_s.shape == run.t.shape
+    assert np.all(np.isfinite(sim.recorder.period_s)) and np.all(sim.recorder.period_s > 0)
+    assert "timing" not in run.metadata and "period_s" not in run.arrays()
+
+
+@pytest.mark.slow
+def test_bench_scenes_on_a_local_cluster_matches_the_serial_rows(tmp_path):
+    kw = dict(n=1, robot="pa10", controllers=["none"], safety=["off"], progress=False)
+    serial = bench.bench_scenes(tmp_path / "a", workers=1, **kw)
+    dask = bench.bench_scenes(tmp_path / "b", workers=2, **kw)
+    timing = {"period_ms_median", "period_ms_p95", "wall_s"}
+    strip = [{k: v for k, v in r.items() if k not in timing} for r in serial.rows]
+    assert strip == [{k: v for k, v in r.items() if k not in timing} for r in dask.rows]
