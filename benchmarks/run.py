@@ -475,6 +475,36 @@ def bench_sweep(quick: bool) -> dict:
     }
 
 
+@benchmark("random_scenes")
+def bench_random_scenes(quick: bool) -> dict:
+    """Generation time of `ap.random_scenes` per scene (path, IK reference motion,
+    obstacles), PA10 and Panda: median and worst over 10 (quick) or 50 scenes each."""
+    from amsip_pin.sim import random_scene
+
+    n = 10 if quick else 50
+    rows = []
+    for robot in ("pa10", "panda"):
+        random_scene(0, robot, 1)  # warm-up: the robot's model is loaded once
+        times = []
+        for i in range(n):
+            t0 = time.perf_counter()
+            random_scene(i, robot, 0)
+            times.append(time.perf_counter() - t0)
+        rows.append(
+            {
+                "robot": robot,
+                "scenes": n,
+                "median_ms": float(np.median(times)) * 1e3,
+                "max_ms": float(np.max(times)) * 1e3,
+            }
+        )
+    return {
+        "rows": rows,
+        "target_max_ms": 1000.0,
+        "meets_target": all(r["max_ms"] < 1000.0 for r in rows),
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="amsip-pin bench", description=__doc__.split("\n")[0])
     parser.add_argument("--json", metavar="FILE", help="write the results as JSON (atomically)")

@@ -33,10 +33,13 @@ ARC_RADIUS_M = (0.10, 0.20)
 ARC_ANGLE_RAD = (0.8, 1.6)
 #: Number of obstacles (both included).
 N_OBSTACLES = (1, 4)
-#: Every obstacle keeps this from every point of the hand path [m].
-HAND_MARGIN_M = 0.05
-#: Every obstacle keeps this from every link capsule at t = 0 [m] (the run starts clear).
-START_CLEARANCE_M = 0.02
+#: Every obstacle keeps this from every point of the hand path [m]: the largest link-capsule
+#: radius of the PA10 and the Panda (6 cm, the forearm's) plus the safety layer's default
+#: d_safe (2 cm), so the forearm can keep d_safe from it by turning away.
+HAND_MARGIN_M = 0.08
+#: Every obstacle keeps this from every link capsule at t = 0 [m]: the run starts clear,
+#: outside the safety layer's default d_safe (2 cm).
+START_CLEARANCE_M = 0.03
 #: Every obstacle comes this close to a link capsule along the reference motion [m].
 NEAR_M = 0.05
 #: Target gap between an obstacle and the link it is placed beside [m].
@@ -124,8 +127,9 @@ def random_scene(index: int, robot: str = "pa10", seed: int = 0) -> Scenario:
       direction perpendicular to the segment, its surface 0-4 cm beyond the link capsule.
       It is kept if it comes within 5 cm (`NEAR_M`) of some link capsule along the
       reference motion (touching allowed: the plain pseudo-inverse may collide), stays
-      5 cm (`HAND_MARGIN_M`) from every point of the hand path and 2 cm
-      (`START_CLEARANCE_M`) from every link at t = 0; else it is drawn again.
+      8 cm (`HAND_MARGIN_M`: the forearm capsule's radius 6 cm + the default d_safe 2 cm)
+      from every point of the hand path (tested on the path's chords, exact for lines)
+      and 3 cm (`START_CLEARANCE_M`) from every link at t = 0; else it is drawn again.
 
     The scene has no target object (AMSIP counts every primitive alike) and no floor.
 
