@@ -5,7 +5,6 @@ import argparse
 import numpy as np
 
 import amsip_pin as ap
-from amsip_pin.ik import solve_ik
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__)
@@ -21,10 +20,12 @@ if __name__ == "__main__":
     # A hand path: any callable t -> (r_d (m,), r'_d (m,)) [m, m/s]; here a ping-pong line.
     path = ap.LinePath(start=(0.65, -0.2), end=(0.65, 0.2), duration_s=2.0,
                        mode="back-and-forth")  # fmt: skip
-    # The initial configuration: the hand on the path's start, near a seed configuration.
-    q0, err = solve_ik(robot, path(0.0)[0], np.array([0.9, -0.9, -0.6, 0.4]))
+    # The scenario from its parts; q0 by IK (the hand on the path's start) from a seed
+    # configuration (without q_seed: the joint-range midpoint, then seeded random ones).
+    mine = ap.make_scenario(robot, scene, path, args.duration_s, name="wall",
+                            q_seed=np.array([0.9, -0.9, -0.6, 0.4]))  # fmt: skip
+    err = np.linalg.norm(robot.hand_position(mine.q0) - path(0.0)[0])
     print(f"initial hand error {err * 1e3:.2e} mm")
-    mine = ap.Scenario("wall", robot, scene, path, q0, duration_s=args.duration_s)
 
     print(
         f"{'controller':<15} {'mean AMSIP':>10} {'min clearance [mm]':>19} {'RMS error [mm]':>15}"
