@@ -114,6 +114,14 @@ def test_make_scenario_keeps_a_given_q0_and_takes_a_robot(pa10):
     assert np.linalg.norm(pa10.hand_position(again.q0) - start) < 1e-6
 
 
+def test_make_scenario_on_the_planar_arm_with_an_arc():
+    arc = ap.ArcPath((0.5, 0.0), 0.15, (1.0, 0.0), (0.0, 1.0), -0.8, 0.8, 3.0)
+    sc = ap.make_scenario("planar4", None, arc, 3.0, q_seed=[0.9, -0.9, -0.6, 0.4])
+    assert np.linalg.norm(sc.robot.hand_position(sc.q0)[:2] - arc(0.0)[0]) < 1e-6
+    run = ap.simulate(sc, controller="none", duration_s=1.0)
+    assert np.max(np.linalg.norm(run.r - run.r_d, axis=1)) < 1e-3
+
+
 def test_a_made_scenario_registers_by_name():
     made = ap.make_scenario("pa10", SCENE, LINE, 1.0, name="made")
     ap.register_scenario("made", lambda: made)
@@ -345,6 +353,27 @@ def test_a_safety_mode_this_build_cannot_run_is_skipped_or_refused(monkeypatch):
     with pytest.raises(ap.SettingError, match="later.*allowed: off"):
         bench.safety_modes(["off", "later"])
     assert bench.safety_modes(["off"]) == (("off",), [])
+
+
+def test_a_controller_whose_settings_are_refused_is_skipped_unless_named():
+    from amsip_pin.control import NoRedundancy
+    from amsip_pin.control.base import LAWS, register_law
+
+    @register_law("needs-a-package")
+    class NeedsAPackage(NoRedundancy):
+        @classmethod
+        def check_settings(cls, s, weights):
+            raise ap.SettingError("controller", "needs-a-package", "pip install it first")
+
+    try:
+        names = ("none", "needs-a-package")
+        pairs, refused = bench._accepted_pairs("pa10", 0, names, ("off",), None, skip=True)
+        assert pairs == [("none", "off")]
+        assert len(refused) == 1 and "'needs-a-package'" in refused[0] and "pip" in refused[0]
+        with pytest.raises(ap.SettingError, match="pip install it first"):
+            bench._accepted_pairs("pa10", 0, names, ("off",), None, skip=False)
+    finally:
+        LAWS.remove("needs-a-package")
 
 
 def test_a_failing_run_is_an_error_row(monkeypatch):

@@ -20,7 +20,7 @@ from .._checks import check_int
 from ..exceptions import SettingError
 from ..ik import solve_ik
 from ..robot import Robot, load_robot
-from ..scene import Box, Capsule, Scene, Sphere, primitive_distance
+from ..scene import Box, Capsule, Primitive, Scene, Sphere, primitive_distance
 from .paths import ArcPath, LinePath
 from .scenarios import Scenario, register_scenario
 
@@ -120,7 +120,8 @@ def random_scene(index: int, robot: str = "pa10", seed: int = 0) -> Scenario:
       of the path, every joint 0.05 rad inside its limits, the hand Jacobian's smallest
       singular value above 0.03 and joint steps below 0.25 rad; else the path is drawn
       again.
-    - **obstacles**: 1-4 (uniform), each a sphere (radius 0.04-0.10 m), a box (edges
+    - **obstacles**: 1-4 (drawn uniformly; if one cannot be placed in 60 tries, path and
+      count are drawn again), each a sphere (radius 0.04-0.10 m), a box (edges
       0.05-0.20 m, random rotation) or a capsule (radius 0.03-0.07 m, length 0.10-0.40 m,
       random axis), uniform over the three. Each is put beside a link: at a random
       sample of the reference motion, a random point of a random link segment, a random
@@ -225,8 +226,8 @@ def _hand_chords(path: LinePath | ArcPath) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _random_primitive(
-    rng: np.random.Generator, kind: str, anchor: np.ndarray, normal, gap_m: float
-):
+    rng: np.random.Generator, kind: str, anchor: np.ndarray, normal: np.ndarray, gap_m: float
+) -> Primitive:
     """A primitive of `kind` whose support plane toward `anchor` is `gap_m` beyond it
     along `normal` (its surface point nearest the plane's normal line is there)."""
     if kind == "sphere":
@@ -255,12 +256,12 @@ def _rotation(rng: np.random.Generator) -> np.ndarray:
 
 def _obstacles(
     rng: np.random.Generator, arm: Robot, path: LinePath | ArcPath, ref: np.ndarray, count: int
-) -> list | None:
+) -> list[Primitive] | None:
     """`count` obstacles by the rules of `random_scene`, or None if one is not found."""
     kin = arm.kinematics(ref)
     radii = np.array([s.radius for s in arm.segments])
     hand_a, hand_b = _hand_chords(path)
-    out = []
+    out: list[Primitive] = []
     for _ in range(count):
         kind = KINDS[int(rng.integers(len(KINDS)))]
         for _ in range(OBSTACLE_TRIES):

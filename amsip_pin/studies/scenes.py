@@ -167,6 +167,31 @@ def run_settings(
     return s.to_dict()
 
 
+def _accepted_pairs(
+    robot: str,
+    seed: int,
+    names: tuple[str, ...],
+    modes: tuple[str, ...],
+    duration_s: float | None,
+    skip: bool,
+) -> tuple[list[tuple[str, str]], list[str]]:
+    """The (controller, mode) pairs whose settings `SimSettings` accepts, and a message per
+    pair it refuses (e.g. an optional controller whose package is missing). With `skip`
+    False (controllers named by the caller) a refused pair is the error itself."""
+    pairs, refused = [], []
+    for c in names:
+        for m in modes:
+            try:
+                run_settings(robot, seed, 0, c, m, duration_s)
+            except AmsipError as exc:
+                if not skip:
+                    raise
+                refused.append(f"controller {c!r} with safety {m!r} skipped: {exc}")
+                continue
+            pairs.append((c, m))
+    return pairs, refused
+
+
 def bench_row(settings: dict[str, Any], mode: str) -> tuple[dict[str, Any], list[float]]:
     """Run one bench run: its row (`ROW_COLUMNS`) and its control periods' wall times [ms].
 
@@ -302,17 +327,14 @@ def bench_scenes(
         duration_s = check_number("duration_s", duration_s, lo=0.0, lo_open=True)
     names = check_controllers(controllers)
     modes, skipped = safety_modes(safety)
+    pairs, refused = _accepted_pairs(robot, seed, names, modes, duration_s, controllers is None)
+    skipped += refused
     for msg in skipped:
         print(f"bench-scenes: {msg}", flush=True)
     out = ensure_folder(Path(out))
     scenes = random_scenes(n, robot, seed)
     t_scenes = time.perf_counter() - t0
-    jobs = [
-        (run_settings(robot, seed, i, c, m, duration_s), m)
-        for i in range(n)
-        for c in names
-        for m in modes
-    ]
+    jobs = [(run_settings(robot, seed, i, c, m, duration_s), m) for i in range(n) for c, m in pairs]
     results = _run_all(jobs, workers, progress)
     rows, periods = [r for r, _ in results], [p for _, p in results]
     info = {
@@ -321,6 +343,7 @@ def bench_scenes(
         "seed": seed,
         "controllers": list(names),
         "safety": list(modes),
+        "pairs": [list(p) for p in pairs],
         "skipped": skipped,
         "controller_settings": {c: CONTROLLER_SETTINGS.get(c, {}) for c in names},
         "duration_s": duration_s,
