@@ -10,11 +10,13 @@ from .scenarios import (
     SCENARIOS,
     Scenario,
     check_reachable,
+    make_scenario,
     register_scenario,
     scenario,
     scenario_names,
     scenario_of,
 )
+from .scene_generator import random_scene, random_scenes
 from .sensor import JointSensor
 from .settings import ONLINE_GA_OPTIONS, SimSettings
 
@@ -35,6 +37,9 @@ __all__ = [
     "StepFrame",
     "build_simulation",
     "check_reachable",
+    "make_scenario",
+    "random_scene",
+    "random_scenes",
     "register_scenario",
     "rk4_step",
     "run_simulation",
