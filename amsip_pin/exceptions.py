@@ -66,6 +66,10 @@ class UnreachablePathError(AmsipError, ValueError):
     """A desired hand path leaves the robot's reachable workspace."""
 
 
+class SafetyError(AmsipError, RuntimeError):
+    """The safety layer's QP found no joint velocity meeting its constraints."""
+
+
 class RunFileError(AmsipError, OSError):
     """A run file that cannot be written or read."""
 

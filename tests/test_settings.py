@@ -178,9 +178,11 @@ def test_ga_options_are_nested_settings_over_the_online_defaults():
 
 
 def test_registries_name_every_law_and_scenario():
-    assert law_names() == CONTROLLERS == ("none", "multi-preview", "predictive", "gradient")
-    assert [law_class(n).uses_plan for n in CONTROLLERS] == [False, True, True, False]
-    assert [law_class(n).uses_prediction for n in CONTROLLERS] == [False, False, True, False]
+    names = ("none", "multi-preview", "predictive", "gradient", "park", "neo", "pink")
+    assert law_names() == CONTROLLERS == names
+    assert [law_class(n).uses_plan for n in CONTROLLERS] == [False, True, True] + [False] * 4
+    assert [law_class(n).uses_prediction for n in CONTROLLERS] == [False, False, True] + [False] * 4
+    assert [law_class(n).uses_dampers for n in CONTROLLERS] == [False] * 5 + [True, True]
     assert scenario_names()[:3] == ("straight", "planar", "curve")
 
 

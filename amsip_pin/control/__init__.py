@@ -1,5 +1,6 @@
-"""Redundancy control: one class per law (`laws`), their common form and registry (`base`),
-and the stability analysis of the predictive loop (`stability`)."""
+"""Redundancy control: one class per law (`laws`, the baselines in `baselines`), their common
+form and registry (`base`), the stability analysis of the predictive loop (`stability`) and
+the QP safety layer (`safety`)."""
 
 from .base import (
     ControlLaw,
@@ -13,7 +14,9 @@ from .base import (
     law_names,
     register_law,
 )
+from .baselines import ManipulabilityGradient, Neo, PinkIK, VelocityLaw, require_pink
 from .laws import DEFAULT_K_V, AmsipGradient, MultiPreview, NoRedundancy, Predictive, amsip_gradient
+from .safety import Dampers, HeldVelocity, SafetyFilter, SafetyStats
 from .stability import (
     RINGING_MAX,
     predictive_loop_poles,
@@ -22,7 +25,8 @@ from .stability import (
     stable_gain_limit,
 )
 
-#: The registered controller names ("none", "multi-preview", "predictive", "gradient").
+#: The registered controller names ("none", "multi-preview", "predictive", "gradient", "park",
+#: "neo", "pink").
 CONTROLLERS = law_names()
 #: Controllers that need the 1-step GA's imaginary manipulators.
 USES_GA = tuple(n for n in CONTROLLERS if law_class(n).uses_plan)
@@ -34,11 +38,19 @@ __all__ = [
     "USES_GA",
     "AmsipGradient",
     "ControlLaw",
+    "Dampers",
     "HeldCommand",
+    "HeldVelocity",
     "LawSettings",
+    "ManipulabilityGradient",
     "MultiPreview",
+    "Neo",
     "NoRedundancy",
+    "PinkIK",
     "Predictive",
+    "SafetyFilter",
+    "SafetyStats",
+    "VelocityLaw",
     "amsip_gradient",
     "check_mask",
     "check_weights",
@@ -49,6 +61,7 @@ __all__ = [
     "predictive_loop_poles",
     "predictive_loop_radius",
     "register_law",
+    "require_pink",
     "stable_gain",
     "stable_gain_limit",
 ]

@@ -56,6 +56,16 @@ class LawSettings(Protocol):
     def gradient_gain(self) -> float: ...
     @property
     def allow_unstable(self) -> bool: ...
+    @property
+    def manipulability_gain(self) -> float: ...
+    @property
+    def safety(self) -> bool: ...
+    @property
+    def d_safe(self) -> float: ...
+    @property
+    def d_influence(self) -> float: ...
+    @property
+    def damper_gain(self) -> float: ...
 
 
 def check_weights(
@@ -136,6 +146,8 @@ class ControlLaw(ABC):
     uses_plan: ClassVar[bool] = False
     #: Needs the estimator's predictions q^(t + i t~).
     uses_prediction: ClassVar[bool] = False
+    #: Keeps the link and joint velocity dampers itself (NEO, pink's barriers).
+    uses_dampers: ClassVar[bool] = False
     #: The null-space gain K_v [1/s] of the laws that have one (None otherwise).
     K_v: float | None = None
 
@@ -157,8 +169,11 @@ class ControlLaw(ABC):
         hand: Callable,
         path: Callable,
         measure: Callable[[np.ndarray], np.ndarray],
-    ) -> HeldCommand:
-        """The joint-velocity law of this period (l(t) held over the step)."""
+        t: float = 0.0,
+    ) -> Callable[[float, np.ndarray], np.ndarray]:
+        """The joint-velocity law of this period (l(t) held over the step), a function of
+        (stage time, stage state); `t` is the period's start [s] (laws that evaluate the path
+        once per period read it)."""
         mask = np.ones(q_meas.shape[-1]) if self.mask is None else np.asarray(self.mask)
         return HeldCommand(
             self.redundant_term(q_meas, q_tilde, q_pred), self.K_p, mask, hand, path, measure

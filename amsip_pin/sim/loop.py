@@ -8,6 +8,9 @@ Each control period k:
 3. plan     one generation of the 1-step GA per preview point, targets r_d(t_k + i t~);
 4. control  the law's joint-velocity command, l(t) held over the step (as the GA output,
             the prediction and the measurement error);
+   safety   with ``safety=True``, the QP safety layer (`control.safety`) replaces the
+            command by the closest velocity that keeps every link d_safe from the scene,
+            held constant over the step;
 5. record;
 6. plant    one RK4 step of the kinematic arm. At every stage the law is evaluated at the
             stage state as the controller measures it (stage state + eps_k) and at the stage
@@ -26,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from .._checks import check_array
-from ..control import ControlLaw, default_mask, law_class
+from ..control import ControlLaw, SafetyFilter, default_mask, law_class
 from ..estimation import Estimator
 from ..exceptions import SettingError
 from ..ga import OneStepGA
@@ -60,6 +63,7 @@ class Simulation:
     hand: HandKinematics
     recorder: Recorder
     resolved: dict[str, Any]
+    safety: SafetyFilter | None = None
 
 
 def simulate(
@@ -110,7 +114,9 @@ def run_simulation(
         sim.estimator.update(q_meas, sim.plant.last_command)
         q_pred = sim.estimator.predict(offsets)
         q_tilde = sim.planner.plan(t) if sim.planner is not None else None
-        command = law.command(q_meas, q_tilde, q_pred, sim.hand, sc.path, sim.sensor.held)
+        command = law.command(q_meas, q_tilde, q_pred, sim.hand, sc.path, sim.sensor.held, t=t)
+        if sim.safety is not None:  # law -> safety filter -> plant
+            command = sim.safety.filter(q_meas, command(t, state.q))
         rec.record(k, state.q, q_meas, q_pred, q_tilde, sc.path(t)[0])
         if callback is not None:
             callback(rec.frame(k, sim.hand(state.q)[1]))
@@ -125,6 +131,8 @@ def run_simulation(
     if isinstance(sim.plant, DynamicPlant):
         sim.resolved["saturated_servo_steps"] = sim.plant.saturated_steps
         sim.resolved["servo_steps"] = sim.plant.steps * sim.n_steps
+    if sim.safety is not None:
+        sim.resolved["safety"] = sim.safety.stats().to_dict()
     return rec.run(sc.robot, sc.scene, sim.settings.to_dict(), sim.resolved)
 
 
@@ -176,6 +184,7 @@ def build_simulation(settings: SimSettings, sc: Scenario) -> Simulation:
         hand=HandKinematics(robot),
         recorder=Recorder(n_steps + 1, settings.h_s, n, p, robot.m),
         resolved=resolved,
+        safety=SafetyFilter.from_settings(settings, robot, sc.scene) if settings.safety else None,
     )
 
 

@@ -18,6 +18,7 @@ import numpy as np
 
 from .._checks import check_int, check_number
 from ..control import check_mask, check_weights, law_class
+from ..control.safety import check_dampers
 from ..control.stability import FORM_PREDICTOR
 from ..estimation import ORDERS, Estimator, predictor_class
 from ..exceptions import SettingError
@@ -88,6 +89,19 @@ class SimSettings:
     servo_rate_hz: float = _f(1000.0, "dynamic plant: servo rate [Hz], a multiple of 1 / h_s")
     population: int = _f(64, "GA population per preview point")
     gradient_gain: float = _f(50.0, "k_g of the gradient baseline")
+    manipulability_gain: float = _f(
+        5.0, "k_m of the manipulability baselines park and neo: l = k_m dm/dq [1/s per m^3]"
+    )
+    safety: bool = _f(False, "the safety layer: a QP keeps every link d_safe from the scene")
+    d_safe: float = _f(0.02, "safety layer and neo: the clearance kept [m]")
+    d_influence: float = _f(
+        0.15, "safety layer and neo: clearance below which a link's damper acts [m]"
+    )
+    damper_gain: float = _f(
+        1.0,
+        "safety layer and neo: damper gain xi [m/s], the approach speed allowed at "
+        "d_influence (NEO's; <= (d_influence - d_safe) / h_s)",
+    )
     ga_options: GAOptions = _f(
         help="options of the 1-step GA (over the on-line defaults: no immigrants)",
         default_factory=_online_ga,
@@ -157,7 +171,18 @@ class SimSettings:
         if self.K_v is not None:
             set_(self, "K_v", check_number("K_v", self.K_v, lo=0.0))
         set_(self, "gradient_gain", check_number("gradient_gain", self.gradient_gain, lo=0.0))
+        self._check_safety(law.uses_dampers)
         law.check_settings(self, self.raw_weights())
+
+    def _check_safety(self, law_uses_dampers: bool) -> None:
+        gain = check_number("manipulability_gain", self.manipulability_gain, lo=0.0)
+        object.__setattr__(self, "manipulability_gain", gain)
+        if not isinstance(self.safety, bool):
+            raise SettingError("safety", self.safety, "True or False")
+        h_s = self.h_s if (self.safety or law_uses_dampers) else None
+        ds, di, xi = check_dampers(self.d_safe, self.d_influence, self.damper_gain, h_s)
+        for name, v in (("d_safe", ds), ("d_influence", di), ("damper_gain", xi)):
+            object.__setattr__(self, name, v)
 
     def _resolve_predictor(self) -> None:
         form = self.prediction_form

@@ -1,0 +1,207 @@
+"""The field's redundancy-resolution baselines as controllers (registered by name):
+
+park   l = k_m dm/dq                              Park et al.: the hand's manipulability
+                                                  gradient in the null space (the peer of
+                                                  the AMSIP `gradient` law)
+neo    min 1/2 |q'|^2 - k_m J_m q' + w/2 |delta|^2   NEO (Haviland & Corke 2021): a QP with
+       s.t. J q' + delta = r'_d + K_p (r_d - r),    the manipulability Jacobian as linear
+       the link and joint dampers, velocity limits  cost and a slack on the hand task
+pink   pink's differential IK: a hand FrameTask (position), a PostureTask, pink's
+       configuration and velocity limits and one pink barrier per link-primitive pair
+       (optional extra: pip install amsip_pin[pink])
+
+m = sqrt(det(J_n J_n^T)) is the hand position manipulability of `ap.manipulability` and
+J_m = dm/dq its analytic gradient (`amsip_pin.hessian`). With the same k_m, NEO without
+active constraints and with an infinite slack weight is Park's law (its null-space motion is
+exactly k_m N J_m), so the two differ only in the dampers and the slack.
+
+`neo` and `pink` command the whole joint velocity once per period (a QP), held over the
+control period like the safety layer's output (`VelocityLaw`); `neo` keeps the safety
+layer's dampers itself (`uses_dampers`), so with ``safety=True`` the filter rarely changes
+its output.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .._checks import check_number
+from ..exceptions import AmsipError, SettingError
+from ..hessian import hand_jacobian6, manipulability_jacobian_from
+from .base import ControlLaw, LawSettings, register_law
+from .laws import AmsipGradient
+from .safety import HAND_TASK_WEIGHT, ArmKinematics, DamperQP, Dampers, HeldVelocity
+
+if TYPE_CHECKING:
+    from ..robot import Robot
+    from ..scene import Scene
+
+#: Weight of pink's posture task relative to its hand task [cost / rad vs cost / m]. At 1e-3
+#: the QP is so flat in the null space that pink's velocities chatter between the limits when
+#: two barriers are active, and proxqp reports false infeasibility (measured on `straight`).
+PINK_POSTURE_COST = 1e-2
+
+
+def manipulability_gradient(robot: Robot) -> Callable[[np.ndarray], np.ndarray]:
+    """q (n,) -> dm/dq (n,) of the hand position manipulability (its own workspace)."""
+    data = robot.model.createData()
+
+    def grad(q: np.ndarray) -> np.ndarray:
+        return manipulability_jacobian_from(hand_jacobian6(robot, q, data), robot.task_axes)[1]
+
+    return grad
+
+
+@register_law("park")
+class ManipulabilityGradient(AmsipGradient):
+    """Park et al.'s law: l = k_m dm/dq, the hand manipulability gradient projected in the
+    null space of the hand Jacobian (the form of `AmsipGradient`, with dm/dq in closed form
+    instead of the AMSIP gradient; `gradient_gain` holds k_m)."""
+
+    @classmethod
+    def from_settings(cls, s, weights, mask, robot, scene) -> ManipulabilityGradient:
+        return cls(manipulability_gradient(robot), s.manipulability_gain, s.K_p, mask, weights)
+
+
+class VelocityLaw(ControlLaw):
+    """A law that computes the whole joint velocity once per period, held over the step."""
+
+    def redundant_term(self, q_meas, q_tilde=None, q_pred=None) -> np.ndarray:
+        raise AmsipError(
+            f"controller {self.name!r} commands the whole joint velocity (`velocity`); it has "
+            "no separate redundant term l(t)"
+        )
+
+    def velocity(self, t: float, q_meas: np.ndarray, path: Callable) -> np.ndarray:
+        """The joint velocity [rad/s] of the period starting at t, at the measured angles."""
+        raise NotImplementedError
+
+    def command(self, q_meas, q_tilde, q_pred, hand, path, measure, t: float = 0.0):
+        return HeldVelocity(self.velocity(t, q_meas, path))
+
+
+@register_law("neo")
+class Neo(VelocityLaw):
+    """NEO (Haviland & Corke 2021) on the hand position (module docstring).
+
+    The slack delta is eliminated: the cost 1/2 |q'|^2 - k_m (S J_m) q' + w/2 |J q' - nu|^2,
+    nu = r'_d + K_p (r_d - r), under the safety layer's link and joint dampers and velocity
+    limits (`Dampers`), solved by proxsuite, warm-started.
+
+    Args:
+        robot: The arm.
+        dampers: The constraints (the run's d_safe, d_influence, damper_gain).
+        manipulability_gain: k_m (>= 0).
+        K_p, mask, weights: as `ControlLaw` (S masks J_m).
+        hand_weight: w of the hand task's slack.
+    """
+
+    uses_dampers = True
+
+    def __init__(
+        self,
+        robot: Robot,
+        dampers: Dampers,
+        manipulability_gain: float = 5.0,
+        K_p: float = 10.0,
+        mask=None,
+        weights=(1.0,),
+        hand_weight: float = HAND_TASK_WEIGHT,
+    ):
+        super().__init__(K_p, mask, weights)
+        self.robot, self.dampers = robot, dampers
+        self.manipulability_gain = check_number("manipulability_gain", manipulability_gain, lo=0)
+        self.hand_weight = check_number("hand_weight", hand_weight, lo=0.0, lo_open=True)
+        self.kinematics = ArmKinematics(robot)
+        self.qp = DamperQP(robot.nq, dampers.n_rows)
+        self.ax = list(robot.task_axes)
+
+    def objective(self, t: float, q_meas: np.ndarray, path: Callable):
+        """(H, g, the arm's state) of the period's QP 1/2 x^T H x + g^T x."""
+        state = self.kinematics(q_meas)
+        J, r = state.J_hand6[:3][self.ax], state.r_hand[self.ax]
+        r_d, rdot_d = path(t)
+        nu = rdot_d + self.K_p * (r_d - r)
+        _, J_m = manipulability_jacobian_from(state.J_hand6, self.ax)
+        S = np.ones(self.robot.nq) if self.mask is None else np.asarray(self.mask)
+        H = np.eye(self.robot.nq) + self.hand_weight * (J.T @ J)
+        g = -(self.manipulability_gain * S * J_m + self.hand_weight * (J.T @ nu))
+        return H, g, state
+
+    def velocity(self, t: float, q_meas: np.ndarray, path: Callable) -> np.ndarray:
+        H, g, state = self.objective(t, q_meas, path)
+        cons = self.dampers.constraints(state, q_meas)
+        free = np.linalg.solve(H, -g)
+        return free if cons.satisfied_by(free) else self.qp.solve(H, g, cons)
+
+    @classmethod
+    def from_settings(cls, s, weights, mask, robot, scene) -> Neo:
+        dampers = Dampers(robot, scene, s.d_safe, s.d_influence, s.damper_gain, s.h_s)
+        return cls(robot, dampers, s.manipulability_gain, s.K_p, mask, weights)
+
+
+def require_pink() -> None:
+    """SettingError unless pink (PyPI `pin-pink`) can be imported."""
+    try:
+        import pink  # noqa: F401
+    except ImportError as exc:
+        raise SettingError(
+            "controller",
+            "pink",
+            "an installed controller: 'pink' needs pink's differential IK, "
+            f"pip install amsip_pin[pink] (or pip install pin-pink); import failed: {exc}",
+        ) from None
+
+
+@register_law("pink")
+class PinkIK(VelocityLaw):
+    """pink's differential IK as the ecosystem's reference (`amsip_pin.control.pink_ik`).
+
+    Tasks: the hand position (a `FrameTask` with no orientation cost) aiming at
+    r + h (r'_d + K_p (r_d - r)), the same hand velocity as every law, and a `PostureTask`
+    toward the run's first configuration (cost `PINK_POSTURE_COST`); pink's configuration
+    and velocity limits; one pink `Barrier` per link-segment-primitive pair,
+    h(q) = d(q) - d_safe with gain damper_gain / (d_influence - d_safe) (pink's built-in
+    barriers, `PositionBarrier` and `BodySphericalBarrier`, bound frame positions and
+    frame-to-frame distances, not a link's distance to a box or a capsule). Runs on a copy
+    of the robot's model (pink adds attributes to the model it is given). S is not used.
+
+    Args:
+        solver: The `pink_ik.PinkSolver`.
+        K_p, mask, weights: as `ControlLaw`.
+    """
+
+    uses_dampers = True
+
+    def __init__(self, solver, K_p: float = 10.0, mask=None, weights=(1.0,)):
+        super().__init__(K_p, mask, weights)
+        self.solver = solver
+
+    def velocity(self, t: float, q_meas: np.ndarray, path: Callable) -> np.ndarray:
+        return self.solver.velocity(t, q_meas, path, self.K_p)
+
+    @classmethod
+    def check_settings(cls, s: LawSettings, weights: np.ndarray) -> None:
+        require_pink()
+
+    @classmethod
+    def from_settings(cls, s, weights, mask, robot, scene: Scene | None) -> PinkIK:
+        require_pink()
+        from .pink_ik import PinkSolver
+
+        dampers = Dampers(robot, scene, s.d_safe, s.d_influence, s.damper_gain, s.h_s)
+        return cls(PinkSolver(robot, dampers, s.h_s, PINK_POSTURE_COST), s.K_p, mask, weights)
+
+
+__all__ = [
+    "PINK_POSTURE_COST",
+    "ManipulabilityGradient",
+    "Neo",
+    "PinkIK",
+    "VelocityLaw",
+    "manipulability_gradient",
+    "require_pink",
+]

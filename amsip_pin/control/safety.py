@@ -1,0 +1,421 @@
+"""The safety layer: a QP that keeps every link segment `d_safe` away from the scene.
+
+Each control period (``safety=True``) the law's joint velocity q'_d, evaluated at the
+measured angles, is replaced by the solution of
+
+    min_q'  1/2 |q' - q'_d|^2 + 1/2 w |J (q' - q'_d)|^2
+    s.t.    n_ij^T J_ij q' >= -xi (d_ij - d_s) / (d_i - d_s)   every pair with d_ij < d_i
+            lb <= q' <= ub                                   joint dampers, velocity limits
+
+- **Hand task: soft, with a slack.** The second term is the hand task J q' + delta = J q'_d
+  with its slack delta eliminated (cost w/2 |delta|^2, w = `HAND_TASK_WEIGHT` = 1e4 [s^2 per
+  rad^2 / m^2]: 1 mm/s of hand error costs as much as 0.1 rad/s of joint motion). When the
+  dampers leave room, the hand task holds exactly; when a hand path runs into an obstacle the
+  QP stays feasible and the hand yields (NEO's choice; a hard task would make the QP
+  infeasible there).
+- **Velocity dampers** (Faverjon & Tournassoud; NEO's `link_collision_damper`): one row per
+  link-segment-primitive pair within `d_influence` d_i. d_ij is the clearance of link
+  capsule i to primitive j (signed: negative inside), n_ij the unit normal at the witness
+  point (`amsip_pin.witness`), J_ij the translational Jacobian of the witness point
+  a + s (b - a) of the segment's axis, (1 - s) J_a + s J_b with J_a, J_b the frame Jacobians
+  of the segment's end frames (exact for the interpolated point, whichever bodies carry
+  them). Rows of pairs beyond d_i are inactive (bounds -inf), so the QP has fixed dimensions
+  and is warm-started from period to period.
+- **Joint dampers and velocity limits** as the QP's box: within `JOINT_INFLUENCE_RAD` of a
+  limit, the approach speed is at most eta (rho - rho_s) / (rho_i - rho_s) (rho the distance
+  to the limit, rho_s = `JOINT_SAFE_RAD`, eta = `JOINT_DAMPER_GAIN`); |q'| never exceeds the
+  URDF's velocity limit (`DEFAULT_VELOCITY_LIMIT` where the URDF gives none).
+
+**How the dampers survive the step.** The QP's output is held constant over the control
+period h (a zero-order hold, as a robot's velocity interface does; the kinematic plant's RK4
+of a constant velocity is exact), so q(t_k + tau) = q_k + tau q'. To first order in h a
+pair's clearance then evolves as d(t_k + tau) = d_k + tau n^T J q' >= d_s + (1 - tau xi /
+(d_i - d_s)) (d_k - d_s), which stays >= d_s for every tau <= h if xi h <= d_i - d_s:
+SimSettings rejects a `damper_gain` beyond that. A pair outside d_i moves at most h v_max
+closer before the next period; the joint dampers are linear in q, so the joint limits hold
+exactly (q stays >= rho_s inside its limits) when eta h <= rho_i - rho_s and
+v_max h <= rho_i - rho_s (checked at construction). What is left is the second-order
+term h^2/2 d'' of the arm's curved motion (a point on a link turning at omega about an axis
+r away accelerates by omega^2 r): about 0.5 mm at h = 0.03 s, omega = 1 rad/s, r = 1 m,
+against d_s = 20 mm; the tests report the worst clearance seen. The guarantee is for the
+configuration the controller measures: with joint-angle noise the true clearance differs
+by the noise's effect.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from .._checks import check_number
+from ..exceptions import SafetyError, SettingError
+from ..witness import closest_points
+
+if TYPE_CHECKING:
+    from ..robot import Robot
+    from ..scene import Scene
+
+#: Joint dampers: stop rho_s [rad] inside each limit, act within rho_i [rad] of it.
+JOINT_SAFE_RAD = 0.05
+JOINT_INFLUENCE_RAD = 0.3
+#: Joint damper gain eta [rad/s] (NEO's joint_velocity_damper gain).
+JOINT_DAMPER_GAIN = 1.0
+#: Joint velocity limit [rad/s] where the URDF gives none (0 or not finite).
+DEFAULT_VELOCITY_LIMIT = 2.0
+#: Weight w of the hand task's slack (module docstring).
+HAND_TASK_WEIGHT = 1e4
+#: The QP solver's absolute tolerance.
+QP_EPS_ABS = 1e-9
+
+
+class HeldVelocity:
+    """A joint velocity q' [rad/s] held constant over one control period (zero-order hold):
+    the plant's command for every integrator stage."""
+
+    __slots__ = ("v",)
+
+    def __init__(self, v: np.ndarray):
+        self.v = v
+
+    def __call__(self, t: float, q: np.ndarray) -> np.ndarray:
+        return self.v
+
+
+class ArmState(NamedTuple):
+    """The kinematics of one configuration that the dampers and NEO read."""
+
+    J_hand6: np.ndarray  # (6, n) hand Jacobian, LOCAL_WORLD_ALIGNED [J_v; J_w]
+    r_hand: np.ndarray  # (3,) hand position, world [m]
+    seg_a: np.ndarray  # (k, 3) segment starts [m]
+    seg_b: np.ndarray  # (k, 3) segment ends [m]
+    J_a: np.ndarray  # (k, 3, n) translational Jacobians of the segment starts
+    J_b: np.ndarray  # (k, 3, n) ... of the segment ends
+
+
+class ArmKinematics:
+    """One Pinocchio pass per configuration: hand and segment-end Jacobians (owns its
+    `pin.Data` workspace)."""
+
+    def __init__(self, robot: Robot):
+        self.robot, self.model, self.data = robot, robot.model, robot.model.createData()
+        self.start_ids = [robot.frame_id(s.start) for s in robot.segments]
+        self.end_ids = [robot.frame_id(s.end) for s in robot.segments]
+
+    def __call__(self, q: np.ndarray) -> ArmState:
+        model, data, ref = self.model, self.data, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+
+        def jac(fid: int) -> np.ndarray:
+            return pin.getFrameJacobian(model, data, fid, ref)[:3]
+
+        hid = self.robot.hand_frame_id
+        return ArmState(
+            pin.getFrameJacobian(model, data, hid, ref),
+            data.oMf[hid].translation.copy(),
+            np.array([data.oMf[f].translation for f in self.start_ids]),
+            np.array([data.oMf[f].translation for f in self.end_ids]),
+            np.array([jac(f) for f in self.start_ids]),
+            np.array([jac(f) for f in self.end_ids]),
+        )
+
+
+class Constraints(NamedTuple):
+    """The QP's constraints of one configuration: C q' >= l (rows; -inf when inactive) and
+    lb <= q' <= ub, with the pairs' clearances."""
+
+    C: np.ndarray  # (R, n), R = segments x primitives
+    l: np.ndarray  # (R,) [m/s]
+    lb: np.ndarray  # (n,) [rad/s]
+    ub: np.ndarray  # (n,) [rad/s]
+    clearance: np.ndarray  # (R,) signed clearance of each pair [m]
+
+    def active(self) -> np.ndarray:
+        """The rows of the pairs within the influence distance."""
+        return np.isfinite(self.l)
+
+    def satisfied_by(self, v: np.ndarray, tol: float = 0.0) -> bool:
+        """Whether q' = v meets every constraint (to `tol`)."""
+        act = self.active()
+        rows_ok = bool(np.all(self.C[act] @ v >= self.l[act] - tol))
+        return rows_ok and bool(np.all(v >= self.lb - tol) and np.all(v <= self.ub + tol))
+
+
+def velocity_limits(robot: Robot) -> np.ndarray:
+    """The URDF's joint velocity limits [rad/s]; `DEFAULT_VELOCITY_LIMIT` where it has none."""
+    v = np.asarray(robot.model.velocityLimit, float).copy()
+    bad = ~np.isfinite(v) | (v <= 0)
+    v[bad] = DEFAULT_VELOCITY_LIMIT
+    return v
+
+
+class Dampers:
+    """The velocity dampers of the links and joints and the velocity limits (module docstring).
+
+    Args:
+        robot: The arm (its segments, joint and velocity limits).
+        scene: The primitives to keep away from (None or empty: only the joint constraints).
+        d_safe: d_s [m] (>= 0), the clearance kept.
+        d_influence: d_i [m] (> d_safe), where a pair's damper starts acting.
+        damper_gain: xi [m/s] (> 0), the approach speed allowed at d_i.
+        h_s: The control period [s] over which the command is held (checks the gains).
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        scene: Scene | None,
+        d_safe: float = 0.02,
+        d_influence: float = 0.15,
+        damper_gain: float = 1.0,
+        h_s: float = 0.03,
+    ):
+        self.d_safe, self.d_influence, self.damper_gain = check_dampers(
+            d_safe, d_influence, damper_gain, h_s
+        )
+        self.robot, self.scene = robot, scene
+        self.radii = np.array([s.radius for s in robot.segments])
+        self.n_primitives = 0 if scene is None else len(scene.primitives)
+        self.n_rows = robot.n_links * self.n_primitives
+        self.v_max = velocity_limits(robot)
+        self.lower, self.upper = robot.lower, robot.upper
+        span = JOINT_INFLUENCE_RAD - JOINT_SAFE_RAD
+        worst = float(np.max(self.v_max)) * h_s
+        if worst > span or JOINT_DAMPER_GAIN * h_s > span:
+            raise SettingError(
+                "h_s",
+                h_s,
+                f"<= {span / max(float(np.max(self.v_max)), JOINT_DAMPER_GAIN):.4g} s for the "
+                f"safety layer on {robot.name}: one held step at the velocity limit must not "
+                f"cross the joint dampers' {span} rad band",
+            )
+
+    def constraints(self, state: ArmState, q: np.ndarray) -> Constraints:
+        """The QP's constraints at configuration q (its `ArmState`)."""
+        C, l, clearance = self.rows(state)
+        lb, ub = self.box(q)
+        return Constraints(C, l, lb, ub, clearance)
+
+    def rows(self, state: ArmState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(C (R, n), l (R,), clearance (R,)) of the link dampers, pairs in segment-major
+        order; l = -inf for pairs beyond d_influence."""
+        n = self.robot.nq
+        if self.n_rows == 0 or self.scene is None:
+            return np.zeros((0, n)), np.zeros(0), np.zeros(0)
+        w = closest_points(self.scene, state.seg_a, state.seg_b)  # (k, N)
+        clearance = w.d - self.radii[:, None]
+        s = w.s[..., None, None]  # (k, N, 1, 1)
+        J_w = (1.0 - s) * state.J_a[:, None] + s * state.J_b[:, None]  # (k, N, 3, n)
+        C = np.einsum("kjx,kjxn->kjn", w.n, J_w).reshape(self.n_rows, n)
+        d = clearance.reshape(self.n_rows)
+        ds, di = self.d_safe, self.d_influence
+        l = np.where(d < di, -self.damper_gain * (d - ds) / (di - ds), -np.inf)
+        return C, l, d
+
+    def box(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(lb, ub) [rad/s]: the velocity limits tightened by the joint dampers."""
+        span = JOINT_INFLUENCE_RAD - JOINT_SAFE_RAD
+        rho_lo, rho_hi = q - self.lower, self.upper - q
+        lb = np.where(
+            rho_lo < JOINT_INFLUENCE_RAD,
+            np.maximum(-self.v_max, -JOINT_DAMPER_GAIN * (rho_lo - JOINT_SAFE_RAD) / span),
+            -self.v_max,
+        )
+        ub = np.where(
+            rho_hi < JOINT_INFLUENCE_RAD,
+            np.minimum(self.v_max, JOINT_DAMPER_GAIN * (rho_hi - JOINT_SAFE_RAD) / span),
+            self.v_max,
+        )
+        lb = np.minimum(lb, self.v_max)
+        ub = np.maximum(ub, -self.v_max)
+        return np.minimum(lb, ub), np.maximum(lb, ub)
+
+
+def check_dampers(
+    d_safe: float, d_influence: float, damper_gain: float, h_s: float | None
+) -> tuple[float, float, float]:
+    """d_safe, d_influence, damper_gain validated (SettingError naming the rule); with a
+    control period h_s also xi h_s <= d_influence - d_safe (module docstring)."""
+    ds = check_number("d_safe", d_safe, lo=0.0)
+    di = check_number("d_influence", d_influence, lo=0.0, lo_open=True)
+    if ds >= di:
+        raise SettingError("d_safe", d_safe, f"0 <= d_safe < d_influence = {di} m")
+    xi = check_number("damper_gain", damper_gain, lo=0.0, lo_open=True)
+    if h_s is not None and xi * h_s > di - ds:
+        raise SettingError(
+            "damper_gain",
+            damper_gain,
+            f"0 < damper_gain <= (d_influence - d_safe) / h_s = {(di - ds) / h_s:.4g} m/s, so "
+            "that one held control period cannot cross d_safe",
+        )
+    return ds, di, xi
+
+
+class DamperQP:
+    """A dense proxsuite QP of fixed dimensions, warm-started from period to period:
+    min 1/2 x^T H x + g^T x s.t. C x >= l, lb <= x <= ub.
+
+    Args:
+        n: Number of variables (joints).
+        n_rows: Number of damper rows.
+    """
+
+    def __init__(self, n: int, n_rows: int):
+        from proxsuite import proxqp
+
+        self._proxqp = proxqp
+        self.n, self.n_rows = n, n_rows
+        self.qp = proxqp.dense.QP(n, 0, n_rows, True)
+        self.qp.settings.eps_abs = QP_EPS_ABS
+        self.qp.settings.eps_rel = 0.0
+        self.qp.settings.verbose = False
+        self._initialised = False
+        self._upper = np.full(n_rows, np.inf)
+        #: Wall time of every solve [s].
+        self.solve_times: list[float] = []
+
+    def solve(self, H: np.ndarray, g: np.ndarray, cons: Constraints) -> np.ndarray:
+        """The minimiser (SafetyError when the solver finds none)."""
+        t0 = time.perf_counter()
+        C = cons.C if self.n_rows else None
+        l = cons.l if self.n_rows else None
+        u = self._upper if self.n_rows else None
+        guess = self._proxqp.InitialGuess
+        if not self._initialised:
+            # a warm start before any result segfaults proxsuite 0.8: the first solve is cold
+            self.qp.settings.initial_guess = guess.NO_INITIAL_GUESS
+            self.qp.init(H, g, None, None, C, l, u, cons.lb, cons.ub)
+            self.qp.solve()
+            self.qp.settings.initial_guess = guess.WARM_START_WITH_PREVIOUS_RESULT
+            self._initialised = True
+        else:
+            self.qp.update(H, g, None, None, C, l, u, cons.lb, cons.ub)
+            self.qp.solve()
+        self.solve_times.append(time.perf_counter() - t0)
+        status = self.qp.results.info.status
+        x = np.array(self.qp.results.x)
+        if status != self._proxqp.QPSolverOutput.PROXQP_SOLVED or not np.all(np.isfinite(x)):
+            self._initialised = False  # start the next period cold
+            act = cons.active()
+            raise SafetyError(
+                f"the safety QP found no joint velocity ({status.name}): "
+                f"{int(act.sum())} active link dampers, smallest clearance "
+                f"{float(np.min(cons.clearance, initial=np.inf)) * 1000:.1f} mm; the dampers "
+                "and the joint limits conflict here (lower damper_gain or d_influence, or "
+                "start the arm farther from the obstacles)"
+            )
+        return x
+
+
+class SafetyStats(NamedTuple):
+    """What the safety layer did over a run (`Run.resolved["safety"]`)."""
+
+    periods: int
+    qp_solves: int  # periods where q'_d violated a constraint and the QP ran
+    active_periods: int  # periods with at least one link damper within d_influence
+    min_clearance_m: float  # smallest pair clearance seen (measured configurations)
+    max_hand_slack_m_s: float  # largest |J (q' - q'_d)|: how much the hand yielded
+
+    def to_dict(self) -> dict:
+        return {
+            k: (float(v) if isinstance(v, float) else int(v)) for k, v in self._asdict().items()
+        }
+
+
+class SafetyFilter:
+    """The safety layer (module docstring): q'_d -> the closest safe q', held over h.
+
+    Args:
+        robot: The arm.
+        scene: The scene (the target object included: links keep away from it too).
+        dampers: The constraints (`Dampers`).
+        hand_weight: w of the hand task's slack.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        scene: Scene | None,
+        dampers: Dampers,
+        hand_weight: float = HAND_TASK_WEIGHT,
+    ):
+        self.robot, self.scene, self.dampers = robot, scene, dampers
+        self.hand_weight = check_number("hand_weight", hand_weight, lo=0.0)
+        self.kinematics = ArmKinematics(robot)
+        self.qp = DamperQP(robot.nq, dampers.n_rows)
+        self.ax = list(robot.task_axes)
+        self._periods = self._solves = self._active = 0
+        self._min_clearance = np.inf
+        self._max_slack = 0.0
+        #: Wall time of every `filter` call [s] (kinematics, distances and the QP).
+        self.filter_times: list[float] = []
+
+    @classmethod
+    def from_settings(cls, s, robot: Robot, scene: Scene | None) -> SafetyFilter:
+        """The filter of a run's settings (d_safe, d_influence, damper_gain, h_s)."""
+        return cls(robot, scene, Dampers(robot, scene, s.d_safe, s.d_influence, s.damper_gain,
+                                         s.h_s))  # fmt: skip
+
+    def hessian(self, J: np.ndarray) -> np.ndarray:
+        """H = I + w J^T J of the cost 1/2 |q' - q'_d|^2 + w/2 |J (q' - q'_d)|^2."""
+        return np.eye(J.shape[1]) + self.hand_weight * (J.T @ J)
+
+    def solve(self, q_meas: np.ndarray, qdot_d: np.ndarray) -> tuple[np.ndarray, Constraints]:
+        """The safe joint velocity of q'_d at q_meas, and the constraints it met.
+
+        Where q'_d meets every constraint it is the QP's minimiser (cost 0) and is returned
+        as is, without a solve.
+        """
+        state = self.kinematics(q_meas)
+        cons = self.dampers.constraints(state, q_meas)
+        self._periods += 1
+        self._active += bool(np.any(cons.active()))
+        if cons.clearance.size:
+            self._min_clearance = min(self._min_clearance, float(cons.clearance.min()))
+        if cons.satisfied_by(qdot_d):
+            return qdot_d, cons
+        J = state.J_hand6[:3][self.ax]
+        H = self.hessian(J)
+        v = self.qp.solve(H, -H @ qdot_d, cons)
+        self._solves += 1
+        self._max_slack = max(self._max_slack, float(np.linalg.norm(J @ (v - qdot_d))))
+        return v, cons
+
+    def filter(self, q_meas: np.ndarray, qdot_d: np.ndarray) -> HeldVelocity:
+        """The plant's command of this period: the safe q', held over the step."""
+        t0 = time.perf_counter()
+        v, _ = self.solve(q_meas, np.asarray(qdot_d, float))
+        self.filter_times.append(time.perf_counter() - t0)
+        return HeldVelocity(v)
+
+    def stats(self) -> SafetyStats:
+        """What the filter did so far."""
+        return SafetyStats(
+            self._periods,
+            self._solves,
+            self._active,
+            float(self._min_clearance),
+            float(self._max_slack),
+        )
+
+
+__all__ = [
+    "DEFAULT_VELOCITY_LIMIT",
+    "HAND_TASK_WEIGHT",
+    "JOINT_DAMPER_GAIN",
+    "JOINT_INFLUENCE_RAD",
+    "JOINT_SAFE_RAD",
+    "ArmKinematics",
+    "ArmState",
+    "Constraints",
+    "DamperQP",
+    "Dampers",
+    "HeldVelocity",
+    "SafetyFilter",
+    "SafetyStats",
+    "check_dampers",
+    "velocity_limits",
+]
