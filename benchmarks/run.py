@@ -317,6 +317,73 @@ def bench_reproduce(quick: bool) -> dict:
 # ----- reporting ---------------------------------------------------------------------------------
 
 
+def pa10_four_obstacles():
+    """`straight` with 4 primitives: the workpiece, the fixture and two spheres (radius
+    40 mm) centred on the forearm's axis where the plain pseudo-inverse moves it late in the
+    run (s = 0.7 at the end, s = 0.9 at 3/4 of it), 0.2-0.4 m from the arm's start, so that
+    "none" collides and the dampers act."""
+    import amsip_pin as ap
+
+    sc = ap.scenario("straight")
+    kin = sc.robot.kinematics(ap.simulate(sc, controller="none").q)
+    T = len(kin.seg_a)
+    a, b = kin.seg_a[:, 1], kin.seg_b[:, 1]  # the forearm
+    extra = [
+        ap.Sphere(center=tuple(a[k] + s * (b[k] - a[k])), radius=0.04)
+        for k, s in ((T - 1, 0.7), ((3 * T) // 4, 0.9))
+    ]
+    scene = ap.Scene([*sc.scene.primitives, *extra], rho=sc.scene.rho)
+    return ap.Scenario("straight-4", sc.robot, scene, sc.path, sc.q0, sc.duration_s)
+
+
+@benchmark("safety_qp")
+def bench_safety_qp(quick: bool) -> dict:
+    """The safety layer's QP per control period, PA10 with 4 obstacles (`pa10_four_obstacles`),
+    every controller without a GA plus multi-preview, safety on: the proxsuite solve of the
+    periods where q'_d violated a constraint (warm-started), and the whole filter (kinematics,
+    witness distances, constraint rows, QP) of every period. Median and 95th percentile."""
+    import amsip_pin as ap
+    from amsip_pin.sim.loop import build_simulation, run_simulation
+
+    sc = pa10_four_obstacles()
+    controllers = ("none", "park", "neo") if quick else ("none", "gradient", "park", "neo")
+    rows, solves, filters = [], [], []
+    for controller in controllers:
+        settings = ap.SimSettings(scenario=sc.name, controller=controller, safety=True,
+                                  given_scenario=True)  # fmt: skip
+        sim = build_simulation(settings, sc)
+        run = run_simulation(sim)
+        qp_ms = np.array(sim.safety.qp.solve_times) * 1e3
+        filter_ms = np.array(sim.safety.filter_times) * 1e3
+        solves += list(qp_ms)
+        filters += list(filter_ms)
+        st = run.resolved["safety"]
+        rows.append(
+            {
+                "controller": controller,
+                "periods": st["periods"],
+                "qp_solves": st["qp_solves"],
+                "qp_median_ms": float(np.median(qp_ms)) if qp_ms.size else None,
+                "filter_median_ms": float(np.median(filter_ms)),
+                "min_clearance_mm": float(run.dist.min()) * 1e3,
+            }
+        )
+    qp_all, filt_all = np.array(solves), np.array(filters)
+    return {
+        "obstacles": len(sc.scene.primitives),
+        "rows": rows,
+        "qp_solves": int(qp_all.size),
+        "qp_median_ms": float(np.median(qp_all)),
+        "qp_p95_ms": float(np.percentile(qp_all, 95)),
+        "filter_median_ms": float(np.median(filt_all)),
+        "filter_p95_ms": float(np.percentile(filt_all, 95)),
+        "d_safe_mm": 20.0,
+        "worst_clearance_mm": min(r["min_clearance_mm"] for r in rows),
+        "target_ms": 0.2,
+        "meets_target": float(np.median(qp_all)) <= 0.2,
+    }
+
+
 def print_report(results: dict) -> None:
     r = results.get("amsip_throughput")
     if r:
@@ -369,6 +436,22 @@ def print_report(results: dict) -> None:
                 f"(min {row['min_ms']:.3f}), {row['realtime_factor']:.0f}x real time"
             )
         print(f"  target <= 1 ms median (predictive): {c['meets_target']}")
+    sq = results.get("safety_qp")
+    if sq:
+        print(f"\nSafety QP, PA10 with {sq['obstacles']} obstacles (safety on)")
+        for row in sq["rows"]:
+            qp = "-" if row["qp_median_ms"] is None else f"{row['qp_median_ms']:.3f} ms"
+            print(
+                f"  {row['controller']:>10}: {row['qp_solves']:>3} QP solves in "
+                f"{row['periods']} periods, QP median {qp}, filter median "
+                f"{row['filter_median_ms']:.3f} ms, min clearance {row['min_clearance_mm']:.2f} mm"
+            )
+        print(
+            f"  QP: median {sq['qp_median_ms']:.3f} ms, p95 {sq['qp_p95_ms']:.3f} ms "
+            f"({sq['qp_solves']} solves); whole filter: median {sq['filter_median_ms']:.3f} ms, "
+            f"p95 {sq['filter_p95_ms']:.3f} ms; worst clearance {sq['worst_clearance_mm']:.2f} mm"
+            f" (d_safe {sq['d_safe_mm']:.0f} mm); target <= 0.2 ms median: {sq['meets_target']}"
+        )
     rp = results.get("reproduce")
     if rp and "wall_s" in rp:
         print(
@@ -382,6 +465,7 @@ def print_report(results: dict) -> None:
             "ga_generation",
             "peak_memory",
             "control_period",
+            "safety_qp",
             "reproduce",
             "_meta",
         ):

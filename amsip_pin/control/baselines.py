@@ -135,7 +135,8 @@ class Neo(VelocityLaw):
         H, g, state = self.objective(t, q_meas, path)
         cons = self.dampers.constraints(state, q_meas)
         free = np.linalg.solve(H, -g)
-        return free if cons.satisfied_by(free) else self.qp.solve(H, g, cons)
+        v = free if cons.satisfied_by(free) else self.qp.solve(H, g, cons)
+        return self.dampers.checked_step(self.kinematics, q_meas, v, cons)[0]
 
     @classmethod
     def from_settings(cls, s, weights, mask, robot, scene) -> Neo:

@@ -67,6 +67,9 @@ JOINT_DAMPER_GAIN = 1.0
 DEFAULT_VELOCITY_LIMIT = 2.0
 #: Weight w of the hand task's slack (module docstring).
 HAND_TASK_WEIGHT = 1e4
+#: The step check (`Dampers.checked_step`): tolerance [m] and the most halvings before 0.
+STEP_TOL = 1e-6
+MAX_HALVINGS = 6
 #: The QP solver's absolute tolerance.
 QP_EPS_ABS = 1e-9
 
@@ -176,7 +179,7 @@ class Dampers:
         self.d_safe, self.d_influence, self.damper_gain = check_dampers(
             d_safe, d_influence, damper_gain, h_s
         )
-        self.robot, self.scene = robot, scene
+        self.robot, self.scene, self.h_s = robot, scene, h_s
         self.radii = np.array([s.radius for s in robot.segments])
         self.n_primitives = 0 if scene is None else len(scene.primitives)
         self.n_rows = robot.n_links * self.n_primitives
@@ -214,6 +217,33 @@ class Dampers:
         ds, di = self.d_safe, self.d_influence
         l = np.where(d < di, -self.damper_gain * (d - ds) / (di - ds), -np.inf)
         return C, l, d
+
+    def clearances(self, state: ArmState) -> np.ndarray:
+        """The signed clearance of every pair (R,) [m] (segment-major)."""
+        if self.n_rows == 0 or self.scene is None:
+            return np.zeros(0)
+        w = closest_points(self.scene, state.seg_a, state.seg_b)
+        return (w.d - self.radii[:, None]).reshape(self.n_rows)
+
+    def checked_step(
+        self, kinematics: ArmKinematics, q: np.ndarray, v: np.ndarray, cons: Constraints
+    ) -> tuple[np.ndarray, int]:
+        """v, shortened where the held step q + h v would end a pair below min(d_k, d_s).
+
+        The dampers are linear in q'; a witness that jumps (a segment nearly parallel to a
+        box face, two primitives close together) or a fast turn can end a step nearer than
+        they predict. The step's end is checked with the exact distances; v is halved up to
+        `MAX_HALVINGS` times, then 0 (which keeps every clearance). Returns (v, halvings).
+        """
+        if self.n_rows == 0 or not np.any(cons.active()):
+            return v, 0
+        floor = np.minimum(cons.clearance, self.d_safe) - STEP_TOL
+        alpha = 1.0
+        for cuts in range(MAX_HALVINGS + 1):
+            if np.all(self.clearances(kinematics(q + alpha * self.h_s * v)) >= floor):
+                return alpha * v, cuts
+            alpha *= 0.5
+        return np.zeros_like(v), MAX_HALVINGS + 1
 
     def box(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(lb, ub) [rad/s]: the velocity limits tightened by the joint dampers."""
@@ -316,6 +346,7 @@ class SafetyStats(NamedTuple):
     periods: int
     qp_solves: int  # periods where q'_d violated a constraint and the QP ran
     active_periods: int  # periods with at least one link damper within d_influence
+    shortened_periods: int  # periods whose step the exact end-of-step check shortened
     min_clearance_m: float  # smallest pair clearance seen (measured configurations)
     max_hand_slack_m_s: float  # largest |J (q' - q'_d)|: how much the hand yielded
 
@@ -347,7 +378,7 @@ class SafetyFilter:
         self.kinematics = ArmKinematics(robot)
         self.qp = DamperQP(robot.nq, dampers.n_rows)
         self.ax = list(robot.task_axes)
-        self._periods = self._solves = self._active = 0
+        self._periods = self._solves = self._active = self._cut_periods = 0
         self._min_clearance = np.inf
         self._max_slack = 0.0
         #: Wall time of every `filter` call [s] (kinematics, distances and the QP).
@@ -376,12 +407,16 @@ class SafetyFilter:
         if cons.clearance.size:
             self._min_clearance = min(self._min_clearance, float(cons.clearance.min()))
         if cons.satisfied_by(qdot_d):
-            return qdot_d, cons
-        J = state.J_hand6[:3][self.ax]
-        H = self.hessian(J)
-        v = self.qp.solve(H, -H @ qdot_d, cons)
-        self._solves += 1
-        self._max_slack = max(self._max_slack, float(np.linalg.norm(J @ (v - qdot_d))))
+            v = qdot_d
+        else:
+            H = self.hessian(state.J_hand6[:3][self.ax])
+            v = self.qp.solve(H, -H @ qdot_d, cons)
+            self._solves += 1
+        v, cuts = self.dampers.checked_step(self.kinematics, q_meas, v, cons)
+        self._cut_periods += cuts > 0
+        if v is not qdot_d:
+            J = state.J_hand6[:3][self.ax]
+            self._max_slack = max(self._max_slack, float(np.linalg.norm(J @ (v - qdot_d))))
         return v, cons
 
     def filter(self, q_meas: np.ndarray, qdot_d: np.ndarray) -> HeldVelocity:
@@ -397,6 +432,7 @@ class SafetyFilter:
             self._periods,
             self._solves,
             self._active,
+            self._cut_periods,
             float(self._min_clearance),
             float(self._max_slack),
         )
@@ -408,6 +444,8 @@ __all__ = [
     "JOINT_DAMPER_GAIN",
     "JOINT_INFLUENCE_RAD",
     "JOINT_SAFE_RAD",
+    "MAX_HALVINGS",
+    "STEP_TOL",
     "ArmKinematics",
     "ArmState",
     "Constraints",
