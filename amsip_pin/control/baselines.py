@@ -169,6 +169,8 @@ class PinkIK(VelocityLaw):
     barriers, `PositionBarrier` and `BodySphericalBarrier`, bound frame positions and
     frame-to-frame distances, not a link's distance to a box or a capsule). Runs on a copy
     of the robot's model (pink adds attributes to the model it is given). S is not used.
+    A period where pink's QP finds no solution (proxqp: infeasible) commands q' = 0 and is
+    counted in `solver.failures`.
 
     Args:
         solver: The `pink_ik.PinkSolver`.

@@ -14,7 +14,6 @@ from pink.barriers import Barrier
 from pink.exceptions import NoSolutionFound
 from pink.tasks import FrameTask, PostureTask
 
-from ..exceptions import SafetyError
 from ..robot import Robot
 from .safety import ArmKinematics, Dampers
 
@@ -72,6 +71,8 @@ class PinkSolver:
         self.barriers = [LinkClearanceBarrier(robot, dampers)] if dampers.n_rows else []
         self.ax = list(robot.task_axes)
         self._posture_set = False
+        #: Periods where pink found no solution (the arm was stopped for them).
+        self.failures = 0
 
     def velocity(self, t: float, q_meas: np.ndarray, path: Callable, K_p: float) -> np.ndarray:
         """pink's joint velocity [rad/s] at the measured angles for the period at t."""
@@ -97,11 +98,9 @@ class PinkSolver:
                 eps_abs=PINK_EPS_ABS,
                 eps_rel=0.0,
             )
-        except NoSolutionFound as exc:
-            info = exc.results.extras.get("info") if exc.results is not None else None
-            status = getattr(getattr(info, "status", None), "name", "no status")
-            raise SafetyError(
-                f"pink's differential IK found no joint velocity at t = {t:.3f} s ({status}); "
-                "its barriers, joint and velocity limits conflict here"
-            ) from None
+        except NoSolutionFound:
+            # proxqp reports the problem infeasible (its barriers, limits and velocity limits
+            # conflict, or a false detection on this flat QP): stop for this period
+            self.failures += 1
+            return np.zeros(self.robot.nq)
         return np.asarray(v, float)

@@ -230,6 +230,8 @@ class Dampers:
     ) -> tuple[np.ndarray, int]:
         """v, shortened where the held step q + h v would end a pair below min(d_k, d_s).
 
+        (d_s less `STEP_TOL`; below d_s the floor is d_k itself, so clearances never creep.)
+
         The dampers are linear in q'; a witness that jumps (a segment nearly parallel to a
         box face, two primitives close together) or a fast turn can end a step nearer than
         they predict. The step's end is checked with the exact distances; v is halved up to
@@ -237,7 +239,7 @@ class Dampers:
         """
         if self.n_rows == 0 or not np.any(cons.active()):
             return v, 0
-        floor = np.minimum(cons.clearance, self.d_safe) - STEP_TOL
+        floor = np.minimum(cons.clearance, self.d_safe - STEP_TOL)  # no creep below d_k
         alpha = 1.0
         for cuts in range(MAX_HALVINGS + 1):
             if np.all(self.clearances(kinematics(q + alpha * self.h_s * v)) >= floor):

@@ -1,0 +1,168 @@
+"""The baselines park, neo and pink, and every controller under the safety layer."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import amsip_pin as ap
+from amsip_pin.control import law_class, law_names
+from amsip_pin.hessian import hand_jacobian6, manipulability_jacobian, position_hessian
+from amsip_pin.scene import segment_point_distance
+
+D_SAFE = 0.02
+
+
+# ----- the manipulability Jacobian -------------------------------------------------------------
+
+
+@pytest.mark.parametrize("robot_name", ["pa10", "panda", "planar4"])
+def test_manipulability_jacobian_against_finite_differences(robot_name):
+    robot = ap.load_robot(robot_name)
+    rng = np.random.default_rng(11)
+    Q = robot.random_q(rng, 8, margin=0.2)
+    J_m = manipulability_jacobian(robot, Q)
+    assert J_m.shape == Q.shape
+    np.testing.assert_array_equal(manipulability_jacobian(robot, Q[3]), J_m[3])
+    eps = 1e-6
+    for q, g in zip(Q, J_m, strict=True):
+        E = np.eye(robot.nq) * eps
+        plus = [pin.integrate(robot.model, q, e) for e in E]
+        minus = [pin.integrate(robot.model, q, -e) for e in E]
+        fd = ap.manipulability(robot, np.array(plus)) - ap.manipulability(robot, np.array(minus))
+        np.testing.assert_allclose(g, fd / (2 * eps), atol=1e-6)
+
+
+def test_position_hessian_against_finite_differences_of_the_jacobian():
+    robot = ap.load_robot("panda")
+    q = robot.random_q(np.random.default_rng(2), margin=0.2)
+    H = position_hessian(hand_jacobian6(robot, q))
+    eps = 1e-6
+    for i in range(robot.nq):
+        e = np.zeros(robot.nq)
+        e[i] = eps
+        Jp = hand_jacobian6(robot, pin.integrate(robot.model, q, e))[:3]
+        Jm = hand_jacobian6(robot, pin.integrate(robot.model, q, -e))[:3]
+        np.testing.assert_allclose(H[i], (Jp - Jm) / (2 * eps), atol=1e-7)
+
+
+# ----- park and neo ------------------------------------------------------------------------------
+
+
+def _settings(controller, **kw):
+    return ap.SimSettings(controller=controller, **kw)
+
+
+def test_park_is_the_manipulability_gradient_in_the_null_space():
+    sc = ap.scenario("straight")
+    robot, s = sc.robot, _settings("park", manipulability_gain=3.0)
+    law = law_class("park").from_settings(s, s.raw_weights(), np.ones(7), robot, sc.scene)
+    q = sc.q0 + 0.05
+    np.testing.assert_allclose(law.redundant_term(q), 3.0 * manipulability_jacobian(robot, q))
+    plain = ap.simulate(sc, controller="none", duration_s=3.0)
+    park = ap.simulate(sc, controller="park", duration_s=3.0)
+    m = [ap.manipulability(robot, r.q).mean() for r in (plain, park)]
+    assert m[1] > m[0] * 1.02
+    assert np.abs(park.r - park.r_d).max() < 1e-3
+
+
+def test_neo_without_active_dampers_is_park_in_the_null_space():
+    """NEO's unconstrained optimum: null-space part exactly k_m N J_m, the hand task to 1e-3."""
+    robot = ap.load_robot("pa10")
+    far = ap.Scene([ap.Sphere(center=(3.0, 3.0, 3.0), radius=0.1)])
+    s = _settings("neo", manipulability_gain=4.0)
+    neo = law_class("neo").from_settings(s, s.raw_weights(), np.ones(7), robot, far)
+    rng, checked = np.random.default_rng(4), 0
+    for _ in range(20):
+        q = robot.random_q(rng, margin=0.6)
+        r_d, rdot_d = robot.hand_position(q) + 0.001, np.array([0.05, 0.0, -0.02])
+        v = neo.velocity(0.0, q, lambda t, r_d=r_d, rdot_d=rdot_d: (r_d, rdot_d))
+        J = robot.jacobian(q)
+        N = np.eye(7) - np.linalg.pinv(J) @ J
+        if np.abs(v).max() >= 0.99 or np.linalg.svd(J, compute_uv=False)[-1] < 0.2:
+            continue  # at a velocity limit (the box acts) or near a singularity (slack grows)
+        checked += 1
+        np.testing.assert_allclose(N @ v, 4.0 * N @ manipulability_jacobian(robot, q), atol=1e-9)
+        nu = rdot_d + s.K_p * 0.001
+        np.testing.assert_allclose(J @ v, nu, atol=1e-3)  # the slack's O(1/w) yield
+    assert checked >= 3
+
+
+def test_neo_keeps_d_safe_by_itself():
+    run = ap.simulate("straight", controller="neo")
+    none = ap.simulate("straight", controller="none")
+    assert none.dist.min() < D_SAFE  # the plain pseudo-inverse comes closer
+    assert run.dist.min() >= D_SAFE - 1e-5
+    assert np.abs(run.r - run.r_d).max() < 1e-3
+
+
+def test_velocity_laws_have_no_separate_redundant_term():
+    s = _settings("neo")
+    sc = ap.scenario("straight")
+    neo = law_class("neo").from_settings(s, s.raw_weights(), np.ones(7), sc.robot, sc.scene)
+    with pytest.raises(ap.AmsipError, match="whole joint velocity"):
+        neo.redundant_term(sc.q0)
+
+
+# ----- pink --------------------------------------------------------------------------------------
+
+
+def test_pink_follows_the_path_and_keeps_d_safe():
+    pytest.importorskip("pink")
+    run = ap.simulate("straight", controller="pink", duration_s=6.0)
+    assert run.dist.min() >= D_SAFE - 1e-4
+    assert np.linalg.norm(run.r - run.r_d, axis=1).max() < 2e-3
+    assert np.all(np.isfinite(run.v))
+
+
+def test_pink_missing_is_a_clear_setting_error(monkeypatch):
+    monkeypatch.setitem(sys.modules, "pink", None)  # import pink -> ImportError
+    with pytest.raises(ap.SettingError, match=r"pip install amsip_pin\[pink\]") as exc:
+        ap.SimSettings(controller="pink")
+    assert exc.value.name == "controller"
+    ap.SimSettings(controller="neo")  # the others are unaffected
+
+
+# ----- the independent check ---------------------------------------------------------------------
+
+
+def swept_obstacle(sc: ap.Scenario, radius: float = 0.05, clear_of_start: float = 0.16):
+    """A sphere centred on a link's axis where the plain pseudo-inverse moves it, at least
+    `clear_of_start` [m] from the arm's capsules at the start (so every law starts safe)."""
+    run = ap.simulate(sc, controller="none")
+    kin = sc.robot.kinematics(run.q)
+    radii = np.array([s.radius for s in sc.robot.segments])
+    a0, b0 = kin.seg_a[0], kin.seg_b[0]
+    for k in range(len(run.q) // 2, len(run.q)):  # from mid-run on, the first place that fits
+        for i in range(sc.robot.n_links):
+            for s in (0.5, 0.7, 0.9):
+                c = kin.seg_a[k, i] + s * (kin.seg_b[k, i] - kin.seg_a[k, i])
+                gap = np.min(segment_point_distance(a0, b0, c[None]) - radii) - radius
+                hand_gap = np.min(np.linalg.norm(run.r_d - c, axis=1)) - radius
+                if gap > clear_of_start and hand_gap > 0.06:
+                    return ap.Sphere(center=tuple(c), radius=radius)
+    raise AssertionError("no place for the obstacle")
+
+
+@pytest.mark.slow
+def test_every_controller_keeps_d_safe_where_none_collides(capsys):
+    sc = ap.scenario("straight")
+    sphere = swept_obstacle(sc)
+    scene = ap.Scene([*sc.scene.primitives, sphere], rho=sc.scene.rho)
+    check = ap.Scenario("swept", sc.robot, scene, sc.path, sc.q0, sc.duration_s)
+    assert ap.simulate(check, controller="none").dist.min() == 0.0  # "none" collides
+    worst = {}
+    for controller in law_names():
+        if controller == "pink" and pytest.importorskip("pink") is None:
+            continue
+        run = ap.simulate(check, controller=controller, safety=True)
+        assert np.all(np.isfinite(run.q))
+        worst[controller] = float(run.dist.min())
+    with capsys.disabled():
+        print("\nworst clearance with safety=True [mm]:",
+              {c: round(d * 1000, 3) for c, d in worst.items()})  # fmt: skip
+    assert min(worst.values()) >= D_SAFE - 1e-5, worst
+    assert set(worst) == set(law_names())
