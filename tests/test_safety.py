@@ -64,8 +64,8 @@ def test_damper_rows_are_the_clearance_rates(robot_name):
         C, _, d = dampers.rows(kin(q))
         v = rng.normal(size=robot.nq)
         eps = 1e-6
-        dp = dampers.clearances(kin(pin.integrate(robot.model, q, eps * v)))
-        dm = dampers.clearances(kin(pin.integrate(robot.model, q, -eps * v)))
+        dp = dampers.clearances(*kin.segments(pin.integrate(robot.model, q, eps * v)))
+        dm = dampers.clearances(*kin.segments(pin.integrate(robot.model, q, -eps * v)))
         fd = (dp - dm) / (2 * eps)
         ok = d > 1e-3  # away from contact, where the witnesses are unique
         np.testing.assert_allclose(C[ok] @ v, fd[ok], atol=1e-6)
@@ -135,7 +135,7 @@ def test_a_link_driven_straight_at_an_obstacle_stops_outside_d_safe():
     qs, f = _drive(robot, scene, q0, lambda q: np.array([1.0, 0, 0, 0]), 120)
     d = ap.link_distances(robot, qs, scene).min(axis=1)
     assert d.min() >= D_SAFE - 1e-5, d.min()
-    assert d[-1] < 0.03 and abs(qs[-1, 0] - qs[-2, 0]) < 1e-3  # it came close and stopped
+    assert d[-1] < 0.03 and abs(d[-1] - d[-2]) < 1e-4  # it came close and stopped there
     assert np.all(np.isfinite(qs))
 
 

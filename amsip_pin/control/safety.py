@@ -67,9 +67,11 @@ JOINT_DAMPER_GAIN = 1.0
 DEFAULT_VELOCITY_LIMIT = 2.0
 #: Weight w of the hand task's slack (module docstring).
 HAND_TASK_WEIGHT = 1e4
-#: The step check (`Dampers.checked_step`): tolerance [m] and the most halvings before 0.
-STEP_TOL = 1e-6
-MAX_HALVINGS = 6
+#: The damper rows aim at d_safe + this [m], so that the exact end-of-step check
+#: (`Dampers.checked_step`, floor d_safe) leaves room for the arm's curvature.
+DAMPER_MARGIN = 1e-4
+#: The most halvings of a step before it becomes 0.
+MAX_HALVINGS = 10
 #: The QP solver's absolute tolerance.
 QP_EPS_ABS = 1e-9
 
@@ -123,6 +125,15 @@ class ArmKinematics:
             np.array([data.oMf[f].translation for f in self.end_ids]),
             np.array([jac(f) for f in self.start_ids]),
             np.array([jac(f) for f in self.end_ids]),
+        )
+
+    def segments(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The segment ends (k, 3), (k, 3) [m] at q (forward kinematics only)."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        oMf = self.data.oMf
+        return (
+            np.array([oMf[f].translation for f in self.start_ids]),
+            np.array([oMf[f].translation for f in self.end_ids]),
         )
 
 
@@ -214,15 +225,15 @@ class Dampers:
         J_w = (1.0 - s) * state.J_a[:, None] + s * state.J_b[:, None]  # (k, N, 3, n)
         C = np.einsum("kjx,kjxn->kjn", w.n, J_w).reshape(self.n_rows, n)
         d = clearance.reshape(self.n_rows)
-        ds, di = self.d_safe, self.d_influence
+        ds, di = self.d_safe + DAMPER_MARGIN, self.d_influence
         l = np.where(d < di, -self.damper_gain * (d - ds) / (di - ds), -np.inf)
         return C, l, d
 
-    def clearances(self, state: ArmState) -> np.ndarray:
-        """The signed clearance of every pair (R,) [m] (segment-major)."""
+    def clearances(self, seg_a: np.ndarray, seg_b: np.ndarray) -> np.ndarray:
+        """The signed clearance of every pair (R,) [m] (segment-major) of segments (k, 3)."""
         if self.n_rows == 0 or self.scene is None:
             return np.zeros(0)
-        w = closest_points(self.scene, state.seg_a, state.seg_b)
+        w = closest_points(self.scene, seg_a, seg_b)
         return (w.d - self.radii[:, None]).reshape(self.n_rows)
 
     def checked_step(
@@ -230,7 +241,9 @@ class Dampers:
     ) -> tuple[np.ndarray, int]:
         """v, shortened where the held step q + h v would end a pair below min(d_k, d_s).
 
-        (d_s less `STEP_TOL`; below d_s the floor is d_k itself, so clearances never creep.)
+        Below d_s the floor is d_k itself, so clearances never creep down; the rows aim at
+        d_s + `DAMPER_MARGIN`, so below that their first-order rate is positive and a short
+        enough step always passes (no dead lock at d_s).
 
         The dampers are linear in q'; a witness that jumps (a segment nearly parallel to a
         box face, two primitives close together) or a fast turn can end a step nearer than
@@ -239,10 +252,10 @@ class Dampers:
         """
         if self.n_rows == 0 or not np.any(cons.active()):
             return v, 0
-        floor = np.minimum(cons.clearance, self.d_safe - STEP_TOL)  # no creep below d_k
+        floor = np.minimum(cons.clearance, self.d_safe)  # never below d_s, nor below d_k
         alpha = 1.0
         for cuts in range(MAX_HALVINGS + 1):
-            if np.all(self.clearances(kinematics(q + alpha * self.h_s * v)) >= floor):
+            if np.all(self.clearances(*kinematics.segments(q + alpha * self.h_s * v)) >= floor):
                 return alpha * v, cuts
             alpha *= 0.5
         return np.zeros_like(v), MAX_HALVINGS + 1
@@ -446,8 +459,8 @@ __all__ = [
     "JOINT_DAMPER_GAIN",
     "JOINT_INFLUENCE_RAD",
     "JOINT_SAFE_RAD",
+    "DAMPER_MARGIN",
     "MAX_HALVINGS",
-    "STEP_TOL",
     "ArmKinematics",
     "ArmState",
     "Constraints",
