@@ -111,6 +111,31 @@ def test_the_qp_meets_its_constraints_and_keeps_the_hand_when_it_can():
     assert np.linalg.norm(J @ v) < 1e-3 * np.linalg.norm(qdot)  # the hand barely moves
 
 
+def test_the_step_check_shortens_a_step_that_would_cross_d_safe():
+    robot = ap.load_robot("planar4")
+    q = np.array([0.0, 0.4, 0.3, 0.2])
+    kin = ArmKinematics(robot)
+    a, b = kin.segments(q)
+    centre = 0.5 * (a[1] + b[1]) + np.array([0.0, 0.02 + 0.05 + 0.03, 0.0])  # 30 mm off
+    dampers = Dampers(robot, ap.Scene([ap.Sphere(center=tuple(centre), radius=0.05)]))
+    cons = dampers.constraints(kin(q), q)
+    v = np.array([3.0, 0.0, 0.0, 0.0])  # would swing link 2 through the sphere in one step
+    assert dampers.clearances(*kin.segments(q + 0.03 * v)).min() < D_SAFE
+    w, cuts = dampers.checked_step(kin, q, v, cons)
+    assert cuts > 0 and np.all(w == v * 0.5**cuts)
+    assert dampers.clearances(*kin.segments(q + 0.03 * w)).min() >= D_SAFE
+
+
+def test_a_qp_without_a_solution_is_a_clear_error():
+    robot = ap.load_robot("planar4")
+    f = _filter(robot, ap.Scene([ap.Sphere(center=(0.3, 0.3, 0.0), radius=0.05)]))
+    q = np.array([0.0, 0.4, 0.3, 0.2])
+    cons = f.dampers.constraints(f.kinematics(q), q)
+    bad = cons._replace(C=np.ones_like(cons.C), l=np.full_like(cons.l, 100.0))  # > 4 v_max
+    with pytest.raises(ap.SafetyError, match="no joint velocity"):
+        f.qp.solve(np.eye(4), np.zeros(4), bad)
+
+
 def _drive(robot, scene, q, qdot, steps, h=0.03, **kw):
     """Hold q'_d (a function of q) through the filter for `steps` periods."""
     f = _filter(robot, scene, h_s=h, **kw)
