@@ -208,6 +208,10 @@ def test_safety_false_is_the_plain_run_and_safety_true_records_its_stats():
     on = ap.simulate(sc, controller="none", duration_s=0.3, safety=True)
     stats = on.resolved["safety"]
     assert stats["periods"] == 11 and stats["min_clearance_m"] > 0
+    sc_empty = ap.Scenario("empty", sc.robot, ap.Scene([]), sc.path, sc.q0, 0.3)
+    empty = ap.simulate(sc_empty, controller="none", safety=True)
+    assert empty.resolved["safety"]["min_clearance_m"] is None  # JSON-safe, no pair
+    assert np.linalg.norm(empty.r - empty.r_d, axis=1).max() < 1e-4  # nothing to avoid
 
 
 # ----- settings ------------------------------------------------------------------------------

@@ -362,12 +362,14 @@ class SafetyStats(NamedTuple):
     qp_solves: int  # periods where q'_d violated a constraint and the QP ran
     active_periods: int  # periods with at least one link damper within d_influence
     shortened_periods: int  # periods whose step the exact end-of-step check shortened
-    min_clearance_m: float  # smallest pair clearance seen (measured configurations)
+    min_clearance_m: float | None  # smallest pair clearance seen (measured; None: no pair)
     max_hand_slack_m_s: float  # largest |J (q' - q'_d)|: how much the hand yielded
 
     def to_dict(self) -> dict:
+        """JSON-safe (floats, ints, None)."""
         return {
-            k: (float(v) if isinstance(v, float) else int(v)) for k, v in self._asdict().items()
+            k: v if v is None else (float(v) if isinstance(v, float) else int(v))
+            for k, v in self._asdict().items()
         }
 
 
@@ -448,7 +450,7 @@ class SafetyFilter:
             self._solves,
             self._active,
             self._cut_periods,
-            float(self._min_clearance),
+            float(self._min_clearance) if np.isfinite(self._min_clearance) else None,
             float(self._max_slack),
         )
 
