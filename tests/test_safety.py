@@ -14,7 +14,7 @@ from amsip_pin.control.safety import (
     SafetyFilter,
 )
 from amsip_pin.scene import primitive_distance
-from amsip_pin.witness import closest_points
+from amsip_pin.witness import Witness, WitnessKernel, closest_points
 
 D_SAFE = 0.02
 
@@ -49,6 +49,20 @@ def test_witness_distances_equal_the_scene_closed_forms_outside():
         gap = np.linalg.norm(w.p_segment[out, j] - w.p_primitive[out, j], axis=-1)
         np.testing.assert_allclose(gap, w.d[out, j], atol=1e-12)
     np.testing.assert_allclose(np.linalg.norm(w.n, axis=-1), 1.0, atol=1e-12)
+
+
+def test_compiled_witnesses_equal_the_numpy_path():
+    rng = np.random.default_rng(7)
+    scene = ap.Scene([*_scene().primitives, ap.Capsule(a=(0.1, 0, 0), b=(0.1, 0, 0), radius=0.1)])
+    a, b = rng.uniform(-1, 1, (300, 3)), rng.uniform(-1, 1, (300, 3))
+    b[:5] = a[:5]  # point segments
+    fast, ref = WitnessKernel(scene)(a, b), closest_points(scene, a, b)
+    assert WitnessKernel(scene).backend == "numba"
+    for name in Witness._fields:
+        np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), atol=1e-12)
+    np.testing.assert_array_equal(WitnessKernel(scene, "numpy")(a, b).d, ref.d)
+    with pytest.raises(ap.SceneError, match="backend"):
+        WitnessKernel(scene, "fortran")
 
 
 @pytest.mark.parametrize("robot_name", ["pa10", "panda"])

@@ -52,7 +52,7 @@ import pinocchio as pin
 
 from .._checks import check_number
 from ..exceptions import SafetyError, SettingError
-from ..witness import closest_points
+from ..witness import WitnessKernel
 
 if TYPE_CHECKING:
     from ..robot import Robot
@@ -194,6 +194,7 @@ class Dampers:
         self.radii = np.array([s.radius for s in robot.segments])
         self.n_primitives = 0 if scene is None else len(scene.primitives)
         self.n_rows = robot.n_links * self.n_primitives
+        self.witness = WitnessKernel(scene) if scene is not None and self.n_rows else None
         self.v_max = velocity_limits(robot)
         self.lower, self.upper = robot.lower, robot.upper
         span = JOINT_INFLUENCE_RAD - JOINT_SAFE_RAD
@@ -217,9 +218,9 @@ class Dampers:
         """(C (R, n), l (R,), clearance (R,)) of the link dampers, pairs in segment-major
         order; l = -inf for pairs beyond d_influence."""
         n = self.robot.nq
-        if self.n_rows == 0 or self.scene is None:
+        if self.witness is None:
             return np.zeros((0, n)), np.zeros(0), np.zeros(0)
-        w = closest_points(self.scene, state.seg_a, state.seg_b)  # (k, N)
+        w = self.witness(state.seg_a, state.seg_b)  # (k, N)
         clearance = w.d - self.radii[:, None]
         s = w.s[..., None, None]  # (k, N, 1, 1)
         J_w = (1.0 - s) * state.J_a[:, None] + s * state.J_b[:, None]  # (k, N, 3, n)
@@ -231,9 +232,9 @@ class Dampers:
 
     def clearances(self, seg_a: np.ndarray, seg_b: np.ndarray) -> np.ndarray:
         """The signed clearance of every pair (R,) [m] (segment-major) of segments (k, 3)."""
-        if self.n_rows == 0 or self.scene is None:
+        if self.witness is None:
             return np.zeros(0)
-        w = closest_points(self.scene, seg_a, seg_b)
+        w = self.witness(seg_a, seg_b)
         return (w.d - self.radii[:, None]).reshape(self.n_rows)
 
     def checked_step(
