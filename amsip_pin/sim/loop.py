@@ -80,7 +80,8 @@ def simulate(
     and ``simulate(scenario_object, **keywords)`` build the settings from the keywords (the
     fields of `SimSettings`: controller, order, preview_s, n_preview, h_s, noise_std, seed,
     duration_s, predictor, predictor_options, K_v, K_p, weights, mask, allow_unstable, population,
-    gradient_gain, ga_options). The run's `settings` equal ``settings.to_dict()``; the
+    gradient_gain, ga_options, manipulability_gain, safety, d_safe, d_influence, damper_gain).
+    The run's `settings` equal ``settings.to_dict()``; the
     values the run resolved (K_v, duration, mask, ...) are in `Run.resolved`.
 
     Args:
