@@ -346,13 +346,11 @@ def test_controllers_default_to_the_registry():
     assert bench.check_controllers(["gradient", "none", "gradient"]) == ("gradient", "none")
 
 
-def test_a_safety_mode_this_build_cannot_run_is_skipped_or_refused(monkeypatch):
-    monkeypatch.setattr(bench, "SAFETY_MODES", {"off": {}, "later": {"no_such_field": True}})
-    modes, skipped = bench.safety_modes(None)
-    assert modes == ("off",) and len(skipped) == 1 and "no_such_field" in skipped[0]
+def test_safety_modes_are_checked_by_name():
+    assert bench.safety_modes(None) == (("off", "on"), [])
+    assert bench.safety_modes(["on", "off", "on"]) == (("on", "off"), [])
     with pytest.raises(ap.SettingError, match="later.*allowed: off"):
         bench.safety_modes(["off", "later"])
-    assert bench.safety_modes(["off"]) == (("off",), [])
 
 
 def test_a_controller_whose_settings_are_refused_is_skipped_unless_named():

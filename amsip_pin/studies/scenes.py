@@ -2,8 +2,8 @@
 
 Each run is scene i of ``random_scenes(n, robot, seed)`` (the registered scenario "random",
 overrides robot, seed, index) under one controller (the SimSettings defaults, plus
-`CONTROLLER_SETTINGS`) and one safety mode (`SAFETY_MODES`: settings overrides; a mode whose
-fields this `SimSettings` lacks is skipped with a message, or refused if asked for by name).
+`CONTROLLER_SETTINGS`) and one safety mode (`SAFETY_MODES`: settings overrides, "off" and
+"on" = ``safety=True`` with the layer's default d_safe, d_influence and damper gain).
 The run's `seed` (noise, GA) is the bench's seed; noise-free.
 
 Measured per run: **success** (no contact: every link clearance > 0 at every step; and the
@@ -32,7 +32,7 @@ import json
 import time
 import traceback
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -118,37 +118,16 @@ def check_controllers(controllers: Sequence[str] | None) -> tuple[str, ...]:
 
 
 def safety_modes(modes: Sequence[str] | None = None) -> tuple[tuple[str, ...], list[str]]:
-    """The safety modes to run and a message per mode skipped.
-
-    None: every mode of `SAFETY_MODES` whose fields `SimSettings` has (the others skipped
-    with a message); a list names modes, and one this build cannot run is a SettingError.
-    """
-    have = {f.name for f in fields(SimSettings)}
-    missing = {m: sorted(set(o) - have) for m, o in SAFETY_MODES.items()}
+    """The safety modes to run (None: every mode of `SAFETY_MODES`), each once, and the
+    messages of modes skipped (none: every mode is runnable; kept for the report's shape)."""
     if modes is None:
-        run = tuple(m for m in SAFETY_MODES if not missing[m])
-        skipped = [
-            f"safety {m!r} skipped: SimSettings has no field {', '.join(missing[m])} "
-            "(the safety layer is not in this build)"
-            for m in SAFETY_MODES
-            if missing[m]
-        ]
-        return run, skipped
+        return tuple(SAFETY_MODES), []
     if isinstance(modes, str) or not modes:
         raise SettingError("safety", modes, "a list of: " + " | ".join(SAFETY_MODES))
-    out = []
     for m in modes:
         if m not in SAFETY_MODES:
             raise SettingError("safety", m, " | ".join(SAFETY_MODES))
-        if missing[m]:
-            raise SettingError(
-                "safety",
-                m,
-                " | ".join(k for k in SAFETY_MODES if not missing[k])
-                + f" (SimSettings has no field {', '.join(missing[m])} in this build)",
-            )
-        out.append(m)
-    return tuple(dict.fromkeys(out)), []
+    return tuple(dict.fromkeys(modes)), []
 
 
 def run_settings(
