@@ -8,7 +8,10 @@ from .estimation import Predictor, noise_gain
 from .evaluator import Evaluation, PopulationEvaluator
 from .exceptions import (
     AmsipError,
+    DivergenceError,
+    DTypeError,
     NonFiniteError,
+    ResourceError,
     RobotLoadError,
     RunFileError,
     SceneError,
@@ -54,7 +57,10 @@ def sweep(spec, out, client=None, **options) -> Any:
 
 __all__ = [
     "AmsipError",
+    "DivergenceError",
+    "DTypeError",
     "NonFiniteError",
+    "ResourceError",
     "RobotLoadError",
     "RunFileError",
     "SceneError",

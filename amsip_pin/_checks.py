@@ -6,7 +6,43 @@ from __future__ import annotations
 
 import numpy as np
 
-from .exceptions import NonFiniteError, SettingError, ShapeError
+from .exceptions import DTypeError, NonFiniteError, SettingError, ShapeError
+
+#: numpy dtype kinds accepted as real numbers (signed, unsigned integers, floats).
+REAL_KINDS = "iuf"
+
+
+def _is_real_scalar(x) -> bool:
+    return isinstance(x, int | float | np.integer | np.floating) and not isinstance(
+        x, bool | np.bool_
+    )
+
+
+def real_array(name: str, value, allow_bool: bool = False, setting: bool = False) -> np.ndarray:
+    """`value` as a float array, refusing what is not real numbers.
+
+    Accepted: integers and floats (Python or numpy, nested lists, arrays; an object array
+    only when every element is such a number). Refused with a `DTypeError` (a
+    `SettingError` for a `setting`) naming the dtype: complex numbers (the imaginary part
+    would be dropped), strings (even "0.3"), bools (unless `allow_bool`, for 0/1 masks),
+    datetimes/timedeltas, None and other objects, and ragged nested lists.
+    """
+    allowed = "real numbers (int or float)" + (" or bools" if allow_bool else "")
+    try:
+        a = np.asarray(value)
+    except (TypeError, ValueError):  # ragged nested sequences
+        a = None
+    kind = "ragged" if a is None else a.dtype.kind
+    if kind == "O" and a is not None and all(_is_real_scalar(x) for x in a.flat):
+        kind = "f"
+    if kind in REAL_KINDS or (allow_bool and kind == "b"):
+        return np.asarray(a, dtype=float)
+    got = "a ragged sequence" if a is None else f"dtype {a.dtype}"
+    if a is not None and a.ndim == 0 and kind == "O":
+        got = f"a {type(value).__name__}"
+    if setting:
+        raise SettingError(name, value, f"{allowed}, got {got}")
+    raise DTypeError(name, allowed, got)
 
 
 def check_number(
@@ -48,20 +84,20 @@ def check_array(
     expected: str | None = None,
     finite: bool = True,
     setting: bool = False,
+    allow_bool: bool = False,
 ) -> np.ndarray:
-    """A float array (of `shape`, where given; -1 matches any length).
+    """A float array of real numbers (of `shape`, where given; -1 matches any length).
 
-    Raises `ShapeError` / `NonFiniteError`, or `SettingError` for a `setting`.
+    Raises `DTypeError` (not real numbers, see `real_array`) / `ShapeError` /
+    `NonFiniteError`, or `SettingError` for a `setting`.
     """
     expected = expected or (str(shape) if shape else "a numeric array")
     try:
-        a = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
+        a = real_array(name, value, allow_bool=allow_bool)
+    except DTypeError as exc:
         if setting:
-            raise SettingError(name, value, expected) from None
-        raise ShapeError(
-            name, expected, np.shape(value) if not isinstance(value, str) else ("str",)
-        ) from None
+            raise SettingError(name, value, f"{expected} of {exc.expected}") from None
+        raise DTypeError(name, f"{expected} of {exc.expected}", exc.given[0]) from None
     if shape is not None and (
         a.ndim != len(shape)
         or any(s != -1 and s != d for s, d in zip(shape, a.shape, strict=False))

@@ -46,6 +46,15 @@ class ShapeError(AmsipError, ValueError):
         super().__init__(f"{what} must have shape {expected}, got {self.given}")
 
 
+class DTypeError(ShapeError, TypeError):
+    """Values that are not real numbers (complex, strings, bools, datetimes, objects); a
+    `ShapeError` too (an array of the wrong kind)."""
+
+    def __init__(self, what: str, expected: str, given: str):
+        self.what, self.expected, self.given = what, expected, (given,)
+        AmsipError.__init__(self, f"{what} must be {expected}; got {given}")
+
+
 class NonFiniteError(AmsipError, ValueError):
     """NaN or inf where finite numbers are required."""
 
@@ -76,3 +85,18 @@ class ViewerError(AmsipError, RuntimeError):
 
 class SweepError(AmsipError, ValueError):
     """A sweep spec that cannot run, or a results table that cannot be read or written."""
+
+
+class DivergenceError(AmsipError, RuntimeError):
+    """A simulated run whose state became non-finite or left the joint limits far.
+
+    Carries the step and time where it was detected and the settings most likely at fault.
+    """
+
+    def __init__(self, message: str, step: int, t: float):
+        self.step, self.t = step, t
+        super().__init__(message)
+
+
+class ResourceError(AmsipError, MemoryError):
+    """A run or computation whose arrays would not fit in memory (estimated beforehand)."""

@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ._linalg import RANK_RTOL, null_space_projector
+from ._checks import real_array
+from ._linalg import null_space_projector
 from .exceptions import (
     NonFiniteError,
     RobotLoadError,
@@ -44,6 +45,41 @@ def _urdf_dir() -> Path:
 URDF_DIR = _urdf_dir()
 
 KNOWN_ROBOTS = ("pa10", "planar4", "panda")
+
+#: Limits [rad] of a continuous (unbounded revolute) joint: one full turn either way of 0.
+#: The joint loads as a revolute joint with one angle; the GA samples it (random immigrants,
+#: uniform initial populations) within these limits and clips to them, like any joint.
+CONTINUOUS_LIMIT = 2.0 * np.pi
+
+#: Generic rank rule (`compute_generic_ranks`): a singular value s_{k+1} <= RANK_GAP * s_k
+#: ends the rank at k (a gap of three decades) ...
+RANK_GAP = 1e-3
+#: ... and s_1 <= RANK_FLOOR * (the arm's largest Jacobian entry) gives rank 0 ...
+RANK_FLOOR = 1e-8
+#: ... per sample; the generic rank is the rank reached by at least this share of samples.
+RANK_QUORUM = 0.5
+#: Samples (uniform within the limits, fixed seed) of the generic ranks and task axes.
+RANK_SAMPLES = 200
+RANK_SEED = 12345
+
+#: Which frame a name means when several frames share it (e.g. a joint and a link named
+#: alike): the link (BODY) first, then operational, fixed-joint, joint and sensor frames.
+FRAME_TYPE_ORDER = (
+    pin.FrameType.BODY,
+    pin.FrameType.OP_FRAME,
+    pin.FrameType.FIXED_JOINT,
+    pin.FrameType.JOINT,
+    pin.FrameType.SENSOR,
+)
+
+
+def resolve_frame(model: pin.Model, name: object) -> int:
+    """Id of the frame `name` in `model`; when several frames share the name, the first
+    by `FRAME_TYPE_ORDER` (links before joints). Raises `UnknownFrameError`."""
+    ids = [i for i, f in enumerate(model.frames) if isinstance(name, str) and f.name == name]
+    if not ids:
+        raise UnknownFrameError(str(name), dict.fromkeys(f.name for f in model.frames))
+    return min(ids, key=lambda i: (FRAME_TYPE_ORDER.index(model.frames[i].type), i))
 
 
 def _task_axes(task_axes) -> tuple[int, ...]:
@@ -102,6 +138,9 @@ class Robot:
 
     def __post_init__(self):
         set_ = object.__setattr__
+        if not isinstance(self.model, pin.Model):
+            raise SettingError("model", type(self.model).__name__, "a pinocchio.Model")
+        check_joints(self.model)
         set_(self, "task_axes", _task_axes(self.task_axes))
         if len(self.segments) != len(self.link_frames):
             raise SettingError(
@@ -113,6 +152,7 @@ class Robot:
         set_(self, "hand_frame_id", self.frame_id(self.hand_frame))
         for seg in self.segments:
             self.frame_id(seg.start), self.frame_id(seg.end)
+        check_task_axes(self.model, self.hand_frame_id, self.task_axes, self.hand_frame)
         set_(self, "generic_ranks", compute_generic_ranks(self))
 
     # ----- facts ---------------------------------------------------------------------------
@@ -143,13 +183,13 @@ class Robot:
 
     @property
     def frame_names(self) -> tuple[str, ...]:
-        return tuple(f.name for f in self.model.frames)
+        """The distinct frame names of the model."""
+        return tuple(dict.fromkeys(f.name for f in self.model.frames))
 
     def frame_id(self, name: str) -> int:
-        """Id of the frame `name`; raises `UnknownFrameError` listing the valid names."""
-        if not isinstance(name, str) or not self.model.existFrame(name):
-            raise UnknownFrameError(name, self.frame_names)
-        return self.model.getFrameId(name)
+        """Id of the frame `name` (a link before a joint of the same name, see
+        `resolve_frame`); raises `UnknownFrameError` listing the valid names."""
+        return resolve_frame(self.model, name)
 
     def random_q(self, rng: np.random.Generator, size: int | None = None, margin: float = 0.0):
         """Uniform random configurations within the limits (shrunk by `margin` [rad])."""
@@ -159,22 +199,20 @@ class Robot:
 
     # ----- input checking -------------------------------------------------------------------
     def check_q(self, q) -> tuple[np.ndarray, bool]:
-        """Return `q` as a float array of shape (P, n) and whether the input was a single (n,)."""
-        try:
-            q = np.asarray(q, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise ShapeError(
-                "q",
-                f"({self.nq},) or (P, {self.nq}) array of numbers",
-                np.shape(np.asarray(q, dtype=object)),
-            ) from exc
+        """Return `q` as a float array of shape (P, n) and whether the input was a single (n,).
+
+        Refused: values that are not real numbers (`DTypeError`: complex, strings, bools,
+        datetimes, objects), other shapes and empty populations P = 0 (`ShapeError`), NaN
+        and inf (`NonFiniteError`).
+        """
+        q = real_array("q", q)
         if q.ndim == 1 and q.shape[0] == self.nq:
             single = True
             q = q[None, :]
-        elif q.ndim == 2 and q.shape[1] == self.nq:
+        elif q.ndim == 2 and q.shape[1] == self.nq and q.shape[0] > 0:
             single = False
         else:
-            raise ShapeError("q", f"({self.nq},) or (P, {self.nq})", q.shape)
+            raise ShapeError("q", f"({self.nq},) or (P, {self.nq}) with P >= 1", q.shape)
         if not np.all(np.isfinite(q)):
             raise NonFiniteError(f"q contains NaN or inf: {q[~np.isfinite(q).all(axis=1)][0]}")
         return q, single
@@ -202,8 +240,8 @@ class Robot:
         r_hand = np.empty((P, 3))
         r_links = np.empty((P, k, 3))
         seg_a, seg_b = np.empty((P, k, 3)), np.empty((P, k, 3))
-        start_ids = [self.model.getFrameId(s.start) for s in self.segments]
-        end_ids = [self.model.getFrameId(s.end) for s in self.segments]
+        start_ids = [self.frame_id(s.start) for s in self.segments]
+        end_ids = [self.frame_id(s.end) for s in self.segments]
         ref = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         for p in range(P):
             pin.computeJointJacobians(self.model, data, q[p])
@@ -270,18 +308,96 @@ class Kinematics:
 # ----- loading -------------------------------------------------------------------------------
 
 
-def compute_generic_ranks(robot: Robot, samples: int = 200, seed: int = 12345) -> tuple[int, ...]:
-    """Generic rank p_i of every avoidance matrix: max numerical rank over random configurations.
+def gap_ranks(s: np.ndarray, scale: float) -> np.ndarray:
+    """Numerical ranks of matrices from their singular values `s` (..., m), descending.
 
-    Computed from the model (never hard-coded): `samples` uniform configurations within the
-    limits, rank = number of singular values above RANK_RTOL * max(1, largest).
+    Relative and gap-based: the rank is the first k with s_{k+1} <= RANK_GAP * s_k (m if
+    none), and 0 when s_1 <= RANK_FLOOR * `scale` (the arm's scale: its largest Jacobian entry). A
+    singular value three decades below the previous one is a geometric accident (a
+    sub-millimetre joint offset gives ~offset^2), not a direction the link can use.
+    """
+    m = s.shape[-1]
+    drop = np.concatenate(
+        [s[..., :1] <= RANK_FLOOR * scale, s[..., 1:] <= RANK_GAP * s[..., :-1]], axis=-1
+    )
+    return np.where(drop.any(axis=-1), drop.argmax(axis=-1), m)
+
+
+def quorum_rank(ranks: np.ndarray) -> np.ndarray:
+    """The rank reached by at least RANK_QUORUM of the samples (axis 0): robust to rare
+    outliers either way (near-singular samples, rounding that lifts a tiny value)."""
+    r = np.sort(ranks, axis=0)[::-1]
+    return r[int(np.ceil(RANK_QUORUM * r.shape[0])) - 1]
+
+
+def compute_generic_ranks(
+    robot: Robot, samples: int = RANK_SAMPLES, seed: int = RANK_SEED
+) -> tuple[int, ...]:
+    """Generic rank p_i of every avoidance matrix M_i (eq 4), from the model.
+
+    `samples` uniform configurations within the limits (fixed seed); per sample the
+    relative, gap-based rank of `gap_ranks`; p_i = the rank reached by at least half the
+    samples (`quorum_rank`). So an arm with sub-millimetre offsets keeps the ranks of its
+    ideal geometry, and one outlier sample cannot change a rank.
     """
     rng = np.random.default_rng(seed)
     kin = robot.kinematics(robot.random_q(rng, samples))
     M = kin.J_links @ null_space_projector(kin.J_hand)[:, None, :, :]  # eq (4)
     s = np.linalg.svd(M, compute_uv=False)  # (S, k, m)
-    tol = RANK_RTOL * np.maximum(1.0, s[..., :1])
-    return tuple(int(r) for r in (s > tol).sum(axis=-1).max(axis=0))
+    scale = max(float(np.abs(kin.J_hand).max()), float(np.abs(kin.J_links).max()))
+    return tuple(int(r) for r in quorum_rank(gap_ranks(s, scale)))
+
+
+def _hand_jacobians(model: pin.Model, hand_id: int, samples: int, seed: int) -> np.ndarray:
+    """World-axes position Jacobians (S, 3, n) of the hand at random configurations."""
+    rng = np.random.default_rng(seed)
+    Q = rng.uniform(model.lowerPositionLimit, model.upperPositionLimit, (samples, model.nq))
+    data = model.createData()
+    ref = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    return np.stack([pin.computeFrameJacobian(model, data, q, hand_id, ref)[:3] for q in Q])
+
+
+def detect_task_axes(model: pin.Model, hand_id: int, hand: str = "hand") -> tuple[int, ...]:
+    """The world axes along which the hand can move (rows of its Jacobian not ~0 at random
+    configurations, relative RANK_FLOOR), e.g. (0, 1) for an arm in the x-y plane.
+
+    Raises `RobotLoadError` when the hand does not move, or moves in a subspace not
+    spanned by world axes (then pass `task_axes=` explicitly)."""
+    J = _hand_jacobians(model, hand_id, RANK_SAMPLES, RANK_SEED)
+    scale = float(np.abs(J).max())
+    if not scale > 0:
+        raise RobotLoadError(f"the hand frame {hand!r} does not move with any joint")
+    axes = tuple(a for a in range(3) if np.abs(J[:, a]).max() > RANK_FLOOR * scale)
+    rank = _jacobian_rank(J[:, list(axes)], scale)
+    if rank < len(axes):
+        raise RobotLoadError(
+            f"the hand {hand!r} moves along the world axes {axes} but only in a {rank}-D "
+            f"subspace of them; pass task_axes= with {rank} of the axes {axes}"
+        )
+    return axes
+
+
+def _jacobian_rank(J: np.ndarray, scale: float) -> int:
+    s = np.linalg.svd(J, compute_uv=False)
+    return int(quorum_rank(gap_ranks(s, scale)))
+
+
+def check_task_axes(model: pin.Model, hand_id: int, axes: tuple[int, ...], hand: str) -> None:
+    """Refuse task axes along which the hand never moves, or more axes than its Jacobian's
+    generic rank (the damping would always be on, and AMSI off): `SettingError`."""
+    J = _hand_jacobians(model, hand_id, RANK_SAMPLES, RANK_SEED)
+    scale = float(np.abs(J).max())
+    still = [a for a in axes if not np.abs(J[:, a]).max() > RANK_FLOOR * scale]
+    rank = _jacobian_rank(J[:, list(axes)], scale) if scale > 0 else 0
+    if still or rank < len(axes):
+        moving = tuple(a for a in range(3) if np.abs(J[:, a]).max() > RANK_FLOOR * scale)
+        raise SettingError(
+            "task_axes",
+            axes,
+            f"world axes along which the hand {hand!r} can move independently: a subset of "
+            f"{moving} with at most {_jacobian_rank(J[:, list(moving)], scale) if moving else 0}"
+            " axes (load_robot detects them when task_axes is not given)",
+        )
 
 
 def check_robot(robot: object, name: str = "robot") -> Robot:
@@ -365,20 +481,134 @@ def planar_urdf(link_lengths=(0.25, 0.25, 0.25, 0.25), radius: float = 0.02) -> 
     return "".join(parts)
 
 
-def _build_model(urdf_path: Path) -> pin.Model:
+def _floats(text: str | None, default: str, what: str, src: object) -> list[float]:
+    try:
+        values = [float(v) for v in (default if text is None else text).split()]
+    except ValueError:
+        values = []
+    if not values or not all(np.isfinite(values)):
+        raise RobotLoadError(f"{src}: {what} must be finite numbers, got {text!r}")
+    return values
+
+
+def _prepare_urdf(root: ET.Element, src: object) -> tuple[list[str], list[str], dict[str, str]]:
+    """Check the movable joints of a URDF tree and rewrite its continuous joints.
+
+    Refused (`RobotLoadError` naming the joint): a zero or non-finite axis, non-finite
+    limits, lower > upper. A continuous joint becomes a revolute joint with limits
+    +-CONTINUOUS_LIMIT (Pinocchio would make it a 2-coordinate cos/sin joint).
+    Returns (the rewritten joints, those of them without a <limit> (unlimited effort and
+    velocity, as Pinocchio reads them), {mimic follower: its leader}).
+    """
+    rewritten: list[str] = []
+    unlimited: list[str] = []
+    mimics: dict[str, str] = {}
+    for joint in root.findall("joint"):  # direct children: not <transmission><joint>
+        kind, name = joint.get("type"), joint.get("name")
+        if kind not in ("revolute", "continuous", "prismatic"):
+            continue
+        axis = joint.find("axis")
+        xyz = _floats(
+            None if axis is None else axis.get("xyz"), "1 0 0", f"joint {name!r} axis", src
+        )
+        if len(xyz) != 3 or np.linalg.norm(xyz) < 1e-12:
+            raise RobotLoadError(
+                f"{src}: joint {name!r} has the axis {xyz}; a movable joint needs a non-zero "
+                'axis, e.g. <axis xyz="0 0 1"/>'
+            )
+        mimic = joint.find("mimic")
+        if mimic is not None:
+            mimics[str(name)] = str(mimic.get("joint"))
+        limit = joint.find("limit")
+        if kind == "continuous":
+            if limit is None:  # effort and velocity set to inf after parsing
+                limit = ET.SubElement(joint, "limit", effort="0", velocity="0")
+                unlimited.append(str(name))
+            joint.set("type", "revolute")
+            limit.set("lower", repr(-CONTINUOUS_LIMIT))
+            limit.set("upper", repr(CONTINUOUS_LIMIT))
+            rewritten.append(str(name))
+        elif limit is not None:
+            (lo,) = _floats(limit.get("lower"), "0", f"joint {name!r} lower limit", src)
+            (hi,) = _floats(limit.get("upper"), "0", f"joint {name!r} upper limit", src)
+            if lo > hi:
+                raise RobotLoadError(
+                    f"{src}: joint {name!r} has lower limit {lo} > upper limit {hi}; "
+                    "allowed: lower <= upper"
+                )
+    return rewritten, unlimited, mimics
+
+
+def _build_model(urdf_path: Path) -> tuple[pin.Model, dict[str, str]]:
+    """The Pinocchio model of a URDF file (continuous joints as revolute, see
+    `_prepare_urdf`) and its mimic joints {follower: leader}."""
     if not urdf_path.is_file():
         raise RobotLoadError(f"URDF file not found: {urdf_path}")
     try:
-        ET.parse(urdf_path)
+        root = ET.parse(urdf_path).getroot()
     except ET.ParseError as exc:
         raise RobotLoadError(f"{urdf_path} is not valid URDF (XML error: {exc})") from exc
+    rewritten, unlimited, mimics = _prepare_urdf(root, urdf_path)
     try:
-        model = pin.buildModelFromUrdf(str(urdf_path))
+        if rewritten:
+            model = pin.buildModelFromXML(ET.tostring(root, encoding="unicode"))
+        else:
+            model = pin.buildModelFromUrdf(str(urdf_path))
     except Exception as exc:  # pinocchio raises RuntimeError/ValueError with its own text
         raise RobotLoadError(f"{urdf_path} is not valid URDF: {exc}") from exc
+    for name in unlimited:
+        if model.existJointName(name):
+            iv = model.joints[model.getJointId(name)].idx_v
+            model.effortLimit[iv] = model.velocityLimit[iv] = np.inf
     if model.nq == 0:
         raise RobotLoadError(f"{urdf_path} has no movable joint")
-    return model
+    return model, mimics
+
+
+def _lock_joints(model: pin.Model, names, mimics: dict[str, str]) -> pin.Model:
+    """The model with the joints `names` held at 0 (clipped into their limits)."""
+    if names is None:
+        locked: list[str] = []
+    elif isinstance(names, str) or not all(isinstance(j, str) for j in names):
+        raise SettingError("locked_joints", names, "a list of joint names")
+    else:
+        locked = list(names)
+    movable = [str(n) for n in model.names[1:]]
+    for j in locked:
+        if j not in movable:
+            raise SettingError("locked_joints", j, "joints of the model: " + ", ".join(movable))
+    followers = [j for j in mimics if j in movable and j not in locked]
+    if followers:
+        j = followers[0]
+        raise RobotLoadError(
+            f"joint {j!r} mimics {mimics[j]!r}; amsip_pin does not support mimic joints "
+            "(the follower would move on its own). Lock the followers (and leaders) with "
+            f"load_robot(..., locked_joints={followers!r}) or make them fixed in the URDF"
+        )
+    if not locked:
+        return model
+    q0 = np.clip(np.zeros(model.nq), model.lowerPositionLimit, model.upperPositionLimit)
+    reduced = pin.buildReducedModel(model, [model.getJointId(j) for j in locked], q0)
+    if reduced.nq == 0:
+        raise SettingError("locked_joints", names, "at least one joint left movable")
+    return reduced
+
+
+def check_joints(model: pin.Model) -> None:
+    """Refuse joints other than 1-DOF revolute/prismatic (`RobotLoadError` naming the joint)."""
+    for j in range(1, model.njoints):
+        if model.joints[j].nq != 1 or model.joints[j].nv != 1:
+            raise RobotLoadError(
+                f"joint {model.names[j]!r} ({model.joints[j].shortname()}) is not a 1-DOF "
+                "joint; amsip_pin supports serial chains of revolute, continuous and "
+                "prismatic joints (floating, planar, spherical joints are refused)"
+            )
+    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo <= hi)):
+        raise RobotLoadError(
+            f"joint limits must be finite with lower <= upper, got lower {lo.tolist()}, "
+            f"upper {hi.tolist()}"
+        )
 
 
 def load_robot(
@@ -389,8 +619,14 @@ def load_robot(
     link_radii=None,
     task_axes=None,
     link_lengths=None,
+    locked_joints=None,
 ) -> Robot:
     """Load a robot by name or from a URDF file.
+
+    Joints: revolute and prismatic; a continuous joint loads as a revolute joint with one
+    angle and limits +-CONTINUOUS_LIMIT (2 pi: the GA samples and clips it there). Mimic
+    joints are refused unless locked (`locked_joints`). A name shared by a link and a
+    joint means the link (`resolve_frame`).
 
     Args:
         name_or_path: "pa10", "planar4", "panda" (from example-robot-data, fingers locked),
@@ -399,8 +635,11 @@ def load_robot(
             frames named as those of a known robot). Overrides the defaults of named robots.
         hand_frame: Hand frame name (required for a URDF path).
         link_radii: Capsule radius [m] of each link segment (one float or one per link).
-        task_axes: World axes of the task space, e.g. (0, 1) for a planar arm.
+        task_axes: World axes of the task space, e.g. (0, 1) for a planar arm. Default for
+            a URDF path: the axes along which the hand can move (`detect_task_axes`).
         link_lengths: planar4 only: the link lengths [m] (default 0.25 each).
+        locked_joints: Names of joints held at 0 (clipped into their limits), e.g. the
+            fingers of a gripper; they leave q.
 
     Returns:
         A `Robot`.
@@ -409,64 +648,61 @@ def load_robot(
     seg_frames = None
     if key == "pa10":
         path = URDF_DIR / "pa10.urdf"
-        model = _build_model(path)
-        link_frames = link_frames or ("elbow", "wrist")
-        hand_frame = hand_frame or "hand"
+        model, mimics = _build_model(path)
+        link_frames = ("elbow", "wrist") if link_frames is None else link_frames
+        hand_frame = "hand" if hand_frame is None else hand_frame
         seg_frames = {"elbow": ("shoulder", 0.07), "wrist": ("elbow", 0.06)}
-        task_axes = task_axes or (0, 1, 2)
+        task_axes = (0, 1, 2) if task_axes is None else task_axes
         pkg: tuple[str, ...] = ()
     elif key == "planar4":
         if link_lengths is None:
             path = URDF_DIR / "planar4.urdf"
-            model = _build_model(path)
+            model, mimics = _build_model(path)
         else:
             text = planar_urdf(link_lengths)
             path = None
-            model = pin.buildModelFromXML(text)
+            model, mimics = pin.buildModelFromXML(text), {}
         n = model.nq
-        link_frames = link_frames or tuple(f"link{i}_tip" for i in range(1, n))
-        hand_frame = hand_frame or "hand"
+        link_frames = (
+            tuple(f"link{i}_tip" for i in range(1, n)) if link_frames is None else link_frames
+        )
+        hand_frame = "hand" if hand_frame is None else hand_frame
         seg_frames = {f"link{i}_tip": (f"link{i}", 0.02) for i in range(1, n)}
-        task_axes = task_axes or (0, 1)
+        task_axes = (0, 1) if task_axes is None else task_axes
         pkg = ()
     elif key == "panda":
         robots = example_robot_data_dir()
         path = robots / "panda_description" / "urdf" / "panda.urdf"
-        full = _build_model(path)
+        full, mimics = _build_model(path)
         fingers = [full.getJointId(j) for j in ("panda_finger_joint1", "panda_finger_joint2")]
         model = pin.buildReducedModel(full, fingers, pin.neutral(full))
-        link_frames = link_frames or ("panda_link4", "panda_link6")
-        hand_frame = hand_frame or "panda_link8"
+        link_frames = ("panda_link4", "panda_link6") if link_frames is None else link_frames
+        hand_frame = "panda_link8" if hand_frame is None else hand_frame
         seg_frames = {"panda_link4": ("panda_link2", 0.07), "panda_link6": ("panda_link4", 0.06)}
-        task_axes = task_axes or (0, 1, 2)
+        task_axes = (0, 1, 2) if task_axes is None else task_axes
         pkg = (str(robots.parent.parent),)
     else:
         path = Path(key)
         if path.suffix.lower() != ".urdf" and not path.exists():
             raise UnknownRobotError(key, KNOWN_ROBOTS)
-        model = _build_model(path)
+        model, mimics = _build_model(path)
         if link_frames is None or hand_frame is None:
             raise RobotLoadError(
                 f"loading {path} needs link_frames=[...] and hand_frame='...'; "
-                "frames of this model: " + ", ".join(f.name for f in model.frames)
+                "frames of this model: " + ", ".join(dict.fromkeys(f.name for f in model.frames))
             )
-        task_axes = task_axes or (0, 1, 2)
         pkg = (str(path.parent),)
+    model = _lock_joints(model, locked_joints, mimics)
+    check_joints(model)
     if isinstance(link_frames, str) or not link_frames:
         raise RobotLoadError(
             f"link_frames must be a non-empty list of frame names, got {link_frames!r}"
         )
     link_frames = tuple(link_frames)
     for f in (*link_frames, hand_frame):
-        if not isinstance(f, str) or not model.existFrame(f):
-            raise UnknownFrameError(f, [fr.name for fr in model.frames])
-    for j in range(1, model.njoints):
-        if model.joints[j].nq != 1 or model.joints[j].nv != 1:
-            raise RobotLoadError(
-                f"joint {model.names[j]!r} ({model.joints[j].shortname()}) is "
-                "not a 1-DOF joint; amsip_pin supports revolute and prismatic "
-                "serial chains"
-            )
+        resolve_frame(model, f)
+    if task_axes is None:
+        task_axes = detect_task_axes(model, resolve_frame(model, hand_frame), str(hand_frame))
     k = len(link_frames)
     if seg_frames is not None and all(f in seg_frames for f in link_frames):
         starts = [seg_frames[f][0] for f in link_frames]

@@ -43,8 +43,9 @@ def test_invalid_urdf(tmp_path, text, match):
 
 
 def test_unsupported_joint(tmp_path):
-    text = planar_urdf().replace('name="joint2" type="revolute"', 'name="joint2" type="continuous"')
-    path = tmp_path / "cont.urdf"
+    # continuous joints load (as revolute, tests/test_robot.py); a floating one is refused
+    text = planar_urdf().replace('name="joint2" type="revolute"', 'name="joint2" type="floating"')
+    path = tmp_path / "floating.urdf"
     path.write_text(text)
     with pytest.raises(ap.RobotLoadError, match="joint2.*1-DOF"):
         ap.load_robot(path, link_frames=["link1_tip"], hand_frame="hand")

@@ -177,3 +177,186 @@ def test_jacobian_and_frame_position_of_any_frame_match_kinematics():
     np.testing.assert_allclose(robot.frame_position(q, "wrist"), kin.r_links[:, 1], atol=1e-14)
     with pytest.raises(ap.UnknownFrameError, match="elbow"):
         robot.jacobian(q, "knee")
+
+
+# ----- any URDF arm: continuous and mimic joints, frames by type, ranks, task axes ----------
+
+
+def _erd() -> Path:
+    from amsip_pin.robot import example_robot_data_dir
+
+    return example_robot_data_dir()
+
+
+def _write(tmp_path: Path, name: str, text: str) -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def _spatial_chain(kinds=("revolute",) * 4, offset: float = 0.0, mimic: str = "") -> str:
+    """A 4-joint spatial arm (axes z, y, x, y), links 0.3 m; `offset` [m] shifts joint 3."""
+    axes = ("0 0 1", "0 1 0", "1 0 0", "0 1 0")
+    parts = ['<?xml version="1.0"?>\n<robot name="chain">\n  <link name="base"/>\n']
+    for i, (kind, axis) in enumerate(zip(kinds, axes, strict=True), start=1):
+        origin = f"{offset if i == 3 else 0} 0 {0.1 if i == 1 else 0.3}"
+        limit = (
+            ""
+            if kind == "continuous"
+            else '<limit lower="-2.5" upper="2.5" effort="10" velocity="2"/>'
+        )
+        extra = mimic if i == 4 else ""
+        parent = "base" if i == 1 else f"l{i - 1}"
+        parts.append(
+            f'  <joint name="j{i}" type="{kind}"><parent link="{parent}"/>'
+            f'<child link="l{i}"/><origin xyz="{origin}"/><axis xyz="{axis}"/>{limit}{extra}'
+            f'</joint>\n  <link name="l{i}"/>\n'
+        )
+    parts.append(
+        '  <joint name="tip" type="fixed"><parent link="l4"/><child link="hand"/>'
+        '<origin xyz="0 0 0.3"/></joint>\n  <link name="hand"/>\n</robot>\n'
+    )
+    return "".join(parts)
+
+
+def test_continuous_joint_equals_its_revolute_twin(tmp_path, rng):
+    """A continuous joint loads with one angle (nq counts angles), limits +-2 pi, and the
+    kinematics of a revolute twin (same axes, placements)."""
+    from amsip_pin.robot import CONTINUOUS_LIMIT
+
+    kinds = ("continuous", "revolute", "continuous", "revolute")
+    cont = ap.load_robot(
+        _write(tmp_path, "c.urdf", _spatial_chain(kinds)), link_frames=["l2"], hand_frame="hand"
+    )
+    twin = ap.load_robot(
+        _write(tmp_path, "r.urdf", _spatial_chain()), link_frames=["l2"], hand_frame="hand"
+    )
+    assert cont.nq == twin.nq == 4
+    np.testing.assert_array_equal(cont.upper[[0, 2]], CONTINUOUS_LIMIT)
+    np.testing.assert_array_equal(cont.lower[[0, 2]], -CONTINUOUS_LIMIT)
+    Q = rng.uniform(-2.5, 2.5, (20, 4))
+    a, b = cont.kinematics(Q), twin.kinematics(Q)
+    np.testing.assert_allclose(a.J_links, b.J_links, atol=1e-15)
+    np.testing.assert_allclose(a.r_hand, b.r_hand, atol=1e-15)
+    np.testing.assert_allclose(ap.amsi(cont, Q), ap.amsi(twin, Q), rtol=1e-12)
+    np.testing.assert_allclose(
+        ap.PopulationEvaluator(cont, backend="numpy").evaluate(Q).amsi,
+        ap.amsi(twin, Q),
+        rtol=1e-9,
+    )
+
+
+def test_kinova_j2s6s200_loads_with_six_angles(rng):
+    path = _erd() / "kinova_description" / "robots" / "kinova.urdf"
+    robot = ap.load_robot(path, link_frames=["j2s6s200_link_3"], hand_frame="j2s6s200_end_effector")
+    assert robot.nq == 6 and robot.task_axes == (0, 1, 2)
+    cont = [0, 3, 5]  # j2s6s200_joint_1, _4, _6 are continuous
+    np.testing.assert_allclose(robot.upper[cont], 2 * np.pi)
+    # kinematics against Pinocchio's own cos/sin model of the same file
+    ref = pin.buildModelFromUrdf(str(path))
+    data, fid = ref.createData(), ref.getFrameId("j2s6s200_end_effector")
+    for q in robot.random_q(rng, 5):
+        qr = np.concatenate([[np.cos(a), np.sin(a)] if j in cont else [a] for j, a in enumerate(q)])
+        pin.framesForwardKinematics(ref, data, qr)
+        np.testing.assert_allclose(robot.hand_position(q), data.oMf[fid].translation, atol=1e-14)
+
+
+def test_mimic_joint_is_refused_or_locked(tmp_path):
+    mimic = '<mimic joint="j2" multiplier="1" offset="0"/>'
+    path = _write(tmp_path, "m.urdf", _spatial_chain(mimic=mimic))
+    with pytest.raises(ap.RobotLoadError, match="'j4' mimics 'j2'.*locked_joints"):
+        ap.load_robot(path, link_frames=["l2"], hand_frame="hand")
+    robot = ap.load_robot(path, link_frames=["l2"], hand_frame="hand", locked_joints=["j4"])
+    assert robot.nq == 3 and "j4" not in list(robot.model.names)
+    with pytest.raises(ap.SettingError, match="locked_joints"):
+        ap.load_robot(path, link_frames=["l2"], hand_frame="hand", locked_joints=["nope"])
+
+
+def test_frames_resolved_by_type_so100():
+    """so100 has a joint and a link both named "gripper": the name means the link."""
+    robot = ap.load_robot(
+        _erd() / "so_arm_description" / "urdf" / "so100.urdf",
+        link_frames=["upper_arm", "lower_arm"],
+        hand_frame="gripper",
+    )
+    fid = robot.frame_id("gripper")
+    assert robot.model.frames[fid].type == pin.FrameType.BODY
+    assert robot.frame_names.count("gripper") == 1
+    assert np.isfinite(ap.amsi(robot, np.zeros(robot.nq)))
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "match"),
+    [
+        ('<axis xyz="0 1 0"/>', '<axis xyz="0 0 0"/>', "j2.*axis"),
+        ('lower="-2.5" upper="2.5"', 'lower="2.5" upper="-2.5"', "lower limit 2.5 > upper"),
+        ('lower="-2.5" upper="2.5"', 'lower="nan" upper="2.5"', "finite"),
+    ],
+)
+def test_bad_joint_descriptions_refused(tmp_path, old, new, match):
+    path = _write(tmp_path, "bad.urdf", _spatial_chain().replace(old, new, 1))
+    with pytest.raises(ap.RobotLoadError, match=match):
+        ap.load_robot(path, link_frames=["l2"], hand_frame="hand")
+
+
+def _offset_pa10(tmp_path: Path, d: float) -> ap.Robot:
+    """PA10 with the shoulder axes S1/S3 not meeting (S3 shifted by d along x) and the
+    elbow off the S3 axis by d: the elbow gains a third singular value ~ d^2."""
+    text = (URDF / "pa10.urdf").read_text()
+    text = text.replace(
+        '<origin xyz="0 0 0.45" rpy="0 0 0"/>', f'<origin xyz="{d!r} 0 0.45" rpy="0 0 0"/>'
+    )
+    i = text.index('<joint name="S3"')
+    j = text.index('<origin xyz="0 0 0" rpy="0 0 0"/>', i)
+    text = text[:j] + f'<origin xyz="{d!r} 0 0" rpy="0 0 0"/>' + text[j + 33 :]
+    path = _write(tmp_path, f"pa10_{d}.urdf", text)
+    return ap.load_robot(path, link_frames=["elbow", "wrist"], hand_frame="hand")
+
+
+@pytest.mark.parametrize("d", [0.0, 1e-6, 1e-4, 4.4e-4, 1e-3])
+def test_generic_rank_robust_to_submillimetre_offsets(tmp_path, d):
+    """The ideal PA10's ranks (2, 2) survive sub-mm offsets (the old absolute rule gave the
+    elbow p = 3 from 1e-4 m on, and w_elbow ~ 0); a 5 cm offset is a real third direction."""
+    assert _offset_pa10(tmp_path, d).generic_ranks == (2, 2)
+
+
+def test_generic_rank_sees_a_real_offset(tmp_path):
+    assert _offset_pa10(tmp_path, 0.05).generic_ranks == (3, 2)
+
+
+def test_rank_rule_gap_floor_and_quorum():
+    from amsip_pin.robot import gap_ranks, quorum_rank
+
+    s = np.array([[1.0, 1e-2, 1e-12], [1.0, 1e-9, 1e-20], [1e-12, 0.0, 0.0], [1, 0.5, 0.2]])
+    np.testing.assert_array_equal(gap_ranks(s, 1.0), [2, 1, 0, 3])
+    ranks = np.array([[2]] * 199 + [[3]])  # one outlier sample
+    assert quorum_rank(ranks).tolist() == [2]
+
+
+def test_planar4_by_path_detects_its_task_axes(planar4, rng):
+    robot = ap.load_robot(
+        URDF / "planar4.urdf",
+        link_frames=["link1_tip", "link2_tip", "link3_tip"],
+        hand_frame="hand",
+    )
+    assert robot.task_axes == (0, 1) and robot.generic_ranks == planar4.generic_ranks
+    Q = planar4.random_q(rng, 200)
+    np.testing.assert_allclose(ap.amsi(robot, Q), ap.amsi(planar4, Q), rtol=1e-12)
+    assert np.median(ap.amsi(robot, Q)) == pytest.approx(np.median(ap.amsi(planar4, Q)))
+
+
+def test_unreachable_task_axis_refused(planar4):
+    with pytest.raises(ap.SettingError, match=r"task_axes.*\(0, 1\)"):
+        ap.load_robot("planar4", task_axes=(0, 1, 2))
+
+
+def test_tilted_planar_arm_asks_for_task_axes(tmp_path):
+    """A planar arm in a tilted plane moves along x, y and z but only in 2-D."""
+    text = planar_urdf().replace(
+        '<origin xyz="0.0 0 0" rpy="0 0 0"/>', '<origin xyz="0.0 0 0" rpy="0.3 0.2 0"/>', 1
+    )
+    path = _write(tmp_path, "tilted.urdf", text)
+    with pytest.raises(ap.RobotLoadError, match="2-D subspace.*task_axes"):
+        ap.load_robot(path, link_frames=["link1_tip"], hand_frame="hand")
+    robot = ap.load_robot(path, link_frames=["link1_tip"], hand_frame="hand", task_axes=(0, 1))
+    assert robot.m == 2

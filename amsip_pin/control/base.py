@@ -74,7 +74,7 @@ def check_weights(
 
 def check_mask(mask: object, expected: str = "(n,): 0 or 1 per joint") -> np.ndarray:
     """The diagonal of S (eq 8): one 0 or 1 per joint (SettingError otherwise)."""
-    s = check_array("mask", mask, (-1,), expected, setting=True)
+    s = check_array("mask", mask, (-1,), expected, setting=True, allow_bool=True)
     if s.size == 0 or not np.all((s == 0) | (s == 1)):
         raise SettingError("mask", mask, "one 0 or 1 per joint")
     return s

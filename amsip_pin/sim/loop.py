@@ -197,6 +197,7 @@ def _resolve_mask(mask: tuple[float, ...] | str | None, robot) -> np.ndarray:
         (n,),
         f"({n},): 0 or 1 per joint, or 'auto'",
         setting=True,
+        allow_bool=True,
     )
 
 
