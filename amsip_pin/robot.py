@@ -15,9 +15,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ._checks import real_array
+from ._checks import check_int, check_number, real_array
 from ._linalg import null_space_projector
 from .exceptions import (
+    AmsipError,
     NonFiniteError,
     RobotLoadError,
     SettingError,
@@ -192,9 +193,16 @@ class Robot:
         return resolve_frame(self.model, name)
 
     def random_q(self, rng: np.random.Generator, size: int | None = None, margin: float = 0.0):
-        """Uniform random configurations within the limits (shrunk by `margin` [rad])."""
+        """Uniform random configurations within the limits (shrunk by `margin` [rad]).
+
+        Continuous joints are sampled within +-CONTINUOUS_LIMIT (their limits here)."""
+        if not isinstance(rng, np.random.Generator):
+            raise SettingError("rng", type(rng).__name__, "a numpy.random.Generator")
+        margin = check_number("margin", margin, lo=0.0)
         lo, hi = self.lower + margin, self.upper - margin
-        shape = (self.nq,) if size is None else (size, self.nq)
+        if np.any(lo > hi):
+            raise SettingError("margin", margin, "<= half the smallest joint range")
+        shape = (self.nq,) if size is None else (check_int("size", size, lo=1), self.nq)
         return rng.uniform(lo, hi, size=shape)
 
     # ----- input checking -------------------------------------------------------------------
@@ -713,8 +721,8 @@ def load_robot(
     radii: list[float] | np.ndarray = default_radii
     if link_radii is not None:
         try:
-            given = np.broadcast_to(np.asarray(link_radii, dtype=float), (k,))
-        except (TypeError, ValueError) as exc:
+            given = np.broadcast_to(real_array("link_radii", link_radii), (k,))
+        except (AmsipError, ValueError) as exc:
             raise SettingError(
                 "link_radii", link_radii, f"one radius or {k} radii (one per link point) [m]"
             ) from exc

@@ -19,24 +19,30 @@ from typing import Literal, overload
 
 import numpy as np
 
-from .exceptions import SceneError, SettingError, ShapeError
+from ._checks import real_array
+from .exceptions import DTypeError, SceneError, SettingError, ShapeError
 from .manipulability import _out, shape_indices_from
 from .robot import Robot, check_robot
 
+#: Largest coordinate, size or radius [m] of a primitive (and rho): beyond it the squared
+#: distances of the closed forms could overflow to inf (a manipulator's scene is metres).
+SCENE_MAX_M = 1e6
+
 
 def _as_float_array(name: str, v) -> np.ndarray:
+    """Real numbers only: strings, bools, complex numbers and objects are refused."""
     try:
-        return np.asarray(v, dtype=float)
-    except (TypeError, ValueError):
-        raise SceneError(f"{name} must be numbers [m], got {v!r}") from None
+        return real_array(name, v)
+    except DTypeError as exc:
+        raise SceneError(f"{name} must be real numbers [m]; got {exc.given[0]}: {v!r}") from None
 
 
 def _vec3(name: str, v) -> np.ndarray:
     a = _as_float_array(name, v)
     if a.shape != (3,):
         raise ShapeError(name, "(3,)", a.shape)
-    if not np.all(np.isfinite(a)):
-        raise SceneError(f"{name} must be finite, got {a.tolist()}")
+    if not np.all(np.isfinite(a)) or np.any(np.abs(a) > SCENE_MAX_M):
+        raise SceneError(f"{name} must be finite, within +-{SCENE_MAX_M:g} m, got {a.tolist()}")
     return a
 
 
@@ -45,9 +51,9 @@ def _positive(name: str, x, allow_zero: bool = False) -> None:
     if x.ndim != 0 and name.endswith(("radius", "rho")):
         raise SceneError(f"{name} must be one number [m], got {x.tolist()}")
     bad = (x < 0) if allow_zero else (x <= 0)
-    if not np.all(np.isfinite(x)) or np.any(bad):
+    if not np.all(np.isfinite(x)) or np.any(bad) or np.any(x > SCENE_MAX_M):
         rng = ">= 0" if allow_zero else "> 0"
-        raise SceneError(f"{name} must be {rng} [m], got {x.tolist()}")
+        raise SceneError(f"{name} must be {rng} and <= {SCENE_MAX_M:g} [m], got {x.tolist()}")
 
 
 @dataclass(frozen=True)
@@ -63,7 +69,7 @@ class Box:
         _positive("Box.size", _vec3("Box.size", self.size))
         object.__setattr__(self, "size", tuple(float(s) for s in self.size))
         if self.rotation is not None:
-            R = np.asarray(self.rotation, float)
+            R = _as_float_array("Box.rotation", self.rotation)
             if R.shape != (3, 3):
                 raise ShapeError("Box.rotation", "(3, 3)", R.shape)
             if not np.allclose(R.T @ R, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:

@@ -32,6 +32,7 @@ from ..exceptions import SettingError
 from ..ga import OneStepGA
 from ..ik import HandKinematics
 from ..results import Run
+from .divergence import DivergenceGuard
 from .dynamics import DynamicPlant
 from .planner import PreviewPlanner
 from .plant import KinematicPlant
@@ -39,7 +40,7 @@ from .recorder import Recorder, StepFrame
 from .scenarios import SCENARIOS, Scenario, check_reachable, scenario_names
 from .scenarios import scenario as make_scenario
 from .sensor import JointSensor
-from .settings import SimSettings, check_steps
+from .settings import SimSettings, check_run_memory, check_steps
 
 #: The positional parameters of `simulate` after the scenario (the former signature).
 POSITIONAL = ("controller", "order", "preview_s", "n_preview", "h_s", "noise_std", "seed")
@@ -104,6 +105,7 @@ def run_simulation(
     offsets, T = sim.settings.preview_offsets(), sim.n_steps + 1
     state = sim.plant.initial(sc.q0)
     sim.estimator.reset()
+    guard = DivergenceGuard.of(sim)  # stops a blown-up run with a DivergenceError
     for k in range(T):
         t = rec.t[k]
         q_meas = sim.sensor.measure(state.q)
@@ -118,6 +120,7 @@ def run_simulation(
             progress(k + 1, T)
         if k < T - 1:
             new_state, v_cmd = sim.plant.step(t, state, command)
+            guard.check(k + 1, new_state.q)
         else:
             new_state, v_cmd = state, command(t, state.q)
         rec.record_motion(k, *sim.plant.motion(state, v_cmd))
@@ -133,6 +136,7 @@ def build_simulation(settings: SimSettings, sc: Scenario) -> Simulation:
     robot, n, p = sc.robot, sc.robot.nq, settings.n_preview
     duration = sc.duration_s if settings.duration_s is None else settings.duration_s
     n_steps = check_steps(duration, settings.h_s)
+    check_run_memory(n_steps, settings.h_s, robot, p)  # before allocating the arrays
     weights = settings.raw_weights()
     mask = _resolve_mask(settings.mask, robot)
     law = law_class(settings.controller).from_settings(settings, weights, mask, robot, sc.scene)

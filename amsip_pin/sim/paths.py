@@ -7,6 +7,22 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .._checks import check_array, check_number
+from ..exceptions import SettingError
+
+#: Largest path coordinate [m] (a hand path of a manipulator is metres).
+PATH_MAX_M = 1e6
+PATH_MODES = ("once", "back-and-forth")
+
+
+def _point(name: str, value, m: int | None = None) -> np.ndarray:
+    """A finite point of 2 or 3 (or `m`) real coordinates within +-PATH_MAX_M [m]."""
+    expected = f"({m},) [m]" if m else "(2,) or (3,) [m]"
+    a = check_array(name, value, (-1,), expected, setting=True)
+    if a.shape[0] not in ((m,) if m else (2, 3)) or np.any(np.abs(a) > PATH_MAX_M):
+        raise SettingError(name, value, f"{expected}, finite, within +-{PATH_MAX_M:g} m")
+    return a
+
 
 @dataclass(frozen=True)
 class LinePath:
@@ -26,8 +42,13 @@ class LinePath:
         _ab: np.ndarray = field(init=False)  # end - start [m]
 
     def __post_init__(self):
-        object.__setattr__(self, "_a", np.asarray(self.start, float))
-        object.__setattr__(self, "_ab", np.asarray(self.end, float) - self._a)
+        a = _point("start", self.start)
+        b = _point("end", self.end, a.shape[0])
+        check_number("duration_s", self.duration_s, lo=0.0, lo_open=True)
+        if self.mode not in PATH_MODES:
+            raise SettingError("mode", self.mode, " | ".join(PATH_MODES))
+        object.__setattr__(self, "_a", a)
+        object.__setattr__(self, "_ab", b - a)
 
     def __call__(self, t: float):
         T = self.duration_s
@@ -55,6 +76,13 @@ class ArcPath:
     angle0: float
     angle1: float
     duration_s: float
+
+    def __post_init__(self):
+        c = _point("center", self.center)
+        _point("u", self.u, c.shape[0]), _point("v", self.v, c.shape[0])
+        check_number("radius", self.radius, lo=0.0, hi=PATH_MAX_M)
+        check_number("angle0", self.angle0), check_number("angle1", self.angle1)
+        check_number("duration_s", self.duration_s, lo=0.0, lo_open=True)
 
     def __call__(self, t: float):
         c, u, v = (np.asarray(x, float) for x in (self.center, self.u, self.v))

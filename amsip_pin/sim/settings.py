@@ -20,7 +20,7 @@ from .._checks import check_int, check_number
 from ..control import check_mask, check_weights, law_class
 from ..control.stability import FORM_PREDICTOR
 from ..estimation import ORDERS, Estimator, predictor_class
-from ..exceptions import SettingError
+from ..exceptions import ResourceError, SettingError
 from ..ga import GAOptions
 from .dynamics import servo_steps
 from .scenarios import check_overrides, check_scenario_name
@@ -157,7 +157,34 @@ class SimSettings:
         if self.K_v is not None:
             set_(self, "K_v", check_number("K_v", self.K_v, lo=0.0))
         set_(self, "gradient_gain", check_number("gradient_gain", self.gradient_gain, lo=0.0))
+        self._check_derived()
         law.check_settings(self, self.raw_weights())
+
+    def _check_derived(self) -> None:
+        """Refuse settings whose derived quantities overflow: the preview horizon
+        p t~, the predictors' coefficients ~ (p t~ / h)^2, the gains times h_s."""
+        p, t, h = self.n_preview, np.float64(self.preview_s), np.float64(self.h_s)
+        with np.errstate(over="ignore", invalid="ignore"):
+            derived = [
+                ("preview_s", "n_preview * preview_s (the preview horizon)", p * t),
+                (
+                    "preview_s",
+                    "(n_preview * preview_s / h_s)^2 (predictor terms)",
+                    (p * t / h) ** 2,
+                ),
+                (
+                    "noise_std",
+                    "noise_std * (n_preview * preview_s / h_s)^2",
+                    self.noise_std * (p * t / h) ** 2,
+                ),
+                ("K_p", "K_p * h_s", self.K_p * h),
+                ("gradient_gain", "gradient_gain * h_s", self.gradient_gain * h),
+            ]
+            if self.K_v is not None:
+                derived.append(("K_v", "K_v * n_preview * preview_s", self.K_v * p * t))
+        for name, what, value in derived:
+            if not np.isfinite(value):
+                raise SettingError(name, getattr(self, name), f"settings whose {what} is finite")
 
     def _resolve_predictor(self) -> None:
         form = self.prediction_form
@@ -240,7 +267,10 @@ class SimSettings:
 
 def check_steps(duration_s: float, h_s: float) -> int:
     """The number of RK4 steps of `duration_s`, at least one (else SettingError)."""
-    n_steps = int(round(duration_s / h_s))
+    ratio = duration_s / h_s
+    if not np.isfinite(ratio):
+        raise SettingError("duration_s", duration_s, f"duration_s / h_s finite (h_s = {h_s} s)")
+    n_steps = int(round(ratio))
     if n_steps < 1:
         raise SettingError("duration_s", duration_s, f">= h_s = {h_s} s (at least one step)")
     return n_steps
@@ -254,3 +284,44 @@ def _check_mask(mask: object) -> tuple[float, ...] | str | None:
             return mask
         raise SettingError("mask", mask, "(n,): 0 or 1 per joint, or 'auto'")
     return tuple(float(x) for x in check_mask(mask, "(n,): 0 or 1 per joint, or 'auto'"))
+
+
+#: Share of the machine's physical memory a run's arrays may take.
+RUN_MEMORY_SHARE = 0.5
+
+
+def memory_budget() -> float:
+    """Bytes a run's arrays may take: RUN_MEMORY_SHARE of the physical memory (8 GiB when
+    the system does not say)."""
+    import os
+
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):
+        total = 16 * 2**30
+    return RUN_MEMORY_SHARE * float(total)
+
+
+def run_bytes(n_steps: int, n: int, p: int, m: int, k: int) -> float:
+    """Estimated bytes of a run's arrays: the recorder's (t, q, q_meas, v, tau, r_d, and
+    q_pred, q_tilde of p shapes) and the batched kinematics of the recorded configurations
+    (hand and link Jacobians, positions, segments), 8 bytes per float."""
+    per_step = 1 + 5 * n + 2 * p * n + 2 * m + m * n + k * (m * n + 11)
+    return 8.0 * (n_steps + 1) * per_step
+
+
+def _size(b: float) -> str:
+    return f"{b / 2**30:.3g} GiB" if b >= 2**30 else f"{b / 2**20:.3g} MiB"
+
+
+def check_run_memory(n_steps: int, h_s: float, robot, p: int) -> None:
+    """Refuse, before allocating, a run whose arrays would not fit (`ResourceError` naming
+    the estimated size and the budget)."""
+    need = run_bytes(n_steps, robot.nq, p, robot.m, robot.n_links)
+    budget = memory_budget()
+    if need > budget:
+        raise ResourceError(
+            f"a run of {n_steps:,.4g} steps (h_s = {h_s} s) would need about {_size(need)} of "
+            f"arrays, more than the {_size(budget)} allowed ({RUN_MEMORY_SHARE:.0%} of this "
+            "machine's memory); shorten duration_s or raise h_s"
+        )

@@ -1,0 +1,99 @@
+"""No silent divergence: the guard that stops a run whose state blows up.
+
+The kinematic plant integrates q' = q'_d exactly as commanded: it does not clip, stop or
+saturate at the joint limits (the laws keep the arm inside them only through the GA's
+clipped imaginary manipulator, and the dynamic plant only clips torques and velocities).
+So an unstable loop (a gain too large for h_s, an unstable predictive K_v) shows as angles
+that grow without bound, e.g. multi-preview with K_v = 1e6 /s reached 4e43 rad.
+
+`DivergenceGuard.check` runs after every plant step and raises `DivergenceError` naming the
+step, the time, the joint and the settings most likely at fault when
+
+- the state is not finite (always), or
+- an angle is further outside its limits than the joint's range (at least
+  FAR_OUTSIDE_MIN [rad or m]): `lower - span <= q <= upper + span`, span = upper - lower;
+  not checked with `allow_unstable=True` (the user asked for an unstable loop: only
+  non-finite states stop it).
+
+A sweep records such a run as status `diverged` (`amsip_pin.sweeps.runner`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..exceptions import DivergenceError
+
+#: The smallest distance beyond a joint limit [rad or m] counted as "far outside".
+FAR_OUTSIDE_MIN = 1.0
+#: RK4 is stable for a decay rate lambda with lambda h <= ~2.785 (real axis).
+RK4_STABLE_LH = 2.785
+
+
+@dataclass(frozen=True)
+class DivergenceGuard:
+    """Bounds of the angles and the gains to blame, for one run."""
+
+    lo: np.ndarray  # (n,) lower limit - span
+    hi: np.ndarray  # (n,) upper limit + span
+    joints: tuple[str, ...]
+    h_s: float
+    gains: tuple[tuple[str, float], ...]  # (name, value [1/s]) of the run's gains
+    check_limits: bool
+
+    @classmethod
+    def of(cls, sim) -> DivergenceGuard:
+        """The guard of a `Simulation` (its robot, settings and resolved K_v)."""
+        robot, s = sim.scenario.robot, sim.settings
+        span = np.maximum(robot.upper - robot.lower, FAR_OUTSIDE_MIN)
+        gains = [("K_p", s.K_p)]
+        if sim.law.K_v is not None:
+            gains.insert(0, ("K_v", float(sim.law.K_v)))
+        if s.controller == "gradient":
+            gains.append(("gradient_gain", s.gradient_gain))
+        return cls(
+            lo=robot.lower - span,
+            hi=robot.upper + span,
+            joints=tuple(str(j) for j in robot.model.names[1:]),
+            h_s=s.h_s,
+            gains=tuple(gains),
+            check_limits=not s.allow_unstable,
+        )
+
+    def check(self, k: int, q: np.ndarray) -> None:
+        """Raise `DivergenceError` if the state q after step k is non-finite or far out."""
+        finite = np.isfinite(q)
+        if finite.all() and (
+            not self.check_limits or (np.all(q >= self.lo) and np.all(q <= self.hi))
+        ):
+            return
+        if not finite.all():
+            j = int(np.argmin(finite))
+            what = f"the state became non-finite (joint {self.joints[j]!r}: {q[j]})"
+        else:
+            excess = np.maximum(self.lo - q, q - self.hi)
+            j = int(np.argmax(excess))
+            what = (
+                f"joint {self.joints[j]!r} reached {q[j]:.4g}, far outside its limits "
+                f"(beyond [{self.lo[j]:.4g}, {self.hi[j]:.4g}]: the limits widened by the "
+                "joint's range)"
+            )
+        raise DivergenceError(
+            f"the run diverged at step {k} (t = {k * self.h_s:.4g} s): {what}. "
+            f"Likely setting: {self.suspect()}",
+            step=k,
+            t=k * self.h_s,
+        )
+
+    def suspect(self) -> str:
+        """The gains ranked by gain * h_s, with RK4's stability bound."""
+        ranked = sorted(self.gains, key=lambda g: -g[1])
+        parts = [f"{name}={v:.4g} /s (gain*h_s = {v * self.h_s:.3g})" for name, v in ranked]
+        name = ranked[0][0]
+        return (
+            ", ".join(parts)
+            + f"; RK4 at h_s={self.h_s:g} s is stable for gain*h_s below ~{RK4_STABLE_LH}: "
+            + f"lower {name} (or h_s)"
+        )
