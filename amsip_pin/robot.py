@@ -109,6 +109,12 @@ class LinkSegment:
     end: str
     radius: float  # [m]
 
+    def __post_init__(self):
+        for name in ("start", "end"):
+            if not isinstance(getattr(self, name), str):
+                raise SettingError(name, getattr(self, name), "a frame name (str)")
+        object.__setattr__(self, "radius", check_number("radius", self.radius, lo=0.0))
+
 
 @dataclass(frozen=True, eq=False)
 class Robot:
@@ -441,12 +447,14 @@ def planar_urdf(link_lengths=(0.25, 0.25, 0.25, 0.25), radius: float = 0.02) -> 
 
     Frames ``link{i}_tip`` sit at the tip of link i (i < n) and ``hand`` at the last tip.
     """
-    allowed = "at least 2 finite lengths, each > 0 [m]"
+    allowed = "at least 2 finite lengths, each > 0 and <= 1000 [m]"
     try:
-        lengths = [float(L) for L in link_lengths]
-    except (TypeError, ValueError):
+        lengths = [float(L) for L in real_array("link_lengths", link_lengths).reshape(-1)]
+    except AmsipError:
         raise SettingError("link_lengths", link_lengths, allowed) from None
-    if len(lengths) < 2 or not all(np.isfinite(L) and L > 0 for L in lengths):
+    if np.ndim(link_lengths) != 1 or len(lengths) < 2:
+        raise SettingError("link_lengths", link_lengths, allowed)
+    if not all(np.isfinite(L) and 0 < L <= 1000 for L in lengths):
         raise SettingError("link_lengths", link_lengths, allowed)
     n = len(lengths)
     parts = [

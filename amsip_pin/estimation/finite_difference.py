@@ -28,19 +28,24 @@ from typing import Any
 
 import numpy as np
 
+from .._checks import check_array, check_int, check_number
 from ..exceptions import SettingError
 from .base import ORDERS, Estimator, LinearModel, register_predictor
 
 FORMS = ("paper", "exact")
+#: Largest a = i t~ / h accepted (the coefficients grow as a^2).
+A_MAX = 1e6
 
 
 def prediction_coefficients(order: int, a, form: str = "paper") -> np.ndarray:
     """Weights (c0, c1, c2) of q(t), q(t-h), q(t-2h): shape (..., 3), for a = i t~ / h."""
-    if order not in ORDERS:
+    if order not in ORDERS or isinstance(order, bool):
         raise SettingError("order", order, "1 or 2")
-    if form not in FORMS:
+    if not isinstance(form, str) or form not in FORMS:
         raise SettingError("prediction form", form, " | ".join(FORMS))
-    a = np.asarray(a, dtype=float)
+    a = check_array("a", a, expected=f"real numbers 0 <= a <= {A_MAX:g}", setting=True)
+    if np.any(a < 0) or np.any(a > A_MAX):
+        raise SettingError("a", a.tolist(), f"i t~ / h within [0, {A_MAX:g}]")
     if order == 1:
         return np.stack([1.0 + a, -a, np.zeros_like(a)], axis=-1)  # eq (14)
     if form == "exact":
@@ -74,14 +79,11 @@ class Predictor:
     coefficients: np.ndarray = field(init=False, repr=False)  # (p, 3)
 
     def __post_init__(self):
-        if self.order not in ORDERS:
+        if self.order not in ORDERS or isinstance(self.order, bool):
             raise SettingError("order", self.order, "1 or 2")
-        if not (np.isfinite(self.h_s) and self.h_s > 0):
-            raise SettingError("h_s", self.h_s, "> 0 [s]")
-        if not (np.isfinite(self.preview_s) and self.preview_s > 0):
-            raise SettingError("preview_s", self.preview_s, "> 0 [s]")
-        if int(self.n_preview) != self.n_preview or self.n_preview < 1:
-            raise SettingError("n_preview", self.n_preview, "an integer >= 1")
+        check_number("h_s", self.h_s, lo=0.0, lo_open=True)
+        check_number("preview_s", self.preview_s, lo=0.0, lo_open=True)
+        check_int("n_preview", self.n_preview, lo=1)
         a = np.arange(1, self.n_preview + 1) * self.preview_s / self.h_s
         object.__setattr__(self, "coefficients", prediction_coefficients(self.order, a, self.form))
 

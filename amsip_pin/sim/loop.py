@@ -136,7 +136,7 @@ def build_simulation(settings: SimSettings, sc: Scenario) -> Simulation:
     robot, n, p = sc.robot, sc.robot.nq, settings.n_preview
     duration = sc.duration_s if settings.duration_s is None else settings.duration_s
     n_steps = check_steps(duration, settings.h_s)
-    check_run_memory(n_steps, settings.h_s, robot, p)  # before allocating the arrays
+    check_run_memory(n_steps, settings.h_s, robot, p, settings.population)  # before allocating
     weights = settings.raw_weights()
     mask = _resolve_mask(settings.mask, robot)
     law = law_class(settings.controller).from_settings(settings, weights, mask, robot, sc.scene)

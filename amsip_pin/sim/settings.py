@@ -314,14 +314,22 @@ def _size(b: float) -> str:
     return f"{b / 2**30:.3g} GiB" if b >= 2**30 else f"{b / 2**20:.3g} MiB"
 
 
-def check_run_memory(n_steps: int, h_s: float, robot, p: int) -> None:
-    """Refuse, before allocating, a run whose arrays would not fit (`ResourceError` naming
-    the estimated size and the budget)."""
-    need = run_bytes(n_steps, robot.nq, p, robot.m, robot.n_links)
+def ga_bytes(p: int, population: int, n: int, m: int) -> float:
+    """Estimated bytes of the GA's arrays: p populations of P individuals (population,
+    children, repaired rows, targets, fitness, AMSIP, errors), 8 bytes per float."""
+    return 8.0 * p * population * (8 * n + 4 * m + 8)
+
+
+def check_run_memory(n_steps: int, h_s: float, robot, p: int, population: int = 0) -> None:
+    """Refuse, before allocating, a run whose arrays (`run_bytes` + `ga_bytes`) would not
+    fit (`ResourceError` naming the estimated size and the budget)."""
+    run = run_bytes(n_steps, robot.nq, p, robot.m, robot.n_links)
+    ga = ga_bytes(p, population, robot.nq, robot.m)
     budget = memory_budget()
-    if need > budget:
+    if run + ga > budget:
+        fix = "shorten duration_s or raise h_s" if run >= ga else "lower population or n_preview"
         raise ResourceError(
-            f"a run of {n_steps:,.4g} steps (h_s = {h_s} s) would need about {_size(need)} of "
-            f"arrays, more than the {_size(budget)} allowed ({RUN_MEMORY_SHARE:.0%} of this "
-            "machine's memory); shorten duration_s or raise h_s"
+            f"a run of {n_steps:,.4g} steps (h_s = {h_s} s, {p} x {population} GA "
+            f"individuals) would need about {_size(run + ga)} of arrays, more than the "
+            f"{_size(budget)} allowed ({RUN_MEMORY_SHARE:.0%} of this machine's memory); {fix}"
         )

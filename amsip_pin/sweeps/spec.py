@@ -23,6 +23,7 @@ for each combination of the grid: fixed | combination | case. Duplicate settings
 from __future__ import annotations
 
 import itertools
+import os
 import sys
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -131,6 +132,10 @@ def _combinations(grid: dict[str, list], cases: list[dict]) -> Iterable[dict[str
 
 def load_spec(path: str | Path, confirm: bool = False) -> SweepSpec:
     """Read and validate a TOML sweep spec."""
+    if not isinstance(path, str | os.PathLike):
+        raise SweepError(
+            f"a sweep spec is a SweepSpec, a dict or the path of a TOML file, got {path!r}"
+        )
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text())
