@@ -118,6 +118,8 @@ class SimSettings:
         h_s = check_number("h_s", self.h_s, lo=0.0, lo_open=True)
         preview_s = check_number("preview_s", self.preview_s, lo=0.0, lo_open=True)
         ratio = preview_s / h_s
+        if not np.isfinite(ratio):
+            raise SettingError("h_s", h_s, f"preview_s / h_s finite (preview_s = {preview_s} s)")
         if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
             raise SettingError("preview_s", preview_s, f"a multiple of h_s = {h_s} s")
         set_(self, "h_s", h_s)
