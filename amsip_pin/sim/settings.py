@@ -30,6 +30,8 @@ from .scenarios import check_overrides, check_scenario_name
 #: to distant self-motion branches that the null-space law cannot reach (measured on
 #: `straight`: multi-preview mean AMSIP 0.0027 with 2 immigrants, 0.033 without).
 PLANTS = ("kinematic", "dynamic")
+#: Most preview points p of a run (each is a GA population and a prediction).
+MAX_PREVIEW_POINTS = 1000
 ONLINE_GA_OPTIONS: dict[str, Any] = {"immigrants": 0}
 
 
@@ -124,7 +126,7 @@ class SimSettings:
             raise SettingError("preview_s", preview_s, f"a multiple of h_s = {h_s} s")
         set_(self, "h_s", h_s)
         set_(self, "preview_s", preview_s)
-        n_preview = check_int("n_preview", self.n_preview, lo=1)
+        n_preview = check_int("n_preview", self.n_preview, lo=1, hi=MAX_PREVIEW_POINTS)
         set_(self, "n_preview", n_preview)
         set_(self, "noise_std", check_number("noise_std", self.noise_std, lo=0.0))
         set_(self, "seed", check_int("seed", self.seed, lo=0))
