@@ -52,6 +52,10 @@ KNOWN_ROBOTS = ("pa10", "planar4", "panda")
 #: uniform initial populations) within these limits and clips to them, like any joint.
 CONTINUOUS_LIMIT = 2.0 * np.pi
 
+#: Largest |q| accepted [rad or m]: beyond it a prismatic chain's positions and Jacobian
+#: products overflow, and no arm is there (a run that gets there has diverged).
+Q_MAX = 1e6
+
 #: Generic rank rule (`compute_generic_ranks`): a singular value s_{k+1} <= RANK_GAP * s_k
 #: ends the rank at k (a gap of three decades) ...
 RANK_GAP = 1e-3
@@ -216,8 +220,8 @@ class Robot:
         """Return `q` as a float array of shape (P, n) and whether the input was a single (n,).
 
         Refused: values that are not real numbers (`DTypeError`: complex, strings, bools,
-        datetimes, objects), other shapes and empty populations P = 0 (`ShapeError`), NaN
-        and inf (`NonFiniteError`).
+        datetimes, objects), other shapes and empty populations P = 0 (`ShapeError`), NaN,
+        inf and |q| > Q_MAX (`NonFiniteError`).
         """
         q = real_array("q", q)
         if q.ndim == 1 and q.shape[0] == self.nq:
@@ -229,6 +233,9 @@ class Robot:
             raise ShapeError("q", f"({self.nq},) or (P, {self.nq}) with P >= 1", q.shape)
         if not np.all(np.isfinite(q)):
             raise NonFiniteError(f"q contains NaN or inf: {q[~np.isfinite(q).all(axis=1)][0]}")
+        if np.any(np.abs(q) > Q_MAX):
+            bad = q[np.abs(q).max(axis=1) > Q_MAX][0]
+            raise NonFiniteError(f"q must be within +-{Q_MAX:g} [rad or m], got {bad}")
         return q, single
 
     # ----- kinematics (one Pinocchio pass per configuration) --------------------------------

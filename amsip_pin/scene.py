@@ -225,7 +225,7 @@ def segment_box_distance(a, b, center, half, R) -> np.ndarray:
     pb = (np.asarray(b) - center) @ Rt.T
     u = pb - pa
     # breakpoints: t where pa + t u = +-half, per axis (6), plus 0 and 1
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # non-finite: dropped
         tb = np.concatenate([(-half - pa) / u, (half - pa) / u], axis=-1)
     tb = np.where(np.isfinite(tb), np.clip(tb, 0.0, 1.0), 0.0)
     ts = np.sort(

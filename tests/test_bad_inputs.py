@@ -267,8 +267,10 @@ def test_guard_limits_and_non_finite():
     with pytest.raises(ap.DivergenceError, match="non-finite"):
         g.check(2, np.array([np.nan]))
     lax = DivergenceGuard(g.lo, g.hi, g.joints, g.h_s, g.gains, check_limits=False)
-    lax.check(3, np.array([1e9]))  # allow_unstable: only non-finite states stop the run
-    with pytest.raises(ap.DivergenceError):
+    lax.check(3, np.array([1e5]))  # allow_unstable: only beyond Q_MAX or non-finite
+    with pytest.raises(ap.DivergenceError, match="beyond"):
+        lax.check(3, np.array([1e9]))
+    with pytest.raises(ap.DivergenceError, match="non-finite"):
         lax.check(3, np.array([np.inf]))
 
 

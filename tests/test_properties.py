@@ -24,6 +24,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 import amsip_pin as ap
+from amsip_pin.robot import Q_MAX
 
 SCALE = int(os.environ.get("AMSIP_HYPOTHESIS_SCALE", "1"))
 
@@ -108,8 +109,11 @@ Q_FUNCTIONS = {
 def test_any_angles_give_a_result_or_an_amsip_error(pa10, name, q):
     out = _result_or_amsip_error(Q_FUNCTIONS[name], pa10, q)
     valid = q.dtype.kind in "iuf" and q.shape[-1:] == (7,) and q.ndim in (1, 2) and q.size
-    if out is None:  # refused: only what is not finite real angles of shape (n,)/(P, n)
-        assert not (valid and np.all(np.isfinite(q.astype(float))))
+    if valid:
+        qf = q.astype(float)
+        valid = np.all(np.isfinite(qf)) and np.all(np.abs(qf) <= Q_MAX)
+    if out is None:  # refused: only what is not real angles |q| <= Q_MAX of shape (n,)/(P, n)
+        assert not valid
         return
     assert valid
     if name == "amsi":  # correct: equals the compiled evaluator

@@ -12,8 +12,8 @@ step, the time, the joint and the settings most likely at fault when
 - the state is not finite (always), or
 - an angle is further outside its limits than the joint's range (at least
   FAR_OUTSIDE_MIN [rad or m]): `lower - span <= q <= upper + span`, span = upper - lower;
-  not checked with `allow_unstable=True` (the user asked for an unstable loop: only
-  non-finite states stop it).
+  with `allow_unstable=True` (the user asked for an unstable loop) only beyond
+  +-`Q_MAX` (1e6), where the kinematics refuse angles.
 
 A sweep records such a run as status `diverged` (`amsip_pin.sweeps.runner`).
 """
@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..exceptions import DivergenceError
+from ..robot import Q_MAX
 
 #: The smallest distance beyond a joint limit [rad or m] counted as "far outside".
 FAR_OUTSIDE_MIN = 1.0
@@ -41,7 +42,7 @@ class DivergenceGuard:
     joints: tuple[str, ...]
     h_s: float
     gains: tuple[tuple[str, float], ...]  # (name, value [1/s]) of the run's gains
-    check_limits: bool
+    check_limits: bool  # False: only |q| <= Q_MAX (allow_unstable=True)
 
     @classmethod
     def of(cls, sim) -> DivergenceGuard:
@@ -65,13 +66,15 @@ class DivergenceGuard:
     def check(self, k: int, q: np.ndarray) -> None:
         """Raise `DivergenceError` if the state q after step k is non-finite or far out."""
         finite = np.isfinite(q)
-        if finite.all() and (
-            not self.check_limits or (np.all(q >= self.lo) and np.all(q <= self.hi))
-        ):
+        lo, hi = (self.lo, self.hi) if self.check_limits else (-Q_MAX, Q_MAX)
+        if finite.all() and np.all(q >= lo) and np.all(q <= hi):
             return
         if not finite.all():
             j = int(np.argmin(finite))
             what = f"the state became non-finite (joint {self.joints[j]!r}: {q[j]})"
+        elif not self.check_limits:
+            j = int(np.argmax(np.abs(q)))
+            what = f"joint {self.joints[j]!r} reached {q[j]:.4g}, beyond +-{Q_MAX:g}"
         else:
             excess = np.maximum(self.lo - q, q - self.hi)
             j = int(np.argmax(excess))
