@@ -116,9 +116,10 @@ def test_any_angles_give_a_result_or_an_amsip_error(pa10, name, q):
         assert not valid
         return
     assert valid
-    if name == "amsi":  # correct: equals the compiled evaluator
+    if name == "amsi":  # correct: equals the compiled evaluator (at a singular q, w is the
+        # square root of a product of rounding-level eigenvalues: ~1e-10 apart, hence atol)
         ev = ap.PopulationEvaluator(pa10, backend="numba").evaluate(q)
-        np.testing.assert_allclose(ev.amsi, out, rtol=1e-8, atol=1e-12)
+        np.testing.assert_allclose(ev.amsi, out, rtol=1e-8, atol=1e-8)
 
 
 @budget(60)
@@ -254,6 +255,7 @@ def test_random_chains_compiled_evaluator_equals_reference(tmp_path_factory, cha
     kin = robot.kinematics(Q)
     np.testing.assert_allclose(ev.r_hand, kin.r_hand[:, list(robot.task_axes)], atol=1e-12)
     # shape indices: products of singular values, ill-conditioned near singularities
-    np.testing.assert_allclose(ev.amsi, ap.amsi(robot, Q), rtol=1e-7, atol=1e-10)
-    np.testing.assert_allclose(ev.amsi, ref.amsi, rtol=1e-7, atol=1e-10)
-    np.testing.assert_allclose(ev.amsip, ref.amsip, rtol=1e-7, atol=1e-10)
+    np.testing.assert_allclose(ev.amsi, ap.amsi(robot, Q), rtol=1e-7, atol=1e-8)
+    np.testing.assert_allclose(ev.amsi, ref.amsi, rtol=1e-7, atol=1e-8)
+    np.testing.assert_allclose(ev.amsip, ref.amsip, rtol=1e-7, atol=1e-8)
+    np.testing.assert_allclose(ev.w, ap.shape_indices(robot, Q), rtol=1e-7, atol=1e-8)
