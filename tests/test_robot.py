@@ -313,7 +313,7 @@ def _offset_pa10(tmp_path: Path, d: float) -> ap.Robot:
     return ap.load_robot(path, link_frames=["elbow", "wrist"], hand_frame="hand")
 
 
-@pytest.mark.parametrize("d", [0.0, 1e-6, 1e-4, 4.4e-4, 1e-3])
+@pytest.mark.parametrize("d", [0.0, 1e-6, 1e-4, 4.4e-4, 1e-3, 1e-2])
 def test_generic_rank_robust_to_submillimetre_offsets(tmp_path, d):
     """The ideal PA10's ranks (2, 2) survive sub-mm offsets (the old absolute rule gave the
     elbow p = 3 from 1e-4 m on, and w_elbow ~ 0); a 5 cm offset is a real third direction."""
