@@ -103,9 +103,16 @@ Q_FUNCTIONS = {
 }
 
 
+VALID_ANGLES = hnp.arrays(
+    np.float64,
+    st.one_of(st.just((7,)), st.tuples(st.integers(1, 4), st.just(7))),
+    elements=st.floats(-10.0, 10.0),
+)
+
+
 @pytest.mark.parametrize("name", sorted(Q_FUNCTIONS))
 @budget(40)
-@given(q=arrays())
+@given(q=st.one_of(arrays(), VALID_ANGLES))
 def test_any_angles_give_a_result_or_an_amsip_error(pa10, name, q):
     out = _result_or_amsip_error(Q_FUNCTIONS[name], pa10, q)
     valid = q.dtype.kind in "iuf" and q.shape[-1:] == (7,) and q.ndim in (1, 2) and q.size
