@@ -203,15 +203,16 @@ class Robot:
         return resolve_frame(self.model, name)
 
     def random_q(self, rng: np.random.Generator, size: int | None = None, margin: float = 0.0):
-        """Uniform random configurations within the limits (shrunk by `margin` [rad]).
+        """Uniform random configurations within the limits (shrunk by `margin` [rad], at most
+        to the mid-range).
 
         Continuous joints are sampled within +-CONTINUOUS_LIMIT (their limits here)."""
         if not isinstance(rng, np.random.Generator):
             raise SettingError("rng", type(rng).__name__, "a numpy.random.Generator")
         margin = check_number("margin", margin, lo=0.0)
-        lo, hi = self.lower + margin, self.upper - margin
-        if np.any(lo > hi):
-            raise SettingError("margin", margin, "<= half the smallest joint range")
+        # a joint narrower than 2 margins is sampled at its mid-range
+        half = np.minimum(margin, 0.5 * (self.upper - self.lower))
+        lo, hi = self.lower + half, self.upper - half
         shape = (self.nq,) if size is None else (check_int("size", size, lo=1), self.nq)
         return rng.uniform(lo, hi, size=shape)
 

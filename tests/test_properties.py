@@ -129,6 +129,18 @@ def test_any_angles_give_a_result_or_an_amsip_error(pa10, name, q):
         np.testing.assert_allclose(ev.amsi, out, rtol=1e-8, atol=1e-8)
 
 
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+@budget(40)
+@given(targets=arrays(3))
+def test_any_repair_targets_give_a_result_or_an_amsip_error(pa10, backend, targets):
+    ev = ap.PopulationEvaluator(pa10, backend=backend)
+    q0 = np.full(7, 0.3)
+    out = _result_or_amsip_error(ev.repair, q0, targets)
+    if out is not None:
+        assert np.all(np.isfinite(out)) and out.shape in ((7,), (1, 7))
+        assert np.all(out >= pa10.lower) and np.all(out <= pa10.upper)
+
+
 @budget(60)
 @given(a=arrays(3), b=arrays(3), radius=st.one_of(st.floats(), st.booleans(), st.text(max_size=2)))
 def test_any_primitive_values_give_a_primitive_or_an_amsip_error(pa10, a, b, radius):
