@@ -519,8 +519,9 @@ def _prepare_urdf(root: ET.Element, src: object) -> tuple[list[str], list[str], 
     """Check the movable joints of a URDF tree and rewrite its continuous joints.
 
     Refused (`RobotLoadError` naming the joint): a zero or non-finite axis, non-finite
-    limits, lower > upper. A continuous joint becomes a revolute joint with limits
-    +-CONTINUOUS_LIMIT (Pinocchio would make it a 2-coordinate cos/sin joint).
+    limits, lower > upper, limits beyond +-Q_MAX. A continuous joint becomes a revolute
+    joint with limits +-CONTINUOUS_LIMIT (Pinocchio would make it a 2-coordinate cos/sin
+    joint).
     Returns (the rewritten joints, those of them without a <limit> (unlimited effort and
     velocity, as Pinocchio reads them), {mimic follower: its leader}).
     """
@@ -559,6 +560,12 @@ def _prepare_urdf(root: ET.Element, src: object) -> tuple[list[str], list[str], 
                 raise RobotLoadError(
                     f"{src}: joint {name!r} has lower limit {lo} > upper limit {hi}; "
                     "allowed: lower <= upper"
+                )
+            if max(abs(lo), abs(hi)) > Q_MAX:
+                raise RobotLoadError(
+                    f"{src}: joint {name!r} has limits [{lo}, {hi}] beyond +-{Q_MAX:g} "
+                    "(rad or m); give working limits (an unbounded revolute joint is "
+                    'type="continuous")'
                 )
     return rewritten, unlimited, mimics
 

@@ -264,6 +264,9 @@ def test_guard_limits_and_non_finite():
     g.check(1, np.array([2.9]))
     with pytest.raises(ap.DivergenceError, match="step 7 .*'j1' reached 3.5.*lower K_v"):
         g.check(7, np.array([3.5]))
+    noisy = DivergenceGuard(g.lo, g.hi, g.joints, 1e-4, g.gains, True, noise_std=1.0)
+    with pytest.raises(ap.DivergenceError, match="lower noise_std"):
+        noisy.check(7, np.array([3.5]))
     with pytest.raises(ap.DivergenceError, match="non-finite"):
         g.check(2, np.array([np.nan]))
     lax = DivergenceGuard(g.lo, g.hi, g.joints, g.h_s, g.gains, check_limits=False)

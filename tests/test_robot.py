@@ -291,6 +291,7 @@ def test_frames_resolved_by_type_so100():
         ('<axis xyz="0 1 0"/>', '<axis xyz="0 0 0"/>', "j2.*axis"),
         ('lower="-2.5" upper="2.5"', 'lower="2.5" upper="-2.5"', "lower limit 2.5 > upper"),
         ('lower="-2.5" upper="2.5"', 'lower="nan" upper="2.5"', "finite"),
+        ('lower="-2.5" upper="2.5"', 'lower="-1e16" upper="1e16"', "beyond.*continuous"),
     ],
 )
 def test_bad_joint_descriptions_refused(tmp_path, old, new, match):

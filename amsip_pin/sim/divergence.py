@@ -31,6 +31,8 @@ from ..robot import Q_MAX
 FAR_OUTSIDE_MIN = 1.0
 #: RK4 is stable for a decay rate lambda with lambda h <= ~2.785 (real axis).
 RK4_STABLE_LH = 2.785
+#: A joint-angle noise from which the measurements alone can throw the arm out [rad].
+NOISE_SUSPECT_RAD = 0.3
 
 
 @dataclass(frozen=True)
@@ -43,6 +45,7 @@ class DivergenceGuard:
     h_s: float
     gains: tuple[tuple[str, float], ...]  # (name, value [1/s]) of the run's gains
     check_limits: bool  # False: only |q| <= Q_MAX (allow_unstable=True)
+    noise_std: float = 0.0
 
     @classmethod
     def of(cls, sim) -> DivergenceGuard:
@@ -61,6 +64,7 @@ class DivergenceGuard:
             h_s=s.h_s,
             gains=tuple(gains),
             check_limits=not s.allow_unstable,
+            noise_std=s.noise_std,
         )
 
     def check(self, k: int, q: np.ndarray) -> None:
@@ -91,12 +95,24 @@ class DivergenceGuard:
         )
 
     def suspect(self) -> str:
-        """The gains ranked by gain * h_s, with RK4's stability bound."""
+        """The gains ranked by gain * h_s, and the advice: the largest gain when it passes
+        RK4's stability bound, else a large noise_std, else the unstable loop asked for
+        (allow_unstable), else the largest gain."""
         ranked = sorted(self.gains, key=lambda g: -g[1])
         parts = [f"{name}={v:.4g} /s (gain*h_s = {v * self.h_s:.3g})" for name, v in ranked]
-        name = ranked[0][0]
-        return (
-            ", ".join(parts)
-            + f"; RK4 at h_s={self.h_s:g} s is stable for gain*h_s below ~{RK4_STABLE_LH}: "
-            + f"lower {name} (or h_s)"
-        )
+        name, top = ranked[0]
+        if top * self.h_s > RK4_STABLE_LH:
+            advice = (
+                f"RK4 at h_s={self.h_s:g} s is stable for gain*h_s below ~{RK4_STABLE_LH}: "
+                f"lower {name} (or h_s)"
+            )
+        elif self.noise_std >= NOISE_SUSPECT_RAD:
+            advice = (
+                f"noise_std={self.noise_std:g} rad: the laws act on measurements that far "
+                "off; lower noise_std"
+            )
+        elif not self.check_limits:
+            advice = "allow_unstable=True ran a loop outside its stable K_v range; lower K_v"
+        else:
+            advice = f"lower {name} (or h_s)"
+        return ", ".join(parts) + "; " + advice
