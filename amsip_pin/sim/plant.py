@@ -32,6 +32,9 @@ class PlantState(NamedTuple):
 class KinematicPlant:
     """q' = q'_d(t, q), integrated by classical RK4 at step h_s.
 
+    The joint limits are not enforced: the arm moves as commanded (the divergence guard,
+    `amsip_pin.sim.divergence`, stops a run that leaves them far).
+
     The command is evaluated at every RK4 stage (stage time and state), so with exact
     measurements this is plain RK4 of the closed loop. `last_command` is the commanded
     joint velocity at the start of the last step [rad/s] (None before the first step).
