@@ -189,6 +189,8 @@ BAD_SETTINGS = {
     "K_v overflow": lambda sc: ap.SimSettings(controller="multi-preview", K_v=1e308),
     "preview overflow": lambda sc: ap.SimSettings(h_s=0.03, preview_s=1e306),
     "duration / h overflow": lambda sc: ap.SimSettings(h_s=1e-320, duration_s=1e300),
+    "servo rate 1e12": lambda sc: ap.SimSettings(plant="dynamic", servo_rate_hz=1e12),
+    "n_preview 1e11": lambda sc: ap.SimSettings(n_preview=10**11),
     "Predictor h str": lambda sc: ap.Predictor(1, "a", 0.3),
     "Predictor h bool": lambda sc: ap.Predictor(1, True, 0.3),
     "Predictor order bool": lambda sc: ap.Predictor(True, 0.03, 0.3),

@@ -32,6 +32,9 @@ from .scenarios import check_overrides, check_scenario_name
 PLANTS = ("kinematic", "dynamic")
 #: Most preview points p of a run (each is a GA population and a prediction).
 MAX_PREVIEW_POINTS = 1000
+#: Fastest servo rate of the dynamic plant [Hz] (real joint servos run at <= 40 kHz; each
+#: servo step is one ABA call).
+MAX_SERVO_RATE_HZ = 1e6
 ONLINE_GA_OPTIONS: dict[str, Any] = {"immigrants": 0}
 
 
@@ -145,7 +148,9 @@ class SimSettings:
             raise SettingError("plant", self.plant, " | ".join(PLANTS))
         bw = check_number("servo_bandwidth_hz", self.servo_bandwidth_hz, lo=0.0, lo_open=True)
         set_(self, "servo_bandwidth_hz", bw)
-        rate = check_number("servo_rate_hz", self.servo_rate_hz, lo=0.0, lo_open=True)
+        rate = check_number(
+            "servo_rate_hz", self.servo_rate_hz, lo=0.0, hi=MAX_SERVO_RATE_HZ, lo_open=True
+        )
         set_(self, "servo_rate_hz", rate)
         if self.plant == "dynamic":
             servo_steps(h_s, rate)
