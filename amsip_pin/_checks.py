@@ -8,6 +8,10 @@ import numpy as np
 
 from .exceptions import DTypeError, NonFiniteError, SettingError, ShapeError
 
+#: Most preview points p (each is a GA population and a prediction): bounds what a
+#: run or a predictor allocates per preview point.
+MAX_PREVIEW_POINTS = 1000
+
 #: numpy dtype kinds accepted as real numbers (signed, unsigned integers, floats).
 REAL_KINDS = "iuf"
 

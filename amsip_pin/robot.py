@@ -725,11 +725,13 @@ def load_robot(
         pkg = (str(path.parent),)
     model = _lock_joints(model, locked_joints, mimics)
     check_joints(model)
-    if isinstance(link_frames, str) or not link_frames:
-        raise RobotLoadError(
-            f"link_frames must be a non-empty list of frame names, got {link_frames!r}"
-        )
-    link_frames = tuple(link_frames)
+    given = link_frames
+    try:
+        link_frames = () if isinstance(link_frames, str) else tuple(link_frames)
+    except TypeError:
+        link_frames = ()
+    if not link_frames:
+        raise RobotLoadError(f"link_frames must be a non-empty list of frame names, got {given!r}")
     for f in (*link_frames, hand_frame):
         resolve_frame(model, f)
     if task_axes is None:

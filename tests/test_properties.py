@@ -278,3 +278,29 @@ def test_random_chains_compiled_evaluator_equals_reference(tmp_path_factory, cha
     np.testing.assert_allclose(ev.amsi, ref.amsi, rtol=1e-7, atol=1e-8)
     np.testing.assert_allclose(ev.amsip, ref.amsip, rtol=1e-7, atol=1e-8)
     np.testing.assert_allclose(ev.w, ap.shape_indices(robot, Q), rtol=1e-7, atol=1e-8)
+
+
+CONSTRUCTORS = {
+    "GAOptions": lambda k, v: ap.GAOptions(**{k: v}),
+    "scenario": lambda k, v: ap.scenario("planar", **{k: v}),
+    "load_robot planar4": lambda k, v: ap.load_robot("planar4", **{k: v}),
+    "LinePath": lambda k, v: ap.LinePath(
+        **{"start": (0, 0), "end": (1, 0), "duration_s": 1.0, k: v}
+    ),
+    "Predictor": lambda k, v: ap.Predictor(**{"order": 1, "h_s": 0.03, "preview_s": 0.3, k: v}),
+}
+KEYS = {
+    "GAOptions": ["crossover_rate", "blend_alpha", "mutation_std", "tournament", "repair_tol"],
+    "scenario": ["speed_m_s", "back_and_forth", "duration_s"],
+    "load_robot planar4": ["link_lengths", "link_radii", "task_axes", "link_frames"],
+    "LinePath": ["start", "end", "duration_s", "mode"],
+    "Predictor": ["order", "h_s", "preview_s", "n_preview", "form"],
+}
+
+
+@pytest.mark.parametrize("what", sorted(CONSTRUCTORS))
+@budget(40)
+@given(data=st.data(), value=SETTING_VALUES)
+def test_any_constructor_value_gives_an_object_or_an_amsip_error(what, data, value):
+    key = data.draw(st.sampled_from(KEYS[what]))
+    _result_or_amsip_error(CONSTRUCTORS[what], key, value)

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import check_array, check_int, check_number
+from .._checks import MAX_PREVIEW_POINTS, check_array, check_int, check_number
 from ..exceptions import SettingError
 from .base import ORDERS, Estimator, LinearModel, register_predictor
 
@@ -83,7 +83,7 @@ class Predictor:
             raise SettingError("order", self.order, "1 or 2")
         check_number("h_s", self.h_s, lo=0.0, lo_open=True)
         check_number("preview_s", self.preview_s, lo=0.0, lo_open=True)
-        check_int("n_preview", self.n_preview, lo=1)
+        check_int("n_preview", self.n_preview, lo=1, hi=MAX_PREVIEW_POINTS)
         a = np.arange(1, self.n_preview + 1) * self.preview_s / self.h_s
         object.__setattr__(self, "coefficients", prediction_coefficients(self.order, a, self.form))
 

@@ -131,8 +131,8 @@ def check_scenario_name(name: object) -> str:
 
 def _builtin(build: Callable) -> Callable[..., Scenario]:
     def builder(name: str, **overrides) -> Scenario:
-        for key in ("speed_m_s", "duration_s"):
-            if overrides.get(key) is not None:
+        for key in ("speed_m_s", "duration_s"):  # duration_s=None: the scenario's own
+            if key in overrides and (key == "speed_m_s" or overrides[key] is not None):
                 overrides[key] = check_number(key, overrides[key], lo=0.0, lo_open=True)
         if "back_and_forth" in overrides and not isinstance(overrides["back_and_forth"], bool):
             raise SettingError("back_and_forth", overrides["back_and_forth"], "True or False")

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import check_int, check_number
+from .._checks import MAX_PREVIEW_POINTS, check_int, check_number
 from ..control import check_mask, check_weights, law_class
 from ..control.stability import FORM_PREDICTOR
 from ..estimation import ORDERS, Estimator, predictor_class
@@ -30,8 +30,6 @@ from .scenarios import check_overrides, check_scenario_name
 #: to distant self-motion branches that the null-space law cannot reach (measured on
 #: `straight`: multi-preview mean AMSIP 0.0027 with 2 immigrants, 0.033 without).
 PLANTS = ("kinematic", "dynamic")
-#: Most preview points p of a run (each is a GA population and a prediction).
-MAX_PREVIEW_POINTS = 1000
 #: Fastest servo rate of the dynamic plant [Hz] (real joint servos run at <= 40 kHz; each
 #: servo step is one ABA call).
 MAX_SERVO_RATE_HZ = 1e6
