@@ -12,6 +12,10 @@ from .exceptions import DTypeError, NonFiniteError, SettingError, ShapeError
 #: run or a predictor allocates per preview point.
 MAX_PREVIEW_POINTS = 1000
 
+#: Largest magnitude of an array of physical values (`check_array`): their squares (norms,
+#: Gram matrices) must stay finite.
+ARRAY_MAX = 1e150
+
 #: numpy dtype kinds accepted as real numbers (signed, unsigned integers, floats).
 REAL_KINDS = "iuf"
 
@@ -59,15 +63,15 @@ def check_number(
 ) -> float | int:
     """A finite real (or integer) number within [lo, hi] (lo excluded with `lo_open`)."""
     ok = isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
+    try:
+        v = float(value) if ok else float("nan")
+    except OverflowError:  # a Python int beyond the float range
+        v, ok = float("nan"), False
+    ok = ok and bool(np.isfinite(v))
     if ok and integer:
-        ok = float(value) == int(value)
+        ok = v == int(value)
     if ok:
-        v = float(value)
-        ok = (
-            bool(np.isfinite(v))
-            and (lo is None or (v > lo if lo_open else v >= lo))
-            and (hi is None or v <= hi)
-        )
+        ok = (lo is None or (v > lo if lo_open else v >= lo)) and (hi is None or v <= hi)
     if not ok:
         kind = "an integer" if integer else "a finite number"
         lo_s = "" if lo is None else (f" > {lo}" if lo_open else f" >= {lo}")
@@ -109,8 +113,10 @@ def check_array(
         if setting:
             raise SettingError(name, value, expected)
         raise ShapeError(name, expected, a.shape)
-    if finite and not np.all(np.isfinite(a)):
+    if finite and not (np.all(np.isfinite(a)) and np.all(np.abs(a) <= ARRAY_MAX)):
         if setting:
-            raise SettingError(name, value, expected + ", finite")
-        raise NonFiniteError(f"{name} contains NaN or inf: {a.tolist()}")
+            raise SettingError(name, value, expected + f", finite, within +-{ARRAY_MAX:g}")
+        raise NonFiniteError(
+            f"{name} contains NaN, inf or values beyond +-{ARRAY_MAX:g}: {a.tolist()}"
+        )
     return a

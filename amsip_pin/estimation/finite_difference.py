@@ -84,7 +84,8 @@ class Predictor:
         check_number("h_s", self.h_s, lo=0.0, lo_open=True)
         check_number("preview_s", self.preview_s, lo=0.0, lo_open=True)
         check_int("n_preview", self.n_preview, lo=1, hi=MAX_PREVIEW_POINTS)
-        a = np.arange(1, self.n_preview + 1) * self.preview_s / self.h_s
+        with np.errstate(over="ignore"):  # an overflowing a is refused just below
+            a = np.arange(1, self.n_preview + 1) * self.preview_s / self.h_s
         object.__setattr__(self, "coefficients", prediction_coefficients(self.order, a, self.form))
 
     @property
