@@ -361,3 +361,24 @@ def test_tilted_planar_arm_asks_for_task_axes(tmp_path):
         ap.load_robot(path, link_frames=["link1_tip"], hand_frame="hand")
     robot = ap.load_robot(path, link_frames=["link1_tip"], hand_frame="hand", task_axes=(0, 1))
     assert robot.m == 2
+
+
+def test_kinova_with_continuous_joints_runs_multi_preview():
+    """The GA and the laws on an arm with continuous joints: the hand follows its path and
+    Multi-Preview raises AMSIP over the pseudo-inverse alone."""
+    path = _erd() / "kinova_description" / "robots" / "kinova.urdf"
+    robot = ap.load_robot(
+        path,
+        link_frames=["j2s6s200_link_3", "j2s6s200_link_4"],
+        hand_frame="j2s6s200_end_effector",
+    )
+    q0 = np.array([0.0, 2.9, 1.3, 0.0, 2.0, 0.0])
+    r0 = robot.hand_position(q0)
+    line = ap.LinePath(tuple(r0), tuple(r0 + np.array([0.1, 0.05, 0.0])), 2.0)
+    scene = ap.Scene([ap.Sphere(tuple(r0 + np.array([0.0, 0.0, -0.3])), 0.05)])
+    sc = ap.Scenario("kinova-line", robot, scene, line, q0, duration_s=2.0)
+    runs = {c: ap.simulate(sc, controller=c) for c in ("none", "multi-preview")}
+    for run in runs.values():  # (0.25 mm at the path's end, as on `straight`: RK4 stages
+        # past the end of the line see the held path)
+        assert np.linalg.norm(run.r - run.r_d, axis=1).max() < 1e-3
+    assert runs["multi-preview"].amsip.mean() > runs["none"].amsip.mean()
