@@ -6,7 +6,51 @@ from __future__ import annotations
 
 import numpy as np
 
-from .exceptions import NonFiniteError, SettingError, ShapeError
+from .exceptions import DTypeError, NonFiniteError, SettingError, ShapeError
+
+#: Most preview points p (each is a GA population and a prediction): bounds what a
+#: run or a predictor allocates per preview point.
+MAX_PREVIEW_POINTS = 1000
+
+#: Largest magnitude of an array of physical values (`check_array`): their squares (norms,
+#: Gram matrices) must stay finite.
+ARRAY_MAX = 1e150
+
+#: numpy dtype kinds accepted as real numbers (signed, unsigned integers, floats).
+REAL_KINDS = "iuf"
+
+
+def _is_real_scalar(x) -> bool:
+    return isinstance(x, int | float | np.integer | np.floating) and not isinstance(
+        x, bool | np.bool_
+    )
+
+
+def real_array(name: str, value, allow_bool: bool = False, setting: bool = False) -> np.ndarray:
+    """`value` as a float array, refusing what is not real numbers.
+
+    Accepted: integers and floats (Python or numpy, nested lists, arrays; an object array
+    only when every element is such a number). Refused with a `DTypeError` (a
+    `SettingError` for a `setting`) naming the dtype: complex numbers (the imaginary part
+    would be dropped), strings (even "0.3"), bools (unless `allow_bool`, for 0/1 masks),
+    datetimes/timedeltas, None and other objects, and ragged nested lists.
+    """
+    allowed = "real numbers (int or float)" + (" or bools" if allow_bool else "")
+    try:
+        a = np.asarray(value)
+    except (TypeError, ValueError):  # ragged nested sequences
+        a = None
+    kind = "ragged" if a is None else a.dtype.kind
+    if kind == "O" and a is not None and all(_is_real_scalar(x) for x in a.flat):
+        kind = "f"
+    if kind in REAL_KINDS or (allow_bool and kind == "b"):
+        return np.asarray(a, dtype=float)
+    got = "a ragged sequence" if a is None else f"dtype {a.dtype}"
+    if a is not None and a.ndim == 0 and kind == "O":
+        got = f"a {type(value).__name__}"
+    if setting:
+        raise SettingError(name, value, f"{allowed}, got {got}")
+    raise DTypeError(name, allowed, got)
 
 
 def check_number(
@@ -19,15 +63,15 @@ def check_number(
 ) -> float | int:
     """A finite real (or integer) number within [lo, hi] (lo excluded with `lo_open`)."""
     ok = isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
+    try:
+        v = float(value) if ok else float("nan")
+    except OverflowError:  # a Python int beyond the float range
+        v, ok = float("nan"), False
+    ok = ok and bool(np.isfinite(v))
     if ok and integer:
-        ok = float(value) == int(value)
+        ok = v == int(value)
     if ok:
-        v = float(value)
-        ok = (
-            bool(np.isfinite(v))
-            and (lo is None or (v > lo if lo_open else v >= lo))
-            and (hi is None or v <= hi)
-        )
+        ok = (lo is None or (v > lo if lo_open else v >= lo)) and (hi is None or v <= hi)
     if not ok:
         kind = "an integer" if integer else "a finite number"
         lo_s = "" if lo is None else (f" > {lo}" if lo_open else f" >= {lo}")
@@ -48,20 +92,20 @@ def check_array(
     expected: str | None = None,
     finite: bool = True,
     setting: bool = False,
+    allow_bool: bool = False,
 ) -> np.ndarray:
-    """A float array (of `shape`, where given; -1 matches any length).
+    """A float array of real numbers (of `shape`, where given; -1 matches any length).
 
-    Raises `ShapeError` / `NonFiniteError`, or `SettingError` for a `setting`.
+    Raises `DTypeError` (not real numbers, see `real_array`) / `ShapeError` /
+    `NonFiniteError`, or `SettingError` for a `setting`.
     """
     expected = expected or (str(shape) if shape else "a numeric array")
     try:
-        a = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
+        a = real_array(name, value, allow_bool=allow_bool)
+    except DTypeError as exc:
         if setting:
-            raise SettingError(name, value, expected) from None
-        raise ShapeError(
-            name, expected, np.shape(value) if not isinstance(value, str) else ("str",)
-        ) from None
+            raise SettingError(name, value, f"{expected} of {exc.expected}") from None
+        raise DTypeError(name, f"{expected} of {exc.expected}", exc.given[0]) from None
     if shape is not None and (
         a.ndim != len(shape)
         or any(s != -1 and s != d for s, d in zip(shape, a.shape, strict=False))
@@ -69,8 +113,10 @@ def check_array(
         if setting:
             raise SettingError(name, value, expected)
         raise ShapeError(name, expected, a.shape)
-    if finite and not np.all(np.isfinite(a)):
+    if finite and not (np.all(np.isfinite(a)) and np.all(np.abs(a) <= ARRAY_MAX)):
         if setting:
-            raise SettingError(name, value, expected + ", finite")
-        raise NonFiniteError(f"{name} contains NaN or inf: {a.tolist()}")
+            raise SettingError(name, value, expected + f", finite, within +-{ARRAY_MAX:g}")
+        raise NonFiniteError(
+            f"{name} contains NaN, inf or values beyond +-{ARRAY_MAX:g}: {a.tolist()}"
+        )
     return a

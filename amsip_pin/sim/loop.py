@@ -36,6 +36,7 @@ from ..exceptions import SettingError
 from ..ga import OneStepGA
 from ..ik import HandKinematics
 from ..results import Run
+from .divergence import DivergenceGuard
 from .dynamics import DynamicPlant
 from .planner import PreviewPlanner
 from .plant import KinematicPlant
@@ -43,7 +44,7 @@ from .recorder import Recorder, StepFrame
 from .scenarios import SCENARIOS, Scenario, check_reachable, scenario_names
 from .scenarios import scenario as named_scenario
 from .sensor import JointSensor
-from .settings import SimSettings, check_steps
+from .settings import SimSettings, check_run_memory, check_steps
 
 #: The positional parameters of `simulate` after the scenario (the former signature).
 POSITIONAL = ("controller", "order", "preview_s", "n_preview", "h_s", "noise_std", "seed")
@@ -115,6 +116,7 @@ def run_simulation(
     offsets, T = sim.settings.preview_offsets(), sim.n_steps + 1
     state = sim.plant.initial(sc.q0)
     sim.estimator.reset()
+    guard = DivergenceGuard.of(sim)  # stops a blown-up run with a DivergenceError
     for k in range(T):
         tic = time.perf_counter()
         t = rec.t[k]
@@ -132,6 +134,7 @@ def run_simulation(
             progress(k + 1, T)
         if k < T - 1:
             new_state, v_cmd = sim.plant.step(t, state, command)
+            guard.check(k + 1, new_state.q)
         else:
             new_state, v_cmd = state, command(t, state.q)
         rec.record_motion(k, *sim.plant.motion(state, v_cmd))
@@ -150,6 +153,7 @@ def build_simulation(settings: SimSettings, sc: Scenario) -> Simulation:
     robot, n, p = sc.robot, sc.robot.nq, settings.n_preview
     duration = sc.duration_s if settings.duration_s is None else settings.duration_s
     n_steps = check_steps(duration, settings.h_s)
+    check_run_memory(n_steps, settings.h_s, robot, p, settings.population)  # before allocating
     weights = settings.raw_weights()
     mask = _resolve_mask(settings.mask, robot)
     law = law_class(settings.controller).from_settings(settings, weights, mask, robot, sc.scene)
@@ -215,6 +219,7 @@ def _resolve_mask(mask: tuple[float, ...] | str | None, robot) -> np.ndarray:
         (n,),
         f"({n},): 0 or 1 per joint, or 'auto'",
         setting=True,
+        allow_bool=True,
     )
 
 

@@ -17,6 +17,8 @@ from ..exceptions import SettingError
 
 #: The motions of a `LinePath`.
 LINE_MODES = ("once", "back-and-forth")
+#: Largest path coordinate [m] (a manipulator's hand path is metres; beyond it squares overflow).
+PATH_MAX_M = 1e6
 
 
 def _point(name: str, value: object, dim: int | None = None) -> np.ndarray:
@@ -24,6 +26,8 @@ def _point(name: str, value: object, dim: int | None = None) -> np.ndarray:
     p = check_array(name, value, (-1,), expected, setting=True)
     if (dim is None and p.size not in (2, 3)) or (dim is not None and p.size != dim):
         raise SettingError(name, value, expected)
+    if np.any(np.abs(p) > PATH_MAX_M):
+        raise SettingError(name, value, f"{expected}, within +-{PATH_MAX_M:g} m")
     return p
 
 
@@ -117,7 +121,7 @@ class ArcPath:
                 raise SettingError(f"ArcPath.{name}", getattr(self, name), "a unit vector")
         if abs(float(u @ v)) > 1e-9:
             raise SettingError("ArcPath.v", self.v, "a unit vector orthogonal to u")
-        check_number("ArcPath.radius", self.radius, lo=0.0, lo_open=True)
+        check_number("ArcPath.radius", self.radius, lo=0.0, lo_open=True, hi=PATH_MAX_M)
         check_number("ArcPath.angle0", self.angle0)
         check_number("ArcPath.angle1", self.angle1)
         check_number("ArcPath.duration_s", self.duration_s, lo=0.0, lo_open=True)

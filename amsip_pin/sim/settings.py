@@ -16,12 +16,12 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import check_int, check_number
+from .._checks import MAX_PREVIEW_POINTS, check_int, check_number
 from ..control import check_mask, check_weights, law_class
 from ..control.safety import check_dampers
 from ..control.stability import FORM_PREDICTOR
 from ..estimation import ORDERS, Estimator, predictor_class
-from ..exceptions import SettingError
+from ..exceptions import ResourceError, SettingError
 from ..ga import GAOptions
 from .dynamics import servo_steps
 from .scenarios import check_overrides, check_scenario_name
@@ -31,6 +31,9 @@ from .scenarios import check_overrides, check_scenario_name
 #: to distant self-motion branches that the null-space law cannot reach (measured on
 #: `straight`: multi-preview mean AMSIP 0.0027 with 2 immigrants, 0.033 without).
 PLANTS = ("kinematic", "dynamic")
+#: Fastest servo rate of the dynamic plant [Hz] (real joint servos run at <= 40 kHz; each
+#: servo step is one ABA call).
+MAX_SERVO_RATE_HZ = 1e6
 ONLINE_GA_OPTIONS: dict[str, Any] = {"immigrants": 0}
 
 
@@ -132,11 +135,13 @@ class SimSettings:
         h_s = check_number("h_s", self.h_s, lo=0.0, lo_open=True)
         preview_s = check_number("preview_s", self.preview_s, lo=0.0, lo_open=True)
         ratio = preview_s / h_s
+        if not np.isfinite(ratio):
+            raise SettingError("h_s", h_s, f"preview_s / h_s finite (preview_s = {preview_s} s)")
         if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
             raise SettingError("preview_s", preview_s, f"a multiple of h_s = {h_s} s")
         set_(self, "h_s", h_s)
         set_(self, "preview_s", preview_s)
-        n_preview = check_int("n_preview", self.n_preview, lo=1)
+        n_preview = check_int("n_preview", self.n_preview, lo=1, hi=MAX_PREVIEW_POINTS)
         set_(self, "n_preview", n_preview)
         set_(self, "noise_std", check_number("noise_std", self.noise_std, lo=0.0))
         set_(self, "seed", check_int("seed", self.seed, lo=0))
@@ -155,7 +160,9 @@ class SimSettings:
             raise SettingError("plant", self.plant, " | ".join(PLANTS))
         bw = check_number("servo_bandwidth_hz", self.servo_bandwidth_hz, lo=0.0, lo_open=True)
         set_(self, "servo_bandwidth_hz", bw)
-        rate = check_number("servo_rate_hz", self.servo_rate_hz, lo=0.0, lo_open=True)
+        rate = check_number(
+            "servo_rate_hz", self.servo_rate_hz, lo=0.0, hi=MAX_SERVO_RATE_HZ, lo_open=True
+        )
         set_(self, "servo_rate_hz", rate)
         if self.plant == "dynamic":
             servo_steps(h_s, rate)
@@ -172,7 +179,34 @@ class SimSettings:
             set_(self, "K_v", check_number("K_v", self.K_v, lo=0.0))
         set_(self, "gradient_gain", check_number("gradient_gain", self.gradient_gain, lo=0.0))
         self._check_safety(law.uses_dampers)
+        self._check_derived()
         law.check_settings(self, self.raw_weights())
+
+    def _check_derived(self) -> None:
+        """Refuse settings whose derived quantities overflow: the preview horizon
+        p t~, the predictors' coefficients ~ (p t~ / h)^2, the gains times h_s."""
+        p, t, h = self.n_preview, np.float64(self.preview_s), np.float64(self.h_s)
+        with np.errstate(over="ignore", invalid="ignore"):
+            derived = [
+                ("preview_s", "n_preview * preview_s (the preview horizon)", p * t),
+                (
+                    "preview_s",
+                    "(n_preview * preview_s / h_s)^2 (predictor terms)",
+                    (p * t / h) ** 2,
+                ),
+                (
+                    "noise_std",
+                    "noise_std * (n_preview * preview_s / h_s)^2",
+                    self.noise_std * (p * t / h) ** 2,
+                ),
+                ("K_p", "K_p * h_s", self.K_p * h),
+                ("gradient_gain", "gradient_gain * h_s", self.gradient_gain * h),
+            ]
+            if self.K_v is not None:
+                derived.append(("K_v", "K_v * n_preview * preview_s", self.K_v * p * t))
+        for name, what, value in derived:
+            if not np.isfinite(value):
+                raise SettingError(name, getattr(self, name), f"settings whose {what} is finite")
 
     def _check_safety(self, law_uses_dampers: bool) -> None:
         gain = check_number("manipulability_gain", self.manipulability_gain, lo=0.0)
@@ -265,7 +299,10 @@ class SimSettings:
 
 def check_steps(duration_s: float, h_s: float) -> int:
     """The number of RK4 steps of `duration_s`, at least one (else SettingError)."""
-    n_steps = int(round(duration_s / h_s))
+    ratio = duration_s / h_s
+    if not np.isfinite(ratio):
+        raise SettingError("duration_s", duration_s, f"duration_s / h_s finite (h_s = {h_s} s)")
+    n_steps = int(round(ratio))
     if n_steps < 1:
         raise SettingError("duration_s", duration_s, f">= h_s = {h_s} s (at least one step)")
     return n_steps
@@ -279,3 +316,52 @@ def _check_mask(mask: object) -> tuple[float, ...] | str | None:
             return mask
         raise SettingError("mask", mask, "(n,): 0 or 1 per joint, or 'auto'")
     return tuple(float(x) for x in check_mask(mask, "(n,): 0 or 1 per joint, or 'auto'"))
+
+
+#: Share of the machine's physical memory a run's arrays may take.
+RUN_MEMORY_SHARE = 0.5
+
+
+def memory_budget() -> float:
+    """Bytes a run's arrays may take: RUN_MEMORY_SHARE of the physical memory (8 GiB when
+    the system does not say)."""
+    import os
+
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):
+        total = 16 * 2**30
+    return RUN_MEMORY_SHARE * float(total)
+
+
+def run_bytes(n_steps: int, n: int, p: int, m: int, k: int) -> float:
+    """Estimated bytes of a run's arrays: the recorder's (t, q, q_meas, v, tau, r_d, and
+    q_pred, q_tilde of p shapes) and the batched kinematics of the recorded configurations
+    (hand and link Jacobians, positions, segments), 8 bytes per float."""
+    per_step = 1 + 5 * n + 2 * p * n + 2 * m + m * n + k * (m * n + 11)
+    return 8.0 * (n_steps + 1) * per_step
+
+
+def _size(b: float) -> str:
+    return f"{b / 2**30:.3g} GiB" if b >= 2**30 else f"{b / 2**20:.3g} MiB"
+
+
+def ga_bytes(p: int, population: int, n: int, m: int) -> float:
+    """Estimated bytes of the GA's arrays: p populations of P individuals (population,
+    children, repaired rows, targets, fitness, AMSIP, errors), 8 bytes per float."""
+    return 8.0 * p * population * (8 * n + 4 * m + 8)
+
+
+def check_run_memory(n_steps: int, h_s: float, robot, p: int, population: int = 0) -> None:
+    """Refuse, before allocating, a run whose arrays (`run_bytes` + `ga_bytes`) would not
+    fit (`ResourceError` naming the estimated size and the budget)."""
+    run = run_bytes(n_steps, robot.nq, p, robot.m, robot.n_links)
+    ga = ga_bytes(p, population, robot.nq, robot.m)
+    budget = memory_budget()
+    if run + ga > budget:
+        fix = "shorten duration_s or raise h_s" if run >= ga else "lower population or n_preview"
+        raise ResourceError(
+            f"a run of {n_steps:,.4g} steps (h_s = {h_s} s, {p} x {population} GA "
+            f"individuals) would need about {_size(run + ga)} of arrays, more than the "
+            f"{_size(budget)} allowed ({RUN_MEMORY_SHARE:.0%} of this machine's memory); {fix}"
+        )
