@@ -1,6 +1,6 @@
 """Linear algebra of the avoidance manipulability that needs no robot: the damped
 pseudo-inverse, the null-space projector and elementary symmetric polynomials
-(see `amsip_pin.manipulability` for the definitions)."""
+(see `amsip_pin.manipulability` for the definitions, and for the damping schedule)."""
 
 from __future__ import annotations
 
@@ -9,11 +9,23 @@ import numpy as np
 from .exceptions import SettingError
 
 #: Singular value [m/rad] below which the pseudo-inverse is damped.
-PINV_EPS = 1e-4
-#: Damping [m/rad] reached at an exact singularity.
-PINV_LAMBDA_MAX = 1e-3
+PINV_EPS = 1e-3
+#: Damping [m/rad] reached at an exact singularity: eps / sqrt(2), which makes the filter
+#: factor s^2 / (s^2 + lambda^2) of the weakest direction exactly 1 - (1 - s^2/eps^2)^2.
+PINV_LAMBDA_MAX = PINV_EPS / 2**0.5
 #: Relative tolerance of the numerical rank used for the generic ranks.
 RANK_RTOL = 1e-8
+
+
+def damping(s_min2, eps: float = PINV_EPS, lambda_max: float = PINV_LAMBDA_MAX):
+    """lambda^2 of the damped pseudo-inverse for the smallest squared singular value s_min2.
+
+    lambda^2 = 2 lambda_max^2 (1 - u)^2 / (2 - u), u = s_min^2 / eps^2, for u < 1; else 0.
+    It is C^1 in s_min (value and slope vanish at s_min = eps) and equals lambda_max^2 at an
+    exact singularity (the schedule is explained in `amsip_pin.manipulability`).
+    """
+    u = np.minimum(np.asarray(s_min2, dtype=float) / (eps * eps), 1.0)
+    return 2.0 * lambda_max**2 * (1.0 - u) ** 2 / (2.0 - u)
 
 
 def damped_pinv(J: np.ndarray, eps: float = PINV_EPS, lambda_max: float = PINV_LAMBDA_MAX):
@@ -21,8 +33,8 @@ def damped_pinv(J: np.ndarray, eps: float = PINV_EPS, lambda_max: float = PINV_L
 
     Args:
         J: Shape (..., m, n).
-        eps: Smallest singular value below which damping switches on.
-        lambda_max: Damping at an exact singularity.
+        eps: Smallest singular value below which damping switches on [m/rad].
+        lambda_max: Damping at an exact singularity [m/rad] (`damping` gives the schedule).
 
     Returns:
         J^+ of shape (..., n, m); finite for every finite J.
@@ -31,7 +43,7 @@ def damped_pinv(J: np.ndarray, eps: float = PINV_EPS, lambda_max: float = PINV_L
         return _damped_pinv_single(J, eps, lambda_max)
     G = J @ np.swapaxes(J, -1, -2)  # (..., m, m)
     s_min2 = np.clip(np.linalg.eigvalsh(G)[..., 0], 0.0, None)
-    lam2 = np.where(s_min2 < eps * eps, lambda_max**2 * (1.0 - s_min2 / (eps * eps)), 0.0)
+    lam2 = damping(s_min2, eps, lambda_max)
     m = G.shape[-1]
     G_reg = G + lam2[..., None, None] * np.eye(m)
     # J^+ = J^T G^-1 ; solve G X = J -> X = G^-1 J, J^+ = X^T
@@ -73,7 +85,7 @@ def _damped_pinv_single(J: np.ndarray, eps: float, lambda_max: float) -> np.ndar
         s_min2 = max(float(np.linalg.eigvalsh(G)[0]), 0.0)
         if s_min2 >= eps * eps:
             break
-        lam2 = lambda_max**2 * (1.0 - s_min2 / (eps * eps))
+        lam2 = float(damping(s_min2, eps, lambda_max))
     return J.T @ (np.array(adj) / det)
 
 

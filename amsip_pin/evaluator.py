@@ -17,8 +17,8 @@ Python loop over individuals:
 Both compute exactly the quantities of `amsip_pin.manipulability` and `amsip_pin.scene`
 (agreement with the core and with Pinocchio to 1e-10 is tested):
 
-    J_n^+ = J^T (J J^T + lambda^2 I)^-1,  lambda^2 = 0 if s_min >= PINV_EPS
-                                          else PINV_LAMBDA_MAX^2 (1 - s_min^2 / PINV_EPS^2)
+    J_n^+ = J^T (J J^T + lambda^2 I)^-1,  lambda^2 = 0 if s_min >= PINV_EPS, else
+            2 PINV_LAMBDA_MAX^2 (1 - u)^2 / (2 - u), u = s_min^2 / PINV_EPS^2  (`_linalg.damping`)
     M_i = J_i (I - J_n^+ J_n)                                              eq (4)
     w_i = sqrt(e_{p_i}(M_i M_i^T)),  AMSI = sum_i w_i,  AMSIP = sum_i w_i phi(d_i)
 
@@ -382,7 +382,8 @@ if HAVE_NUMBA:
             s2 = x
         if s2 < 0.0:
             s2 = 0.0
-        lam2 = lmax * lmax * (1.0 - s2 / (eps * eps)) if s2 < eps * eps else 0.0
+        u = s2 / (eps * eps)  # the schedule of _linalg.damping
+        lam2 = 2.0 * lmax * lmax * (1.0 - u) ** 2 / (2.0 - u) if u < 1.0 else 0.0
         for a in range(m):
             for c in range(a + 1):
                 acc = G[a, c] + (lam2 if a == c else 0.0)

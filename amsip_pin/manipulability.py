@@ -13,9 +13,24 @@ symmetric polynomial of the eigenvalues of the Gram matrix (sum of its p x p pri
 
 The pseudo-inverse is damped only near a singularity (Nakamura-Hanafusa style):
     J^+ = J^T (J J^T + lambda^2 I)^-1,
-    lambda^2 = 0 if s_min >= EPS, else LAMBDA_MAX^2 (1 - (s_min / EPS)^2),
-with s_min the smallest singular value of J. Away from singularities this is exactly the
-Moore-Penrose inverse; at a singularity it stays finite (never NaN/inf).
+    lambda^2 = 0 if s_min >= EPS, else 2 LAMBDA_MAX^2 (1 - u)^2 / (2 - u),  u = (s_min / EPS)^2,
+with s_min the smallest singular value of J, EPS = 1e-3 m/rad and LAMBDA_MAX = EPS / sqrt(2)
+(`_linalg.damping`). Away from singularities this is exactly the Moore-Penrose inverse; at a
+singularity it stays finite (never NaN/inf).
+
+Why this schedule (SPEC 2 leaves it open). AMSI is discontinuous at an exact singularity of
+the hand: the null space gains the direction the hand cannot move in, so w_i jumps (planar4,
+q = (0, t, 0, 0): AMSI 0.375 at t = 0, 0.164 for |t| > 1 mrad). Damping turns the jump into a
+transition whose steepness is set by the filter factor f = s^2 / (s^2 + lambda^2) of the
+weakest direction (N = I - J^+ J keeps 1 - f of it). The former schedule
+lambda^2 = (1e-3)^2 (1 - u) with EPS = 1e-4 made f fall from 1 to 0.33 between s = EPS and
+0.99 EPS, with a kink at EPS: the whole jump happened within 0.04 mrad and the gradient
+law's central difference reached 3.6e4. Here f = 1 - (1 - u)^2 exactly: f = 1 with zero
+slope at s = EPS (C^1), f -> 0 at s = 0, |df/ds| <= 1.54 / EPS, so the transition spreads
+over the whole band s in [0, EPS] and |grad_q AMSI| ~ (jump) * 1.54 / EPS * |ds/dq|. With
+EPS = 1e-3 m/rad the planar4 sweep above gives max |grad_q AMSI| = 81 (810 with EPS = 1e-4,
+hence the wider band); the largest damping, LAMBDA_MAX = 7.1e-4 m/rad, is close to the former
+1e-3. The hand is tracked exactly (J J^+ = I) wherever s_min >= 1e-3 m/rad.
 """
 
 from __future__ import annotations
@@ -27,6 +42,7 @@ from ._linalg import (
     PINV_LAMBDA_MAX,
     RANK_RTOL,
     damped_pinv,
+    damping,
     elementary_symmetric,
     null_space_projector,
 )
@@ -42,6 +58,7 @@ __all__ = [
     "avoidance_matrices_from",
     "compute_generic_ranks",
     "damped_pinv",
+    "damping",
     "elementary_symmetric",
     "manipulability",
     "null_space_projector",
