@@ -1,7 +1,10 @@
 """Avoidance manipulability (paper eqs 1-6): avoidance matrices, shape indices, AMSI.
 
 Every function takes `q` of shape (n,) or (P, n) and returns the matching shape; the single
-case is the batch case with P = 1.
+case is the batch case with P = 1. The public functions run compiled by default
+(`backend="compiled"`, through a kernel cached per robot, see `amsip_pin._compiled`);
+`backend="numpy"` is the readable numpy path below, kept as the test oracle. The two agree to
+1e-10 relative to each quantity's scale (tests/test_compiled_api.py states the bounds).
 
 Definitions (SPEC section 2):
     N   = I_n - J_n^+ J_n                       null-space projector of the hand Jacobian
@@ -37,6 +40,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._compiled import compiled, empty_scene, public_outputs, use_compiled
 from ._linalg import (
     PINV_EPS,
     PINV_LAMBDA_MAX,
@@ -99,21 +103,42 @@ def _out(x: np.ndarray, single: bool):
 
 
 # ----- public API ----------------------------------------------------------------------------
+#
+# backend="compiled" (the default) runs the compiled kernel through the robot's cached
+# `CompiledRobot`; backend="numpy" the readable numpy path above (the test oracle). Both
+# validate the robot and q with the same checks (`check_robot`, `Robot.check_q`) first.
 
 
-def avoidance_matrices(robot: Robot, q) -> np.ndarray:
+def _compiled_outputs(robot: Robot, q, what: tuple[str, ...], backend, scene_packed=None):
+    """(outputs of the compiled path, single) or None for the numpy path."""
+    if not use_compiled(backend):
+        return None
+    Q, single = robot.check_q(q)
+    ks = empty_scene() if scene_packed is None else scene_packed
+    return public_outputs(compiled(robot), Q, ks, what), single
+
+
+def avoidance_matrices(robot: Robot, q, *, backend: str = "compiled") -> np.ndarray:
     """Avoidance matrices M_i (eq 4) of every link point: (k, m, n) or (P, k, m, n)."""
-    kin = check_robot(robot).kinematics(q)
+    robot = check_robot(robot)
+    res = _compiled_outputs(robot, q, ("M",), backend)
+    if res is not None:
+        return _out(res[0]["M"], res[1])
+    kin = robot.kinematics(q)
     return _out(avoidance_matrices_from(kin), kin.single)
 
 
-def shape_indices(robot: Robot, q) -> np.ndarray:
+def shape_indices(robot: Robot, q, *, backend: str = "compiled") -> np.ndarray:
     """Shape indices w_i (volume measure of the avoidance ellipsoid, eq 6): (k,) or (P, k).
 
     w_i = product of the p_i largest singular values of M_i, p_i = `robot.generic_ranks[i]`
     (0 for a link point of generic rank 0).
     """
-    kin = check_robot(robot).kinematics(q)
+    robot = check_robot(robot)
+    res = _compiled_outputs(robot, q, ("w",), backend)
+    if res is not None:
+        return _out(res[0]["w"], res[1])
+    kin = robot.kinematics(q)
     return _out(shape_indices_from(kin, robot.generic_ranks), kin.single)
 
 
@@ -131,28 +156,43 @@ def shape_indices_svd(robot: Robot, q) -> np.ndarray:
     return _out(w, kin.single)
 
 
-def amsi(robot: Robot, q):
+def amsi(robot: Robot, q, *, backend: str = "compiled"):
     """Avoidance Manipulability Shape Index: AMSI = sum_i w_i. float or (P,)."""
-    kin = check_robot(robot).kinematics(q)
+    robot = check_robot(robot)
+    res = _compiled_outputs(robot, q, ("amsi",), backend)
+    if res is not None:
+        return _out(res[0]["amsi"], res[1])
+    kin = robot.kinematics(q)
     return _out(shape_indices_from(kin, robot.generic_ranks).sum(axis=-1), kin.single)
 
 
-def manipulability(robot: Robot, q):
+def manipulability(robot: Robot, q, *, backend: str = "compiled"):
     """Yoshikawa manipulability of the hand position, sqrt(det(J_n J_n^T)). float or (P,)."""
-    kin = check_robot(robot).kinematics(q)
+    robot = check_robot(robot)
+    res = _compiled_outputs(robot, q, ("manip",), backend)
+    if res is not None:
+        return _out(res[0]["manip"], res[1])
+    kin = robot.kinematics(q)
     G = kin.J_hand @ np.swapaxes(kin.J_hand, -1, -2)
     return _out(np.sqrt(np.clip(np.linalg.det(G), 0.0, None)), kin.single)
 
 
-def avoidance_ellipsoids(robot: Robot, q):
+def avoidance_ellipsoids(robot: Robot, q, *, backend: str = "compiled"):
     """Principal axes of the avoidance manipulability ellipsoid (eq 6) of every link point.
 
-    The ellipsoid {M_i l : |l| <= 1} has semi-axes sigma_j u_j (SVD M_i = U S V^T).
+    The ellipsoid {M_i l : |l| <= 1} has semi-axes sigma_j u_j (SVD M_i = U S V^T; the
+    avoidance matrices from `backend`, the SVD by numpy).
 
     Returns:
         (axes, radii): unit axes U of shape (k, m, m) or (P, k, m, m) (columns), and semi-axis
         lengths of shape (k, m) or (P, k, m) [m/s per unit |l|]. Degenerate axes have radius 0.
     """
-    kin = check_robot(robot).kinematics(q)
-    U, s, _ = np.linalg.svd(avoidance_matrices_from(kin))
-    return _out(U, kin.single), _out(s, kin.single)
+    robot = check_robot(robot)
+    res = _compiled_outputs(robot, q, ("M",), backend)
+    if res is not None:
+        M, single = res[0]["M"], res[1]
+    else:
+        kin = robot.kinematics(q)
+        M, single = avoidance_matrices_from(kin), kin.single
+    U, s, _ = np.linalg.svd(M)
+    return _out(U, single), _out(s, single)

@@ -19,6 +19,7 @@ from typing import Literal, overload
 
 import numpy as np
 
+from ._compiled import compiled, kernel_scene, public_outputs, use_compiled
 from .exceptions import SceneError, SettingError, ShapeError
 from .manipulability import _out, shape_indices_from
 from .robot import Robot, check_robot
@@ -258,13 +259,44 @@ def primitive_distance(prim, a, b) -> np.ndarray:
     raise SceneError(f"unknown primitive {prim!r}")
 
 
+def pack_scene(scene: Scene | None) -> tuple[np.ndarray, float]:
+    """Scene primitives as (params (S, 16), rho) for the compiled kernel.
+
+    Sphere: center, radius. Capsule: a, b, radius. Box: center, half sizes, R (row-major).
+    Column 15 is the kind (0 sphere, 1 capsule, 2 box).
+    """
+    prims = () if scene is None else scene.primitives
+    par = np.zeros((len(prims), 16))
+    for s, p in enumerate(prims):
+        if isinstance(p, Sphere):
+            par[s, 15] = 0
+            par[s, :3], par[s, 3] = p.center, p.radius
+        elif isinstance(p, Capsule):
+            par[s, 15] = 1
+            par[s, :3], par[s, 3:6], par[s, 6] = p.a, p.b, p.radius
+        elif isinstance(p, Box):
+            par[s, 15] = 2
+            par[s, :3], par[s, 3:6] = p.center, 0.5 * np.asarray(p.size)
+            par[s, 6:15] = p.R.reshape(-1)
+        else:  # pragma: no cover - Scene validates its primitives
+            raise SettingError("scene primitive", p, "Box, Sphere or Capsule")
+    rho = 1.0 if scene is None else scene.rho
+    return par, rho
+
+
 # ----- public API ----------------------------------------------------------------------------
+# backend="compiled" (default) or "numpy", as in `amsip_pin.manipulability`.
 
 
-def link_distances(robot: Robot, q, scene: Scene) -> np.ndarray:
+def link_distances(robot: Robot, q, scene: Scene, *, backend: str = "compiled") -> np.ndarray:
     """Clearance d_i [m] of every link segment's capsule to the scene: (k,) or (P, k)."""
     scene = check_scene(scene, allow_none=False)
-    kin = check_robot(robot).kinematics(q)
+    robot = check_robot(robot)
+    if use_compiled(backend):
+        Q, single = robot.check_q(q)
+        ks = kernel_scene(scene if scene.primitives else None, pack_scene)
+        return _out(public_outputs(compiled(robot), Q, ks, ("dist",))["dist"], single)
+    kin = robot.kinematics(q)
     radii = np.array([s.radius for s in robot.segments])
     return _out(scene.distances(kin.seg_a, kin.seg_b, radii), kin.single)
 
@@ -280,8 +312,13 @@ def amsip_terms(kin, robot: Robot, scene: Scene | None):
     return w, d, (w * scene.potential(d)).sum(axis=-1)
 
 
-def amsip(robot: Robot, q, scene: Scene | None = None):
+def amsip(robot: Robot, q, scene: Scene | None = None, *, backend: str = "compiled"):
     """AMSI with potential: sum_i w_i phi(d_i). Equals AMSI without a scene. float or (P,)."""
     scene = check_scene(scene)
-    kin = check_robot(robot).kinematics(q)
+    robot = check_robot(robot)
+    if use_compiled(backend):
+        Q, single = robot.check_q(q)
+        ks = kernel_scene(scene if scene is not None and scene.primitives else None, pack_scene)
+        return _out(public_outputs(compiled(robot), Q, ks, ("amsip",))["amsip"], single)
+    kin = robot.kinematics(q)
     return _out(amsip_terms(kin, robot, scene)[2], kin.single)

@@ -1,0 +1,310 @@
+"""The compiled path of the public computations: the robot's kinematic tree read once into
+flat arrays (`Chain`), cached per robot, and the calls of the kernel's `public_rows`.
+
+The cache cannot go stale: it is keyed by the `Robot` object itself (a weak reference, so
+a robot that is no longer used is dropped with its entry; a `Robot` is immutable) and, per
+robot, by the scene's value (a `Scene` is a frozen, hashable value). Nothing is stored on
+the robot or its Pinocchio model.
+
+Without numba (`HAVE_NUMBA` False) the public functions use their numpy path.
+"""
+
+from __future__ import annotations
+
+import weakref
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ._linalg import PINV_EPS, PINV_LAMBDA_MAX
+from .exceptions import RobotLoadError, SettingError
+from .robot import Robot
+
+try:  # numba is a declared dependency; the numpy path keeps working without it
+    import numba
+
+    from . import _kernel
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover - exercised only without numba
+    HAVE_NUMBA = False
+
+#: The backends of the public functions.
+PUBLIC_BACKENDS = ("compiled", "numpy")
+
+_REVOLUTE = {
+    "JointModelRX": (1.0, 0.0, 0.0),
+    "JointModelRY": (0.0, 1.0, 0.0),
+    "JointModelRZ": (0.0, 0.0, 1.0),
+    "JointModelRevoluteUnaligned": None,
+}
+_PRISMATIC = {
+    "JointModelPX": (1.0, 0.0, 0.0),
+    "JointModelPY": (0.0, 1.0, 0.0),
+    "JointModelPZ": (0.0, 0.0, 1.0),
+    "JointModelPrismaticUnaligned": None,
+}
+
+
+@dataclass(frozen=True, eq=False)
+class Chain:
+    """Flat arrays describing the robot's kinematic tree and the frames the kernel needs.
+
+    Joint j's placement in its parent is (R_pl, t_pl); its motion about/along the unit axis a
+    (joint frame) is Rot(a, q) or a q. With K = [a]_x, R_pl Rot(a, q) = A0 + sin q A1 +
+    (1 - cos q) A2 with A0 = R_pl, A1 = R_pl K, A2 = R_pl K^2 (Rodrigues). `b = R_pl a` is the
+    axis in the parent frame. Frame rows: 0 the hand, 1..k the link points, k+1..2k the
+    segment starts, 2k+1..3k the segment ends; frames 0..k also get Jacobians.
+    """
+
+    parent: np.ndarray  # (nj,) int64, parent joint (0 = universe)
+    jtype: np.ndarray  # (nj,) int64, 0 universe, 1 revolute, 2 prismatic
+    idx_v: np.ndarray  # (nj,) int64, column of the joint in q and in the Jacobians
+    A: np.ndarray  # (nj, 3, 3, 3) A0, A1, A2
+    t_pl: np.ndarray  # (nj, 3)
+    b: np.ndarray  # (nj, 3)
+    frame_joint: np.ndarray  # (F,) int64
+    frame_t: np.ndarray  # (F, 3) frame origin in its joint's frame
+    support: np.ndarray  # (nj, nj) int64: support[j, i] = 1 if joint i moves joint j
+    axes: np.ndarray  # (m,) int64 task axes
+    ranks: np.ndarray  # (k,) int64 generic ranks
+    radii: np.ndarray  # (k,) link capsule radii [m]
+    lower: np.ndarray  # (n,)
+    upper: np.ndarray  # (n,)
+    ji: np.ndarray  # (nj, 3 + nj) int64: parent, kind, idx_v, support row (kernel)
+    jd: np.ndarray  # (nj, 33): A0, A1, A2 (row-major), t_pl, b (kernel)
+
+    def kernel(self) -> Any:
+        """The `_kernel.KChain` bundle."""
+        return _kernel.KChain(
+            self.ji,
+            self.jd,
+            self.frame_joint,
+            self.frame_t,
+            self.axes,
+            self.ranks,
+            self.radii,
+            self.lower,
+            self.upper,
+            float(PINV_EPS),
+            float(PINV_LAMBDA_MAX),
+        )
+
+
+def chain_from_robot(robot: Robot) -> Chain:
+    """Read the kinematic tree of `robot.model` into a `Chain`; reject unsupported joints."""
+    model = robot.model
+    nj = model.njoints
+    parent = np.zeros(nj, np.int64)
+    jtype = np.zeros(nj, np.int64)
+    idx_v = np.zeros(nj, np.int64)
+    A = np.zeros((nj, 3, 3, 3))
+    A[0, 0] = np.eye(3)
+    t_pl = np.zeros((nj, 3))
+    b = np.zeros((nj, 3))
+    support = np.zeros((nj, nj), np.int64)
+    kernel_kind = np.zeros(nj, np.int64)
+    for j in range(1, nj):
+        jm = model.joints[j]
+        kind = jm.shortname()
+        if kind in _REVOLUTE:
+            jtype[j], axis = 1, _REVOLUTE[kind]
+        elif kind in _PRISMATIC:
+            jtype[j], axis = 2, _PRISMATIC[kind]
+        else:
+            raise RobotLoadError(
+                f"joint {model.names[j]!r} is a {kind}; the compiled evaluator supports "
+                "1-DOF revolute (RX, RY, RZ, RevoluteUnaligned) and prismatic (PX, PY, PZ, "
+                "PrismaticUnaligned) joints only"
+            )
+        if jm.nq != 1 or jm.nv != 1 or jm.idx_q != jm.idx_v:
+            raise RobotLoadError(
+                f"joint {model.names[j]!r}: nq = nv = 1 with idx_q = idx_v "
+                "is required by the compiled evaluator"
+            )
+        a = np.asarray(jm.extract().axis if axis is None else axis, float)
+        a = a / np.linalg.norm(a)
+        K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+        M = model.jointPlacements[j]
+        R_pl = np.array(M.rotation)
+        parent[j], idx_v[j] = model.parents[j], jm.idx_v
+        A[j, 0], A[j, 1], A[j, 2] = R_pl, R_pl @ K, R_pl @ K @ K
+        t_pl[j], b[j] = np.array(M.translation), R_pl @ a
+        aligned = [c for c in range(3) if np.array_equal(a, np.eye(3)[c])]
+        if jtype[j] == 2:
+            kernel_kind[j] = 5
+        elif aligned and np.array_equal(R_pl, np.eye(3)):
+            kernel_kind[j] = 1 + aligned[0]  # rotation about x, y or z of the parent frame
+        else:
+            kernel_kind[j] = 4
+        for i in model.supports[j]:
+            if i > 0:
+                support[j, i] = 1
+    names = [
+        robot.hand_frame,
+        *robot.link_frames,
+        *(s.start for s in robot.segments),
+        *(s.end for s in robot.segments),
+    ]
+    fids = [robot.frame_id(f) for f in names]
+    frame_joint = np.array([model.frames[f].parentJoint for f in fids], np.int64)
+    frame_t = np.array([np.array(model.frames[f].placement.translation) for f in fids])
+    ji = np.ascontiguousarray(
+        np.concatenate([parent[:, None], kernel_kind[:, None], idx_v[:, None], support], axis=1)
+    )
+    jd = np.ascontiguousarray(np.concatenate([A.reshape(nj, 27), t_pl, b], axis=1))
+    return Chain(
+        ji=ji,
+        jd=jd,
+        parent=parent,
+        jtype=jtype,
+        idx_v=idx_v,
+        A=np.ascontiguousarray(A),
+        t_pl=t_pl,
+        b=b,
+        frame_joint=frame_joint,
+        frame_t=np.ascontiguousarray(frame_t),
+        support=support,
+        axes=np.array(robot.task_axes, np.int64),
+        ranks=np.array(robot.generic_ranks, np.int64),
+        radii=np.array([s.radius for s in robot.segments], float),
+        lower=np.ascontiguousarray(robot.lower, dtype=float),
+        upper=np.ascontiguousarray(robot.upper, dtype=float),
+    )
+
+
+# ----- the cache: one compiled robot per Robot object, one packed scene per scene value ----------
+
+
+@dataclass(eq=False)
+class CompiledRobot:
+    """A robot's `Chain` and its kernel bundle (no reference to the `Robot`, so the
+    weak-keyed cache can drop it)."""
+
+    chain: Chain
+    n: int
+    k: int
+    m: int
+    kchain: Any = field(init=False)
+    empty: tuple = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.kchain = self.chain.kernel()
+        k, m, n = self.k, self.m, self.n
+        # the zero-row outputs that the kernel skips
+        self.empty = (np.empty(0), np.empty((0, k)), np.empty((0, k, m, n)))
+
+
+_SCENES: dict = {}
+
+
+def kernel_scene(scene: object, pack: Callable[[Any], tuple[np.ndarray, float]]) -> Any:
+    """The kernel's `KScene` of `scene` (None: no primitives), cached by the scene's value;
+    `pack(scene)` gives (params (S, 16), rho)."""
+    if scene is None:
+        return _EMPTY_SCENE
+    ks = _SCENES.get(scene)
+    if ks is None:
+        if len(_SCENES) >= 64:  # a sweep over many scenes: keep the cache small
+            _SCENES.clear()
+        par, rho = pack(scene)
+        ks = _SCENES[scene] = _kernel.KScene(np.ascontiguousarray(par, dtype=float), float(rho))
+    return ks
+
+
+def use_compiled(backend: object) -> bool:
+    """Validate a public function's `backend` ("compiled" or "numpy"); whether the compiled
+    path runs (it falls back to numpy without numba)."""
+    if backend == "compiled":
+        return HAVE_NUMBA
+    if backend == "numpy":
+        return False
+    raise SettingError("backend", backend, " | ".join(PUBLIC_BACKENDS))
+
+
+_CACHE: weakref.WeakKeyDictionary[Robot, CompiledRobot] = weakref.WeakKeyDictionary()
+
+
+def compiled(robot: Robot) -> CompiledRobot:
+    """The cached `CompiledRobot` of `robot` (built on first use)."""
+    c = _CACHE.get(robot)
+    if c is None:
+        c = _CACHE[robot] = CompiledRobot(chain_from_robot(robot), robot.nq, robot.n_links, robot.m)
+    return c
+
+
+def empty_scene() -> Any:
+    """The kernel's scene without primitives (clearances inf, AMSIP = AMSI)."""
+    return _EMPTY_SCENE
+
+
+if HAVE_NUMBA:
+    _EMPTY_SCENE = _kernel.KScene(np.zeros((0, 16)), 1.0)
+
+
+# ----- calls with little Python overhead ----------------------------------------------------------
+
+_ENTRY: dict = {}
+
+
+def call_kernel(dispatcher: Any, *args: Any) -> None:
+    """Call a compiled kernel, skipping numba's type dispatch from the second call on.
+
+    Every argument is built by this module with one fixed type (C-contiguous, writeable
+    float64/int64 arrays of fixed dimensions, floats), so each kernel has one signature;
+    the first call goes through the dispatcher, which compiles or loads it, and its compiled
+    entry point is kept when the argument types match that signature.
+    """
+    entry = _ENTRY.get(dispatcher)
+    if entry is None:
+        dispatcher(*args)
+        res = dispatcher.overloads.get(tuple(numba.typeof(a) for a in args))
+        if res is not None and len(dispatcher.overloads) == 1:
+            _ENTRY[dispatcher] = res.entry_point
+        return
+    entry(*args)
+
+
+def contiguous(Q: np.ndarray) -> np.ndarray:
+    """Q as a writeable C-contiguous float64 array (the kernel's argument type)."""
+    if Q.dtype != np.float64 or not (Q.flags.c_contiguous and Q.flags.writeable):
+        Q = np.array(Q, dtype=np.float64, order="C")
+    return Q
+
+
+def public_outputs(
+    c: CompiledRobot, Q: np.ndarray, kscene: Any, what: tuple[str, ...]
+) -> dict[str, np.ndarray]:
+    """Run `public_rows` on Q (P, n) for the outputs named in `what` (manip, M, w, dist,
+    amsi, amsip)."""
+    P = Q.shape[0]
+    e1, ek, eM = c.empty
+    k, m, n = c.k, c.m, c.n
+    arrays = {
+        "manip": np.empty(P) if "manip" in what else e1,
+        "M": np.empty((P, k, m, n)) if "M" in what else eM,
+        "w": np.empty((P, k)) if "w" in what else ek,
+        "dist": np.empty((P, k)) if "dist" in what else ek,
+        "amsi": np.empty(P) if "amsi" in what else e1,
+        "amsip": np.empty(P) if "amsip" in what else e1,
+    }
+    out = _kernel.KOut(
+        _EMPTY_Q,
+        arrays["amsip"],
+        arrays["amsi"],
+        _EMPTY_R,
+        arrays["dist"],
+        arrays["w"],
+        e1,
+        e1,
+        arrays["M"],
+        arrays["manip"],
+    )
+    call_kernel(_kernel.public_rows, contiguous(Q), c.kchain, kscene, out)
+    return arrays
+
+
+_EMPTY_Q = np.empty((0, 0))
+_EMPTY_R = np.empty((0, 0))
