@@ -1,0 +1,197 @@
+"""The public functions' compiled path (backend="compiled", the default) against the numpy
+reference (backend="numpy"), single and batched, on the PA10, planar4, the Panda, the
+repository's PA10 URDF loaded by path and example-robot-data's xArm7 loaded by path; at
+random configurations and at and near singularities.
+
+Bound: |compiled - numpy| <= 1e-10 * scale, the scale of a quantity being its largest
+magnitude over the batch (a matrix's largest entry). Relative to each value it cannot hold
+where the value is a difference of much larger terms: the avoidance matrices and AMSI near
+a hand singularity go through (J J^T + lambda^2 I)^-1, whose condition number reaches
+|J|^2 / lambda^2 ~ 1e6, so the two paths' different (equally valid) operation orders differ
+by ~1e-16 * 1e6 of the scale, not of the value; manipulability at a singularity is
+sqrt(det) of a matrix whose determinant is rounding noise (both paths give ~1e-9 of the
+scale, or 0). Those are compared to the scale, the rest value by value (1e-10 relative).
+Where a shape index is exactly 0 (a degenerate avoidance ellipsoid, e.g. the PA10 stretched
+straight up), both paths give sqrt(e_p) of rounding noise, ~sqrt(2.2e-16) = 1.5e-8 of the
+scale: values below 1e-6 of the scale, and AMSI/AMSIP where one of their shape indices is
+such a value, are held to 1e-7 of the scale.
+"""
+
+from __future__ import annotations
+
+import gc
+
+import numpy as np
+import pytest
+
+import amsip_pin as ap
+from amsip_pin import _compiled
+from amsip_pin.exceptions import AmsipError
+from amsip_pin.robot import URDF_DIR, example_robot_data_dir
+
+RTOL = 1e-10
+#: Bound (relative to the scale) where the value itself is below 1e-6 of the scale.
+DEGENERATE_TOL = 1e-7
+
+
+def _scene():
+    return ap.Scene(
+        [
+            ap.Box(center=(0.6, 0.0, 0.2), size=(0.3, 0.4, 0.4)),
+            ap.Sphere(center=(0.4, 0.3, 0.6), radius=0.1),
+            ap.Capsule(a=(0.3, -0.4, 0.0), b=(0.3, -0.4, 0.8), radius=0.05),
+        ],
+        rho=0.10,
+    )
+
+
+@pytest.fixture(scope="module")
+def arms(robots):
+    xarm = example_robot_data_dir() / "xarm_description" / "urdf" / "xarm7.urdf"
+    return {
+        **robots,
+        "pa10-by-path": ap.load_robot(
+            URDF_DIR / "pa10.urdf", link_frames=("elbow", "wrist"), hand_frame="hand"
+        ),
+        "xarm7-by-path": ap.load_robot(
+            xarm, link_frames=("link3", "link5"), hand_frame="link_eef", link_radii=0.05
+        ),
+    }
+
+
+def _configurations(robot, rng):
+    """Random configurations, the stretched arm (q = 0, singular for these arms) and
+    configurations within 1e-3 rad of it (through the damping band)."""
+    n = robot.nq
+    Q = [robot.random_q(rng, 24), np.zeros((1, n))]
+    for t in (1e-7, 1e-5, 1e-4, 3e-4, 6e-4, 1e-3):
+        q = np.zeros(n)
+        q[1] = t
+        Q.append(q[None])
+    near = rng.normal(size=(4, n)) * 1e-4
+    Q.append(np.clip(near, robot.lower, robot.upper))
+    q5 = np.zeros(n)
+    q5[0] = 0.5  # planar4 (0.5, 0, 0, 0): stretched, rotated
+    Q.append(q5[None])
+    return np.clip(np.concatenate(Q), robot.lower, robot.upper)
+
+
+def _close(a, b, scale_only=False, loose=None):
+    """`loose`: entries that hold a degenerate shape index in a sum (AMSI, AMSIP)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    assert a.shape == b.shape
+    finite = np.isfinite(b)
+    assert np.array_equal(finite, np.isfinite(a)) and np.array_equal(a[~finite], b[~finite])
+    loose = np.zeros(b.shape, bool) if loose is None else loose
+    a, b, loose = a[finite], b[finite], loose[finite]
+    scale = max(float(np.abs(b).max(initial=0.0)), 1e-300)
+    err = np.abs(a - b)
+    # sqrt of rounding noise (module docstring)
+    degenerate = (np.abs(b) < 1e-6 * scale) | loose
+    assert err[~degenerate].max(initial=0.0) <= RTOL * scale, (err[~degenerate].max(), scale)
+    assert err[degenerate].max(initial=0.0) <= DEGENERATE_TOL * scale, (err.max(), scale)
+    if not scale_only:
+        # value by value where the value is not a cancellation (>= 1e-3 of the scale)
+        big = (np.abs(b) >= 1e-3 * scale) & ~loose
+        np.testing.assert_allclose(a[big], b[big], rtol=RTOL, atol=0)
+
+
+FUNCTIONS = {
+    "amsi": lambda r, q, b: ap.amsi(r, q, backend=b),
+    "amsip": lambda r, q, b: ap.amsip(r, q, _scene(), backend=b),
+    "amsip-no-scene": lambda r, q, b: ap.amsip(r, q, backend=b),
+    "manipulability": lambda r, q, b: ap.manipulability(r, q, backend=b),
+    "shape_indices": lambda r, q, b: ap.shape_indices(r, q, backend=b),
+    "avoidance_matrices": lambda r, q, b: ap.avoidance_matrices(r, q, backend=b),
+    "link_distances": lambda r, q, b: ap.link_distances(r, q, _scene(), backend=b),
+    "ellipsoid_radii": lambda r, q, b: ap.avoidance_ellipsoids(r, q, backend=b)[1],
+}
+
+
+@pytest.mark.parametrize("name", ["pa10", "planar4", "panda", "pa10-by-path", "xarm7-by-path"])
+@pytest.mark.parametrize("fn", sorted(FUNCTIONS))
+def test_compiled_equals_numpy_single_and_batch(arms, name, fn):
+    robot = arms[name]
+    f = FUNCTIONS[fn]
+    Q = _configurations(robot, np.random.default_rng(len(name)))
+    batch, ref = f(robot, Q, "compiled"), f(robot, Q, "numpy")
+    # near singularities the matrices and the values built on them: to the scale
+    near_singular = fn in ("avoidance_matrices", "manipulability", "ellipsoid_radii")
+    loose = None
+    if fn.startswith("amsi"):  # rows with a degenerate shape index in the sum
+        w = ap.shape_indices(robot, Q, backend="numpy")
+        loose = np.any(w < 1e-6 * w.max(), axis=-1)
+    _close(batch, ref, scale_only=near_singular, loose=loose)
+    for p in (0, 24, 25, len(Q) - 1):  # random, stretched, near it, (0.5, 0, ...)
+        single = f(robot, Q[p], "compiled")
+        assert np.shape(single) == np.shape(ref[p])
+        assert isinstance(single, float) == (np.ndim(ref[p]) == 0)
+        # the single call is the batch call with P = 1: identical
+        np.testing.assert_array_equal(single, batch[p])
+    if fn in ("amsi", "amsip", "shape_indices", "link_distances"):
+        _close(batch[:24], ref[:24])  # away from singularities, value by value
+
+
+def test_ellipsoid_axes_span_the_same_ellipsoid(arms):
+    robot = arms["panda"]
+    Q = _configurations(robot, np.random.default_rng(3))
+    (U, s), (U0, s0) = (
+        ap.avoidance_ellipsoids(robot, Q),
+        ap.avoidance_ellipsoids(robot, Q, backend="numpy"),
+    )
+    G = U @ (s[..., None] ** 2 * np.swapaxes(U, -1, -2))
+    G0 = U0 @ (s0[..., None] ** 2 * np.swapaxes(U0, -1, -2))
+    _close(G, G0, scale_only=True)
+
+
+def test_backend_is_checked_and_inputs_use_the_same_checks(arms):
+    robot = arms["pa10"]
+    with pytest.raises(AmsipError, match="backend"):
+        ap.amsi(robot, np.zeros(7), backend="fast")
+    for backend in ("compiled", "numpy"):
+        for bad in (np.zeros(6), np.full(7, np.nan), "abc"):
+            with pytest.raises(AmsipError):
+                ap.amsi(robot, bad, backend=backend)
+        with pytest.raises(AmsipError):
+            ap.amsi("pa10", np.zeros(7), backend=backend)
+        with pytest.raises(AmsipError):
+            ap.link_distances(robot, np.zeros(7), None, backend=backend)
+
+
+def test_non_contiguous_and_read_only_inputs(arms):
+    robot = arms["pa10"]
+    Q = robot.random_q(np.random.default_rng(0), 10)
+    ref = ap.amsi(robot, Q, backend="numpy")
+    F = np.asfortranarray(Q)
+    R = Q.copy()
+    R.setflags(write=False)
+    for X in (F, R, Q[::2], np.broadcast_to(Q[0], (3, 7))):
+        np.testing.assert_allclose(
+            ap.amsi(robot, X), ap.amsi(robot, np.array(X), backend="numpy"), rtol=RTOL
+        )
+    np.testing.assert_allclose(
+        ap.amsi(robot, Q.astype(np.float32)),
+        ap.amsi(robot, Q.astype(np.float32), backend="numpy"),
+        rtol=RTOL,
+    )
+    np.testing.assert_allclose(ap.amsi(robot, Q), ref, rtol=RTOL)
+
+
+def test_the_cache_is_per_robot_object_and_is_dropped_with_it():
+    a, b = ap.load_robot("planar4"), ap.load_robot("planar4", link_lengths=(0.3, 0.2, 0.2, 0.2))
+    q = np.array([0.1, 0.4, -0.3, 0.2])
+    assert ap.amsi(a, q) != ap.amsi(b, q)  # same name, different geometry: no stale entry
+    np.testing.assert_allclose(ap.amsi(b, q), ap.amsi(b, q, backend="numpy"), rtol=RTOL)
+    n_before = len(_compiled._CACHE)
+    del b
+    gc.collect()
+    assert len(_compiled._CACHE) == n_before - 1
+    # scenes are keyed by value: an equal scene built anew reuses the packed scene, a
+    # different one does not
+    s1 = ap.Scene([ap.Sphere((0.5, 0.0, 0.0), 0.1)])
+    s2 = ap.Scene([ap.Sphere((0.5, 0.0, 0.0), 0.1)])
+    s3 = ap.Scene([ap.Sphere((0.6, 0.0, 0.0), 0.1)])
+    d1, d2, d3 = (ap.link_distances(a, q, s) for s in (s1, s2, s3))
+    np.testing.assert_array_equal(d1, d2)
+    assert not np.array_equal(d1, d3)
+    np.testing.assert_allclose(d3, ap.link_distances(a, q, s3, backend="numpy"), rtol=RTOL)
