@@ -11,6 +11,7 @@ Without numba (`HAVE_NUMBA` False) the public functions use their numpy path.
 
 from __future__ import annotations
 
+import time
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -244,6 +245,55 @@ if HAVE_NUMBA:
     _EMPTY_SCENE = _kernel.KScene(np.zeros((0, 16)), 1.0)
 
 
+# ----- serial or multi-threaded -------------------------------------------------------------------
+
+#: Kernel calls with at least this many rows may run multi-threaded.
+PARALLEL_MIN_P = 128
+
+
+class ThreadChoice:
+    """Serial or multi-threaded kernel for a call of `rows` rows (results are identical).
+
+    Below `min_rows` rows: serial. `parallel=True/False` forces the choice. "auto": the
+    faster of the two by their recent timings for this (key, rows), trying the other one
+    every 32nd call, since on a shared machine a thread that the OS preempts stalls the
+    parallel kernel's barrier.
+    """
+
+    def __init__(self, parallel: bool | str = "auto", min_rows: int = PARALLEL_MIN_P):
+        self.parallel = parallel
+        self.min_rows = min_rows
+        self.n_threads = numba.get_num_threads() if HAVE_NUMBA else 1
+        self.timings: dict = {}
+        self.calls = 0
+
+    def choose(self, key: object, rows: int) -> bool:
+        if self.n_threads < 2 or rows < self.min_rows or self.parallel is False:
+            return False
+        if self.parallel is True:
+            return True
+        self.calls += 1
+        t_par = self.timings.get((key, rows, True))
+        t_ser = self.timings.get((key, rows, False))
+        if t_par is None:
+            return True
+        if t_ser is None:
+            return False
+        best = t_par <= t_ser
+        return (not best) if self.calls % 32 == 0 else best
+
+    def record(self, key: object, rows: int, parallel: bool, dt: float) -> None:
+        """Remember the time [s] of a call (only where "auto" chooses by timing)."""
+        if self.parallel == "auto" and rows >= self.min_rows:
+            k = (key, rows, parallel)
+            old = self.timings.get(k)
+            # quick to believe an improvement, slow to believe one slow call (OS preemption)
+            self.timings[k] = dt if old is None or dt < old else 0.7 * old + 0.3 * dt
+
+
+_PUBLIC_THREADS = ThreadChoice()
+
+
 # ----- calls with little Python overhead ----------------------------------------------------------
 
 _ENTRY: dict = {}
@@ -275,35 +325,36 @@ def contiguous(Q: np.ndarray) -> np.ndarray:
 
 
 def public_outputs(
-    c: CompiledRobot, Q: np.ndarray, kscene: Any, what: tuple[str, ...]
-) -> dict[str, np.ndarray]:
-    """Run `public_rows` on Q (P, n) for the outputs named in `what` (manip, M, w, dist,
-    amsi, amsip)."""
+    c: CompiledRobot, Q: np.ndarray, kscene: Any, what: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Run `public_rows` on Q (P, n); returns (manip, M, w, dist, amsi, amsip), of which
+    those named in `what` (e.g. "amsi dist") have P rows and the others none."""
     P = Q.shape[0]
     e1, ek, eM = c.empty
     k, m, n = c.k, c.m, c.n
-    arrays = {
-        "manip": np.empty(P) if "manip" in what else e1,
-        "M": np.empty((P, k, m, n)) if "M" in what else eM,
-        "w": np.empty((P, k)) if "w" in what else ek,
-        "dist": np.empty((P, k)) if "dist" in what else ek,
-        "amsi": np.empty(P) if "amsi" in what else e1,
-        "amsip": np.empty(P) if "amsip" in what else e1,
-    }
-    out = _kernel.KOut(
-        _EMPTY_Q,
-        arrays["amsip"],
-        arrays["amsi"],
-        _EMPTY_R,
-        arrays["dist"],
-        arrays["w"],
-        e1,
-        e1,
-        arrays["M"],
-        arrays["manip"],
-    )
-    call_kernel(_kernel.public_rows, contiguous(Q), c.kchain, kscene, out)
-    return arrays
+    wanted = what.split()
+    manip = np.empty(P) if "manip" in wanted else e1
+    M = np.empty((P, k, m, n)) if "M" in wanted else eM
+    w = np.empty((P, k)) if "w" in wanted else ek
+    dist = np.empty((P, k)) if "dist" in wanted else ek
+    amsi = np.empty(P) if "amsi" in wanted else e1
+    amsip = np.empty(P) if "amsip" in wanted else e1
+    out = _kernel.KOut(_EMPTY_Q, amsip, amsi, _EMPTY_R, dist, w, e1, e1, M, manip)
+    Q = contiguous(Q)
+    threads = _PUBLIC_THREADS
+    if P < threads.min_rows:
+        call_kernel(_kernel.public_rows, 0, P, Q, c.kchain, kscene, out)
+    else:
+        parallel = threads.choose(what, P)
+        t0 = time.perf_counter()
+        if parallel:
+            call_kernel(
+                _kernel.public_rows_parallel, 2 * threads.n_threads, Q, c.kchain, kscene, out
+            )
+        else:
+            call_kernel(_kernel.public_rows, 0, P, Q, c.kchain, kscene, out)
+        threads.record(what, P, parallel, time.perf_counter() - t0)
+    return manip, M, w, dist, amsi, amsip
 
 
 _EMPTY_Q = np.empty((0, 0))

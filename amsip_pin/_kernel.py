@@ -780,9 +780,9 @@ def evaluate_rows_parallel(n_chunks, mode, Q, ch, sc, rep, ga, out):
 
 
 @_jit
-def public_rows(Q, ch, sc, out):
-    """The public functions' outputs for every row of Q (an output with 0 rows is skipped):
-    manipulability, avoidance matrices, shape indices, clearances, AMSI, AMSIP."""
+def public_rows(lo, hi, Q, ch, sc, out):
+    """The public functions' outputs for rows lo..hi-1 of Q (an output with 0 rows is
+    skipped): manipulability, avoidance matrices, shape indices, clearances, AMSI, AMSIP."""
     ji, jd, fr, ft, axes, ranks, radii, lower, upper, eps, lmax = ch
     par, rho = sc
     wk = _work(ch, Q.shape[1])
@@ -799,7 +799,7 @@ def public_rows(Q, ch, sc, out):
     want_M = out_M.shape[0] > 0
     want_w = out_w.shape[0] > 0 or out_amsi.shape[0] > 0 or out_amsip.shape[0] > 0
     want_d = out_dist.shape[0] > 0 or out_amsip.shape[0] > 0
-    for p in range(Q.shape[0]):
+    for p in range(lo, hi):
         for c in range(n):
             q[c] = Q[p, c]
         _sincos(q, sn, cn)
@@ -835,3 +835,11 @@ def public_rows(Q, ch, sc, out):
             out_amsi[p] = amsi
         if out_amsip.shape[0] > 0:
             out_amsip[p] = amsip
+
+
+@njit(cache=True, fastmath=False, error_model="numpy", parallel=True)
+def public_rows_parallel(n_chunks, Q, ch, sc, out):
+    """`public_rows` over n_chunks chunks of rows on numba's threads."""
+    n_rows = Q.shape[0]
+    for c in prange(n_chunks):
+        public_rows(c * n_rows // n_chunks, (c + 1) * n_rows // n_chunks, Q, ch, sc, out)

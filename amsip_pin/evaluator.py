@@ -45,7 +45,9 @@ import numpy as np
 from ._checks import check_array, check_number
 from ._compiled import (
     HAVE_NUMBA,
+    PARALLEL_MIN_P,
     Chain,
+    ThreadChoice,
     call_kernel,
     compiled,
     contiguous,
@@ -57,16 +59,12 @@ from .robot import Robot, check_robot
 from .scene import Scene, pack_scene
 
 if HAVE_NUMBA:
-    import numba
-
     from . import _kernel
     from ._kernel import SEED_STRIDE
 else:  # pragma: no cover - exercised only without numba
     SEED_STRIDE = (0x9E3779B97F4A7C15 << 32) % 2**64
 
 BACKENDS = ("auto", "numba", "numpy")
-#: Populations at least this large use the multi-threaded numba kernel.
-PARALLEL_MIN_P = 128
 #: Hand error [m] below which the repair stops early (the step would not change q).
 REPAIR_TOL = 1e-9
 #: Individuals per chunk of the numpy backend (bounds its peak memory).
@@ -208,13 +206,8 @@ class PopulationEvaluator:
             self._no_ga = _kernel.KGA(
                 1, np.empty(0), np.uint64(0), np.zeros(3, np.int64), np.zeros(4), 1.0
             )
-        self.n_threads = numba.get_num_threads() if HAVE_NUMBA else 1
-        #: Populations (rows) at least this large may use the multi-threaded kernel.
-        self.parallel_min_rows = PARALLEL_MIN_P
-        #: "auto" (by timing), True or False: use the multi-threaded kernel.
-        self.parallel = parallel
-        self._timings: dict = {}
-        self._calls = 0
+        #: Serial or multi-threaded kernel (`_compiled.ThreadChoice`): "auto" by timing.
+        self.threads = ThreadChoice(parallel, PARALLEL_MIN_P)
 
     @property
     def m(self) -> int:
@@ -272,41 +265,24 @@ class PopulationEvaluator:
                 int(P_pop), contiguous(fit_old), np.uint64(seed[0]), ga_i, ga_f, float(eps_fit)
             )
         args = (int(mode), contiguous(Q), c.kchain, self._kscene, rep, kga, out)
-        parallel = self._choose_parallel(mode, rows)
+        parallel = self.threads.choose(mode, rows)
         t0 = time.perf_counter()
         if parallel:
-            call_kernel(_kernel.evaluate_rows_parallel, 2 * self.n_threads, *args)
+            call_kernel(_kernel.evaluate_rows_parallel, 2 * self.threads.n_threads, *args)
         else:
             call_kernel(_kernel.evaluate_rows, 0, rows, *args)
-        if self.parallel == "auto" and rows >= self.parallel_min_rows:
-            key = (mode, rows, parallel)
-            dt = time.perf_counter() - t0
-            old = self._timings.get(key)
-            # quick to believe an improvement, slow to believe one slow call (OS preemption)
-            self._timings[key] = dt if old is None or dt < old else 0.7 * old + 0.3 * dt
+        self.threads.record(mode, rows, parallel, time.perf_counter() - t0)
         return out.Q, (out.amsip, out.amsi, out.r, out.dist, out.w, out.fit, out.err)
 
-    def _choose_parallel(self, mode: int, rows: int) -> bool:
-        """Serial or multi-threaded kernel (results are identical either way).
+    @property
+    def parallel(self) -> bool | str:
+        """ "auto" (by timing), True or False: use the multi-threaded kernel."""
+        return self.threads.parallel
 
-        Below `parallel_min_rows` rows: serial. `parallel=True/False` forces the choice.
-        "auto": the faster of the two by their recent timings for this (mode, rows), trying
-        the other one every 32nd call, since on a shared machine a thread that the OS
-        preempts stalls the parallel kernel's barrier.
-        """
-        if self.n_threads < 2 or rows < self.parallel_min_rows or self.parallel is False:
-            return False
-        if self.parallel is True:
-            return True
-        self._calls += 1
-        t_par = self._timings.get((mode, rows, True))
-        t_ser = self._timings.get((mode, rows, False))
-        if t_par is None:
-            return True
-        if t_ser is None:
-            return False
-        best = t_par <= t_ser
-        return (not best) if self._calls % 32 == 0 else best
+    @property
+    def parallel_min_rows(self) -> int:
+        """Populations (rows) at least this large may use the multi-threaded kernel."""
+        return self.threads.min_rows
 
     # ----- public API ---------------------------------------------------------------------------
     def evaluate(self, Q) -> Evaluation:

@@ -129,11 +129,113 @@ def bench_amsip_throughput(quick: bool) -> dict:
         "robot": "pa10",
         "primitives": 3,
         "rows": rows,
-        "target_1024_per_s": 1_000_000,
+        "target_1024_per_s": 2_000_000,
         "target_ratio": 50,
-        "meets_1024_per_s": at1024["numba_per_s"] >= 1_000_000,
+        "meets_1024_per_s": at1024["numba_per_s"] >= 2_000_000,
         "meets_ratio": at1024["ratio_numba_vs_naive"] >= 50,
     }
+
+
+def _calls_per_s(fn, min_time: float) -> float:
+    """Calls per second of fn(): the median of 5 batches of calls, each >= min_time / 5."""
+    fn()
+    rates = []
+    for _ in range(5):
+        n, t0 = 0, time.perf_counter()
+        while (dt := time.perf_counter() - t0) < min_time / 5:
+            fn()
+            n += 1
+        rates.append(n / dt)
+    return float(np.median(rates))
+
+
+@benchmark("public_api")
+def bench_public_api(quick: bool) -> dict:
+    """The public functions (compiled backend, the default) against their peers in the same
+    run: single-configuration `ap.manipulability` / `ap.amsi` on the Panda against Robotics
+    Toolbox's `Panda().manipulability(q, axes="trans")` (when installed: the `bench` extra),
+    and batched `ap.amsip` (P = 1024, PA10, 3 primitives) against the evaluator."""
+    import amsip_pin as ap
+    from amsip_pin.evaluator import PopulationEvaluator
+
+    min_time = 0.5 if quick else 2.0
+    panda = ap.load_robot("panda")
+    q = np.array([0.1, -0.3, 0.2, -2.0, 0.1, 1.6, 0.5])
+    out: dict = {"robot_single": "panda", "target_ratio_single": 2.0, "target_ratio_batch": 0.9}
+    try:
+        import roboticstoolbox as rtb
+
+        peer = rtb.models.Panda()
+        out["rtb_manipulability_per_s"] = _calls_per_s(
+            lambda: peer.manipulability(q, axes="trans"), min_time
+        )
+    except ImportError:
+        out["rtb_manipulability_per_s"] = "not installed"
+    for name, fn in (("manipulability", ap.manipulability), ("amsi", ap.amsi)):
+        for backend in ("compiled", "numpy"):
+            rate = _calls_per_s(lambda fn=fn, b=backend: fn(panda, q, backend=b), min_time)
+            out[f"{name}_{backend}_per_s"] = rate
+        peer_rate = out["rtb_manipulability_per_s"]
+        if isinstance(peer_rate, float):
+            out[f"{name}_vs_rtb"] = out[f"{name}_compiled_per_s"] / peer_rate
+            out[f"meets_{name}"] = out[f"{name}_vs_rtb"] >= 2.0
+    robot, scene = ap.load_robot("pa10"), pa10_scene()
+    Q = robot.random_q(np.random.default_rng(0), 1024)
+    ev = PopulationEvaluator(robot, scene)
+    reps, mt = (5, 0.1) if quick else (20, 0.5)
+    out["amsip_batch_per_s"] = 1024 / median_time(lambda: ap.amsip(robot, Q, scene), reps, mt)
+    out["evaluator_per_s"] = 1024 / median_time(lambda: ev.evaluate(Q), reps, mt)
+    out["amsip_batch_numpy_per_s"] = 1024 / median_time(
+        lambda: ap.amsip(robot, Q, scene, backend="numpy"), 2, 0.0
+    )
+    out["amsip_batch_vs_evaluator"] = out["amsip_batch_per_s"] / out["evaluator_per_s"]
+    out["meets_batch"] = out["amsip_batch_vs_evaluator"] >= 0.9
+    return out
+
+
+_COMPILE_CHILD = r"""
+import json, sys, time
+t0 = time.perf_counter()
+import numpy as np
+sys.path.insert(0, {root!r})
+import amsip_pin as ap
+t1 = time.perf_counter()
+robot = ap.load_robot("pa10")
+q = np.zeros(7)
+ap.amsi(robot, q)
+t2 = time.perf_counter()
+ga = ap.OneStepGA(robot, None, n_preview=3, population=64, seed=0, q0=q + 0.3)
+r0 = robot.hand_position(q + 0.3)
+ga.step(np.tile(r0, (3, 1)))
+ga.step(np.tile(r0, (3, 1)))
+t3 = time.perf_counter()
+print(json.dumps({{"import_s": t1 - t0, "first_amsi_s": t2 - t1, "first_ga_s": t3 - t2}}))
+"""
+
+
+@benchmark("compile_time")
+def bench_compile_time(quick: bool) -> dict:
+    """First-call time of the compiled kernels in a fresh process: with an empty numba cache
+    (compiling) and with the cache warm (loading), NUMBA_CACHE_DIR in a temporary folder."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    code = _COMPILE_CHILD.format(root=os.path.dirname(here))
+    out: dict = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "NUMBA_CACHE_DIR": tmp}
+        for label in ("cold", "warm"):
+            res = subprocess.run(
+                [sys.executable, "-c", code],
+                capture_output=True,
+                text=True,
+                check=False,
+                timeout=900,
+                env=env,
+            )
+            if res.returncode != 0:
+                out[label] = {"error": res.stderr.strip()[-500:]}
+            else:
+                out[label] = json.loads(res.stdout.strip().splitlines()[-1])
+    return out
 
 
 @benchmark("ga_generation")
@@ -146,7 +248,7 @@ def bench_ga_generation(quick: bool) -> dict:
     q0 = np.array([0.0, 0.5, 0.0, 1.2, 0.0, 0.8, 0.0])
     r0 = robot.hand_position(q0)
     offs = np.array([[0.0, 0.01, 0.0], [0.0, 0.02, 0.0], [0.0, 0.03, 0.0]])
-    out = {"robot": "pa10", "n_preview": 3, "population": 64, "target_ms": 0.3}
+    out = {"robot": "pa10", "n_preview": 3, "population": 64, "target_ms": 0.2}
     for backend in ("numba", "numpy"):
         ga = ap.OneStepGA(robot, scene, n_preview=3, population=64, seed=0, q0=q0, backend=backend)
         n = (200 if quick else 1000) if backend == "numba" else (20 if quick else 100)
@@ -161,7 +263,7 @@ def bench_ga_generation(quick: bool) -> dict:
         out[f"{backend}_median_ms"] = 1e3 * float(np.median(ts))
         out[f"{backend}_p10_ms"] = 1e3 * float(np.quantile(ts, 0.1))
         out[f"{backend}_max_hand_error_m"] = max(errs)
-    out["meets_target"] = out["numba_median_ms"] <= 0.3
+    out["meets_target"] = out["numba_median_ms"] <= 0.2
     return out
 
 
@@ -254,8 +356,8 @@ def bench_control_period(quick: bool) -> dict:
     return {
         "h_s": h,
         "rows": rows,
-        "target_ms": 1.0,
-        "meets_target": pred["median_ms"] <= 1.0,
+        "target_ms": 0.25,
+        "meets_target": pred["median_ms"] <= 0.25,
         "dynamic_target_ms": 1.5,
         "dynamic_meets_target": dyn["median_ms"] <= 1.5,
         "dynamic_over_kinematic": dyn["median_ms"] / pred["median_ms"],
@@ -332,9 +434,38 @@ def print_report(results: dict) -> None:
                 f" {row['ratio_numba_vs_naive']:>11.0f}x {row['ratio_numpy_vs_naive']:>11.0f}x"
             )
         print(
-            f"target >= 1,000,000/s at P=1024: {r['meets_1024_per_s']}; "
+            f"target >= 2,000,000/s at P=1024: {r['meets_1024_per_s']}; "
             f">= 50x naive: {r['meets_ratio']}"
         )
+    a = results.get("public_api")
+    if a:
+        peer = a["rtb_manipulability_per_s"]
+        peer_s = f"{peer:,.0f}/s" if isinstance(peer, float) else "not installed"
+        print("\nPublic API, one configuration (Panda); peer: Robotics Toolbox", peer_s)
+        for name in ("manipulability", "amsi"):
+            ratio = a.get(f"{name}_vs_rtb")
+            print(
+                f"  ap.{name}: compiled {a[f'{name}_compiled_per_s']:,.0f}/s, numpy "
+                f"{a[f'{name}_numpy_per_s']:,.0f}/s"
+                + (f", {ratio:.2f}x the peer (target >= 2x)" if ratio is not None else "")
+            )
+        print(
+            f"  ap.amsip batch (PA10, P = 1024, 3 primitives): {a['amsip_batch_per_s']:,.0f}/s, "
+            f"evaluator {a['evaluator_per_s']:,.0f}/s: {a['amsip_batch_vs_evaluator']:.2f}x "
+            f"(target >= 0.9x); numpy backend {a['amsip_batch_numpy_per_s']:,.0f}/s"
+        )
+    ct = results.get("compile_time")
+    if ct:
+        for label in ("cold", "warm"):
+            v = ct[label]
+            if "error" in v:
+                print(f"\ncompile ({label} cache): error {v['error']}")
+            else:
+                print(
+                    f"\nfirst calls, {label} numba cache: import {v['import_s']:.1f} s, "
+                    f"first ap.amsi {v['first_amsi_s']:.1f} s, first GA steps "
+                    f"{v['first_ga_s']:.1f} s"
+                )
     g = results.get("ga_generation")
     if g:
         print("\nGA generation, 3 x 64 on PA10 + scene (moving targets)")
@@ -343,7 +474,7 @@ def print_report(results: dict) -> None:
             f"max hand error of the best {g['numba_max_hand_error_m']:.1e} m"
         )
         print(f"  numpy: median {g['numpy_median_ms']:.3f} ms")
-        print(f"  target <= 0.3 ms median: {g['meets_target']}")
+        print(f"  target <= 0.2 ms median: {g['meets_target']}")
     m = results.get("peak_memory")
     if m:
         print(f"\nPeak extra memory, one evaluation at P = {m['P']:,}")
@@ -368,7 +499,7 @@ def print_report(results: dict) -> None:
                 f"  {row['controller']:>14}: median {row['median_ms']:.3f} ms "
                 f"(min {row['min_ms']:.3f}), {row['realtime_factor']:.0f}x real time"
             )
-        print(f"  target <= 1 ms median (predictive): {c['meets_target']}")
+        print(f"  target <= 0.25 ms median (predictive-2): {c['meets_target']}")
     rp = results.get("reproduce")
     if rp and "wall_s" in rp:
         print(
@@ -378,6 +509,8 @@ def print_report(results: dict) -> None:
         )
     for name, res in results.items():
         if name not in (
+            "public_api",
+            "compile_time",
             "amsip_throughput",
             "ga_generation",
             "peak_memory",

@@ -195,3 +195,15 @@ def test_the_cache_is_per_robot_object_and_is_dropped_with_it():
     np.testing.assert_array_equal(d1, d2)
     assert not np.array_equal(d1, d3)
     np.testing.assert_allclose(d3, ap.link_distances(a, q, s3, backend="numpy"), rtol=RTOL)
+
+
+def test_large_batches_serial_and_multi_threaded_are_identical(arms, monkeypatch):
+    robot = arms["pa10"]
+    Q = robot.random_q(np.random.default_rng(5), 300)
+    threads = _compiled._PUBLIC_THREADS
+    results = []
+    for parallel in (False, True):
+        monkeypatch.setattr(threads, "parallel", parallel)
+        results.append(ap.amsip(robot, Q, _scene()))
+    np.testing.assert_array_equal(results[0], results[1])
+    _close(results[0], ap.amsip(robot, Q, _scene(), backend="numpy"))
