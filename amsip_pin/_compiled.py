@@ -317,9 +317,13 @@ def call_kernel(dispatcher: Any, *args: Any) -> None:
     entry(*args)
 
 
-def contiguous(Q: np.ndarray) -> np.ndarray:
-    """Q as a writeable C-contiguous float64 array (the kernel's argument type)."""
-    if Q.dtype != np.float64 or not (Q.flags.c_contiguous and Q.flags.writeable):
+def contiguous(Q: Any) -> np.ndarray:
+    """Q as a writeable, aligned, C-contiguous float64 array (the kernels' argument type)."""
+    if (
+        type(Q) is not np.ndarray
+        or Q.dtype != np.float64
+        or not (Q.flags.c_contiguous and Q.flags.writeable and Q.flags.aligned)
+    ):
         Q = np.array(Q, dtype=np.float64, order="C")
     return Q
 

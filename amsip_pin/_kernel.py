@@ -129,7 +129,7 @@ _jit = njit(cache=True, fastmath=False, error_model="numpy", nogil=True)
 _inline = njit(cache=True, fastmath=False, error_model="numpy", nogil=True, inline="always")
 
 
-@_jit
+@_inline
 def _work(ch, n):
     nj = ch.ji.shape[0]
     m = ch.axes.shape[0]
@@ -164,7 +164,7 @@ def _work(ch, n):
 # ----- small linear algebra ----------------------------------------------------------------
 
 
-@_jit
+@_inline
 def _gram(A, G):
     """G = A A^T for an m x n matrix A, into the preallocated m x m G."""
     m, n = A.shape
@@ -223,7 +223,7 @@ def _smallest_eig(G, eps):
     return s2 if s2 > 0.0 else 0.0
 
 
-@_jit
+@_inline
 def _pinv_factor(J, eps, lmax, G, L):
     """G = J J^T and the Cholesky factor L of G + lambda^2 I, lambda^2 by the schedule of
     `_linalg.damping` (0 unless s_min < eps)."""
@@ -242,7 +242,7 @@ def _pinv_factor(J, eps, lmax, G, L):
                 L[a, c] = acc / L[c, c]
 
 
-@_jit
+@_inline
 def _chol_solve(L, x):
     """x <- (L L^T)^-1 x in place."""
     m = L.shape[0]
@@ -258,7 +258,7 @@ def _chol_solve(L, x):
         x[a] = acc / L[a, a]
 
 
-@_jit
+@_inline
 def _elem_sym(G, p):
     """e_p of the eigenvalues of a symmetric m x m matrix (m <= 3), clipped at 0."""
     m = G.shape[0]
@@ -289,7 +289,7 @@ def _elem_sym(G, p):
 # ----- distances (the closed forms of amsip_pin.scene) ----------------------------------------
 
 
-@_jit
+@_inline
 def _seg_point(a0, a1, a2, b0, b1, b2, p0, p1, p2):
     """Distance segment [a, b] - point p (scene.segment_point_distance)."""
     u0, u1, u2 = b0 - a0, b1 - a1, b2 - a2
@@ -300,7 +300,7 @@ def _seg_point(a0, a1, a2, b0, b1, b2, p0, p1, p2):
     return np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
 
 
-@_jit
+@_inline
 def _seg_seg(a0, a1, a2, b0, b1, b2, c0, c1, c2, e0, e1, e2):
     """Distance segment-segment: Ericson 5.1.9, the case analysis of
     scene.segment_segment_distance."""
@@ -331,7 +331,7 @@ def _seg_seg(a0, a1, a2, b0, b1, b2, c0, c1, c2, e0, e1, e2):
     return np.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
 
 
-@_jit
+@_inline
 def _seg_box(a0, a1, a2, b0, b1, b2, par, ts):
     """Distance segment-solid box: the piecewise-quadratic algorithm of
     scene.segment_box_distance. `ts` is a work array of 14."""
@@ -405,7 +405,7 @@ def _primitive_distance(a0, a1, a2, b0, b1, b2, par, s, ts):
 # ----- random streams (the only source of the kernel's random numbers) ------------------------
 
 
-@_jit
+@_inline
 def _u01(seed, k):
     """k-th uniform in [0, 1) of the stream `seed`: splitmix64(seed + (k + 1) golden)."""
     z = seed + np.uint64(k + 1) * np.uint64(0x9E3779B97F4A7C15)
@@ -599,20 +599,17 @@ def _frame_jacobian(ji, axes, jf, o, z, pf, f, Jt):
 
 
 @_inline
-def _sincos_step(sn, cn, c, dq, v):
-    """sin/cos of q_c + dq: by the addition theorem (Taylor) for a small step, else direct."""
+def _sincos_step(s0, c0, dq, v):
+    """(sin, cos) of q + dq from (sin q, cos q) = (s0, c0): by the addition theorem (Taylor)
+    for a small step, else directly of v = q + dq."""
     if abs(dq) < 0.05:
         d2 = dq * dq
         sd = dq * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))))
         cd = 1.0 - d2 / 2.0 * (
             1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0)))
         )
-        s0 = sn[c]
-        sn[c] = s0 * cd + cn[c] * sd
-        cn[c] = cn[c] * cd - s0 * sd
-    else:
-        sn[c] = np.sin(v)
-        cn[c] = np.cos(v)
+        return s0 * cd + c0 * sd, c0 * cd - s0 * sd
+    return np.sin(v), np.cos(v)
 
 
 @_inline
@@ -638,7 +635,7 @@ def _dls_step(J, L, x, lower, upper, q, sn, cn):
         v = min(max(q[c] + acc, lower[c]), upper[c])
         dq = v - q[c]
         q[c] = v
-        _sincos_step(sn, cn, c, dq, v)
+        sn[c], cn[c] = _sincos_step(sn[c], cn[c], dq, v)
 
 
 # ----- avoidance manipulability, clearances, AMSIP ----------------------------------------------
@@ -843,3 +840,55 @@ def public_rows_parallel(n_chunks, Q, ch, sc, out):
     n_rows = Q.shape[0]
     for c in prange(n_chunks):
         public_rows(c * n_rows // n_chunks, (c + 1) * n_rows // n_chunks, Q, ch, sc, out)
+
+
+# ----- the control law's hand kinematics (one configuration) ---------------------------------
+
+
+@_jit
+def hand_kinematics(q, ch, r_out, J_out):
+    """Hand position r (m,) and Jacobian J (m, n) of one configuration, task axes."""
+    ji, jd, fr, ft, axes, ranks, radii, lower, upper, eps, lmax = ch
+    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, qw, sn, cn = _work(ch, q.shape[0])
+    _sincos(q, sn, cn)
+    _joint_fk(ji, jd, q, sn, cn, R, o, z)
+    _frame_points(fr, ft, R, o, pf, 0, 1)
+    _frame_jacobian(ji, axes, fr[0], o, z, pf, 0, J_out)
+    for r in range(axes.shape[0]):
+        r_out[r] = pf[0, axes[r]]
+
+
+@_jit
+def hand_velocity(q, ch, law, out):
+    """The joint velocity of the redundancy laws (`control.joint_velocity`) at q:
+
+        q'_d = J^+ (r'_d + K_p (r_d - r)) + S l - J^+ (J S l),
+
+    J^+ = J^T (J J^T + lambda^2 I)^-1 (the damped pseudo-inverse), `law` = (r_d (m,),
+    r'_d (m,), l (n,), mask (n,), K_p)."""
+    ji, jd, fr, ft, axes, ranks, radii, lower, upper, eps, lmax = ch
+    rd, rdot, l, mask, K_p = law
+    n, m = q.shape[0], axes.shape[0]
+    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, qw, sn, cn = _work(ch, n)
+    _sincos(q, sn, cn)
+    _joint_fk(ji, jd, q, sn, cn, R, o, z)
+    _frame_points(fr, ft, R, o, pf, 0, 1)
+    _frame_jacobian(ji, axes, fr[0], o, z, pf, 0, J)
+    _pinv_factor(J, eps, lmax, G, L)
+    for r in range(m):  # the task term: J^+ (r'_d + K_p (r_d - r))
+        x[r] = rdot[r] + K_p * (rd[r] - pf[0, axes[r]])
+    _chol_solve(L, x)
+    y = Gi[0]  # the null-space term: J^+ (J S l)
+    for r in range(m):
+        acc = 0.0
+        for c in range(n):
+            acc += J[r, c] * (mask[c] * l[c])
+        y[r] = acc
+    _chol_solve(L, y)
+    for c in range(n):
+        task = 0.0
+        back = 0.0
+        for r in range(m):
+            task += J[r, c] * x[r]
+            back += J[r, c] * y[r]
+        out[c] = (task + mask[c] * l[c]) - back

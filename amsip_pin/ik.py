@@ -6,22 +6,50 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from ._compiled import HAVE_NUMBA, call_kernel, compiled, contiguous
 from ._linalg import damped_pinv
 from .robot import Robot
 
+if HAVE_NUMBA:
+    from . import _kernel
+
 
 class HandKinematics:
-    """Hand position and Jacobian of one configuration (owns its pin.Data workspace)."""
+    """Hand position and Jacobian of one configuration, and the redundancy laws' joint
+    velocity, on the compiled kernel (`_kernel.hand_kinematics`, `_kernel.hand_velocity`;
+    Pinocchio and numpy without numba). The control loop calls it at every RK4 stage."""
 
     def __init__(self, robot: Robot):
         self.model, self.data = robot.model, robot.model.createData()
         self.fid, self.ax = robot.hand_frame_id, list(robot.task_axes)
+        self.n, self.m = robot.nq, robot.m
+        self._kchain = compiled(robot).kchain if HAVE_NUMBA else None
 
-    def __call__(self, q):
-        J = pin.computeFrameJacobian(self.model, self.data, q, self.fid, pin.LOCAL_WORLD_ALIGNED)[
-            :3
-        ][self.ax]
-        return J, self.data.oMf[self.fid].translation[self.ax]
+    def __call__(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """(J (m, n) [m/rad], r (m,) [m]) of the hand at q, task axes."""
+        if self._kchain is None:
+            J = pin.computeFrameJacobian(
+                self.model, self.data, q, self.fid, pin.LOCAL_WORLD_ALIGNED
+            )[:3][self.ax]
+            return J, self.data.oMf[self.fid].translation[self.ax]
+        J, r = np.empty((self.m, self.n)), np.empty(self.m)
+        call_kernel(_kernel.hand_kinematics, contiguous(q), self._kchain, r, J)
+        return J, r
+
+    def joint_velocity(self, q, r_d, rdot_d, l, K_p: float, mask) -> np.ndarray:
+        """q'_d = J^+ (r'_d + K_p (r_d - r)) + (I - J^+ J) S l at q (`control.joint_velocity`)
+        in one compiled call [rad/s]."""
+        if self._kchain is None:
+            from ._linalg import damped_pinv as pinv
+
+            J, r = self(q)
+            J_pinv = pinv(J)
+            Sl = np.asarray(mask) * l
+            return J_pinv @ (rdot_d + K_p * (r_d - r)) + Sl - J_pinv @ (J @ Sl)
+        out = np.empty(self.n)
+        law = (contiguous(r_d), contiguous(rdot_d), contiguous(l), contiguous(mask), float(K_p))
+        call_kernel(_kernel.hand_velocity, contiguous(q), self._kchain, law, out)
+        return out
 
 
 def solve_ik(

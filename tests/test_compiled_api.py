@@ -207,3 +207,27 @@ def test_large_batches_serial_and_multi_threaded_are_identical(arms, monkeypatch
         results.append(ap.amsip(robot, Q, _scene()))
     np.testing.assert_array_equal(results[0], results[1])
     _close(results[0], ap.amsip(robot, Q, _scene(), backend="numpy"))
+
+
+@pytest.mark.parametrize("name", ["pa10", "planar4", "panda", "xarm7-by-path"])
+def test_control_hand_kinematics_and_law_equal_pinocchio_and_numpy(arms, name):
+    """The control loop's compiled hand kinematics against Pinocchio, and its one-call joint
+    velocity against `control.joint_velocity` (numpy, the damped pseudo-inverse), also at
+    and near the stretched (singular) arm."""
+    from amsip_pin.control import joint_velocity
+    from amsip_pin.ik import HandKinematics
+
+    robot = arms[name]
+    hand = HandKinematics(robot)
+    rng = np.random.default_rng(7)
+    m, n = robot.m, robot.nq
+    for q in _configurations(robot, rng):
+        J, r = hand(q)
+        np.testing.assert_allclose(J, robot.jacobian(q), rtol=0, atol=1e-13)
+        np.testing.assert_allclose(r, robot.hand_position(q), rtol=0, atol=1e-13)
+        rd, rdot = r + rng.normal(size=m) * 1e-3, rng.normal(size=m) * 0.1
+        l, mask = rng.normal(size=n), (rng.random(n) > 0.2).astype(float)
+        v = hand.joint_velocity(q, rd, rdot, l, 10.0, mask)
+        v0 = joint_velocity(robot.jacobian(q), robot.hand_position(q), rd, rdot, l, 10.0, mask)
+        # the damped inverse near a singularity: ~1e-16 * |J^+|^2 |J|; at most 1/(eps^2)
+        _close(v, v0, scale_only=True)

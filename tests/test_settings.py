@@ -216,10 +216,11 @@ def test_version_1_run_files_still_load():
     assert run.resolved["K_v"] == 2.0 and run.resolved["robot"] == "planar4"
     assert run.v is None and run.tau is None
     assert run.q.shape == (11, 4)
-    # the same run made today has the same arrays
+    # the same run made today has the same arrays, up to the last bits (since issue 13 the
+    # control law's kinematics run compiled, in another floating-point order)
     today = ap.simulate("planar", controller="multi-preview", duration_s=0.3, n_preview=2)
     for name, arr in run.arrays().items():
-        np.testing.assert_array_equal(arr, today.arrays()[name])
+        np.testing.assert_allclose(arr, today.arrays()[name], rtol=1e-12, atol=1e-12)
 
 
 def test_optional_arrays_round_trip_and_unknown_formats_are_refused(tmp_path):

@@ -23,6 +23,7 @@ import numpy as np
 from .._checks import check_array, check_number
 from .._registry import Registry
 from ..exceptions import SettingError
+from ..ik import HandKinematics
 from ..manipulability import damped_pinv
 
 if TYPE_CHECKING:
@@ -116,8 +117,10 @@ class HeldCommand:
         self.hand, self.path, self.measure = hand, path, measure
 
     def __call__(self, t: float, q: np.ndarray) -> np.ndarray:
-        J, r = self.hand(self.measure(q))
         rd, rdot = self.path(t)
+        if isinstance(self.hand, HandKinematics):  # the kinematics and the law in one call
+            return self.hand.joint_velocity(self.measure(q), rd, rdot, self.l, self.K_p, self.mask)
+        J, r = self.hand(self.measure(q))
         return joint_velocity(J, r, rd, rdot, self.l, self.K_p, self.mask)
 
 
