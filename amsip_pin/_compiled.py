@@ -1,5 +1,5 @@
 """The compiled path of the public computations: the robot's kinematic tree read once into
-flat arrays (`Chain`), cached per robot, and the calls of the kernel's `public_rows`.
+flat arrays (`Chain`), cached per robot, and the calls of the kernel (`_kernel`).
 
 The cache cannot go stale: it is keyed by the `Robot` object itself (a weak reference, so
 a robot that is no longer used is dropped with its entry; a `Robot` is immutable) and, per
@@ -190,12 +190,21 @@ class CompiledRobot:
     m: int
     kchain: Any = field(init=False)
     empty: tuple = field(init=False)
+    empty_q: np.ndarray = field(init=False)
+    empty_r: np.ndarray = field(init=False)
+    no_repair: Any = field(init=False)
+    no_ga: Any = field(init=False)
 
     def __post_init__(self) -> None:
         self.kchain = self.chain.kernel()
         k, m, n = self.k, self.m, self.n
-        # the zero-row outputs that the kernel skips
+        # the zero-row outputs that the kernel skips, and the bundles of a plain evaluation
         self.empty = (np.empty(0), np.empty((0, k)), np.empty((0, k, m, n)))
+        self.empty_q, self.empty_r = np.empty((0, n)), np.empty((0, m))
+        self.no_repair = _kernel.KRepair(np.empty((0, m)), 0, 0.0)
+        self.no_ga = _kernel.KGA(
+            1, np.empty(0), np.uint64(0), np.zeros(3, np.int64), np.zeros(4), 1.0
+        )
 
 
 _SCENES: dict = {}
@@ -331,35 +340,38 @@ def contiguous(Q: Any) -> np.ndarray:
 def public_outputs(
     c: CompiledRobot, Q: np.ndarray, kscene: Any, what: str
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Run `public_rows` on Q (P, n); returns (manip, M, w, dist, amsi, amsip), of which
-    those named in `what` (e.g. "amsi dist") have P rows and the others none."""
+    """The public functions' compiled outputs for Q (P, n): (manip, M, w, dist, amsi, amsip).
+
+    `what` names the one wanted: "manip" and "M" run `matrices_rows`, anything else
+    `evaluate_rows` (mode 0, the evaluator's own kernel, which gives w, dist, AMSI and AMSIP
+    together); outputs not computed have no rows.
+    """
     P = Q.shape[0]
     e1, ek, eM = c.empty
     k, m, n = c.k, c.m, c.n
-    wanted = what.split()
-    manip = np.empty(P) if "manip" in wanted else e1
-    M = np.empty((P, k, m, n)) if "M" in wanted else eM
-    w = np.empty((P, k)) if "w" in wanted else ek
-    dist = np.empty((P, k)) if "dist" in wanted else ek
-    amsi = np.empty(P) if "amsi" in wanted else e1
-    amsip = np.empty(P) if "amsip" in wanted else e1
-    out = _kernel.KOut(_EMPTY_Q, amsip, amsi, _EMPTY_R, dist, w, e1, e1, M, manip)
     Q = contiguous(Q)
     threads = _PUBLIC_THREADS
-    if P < threads.min_rows:
-        call_kernel(_kernel.public_rows, 0, P, Q, c.kchain, kscene, out)
+    serial: tuple
+    parallel: tuple
+    if what in ("manip", "M"):
+        manip = np.empty(P) if what == "manip" else e1
+        M = np.empty((P, k, m, n)) if what == "M" else eM
+        out = _kernel.KOut(c.empty_q, e1, e1, c.empty_r, ek, ek, e1, e1, M, manip)
+        serial = (_kernel.matrices_rows, 0, P, Q, c.kchain, out)
+        parallel = (_kernel.matrices_rows_parallel, 2 * threads.n_threads, Q, c.kchain, out)
+        results = (manip, M, ek, ek, e1, e1)
     else:
-        parallel = threads.choose(what, P)
+        w, dist, amsi, amsip = np.empty((P, k)), np.empty((P, k)), np.empty(P), np.empty(P)
+        out = _kernel.KOut(c.empty_q, amsip, amsi, np.empty((P, m)), dist, w, e1, e1, eM, e1)
+        args = (0, Q, c.kchain, kscene, c.no_repair, c.no_ga, out)
+        serial = (_kernel.evaluate_rows, 0, P, *args)
+        parallel = (_kernel.evaluate_rows_parallel, 2 * threads.n_threads, *args)
+        results = (e1, eM, w, dist, amsi, amsip)
+    if P < threads.min_rows:
+        call_kernel(*serial)
+    else:
+        use = threads.choose(what, P)
         t0 = time.perf_counter()
-        if parallel:
-            call_kernel(
-                _kernel.public_rows_parallel, 2 * threads.n_threads, Q, c.kchain, kscene, out
-            )
-        else:
-            call_kernel(_kernel.public_rows, 0, P, Q, c.kchain, kscene, out)
-        threads.record(what, P, parallel, time.perf_counter() - t0)
-    return manip, M, w, dist, amsi, amsip
-
-
-_EMPTY_Q = np.empty((0, 0))
-_EMPTY_R = np.empty((0, 0))
+        call_kernel(*(parallel if use else serial))
+        threads.record(what, P, use, time.perf_counter() - t0)
+    return results

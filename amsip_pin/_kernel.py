@@ -14,20 +14,26 @@ The helpers, in the order of one individual:
 
     _breed             the GA child (elite, tournament + blend crossover + mutation, immigrant)
     _joint_fk          forward kinematics of every joint (R, o, z) from the sines and cosines
-    _frame_point       the world position of a frame row
+    _frame_points      the world positions of frame rows
     _frame_jacobian    the task-axes position Jacobian of a frame row
     _pinv_factor       Cholesky factor of J J^T + lambda^2 I (the damping of `_linalg.damping`)
-    _repair_step       one damped-least-squares step toward the hand target
+    _hand_error        r_d - r(q) and its squared norm
+    _dls_step          one damped-least-squares step q <- clip(q + J^+ (r_d - r(q)))
     _avoidance_matrix  M_i = J_i (I - J^+ J)                                       eq (4)
     _shape_index       w_i = sqrt(e_p(M_i M_i^T))                                  eq (6)
     _clearance         d_i, capsule of link i to the nearest primitive
-    _evaluate          AMSI, clearances, AMSIP and the GA's fitness
+    _potential         phi(d) = 1 - exp(-(d / rho)^2)
 
-`evaluate_rows` (the evaluator's modes) and `public_rows` (the public functions' outputs)
-compose them. All random numbers come from `_u01` (the layout of one child's stream is in
-`STREAM_LAYOUT`; `ga.draws_numpy` is its numpy mirror). Compiled with cache=True,
-fastmath=False: the floating-point operations are those of the numpy reference, up to
-their order.
+The per-row helpers are inlined into their callers (numba `inline="always"`: numba does
+not inline one compiled function into another by itself, and the calls cost ~20 % of the
+evaluator's speed).
+
+`evaluate_rows` (the evaluator's modes, and the public AMSI, AMSIP, shape indices and
+clearances), `matrices_rows` (manipulability, avoidance matrices) and `hand_velocity` (the
+control law) compose them. All random numbers come from `_u01` (the layout of one child's
+stream is in `STREAM_LAYOUT`; `ga.draws_numpy` is its numpy mirror). Compiled with
+cache=True, fastmath=False: the floating-point operations are those of the numpy reference,
+up to their order.
 """
 
 from __future__ import annotations
@@ -777,69 +783,37 @@ def evaluate_rows_parallel(n_chunks, mode, Q, ch, sc, rep, ga, out):
 
 
 @_jit
-def public_rows(lo, hi, Q, ch, sc, out):
-    """The public functions' outputs for rows lo..hi-1 of Q (an output with 0 rows is
-    skipped): manipulability, avoidance matrices, shape indices, clearances, AMSI, AMSIP."""
+def matrices_rows(lo, hi, Q, ch, out):
+    """Rows lo..hi-1 of Q: the hand's Yoshikawa manipulability sqrt(det(J J^T)) (out.manip)
+    and the avoidance matrices (out.M); an output with 0 rows is skipped. (The shape indices,
+    AMSI, clearances and AMSIP of the public functions are `evaluate_rows`' mode 0.)"""
     ji, jd, fr, ft, axes, ranks, radii, lower, upper, eps, lmax = ch
-    par, rho = sc
-    wk = _work(ch, Q.shape[1])
-    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, q, sn, cn = wk
-    n, m, k, nf = Q.shape[1], axes.shape[0], ranks.shape[0], fr.shape[0]
-    out_manip, out_M, out_w, out_dist, out_amsi, out_amsip = (
-        out.manip,
-        out.M,
-        out.w,
-        out.dist,
-        out.amsi,
-        out.amsip,
-    )
-    want_M = out_M.shape[0] > 0
-    want_w = out_w.shape[0] > 0 or out_amsi.shape[0] > 0 or out_amsip.shape[0] > 0
-    want_d = out_dist.shape[0] > 0 or out_amsip.shape[0] > 0
+    out_manip, out_M = out.manip, out.M
+    n, m, k = Q.shape[1], axes.shape[0], ranks.shape[0]
+    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, q, sn, cn = _work(ch, n)
     for p in range(lo, hi):
         for c in range(n):
             q[c] = Q[p, c]
         _sincos(q, sn, cn)
         _joint_fk(ji, jd, q, sn, cn, R, o, z)
-        _frame_points(fr, ft, R, o, pf, 0, 1)
+        _frame_points(fr, ft, R, o, pf, 0, 1 + k)
         _frame_jacobian(ji, axes, fr[0], o, z, pf, 0, J)
         _pinv_factor(J, eps, lmax, G, L)
         if out_manip.shape[0] > 0:
             out_manip[p] = np.sqrt(_elem_sym(G, m))
-        if not (want_M or want_w or want_d):
-            continue
-        _frame_points(fr, ft, R, o, pf, 1, nf)
-        amsi = 0.0
-        amsip = 0.0
-        for i in range(k):
-            wi = 0.0
-            if want_M or (want_w and ranks[i] > 0):
+        if out_M.shape[0] > 0:
+            for i in range(k):
                 _frame_jacobian(ji, axes, fr[1 + i], o, z, pf, 1 + i, Jl)
                 _avoidance_matrix(J, Jl, L, C, x, Mi)
-                if want_M:
-                    out_M[p, i] = Mi
-                if ranks[i] > 0:
-                    wi = _shape_index(Mi, Gi, ranks[i])
-            if out_w.shape[0] > 0:
-                out_w[p, i] = wi
-            amsi += wi
-            if want_d:
-                d = _clearance(par, pf, k, i, radii[i], ts)
-                if out_dist.shape[0] > 0:
-                    out_dist[p, i] = d
-                amsip += wi * _potential(d, rho)
-        if out_amsi.shape[0] > 0:
-            out_amsi[p] = amsi
-        if out_amsip.shape[0] > 0:
-            out_amsip[p] = amsip
+                out_M[p, i] = Mi
 
 
 @njit(cache=True, fastmath=False, error_model="numpy", parallel=True)
-def public_rows_parallel(n_chunks, Q, ch, sc, out):
-    """`public_rows` over n_chunks chunks of rows on numba's threads."""
+def matrices_rows_parallel(n_chunks, Q, ch, out):
+    """`matrices_rows` over n_chunks chunks of rows on numba's threads."""
     n_rows = Q.shape[0]
     for c in prange(n_chunks):
-        public_rows(c * n_rows // n_chunks, (c + 1) * n_rows // n_chunks, Q, ch, sc, out)
+        matrices_rows(c * n_rows // n_chunks, (c + 1) * n_rows // n_chunks, Q, ch, out)
 
 
 # ----- the control law's hand kinematics (one configuration) ---------------------------------

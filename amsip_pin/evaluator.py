@@ -5,7 +5,9 @@ The GA evaluates every individual of every preview population at every control p
 this module does it for a population `Q` of shape (P, n) in one batched computation, with no
 Python loop over individuals:
 
-    backend="numba"  one compiled kernel (numba, cache=True, fastmath=False); from
+    backend="numba"  the compiled kernel (`amsip_pin._kernel.evaluate_rows`: small numba
+                     helpers composed, cache=True, fastmath=False), with the robot's chain
+                     from the per-robot cache of `amsip_pin._compiled`; from
                      `parallel_min_rows` (128) rows on it may run multi-threaded (prange over
                      chunks of individuals), chosen by timing (`parallel="auto"`): on a shared
                      machine a preempted thread stalls the parallel barrier. Results are
@@ -23,16 +25,18 @@ Both compute exactly the quantities of `amsip_pin.manipulability` and `amsip_pin
     w_i = sqrt(e_{p_i}(M_i M_i^T)),  AMSI = sum_i w_i,  AMSIP = sum_i w_i phi(d_i)
 
 Pinocchio is the reference: the kinematic chain (parents, joint placements, joint axes, frame
-placements) is read once from `robot.model`. Supported joints: 1-DOF revolute (RX, RY, RZ,
-RevoluteUnaligned) and prismatic (PX, PY, PZ, PrismaticUnaligned) joints of a kinematic tree
-(serial chains in practice). Anything else (unbounded revolute, spherical, free-flyer, planar,
-mimic, composite, helical, universal joints) is rejected with a `RobotLoadError`. The task
-space is any subset of the world axes (m <= 3).
+placements) is read once from `robot.model` (`_compiled.chain_from_robot`). Supported joints:
+1-DOF revolute (RX, RY, RZ, RevoluteUnaligned) and prismatic (PX, PY, PZ,
+PrismaticUnaligned) joints of a kinematic tree (serial chains in practice). Anything else
+(unbounded revolute, spherical, free-flyer, planar, mimic, composite, helical, universal
+joints) is rejected with a `RobotLoadError`. The task space is any subset of the world axes
+(m <= 3).
 
 `repair` moves each individual with up to `steps` damped-least-squares steps and stops as soon
 as its hand error is below `tol`; `repair_evaluate` does both in one pass (the FK of the last
 iteration is reused by the evaluation when the repair has converged). Mode 3 of the kernel is
-the GA's whole generation (breeding, repair, evaluation, fitness), see `amsip_pin.ga`.
+the GA's whole generation (breeding, repair, evaluation, fitness), see `amsip_pin.ga`. The
+public functions (`ap.amsi`, `ap.amsip`, ...) run mode 0 of the same kernel.
 """
 
 from __future__ import annotations

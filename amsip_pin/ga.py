@@ -375,10 +375,10 @@ def breed_numpy(pop, fit, elite, U, Z, tournament, ga_f, lower, upper) -> np.nda
 #
 # Each generation draws one 64-bit base seed from the GA's numpy Generator (its bit generator's
 # raw output); child p's stream seed is base + p * SEED_STRIDE, and its k-th uniform is
-# (splitmix64(seed + (k + 1) * golden) >> 11) * 2^-53 (evaluator._u01), so the compiled kernel
-# draws only the numbers it uses, in any order and on any thread. Columns:
-# 0..2t-1 tournaments, 2t crossover, 2t+1+c blend of joint c, 2t+1+n+c mutation of joint c,
-# 2t+1+2n+2c and +1 the Box-Muller pair of joint c's normal, 2t+1+4n+c immigrant joint c.
+# (splitmix64(seed + (k + 1) * golden) >> 11) * 2^-53 (_kernel._u01), so the compiled kernel
+# draws only the numbers it uses, in any order and on any thread. The columns of one child's
+# stream are `_kernel.STREAM_LAYOUT` (the one place they are defined); `draws_numpy` below
+# is their numpy mirror for the numpy backend.
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _STRIDE = np.uint64(SEED_STRIDE)
