@@ -25,7 +25,7 @@ The helpers, in the order of one individual:
     _potential         phi(d) = 1 - exp(-(d / rho)^2)
 
 The per-row helpers are inlined into their callers (numba `inline="always"`: numba does
-not inline one compiled function into another by itself, and the calls cost ~20 % of the
+not inline one compiled function into another by itself, and the calls cost ~15 % of the
 evaluator's speed).
 
 `evaluate_rows` (the evaluator's modes, and the public AMSI, AMSIP, shape indices and
