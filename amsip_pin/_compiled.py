@@ -196,8 +196,11 @@ class CompiledRobot:
     no_ga: Any = field(init=False)
 
     def __post_init__(self) -> None:
-        self.kchain = self.chain.kernel()
         k, m, n = self.k, self.m, self.n
+        if not HAVE_NUMBA:  # pragma: no cover - the numpy paths need only the chain
+            self.kchain = self.no_repair = self.no_ga = None
+            return
+        self.kchain = self.chain.kernel()
         # the zero-row outputs that the kernel skips, and the bundles of a plain evaluation
         self.empty = (np.empty(0), np.empty((0, k)), np.empty((0, k, m, n)))
         self.empty_q, self.empty_r = np.empty((0, n)), np.empty((0, m))
@@ -264,9 +267,11 @@ class ThreadChoice:
     """Serial or multi-threaded kernel for a call of `rows` rows (results are identical).
 
     Below `min_rows` rows: serial. `parallel=True/False` forces the choice. "auto": the
-    faster of the two by their recent timings for this (key, rows), trying the other one
-    every 32nd call, since on a shared machine a thread that the OS preempts stalls the
-    parallel kernel's barrier.
+    faster of the two by their recent timings for this (key, rows), trying the slower one
+    again after 32 calls, and after twice as many calls each time it is still slower (up to
+    4096): on a shared machine, or between kernel calls interleaved with other work (the
+    control loop), the worker threads sleep and a woken or preempted thread stalls the
+    parallel kernel's barrier for milliseconds.
     """
 
     def __init__(self, parallel: bool | str = "auto", min_rows: int = PARALLEL_MIN_P):
@@ -274,14 +279,14 @@ class ThreadChoice:
         self.min_rows = min_rows
         self.n_threads = numba.get_num_threads() if HAVE_NUMBA else 1
         self.timings: dict = {}
-        self.calls = 0
+        #: (key, rows) -> [calls until the slower choice is tried again, interval]
+        self.retry: dict = {}
 
     def choose(self, key: object, rows: int) -> bool:
         if self.n_threads < 2 or rows < self.min_rows or self.parallel is False:
             return False
         if self.parallel is True:
             return True
-        self.calls += 1
         t_par = self.timings.get((key, rows, True))
         t_ser = self.timings.get((key, rows, False))
         if t_par is None:
@@ -289,15 +294,24 @@ class ThreadChoice:
         if t_ser is None:
             return False
         best = t_par <= t_ser
-        return (not best) if self.calls % 32 == 0 else best
+        r = self.retry.setdefault((key, rows), [32, 32])
+        r[0] -= 1
+        return best if r[0] > 0 else not best
 
     def record(self, key: object, rows: int, parallel: bool, dt: float) -> None:
         """Remember the time [s] of a call (only where "auto" chooses by timing)."""
-        if self.parallel == "auto" and rows >= self.min_rows:
-            k = (key, rows, parallel)
-            old = self.timings.get(k)
-            # quick to believe an improvement, slow to believe one slow call (OS preemption)
-            self.timings[k] = dt if old is None or dt < old else 0.7 * old + 0.3 * dt
+        if self.parallel != "auto" or rows < self.min_rows:
+            return
+        k = (key, rows, parallel)
+        old = self.timings.get(k)
+        # quick to believe an improvement, slow to believe one slow call (OS preemption)
+        self.timings[k] = dt if old is None or dt < old else 0.7 * old + 0.3 * dt
+        r = self.retry.get((key, rows))
+        if r is not None and r[0] <= 0:  # this was the retry of the slower choice
+            other = self.timings.get((key, rows, not parallel))
+            still_slower = other is not None and self.timings[k] > other
+            r[1] = min(2 * r[1], 4096) if still_slower else 32
+            r[0] = r[1]
 
 
 _PUBLIC_THREADS = ThreadChoice()

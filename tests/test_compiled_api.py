@@ -231,3 +231,30 @@ def test_control_hand_kinematics_and_law_equal_pinocchio_and_numpy(arms, name):
         v0 = joint_velocity(robot.jacobian(q), robot.hand_position(q), rd, rdot, l, 10.0, mask)
         # the damped inverse near a singularity: ~1e-16 * |J^+|^2 |J|; at most 1/(eps^2)
         _close(v, v0, scale_only=True)
+
+
+def test_thread_choice_backs_off_from_the_slower_kernel(monkeypatch):
+    """ "auto": the faster kernel by timing; the slower one is retried after 32, 64, 128, ...
+    calls while it stays slower, and after 32 again once it wins."""
+    tc = _compiled.ThreadChoice("auto", min_rows=10)
+    monkeypatch.setattr(tc, "n_threads", 2)
+    assert tc.choose("k", 5) is False  # below min_rows: serial
+    times = {True: 4e-3, False: 3e-4}  # the parallel kernel stalls (sleeping threads)
+    tried = []
+    for call in range(1000):
+        par = tc.choose("k", 100)
+        if par:
+            tried.append(call)
+        tc.record("k", 100, par, times[par])
+    assert tried[0] == 0  # the first call measures the parallel kernel
+    gaps = np.diff(tried[1:]).tolist()
+    assert gaps[:3] == [64, 128, 256]
+    times[True] = 1e-4  # parallel now faster: it is chosen from its next retry on
+    for _ in range(1100):  # the next retry is 1024 calls after the last one
+        par = tc.choose("k", 100)
+        tc.record("k", 100, par, times[par])
+    assert tc.choose("k", 100) is True
+    for forced in (True, False):
+        tf = _compiled.ThreadChoice(forced, min_rows=10)
+        monkeypatch.setattr(tf, "n_threads", 2)
+        assert tf.choose("k", 100) is forced
