@@ -258,3 +258,41 @@ def test_thread_choice_backs_off_from_the_slower_kernel(monkeypatch):
         tf = _compiled.ThreadChoice(forced, min_rows=10)
         monkeypatch.setattr(tf, "n_threads", 2)
         assert tf.choose("k", 100) is forced
+
+
+_CACHE_CHILD = """
+import json, numpy as np, amsip_pin as ap
+from amsip_pin import _kernel
+robot = ap.load_robot("planar4")
+ap.amsi(robot, np.array([0.1, 0.2, 0.3, 0.4]))
+ap.manipulability(robot, np.array([0.1, 0.2, 0.3, 0.4]))
+s = [_kernel.evaluate_rows.stats, _kernel.matrices_rows.stats]
+print(json.dumps({"hits": sum(len(x.cache_hits) for x in s),
+                  "misses": sum(len(x.cache_misses) for x in s)}))
+"""
+
+
+@pytest.mark.slow
+def test_numba_on_disk_cache_is_used_by_a_second_process(tmp_path):
+    """cache=True: a fresh process compiles the kernels into NUMBA_CACHE_DIR, the next one
+    loads them from there (no compilation)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    stats = []
+    for _ in range(2):
+        res = subprocess.run(
+            [sys.executable, "-c", _CACHE_CHILD],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=600,
+            check=True,
+        )
+        stats.append(json.loads(res.stdout.strip().splitlines()[-1]))
+    assert stats[0]["misses"] > 0  # compiled (and written to the cache)
+    assert stats[1] == {"hits": 2, "misses": 0}  # loaded from it
+    assert any(tmp_path.rglob("*.nbi"))
