@@ -46,7 +46,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._checks import check_array, check_number
+from ._checks import check_array, check_int, check_number
 from ._compiled import (
     HAVE_NUMBA,
     PARALLEL_MIN_P,
@@ -280,13 +280,28 @@ class PopulationEvaluator:
 
     @property
     def parallel(self) -> bool | str:
-        """ "auto" (by timing), True or False: use the multi-threaded kernel."""
+        """Use the multi-threaded kernel: "auto" (by timing), True or False."""
         return self.threads.parallel
+
+    @parallel.setter
+    def parallel(self, value: bool | str) -> None:
+        if value not in ("auto", True, False):
+            raise SettingError("parallel", value, '"auto", True or False')
+        self.threads.parallel = value
 
     @property
     def parallel_min_rows(self) -> int:
         """Populations (rows) at least this large may use the multi-threaded kernel."""
         return self.threads.min_rows
+
+    @parallel_min_rows.setter
+    def parallel_min_rows(self, value: int) -> None:
+        self.threads.min_rows = check_int("parallel_min_rows", value, lo=1)
+
+    @property
+    def n_threads(self) -> int:
+        """numba's threads (the multi-threaded kernel runs 2 chunks per thread)."""
+        return self.threads.n_threads
 
     # ----- public API ---------------------------------------------------------------------------
     def evaluate(self, Q) -> Evaluation:

@@ -296,3 +296,17 @@ def test_numba_on_disk_cache_is_used_by_a_second_process(tmp_path):
     assert stats[0]["misses"] > 0  # compiled (and written to the cache)
     assert stats[1] == {"hits": 2, "misses": 0}  # loaded from it
     assert any(tmp_path.rglob("*.nbi"))
+
+
+def test_evaluator_parallel_settings_stay_settable(arms):
+    ev = ap.PopulationEvaluator(arms["pa10"], _scene())
+    Q = arms["pa10"].random_q(np.random.default_rng(2), 200)
+    ref = ev.evaluate(Q).amsip
+    for parallel in (True, False, "auto"):
+        ev.parallel = parallel
+        assert ev.parallel == parallel
+        np.testing.assert_array_equal(ev.evaluate(Q).amsip, ref)
+    ev.parallel_min_rows = 300
+    assert ev.parallel_min_rows == 300 and ev.threads.choose(0, 200) is False
+    with pytest.raises(AmsipError, match="parallel"):
+        ev.parallel = "sometimes"
