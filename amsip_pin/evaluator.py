@@ -266,7 +266,12 @@ class PopulationEvaluator:
         else:
             P_pop, fit_old, seed, ga_i, ga_f = ga
             kga = _kernel.KGA(
-                int(P_pop), contiguous(fit_old), np.uint64(seed[0]), ga_i, ga_f, float(eps_fit)
+                int(P_pop),
+                contiguous(fit_old),
+                np.uint64(seed[0]),
+                np.ascontiguousarray(ga_i, dtype=np.int64),
+                contiguous(ga_f),
+                float(eps_fit),
             )
         args = (int(mode), contiguous(Q), c.kchain, self._kscene, rep, kga, out)
         parallel = self.threads.choose(mode, rows)
