@@ -356,36 +356,38 @@ def public_outputs(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The public functions' compiled outputs for Q (P, n): (manip, M, w, dist, amsi, amsip).
 
-    `what` names the one wanted: "manip" and "M" run `matrices_rows`, anything else
-    `evaluate_rows` (mode 0, the evaluator's own kernel, which gives w, dist, AMSI and AMSIP
-    together); outputs not computed have no rows.
+    `what` names the one wanted: "manip", "M", "w" and "amsi" (no scene) run
+    `matrices_rows`; "dist" and "amsip" `evaluate_rows` (mode 0, the evaluator's own
+    kernel); outputs not computed have no rows.
     """
     P = Q.shape[0]
     e1, ek, eM = c.empty
-    k, m, n = c.k, c.m, c.n
     Q = contiguous(Q)
-    threads = _PUBLIC_THREADS
-    serial: tuple
-    parallel: tuple
-    if what in ("manip", "M"):
-        manip = np.empty(P) if what == "manip" else e1
-        M = np.empty((P, k, m, n)) if what == "M" else eM
-        out = _kernel.KOut(c.empty_q, e1, e1, c.empty_r, ek, ek, e1, e1, M, manip)
-        serial = (_kernel.matrices_rows, 0, P, Q, c.kchain, out)
-        parallel = (_kernel.matrices_rows_parallel, 2 * threads.n_threads, Q, c.kchain, out)
-        results = (manip, M, ek, ek, e1, e1)
-    else:
-        w, dist, amsi, amsip = np.empty((P, k)), np.empty((P, k)), np.empty(P), np.empty(P)
-        out = _kernel.KOut(c.empty_q, amsip, amsi, np.empty((P, m)), dist, w, e1, e1, eM, e1)
-        args = (0, Q, c.kchain, kscene, c.no_repair, c.no_ga, out)
-        serial = (_kernel.evaluate_rows, 0, P, *args)
-        parallel = (_kernel.evaluate_rows_parallel, 2 * threads.n_threads, *args)
+    if what in ("dist", "amsip"):
+        w, dist, amsi, amsip = np.empty((P, c.k)), np.empty((P, c.k)), np.empty(P), np.empty(P)
+        r = np.empty((P, c.m))
+        out = _kernel.KOut(c.empty_q, amsip, amsi, r, dist, w, e1, e1, eM, e1)
+        args: tuple = (0, Q, c.kchain, kscene, c.no_repair, c.no_ga, out)
+        kernels: tuple[Any, Any] = (_kernel.evaluate_rows, _kernel.evaluate_rows_parallel)
         results = (e1, eM, w, dist, amsi, amsip)
-    if P < threads.min_rows:
-        call_kernel(*serial)
     else:
-        use = threads.choose(what, P)
-        t0 = time.perf_counter()
-        call_kernel(*(parallel if use else serial))
-        threads.record(what, P, use, time.perf_counter() - t0)
+        manip = np.empty(P) if what == "manip" else e1
+        M = np.empty((P, c.k, c.m, c.n)) if what == "M" else eM
+        w = np.empty((P, c.k)) if what == "w" else ek
+        amsi = np.empty(P) if what == "amsi" else e1
+        out = _kernel.KOut(c.empty_q, e1, amsi, c.empty_r, ek, w, e1, e1, M, manip)
+        args = (Q, c.kchain, out)
+        kernels = (_kernel.matrices_rows, _kernel.matrices_rows_parallel)
+        results = (manip, M, w, ek, amsi, e1)
+    threads = _PUBLIC_THREADS
+    if P < threads.min_rows:
+        call_kernel(kernels[0], 0, P, *args)
+        return results
+    use = threads.choose(what, P)
+    t0 = time.perf_counter()
+    if use:
+        call_kernel(kernels[1], 2 * threads.n_threads, *args)
+    else:
+        call_kernel(kernels[0], 0, P, *args)
+    threads.record(what, P, use, time.perf_counter() - t0)
     return results

@@ -784,13 +784,16 @@ def evaluate_rows_parallel(n_chunks, mode, Q, ch, sc, rep, ga, out):
 
 @_jit
 def matrices_rows(lo, hi, Q, ch, out):
-    """Rows lo..hi-1 of Q: the hand's Yoshikawa manipulability sqrt(det(J J^T)) (out.manip)
-    and the avoidance matrices (out.M); an output with 0 rows is skipped. (The shape indices,
-    AMSI, clearances and AMSIP of the public functions are `evaluate_rows`' mode 0.)"""
+    """Rows lo..hi-1 of Q, without a scene: the hand's Yoshikawa manipulability
+    sqrt(det(J J^T)) (out.manip), the avoidance matrices (out.M), the shape indices (out.w)
+    and AMSI (out.amsi); an output with 0 rows is skipped. (Clearances and AMSIP are
+    `evaluate_rows`' mode 0, whose shape indices and AMSI are the same numbers.)"""
     ji, jd, fr, ft, axes, ranks, radii, lower, upper, eps, lmax = ch
-    out_manip, out_M = out.manip, out.M
+    out_manip, out_M, out_w, out_amsi = out.manip, out.M, out.w, out.amsi
     n, m, k = Q.shape[1], axes.shape[0], ranks.shape[0]
     R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, q, sn, cn = _work(ch, n)
+    want_M = out_M.shape[0] > 0
+    want_w = out_w.shape[0] > 0 or out_amsi.shape[0] > 0
     for p in range(lo, hi):
         for c in range(n):
             q[c] = Q[p, c]
@@ -801,11 +804,23 @@ def matrices_rows(lo, hi, Q, ch, out):
         _pinv_factor(J, eps, lmax, G, L)
         if out_manip.shape[0] > 0:
             out_manip[p] = np.sqrt(_elem_sym(G, m))
-        if out_M.shape[0] > 0:
-            for i in range(k):
-                _frame_jacobian(ji, axes, fr[1 + i], o, z, pf, 1 + i, Jl)
-                _avoidance_matrix(J, Jl, L, C, x, Mi)
+        amsi = 0.0
+        for i in range(k):
+            if not (want_M or (want_w and ranks[i] > 0)):
+                if out_w.shape[0] > 0:
+                    out_w[p, i] = 0.0
+                continue
+            _frame_jacobian(ji, axes, fr[1 + i], o, z, pf, 1 + i, Jl)
+            _avoidance_matrix(J, Jl, L, C, x, Mi)
+            if want_M:
                 out_M[p, i] = Mi
+            if want_w:
+                wi = _shape_index(Mi, Gi, ranks[i]) if ranks[i] > 0 else 0.0
+                if out_w.shape[0] > 0:
+                    out_w[p, i] = wi
+                amsi += wi
+        if out_amsi.shape[0] > 0:
+            out_amsi[p] = amsi
 
 
 @njit(cache=True, fastmath=False, error_model="numpy", parallel=True)

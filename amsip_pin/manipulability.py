@@ -96,9 +96,9 @@ def shape_indices_from(kin: Kinematics, ranks) -> np.ndarray:
 
 
 def _out(x: np.ndarray, single: bool):
+    """Drop the batch axis of a single configuration's result (a float for a (P,) result)."""
     if single:
-        x = x[0]
-        return float(x) if np.ndim(x) == 0 else x
+        return float(x[0]) if x.ndim == 1 else x[0]
     return x
 
 
