@@ -28,12 +28,12 @@ The per-row helpers are inlined into their callers (numba `inline="always"`: num
 not inline one compiled function into another by itself, and the calls cost ~15 % of the
 evaluator's speed).
 
-`evaluate_rows` (the evaluator's modes, and the public AMSI, AMSIP, shape indices and
-clearances), `matrices_rows` (manipulability, avoidance matrices) and `hand_velocity` (the
-control law) compose them. All random numbers come from `_u01` (the layout of one child's
-stream is in `STREAM_LAYOUT`; `ga.draws_numpy` is its numpy mirror). Compiled with
-cache=True, fastmath=False: the floating-point operations are those of the numpy reference,
-up to their order.
+`evaluate_rows` (the evaluator's modes, and the public AMSIP and clearances),
+`matrices_rows` (manipulability, avoidance matrices, shape indices, AMSI) and
+`hand_velocity` (the control law) compose them. All random numbers come from `_u01` (the
+layout of one child's stream is in `STREAM_LAYOUT`; `ga.draws_numpy` is its numpy mirror).
+Compiled with cache=True, fastmath=False: the floating-point operations are those of the
+numpy reference, up to their order.
 """
 
 from __future__ import annotations

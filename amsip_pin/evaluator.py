@@ -36,7 +36,7 @@ joints) is rejected with a `RobotLoadError`. The task space is any subset of the
 as its hand error is below `tol`; `repair_evaluate` does both in one pass (the FK of the last
 iteration is reused by the evaluation when the repair has converged). Mode 3 of the kernel is
 the GA's whole generation (breeding, repair, evaluation, fitness), see `amsip_pin.ga`. The
-public functions (`ap.amsi`, `ap.amsip`, ...) run mode 0 of the same kernel.
+public `ap.amsip` and `ap.link_distances` run mode 0 of the same kernel.
 """
 
 from __future__ import annotations
