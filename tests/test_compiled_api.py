@@ -20,6 +20,7 @@ such a value, are held to 1e-7 of the scale.
 from __future__ import annotations
 
 import gc
+import weakref
 
 import numpy as np
 import pytest
@@ -182,10 +183,11 @@ def test_the_cache_is_per_robot_object_and_is_dropped_with_it():
     q = np.array([0.1, 0.4, -0.3, 0.2])
     assert ap.amsi(a, q) != ap.amsi(b, q)  # same name, different geometry: no stale entry
     np.testing.assert_allclose(ap.amsi(b, q), ap.amsi(b, q, backend="numpy"), rtol=RTOL)
-    n_before = len(_compiled._CACHE)
+    assert b in _compiled._CACHE
+    ref = weakref.ref(b)
     del b
     gc.collect()
-    assert len(_compiled._CACHE) == n_before - 1
+    assert ref() is None  # the cache does not keep the robot alive (its entry went with it)
     # scenes are keyed by value: an equal scene built anew reuses the packed scene, a
     # different one does not
     s1 = ap.Scene([ap.Sphere((0.5, 0.0, 0.0), 0.1)])
@@ -264,8 +266,8 @@ _CACHE_CHILD = """
 import json, numpy as np, amsip_pin as ap
 from amsip_pin import _kernel
 robot = ap.load_robot("planar4")
-ap.amsi(robot, np.array([0.1, 0.2, 0.3, 0.4]))
-ap.manipulability(robot, np.array([0.1, 0.2, 0.3, 0.4]))
+ap.amsi(robot, np.array([0.1, 0.2, 0.3, 0.4]))  # matrices_rows
+ap.amsip(robot, np.array([0.1, 0.2, 0.3, 0.4]))  # evaluate_rows
 s = [_kernel.evaluate_rows.stats, _kernel.matrices_rows.stats]
 print(json.dumps({"hits": sum(len(x.cache_hits) for x in s),
                   "misses": sum(len(x.cache_misses) for x in s)}))
