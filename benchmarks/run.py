@@ -410,9 +410,9 @@ def bench_reproduce(quick: bool) -> dict:
         "wall_s": wall,
         "peak_pss_MB": peak,
         "figures": n_png,
-        "target_wall_s": 60,
+        "target_wall_s": 25,
         "target_MB": 500,
-        "meets_target": wall <= 60 and peak <= 500,
+        "meets_target": wall <= 25 and peak <= 500,
     }
 
 
@@ -504,7 +504,7 @@ def print_report(results: dict) -> None:
     if rp and "wall_s" in rp:
         print(
             f"\nreproduce: {rp['wall_s']:.1f} s wall, peak {rp['peak_pss_MB']:.0f} MB "
-            f"(Pss, all processes), {rp['figures']} figures; target <= 60 s and <= 500 MB: "
+            f"(Pss, all processes), {rp['figures']} figures; target <= 25 s and <= 500 MB: "
             f"{rp['meets_target']}"
         )
     for name, res in results.items():
