@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ._compiled import HAVE_NUMBA, call_kernel, compiled, contiguous
+from ._compiled import HAVE_NUMBA, call_kernel, contiguous
+from ._compiled import compiled as _compiled_robot
 from ._linalg import damped_pinv
 from .robot import Robot
 
@@ -14,16 +15,22 @@ if HAVE_NUMBA:
     from . import _kernel
 
 
+def _compiled_chain(robot: Robot):
+    return _compiled_robot(robot).kchain
+
+
 class HandKinematics:
     """Hand position and Jacobian of one configuration, and the redundancy laws' joint
     velocity, on the compiled kernel (`_kernel.hand_kinematics`, `_kernel.hand_velocity`;
-    Pinocchio and numpy without numba). The control loop calls it at every RK4 stage."""
+    Pinocchio and numpy with `compiled=False` or without numba). The control loop calls it
+    at every RK4 stage; `solve_ik` (scenario set-up) uses Pinocchio, so building a scenario
+    does not load numba's compiler (~60 MB) into a process that runs no kernel."""
 
-    def __init__(self, robot: Robot):
+    def __init__(self, robot: Robot, compiled: bool = True):
         self.model, self.data = robot.model, robot.model.createData()
         self.fid, self.ax = robot.hand_frame_id, list(robot.task_axes)
         self.n, self.m = robot.nq, robot.m
-        self._kchain = compiled(robot).kchain if HAVE_NUMBA else None
+        self._kchain = _compiled_chain(robot) if HAVE_NUMBA and compiled else None
 
     def __call__(self, q) -> tuple[np.ndarray, np.ndarray]:
         """(J (m, n) [m/rad], r (m,) [m]) of the hand at q, task axes."""
@@ -67,7 +74,7 @@ def solve_ik(
     """
     q = np.array(q_seed, float)
     q_rest = q if q_rest is None else np.asarray(q_rest, float)
-    hand = HandKinematics(robot)
+    hand = HandKinematics(robot, compiled=False)
     err = np.inf
     for _ in range(iters):
         J, r = hand(q)
