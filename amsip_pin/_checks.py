@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .exceptions import DTypeError, NonFiniteError, SettingError, ShapeError
+from .exceptions import DTypeError, NonFiniteError, ResourceError, SettingError, ShapeError
 
 #: Most preview points p (each is a GA population and a prediction): bounds what a
 #: run or a predictor allocates per preview point.
@@ -120,3 +120,36 @@ def check_array(
             f"{name} contains NaN, inf or values beyond +-{ARRAY_MAX:g}: {a.tolist()}"
         )
     return a
+
+
+#: Share of the machine's physical memory the arrays of one run (or one GA) may take.
+RUN_MEMORY_SHARE = 0.5
+
+
+def memory_budget() -> float:
+    """Bytes a run's arrays may take: RUN_MEMORY_SHARE of the physical memory (16 GiB assumed
+    when the system does not say)."""
+    import os
+
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):
+        total = 16 * 2**30
+    return RUN_MEMORY_SHARE * float(total)
+
+
+def format_bytes(b: float) -> str:
+    """A size in MiB or GiB."""
+    return f"{b / 2**30:.3g} GiB" if b >= 2**30 else f"{b / 2**20:.3g} MiB"
+
+
+def check_memory(nbytes: float, what: str, fix: str) -> None:
+    """Refuse, before allocating, `what` whose arrays would take `nbytes` (estimated) beyond
+    `memory_budget()`: a `ResourceError` naming the size, the budget and the `fix`."""
+    budget = memory_budget()
+    if nbytes > budget:
+        raise ResourceError(
+            f"{what} would need about {format_bytes(nbytes)} of arrays, more than the "
+            f"{format_bytes(budget)} allowed ({RUN_MEMORY_SHARE:.0%} of this machine's memory); "
+            f"{fix}"
+        )

@@ -32,7 +32,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ._checks import check_array, check_int, check_number
+from ._checks import check_array, check_int, check_memory, check_number
 from .evaluator import BACKENDS, SEED_STRIDE, PopulationEvaluator
 from .exceptions import SettingError
 from .robot import Robot, check_robot
@@ -115,6 +115,8 @@ class GAOptions:
         """`base` (options, a dict of fields, or None: the defaults) with `overrides`."""
         if base is not None and not isinstance(base, GAOptions | dict):
             raise SettingError("ga_options", base, "a GAOptions or a dict of its fields")
+        if overrides is not None and not isinstance(overrides, dict):
+            raise SettingError("ga_options", overrides, "a dict of GAOptions fields")
         values = dict(base) if isinstance(base, dict) else {}
         values.update(overrides or {})
         unknown = set(values) - set(cls.names())
@@ -126,6 +128,12 @@ class GAOptions:
     def to_dict(self) -> dict:
         """Every option, JSON-safe."""
         return asdict(self)
+
+
+def ga_bytes(p: int, population: int, n: int, m: int) -> float:
+    """Estimated bytes of the GA's arrays: p populations of P individuals (population,
+    children, repaired rows, targets, fitness, AMSIP, errors), 8 bytes per float."""
+    return 8.0 * p * population * (8 * n + 4 * m + 8)
 
 
 class OneStepGA:
@@ -164,6 +172,11 @@ class OneStepGA:
         self.robot = check_robot(robot)
         self.n_preview = check_int("n_preview", n_preview, lo=1)
         self.population = check_int("population", population, lo=4)
+        check_memory(
+            ga_bytes(self.n_preview, self.population, self.robot.nq, self.robot.m),
+            f"a GA of {self.n_preview} x {self.population} individuals",
+            "lower population or n_preview",
+        )
         self.crossover_rate = opts.crossover_rate
         self.blend_alpha = opts.blend_alpha
         self.mutation_rate = opts.mutation_rate

@@ -233,6 +233,18 @@ def test_runs_too_large_for_memory_are_refused_before_allocating(straight, kw):
         ap.simulate(straight, **{"controller": "none", **kw})
 
 
+def test_a_ga_too_large_for_memory_is_refused_before_allocating():
+    """OneStepGA(population=10**9) raised numpy's MemoryError (or took the machine)."""
+    with pytest.raises(ap.ResourceError, match=r"GA of 3 x 1000000000 .*lower population"):
+        ap.OneStepGA(ap.load_robot("pa10"), None, n_preview=3, population=10**9)
+
+
+@pytest.mark.parametrize("overrides", ["abc", [("n_elite", 1)], 3])
+def test_ga_option_overrides_must_be_a_dict(overrides):
+    with pytest.raises(ap.SettingError, match="a dict of GAOptions fields"):
+        ap.GAOptions.merged(None, overrides)
+
+
 def test_memory_estimate_matches_the_recorded_arrays(straight):
     from amsip_pin.sim.settings import run_bytes
 

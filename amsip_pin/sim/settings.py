@@ -16,13 +16,13 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import MAX_PREVIEW_POINTS, check_int, check_number
+from .._checks import MAX_PREVIEW_POINTS, check_int, check_memory, check_number
 from ..control import check_mask, check_weights, law_class
 from ..control.safety import check_dampers
 from ..control.stability import FORM_PREDICTOR
 from ..estimation import ORDERS, Estimator, predictor_class
-from ..exceptions import ResourceError, SettingError
-from ..ga import GAOptions
+from ..exceptions import SettingError
+from ..ga import GAOptions, ga_bytes
 from .dynamics import servo_steps
 from .scenarios import check_overrides, check_scenario_name
 
@@ -318,22 +318,6 @@ def _check_mask(mask: object) -> tuple[float, ...] | str | None:
     return tuple(float(x) for x in check_mask(mask, "(n,): 0 or 1 per joint, or 'auto'"))
 
 
-#: Share of the machine's physical memory a run's arrays may take.
-RUN_MEMORY_SHARE = 0.5
-
-
-def memory_budget() -> float:
-    """Bytes a run's arrays may take: RUN_MEMORY_SHARE of the physical memory (8 GiB when
-    the system does not say)."""
-    import os
-
-    try:
-        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (AttributeError, ValueError, OSError):
-        total = 16 * 2**30
-    return RUN_MEMORY_SHARE * float(total)
-
-
 def run_bytes(n_steps: int, n: int, p: int, m: int, k: int) -> float:
     """Estimated bytes of a run's arrays: the recorder's (t, q, q_meas, v, tau, r_d, and
     q_pred, q_tilde of p shapes) and the batched kinematics of the recorded configurations
@@ -342,26 +326,13 @@ def run_bytes(n_steps: int, n: int, p: int, m: int, k: int) -> float:
     return 8.0 * (n_steps + 1) * per_step
 
 
-def _size(b: float) -> str:
-    return f"{b / 2**30:.3g} GiB" if b >= 2**30 else f"{b / 2**20:.3g} MiB"
-
-
-def ga_bytes(p: int, population: int, n: int, m: int) -> float:
-    """Estimated bytes of the GA's arrays: p populations of P individuals (population,
-    children, repaired rows, targets, fitness, AMSIP, errors), 8 bytes per float."""
-    return 8.0 * p * population * (8 * n + 4 * m + 8)
-
-
 def check_run_memory(n_steps: int, h_s: float, robot, p: int, population: int = 0) -> None:
     """Refuse, before allocating, a run whose arrays (`run_bytes` + `ga_bytes`) would not
     fit (`ResourceError` naming the estimated size and the budget)."""
     run = run_bytes(n_steps, robot.nq, p, robot.m, robot.n_links)
     ga = ga_bytes(p, population, robot.nq, robot.m)
-    budget = memory_budget()
-    if run + ga > budget:
-        fix = "shorten duration_s or raise h_s" if run >= ga else "lower population or n_preview"
-        raise ResourceError(
-            f"a run of {n_steps:,.4g} steps (h_s = {h_s} s, {p} x {population} GA "
-            f"individuals) would need about {_size(run + ga)} of arrays, more than the "
-            f"{_size(budget)} allowed ({RUN_MEMORY_SHARE:.0%} of this machine's memory); {fix}"
-        )
+    check_memory(
+        run + ga,
+        f"a run of {n_steps:,.4g} steps (h_s = {h_s} s, {p} x {population} GA individuals)",
+        "shorten duration_s or raise h_s" if run >= ga else "lower population or n_preview",
+    )
