@@ -177,27 +177,27 @@ def check_scene(scene: object, name: str = "scene", allow_none: bool = True) -> 
     return scene
 
 
-def segment_point_distance(a, b, p) -> np.ndarray:
-    """Distance from segments [a, b] (..., 3) to points p (..., 3)."""
-    ab = b - a
-    L2 = np.einsum("...i,...i->...", ab, ab)
-    t = np.clip(np.einsum("...i,...i->...", p - a, ab) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
-    return np.linalg.norm(a + t[..., None] * ab - p, axis=-1)
+def _dot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    return np.einsum("...i,...i->...", x, y)
 
 
-def segment_segment_distance(a, b, c, d) -> np.ndarray:
-    """Distance between segments [a, b] and [c, d] (..., 3) (Ericson, Real-Time Collision
-    Detection, 5.1.9, with the degenerate cases handled)."""
+def segment_point_closest(a, b, c) -> tuple[np.ndarray, np.ndarray]:
+    """Parameter s in [0, 1] of the point of [a, b] closest to c, and that point (..., 3)."""
+    u = b - a
+    L2 = _dot(u, u)
+    s = np.clip(_dot(c - a, u) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
+    return s, a + s[..., None] * u
+
+
+def segment_segment_closest(a, b, c, d) -> tuple[np.ndarray, np.ndarray]:
+    """Parameters (s, t) in [0, 1] of the closest points a + s (b - a), c + t (d - c)
+    (Ericson, Real-Time Collision Detection, 5.1.9, degenerate cases handled)."""
     a, b, c, d = np.broadcast_arrays(a, b, c, d)
     d1, d2, r = b - a, d - c, a - c
-    A = np.einsum("...i,...i->...", d1, d1)
-    E = np.einsum("...i,...i->...", d2, d2)
-    F = np.einsum("...i,...i->...", d2, r)
-    C = np.einsum("...i,...i->...", d1, r)
-    B = np.einsum("...i,...i->...", d1, d2)
+    A, E, F = _dot(d1, d1), _dot(d2, d2), _dot(d2, r)
+    C, B = _dot(d1, r), _dot(d1, d2)
     tiny = 1e-300
     denom = A * E - B * B
-    # s on the infinite lines, clamped; parallel segments take s = 0
     s = np.where(
         denom > 1e-14 * np.maximum(A * E, tiny),
         np.clip((B * F - C * E) / np.where(denom > 0, denom, 1.0), 0.0, 1.0),
@@ -205,12 +205,24 @@ def segment_segment_distance(a, b, c, d) -> np.ndarray:
     )
     s = np.where(A <= tiny, 0.0, s)
     t = np.where(E <= tiny, 0.0, (B * s + F) / np.where(E > tiny, E, 1.0))
-    # t outside [0, 1], or [c, d] a point (t = 0): clamp t and recompute s
     t_c = np.clip(t, 0.0, 1.0)
     s_re = np.clip((t_c * B - C) / np.where(A > tiny, A, 1.0), 0.0, 1.0)
     s = np.where(((t != t_c) | (E <= tiny)) & (A > tiny), s_re, s)
-    t = t_c
-    return np.linalg.norm((a + s[..., None] * d1) - (c + t[..., None] * d2), axis=-1)
+    return s, t_c
+
+
+def segment_point_distance(a, b, p) -> np.ndarray:
+    """Distance from segments [a, b] (..., 3) to points p (..., 3)."""
+    _, x = segment_point_closest(a, b, p)
+    return np.linalg.norm(x - p, axis=-1)
+
+
+def segment_segment_distance(a, b, c, d) -> np.ndarray:
+    """Distance between segments [a, b] and [c, d] (..., 3) (Ericson, Real-Time Collision
+    Detection, 5.1.9, with the degenerate cases handled)."""
+    a, b, c, d = np.broadcast_arrays(a, b, c, d)
+    s, t = segment_segment_closest(a, b, c, d)
+    return np.linalg.norm((a + s[..., None] * (b - a)) - (c + t[..., None] * (d - c)), axis=-1)
 
 
 def segment_box_distance(a, b, center, half, R) -> np.ndarray:

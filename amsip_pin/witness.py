@@ -23,7 +23,15 @@ from typing import NamedTuple
 import numpy as np
 
 from .exceptions import SceneError
-from .scene import Box, Capsule, Primitive, Scene, Sphere
+from .scene import (
+    Box,
+    Capsule,
+    Primitive,
+    Scene,
+    Sphere,
+    segment_point_closest,
+    segment_segment_closest,
+)
 
 _TINY = 1e-12
 
@@ -36,10 +44,6 @@ class Witness(NamedTuple):
     p_segment: np.ndarray  # (..., N, 3) witness point on the segment axis [m]
     p_primitive: np.ndarray  # (..., N, 3) witness point on the primitive's surface [m]
     n: np.ndarray  # (..., N, 3) unit normal, from the primitive toward the segment
-
-
-def _dot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    return np.einsum("...i,...i->...", x, y)
 
 
 def _unit(v: np.ndarray, fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -55,36 +59,6 @@ def _perpendicular(u: np.ndarray) -> np.ndarray:
     e = np.where(np.abs(u[..., 0:1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
     n, _ = _unit(np.cross(u, e), np.array([0.0, 0.0, 1.0]))
     return n
-
-
-def segment_point_closest(a, b, c) -> tuple[np.ndarray, np.ndarray]:
-    """Parameter s in [0, 1] of the point of [a, b] closest to c, and that point (..., 3)."""
-    u = b - a
-    L2 = _dot(u, u)
-    s = np.clip(_dot(c - a, u) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
-    return s, a + s[..., None] * u
-
-
-def segment_segment_closest(a, b, c, d) -> tuple[np.ndarray, np.ndarray]:
-    """Parameters (s, t) in [0, 1] of the closest points a + s (b - a), c + t (d - c)
-    (Ericson, Real-Time Collision Detection, 5.1.9, degenerate cases handled)."""
-    a, b, c, d = np.broadcast_arrays(a, b, c, d)
-    d1, d2, r = b - a, d - c, a - c
-    A, E, F = _dot(d1, d1), _dot(d2, d2), _dot(d2, r)
-    C, B = _dot(d1, r), _dot(d1, d2)
-    tiny = 1e-300
-    denom = A * E - B * B
-    s = np.where(
-        denom > 1e-14 * np.maximum(A * E, tiny),
-        np.clip((B * F - C * E) / np.where(denom > 0, denom, 1.0), 0.0, 1.0),
-        0.0,
-    )
-    s = np.where(A <= tiny, 0.0, s)
-    t = np.where(E <= tiny, 0.0, (B * s + F) / np.where(E > tiny, E, 1.0))
-    t_c = np.clip(t, 0.0, 1.0)
-    s_re = np.clip((t_c * B - C) / np.where(A > tiny, A, 1.0), 0.0, 1.0)
-    s = np.where(((t != t_c) | (E <= tiny)) & (A > tiny), s_re, s)
-    return s, t_c
 
 
 def segment_box_closest(a, b, center, half, R) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
