@@ -583,6 +583,13 @@ def print_report(results: dict) -> None:
             f"p95 {sq['filter_p95_ms']:.3f} ms; worst clearance {sq['worst_clearance_mm']:.2f} mm"
             f" (d_safe {sq['d_safe_mm']:.0f} mm); target <= 0.2 ms median: {sq['meets_target']}"
         )
+    lv = results.get("live_view")
+    if lv:
+        print(
+            f"\nLive view: a 3-s predictive run {lv['plain_s']:.2f} s -> {lv['live_view_s']:.2f} s "
+            f"with the view ({lv['slowdown']:.2f}x, {lv['frames_pushed']} frames drawn); "
+            f"target < 2x: {lv['meets_target']}"
+        )
     rp = results.get("reproduce")
     if rp and "wall_s" in rp:
         print(
@@ -719,6 +726,38 @@ def bench_random_scenes(quick: bool) -> dict:
         "rows": rows,
         "target_max_ms": 1000.0,
         "meets_target": all(r["max_ms"] < 1000.0 for r in rows),
+    }
+
+
+@benchmark("live_view")
+def bench_live_view(quick: bool) -> dict:
+    """How much a MeshCat live view (its own server on 127.0.0.1, no browser) slows a
+    simulation: predictive control on `straight`, without and with `LiveView.on_step` as the
+    callback, best of 2 (quick) or 3 each, in the same process."""
+    import amsip_pin as ap
+    from amsip_pin import viz
+
+    sc, kw = ap.scenario("straight"), dict(controller="predictive", duration_s=3.0)
+    ap.simulate(sc, controller="predictive", duration_s=0.3)  # compile and warm up
+    repeats = 2 if quick else 3
+
+    def timed(callback=None) -> float:
+        t0 = time.perf_counter()
+        ap.simulate(sc, callback=callback, **kw)
+        return time.perf_counter() - t0
+
+    base = min(timed() for _ in range(repeats))
+    with viz.LiveView(sc) as lv:
+        viewed = min(timed(lv.on_step) for _ in range(repeats))
+        pushed = lv.frames_pushed
+    ratio = viewed / base
+    return {
+        "plain_s": base,
+        "live_view_s": viewed,
+        "slowdown": ratio,
+        "frames_pushed": pushed,
+        "target_slowdown": 2.0,
+        "meets_target": ratio < 2.0,
     }
 
 

@@ -228,25 +228,31 @@ def test_live_view_realtime_pacing(server):
 
 
 @pytest.mark.slow
-def test_live_view_slows_a_simulation_by_less_than_2x(server):
-    """A stand-in simulation step of ~3 ms (a GA generation of the real one costs more)."""
-    sc, run = synthetic_run(duration_s=3.0, h_s=0.01)
+def test_live_view_never_makes_the_simulation_wait_for_drawing(server):
+    """on_step only records: while the pusher is stuck inside a draw, every step still
+    returns; afterwards the latest frame wins (frames are dropped, never queued). The cost
+    of the live view is a benchmark concern, not a timed test."""
+    sc, run = synthetic_run(duration_s=1.0, h_s=0.01)
     frames = list(frames_of(run))
-
-    def sim(callback=None):
-        t0 = time.perf_counter()
-        for f in frames:
-            x = time.perf_counter()
-            while time.perf_counter() - x < 0.003:
-                pass
-            if callback is not None:
-                callback(f)
-        return time.perf_counter() - t0
-
-    base = sim()
+    drawing, release = threading.Event(), threading.Event()
     with viz.LiveView(sc, server=server) as lv:
-        viewed = sim(lv.on_step)
-    assert viewed < 2.0 * base, (base, viewed)
+        show_pose = lv.view.show_pose
+
+        def stuck_show_pose(*args):
+            drawing.set()
+            assert release.wait(30), "the test never released the draw"
+            show_pose(*args)
+
+        lv.view.show_pose = stuck_show_pose
+        lv.on_step(frames[0])
+        assert drawing.wait(30), "the pusher never drew"
+        for f in frames[1:]:  # the pusher is blocked in the draw of frame 0
+            lv.on_step(f)
+        assert lv.frames_pushed == 0
+        release.set()
+        lv.flush(timeout_s=30)
+        assert lv._pushed_k == frames[-1].k  # the latest frame was drawn ...
+        assert lv.frames_pushed <= 3 < len(frames)  # ... and the ones in between dropped
 
 
 def test_live_view_hides_ghosts_without_ga(server):
