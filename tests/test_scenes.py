@@ -406,3 +406,9 @@ def test_bench_scenes_on_a_local_cluster_matches_the_serial_rows(tmp_path):
     timing = {"period_ms_median", "period_ms_p95", "wall_s"}
     strip = [{k: v for k, v in r.items() if k not in timing} for r in serial.rows]
     assert strip == [{k: v for k, v in r.items() if k not in timing} for r in dask.rows]
+
+
+def test_a_diverged_row_says_why():
+    err = np.array([0.0, 0.05, 0.107, 0.02])
+    assert bench._divergence(err) == "the hand left its path by 107 mm (> 100 mm) at period 2"
+    assert bench._divergence(np.array([0.0, np.nan])) == "non-finite angles"

@@ -44,7 +44,7 @@ from ..exceptions import AmsipError, SettingError
 from ..manipulability import manipulability
 from ..results import atomic_write_bytes, atomic_write_text, ensure_folder, versions
 from ..sim import SimSettings, build_simulation, run_simulation, scenario
-from ..sim.metrics import diverged
+from ..sim.metrics import DIVERGED_HAND_ERROR_M, diverged
 from ..sim.scene_generator import WORKSPACES, random_scenes
 
 #: The safety axis: mode -> SimSettings overrides.
@@ -171,6 +171,17 @@ def _accepted_pairs(
     return pairs, refused
 
 
+def _divergence(err: np.ndarray) -> str:
+    """Why a run is a `diverged` row: non-finite angles, or how far the hand left its path
+    (with the safety layer, the hand task's slack lets the hand yield to an obstacle)."""
+    if not np.all(np.isfinite(err)):
+        return "non-finite angles"
+    return (
+        f"the hand left its path by {err.max() * 1e3:.0f} mm "
+        f"(> {DIVERGED_HAND_ERROR_M * 1e3:.0f} mm) at period {int(np.argmax(err))}"
+    )
+
+
 def bench_row(settings: dict[str, Any], mode: str) -> tuple[dict[str, Any], list[float]]:
     """Run one bench run: its row (`ROW_COLUMNS`) and its control periods' wall times [ms].
 
@@ -205,8 +216,10 @@ def bench_row(settings: dict[str, Any], mode: str) -> tuple[dict[str, Any], list
         periods = (sim.recorder.period_s * 1e3).tolist()
         err = np.linalg.norm(run.r - run.r_d, axis=1)
         contact = bool(np.any(run.dist <= 0.0))
+        gone = diverged(run)
         row.update(
-            status="diverged" if diverged(run) else "ok",
+            status="diverged" if gone else "ok",
+            error=_divergence(err) if gone else "",
             contact=contact,
             min_clearance_m=float(run.dist.min()),
             mean_amsip=float(run.amsip.mean()),
