@@ -27,9 +27,10 @@ Both compute exactly the quantities of `amsip_pin.manipulability` and `amsip_pin
 Pinocchio is the reference: the kinematic chain (parents, joint placements, joint axes, frame
 placements) is read once from `robot.model` (`_compiled.chain_from_robot`). Supported joints:
 1-DOF revolute (RX, RY, RZ, RevoluteUnaligned) and prismatic (PX, PY, PZ,
-PrismaticUnaligned) joints of a kinematic tree (serial chains in practice). Anything else
-(unbounded revolute, spherical, free-flyer, planar, mimic, composite, helical, universal
-joints) is rejected with a `RobotLoadError`. The task space is any subset of the world axes
+PrismaticUnaligned) joints of a kinematic tree (serial chains in practice); a URDF's
+continuous joints reach it as revolute joints limited to +-2 pi (`robot.load_robot`), and mimic
+joints are refused at loading unless locked. Anything else (spherical, free-flyer, planar,
+composite, helical, universal joints) is rejected with a `RobotLoadError`. The task space is any subset of the world axes
 (m <= 3).
 
 `repair` moves each individual with up to `steps` damped-least-squares steps and stops as soon
