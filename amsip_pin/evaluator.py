@@ -30,8 +30,8 @@ placements) is read once from `robot.model` (`_compiled.chain_from_robot`). Supp
 PrismaticUnaligned) joints of a kinematic tree (serial chains in practice); a URDF's
 continuous joints reach it as revolute joints limited to +-2 pi (`robot.load_robot`), and mimic
 joints are refused at loading unless locked. Anything else (spherical, free-flyer, planar,
-composite, helical, universal joints) is rejected with a `RobotLoadError`. The task space is any subset of the world axes
-(m <= 3).
+composite, helical, universal joints) is rejected with a `RobotLoadError`. The task space is
+any subset of the world axes (m <= 3).
 
 `repair` moves each individual with up to `steps` damped-least-squares steps and stops as soon
 as its hand error is below `tol`; `repair_evaluate` does both in one pass (the FK of the last
