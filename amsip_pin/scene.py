@@ -225,28 +225,26 @@ def segment_segment_distance(a, b, c, d) -> np.ndarray:
     return np.linalg.norm((a + s[..., None] * (b - a)) - (c + t[..., None] * (d - c)), axis=-1)
 
 
-def segment_box_distance(a, b, center, half, R) -> np.ndarray:
-    """Distance from segments [a, b] (..., 3) to a solid box (0 when they intersect).
+def _box_pieces(a, b, center, half, R):
+    """The pieces of a segment-box distance, in the box frame.
 
     In the box frame the squared distance f(t) of the point a + t (b - a) to the box is a
     convex piecewise quadratic in t, with breakpoints where a coordinate crosses a face plane.
     On each piece f is a sum of squares over the axes outside the slab, whose minimiser is
     closed-form; the minimum over all pieces (clamped to the piece) is exact.
+
+    Returns (pa (..., 3) the segment start and u (..., 3) its direction in the box frame,
+    t* (..., 7) each piece's minimiser, f(t*) (..., 7)).
     """
-    Rt = np.asarray(R).T
-    pa = (np.asarray(a) - center) @ Rt.T
-    pb = (np.asarray(b) - center) @ Rt.T
-    u = pb - pa
+    center, half, R = np.asarray(center, float), np.asarray(half, float), np.asarray(R, float)
+    pa = (np.asarray(a) - center) @ R
+    u = (np.asarray(b) - center) @ R - pa
     # breakpoints: t where pa + t u = +-half, per axis (6), plus 0 and 1
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # non-finite: dropped
         tb = np.concatenate([(-half - pa) / u, (half - pa) / u], axis=-1)
     tb = np.where(np.isfinite(tb), np.clip(tb, 0.0, 1.0), 0.0)
-    ts = np.sort(
-        np.concatenate(
-            [np.zeros(pa.shape[:-1] + (1,)), tb, np.ones(pa.shape[:-1] + (1,))], axis=-1
-        ),
-        axis=-1,
-    )  # (..., 8)
+    edge = np.zeros(pa.shape[:-1] + (1,))
+    ts = np.sort(np.concatenate([edge, tb, edge + 1.0], axis=-1), axis=-1)  # (..., 8)
     lo, hi = ts[..., :-1], ts[..., 1:]  # pieces (..., 7)
     mid = 0.5 * (lo + hi)
     pm = pa[..., None, :] + mid[..., None] * u[..., None, :]  # (..., 7, 3)
@@ -256,11 +254,25 @@ def segment_box_distance(a, b, center, half, R) -> np.ndarray:
     uu = u[..., None, :]
     num = np.sum(np.where(active, (bound - pa[..., None, :]) * uu, 0.0), axis=-1)
     den = np.sum(np.where(active, uu * uu, 0.0), axis=-1)
-    tstar = np.where(den > 0, num / np.where(den > 0, den, 1.0), mid)
-    tstar = np.clip(tstar, lo, hi)
-    p = pa[..., None, :] + tstar[..., None] * uu
-    excess = np.maximum(np.abs(p) - half, 0.0)
-    return np.sqrt(np.min(np.sum(excess * excess, axis=-1), axis=-1))
+    tstar = np.clip(np.where(den > 0, num / np.where(den > 0, den, 1.0), mid), lo, hi)
+    excess = np.maximum(np.abs(pa[..., None, :] + tstar[..., None] * uu) - half, 0.0)
+    return pa, u, tstar, np.sum(excess * excess, axis=-1)
+
+
+def segment_box_distance(a, b, center, half, R) -> np.ndarray:
+    """Distance from segments [a, b] (..., 3) to a solid box (0 when they intersect)."""
+    return np.sqrt(np.min(_box_pieces(a, b, center, half, R)[3], axis=-1))
+
+
+def segment_box_closest(a, b, center, half, R) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Closest points of segments [a, b] (..., 3) and a solid box, in the world frame:
+    (t, the segment point, the box point: the segment point clamped to the box)."""
+    center, half, R = np.asarray(center, float), np.asarray(half, float), np.asarray(R, float)
+    pa, u, tstar, f = _box_pieces(a, b, center, half, R)
+    t = np.take_along_axis(tstar, np.argmin(f, axis=-1)[..., None], axis=-1)[..., 0]
+    p_local = pa + t[..., None] * u
+    q_local = np.clip(p_local, -half, half)
+    return t, center + p_local @ R.T, center + q_local @ R.T
 
 
 def primitive_distance(prim, a, b) -> np.ndarray:

@@ -29,6 +29,7 @@ from .scene import (
     Primitive,
     Scene,
     Sphere,
+    segment_box_closest,
     segment_point_closest,
     segment_segment_closest,
 )
@@ -59,40 +60,6 @@ def _perpendicular(u: np.ndarray) -> np.ndarray:
     e = np.where(np.abs(u[..., 0:1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
     n, _ = _unit(np.cross(u, e), np.array([0.0, 0.0, 1.0]))
     return n
-
-
-def segment_box_closest(a, b, center, half, R) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Closest points of segments [a, b] (..., 3) and a solid box, in the world frame.
-
-    The squared distance of a + t (b - a) to the box is a convex piecewise quadratic in t
-    (breakpoints where a coordinate crosses a face plane); each piece's minimiser is closed
-    form. Returns (t, the segment point, the box point: the segment point clamped to the box).
-    """
-    center, half, R = np.asarray(center, float), np.asarray(half, float), np.asarray(R, float)
-    pa, pb = (a - center) @ R, (b - center) @ R  # box frame
-    u = pb - pa
-    with np.errstate(divide="ignore", invalid="ignore"):
-        tb = np.concatenate([(-half - pa) / u, (half - pa) / u], axis=-1)
-    tb = np.where(np.isfinite(tb), np.clip(tb, 0.0, 1.0), 0.0)
-    edge = np.zeros(pa.shape[:-1] + (1,))
-    ts = np.sort(np.concatenate([edge, tb, edge + 1.0], axis=-1), axis=-1)
-    lo, hi = ts[..., :-1], ts[..., 1:]
-    mid = 0.5 * (lo + hi)
-    pm = pa[..., None, :] + mid[..., None] * u[..., None, :]
-    below, above = pm < -half, pm > half
-    bound = np.where(below, -half, np.where(above, half, 0.0))
-    active = below | above
-    uu = u[..., None, :]
-    num = np.sum(np.where(active, (bound - pa[..., None, :]) * uu, 0.0), axis=-1)
-    den = np.sum(np.where(active, uu * uu, 0.0), axis=-1)
-    tstar = np.clip(np.where(den > 0, num / np.where(den > 0, den, 1.0), mid), lo, hi)
-    p = pa[..., None, :] + tstar[..., None] * uu
-    excess = np.maximum(np.abs(p) - half, 0.0)
-    best = np.argmin(np.sum(excess * excess, axis=-1), axis=-1)
-    t = np.take_along_axis(tstar, best[..., None], axis=-1)[..., 0]
-    p_local = pa + t[..., None] * u
-    q_local = np.clip(p_local, -half, half)
-    return t, center + p_local @ R.T, center + q_local @ R.T
 
 
 def _sphere(prim: Sphere, a, b):
