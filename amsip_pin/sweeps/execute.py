@@ -83,28 +83,39 @@ def local_cluster(workers: int) -> Any:
     )
 
 
-class _Terminate(Exception):
-    pass
+class _Terminate(BaseException):
+    """Raised by the sweep's signal handler (a BaseException, as KeyboardInterrupt, so that
+    a library's ``except Exception`` does not swallow it)."""
 
 
 class _Guard:
-    """SIGTERM raises `_Terminate` in the main thread while the sweep runs; `quiet` ignores
-    SIGTERM and SIGINT during the cleanup; the previous handlers come back on exit."""
+    """SIGTERM and SIGINT raise `_Terminate` in the main thread while the sweep runs, and
+    are remembered (`signalled`): a library that swallows the exception (dask's
+    `as_completed` ended its iteration on one) cannot make an interrupted sweep look
+    finished. `quiet` ignores both during the cleanup; the previous handlers come back on
+    exit."""
 
     def __init__(self) -> None:
         self.saved: dict[int, Any] = {}
+        self.signalled = False
 
     def __enter__(self) -> _Guard:
         try:
             self.saved = {sig: signal.getsignal(sig) for sig in (signal.SIGTERM, signal.SIGINT)}
             signal.signal(signal.SIGTERM, self._raise)
+            signal.signal(signal.SIGINT, self._raise)
         except ValueError:  # not the main thread: leave the handlers alone
             self.saved = {}
         return self
 
-    @staticmethod
-    def _raise(signum: int, frame: Any) -> None:
+    def _raise(self, signum: int, frame: Any) -> None:
+        self.signalled = True
         raise _Terminate()
+
+    def check(self) -> None:
+        """Raise `_Terminate` if a signal came (and was swallowed on its way)."""
+        if self.signalled:
+            raise _Terminate()
 
     def quiet(self) -> None:
         if self.saved:
@@ -236,6 +247,8 @@ def sweep(
                 if table.pending >= batch_rows or time.monotonic() - last >= batch_s:
                     table.flush()
                     last = time.monotonic()
+                guard.check()
+            guard.check()
             bar.close()
         except (KeyboardInterrupt, _Terminate):
             result.interrupted = True
