@@ -338,18 +338,26 @@ def _seg_seg(a0, a1, a2, b0, b1, b2, c0, c1, c2, e0, e1, e2):
 
 
 @_inline
-def _seg_box(a0, a1, a2, b0, b1, b2, par, ts):
-    """Distance segment-solid box: the piecewise-quadratic algorithm of
+def _seg_box(a0, a1, a2, b0, b1, b2, par, s, ts):
+    """Distance segment-solid box (row s of `par`): the piecewise-quadratic algorithm of
     scene.segment_box_distance. `ts` is a work array of 14."""
     for i in range(3):  # ts[8 + i] = pa = R^T (a - c), ts[11 + i] = u = R^T (b - a)
-        ra = (a0 - par[0]) * par[6 + i] + (a1 - par[1]) * par[9 + i] + (a2 - par[2]) * par[12 + i]
-        rb = (b0 - par[0]) * par[6 + i] + (b1 - par[1]) * par[9 + i] + (b2 - par[2]) * par[12 + i]
+        ra = (
+            (a0 - par[s, 0]) * par[s, 6 + i]
+            + (a1 - par[s, 1]) * par[s, 9 + i]
+            + (a2 - par[s, 2]) * par[s, 12 + i]
+        )
+        rb = (
+            (b0 - par[s, 0]) * par[s, 6 + i]
+            + (b1 - par[s, 1]) * par[s, 9 + i]
+            + (b2 - par[s, 2]) * par[s, 12 + i]
+        )
         ts[8 + i] = ra
         ts[11 + i] = rb - ra
     ts[0] = 0.0
     ts[7] = 1.0
     for i in range(3):
-        h = par[3 + i]
+        h = par[s, 3 + i]
         lo_t = (-h - ts[8 + i]) / ts[11 + i]
         hi_t = (h - ts[8 + i]) / ts[11 + i]
         ts[1 + i] = min(max(lo_t, 0.0), 1.0) if np.isfinite(lo_t) else 0.0
@@ -371,7 +379,7 @@ def _seg_box(a0, a1, a2, b0, b1, b2, par, ts):
         num = 0.0
         den = 0.0
         for i in range(3):
-            h = par[3 + i]
+            h = par[s, 3 + i]
             pa = ts[8 + i]
             u = ts[11 + i]
             pm = pa + mid * u
@@ -385,27 +393,12 @@ def _seg_box(a0, a1, a2, b0, b1, b2, par, ts):
         tstar = min(max(tstar, lo), hi)
         sq = 0.0
         for i in range(3):
-            ex = abs(ts[8 + i] + tstar * ts[11 + i]) - par[3 + i]
+            ex = abs(ts[8 + i] + tstar * ts[11 + i]) - par[s, 3 + i]
             if ex > 0.0:
                 sq += ex * ex
         if sq < best:
             best = sq
     return np.sqrt(best)
-
-
-@_inline
-def _primitive_distance(a0, a1, a2, b0, b1, b2, par, s, ts):
-    """Distance of segment [a, b] to the surface of primitive row s of `par` (>= 0)."""
-    kind = par[s, 15]
-    if kind == _SPHERE:
-        d = _seg_point(a0, a1, a2, b0, b1, b2, par[s, 0], par[s, 1], par[s, 2]) - par[s, 3]
-        return max(d, 0.0)
-    if kind == _CAPSULE:
-        d = _seg_seg(
-            a0, a1, a2, b0, b1, b2, par[s, 0], par[s, 1], par[s, 2], par[s, 3], par[s, 4], par[s, 5]
-        )
-        return max(d - par[s, 6], 0.0)
-    return _seg_box(a0, a1, a2, b0, b1, b2, par[s], ts)
 
 
 # ----- random streams (the only source of the kernel's random numbers) ------------------------
@@ -464,12 +457,12 @@ def _tournament(fit_old, base, P_pop, sp, first, tsize):
 
 
 @_inline
-def _breed(p, Q, lower, upper, P_pop, fit_old, seed, ga_i, ga_f, q):
-    """Child p of the flattened populations into q (columns: `STREAM_LAYOUT`): the first
-    n_elite of each population are its best individuals, the last n_immigrants uniform
-    within the limits, the others tournament winners crossed (BLX-alpha) and mutated.
-    Returns the child's population."""
-    n = q.shape[0]
+def _breed(p, Q, lower, upper, P_pop, fit_old, seed, ga_i, ga_f, out_Q):
+    """Child p of the flattened populations into row p of out_Q (random columns:
+    `STREAM_LAYOUT`): the first n_elite of each population are its best individuals, the
+    last n_immigrants uniform within the limits, the others tournament winners crossed
+    (BLX-alpha) and mutated."""
+    n = Q.shape[1]
     pop = p // P_pop
     i = p - pop * P_pop
     base = pop * P_pop
@@ -478,11 +471,11 @@ def _breed(p, Q, lower, upper, P_pop, fit_old, seed, ga_i, ga_f, q):
     if i < ga_i[0]:
         j = _elite(fit_old, base, P_pop, i)
         for c in range(n):
-            q[c] = Q[base + j, c]
+            out_Q[p, c] = Q[base + j, c]
     elif i >= P_pop - ga_i[2]:  # random immigrant
         off = 2 * tsize + 1 + 4 * n
         for c in range(n):
-            q[c] = lower[c] + _u01(sp, off + c) * (upper[c] - lower[c])
+            out_Q[p, c] = lower[c] + _u01(sp, off + c) * (upper[c] - lower[c])
     else:
         ia = base + _tournament(fit_old, base, P_pop, sp, 0, tsize)
         ib = base + _tournament(fit_old, base, P_pop, sp, tsize, tsize)
@@ -496,8 +489,7 @@ def _breed(p, Q, lower, upper, P_pop, fit_old, seed, ga_i, ga_f, q):
                 v = qa + (-alpha + (1.0 + 2.0 * alpha) * _u01(sp, off + c)) * (Q[ib, c] - qa)
             if _u01(sp, off + n + c) < ga_f[2]:  # Gaussian mutation
                 v += _normal(sp, off + 2 * n + 2 * c, ga_f[3])
-            q[c] = min(max(v, lower[c]), upper[c])
-    return pop
+            out_Q[p, c] = min(max(v, lower[c]), upper[c])
 
 
 # ----- kinematics -------------------------------------------------------------------------------
@@ -683,8 +675,30 @@ def _clearance(par, pf, k, i, radius, ts):
     a0, a1, a2 = pf[1 + k + i, 0], pf[1 + k + i, 1], pf[1 + k + i, 2]
     b0, b1, b2 = pf[1 + 2 * k + i, 0], pf[1 + 2 * k + i, 1], pf[1 + 2 * k + i, 2]
     dmin = np.inf
-    for s in range(par.shape[0]):
-        d = _primitive_distance(a0, a1, a2, b0, b1, b2, par, s, ts)
+    for s in range(par.shape[0]):  # the surface distance to primitive s (>= 0)
+        kind = par[s, 15]
+        if kind == _SPHERE:
+            d = max(
+                _seg_point(a0, a1, a2, b0, b1, b2, par[s, 0], par[s, 1], par[s, 2]) - par[s, 3], 0.0
+            )
+        elif kind == _CAPSULE:
+            d = _seg_seg(
+                a0,
+                a1,
+                a2,
+                b0,
+                b1,
+                b2,
+                par[s, 0],
+                par[s, 1],
+                par[s, 2],
+                par[s, 3],
+                par[s, 4],
+                par[s, 5],
+            )
+            d = max(d - par[s, 6], 0.0)
+        else:
+            d = _seg_box(a0, a1, a2, b0, b1, b2, par, s, ts)
         if d < dmin:
             dmin = d
     return max(dmin - radius, 0.0)
@@ -717,14 +731,15 @@ def evaluate_rows(lo, hi, mode, Q, ch, sc, rep, ga, out):
     R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, q, sn, cn = _work(ch, n)
     do_eval = mode != 1
     n_steps = 0 if mode == 0 else steps
+    if mode == 3:  # the GA's children first: an elite or a bred child, into out_Q
+        for p in range(lo, hi):
+            _breed(p, Q, lower, upper, P_pop, fit_old, seed, ga_i, ga_f, out_Q)
+    src = out_Q if mode == 3 else Q
     for p in range(lo, hi):
-        # ---- the individual: a row of Q, or (GA) an elite or a bred child ------------------
-        if mode == 3:
-            tgt = _breed(p, Q, lower, upper, P_pop, fit_old, seed, ga_i, ga_f, q)
-        else:
-            for c in range(n):
-                q[c] = Q[p, c]
-            tgt = p
+        # ---- the individual: a row of Q, or (GA) the child --------------------------------
+        for c in range(n):
+            q[c] = src[p, c]
+        tgt = p // P_pop if mode == 3 else p
         _sincos(q, sn, cn)
         # ---- repair steps, then the evaluation: one FK pass each ------------------------------
         for it in range(n_steps + 1):
