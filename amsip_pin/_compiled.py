@@ -263,6 +263,21 @@ if HAVE_NUMBA:
 PARALLEL_MIN_P = 128
 
 
+def numba_threads() -> int:
+    """numba's thread count, without starting its thread pool when it is not running yet
+    (`numba.get_num_threads` starts it): a process that runs only serial kernels never
+    loads the threading layer, and a process that has not started it may still fork
+    (`paper.figures` forks its workers only then: OpenMP does not survive fork())."""
+    if not HAVE_NUMBA:
+        return 1
+    from numba.core import config
+    from numba.np.ufunc import parallel
+
+    if getattr(parallel, "_is_initialized", False):
+        return int(numba.get_num_threads())
+    return int(vars(config)["NUMBA_NUM_THREADS"])  # set at numba's import from the environment
+
+
 class ThreadChoice:
     """Serial or multi-threaded kernel for a call of `rows` rows (results are identical).
 
@@ -277,13 +292,13 @@ class ThreadChoice:
     def __init__(self, parallel: bool | str = "auto", min_rows: int = PARALLEL_MIN_P):
         self.parallel = parallel
         self.min_rows = min_rows
-        self.n_threads = numba.get_num_threads() if HAVE_NUMBA else 1
+        self.n_threads = numba_threads()
         self.timings: dict = {}
         #: (key, rows) -> [calls until the slower choice is tried again, interval]
         self.retry: dict = {}
 
     def choose(self, key: object, rows: int) -> bool:
-        if self.n_threads < 2 or rows < self.min_rows or self.parallel is False:
+        if _SERIAL_PROCESS or self.n_threads < 2 or rows < self.min_rows or self.parallel is False:
             return False
         if self.parallel is True:
             return True
@@ -315,6 +330,20 @@ class ThreadChoice:
 
 
 _PUBLIC_THREADS = ThreadChoice()
+
+#: True in a process that must run only the serial kernels (`serial_process`).
+_SERIAL_PROCESS = False
+
+
+def serial_process() -> None:
+    """Run only the serial kernels in this process, whatever a `ThreadChoice` says.
+
+    The initializer of worker processes that already run one per core (`reproduce`'s
+    forked workers): there the multi-threaded kernels only oversubscribe the cores, and
+    loading them (and numba's thread pool) costs each worker ~50 MB of private memory.
+    """
+    global _SERIAL_PROCESS
+    _SERIAL_PROCESS = True
 
 
 # ----- calls with little Python overhead ----------------------------------------------------------

@@ -262,6 +262,45 @@ def test_thread_choice_backs_off_from_the_slower_kernel(monkeypatch):
         assert tf.choose("k", 100) is forced
 
 
+def test_serial_process_forces_the_serial_kernels(monkeypatch):
+    """`serial_process` (the initializer of reproduce's workers) overrides a forced choice."""
+    tc = _compiled.ThreadChoice(True, min_rows=10)
+    monkeypatch.setattr(tc, "n_threads", 2)
+    assert tc.choose("k", 100) is True
+    monkeypatch.setattr(_compiled, "_SERIAL_PROCESS", False)
+    _compiled.serial_process()
+    assert tc.choose("k", 100) is False
+
+
+_NO_POOL_CHILD = """
+import json, numpy as np, amsip_pin as ap
+from numba.np.ufunc import parallel
+from amsip_pin.evaluator import PopulationEvaluator
+robot = ap.load_robot("planar4")
+ev = PopulationEvaluator(robot)
+ev.evaluate(robot.random_q(np.random.default_rng(0), 4))  # below parallel_min_rows: serial
+ap.amsi(robot, np.array([0.1, 0.2, 0.3, 0.4]))
+print(json.dumps({"started": bool(parallel._is_initialized), "n_threads": ev.n_threads}))
+"""
+
+
+@pytest.mark.slow
+def test_serial_kernels_do_not_start_numba_thread_pool():
+    """Importing the package and running serial kernels leaves numba's thread pool unstarted
+    (so a process may still fork: `paper.figures` forks its workers only then), while the
+    thread count is still known."""
+    import json
+    import subprocess
+    import sys
+
+    res = subprocess.run(
+        [sys.executable, "-c", _NO_POOL_CHILD], capture_output=True, text=True, check=True
+    )
+    out = json.loads(res.stdout.strip().splitlines()[-1])
+    assert out["started"] is False
+    assert out["n_threads"] >= 1
+
+
 _CACHE_CHILD = """
 import json, numpy as np, amsip_pin as ap
 from amsip_pin import _kernel

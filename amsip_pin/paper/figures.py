@@ -16,6 +16,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from .._compiled import serial_process  # noqa: E402
 from ..control import law_class  # noqa: E402
 from ..exceptions import SettingError  # noqa: E402
 from ..results import Run, ensure_folder, save_figure  # noqa: E402
@@ -79,7 +80,10 @@ class RunCache:
             if on_done:
                 on_done()
         method = "fork" if _forkable() else "spawn"
-        with ProcessPoolExecutor(jobs, mp_context=mp.get_context(method)) as pool:
+        # One process per core: the workers run the serial kernels only (`serial_process`).
+        with ProcessPoolExecutor(
+            jobs, mp_context=mp.get_context(method), initializer=serial_process
+        ) as pool:
             futures = [pool.submit(_simulate_spec, name, s) for name, s in todo]
             for (name, s), fut in zip(todo, futures, strict=True):
                 self._runs[self._key(name, s)] = fut.result()
