@@ -760,8 +760,7 @@ def evaluate_rows(lo, hi, mode, Q, ch, sc, rep, ga, out):
             for r in range(m):
                 out_r[p, r] = pf[0, axes[r]]
             amsi = 0.0
-            amsip = 0.0
-            for i in range(k):
+            for i in range(k):  # shape indices
                 wi = 0.0
                 if ranks[i] > 0:
                     _frame_jacobian(ji, axes, fr[1 + i], o, z, pf, 1 + i, Jl)
@@ -769,9 +768,11 @@ def evaluate_rows(lo, hi, mode, Q, ch, sc, rep, ga, out):
                     wi = _shape_index(Mi, Gi, ranks[i])
                 out_w[p, i] = wi
                 amsi += wi
+            amsip = 0.0
+            for i in range(k):  # clearances and AMSIP
                 d = _clearance(par, pf, k, i, radii[i], ts)
                 out_dist[p, i] = d
-                amsip += wi * _potential(d, rho)
+                amsip += out_w[p, i] * _potential(d, rho)
             out_amsip[p] = amsip
             out_amsi[p] = amsi
             break
