@@ -26,7 +26,16 @@ The helpers, in the order of one individual:
 
 The per-row helpers are inlined into their callers (numba `inline="always"`: numba does
 not inline one compiled function into another by itself, and the calls cost ~15 % of the
-evaluator's speed).
+evaluator's speed); `_gram` and `_elem_sym` stay plain calls (measured faster).
+
+Speed rule for helpers with array arguments: numba inlines at the level of its own IR,
+where every array argument of an inlined helper is a new reference, counted by an atomic
+NRT incref/decref pair that LLVM cannot remove when the helper contains loops. Such a
+helper must therefore not be called once per item of an inner loop (per primitive, per
+GA child): it loops over the items itself (`_clearance` dispatches over the primitives
+with scalar-only distance helpers; the GA children are bred in one loop before their
+repair). These pairs cost the split kernel ~10 % of the evaluator (measured with them
+disabled: the split kernel then matched the former one-function kernel).
 
 `evaluate_rows` (the evaluator's modes, and the public AMSIP and clearances),
 `matrices_rows` (manipulability, avoidance matrices, shape indices, AMSI) and
@@ -170,7 +179,7 @@ def _work(ch, n):
 # ----- small linear algebra ----------------------------------------------------------------
 
 
-@_inline
+@_jit
 def _gram(A, G):
     """G = A A^T for an m x n matrix A, into the preallocated m x m G."""
     m, n = A.shape
@@ -264,7 +273,7 @@ def _chol_solve(L, x):
         x[a] = acc / L[a, a]
 
 
-@_inline
+@_jit
 def _elem_sym(G, p):
     """e_p of the eigenvalues of a symmetric m x m matrix (m <= 3), clipped at 0."""
     m = G.shape[0]
