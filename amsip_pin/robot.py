@@ -232,9 +232,10 @@ class Robot:
             single = False
         else:
             raise ShapeError("q", f"({self.nq},) or (P, {self.nq}) with P >= 1", q.shape)
-        if not np.all(np.isfinite(q)):
-            raise NonFiniteError(f"q contains NaN or inf: {q[~np.isfinite(q).all(axis=1)][0]}")
-        if np.any(np.abs(q) > Q_MAX):
+        if not np.abs(q).max() <= Q_MAX:  # one reduction: NaN, inf and too large all fail it
+            if not np.isfinite(q).all():
+                bad = q[~np.isfinite(q).all(axis=1)][0]
+                raise NonFiniteError(f"q contains NaN or inf: {bad}")
             bad = q[np.abs(q).max(axis=1) > Q_MAX][0]
             raise NonFiniteError(f"q must be within +-{Q_MAX:g} [rad or m], got {bad}")
         return q, single
