@@ -412,3 +412,24 @@ def test_a_diverged_row_says_why():
     err = np.array([0.0, 0.05, 0.107, 0.02])
     assert bench._divergence(err) == "the hand left its path by 107 mm (> 100 mm) at period 2"
     assert bench._divergence(np.array([0.0, np.nan])) == "non-finite angles"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", ["pa10", "panda"])
+def test_random_scenes_with_the_safety_layer_keep_d_safe(robot):
+    """The issue's independent check on random scenes: without the layer the plain
+    pseudo-inverse comes closer than d_safe (or touches) in some scene; with it every
+    controller keeps d_safe, by the run's record and by an independent ap.link_distances."""
+    scenes = ap.random_scenes(6, robot=robot, seed=3)
+    assert all(
+        np.array_equal(a.q0, b.q0) and a.scene == b.scene
+        for a, b in zip(scenes, ap.random_scenes(6, robot=robot, seed=3), strict=True)
+    )
+    plain = [ap.simulate(sc, controller="none").dist.min() for sc in scenes]
+    assert min(plain) < 0.02, plain  # the check can fail: there is something to avoid
+    for sc in scenes:
+        for controller in ("none", "multi-preview", "gradient", "neo"):
+            run = ap.simulate(sc, controller=controller, safety=True)
+            d = ap.link_distances(sc.robot, run.q, sc.scene)
+            assert np.all(np.isfinite(run.q))
+            assert run.dist.min() >= 0.02 - 1e-9 and d.min() >= 0.02 - 1e-9, (controller, d.min())
