@@ -380,14 +380,11 @@ def contiguous(Q: Any) -> np.ndarray:
     return Q
 
 
-def public_outputs(
-    c: CompiledRobot, Q: np.ndarray, kscene: Any, what: str
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The public functions' compiled outputs for Q (P, n): (manip, M, w, dist, amsi, amsip).
+def public_outputs(c: CompiledRobot, Q: np.ndarray, kscene: Any, what: str) -> np.ndarray:
+    """The compiled output `what` of a public function for Q (P, n).
 
-    `what` names the one wanted: "manip", "M", "w" and "amsi" (no scene) run
-    `matrices_rows`; "dist" and "amsip" `evaluate_rows` (mode 0, the evaluator's own
-    kernel); outputs not computed have no rows.
+    `what`: "manip", "M", "w" and "amsi" (no scene) run `matrices_rows`; "dist" and
+    "amsip" `evaluate_rows` (mode 0, the evaluator's own kernel).
     """
     P = Q.shape[0]
     e1, ek, eM = c.empty
@@ -398,7 +395,7 @@ def public_outputs(
         out = _kernel.KOut(c.empty_q, amsip, amsi, r, dist, w, e1, e1, eM, e1)
         args: tuple = (0, Q, c.kchain, kscene, c.no_repair, c.no_ga, out)
         kernels: tuple[Any, Any] = (_kernel.evaluate_rows, _kernel.evaluate_rows_parallel)
-        results = (e1, eM, w, dist, amsi, amsip)
+        results = {"dist": dist, "amsip": amsip}
     else:
         manip = np.empty(P) if what == "manip" else e1
         M = np.empty((P, c.k, c.m, c.n)) if what == "M" else eM
@@ -407,11 +404,11 @@ def public_outputs(
         out = _kernel.KOut(c.empty_q, e1, amsi, c.empty_r, ek, w, e1, e1, M, manip)
         args = (Q, c.kchain, out)
         kernels = (_kernel.matrices_rows, _kernel.matrices_rows_parallel)
-        results = (manip, M, w, ek, amsi, e1)
+        results = {"manip": manip, "M": M, "w": w, "amsi": amsi}
     threads = _PUBLIC_THREADS
     if P < threads.min_rows:
         call_kernel(kernels[0], 0, P, *args)
-        return results
+        return results[what]
     use = threads.choose(what, P)
     t0 = time.perf_counter()
     if use:
@@ -419,4 +416,4 @@ def public_outputs(
     else:
         call_kernel(kernels[0], 0, P, *args)
     threads.record(what, P, use, time.perf_counter() - t0)
-    return results
+    return results[what]

@@ -109,21 +109,21 @@ def _out(x: np.ndarray, single: bool):
 # validate the robot and q with the same checks (`check_robot`, `Robot.check_q`) first.
 
 
-def _compiled_outputs(robot: Robot, q, what: str, backend, scene_packed=None):
-    """(outputs of the compiled path, single) or None for the numpy path."""
+def _compiled_output(robot: Robot, q, what: str, backend) -> tuple[np.ndarray, bool] | None:
+    """(the compiled output `what` (`_compiled.public_outputs`), single), or None for the
+    numpy path."""
     if not use_compiled(backend):
         return None
     Q, single = robot.check_q(q)
-    ks = empty_scene() if scene_packed is None else scene_packed
-    return public_outputs(compiled(robot), Q, ks, what), single
+    return public_outputs(compiled(robot), Q, empty_scene(), what), single
 
 
 def avoidance_matrices(robot: Robot, q, *, backend: str = "compiled") -> np.ndarray:
     """Avoidance matrices M_i (eq 4) of every link point: (k, m, n) or (P, k, m, n)."""
     robot = check_robot(robot)
-    res = _compiled_outputs(robot, q, "M", backend)
+    res = _compiled_output(robot, q, "M", backend)
     if res is not None:
-        return _out(res[0][1], res[1])
+        return _out(*res)
     kin = robot.kinematics(q)
     return _out(avoidance_matrices_from(kin), kin.single)
 
@@ -135,9 +135,9 @@ def shape_indices(robot: Robot, q, *, backend: str = "compiled") -> np.ndarray:
     (0 for a link point of generic rank 0).
     """
     robot = check_robot(robot)
-    res = _compiled_outputs(robot, q, "w", backend)
+    res = _compiled_output(robot, q, "w", backend)
     if res is not None:
-        return _out(res[0][2], res[1])
+        return _out(*res)
     kin = robot.kinematics(q)
     return _out(shape_indices_from(kin, robot.generic_ranks), kin.single)
 
@@ -159,9 +159,9 @@ def shape_indices_svd(robot: Robot, q) -> np.ndarray:
 def amsi(robot: Robot, q, *, backend: str = "compiled"):
     """Avoidance Manipulability Shape Index: AMSI = sum_i w_i. float or (P,)."""
     robot = check_robot(robot)
-    res = _compiled_outputs(robot, q, "amsi", backend)
+    res = _compiled_output(robot, q, "amsi", backend)
     if res is not None:
-        return _out(res[0][4], res[1])
+        return _out(*res)
     kin = robot.kinematics(q)
     return _out(shape_indices_from(kin, robot.generic_ranks).sum(axis=-1), kin.single)
 
@@ -169,9 +169,9 @@ def amsi(robot: Robot, q, *, backend: str = "compiled"):
 def manipulability(robot: Robot, q, *, backend: str = "compiled"):
     """Yoshikawa manipulability of the hand position, sqrt(det(J_n J_n^T)). float or (P,)."""
     robot = check_robot(robot)
-    res = _compiled_outputs(robot, q, "manip", backend)
+    res = _compiled_output(robot, q, "manip", backend)
     if res is not None:
-        return _out(res[0][0], res[1])
+        return _out(*res)
     kin = robot.kinematics(q)
     G = kin.J_hand @ np.swapaxes(kin.J_hand, -1, -2)
     return _out(np.sqrt(np.clip(np.linalg.det(G), 0.0, None)), kin.single)
@@ -188,9 +188,9 @@ def avoidance_ellipsoids(robot: Robot, q, *, backend: str = "compiled"):
         lengths of shape (k, m) or (P, k, m) [m/s per unit |l|]. Degenerate axes have radius 0.
     """
     robot = check_robot(robot)
-    res = _compiled_outputs(robot, q, "M", backend)
+    res = _compiled_output(robot, q, "M", backend)
     if res is not None:
-        M, single = res[0][1], res[1]
+        M, single = res
     else:
         kin = robot.kinematics(q)
         M, single = avoidance_matrices_from(kin), kin.single

@@ -325,7 +325,7 @@ def link_distances(robot: Robot, q, scene: Scene, *, backend: str = "compiled") 
     if use_compiled(backend):
         Q, single = robot.check_q(q)
         ks = kernel_scene(scene if scene.primitives else None, pack_scene)
-        return _out(public_outputs(compiled(robot), Q, ks, "dist")[3], single)
+        return _out(public_outputs(compiled(robot), Q, ks, "dist"), single)
     kin = robot.kinematics(q)
     radii = np.array([s.radius for s in robot.segments])
     return _out(scene.distances(kin.seg_a, kin.seg_b, radii), kin.single)
@@ -349,6 +349,6 @@ def amsip(robot: Robot, q, scene: Scene | None = None, *, backend: str = "compil
     if use_compiled(backend):
         Q, single = robot.check_q(q)
         ks = kernel_scene(scene if scene is not None and scene.primitives else None, pack_scene)
-        return _out(public_outputs(compiled(robot), Q, ks, "amsip")[5], single)
+        return _out(public_outputs(compiled(robot), Q, ks, "amsip"), single)
     kin = robot.kinematics(q)
     return _out(amsip_terms(kin, robot, scene)[2], kin.single)
