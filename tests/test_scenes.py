@@ -347,8 +347,8 @@ def test_controllers_default_to_the_registry():
 
 
 def test_safety_modes_are_checked_by_name():
-    assert bench.safety_modes(None) == (("off", "on"), [])
-    assert bench.safety_modes(["on", "off", "on"]) == (("on", "off"), [])
+    assert bench.safety_modes(None) == ("off", "on")
+    assert bench.safety_modes(["on", "off", "on"]) == ("on", "off")
     with pytest.raises(ap.SettingError, match="later.*allowed: off"):
         bench.safety_modes(["off", "later"])
 

@@ -117,17 +117,16 @@ def check_controllers(controllers: Sequence[str] | None) -> tuple[str, ...]:
     return tuple(dict.fromkeys(law_class(c).name for c in controllers))
 
 
-def safety_modes(modes: Sequence[str] | None = None) -> tuple[tuple[str, ...], list[str]]:
-    """The safety modes to run (None: every mode of `SAFETY_MODES`), each once, and the
-    messages of modes skipped (none: every mode is runnable; kept for the report's shape)."""
+def safety_modes(modes: Sequence[str] | None = None) -> tuple[str, ...]:
+    """The safety modes to run (None: every mode of `SAFETY_MODES`), each once."""
     if modes is None:
-        return tuple(SAFETY_MODES), []
+        return tuple(SAFETY_MODES)
     if isinstance(modes, str) or not modes:
         raise SettingError("safety", modes, "a list of: " + " | ".join(SAFETY_MODES))
     for m in modes:
         if m not in SAFETY_MODES:
             raise SettingError("safety", m, " | ".join(SAFETY_MODES))
-    return tuple(dict.fromkeys(modes)), []
+    return tuple(dict.fromkeys(modes))
 
 
 def run_settings(
@@ -305,7 +304,7 @@ def bench_scenes(
         robot: "pa10" | "panda".
         seed: Seed of the scenes (and of the runs' GA).
         controllers: Controller names (None: every registered one).
-        safety: Safety modes, names of `SAFETY_MODES` (None: every one this build has).
+        safety: Safety modes, names of `SAFETY_MODES` (None: every one).
         duration_s: Simulated time per run [s] (None: each scene's path duration).
         workers: 1: in this process; more: a Dask LocalCluster of that many workers.
         progress: Show a progress bar.
@@ -318,9 +317,8 @@ def bench_scenes(
     if duration_s is not None:
         duration_s = check_number("duration_s", duration_s, lo=0.0, lo_open=True)
     names = check_controllers(controllers)
-    modes, skipped = safety_modes(safety)
-    pairs, refused = _accepted_pairs(robot, seed, names, modes, duration_s, controllers is None)
-    skipped += refused
+    modes = safety_modes(safety)
+    pairs, skipped = _accepted_pairs(robot, seed, names, modes, duration_s, controllers is None)
     for msg in skipped:
         print(f"bench-scenes: {msg}", flush=True)
     out = ensure_folder(Path(out))
