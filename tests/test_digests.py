@@ -20,7 +20,10 @@ import pytest
 import amsip_pin as ap
 
 DIGESTS = Path(__file__).parent / "data" / "run_digests.json"
-ARRAYS = ("t", "q", "q_meas", "q_pred", "q_tilde", "r", "r_d", "amsi", "amsip", "dist")
+ARRAYS = ("t", "q", "q_meas", "q_pred", "q_tilde", "r", "r_d", "amsi", "amsip", "dist", "v", "tau")
+
+PA10_6 = dict(scenario_overrides=dict(robot="pa10", seed=0, index=6))
+PANDA_7 = dict(scenario_overrides=dict(robot="panda", seed=0, index=7))
 
 #: (scenario, keywords): every controller; straight, planar, curve; with and without noise;
 #: the settings that reach the loop (form, gains, weights, mask, GA options).
@@ -72,21 +75,48 @@ CASES: dict[str, tuple[str, dict]] = {
         "curve",
         dict(controller="predictive", order=2, noise_std=0.03, seed=4),
     ),
+    # the second stage's blocks: the safety layer, the dynamic plant, the baselines
+    # random scenes where the safety layer's QP binds within DURATION_S (2 and 13 solves)
+    "pa10-random6-none-safety": ("random", dict(controller="none", safety=True, **PA10_6)),
+    "panda-random7-multi-preview-safety": (
+        "random",
+        dict(controller="multi-preview", safety=True, noise_std=0.01, seed=6, **PANDA_7),
+    ),
+    "straight-predictive-1-dynamic": (
+        "straight",
+        dict(controller="predictive", order=1, plant="dynamic"),
+    ),
+    "straight-none-dynamic-noise": (
+        "straight",
+        dict(controller="none", plant="dynamic", noise_std=0.01, seed=7),
+    ),
+    "straight-park": ("straight", dict(controller="park")),
+    "straight-neo": ("straight", dict(controller="neo")),
+    "panda-random7-neo-safety": ("random", dict(controller="neo", safety=True, **PANDA_7)),
+    "straight-pink": ("straight", dict(controller="pink")),
 }
+#: cases that need an optional extra, and the module that provides it
+NEEDS = {"straight-pink": "pink"}
 DURATION_S = 0.6
+
+
+def _digest(a: np.ndarray | None) -> str:
+    """SHA-256 of an array's bytes; "absent" for an optional array the run does not record."""
+    if a is None:
+        return "absent"
+    return hashlib.sha256(np.ascontiguousarray(a).tobytes()).hexdigest()
 
 
 def run_digests(name: str) -> dict[str, str]:
     scenario, kw = CASES[name]
     run = ap.simulate(scenario, duration_s=DURATION_S, **kw)
-    return {
-        a: hashlib.sha256(np.ascontiguousarray(getattr(run, a)).tobytes()).hexdigest()
-        for a in ARRAYS
-    }
+    return {a: _digest(getattr(run, a)) for a in ARRAYS}
 
 
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_run_arrays_match_recorded_digests(name):
+    if name in NEEDS:
+        pytest.importorskip(NEEDS[name])
     recorded = json.loads(DIGESTS.read_text())[name]
     assert run_digests(name) == recorded
 
