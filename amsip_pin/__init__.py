@@ -4,8 +4,16 @@ configuration control of redundant manipulators, on Pinocchio."""
 from typing import Any
 
 from ._version import __version__
+from .avoidance.manipulability import (
+    amsi,
+    avoidance_ellipsoids,
+    avoidance_matrices,
+    manipulability,
+    shape_indices,
+)
+from .avoidance.scene import Box, Capsule, Scene, Sphere, amsip, link_distances
+from .control.settings import SimSettings
 from .estimation import Predictor, noise_gain
-from .evaluator import Evaluation, PopulationEvaluator
 from .exceptions import (
     AmsipError,
     DivergenceError,
@@ -24,36 +32,27 @@ from .exceptions import (
     UnreachablePathError,
     ViewerError,
 )
-from .ga import GAOptions, GAResult, OneStepGA
-from .manipulability import (
-    amsi,
-    avoidance_ellipsoids,
-    avoidance_matrices,
-    manipulability,
-    shape_indices,
-)
+from .kinematics.robot import Kinematics, LinkSegment, Robot, load_robot
+from .planning.evaluator import Evaluation, PopulationEvaluator
+from .planning.ga import GAOptions, GAResult, OneStepGA
 from .results import Run, load_run
-from .robot import Kinematics, LinkSegment, Robot, load_robot
-from .scene import Box, Capsule, Scene, Sphere, amsip, link_distances
-from .sim import (
+from .scenarios import (
     ArcPath,
     LinePath,
     Scenario,
-    SimSettings,
-    StepFrame,
     make_scenario,
     random_scenes,
     register_scenario,
     scenario,
-    simulate,
 )
+from .sim import StepFrame, simulate
 
 
 def sweep(spec, out, client=None, **options) -> Any:
-    """Run a parameter sweep (`amsip_pin.sweeps.sweep`: a TOML path, a spec dict or a
+    """Run a parameter sweep (`amsip_pin.apps.sweeps.sweep`: a TOML path, a spec dict or a
     `SweepSpec`, into the folder `out`; `client`: a `dask.distributed.Client`, None for a
     LocalCluster). Imports Dask and pyarrow only when called."""
-    from .sweeps import sweep as run_sweep
+    from .apps.sweeps import sweep as run_sweep
 
     return run_sweep(spec, out, client=client, **options)
 

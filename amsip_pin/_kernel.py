@@ -301,7 +301,7 @@ def _elem_sym(G, p):
     return e if e > 0.0 else 0.0
 
 
-# ----- distances (the closed forms of amsip_pin.scene) ----------------------------------------
+# ----- distances (the closed forms of amsip_pin.avoidance.scene) -----------------------------
 
 
 @_inline

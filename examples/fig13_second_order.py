@@ -1,6 +1,6 @@
 """Fig. 13: actual vs predicted link-1 angle, second order prediction (t~ = 0.3 s)."""
 
-from amsip_pin.paper.figures import example_main
+from amsip_pin.apps.paper.figures import example_main
 
 if __name__ == "__main__":
     example_main(13)

@@ -1,6 +1,6 @@
 """Fig. 16: AMSIP with first and second order prediction (t~ = 0.3 s)."""
 
-from amsip_pin.paper.figures import example_main
+from amsip_pin.apps.paper.figures import example_main
 
 if __name__ == "__main__":
     example_main(16)

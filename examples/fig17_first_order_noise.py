@@ -1,6 +1,6 @@
 """Fig. 17: actual vs predicted link-1 angle, first order prediction with noise (h = 0.06 s)."""
 
-from amsip_pin.paper.figures import example_main
+from amsip_pin.apps.paper.figures import example_main
 
 if __name__ == "__main__":
     example_main(17)

@@ -1,6 +1,6 @@
 """Fig. 18: actual vs predicted link-1 angle, first order prediction with noise (h = 0.03 s)."""
 
-from amsip_pin.paper.figures import example_main
+from amsip_pin.apps.paper.figures import example_main
 
 if __name__ == "__main__":
     example_main(18)

@@ -5,7 +5,7 @@ import argparse
 import numpy as np
 
 import amsip_pin as ap
-from amsip_pin.robot import example_robot_data_dir
+from amsip_pin.kinematics.robot import example_robot_data_dir
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__)

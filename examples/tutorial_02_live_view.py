@@ -3,7 +3,7 @@
 import argparse
 
 import amsip_pin as ap
-from amsip_pin import viz
+from amsip_pin.apps import viz
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__)

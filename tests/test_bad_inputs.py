@@ -165,7 +165,7 @@ def test_primitives_of_real_bounded_numbers(label):
 
 
 def test_scene_distances_stay_finite_at_the_coordinate_bound(robot):
-    from amsip_pin.scene import SCENE_MAX_M
+    from amsip_pin.avoidance.scene import SCENE_MAX_M
 
     far = ap.Scene([ap.Box((SCENE_MAX_M,) * 3, (SCENE_MAX_M,) * 3), ap.Sphere((0, 0, -1), 0.1)])
     d = ap.link_distances(robot, np.zeros(7), far)
@@ -246,7 +246,7 @@ def test_ga_option_overrides_must_be_a_dict(overrides):
 
 
 def test_memory_estimate_matches_the_recorded_arrays(straight):
-    from amsip_pin.sim.settings import run_bytes
+    from amsip_pin.control.settings import run_bytes
 
     run = ap.simulate(ap.scenario("planar"), controller="none", duration_s=0.3)
     n, p, m, k = 4, 3, 2, 3
@@ -292,7 +292,7 @@ def test_guard_limits_and_non_finite():
 
 
 def test_sweep_row_of_a_divergent_run_is_diverged():
-    from amsip_pin.sweeps.runner import run_row
+    from amsip_pin.apps.sweeps.runner import run_row
 
     s = ap.SimSettings(controller="multi-preview", K_v=1e6, duration_s=0.3)
     row = run_row(s.to_dict())

@@ -9,9 +9,9 @@ import pinocchio as pin
 import pytest
 
 import amsip_pin as ap
+from amsip_pin.avoidance.scene import segment_point_distance
 from amsip_pin.control import law_class, law_names
-from amsip_pin.hessian import hand_jacobian6, manipulability_jacobian, position_hessian
-from amsip_pin.scene import segment_point_distance
+from amsip_pin.kinematics.hessian import hand_jacobian6, manipulability_jacobian, position_hessian
 
 D_SAFE = 0.02
 

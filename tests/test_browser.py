@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from test_viz import frames_of, listening_addresses, process_gone, synthetic_run
 
-from amsip_pin import viz
+from amsip_pin.apps import viz
 
 CHROMIUM = Path("/usr/bin/chromium")
 pytestmark = [

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from amsip_pin.cli import main
+from amsip_pin.apps.cli import main
 
 REPO = Path(__file__).resolve().parent.parent
 

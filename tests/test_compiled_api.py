@@ -26,9 +26,9 @@ import numpy as np
 import pytest
 
 import amsip_pin as ap
-from amsip_pin import _compiled
 from amsip_pin.exceptions import AmsipError
-from amsip_pin.robot import URDF_DIR, example_robot_data_dir
+from amsip_pin.kinematics import _compiled
+from amsip_pin.kinematics.robot import URDF_DIR, example_robot_data_dir
 
 RTOL = 1e-10
 #: Bound (relative to the scale) where the value itself is below 1e-6 of the scale.
@@ -217,7 +217,7 @@ def test_control_hand_kinematics_and_law_equal_pinocchio_and_numpy(arms, name):
     velocity against `control.joint_velocity` (numpy, the damped pseudo-inverse), also at
     and near the stretched (singular) arm."""
     from amsip_pin.control import joint_velocity
-    from amsip_pin.ik import HandKinematics
+    from amsip_pin.kinematics.ik import HandKinematics
 
     robot = arms[name]
     hand = HandKinematics(robot)
@@ -275,7 +275,7 @@ def test_serial_process_forces_the_serial_kernels(monkeypatch):
 _NO_POOL_CHILD = """
 import json, numpy as np, amsip_pin as ap
 from numba.np.ufunc import parallel
-from amsip_pin.evaluator import PopulationEvaluator
+from amsip_pin.planning.evaluator import PopulationEvaluator
 robot = ap.load_robot("planar4")
 ev = PopulationEvaluator(robot)
 ev.evaluate(robot.random_q(np.random.default_rng(0), 4))  # below parallel_min_rows: serial

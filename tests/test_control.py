@@ -4,16 +4,16 @@ import numpy as np
 import pytest
 
 import amsip_pin as ap
+from amsip_pin import Predictor, scenario, simulate
 from amsip_pin.control import (
     RINGING_MAX,
+    default_mask,
     law_class,
     predictive_loop_poles,
     predictive_loop_radius,
     stable_gain,
     stable_gain_limit,
 )
-from amsip_pin.prediction import Predictor
-from amsip_pin.simulation import default_mask, scenario, simulate
 
 
 def _scalar_loop(order, h, preview, K_v, steps=400, form="paper"):

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 import amsip_pin as ap
+from amsip_pin.avoidance.manipulability import PINV_EPS, PINV_LAMBDA_MAX, damped_pinv, damping
 from amsip_pin.control.laws import amsip_gradient
-from amsip_pin.evaluator import PopulationEvaluator
-from amsip_pin.manipulability import PINV_EPS, PINV_LAMBDA_MAX, damped_pinv, damping
+from amsip_pin.planning.evaluator import PopulationEvaluator
 
 
 def test_schedule_is_c1_at_eps_and_gives_the_documented_filter_factor():

@@ -10,7 +10,7 @@ import pinocchio as pin
 import pytest
 
 import amsip_pin as ap
-from amsip_pin.robot import planar_urdf
+from amsip_pin.kinematics.robot import planar_urdf
 from amsip_pin.sim.dynamics import DynamicPlant
 
 
@@ -133,7 +133,7 @@ def test_the_kinematic_plant_records_the_command_and_no_torque(tmp_path):
 
 
 def test_a_dynamic_run_replays_as_html(tmp_path):
-    from amsip_pin import viz
+    from amsip_pin.apps import viz
 
     run = ap.simulate("planar", controller="multi-preview", duration_s=0.6, plant="dynamic")
     path = viz.export_html(run, tmp_path / "replay.html")
@@ -172,7 +172,7 @@ def test_the_dynamics_study_writes_its_table_and_figures(tmp_path, monkeypatch):
     """The study on a reduced grid (one scenario, noise level, bandwidth pair and seed)."""
     import json
 
-    import amsip_pin.studies.dynamics as study
+    import amsip_pin.apps.studies.dynamics as study
 
     monkeypatch.setattr(study, "SCENARIOS", ("straight",))
     monkeypatch.setattr(study, "NOISES", (0.03,))
@@ -188,7 +188,7 @@ def test_the_dynamics_study_writes_its_table_and_figures(tmp_path, monkeypatch):
 
 
 def test_overshoot_and_oscillation_measure_what_they_say():
-    from amsip_pin.studies.dynamics import dynamics_metrics
+    from amsip_pin.apps.studies.dynamics import dynamics_metrics
 
     run = ap.simulate("straight", controller="none", duration_s=3.0)
     lagging = type(run)(**{**{k: getattr(run, k) for k in run.arrays()},

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import amsip_pin as ap
-from amsip_pin.manipulability import elementary_symmetric
-from amsip_pin.robot import planar_urdf
+from amsip_pin.avoidance.manipulability import elementary_symmetric
+from amsip_pin.kinematics.robot import planar_urdf
 
 URDF = Path(__file__).resolve().parent.parent / "urdf"
 

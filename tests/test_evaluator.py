@@ -8,9 +8,9 @@ import pinocchio as pin
 import pytest
 
 import amsip_pin as ap
-from amsip_pin import evaluator as E
-from amsip_pin.evaluator import PopulationEvaluator
-from amsip_pin.manipulability import damped_pinv
+from amsip_pin.avoidance.manipulability import damped_pinv
+from amsip_pin.planning import evaluator as E
+from amsip_pin.planning.evaluator import PopulationEvaluator
 
 BACKENDS = ["numpy", "numba"]
 TOL = 1e-10

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import amsip_pin as ap
-from amsip_pin.paper.claims import future_error, noise_spread, run_specs
-from amsip_pin.paper.figures import FIGURES, RunCache, example_main, make_figure
+from amsip_pin.apps.paper.claims import future_error, noise_spread, run_specs
+from amsip_pin.apps.paper.figures import FIGURES, RunCache, example_main, make_figure
 
 REPO = Path(__file__).resolve().parent.parent
 

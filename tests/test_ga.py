@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import amsip_pin as ap
-from amsip_pin.evaluator import PopulationEvaluator
-from amsip_pin.ga import GAResult, OneStepGA, draws_numpy
+from amsip_pin.planning.evaluator import PopulationEvaluator
+from amsip_pin.planning.ga import GAResult, OneStepGA, draws_numpy
 
 Q0_PA10 = np.array([0.0, 0.5, 0.0, 1.2, 0.0, 0.8, 0.0])
 

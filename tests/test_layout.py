@@ -93,3 +93,57 @@ def test_star_import_is_all():
     import amsip_pin
 
     assert set(ns) - {"__builtins__"} == set(amsip_pin.__all__)
+
+
+#: The library's layers, top-down: a module may import its own layer and the ones below it.
+LAYERS = (
+    ("amsip_pin.sim",),
+    ("amsip_pin.control",),
+    ("amsip_pin.scenarios",),
+    ("amsip_pin.planning", "amsip_pin.estimation"),
+    ("amsip_pin.avoidance",),
+    ("amsip_pin.kinematics",),
+    ("amsip_pin._kernel",),
+    (
+        "amsip_pin.results",
+        "amsip_pin._checks",
+        "amsip_pin._registry",
+        "amsip_pin.exceptions",
+        "amsip_pin._version",
+    ),
+)
+
+
+def _layer(name: str) -> int | None:
+    for i, group in enumerate(LAYERS):
+        if any(name == g or name.startswith(g + ".") for g in group):
+            return i
+    return None
+
+
+def test_the_library_never_imports_the_applications():
+    """No library module imports `amsip_pin.apps`, not even inside a function. The package's
+    facade (`amsip_pin/__init__.py`) is the one exception: `ap.sweep` imports the sweep
+    engine when called."""
+    offenders = {
+        name: sorted(d for d in _imports(name, path) if d.startswith("amsip_pin.apps"))
+        for name, path in MODULES.items()
+        if not name.startswith("amsip_pin.apps") and name != "amsip_pin"
+    }
+    assert {k: v for k, v in offenders.items() if v} == {}
+
+
+def test_every_library_module_sits_in_a_layer_and_imports_downwards():
+    library = [n for n in MODULES if n != "amsip_pin" and not n.startswith("amsip_pin.apps")]
+    assert [n for n in library if _layer(n) is None] == []
+    upward = [
+        f"{name} -> {dep}"
+        for name in library
+        for dep in _imports(name, MODULES[name])
+        if dep in library and _layer(dep) < _layer(name)
+    ]
+    assert upward == []
+
+
+def test_the_layer_check_catches_an_upward_import():
+    assert _layer("amsip_pin.kinematics.robot") > _layer("amsip_pin.sim.loop")

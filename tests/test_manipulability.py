@@ -14,13 +14,13 @@ import pytest
 import yourdfpy
 
 import amsip_pin as ap
-from amsip_pin.manipulability import (
+from amsip_pin.avoidance.manipulability import (
     damped_pinv,
     elementary_symmetric,
     null_space_projector,
     shape_indices_svd,
 )
-from amsip_pin.robot import Robot, example_robot_data_dir
+from amsip_pin.kinematics.robot import Robot, example_robot_data_dir
 
 # ----- independent oracles -------------------------------------------------------------------
 
@@ -384,7 +384,7 @@ def test_avoidance_ellipsoids(pa10, rng):
 def test_generic_ranks_do_not_depend_on_the_samples(name, robots):
     """Generic ranks are a property of the model: other seeds and sample counts agree, and
     even singular configurations (arm stretched) do not raise them."""
-    from amsip_pin.manipulability import compute_generic_ranks
+    from amsip_pin.avoidance.manipulability import compute_generic_ranks
 
     robot = robots[name]
     for seed, samples in ((1, 50), (2, 400)):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import amsip_pin as ap
-from amsip_pin.prediction import Predictor, noise_gain, prediction_coefficients
+from amsip_pin.estimation import Predictor, noise_gain, prediction_coefficients
 
 
 def _poly(rng, degree):

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import amsip_pin as ap
+from amsip_pin.apps.paper.claims import noise_spread
 from amsip_pin.control.stability import default_gain, gain_limit, loop_poles, loop_radius
 from amsip_pin.estimation import predictor_class, predictor_names
-from amsip_pin.paper.claims import noise_spread
 
 H = 0.03
 OFFSETS = np.arange(1, 4) * 0.3
@@ -238,7 +238,7 @@ def test_a_robust_order2_predictor_runs_stable_at_K_v_2_under_noise():
 
 @pytest.mark.slow
 def test_the_study_writes_its_table_and_figures(tmp_path):
-    from amsip_pin.studies.predictors import study_predictors
+    from amsip_pin.apps.studies.predictors import study_predictors
 
     result = study_predictors(tmp_path, jobs=2, progress=False, seeds=(0,))
     for name in ("predictors.md", "predictors.json", "predictors_tradeoff.png",

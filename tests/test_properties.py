@@ -24,7 +24,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 import amsip_pin as ap
-from amsip_pin.robot import Q_MAX
+from amsip_pin.kinematics.robot import Q_MAX
 
 SCALE = int(os.environ.get("AMSIP_HYPOTHESIS_SCALE", "1"))
 

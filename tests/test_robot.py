@@ -10,7 +10,7 @@ import pytest
 import yourdfpy
 
 import amsip_pin as ap
-from amsip_pin.robot import planar_urdf
+from amsip_pin.kinematics.robot import planar_urdf
 
 URDF = Path(__file__).resolve().parent.parent / "urdf"
 FD_STEP = 1e-6  # [rad] central differences: error ~ 1e-10, far below the 1e-6 tolerance
@@ -183,7 +183,7 @@ def test_jacobian_and_frame_position_of_any_frame_match_kinematics():
 
 
 def _erd() -> Path:
-    from amsip_pin.robot import example_robot_data_dir
+    from amsip_pin.kinematics.robot import example_robot_data_dir
 
     return example_robot_data_dir()
 
@@ -222,7 +222,7 @@ def _spatial_chain(kinds=("revolute",) * 4, offset: float = 0.0, mimic: str = ""
 def test_continuous_joint_equals_its_revolute_twin(tmp_path, rng):
     """A continuous joint loads with one angle (nq counts angles), limits +-2 pi, and the
     kinematics of a revolute twin (same axes, placements)."""
-    from amsip_pin.robot import CONTINUOUS_LIMIT
+    from amsip_pin.kinematics.robot import CONTINUOUS_LIMIT
 
     kinds = ("continuous", "revolute", "continuous", "revolute")
     cont = ap.load_robot(
@@ -326,7 +326,7 @@ def test_generic_rank_sees_a_real_offset(tmp_path):
 
 
 def test_rank_rule_gap_floor_and_quorum():
-    from amsip_pin.robot import gap_ranks, quorum_rank
+    from amsip_pin.kinematics.robot import gap_ranks, quorum_rank
 
     s = np.array([[1.0, 1e-2, 1e-12], [1.0, 1e-9, 1e-20], [1e-12, 0.0, 0.0], [1, 0.5, 0.2]])
     np.testing.assert_array_equal(gap_ranks(s, 1.0), [2, 1, 0, 3])

@@ -7,14 +7,14 @@ import pinocchio as pin
 import pytest
 
 import amsip_pin as ap
+from amsip_pin.avoidance.scene import primitive_distance
+from amsip_pin.avoidance.witness import Witness, WitnessKernel, closest_points
 from amsip_pin.control.safety import (
     JOINT_SAFE_RAD,
     ArmKinematics,
     Dampers,
     SafetyFilter,
 )
-from amsip_pin.scene import primitive_distance
-from amsip_pin.witness import Witness, WitnessKernel, closest_points
 
 D_SAFE = 0.02
 
@@ -267,7 +267,7 @@ def test_the_step_rule_applies_only_where_dampers_run():
 def test_cli_flags_of_the_safety_settings():
     import argparse
 
-    from amsip_pin.cli import _add_simulate_flags, _settings_from_args
+    from amsip_pin.apps.cli import _add_simulate_flags, _settings_from_args
 
     p = argparse.ArgumentParser()
     _add_simulate_flags(p)

@@ -8,7 +8,7 @@ import pinocchio as pin
 import pytest
 
 import amsip_pin as ap
-from amsip_pin.scene import (
+from amsip_pin.avoidance.scene import (
     primitive_distance,
     segment_point_distance,
     segment_segment_distance,
@@ -260,7 +260,7 @@ def test_amsip_drops_to_zero_at_contact(pa10, rng):
 
 def test_compiled_evaluator_handles_point_capsules():
     """Regression: the numba segment-segment distance kept s = 0 for a zero-length capsule."""
-    from amsip_pin.evaluator import PopulationEvaluator
+    from amsip_pin.planning.evaluator import PopulationEvaluator
 
     robot = ap.load_robot("pa10")
     scene = ap.Scene(

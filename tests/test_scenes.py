@@ -11,11 +11,11 @@ import pandas as pd
 import pytest
 
 import amsip_pin as ap
-from amsip_pin.cli import main
-from amsip_pin.scene import primitive_distance
-from amsip_pin.sim import check_reachable, scenario, scenario_of
-from amsip_pin.sim import scene_generator as rs
-from amsip_pin.studies import scenes as bench
+from amsip_pin.apps.benchmarks import scenes as bench
+from amsip_pin.apps.cli import main
+from amsip_pin.avoidance.scene import primitive_distance
+from amsip_pin.scenarios import check_reachable, scenario, scenario_of
+from amsip_pin.scenarios import generator as rs
 
 # ----- LinePath and ArcPath against closed forms ------------------------------------------
 
@@ -132,7 +132,7 @@ def test_a_made_scenario_registers_by_name():
         np.testing.assert_array_equal(run.q, direct.q)
         assert run.settings == settings.to_dict()
     finally:
-        ap.sim.scenarios.SCENARIO_REGISTRY.remove("made")
+        ap.scenarios.library.SCENARIO_REGISTRY.remove("made")
 
 
 def test_make_scenario_errors(pa10):

@@ -12,10 +12,11 @@ import numpy as np
 import pytest
 
 import amsip_pin as ap
-from amsip_pin.cli import build_parser
+from amsip_pin.apps.cli import build_parser
+from amsip_pin.apps.paper.figures import RunCache
 from amsip_pin.control import CONTROLLERS, law_class, law_names
-from amsip_pin.paper.figures import RunCache
-from amsip_pin.sim import SimSettings, scenario_names
+from amsip_pin.control.settings import SimSettings
+from amsip_pin.scenarios import scenario_names
 
 DATA = Path(__file__).parent / "data"
 SHORT = dict(duration_s=0.3)
@@ -103,11 +104,10 @@ def test_run_settings_are_the_settings_dict_and_rerun_identically():
     again = ap.simulate(SimSettings.from_dict(run.settings))
     for name, arr in run.arrays().items():
         np.testing.assert_array_equal(arr, again.arrays()[name])
-    # the keyword and the positional forms build the same settings
+    # the keyword form and a Scenario object build the same settings
     kw = ap.simulate("planar", controller="multi-preview", weights=[1, 2, 1], **SHORT)
-    pos = ap.simulate("planar", "multi-preview", weights=[1, 2, 1], **SHORT)
     obj = ap.simulate(ap.scenario("planar"), controller="multi-preview", weights=[1, 2, 1], **SHORT)
-    for other in (kw, pos, obj):
+    for other in (kw, obj):
         assert other.settings == run.settings
         np.testing.assert_array_equal(other.q, run.q)
     assert run.resolved["K_v"] == 2.0
@@ -195,7 +195,7 @@ def test_run_cache_keys_on_settings_with_list_values():
 
 
 def test_cli_has_a_flag_for_every_setting_and_builds_the_same_settings():
-    from amsip_pin.cli import _settings_from_args
+    from amsip_pin.apps.cli import _settings_from_args
 
     parser = build_parser()
     sub = parser._subparsers._group_actions[0].choices["simulate"]  # type: ignore[union-attr]
@@ -252,7 +252,7 @@ def test_optional_arrays_round_trip_and_unknown_formats_are_refused(tmp_path):
 
 
 def test_a_registered_scenario_is_named_by_settings():
-    from amsip_pin.sim.scenarios import SCENARIO_REGISTRY
+    from amsip_pin.scenarios.library import SCENARIO_REGISTRY
 
     def build(speed_m_s: float = 0.05) -> ap.Scenario:
         sc = ap.scenario("planar", speed_m_s=speed_m_s)
@@ -292,3 +292,9 @@ def test_the_prediction_form_alias_resolves_to_one_key_and_overrides_are_checked
     assert exact.replace(predictor="paper").predictor == "paper"
     with pytest.raises(ap.SettingError, match="scenario override"):
         SimSettings(scenario_overrides={"nonsense": 1})
+
+
+def test_simulate_takes_settings_by_keyword_only():
+    """The legacy positional form is gone: a second positional argument is a TypeError."""
+    with pytest.raises(TypeError):
+        ap.simulate("planar", "multi-preview", **SHORT)

@@ -5,7 +5,8 @@ import pytest
 
 import amsip_pin as ap
 from amsip_pin.control import joint_velocity, law_class
-from amsip_pin.sim import LinePath, Scenario, rk4_step, scenario, scenario_of, simulate
+from amsip_pin.scenarios import LinePath, Scenario, scenario, scenario_of
+from amsip_pin.sim import rk4_step, simulate
 
 
 def test_rk4_step_is_fourth_order_on_a_linear_ode():
@@ -222,7 +223,7 @@ def test_simulated_prediction_noise_matches_the_analytic_gain(straight, order):
     """Monte Carlo through `simulate`: the spread that measurement noise causes in the
     recorded prediction q_pred (vs the same predictor on the true angles) is sigma times the
     analytic gain of eq (14)/(15), within 5 %."""
-    from amsip_pin.paper.claims import noise_spread
+    from amsip_pin.apps.paper.claims import noise_spread
 
     spreads = [
         noise_spread(simulate(straight, controller="none", order=order, noise_std=0.03, seed=seed))

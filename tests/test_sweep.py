@@ -17,10 +17,10 @@ import psutil
 import pytest
 
 import amsip_pin as ap
+from amsip_pin.apps.sweeps import MAX_RUNS_UNCONFIRMED, make_spec, read_rows, sweep
+from amsip_pin.apps.sweeps.runner import run_row
 from amsip_pin.exceptions import SweepError
 from amsip_pin.sim.metrics import run_metrics
-from amsip_pin.sweeps import MAX_RUNS_UNCONFIRMED, make_spec, read_rows, sweep
-from amsip_pin.sweeps.runner import run_row
 
 SMALL = {"fixed": {"scenario": "planar", "duration_s": 0.6},
          "grid": {"controller": ["none", "multi-preview"], "seed": [0, 1]}}  # fmt: skip
@@ -67,7 +67,7 @@ def test_more_than_the_limit_needs_a_yes():
 
 
 def test_toml_specs_and_the_shipped_noise_study_load(tmp_path):
-    from amsip_pin.sweeps import load_spec
+    from amsip_pin.apps.sweeps import load_spec
 
     spec = load_spec(Path(__file__).parent.parent / "studies" / "noise.toml")
     assert len(spec) == 7 * 2 * 3 * 10 * 3
@@ -126,7 +126,7 @@ def _listening_ports(pids: set[int]) -> list[tuple[str, int]]:
 @pytest.mark.timeout(300)
 def test_small_sweep_rows_rerun_and_loopback_only(tmp_path, monkeypatch):
     seen: list[list[tuple[str, int]]] = []
-    import amsip_pin.sweeps.execute as ex
+    import amsip_pin.apps.sweeps.execute as ex
 
     real = ex.local_cluster
 
@@ -176,7 +176,7 @@ def _sweep_cli(spec: Path, out: Path) -> subprocess.Popen:
         [
             sys.executable,
             "-m",
-            "amsip_pin.cli",
+            "amsip_pin.apps.cli",
             "sweep",
             str(spec),
             "--out",
@@ -253,8 +253,8 @@ def test_sigint_stops_cleanly_keeping_what_finished(tmp_path):
 
 def test_sweep_report_writes_the_summary_plots_and_the_noise_claims(tmp_path):
     """A table made without a cluster (the same rows a worker returns)."""
-    from amsip_pin.sweeps import ResultsTable
-    from amsip_pin.sweeps.report import sweep_report
+    from amsip_pin.apps.sweeps import ResultsTable
+    from amsip_pin.apps.sweeps.report import sweep_report
 
     spec = make_spec({"fixed": {"scenario": "planar", "controller": "predictive",
                                 "duration_s": 0.6},

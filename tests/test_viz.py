@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 
 import amsip_pin as ap
-from amsip_pin import viz
+from amsip_pin import StepFrame, scenario
+from amsip_pin.apps import viz
 from amsip_pin.results import Run
-from amsip_pin.simulation import StepFrame, scenario
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -157,7 +157,7 @@ def test_two_servers_get_distinct_free_ports():
 
 _CHILD = textwrap.dedent("""
     import sys, time
-    from amsip_pin.viz import MeshcatServer
+    from amsip_pin.apps.viz import MeshcatServer
     srv = MeshcatServer()
     print(srv.pid, flush=True)
     if sys.argv[1] == "kill-self":

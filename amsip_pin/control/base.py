@@ -22,14 +22,14 @@ import numpy as np
 
 from .._checks import check_array, check_number
 from .._registry import Registry
+from ..avoidance.manipulability import damped_pinv
 from ..exceptions import SettingError
-from ..ik import HandKinematics
-from ..manipulability import damped_pinv
+from ..kinematics.ik import HandKinematics
 
 if TYPE_CHECKING:
+    from ..avoidance.scene import Scene
     from ..estimation import Estimator
-    from ..robot import Robot
-    from ..scene import Scene
+    from ..kinematics.robot import Robot
 
 
 class LawSettings(Protocol):

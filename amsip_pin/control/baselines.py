@@ -11,7 +11,7 @@ pink   pink's differential IK: a hand FrameTask (position), a PostureTask, pink'
        (optional extra: pip install amsip_pin[pink])
 
 m = sqrt(det(J_n J_n^T)) is the hand position manipulability of `ap.manipulability` and
-J_m = dm/dq its analytic gradient (`amsip_pin.hessian`). With the same k_m, NEO without
+J_m = dm/dq its analytic gradient (`amsip_pin.kinematics.hessian`). With the same k_m, NEO without
 active constraints and with an infinite slack weight is Park's law (its null-space motion is
 exactly k_m N J_m), so the two differ only in the dampers and the slack.
 
@@ -30,14 +30,14 @@ import numpy as np
 
 from .._checks import check_number
 from ..exceptions import AmsipError, SettingError
-from ..hessian import hand_jacobian6, manipulability_jacobian_from
+from ..kinematics.hessian import hand_jacobian6, manipulability_jacobian_from
 from .base import ControlLaw, LawSettings, register_law
 from .laws import AmsipGradient
 from .safety import HAND_TASK_WEIGHT, ArmKinematics, DamperQP, Dampers, HeldVelocity
 
 if TYPE_CHECKING:
-    from ..robot import Robot
-    from ..scene import Scene
+    from ..avoidance.scene import Scene
+    from ..kinematics.robot import Robot
 
 #: Weight of pink's posture task relative to its hand task [cost / rad vs cost / m]. At 1e-3
 #: the QP is so flat in the null space that pink's velocities chatter between the limits when

@@ -19,8 +19,8 @@ from .base import ControlLaw, LawSettings, register_law
 from .stability import default_gain, gain_limit, loop_radius
 
 if TYPE_CHECKING:
-    from ..robot import Robot
-    from ..scene import Scene
+    from ..avoidance.scene import Scene
+    from ..kinematics.robot import Robot
 
 #: K_v [1/s] of multi-preview when none is given.
 DEFAULT_K_V = 2.0
@@ -139,7 +139,7 @@ def amsip_gradient(
     robot: Robot, scene: Scene | None, step: float = 1e-6
 ) -> Callable[[np.ndarray], np.ndarray]:
     """grad_q AMSIP by central differences, all 2n configurations in one evaluator batch."""
-    from ..evaluator import PopulationEvaluator
+    from ..planning.evaluator import PopulationEvaluator
 
     evaluator = PopulationEvaluator(robot, scene)
     n = robot.nq

@@ -14,7 +14,7 @@ from pink.barriers import Barrier
 from pink.exceptions import NoSolutionFound
 from pink.tasks import FrameTask, PostureTask
 
-from ..robot import Robot
+from ..kinematics.robot import Robot
 from .safety import ArmKinematics, Dampers
 
 #: proxqp tolerance of pink's QP (qpsolvers' default for proxqp, 1e-3, is coarse for a

@@ -16,7 +16,7 @@ measured angles, is replaced by the solution of
 - **Velocity dampers** (Faverjon & Tournassoud; NEO's `link_collision_damper`): one row per
   link-segment-primitive pair within `d_influence` d_i. d_ij is the clearance of link
   capsule i to primitive j (signed: negative inside), n_ij the unit normal at the witness
-  point (`amsip_pin.witness`), J_ij the translational Jacobian of the witness point
+  point (`amsip_pin.avoidance.witness`), J_ij the translational Jacobian of the witness point
   a + s (b - a) of the segment's axis, (1 - s) J_a + s J_b with J_a, J_b the frame Jacobians
   of the segment's end frames (exact for the interpolated point, whichever bodies carry
   them). Rows of pairs beyond d_i are inactive (bounds -inf), so the QP has fixed dimensions
@@ -51,12 +51,12 @@ import numpy as np
 import pinocchio as pin
 
 from .._checks import check_number
+from ..avoidance.witness import WitnessKernel
 from ..exceptions import SafetyError, SettingError
-from ..witness import WitnessKernel
 
 if TYPE_CHECKING:
-    from ..robot import Robot
-    from ..scene import Scene
+    from ..avoidance.scene import Scene
+    from ..kinematics.robot import Robot
 
 #: Joint dampers: stop rho_s [rad] inside each limit, act within rho_i [rad] of it.
 JOINT_SAFE_RAD = 0.05

@@ -15,7 +15,7 @@ step, the time, the joint and the settings most likely at fault when
   with `allow_unstable=True` (the user asked for an unstable loop) only beyond
   +-`Q_MAX` (1e6), where the kinematics refuse angles.
 
-A sweep records such a run as status `diverged` (`amsip_pin.sweeps.runner`).
+A sweep records such a run as status `diverged` (`amsip_pin.apps.sweeps.runner`).
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..exceptions import DivergenceError
-from ..robot import Q_MAX
+from ..kinematics.robot import Q_MAX
 
 #: The smallest distance beyond a joint limit [rad or m] counted as "far outside".
 FAR_OUTSIDE_MIN = 1.0

@@ -30,8 +30,9 @@ import numpy as np
 import pinocchio as pin
 
 from .._checks import check_number
-from ..exceptions import RobotLoadError, SettingError
-from ..robot import Robot
+from ..control.settings import servo_steps
+from ..exceptions import RobotLoadError
+from ..kinematics.robot import Robot
 from .plant import PlantState
 
 #: Default servo bandwidth [Hz] and rate [Hz].
@@ -166,17 +167,3 @@ class DynamicPlant:
             q_ref = q_ref + step_ref
         self.q_ref = self.q_ref + self.h_s * v_cmd
         return PlantState(q, v), v_cmd
-
-
-def servo_steps(h_s: float, servo_rate_hz: float) -> int:
-    """Servo steps per control period (SettingError unless a whole number >= 1)."""
-    rate = check_number("servo_rate_hz", servo_rate_hz, lo=0.0, lo_open=True)
-    n = h_s * rate
-    if abs(n - round(n)) > 1e-9 * max(1.0, n) or round(n) < 1:
-        raise SettingError(
-            "servo_rate_hz",
-            servo_rate_hz,
-            f"a whole number of servo steps per control period h_s = {h_s} s "
-            f"(h_s x rate = {n:g}), e.g. {1.0 / h_s * max(1, round(n)):g}",
-        )
-    return int(round(n))

@@ -31,23 +31,20 @@ import numpy as np
 
 from .._checks import check_array
 from ..control import ControlLaw, SafetyFilter, default_mask, law_class
+from ..control.settings import SimSettings, check_run_memory, check_steps
 from ..estimation import Estimator
 from ..exceptions import SettingError
-from ..ga import OneStepGA
-from ..ik import HandKinematics
+from ..kinematics.ik import HandKinematics
+from ..planning.ga import OneStepGA
+from ..planning.preview import PreviewPlanner
 from ..results import Run
+from ..scenarios.library import Scenario, check_reachable, scenario_names
+from ..scenarios.library import scenario as named_scenario
 from .divergence import DivergenceGuard
 from .dynamics import DynamicPlant
-from .planner import PreviewPlanner
 from .plant import KinematicPlant
 from .recorder import Recorder, StepFrame
-from .scenarios import SCENARIOS, Scenario, check_reachable, scenario_names
-from .scenarios import scenario as named_scenario
 from .sensor import JointSensor
-from .settings import SimSettings, check_run_memory, check_steps
-
-#: The positional parameters of `simulate` after the scenario (the former signature).
-POSITIONAL = ("controller", "order", "preview_s", "n_preview", "h_s", "noise_std", "seed")
 
 
 @dataclass
@@ -71,7 +68,7 @@ class Simulation:
 def simulate(
     sc: Scenario | str | SimSettings = "straight",
     /,
-    *args: Any,
+    *,
     callback: Callable[[StepFrame], None] | None = None,
     progress: Callable[[int, int], None] | None = None,
     **keywords: Any,
@@ -94,7 +91,7 @@ def simulate(
     Returns:
         The `Run` record.
     """
-    settings, scen = _settings_and_scenario(sc, args, keywords)
+    settings, scen = _settings_and_scenario(sc, keywords)
     for name, fn in (("callback", callback), ("progress", progress)):
         if fn is not None and not callable(fn):
             raise SettingError(name, fn, "a callable or None")
@@ -223,17 +220,7 @@ def _resolve_mask(mask: tuple[float, ...] | str | None, robot) -> np.ndarray:
     )
 
 
-def _settings_and_scenario(sc: object, args: tuple, keywords: dict) -> tuple[SimSettings, Scenario]:
-    if len(args) > len(POSITIONAL):
-        raise SettingError(
-            "positional arguments",
-            len(args),
-            f"at most {len(POSITIONAL)}: " + ", ".join(POSITIONAL),
-        )
-    for name, value in zip(POSITIONAL, args, strict=False):
-        if name in keywords:
-            raise SettingError(name, value, "given once (positionally or by keyword)")
-        keywords[name] = value
+def _settings_and_scenario(sc: object, keywords: dict) -> tuple[SimSettings, Scenario]:
     if isinstance(sc, SimSettings):
         if keywords:
             sc = sc.replace(**keywords)
@@ -264,8 +251,6 @@ def _known(keywords: dict) -> dict:
 
 
 __all__ = [
-    "POSITIONAL",
-    "SCENARIOS",
     "Simulation",
     "build_simulation",
     "run_simulation",

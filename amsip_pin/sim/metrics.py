@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..control.settings import SimSettings
 from ..control.stability import FORM_PREDICTOR
 from ..estimation import Estimator, predictor_class
 from ..results import Run
-from .settings import SimSettings
 
 #: A run whose hand strays this far from its path [m], or whose angles are not finite, has
 #: diverged.

@@ -6,9 +6,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..avoidance.scene import Scene, amsip_terms
+from ..kinematics.robot import Robot
 from ..results import Run, versions
-from ..robot import Robot
-from ..scene import Scene, amsip_terms
 
 
 class StepFrame(NamedTuple):

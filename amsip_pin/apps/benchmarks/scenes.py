@@ -1,0 +1,462 @@
+"""`amsip-pin bench-scenes`: every controller x safety mode over random scenes.
+
+Each run is scene i of ``random_scenes(n, robot, seed)`` (the registered scenario "random",
+overrides robot, seed, index) under one controller (the SimSettings defaults, plus
+`CONTROLLER_SETTINGS`) and one safety mode (`SAFETY_MODES`: settings overrides, "off" and
+"on" = ``safety=True`` with the layer's default d_safe, d_influence and damper gain).
+The run's `seed` (noise, GA) is the bench's seed; noise-free.
+
+Measured per run: **success** (no contact: every link clearance > 0 at every step; and the
+hand within 5 mm of its path at every step; the run finished), minimum clearance [m], mean
+AMSIP, mean Yoshikawa manipulability of the hand, RMS and max hand error [m], the wall time
+of each control period [ms] (`Recorder.period_s`: median and 95th percentile of the run;
+each controller x mode runs 3 periods once per process first, so numba's compilation is not
+timed) and of the whole run (scene build, reachability check, simulation) [s].
+
+Per controller x safety mode (`summarize`): runs, errors (runs that raised or diverged),
+success % over all runs, the minimum clearance over the runs, the means of mean AMSIP and
+manipulability, the RMS hand error over every step of every run, the median and 95th
+percentile of every control period of every run [ms].
+
+Writes ``DIR/bench_scenes.parquet`` (one row per run, the columns of `ROW_COLUMNS`),
+``DIR/bench_scenes.md`` (the summary table, the scenes, the settings) and
+``DIR/bench_scenes.json`` (summary rows and run information), each through a temporary
+file and a rename. ``workers`` > 1 runs on a Dask LocalCluster of the sweep engine
+(127.0.0.1); the per-period times then include the other worker's load.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import time
+import traceback
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..._checks import check_int, check_number
+from ...avoidance.manipulability import manipulability
+from ...control import law_class, law_names
+from ...control.settings import SimSettings
+from ...exceptions import AmsipError, SettingError
+from ...results import atomic_write_bytes, atomic_write_text, ensure_folder, versions
+from ...scenarios import scenario
+from ...scenarios.generator import WORKSPACES, random_scenes
+from ...sim import build_simulation, run_simulation
+from ...sim.metrics import DIVERGED_HAND_ERROR_M, diverged
+
+#: The safety axis: mode -> SimSettings overrides.
+SAFETY_MODES: dict[str, dict[str, Any]] = {"off": {}, "on": {"safety": True}}
+#: Settings of a controller beyond the SimSettings defaults: the predictive law with the
+#: Kalman predictor of order 1 (stable at K_v = 2 /s; the paper's FIR predictors need a
+#: gain near 0, see the README).
+CONTROLLER_SETTINGS: dict[str, dict[str, Any]] = {
+    "predictive": {"predictor": "kalman", "order": 1},
+}
+#: Success: the hand within this of its path at every step [m].
+SUCCESS_HAND_ERROR_M = 0.005
+#: The columns of ``bench_scenes.parquet``, in order.
+ROW_COLUMNS = (
+    "robot",
+    "scene",
+    "scene_seed",
+    "path",
+    "n_obstacles",
+    "obstacles",
+    "controller",
+    "safety",
+    "status",
+    "error",
+    "success",
+    "contact",
+    "min_clearance_m",
+    "mean_amsip",
+    "mean_manipulability",
+    "rms_hand_error_m",
+    "max_hand_error_m",
+    "period_ms_median",
+    "period_ms_p95",
+    "n_periods",
+    "wall_s",
+)
+#: The columns of the summary (one row per controller x safety mode).
+SUMMARY_COLUMNS = (
+    "controller",
+    "safety",
+    "runs",
+    "errors",
+    "success_pct",
+    "min_clearance_m",
+    "mean_amsip",
+    "mean_manipulability",
+    "rms_hand_error_m",
+    "period_ms_median",
+    "period_ms_p95",
+)
+_METRICS = ROW_COLUMNS[ROW_COLUMNS.index("min_clearance_m") : ROW_COLUMNS.index("n_periods")]
+
+
+@dataclass
+class BenchResult:
+    """The runs' rows, the summary rows, what was skipped, and where they were written."""
+
+    rows: list[dict[str, Any]]
+    summary: list[dict[str, Any]]
+    info: dict[str, Any]
+    paths: tuple[Path, ...] = ()
+
+
+def check_controllers(controllers: Sequence[str] | None) -> tuple[str, ...]:
+    """Registered controller names, each once (None: every registered one)."""
+    if controllers is None:
+        return law_names()
+    if isinstance(controllers, str) or not controllers:
+        raise SettingError("controllers", controllers, "a list of: " + " | ".join(law_names()))
+    return tuple(dict.fromkeys(law_class(c).name for c in controllers))
+
+
+def safety_modes(modes: Sequence[str] | None = None) -> tuple[str, ...]:
+    """The safety modes to run (None: every mode of `SAFETY_MODES`), each once."""
+    if modes is None:
+        return tuple(SAFETY_MODES)
+    if isinstance(modes, str) or not modes:
+        raise SettingError("safety", modes, "a list of: " + " | ".join(SAFETY_MODES))
+    for m in modes:
+        if m not in SAFETY_MODES:
+            raise SettingError("safety", m, " | ".join(SAFETY_MODES))
+    return tuple(dict.fromkeys(modes))
+
+
+def run_settings(
+    robot: str, seed: int, index: int, controller: str, mode: str, duration_s: float | None
+) -> dict[str, Any]:
+    """The `SimSettings.to_dict()` of one run of the bench."""
+    s = SimSettings(
+        scenario="random",
+        scenario_overrides={"robot": robot, "seed": seed, "index": index},
+        controller=controller,
+        seed=seed,
+        duration_s=duration_s,
+        **CONTROLLER_SETTINGS.get(controller, {}),
+        **SAFETY_MODES[mode],
+    )
+    return s.to_dict()
+
+
+def _accepted_pairs(
+    robot: str,
+    seed: int,
+    names: tuple[str, ...],
+    modes: tuple[str, ...],
+    duration_s: float | None,
+    skip: bool,
+) -> tuple[list[tuple[str, str]], list[str]]:
+    """The (controller, mode) pairs whose settings `SimSettings` accepts, and a message per
+    pair it refuses (e.g. an optional controller whose package is missing). With `skip`
+    False (controllers named by the caller) a refused pair is the error itself."""
+    pairs, refused = [], []
+    for c in names:
+        for m in modes:
+            try:
+                run_settings(robot, seed, 0, c, m, duration_s)
+            except AmsipError as exc:
+                if not skip:
+                    raise
+                refused.append(f"controller {c!r} with safety {m!r} skipped: {exc}")
+                continue
+            pairs.append((c, m))
+    return pairs, refused
+
+
+def _divergence(err: np.ndarray) -> str:
+    """Why a run is a `diverged` row: non-finite angles, or how far the hand left its path
+    (with the safety layer, the hand task's slack lets the hand yield to an obstacle)."""
+    if not np.all(np.isfinite(err)):
+        return "non-finite angles"
+    return (
+        f"the hand left its path by {err.max() * 1e3:.0f} mm "
+        f"(> {DIVERGED_HAND_ERROR_M * 1e3:.0f} mm) at period {int(np.argmax(err))}"
+    )
+
+
+def bench_row(settings: dict[str, Any], mode: str) -> tuple[dict[str, Any], list[float]]:
+    """Run one bench run: its row (`ROW_COLUMNS`) and its control periods' wall times [ms].
+
+    A run that raises is an `error` row, one whose hand leaves its path by 0.1 m or whose
+    angles are not finite a `diverged` row; neither succeeds.
+    """
+    t0 = time.perf_counter()
+    s = SimSettings.from_dict(settings)
+    sc = scenario(s.scenario, **s.scenario_overrides)
+    ov = s.scenario_overrides
+    row: dict[str, Any] = {
+        "robot": ov["robot"],
+        "scene": ov["index"],
+        "scene_seed": ov["seed"],
+        "path": type(sc.path).__name__.removesuffix("Path").lower(),
+        "n_obstacles": len(sc.scene.primitives),
+        "obstacles": ",".join(type(p).__name__.lower() for p in sc.scene.primitives),
+        "controller": s.controller,
+        "safety": mode,
+        "status": "ok",
+        "error": "",
+        "success": False,
+        "contact": False,
+        **dict.fromkeys(_METRICS, float("nan")),
+        "n_periods": 0,
+    }
+    periods: list[float] = []
+    try:
+        _warm_up(s, sc, mode)
+        sim = build_simulation(s, sc)
+        run = run_simulation(sim)
+        periods = (sim.recorder.period_s * 1e3).tolist()
+        err = np.linalg.norm(run.r - run.r_d, axis=1)
+        contact = bool(np.any(run.dist <= 0.0))
+        gone = diverged(run)
+        row.update(
+            status="diverged" if gone else "ok",
+            error=_divergence(err) if gone else "",
+            contact=contact,
+            min_clearance_m=float(run.dist.min()),
+            mean_amsip=float(run.amsip.mean()),
+            mean_manipulability=float(np.mean(manipulability(sc.robot, run.q))),
+            rms_hand_error_m=float(np.sqrt(np.mean(err**2))),
+            max_hand_error_m=float(err.max()),
+            period_ms_median=float(np.median(periods)),
+            period_ms_p95=float(np.percentile(periods, 95)),
+            n_periods=len(periods),
+        )
+        row["success"] = bool(
+            row["status"] == "ok" and not contact and err.max() < SUCCESS_HAND_ERROR_M
+        )
+    except AmsipError as exc:
+        row.update(status="error", error=f"{type(exc).__name__}: {exc}")
+    except Exception as exc:  # noqa: BLE001 - a failing run is a row, not a crash
+        row.update(status="error", error=traceback.format_exception_only(exc)[-1].strip())
+    row["wall_s"] = time.perf_counter() - t0
+    return row, periods
+
+
+#: (controller, safety mode) warmed up in this process.
+_WARM: set[tuple[str, str]] = set()
+
+
+def _warm_up(s: SimSettings, sc: Any, mode: str) -> None:
+    """A 3-period run of each controller x mode once per process before the timed runs:
+    numba compiles the GA's kernels at their first call, a cost no control period has."""
+    if (s.controller, mode) not in _WARM:
+        run_simulation(build_simulation(s.replace(duration_s=3 * s.h_s), sc))
+        _WARM.add((s.controller, mode))
+
+
+def summarize(rows: list[dict[str, Any]], periods: list[list[float]]) -> list[dict[str, Any]]:
+    """One row per controller x safety mode (`SUMMARY_COLUMNS`), in the runs' order."""
+    groups: dict[tuple[str, str], list[int]] = {}
+    for i, r in enumerate(rows):
+        groups.setdefault((r["controller"], r["safety"]), []).append(i)
+    return [
+        _group_summary([rows[i] for i in idx], [periods[i] for i in idx]) for idx in groups.values()
+    ]
+
+
+def _group_summary(rows: list[dict[str, Any]], periods: list[list[float]]) -> dict[str, Any]:
+    nan = float("nan")
+    ok = [r for r in rows if r["status"] != "error"]
+    times = np.concatenate([np.asarray(p, float) for p in periods] + [np.empty(0)])
+    steps = np.array([r["n_periods"] for r in ok], float)
+    rms = np.array([r["rms_hand_error_m"] for r in ok], float)
+    return {
+        "controller": rows[0]["controller"],
+        "safety": rows[0]["safety"],
+        "runs": len(rows),
+        "errors": sum(r["status"] != "ok" for r in rows),
+        "success_pct": 100.0 * sum(r["success"] for r in rows) / len(rows),
+        "min_clearance_m": min((r["min_clearance_m"] for r in ok), default=nan),
+        "mean_amsip": float(np.mean([r["mean_amsip"] for r in ok])) if ok else nan,
+        "mean_manipulability": (
+            float(np.mean([r["mean_manipulability"] for r in ok])) if ok else nan
+        ),
+        "rms_hand_error_m": float(np.sqrt(np.sum(steps * rms**2) / steps.sum())) if ok else nan,
+        "period_ms_median": float(np.percentile(times, 50)) if times.size else nan,
+        "period_ms_p95": float(np.percentile(times, 95)) if times.size else nan,
+    }
+
+
+def bench_scenes(
+    out: str | Path,
+    n: int = 100,
+    robot: str = "pa10",
+    seed: int = 0,
+    controllers: Sequence[str] | None = None,
+    safety: Sequence[str] | None = None,
+    duration_s: float | None = None,
+    workers: int = 1,
+    progress: bool = True,
+) -> BenchResult:
+    """Run every controller x safety mode over `n` random scenes of `robot`; write the table.
+
+    Args:
+        out: Output folder (bench_scenes.parquet, .md, .json).
+        n: Number of scenes (>= 1).
+        robot: "pa10" | "panda".
+        seed: Seed of the scenes (and of the runs' GA).
+        controllers: Controller names (None: every registered one).
+        safety: Safety modes, names of `SAFETY_MODES` (None: every one).
+        duration_s: Simulated time per run [s] (None: each scene's path duration).
+        workers: 1: in this process; more: a Dask LocalCluster of that many workers.
+        progress: Show a progress bar.
+    """
+    t0 = time.perf_counter()
+    n = check_int("n", n, lo=1)
+    if robot not in WORKSPACES:
+        raise SettingError("robot", robot, " | ".join(WORKSPACES))
+    seed, workers = check_int("seed", seed, lo=0), check_int("workers", workers, lo=1)
+    if duration_s is not None:
+        duration_s = check_number("duration_s", duration_s, lo=0.0, lo_open=True)
+    names = check_controllers(controllers)
+    modes = safety_modes(safety)
+    pairs, skipped = _accepted_pairs(robot, seed, names, modes, duration_s, controllers is None)
+    for msg in skipped:
+        print(f"bench-scenes: {msg}", flush=True)
+    out = ensure_folder(Path(out))
+    scenes = random_scenes(n, robot, seed)
+    t_scenes = time.perf_counter() - t0
+    jobs = [(run_settings(robot, seed, i, c, m, duration_s), m) for i in range(n) for c, m in pairs]
+    results = _run_all(jobs, workers, progress)
+    rows, periods = [r for r, _ in results], [p for _, p in results]
+    info = {
+        "robot": robot,
+        "n": n,
+        "seed": seed,
+        "controllers": list(names),
+        "safety": list(modes),
+        "pairs": [list(p) for p in pairs],
+        "skipped": skipped,
+        "controller_settings": {c: CONTROLLER_SETTINGS.get(c, {}) for c in names},
+        "duration_s": duration_s,
+        "workers": workers,
+        "runs": len(rows),
+        "scene_generation_s": t_scenes,
+        "wall_s": time.perf_counter() - t0,
+        "versions": versions(),
+        "scenes": [_describe(i, sc) for i, sc in enumerate(scenes)],
+    }
+    result = BenchResult(rows, summarize(rows, periods), info)
+    result.paths = write_bench(out, result)
+    return result
+
+
+def _run_all(
+    jobs: list[tuple[dict[str, Any], str]], workers: int, progress: bool
+) -> list[tuple[dict[str, Any], list[float]]]:
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(jobs), desc="bench-scenes", unit="run", disable=not progress)
+    if workers == 1:
+        results = []
+        for settings, mode in jobs:
+            results.append(bench_row(settings, mode))
+            bar.update(1)
+        bar.close()
+        return results
+    from dask.distributed import Client, as_completed
+
+    from ..sweeps import local_cluster
+
+    with local_cluster(workers) as cluster, Client(cluster) as client:
+        futures = client.map(bench_row, [s for s, _ in jobs], [m for _, m in jobs], pure=False)
+        order = {f.key: i for i, f in enumerate(futures)}
+        done: list[Any] = [None] * len(jobs)
+        for fut in as_completed(futures):
+            done[order[fut.key]] = fut.result()
+            bar.update(1)
+    bar.close()
+    return done
+
+
+def _describe(index: int, sc: Any) -> dict[str, Any]:
+    return {
+        "scene": index,
+        "path": type(sc.path).__name__,
+        "length_m": round(float(sc.path.length_m), 4),
+        "duration_s": round(float(sc.duration_s), 3),
+        "obstacles": [type(p).__name__ for p in sc.scene.primitives],
+    }
+
+
+def write_bench(out: Path, result: BenchResult) -> tuple[Path, ...]:
+    """bench_scenes.parquet, bench_scenes.md and bench_scenes.json in `out` (atomically)."""
+    import pandas as pd
+
+    frame = pd.DataFrame(result.rows, columns=list(ROW_COLUMNS))
+    buf = io.BytesIO()
+    frame.to_parquet(buf, index=False)
+    return (
+        atomic_write_bytes(out / "bench_scenes.parquet", buf.getvalue()),
+        atomic_write_text(out / "bench_scenes.md", bench_markdown(result)),
+        atomic_write_text(
+            out / "bench_scenes.json",
+            json.dumps({"summary": result.summary, "info": result.info}, indent=1),
+        ),
+    )
+
+
+def summary_table(summary: list[dict[str, Any]]) -> str:
+    """The summary as a markdown table (clearances and errors in mm)."""
+    lines = [
+        "| controller | safety | runs | success % | min clearance [mm] | mean AMSIP | "
+        "mean manipulability | RMS hand error [mm] | ms / period median | ms / period p95 |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for s in summary:
+        err = f" ({s['errors']} failed)" if s["errors"] else ""
+        lines.append(
+            f"| {s['controller']} | {s['safety']} | {s['runs']}{err} | {s['success_pct']:.0f} | "
+            f"{s['min_clearance_m'] * 1e3:.1f} | {s['mean_amsip']:.4f} | "
+            f"{s['mean_manipulability']:.4f} | {s['rms_hand_error_m'] * 1e3:.3f} | "
+            f"{s['period_ms_median']:.3f} | {s['period_ms_p95']:.3f} |"
+        )
+    return "\n".join(lines)
+
+
+def bench_markdown(result: BenchResult) -> str:
+    """bench_scenes.md: the summary, what was skipped, the scenes and the settings."""
+    info = result.info
+    paths = [s["path"] for s in info["scenes"]]
+    counts = [len(s["obstacles"]) for s in info["scenes"]]
+    kinds = [k for s in info["scenes"] for k in s["obstacles"]]
+    text = [
+        f"# bench-scenes: {info['n']} random {info['robot']} scenes, seed {info['seed']}",
+        "",
+        f"{info['runs']} runs in {info['wall_s']:.1f} s ({info['workers']} worker(s); scenes "
+        f"generated in {info['scene_generation_s']:.2f} s). Success: no contact (every link "
+        f"clearance > 0 at every step) and the hand within {SUCCESS_HAND_ERROR_M * 1e3:.0f} mm "
+        "of its path throughout. Clearance: the minimum over the runs; RMS hand error: over "
+        "every step of every run; ms per control period: over every period of every run.",
+        "",
+        summary_table(result.summary),
+        "",
+    ]
+    text += [f"- {m}" for m in info["skipped"]]
+    text += [
+        "",
+        f"Scenes: {paths.count('LinePath')} lines, {paths.count('ArcPath')} arcs; "
+        + ", ".join(f"{counts.count(k)} with {k} obstacle(s)" for k in range(1, 5))
+        + "; "
+        + ", ".join(f"{kinds.count(k)} {k.lower()}(s)" for k in ("Sphere", "Box", "Capsule"))
+        + ".",
+        "",
+        "Controller settings beyond the SimSettings defaults: "
+        + (
+            ", ".join(f"{c} {json.dumps(v)}" for c, v in info["controller_settings"].items() if v)
+            or "none"
+        )
+        + ". Per-run rows: bench_scenes.parquet.",
+        "",
+    ]
+    return "\n".join(text)

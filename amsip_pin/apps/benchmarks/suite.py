@@ -1,0 +1,811 @@
+"""Benchmarks of amsip_pin: AMSIP throughput of the population evaluator against the naive
+per-individual loop, GA generation time, and peak memory of one large evaluation.
+
+Run with `python -m amsip_pin.apps.benchmarks.suite [--quick] [--json FILE] [--only NAME ...]` (or
+`amsip-pin bench`). Every benchmark is a function registered in `BENCHMARKS` that takes
+`quick: bool` and returns a JSON-able dict; add one with the `@benchmark("name")` decorator.
+The machine may be shared and noisy: compare figures measured in the same run (the ratios).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: The repository (or site-packages) folder holding the package, for child processes.
+_REPO = str(Path(__file__).resolve().parents[3])
+
+#: name -> function(quick) -> dict
+BENCHMARKS: dict[str, Callable[[bool], dict]] = {}
+
+
+def benchmark(name: str):
+    """Register a benchmark function under `name`."""
+
+    def register(fn):
+        BENCHMARKS[name] = fn
+        return fn
+
+    return register
+
+
+def pa10_scene():
+    import amsip_pin as ap
+
+    return ap.Scene(
+        [
+            ap.Box(center=(0.6, 0.0, 0.2), size=(0.3, 0.4, 0.4)),
+            ap.Sphere(center=(0.4, 0.3, 0.6), radius=0.1),
+            ap.Capsule(a=(0.3, -0.4, 0.0), b=(0.3, -0.4, 0.8), radius=0.05),
+        ],
+        rho=0.10,
+    )
+
+
+def median_time(fn, repeats: int, min_time: float = 0.0) -> float:
+    """Median wall time [s] of `fn()` over `repeats` calls (at least `min_time` in total)."""
+    fn()
+    ts: list[float] = []
+    t_total = time.perf_counter()
+    while len(ts) < repeats or time.perf_counter() - t_total < min_time:
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+        if len(ts) > 50 * repeats:
+            break
+    return float(np.median(ts))
+
+
+def naive_amsip(robot, Q, scene) -> np.ndarray:
+    """The loop a user writes first: Pinocchio + numpy.linalg, one configuration at a time."""
+    import pinocchio as pin
+
+    model, data = robot.model, robot.model.createData()
+    ref = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    ax = list(robot.task_axes)
+    radii = np.array([s.radius for s in robot.segments])
+    start = [model.getFrameId(s.start) for s in robot.segments]
+    end = [model.getFrameId(s.end) for s in robot.segments]
+    out = np.empty(len(Q))
+    for p, q in enumerate(Q):
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        J = pin.getFrameJacobian(model, data, robot.hand_frame_id, ref)[ax]
+        N = np.eye(robot.nq) - np.linalg.pinv(J) @ J
+        total = 0.0
+        for i, fid in enumerate(robot.link_frame_ids):
+            M = pin.getFrameJacobian(model, data, fid, ref)[ax] @ N
+            s = np.linalg.svd(M, compute_uv=False)
+            w = np.prod(s[: robot.generic_ranks[i]])
+            a = data.oMf[start[i]].translation
+            b = data.oMf[end[i]].translation
+            d = scene.distances(a, b, radii[i])
+            total += w * scene.potential(d)
+        out[p] = total
+    return out
+
+
+@benchmark("amsip_throughput")
+def bench_amsip_throughput(quick: bool) -> dict:
+    """AMSIP evaluations per second, PA10 + 3-primitive scene: vectorised vs naive loop."""
+    import amsip_pin as ap
+    from amsip_pin.planning.evaluator import PopulationEvaluator
+
+    robot, scene = ap.load_robot("pa10"), pa10_scene()
+    rng = np.random.default_rng(0)
+    evs = {
+        "numba": PopulationEvaluator(robot, scene, backend="numba"),
+        "numba_serial": PopulationEvaluator(robot, scene, backend="numba", parallel=False),
+        "numpy": PopulationEvaluator(robot, scene, backend="numpy"),
+    }
+    n_naive = 64 if quick else 256
+    Qn = robot.random_q(rng, n_naive)
+    assert np.allclose(
+        naive_amsip(robot, Qn[:8], scene), evs["numba"].evaluate(Qn[:8]).amsip, atol=1e-10
+    )
+    rows: list[dict[str, Any]] = []
+    for P in (64, 256, 1024, 4096):
+        Q = robot.random_q(rng, P)
+        row: dict[str, Any] = {"P": P}
+        for name, ev in evs.items():
+            t = median_time(
+                lambda ev=ev, Q=Q: ev.evaluate(Q), 5 if quick else 20, 0.05 if quick else 0.3
+            )
+            row[f"{name}_per_s"] = P / t
+        # the naive loop, measured in the same run on n_naive individuals
+        t = median_time(lambda: naive_amsip(robot, Qn, scene), 1 if quick else 3)
+        row["naive_per_s"] = n_naive / t
+        row["ratio_numba_vs_naive"] = row["numba_per_s"] / row["naive_per_s"]
+        row["ratio_numpy_vs_naive"] = row["numpy_per_s"] / row["naive_per_s"]
+        rows.append(row)
+    at1024 = next(r for r in rows if r["P"] == 1024)
+    return {
+        "robot": "pa10",
+        "primitives": 3,
+        "rows": rows,
+        "target_1024_per_s": 2_000_000,
+        "target_ratio": 50,
+        "meets_1024_per_s": at1024["numba_per_s"] >= 2_000_000,
+        "meets_ratio": at1024["ratio_numba_vs_naive"] >= 50,
+    }
+
+
+def _calls_per_s(fn, min_time: float) -> float:
+    """Calls per second of fn(): the median of 5 batches of calls, each >= min_time / 5."""
+    fn()
+    rates = []
+    for _ in range(5):
+        n, t0 = 0, time.perf_counter()
+        while (dt := time.perf_counter() - t0) < min_time / 5:
+            fn()
+            n += 1
+        rates.append(n / dt)
+    return float(np.median(rates))
+
+
+@benchmark("public_api")
+def bench_public_api(quick: bool) -> dict:
+    """The public functions (compiled backend, the default) against their peers in the same
+    run: single-configuration `ap.manipulability` / `ap.amsi` on the Panda against Robotics
+    Toolbox's `Panda().manipulability(q, axes="trans")` (when installed: the `bench` extra),
+    and batched `ap.amsip` (P = 1024, PA10, 3 primitives) against the evaluator."""
+    import amsip_pin as ap
+    from amsip_pin.planning.evaluator import PopulationEvaluator
+
+    min_time = 0.5 if quick else 2.0
+    panda = ap.load_robot("panda")
+    q = np.array([0.1, -0.3, 0.2, -2.0, 0.1, 1.6, 0.5])
+    out: dict = {"robot_single": "panda", "target_ratio_single": 2.0, "target_ratio_batch": 0.9}
+    try:
+        import roboticstoolbox as rtb
+
+        peer = rtb.models.Panda()
+        out["rtb_manipulability_per_s"] = _calls_per_s(
+            lambda: peer.manipulability(q, axes="trans"), min_time
+        )
+    except ImportError:
+        out["rtb_manipulability_per_s"] = "not installed"
+    for name, fn in (("manipulability", ap.manipulability), ("amsi", ap.amsi)):
+        for backend in ("compiled", "numpy"):
+            rate = _calls_per_s(lambda fn=fn, b=backend: fn(panda, q, backend=b), min_time)
+            out[f"{name}_{backend}_per_s"] = rate
+        peer_rate = out["rtb_manipulability_per_s"]
+        if isinstance(peer_rate, float):
+            out[f"{name}_vs_rtb"] = out[f"{name}_compiled_per_s"] / peer_rate
+            out[f"meets_{name}"] = out[f"{name}_vs_rtb"] >= 2.0
+    robot, scene = ap.load_robot("pa10"), pa10_scene()
+    Q = robot.random_q(np.random.default_rng(0), 1024)
+    ev = PopulationEvaluator(robot, scene)
+    reps, mt = (5, 0.1) if quick else (20, 0.5)
+    out["amsip_batch_per_s"] = 1024 / median_time(lambda: ap.amsip(robot, Q, scene), reps, mt)
+    out["evaluator_per_s"] = 1024 / median_time(lambda: ev.evaluate(Q), reps, mt)
+    out["amsip_batch_numpy_per_s"] = 1024 / median_time(
+        lambda: ap.amsip(robot, Q, scene, backend="numpy"), 2, 0.0
+    )
+    out["amsip_batch_vs_evaluator"] = out["amsip_batch_per_s"] / out["evaluator_per_s"]
+    out["meets_batch"] = out["amsip_batch_vs_evaluator"] >= 0.9
+    return out
+
+
+_COMPILE_CHILD = r"""
+import json, sys, time
+t0 = time.perf_counter()
+import numpy as np
+sys.path.insert(0, {root!r})
+import amsip_pin as ap
+t1 = time.perf_counter()
+robot = ap.load_robot("pa10")
+q = np.zeros(7)
+ap.amsi(robot, q)
+t2 = time.perf_counter()
+ga = ap.OneStepGA(robot, None, n_preview=3, population=64, seed=0, q0=q + 0.3)
+r0 = robot.hand_position(q + 0.3)
+ga.step(np.tile(r0, (3, 1)))
+ga.step(np.tile(r0, (3, 1)))
+t3 = time.perf_counter()
+print(json.dumps({{"import_s": t1 - t0, "first_amsi_s": t2 - t1, "first_ga_s": t3 - t2}}))
+"""
+
+
+@benchmark("compile_time")
+def bench_compile_time(quick: bool) -> dict:
+    """First-call time of the compiled kernels in a fresh process: with an empty numba cache
+    (compiling) and with the cache warm (loading), NUMBA_CACHE_DIR in a temporary folder."""
+    code = _COMPILE_CHILD.format(root=_REPO)
+    out: dict = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "NUMBA_CACHE_DIR": tmp}
+        for label in ("cold", "warm"):
+            res = subprocess.run(
+                [sys.executable, "-c", code],
+                capture_output=True,
+                text=True,
+                check=False,
+                timeout=900,
+                env=env,
+            )
+            if res.returncode != 0:
+                out[label] = {"error": res.stderr.strip()[-500:]}
+            else:
+                out[label] = json.loads(res.stdout.strip().splitlines()[-1])
+    return out
+
+
+@benchmark("ga_generation")
+def bench_ga_generation(quick: bool) -> dict:
+    """One GA generation: 3 preview populations of 64 on PA10 with the scene; the targets move
+    back and forth along y (amplitude 0.1 m, about 1.6 mm per step)."""
+    import amsip_pin as ap
+
+    robot, scene = ap.load_robot("pa10"), pa10_scene()
+    q0 = np.array([0.0, 0.5, 0.0, 1.2, 0.0, 0.8, 0.0])
+    r0 = robot.hand_position(q0)
+    offs = np.array([[0.0, 0.01, 0.0], [0.0, 0.02, 0.0], [0.0, 0.03, 0.0]])
+    out: dict[str, Any] = {"robot": "pa10", "n_preview": 3, "population": 64, "target_ms": 0.2}
+    for backend in ("numba", "numpy"):
+        ga = ap.OneStepGA(robot, scene, n_preview=3, population=64, seed=0, q0=q0, backend=backend)
+        n = (200 if quick else 1000) if backend == "numba" else (20 if quick else 100)
+        ts, errs = [], []
+        for k in range(n + 20):
+            T = r0 + offs + np.array([0.0, 0.1 * np.sin(2 * np.pi * k / 400), 0.0])
+            t0 = time.perf_counter()
+            res = ga.step(T)
+            if k >= 20:
+                ts.append(time.perf_counter() - t0)
+                errs.append(float(np.max(res.hand_error)))
+        out[f"{backend}_median_ms"] = 1e3 * float(np.median(ts))
+        out[f"{backend}_p10_ms"] = 1e3 * float(np.quantile(ts, 0.1))
+        out[f"{backend}_max_hand_error_m"] = max(errs)
+    out["meets_target"] = out["numba_median_ms"] <= 0.2
+    return out
+
+
+_MEMORY_CHILD = r"""
+import json, resource, sys, tracemalloc
+import numpy as np
+sys.path.insert(0, {root!r})
+import amsip_pin as ap
+from amsip_pin.planning.evaluator import PopulationEvaluator
+from amsip_pin.apps.benchmarks.suite import pa10_scene
+robot, scene = ap.load_robot("pa10"), pa10_scene()
+ev = PopulationEvaluator(robot, scene, backend={backend!r})
+ev.evaluate(robot.random_q(np.random.default_rng(0), 64))
+Q = robot.random_q(np.random.default_rng(1), {P})
+rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+tracemalloc.start()
+e = ev.evaluate(Q)
+cur, peak = tracemalloc.get_traced_memory()
+rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(json.dumps({{"tracemalloc_peak_MB": peak / 2**20,
+                   "rss_peak_increase_MB": (rss1 - rss0) / 1024, "input_MB": Q.nbytes / 2**20,
+                   "finite": bool(np.isfinite(e.amsip).all())}}))
+"""
+
+
+@benchmark("peak_memory")
+def bench_peak_memory(quick: bool) -> dict:
+    """Extra peak memory of one evaluation at P = 65,536 (PA10 + scene), in a fresh process."""
+    P = 65_536
+    out: dict[str, Any] = {"P": P, "target_MB": 200}
+    for backend in ("numba", "numpy"):
+        code = _MEMORY_CHILD.format(root=_REPO, backend=backend, P=P)
+        res = subprocess.run(
+            [sys.executable, "-c", code], capture_output=True, text=True, check=False, timeout=600
+        )
+        if res.returncode != 0:
+            out[backend] = {"error": res.stderr.strip()[-500:]}
+            continue
+        out[backend] = json.loads(res.stdout.strip().splitlines()[-1])
+    out["meets_target"] = all(
+        isinstance(out[b], dict)
+        and "tracemalloc_peak_MB" in out[b]
+        and max(out[b]["tracemalloc_peak_MB"], out[b]["rss_peak_increase_MB"]) <= 200
+        for b in ("numba", "numpy")
+    )
+    return out
+
+
+@benchmark("control_period")
+def bench_control_period(quick: bool) -> dict:
+    """One control period on PA10 `straight`: 3 preview populations x 64 (one GA generation
+    each), prediction, control law, one RK4 step. Per-step time = difference of a long and a
+    short run (so set-up is excluded), median over repeats; real-time factor = h / period."""
+    import amsip_pin as ap
+
+    sc = ap.scenario("straight")
+    h = 0.03
+    long_s, short_s = (3.0, 0.3) if quick else (12.0, 0.6)
+    steps = int(round(long_s / h)) - int(round(short_s / h))
+    repeats = 3 if quick else 7
+    rows: list[dict[str, Any]] = []
+    for label, kw in (
+        ("predictive-2", dict(controller="predictive", order=2)),
+        ("predictive-1", dict(controller="predictive", order=1)),
+        ("multi-preview", dict(controller="multi-preview")),
+        ("none", dict(controller="none")),
+        ("predictive-2 dynamic", dict(controller="predictive", order=2, plant="dynamic")),
+    ):
+        ap.simulate(sc, duration_s=short_s, **kw)  # warm-up (numba, caches)
+        per_step = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            ap.simulate(sc, duration_s=long_s, **kw)
+            t1 = time.perf_counter()
+            ap.simulate(sc, duration_s=short_s, **kw)
+            t2 = time.perf_counter()
+            per_step.append(((t1 - t0) - (t2 - t1)) / steps)
+        med = float(np.median(per_step))
+        rows.append(
+            {
+                "controller": label,
+                "median_ms": med * 1e3,
+                "min_ms": float(np.min(per_step)) * 1e3,
+                "realtime_factor": h / med,
+            }
+        )
+    pred, dyn = rows[0], rows[-1]
+    return {
+        "h_s": h,
+        "rows": rows,
+        "target_ms": 0.25,
+        "meets_target": pred["median_ms"] <= 0.25,
+        "dynamic_target_ms": 1.5,
+        "dynamic_meets_target": dyn["median_ms"] <= 1.5,
+        "dynamic_over_kinematic": dyn["median_ms"] / pred["median_ms"],
+    }
+
+
+def _tree_rss_mb(pid: int) -> float:
+    """Memory [MB] of a process and all its descendants (Linux /proc): the sum of their
+    proportional set sizes (Pss), so pages shared between processes (forked workers, the
+    browser's processes) count once, not once per process as with RSS."""
+    total, stack = 0.0, [pid]
+    while stack:
+        p = stack.pop()
+        try:
+            with open(f"/proc/{p}/smaps_rollup") as f:
+                for line in f:
+                    if line.startswith("Pss:"):
+                        total += float(line.split()[1]) / 1024.0
+            for task in os.listdir(f"/proc/{p}/task"):
+                with open(f"/proc/{p}/task/{task}/children") as f:
+                    stack += [int(c) for c in f.read().split()]
+        except (FileNotFoundError, ProcessLookupError, PermissionError):
+            continue
+    return total
+
+
+@benchmark("reproduce")
+def bench_reproduce(quick: bool) -> dict:
+    """Wall time and peak memory (sum over its processes) of `amsip-pin reproduce`."""
+    if quick:
+        return {"skipped": "use the full benchmark (no --quick) to time reproduce"}
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "amsip_pin.apps.cli",
+                "reproduce",
+                "--out",
+                tmp,
+                "--no-progress",
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        peak = 0.0
+        while proc.poll() is None:
+            peak = max(peak, _tree_rss_mb(proc.pid))
+            time.sleep(0.1)
+        wall = time.perf_counter() - t0
+        out, err = proc.communicate()
+        n_png = len([f for f in os.listdir(tmp) if f.endswith(".png")])
+    if proc.returncode != 0:
+        return {"error": err.strip()[-800:]}
+    return {
+        "wall_s": wall,
+        "peak_pss_MB": peak,
+        "figures": n_png,
+        "target_wall_s": 25,
+        "target_MB": 500,
+        "meets_target": wall <= 25 and peak <= 500,
+    }
+
+
+# ----- reporting ---------------------------------------------------------------------------------
+
+
+def pa10_four_obstacles():
+    """`straight` with 4 primitives: the workpiece, the fixture and two spheres (radius
+    40 mm) centred on the forearm's axis where the plain pseudo-inverse moves it late in the
+    run (s = 0.7 at the end, s = 0.9 at 3/4 of it), 0.2-0.4 m from the arm's start, so that
+    "none" collides and the dampers act."""
+    import amsip_pin as ap
+
+    sc = ap.scenario("straight")
+    kin = sc.robot.kinematics(ap.simulate(sc, controller="none").q)
+    T = len(kin.seg_a)
+    a, b = kin.seg_a[:, 1], kin.seg_b[:, 1]  # the forearm
+    extra = [
+        ap.Sphere(center=tuple(a[k] + s * (b[k] - a[k])), radius=0.04)
+        for k, s in ((T - 1, 0.7), ((3 * T) // 4, 0.9))
+    ]
+    scene = ap.Scene([*sc.scene.primitives, *extra], rho=sc.scene.rho)
+    return ap.Scenario("straight-4", sc.robot, scene, sc.path, sc.q0, sc.duration_s)
+
+
+@benchmark("safety_qp")
+def bench_safety_qp(quick: bool) -> dict:
+    """The safety layer's QP per control period, PA10 with 4 obstacles (`pa10_four_obstacles`),
+    every controller without a GA plus multi-preview, safety on: the proxsuite solve of the
+    periods where q'_d violated a constraint (warm-started), and the whole filter (kinematics,
+    witness distances, constraint rows, QP) of every period. Median and 95th percentile."""
+    import amsip_pin as ap
+    from amsip_pin.sim.loop import build_simulation, run_simulation
+
+    sc = pa10_four_obstacles()
+    controllers = ("none", "park", "neo") if quick else ("none", "gradient", "park", "neo")
+    rows, solves, filters = [], [], []
+    for controller in controllers:
+        settings = ap.SimSettings(scenario=sc.name, controller=controller, safety=True,
+                                  given_scenario=True)  # fmt: skip
+        sim = build_simulation(settings, sc)
+        run = run_simulation(sim)
+        layer = sim.safety
+        if layer is None:  # cannot happen: the settings have safety=True
+            raise RuntimeError("the safety benchmark built no safety layer")
+        qp_ms = np.array(layer.qp.solve_times) * 1e3
+        filter_ms = np.array(layer.filter_times) * 1e3
+        solves += list(qp_ms)
+        filters += list(filter_ms)
+        st = run.resolved["safety"]
+        rows.append(
+            {
+                "controller": controller,
+                "periods": st["periods"],
+                "qp_solves": st["qp_solves"],
+                "qp_median_ms": float(np.median(qp_ms)) if qp_ms.size else None,
+                "filter_median_ms": float(np.median(filter_ms)),
+                "min_clearance_mm": float(run.dist.min()) * 1e3,
+            }
+        )
+    qp_all, filt_all = np.array(solves), np.array(filters)
+    return {
+        "obstacles": len(sc.scene.primitives),
+        "rows": rows,
+        "qp_solves": int(qp_all.size),
+        "qp_median_ms": float(np.median(qp_all)),
+        "qp_p95_ms": float(np.percentile(qp_all, 95)),
+        "filter_median_ms": float(np.median(filt_all)),
+        "filter_p95_ms": float(np.percentile(filt_all, 95)),
+        "d_safe_mm": 20.0,
+        "worst_clearance_mm": min(r["min_clearance_mm"] for r in rows),
+        "target_ms": 0.2,
+        "meets_target": float(np.median(qp_all)) <= 0.2,
+    }
+
+
+def print_report(results: dict) -> None:
+    r = results.get("amsip_throughput")
+    if r:
+        print("\nAMSIP evaluations/s, PA10 + 3 primitives (same run; ratios vs the naive loop)")
+        print(
+            f"{'P':>6} {'numba':>12} {'numba 1-thr':>12} {'numpy':>12} {'naive':>10} "
+            f"{'numba/naive':>12} {'numpy/naive':>12}"
+        )
+        for row in r["rows"]:
+            print(
+                f"{row['P']:>6} {row['numba_per_s']:>12,.0f} {row['numba_serial_per_s']:>12,.0f}"
+                f" {row['numpy_per_s']:>12,.0f} {row['naive_per_s']:>10,.0f}"
+                f" {row['ratio_numba_vs_naive']:>11.0f}x {row['ratio_numpy_vs_naive']:>11.0f}x"
+            )
+        print(
+            f"target >= 2,000,000/s at P=1024: {r['meets_1024_per_s']}; "
+            f">= 50x naive: {r['meets_ratio']}"
+        )
+    a = results.get("public_api")
+    if a:
+        peer = a["rtb_manipulability_per_s"]
+        peer_s = f"{peer:,.0f}/s" if isinstance(peer, float) else "not installed"
+        print("\nPublic API, one configuration (Panda); peer: Robotics Toolbox", peer_s)
+        for name in ("manipulability", "amsi"):
+            ratio = a.get(f"{name}_vs_rtb")
+            print(
+                f"  ap.{name}: compiled {a[f'{name}_compiled_per_s']:,.0f}/s, numpy "
+                f"{a[f'{name}_numpy_per_s']:,.0f}/s"
+                + (f", {ratio:.2f}x the peer (target >= 2x)" if ratio is not None else "")
+            )
+        print(
+            f"  ap.amsip batch (PA10, P = 1024, 3 primitives): {a['amsip_batch_per_s']:,.0f}/s, "
+            f"evaluator {a['evaluator_per_s']:,.0f}/s: {a['amsip_batch_vs_evaluator']:.2f}x "
+            f"(target >= 0.9x); numpy backend {a['amsip_batch_numpy_per_s']:,.0f}/s"
+        )
+    ct = results.get("compile_time")
+    if ct:
+        for label in ("cold", "warm"):
+            v = ct[label]
+            if "error" in v:
+                print(f"\ncompile ({label} cache): error {v['error']}")
+            else:
+                print(
+                    f"\nfirst calls, {label} numba cache: import {v['import_s']:.1f} s, "
+                    f"first ap.amsi {v['first_amsi_s']:.1f} s, first GA steps "
+                    f"{v['first_ga_s']:.1f} s"
+                )
+    g = results.get("ga_generation")
+    if g:
+        print("\nGA generation, 3 x 64 on PA10 + scene (moving targets)")
+        print(
+            f"  numba: median {g['numba_median_ms']:.3f} ms (p10 {g['numba_p10_ms']:.3f}), "
+            f"max hand error of the best {g['numba_max_hand_error_m']:.1e} m"
+        )
+        print(f"  numpy: median {g['numpy_median_ms']:.3f} ms")
+        print(f"  target <= 0.2 ms median: {g['meets_target']}")
+    m = results.get("peak_memory")
+    if m:
+        print(f"\nPeak extra memory, one evaluation at P = {m['P']:,}")
+        for b in ("numba", "numpy"):
+            v = m[b]
+            if "error" in v:
+                print(f"  {b}: error {v['error']}")
+            else:
+                print(
+                    f"  {b}: tracemalloc peak {v['tracemalloc_peak_MB']:.1f} MB, "
+                    f"RSS peak increase {v['rss_peak_increase_MB']:.1f} MB "
+                    f"(input {v['input_MB']:.1f} MB)"
+                )
+        print(f"  target <= 200 MB: {m['meets_target']}")
+    c = results.get("control_period")
+    if c:
+        print(
+            f"\nControl period on PA10 straight (h = {c['h_s']} s; GA 3 x 64, prediction, law, RK4)"
+        )
+        for row in c["rows"]:
+            print(
+                f"  {row['controller']:>14}: median {row['median_ms']:.3f} ms "
+                f"(min {row['min_ms']:.3f}), {row['realtime_factor']:.0f}x real time"
+            )
+        print(f"  target <= 0.25 ms median (predictive-2): {c['meets_target']}")
+    sq = results.get("safety_qp")
+    if sq:
+        print(f"\nSafety QP, PA10 with {sq['obstacles']} obstacles (safety on)")
+        for row in sq["rows"]:
+            qp = "-" if row["qp_median_ms"] is None else f"{row['qp_median_ms']:.3f} ms"
+            print(
+                f"  {row['controller']:>10}: {row['qp_solves']:>3} QP solves in "
+                f"{row['periods']} periods, QP median {qp}, filter median "
+                f"{row['filter_median_ms']:.3f} ms, min clearance {row['min_clearance_mm']:.2f} mm"
+            )
+        print(
+            f"  QP: median {sq['qp_median_ms']:.3f} ms, p95 {sq['qp_p95_ms']:.3f} ms "
+            f"({sq['qp_solves']} solves); whole filter: median {sq['filter_median_ms']:.3f} ms, "
+            f"p95 {sq['filter_p95_ms']:.3f} ms; worst clearance {sq['worst_clearance_mm']:.2f} mm"
+            f" (d_safe {sq['d_safe_mm']:.0f} mm); target <= 0.2 ms median: {sq['meets_target']}"
+        )
+    lv = results.get("live_view")
+    if lv:
+        print(
+            f"\nLive view: a 3-s predictive run {lv['plain_s']:.2f} s -> {lv['live_view_s']:.2f} s "
+            f"with the view ({lv['slowdown']:.2f}x, {lv['frames_pushed']} frames drawn); "
+            f"target < 2x: {lv['meets_target']}"
+        )
+    rp = results.get("reproduce")
+    if rp and "wall_s" in rp:
+        print(
+            f"\nreproduce: {rp['wall_s']:.1f} s wall, peak {rp['peak_pss_MB']:.0f} MB "
+            f"(Pss, all processes), {rp['figures']} figures; target <= 25 s and <= 500 MB: "
+            f"{rp['meets_target']}"
+        )
+    for name, res in results.items():
+        if name not in (
+            "public_api",
+            "compile_time",
+            "amsip_throughput",
+            "ga_generation",
+            "peak_memory",
+            "control_period",
+            "safety_qp",
+            "reproduce",
+            "_meta",
+        ):
+            print(f"\n{name}: {json.dumps(res, indent=1)}")
+
+
+def write_json_atomic(path: str, data: dict) -> None:
+    from amsip_pin.results import atomic_write_text
+
+    atomic_write_text(path, json.dumps(data, indent=2))
+
+
+@benchmark("sweep")
+def bench_sweep(quick: bool) -> dict:
+    """Sweeps on a LocalCluster: runs per second with 1 and 2 workers (runs of ~1 s, the
+    cluster started and warmed up before the clock), the scheduling overhead (1 - the runs'
+    own time / (workers x wall time)), and the peak memory (Pss of this process and its
+    workers, sampled every 0.2 s) along a sweep of many short runs."""
+    import threading
+
+    import amsip_pin as ap
+    from amsip_pin.apps.sweeps import execute, make_spec
+
+    def spec(seeds, duration_s, scenario="straight", controller="multi-preview"):
+        return make_spec(
+            {
+                "fixed": {"scenario": scenario, "controller": controller, "duration_s": duration_s},
+                "grid": {"seed": list(seeds)},
+            }
+        )
+
+    runs = 8 if quick else 16
+    rows: list[dict[str, Any]] = []
+    for workers in (1, 2):
+        from dask.distributed import Client
+
+        cluster = execute.local_cluster(workers)
+        client = Client(cluster)
+        try:
+            warm = spec(range(1000, 1000 + workers), 1.0)
+            with tempfile.TemporaryDirectory() as tmp:
+                ap.sweep(warm, tmp, client=client, progress=False)
+            with tempfile.TemporaryDirectory() as tmp:
+                t0 = time.perf_counter()
+                ap.sweep(spec(range(runs), 30.0), tmp, client=client, progress=False)
+                wall = time.perf_counter() - t0
+                import pandas as pd
+
+                own = float(pd.read_parquet(f"{tmp}/results.parquet").wall_s.sum())
+        finally:
+            client.close()
+            cluster.close()
+        rows.append(
+            {
+                "workers": workers,
+                "runs": runs,
+                "wall_s": wall,
+                "runs_per_s": runs / wall,
+                "mean_run_s": own / runs,
+                "overhead": 1.0 - own / (workers * wall),
+            }
+        )
+    n_short = 200 if quick else 1000
+    samples: list[float] = []
+    stop = threading.Event()
+
+    def sample():
+        while not stop.is_set():
+            samples.append(_tree_rss_mb(os.getpid()))
+            time.sleep(0.2)
+
+    thread = threading.Thread(target=sample, daemon=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        thread.start()
+        t0 = time.perf_counter()
+        ap.sweep(spec(range(n_short), 0.3, "planar", "none"), tmp, workers=2, progress=False)
+        wall = time.perf_counter() - t0
+        stop.set()
+        thread.join()
+    q = np.array(samples)
+    quarters = [float(q[: max(1, int(len(q) * f))].max()) for f in (0.25, 0.5, 0.75, 1.0)]
+    return {
+        "scaling": rows,
+        "speedup_2_over_1": rows[1]["runs_per_s"] / rows[0]["runs_per_s"],
+        "target_speedup": 1.7,
+        "overhead_2_workers": rows[1]["overhead"],
+        "target_overhead": 0.05,
+        "short_runs": n_short,
+        "short_wall_s": wall,
+        "peak_mb_by_quarter": quarters,
+    }
+
+
+@benchmark("random_scenes")
+def bench_random_scenes(quick: bool) -> dict:
+    """Generation time of `ap.random_scenes` per scene (path, IK reference motion,
+    obstacles), PA10 and Panda: median and worst over 10 (quick) or 50 scenes each."""
+    from amsip_pin.scenarios import random_scene
+
+    n = 10 if quick else 50
+    rows: list[dict[str, Any]] = []
+    for robot in ("pa10", "panda"):
+        random_scene(0, robot, 1)  # warm-up: the robot's model is loaded once
+        times = []
+        for i in range(n):
+            t0 = time.perf_counter()
+            random_scene(i, robot, 0)
+            times.append(time.perf_counter() - t0)
+        rows.append(
+            {
+                "robot": robot,
+                "scenes": n,
+                "median_ms": float(np.median(times)) * 1e3,
+                "max_ms": float(np.max(times)) * 1e3,
+            }
+        )
+    return {
+        "rows": rows,
+        "target_max_ms": 1000.0,
+        "meets_target": all(r["max_ms"] < 1000.0 for r in rows),
+    }
+
+
+@benchmark("live_view")
+def bench_live_view(quick: bool) -> dict:
+    """How much a MeshCat live view (its own server on 127.0.0.1, no browser) slows a
+    simulation: predictive control on `straight`, without and with `LiveView.on_step` as the
+    callback, best of 2 (quick) or 3 each, in the same process."""
+    import amsip_pin as ap
+    from amsip_pin.apps import viz
+
+    sc = ap.scenario("straight")
+    kw: dict[str, Any] = dict(controller="predictive", duration_s=3.0)
+    ap.simulate(sc, controller="predictive", duration_s=0.3)  # compile and warm up
+    repeats = 2 if quick else 3
+
+    def timed(callback=None) -> float:
+        t0 = time.perf_counter()
+        ap.simulate(sc, callback=callback, **kw)
+        return time.perf_counter() - t0
+
+    base = min(timed() for _ in range(repeats))
+    with viz.LiveView(sc) as lv:
+        viewed = min(timed(lv.on_step) for _ in range(repeats))
+        pushed = lv.frames_pushed
+    ratio = viewed / base
+    return {
+        "plain_s": base,
+        "live_view_s": viewed,
+        "slowdown": ratio,
+        "frames_pushed": pushed,
+        "target_slowdown": 2.0,
+        "meets_target": ratio < 2.0,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="amsip-pin bench", description=__doc__.split("\n")[0])
+    parser.add_argument("--json", metavar="FILE", help="write the results as JSON (atomically)")
+    parser.add_argument("--quick", action="store_true", help="fewer repeats")
+    parser.add_argument("--only", nargs="+", choices=sorted(BENCHMARKS), help="run only these")
+    args = parser.parse_args(argv)
+    if args.json:
+        folder = os.path.dirname(os.path.abspath(args.json))
+        if not os.path.isdir(folder) or not os.access(folder, os.W_OK):
+            parser.error(f"cannot write {args.json}: folder {folder} is missing or read-only")
+    names = args.only or list(BENCHMARKS)
+    results: dict = {
+        "_meta": {
+            "python": platform.python_version(),
+            "machine": platform.machine(),
+            "cpus": os.cpu_count(),
+            "quick": args.quick,
+            "time": time.strftime("%Y-%m-%dT%H:%M:%S"),
+        }
+    }
+    for name in names:
+        t0 = time.perf_counter()
+        print(f"running {name} ...", flush=True)
+        results[name] = BENCHMARKS[name](args.quick)
+        results[name]["seconds"] = time.perf_counter() - t0
+    print_report(results)
+    if args.json:
+        write_json_atomic(args.json, results)
+        print(f"\nwrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

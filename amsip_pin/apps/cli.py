@@ -1,0 +1,468 @@
+"""The `amsip-pin` command line: reproduce, figure, simulate, view, study, sweep,
+bench-scenes, bench, demo."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import MISSING, fields
+from pathlib import Path
+
+
+def _add_simulate_flags(p: argparse.ArgumentParser) -> None:
+    """One flag per `SimSettings` field (--K-v for K_v, ...); defaults come from the fields."""
+    from ..control import law_names
+    from ..control.settings import SimSettings
+    from ..scenarios.library import scenario_names
+
+    choices = {"scenario": scenario_names(), "controller": law_names()}
+    for f in fields(SimSettings):
+        flag = "--" + f.name.replace("_", "-")
+        if f.default is not MISSING:
+            default = f.default
+        elif f.default_factory is not MISSING:
+            default = f.default_factory()
+        else:  # unreachable: every SimSettings field has a default
+            raise TypeError(f"SimSettings.{f.name} has no default")
+        shown = default.to_dict() if hasattr(default, "to_dict") else default
+        help_ = f.metadata.get("help", "")
+        if f.name in choices:
+            help_ += ": " + " | ".join(choices[f.name])
+        help_ += f" (default: {shown})"
+        kw: dict = {"default": None, "dest": f.name, "help": help_.replace("%", "%%")}
+        if isinstance(default, bool):
+            p.add_argument(flag, action="store_true", **{**kw, "default": None})
+        elif f.name in ("weights",):
+            p.add_argument(flag, nargs="+", type=float, metavar="K", **kw)
+        elif f.name == "mask":
+            p.add_argument(flag, nargs="+", metavar="S", **kw)
+        elif isinstance(default, dict) or hasattr(default, "to_dict"):
+            p.add_argument(flag, type=json.loads, metavar="JSON", **kw)
+        elif isinstance(default, int):
+            p.add_argument(flag, type=int, **kw)
+        elif isinstance(default, float) or f.name in ("duration_s", "K_v"):
+            p.add_argument(flag, type=float, **kw)
+        else:
+            p.add_argument(flag, **kw)
+    p.add_argument(
+        "--back-and-forth",
+        action="store_true",
+        help="ping-pong along the path (scenario override back_and_forth; with --duration-s, "
+        "also the scenario's duration)",
+    )
+
+
+def _settings_from_args(args: argparse.Namespace):
+    """The `SimSettings` of the flags given (the others keep the fields' defaults)."""
+    from ..control.settings import SimSettings
+
+    given = {
+        n: getattr(args, n) for n in SimSettings.field_names() if getattr(args, n, None) is not None
+    }
+    if "mask" in given:
+        m = given["mask"]
+        given["mask"] = m[0] if m == ["auto"] else [_number("mask", x) for x in m]
+    if args.back_and_forth:
+        overrides = dict(given.get("scenario_overrides", {}), back_and_forth=True)
+        if args.duration_s:
+            overrides["duration_s"] = args.duration_s
+        given["scenario_overrides"] = overrides
+    return SimSettings(**given)
+
+
+def _number(name: str, text: str) -> float:
+    from ..exceptions import SettingError
+
+    try:
+        return float(text)
+    except ValueError:
+        raise SettingError(name, text, "numbers (0 or 1 per joint) or 'auto'") from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="amsip-pin",
+        description="Avoidance manipulability (AMSI/AMSIP), Multi-Preview and predictive "
+        "configuration control of redundant manipulators, on Pinocchio.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    p = sub.add_parser("reproduce", help="every paper figure plus summary.md / summary.json")
+    p.add_argument("--out", default="results", help="output folder (default: results)")
+    p.add_argument("--jobs", type=int, default=2, help="simulation processes (default: 2)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--meshcat-png",
+        action="store_true",
+        help="figure 7 as the MeshCat view in headless Chromium (~600 MB more)",
+    )
+
+    p = sub.add_parser("figure", help="one paper figure as PNG")
+    p.add_argument("number", type=int, help="4, 6, 7, 8 ... 22")
+    p.add_argument("--out", default="results")
+
+    p = sub.add_parser("simulate", help="simulate a scenario, save the run (NPZ + JSON)")
+    _add_simulate_flags(p)
+    p.add_argument("--out", default=None, help="run file to write (.npz)")
+    p.add_argument("--view", action="store_true", help="stream the run live to MeshCat")
+    p.add_argument("--fps", type=float, default=30.0, help="live-view frame cap")
+    p.add_argument("--realtime", action="store_true", help="pace the live view to wall-clock")
+    p.add_argument("--html", default=None, help="also write a self-contained HTML replay")
+    p.add_argument(
+        "--seconds",
+        type=float,
+        default=None,
+        help="with --view: keep the viewer this long after the run (default: until Ctrl-C)",
+    )
+
+    p = sub.add_parser("view", help="MeshCat in the browser: replay a run, or a live run")
+    p.add_argument("run", nargs="?", default=None, help="run file; none: simulate live")
+    p.add_argument("--html", default=None, help="write the self-contained HTML replay")
+    p.add_argument(
+        "--seconds",
+        type=float,
+        default=None,
+        help="keep the server this long (default: until Ctrl-C)",
+    )
+
+    p = sub.add_parser("study", help="a study: a grid of runs, a table and figures")
+    p.add_argument(
+        "name",
+        choices=["predictors", "dynamics"],
+        help="predictors: which predictor wins under noise; dynamics: a dynamic arm",
+    )
+    p.add_argument("--out", default=None, help="output folder (default: results/study-NAME)")
+    p.add_argument("--jobs", type=int, default=2, help="simulation processes (default: 2)")
+    p.add_argument(
+        "--seeds",
+        type=int,
+        default=None,
+        help="seeds per setting (default: 5 for predictors, 2 for dynamics)",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    p = sub.add_parser("sweep", help="a parameter sweep on Dask into a Parquet table")
+    p.add_argument("spec", help="the sweep spec (TOML: [fixed], [grid], [[cases]])")
+    p.add_argument("--out", required=True, help="output folder (results.parquet, spec.json)")
+    p.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes")
+    p.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
+    p.add_argument("--dry-run", action="store_true", help="count the runs and estimate the time")
+    p.add_argument("--yes", action="store_true", help="allow more than 100,000 runs")
+    p.add_argument("--keep-runs", action="store_true", help="also save run files under runs/")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    p = sub.add_parser("sweep-report", help="summary.md and plots of a sweep's table")
+    p.add_argument("out", help="the sweep's output folder")
+
+    p = sub.add_parser(
+        "bench-scenes",
+        help="every controller x safety mode over random scenes: bench_scenes.parquet/.md/.json",
+    )
+    p.add_argument("--n", type=int, default=100, help="number of random scenes (default: 100)")
+    p.add_argument("--robot", default="pa10", help="pa10 | panda (default: pa10)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the scenes (default: 0)")
+    p.add_argument(
+        "--controllers",
+        nargs="+",
+        default=None,
+        help="controllers to run (default: every registered one)",
+    )
+    p.add_argument(
+        "--safety",
+        nargs="+",
+        default=None,
+        help="safety modes, off | on (default: every one this build has)",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="simulated time per run [s] (default: the path's)",
+    )
+    p.add_argument(
+        "--workers", type=int, default=1, help="1: this process; more: a Dask LocalCluster"
+    )
+    p.add_argument(
+        "--out", default=None, help="output folder (default: results/bench-scenes-ROBOT)"
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    p = sub.add_parser("bench", help="the benchmarks (amsip_pin.apps.benchmarks.suite)")
+    p.add_argument("--json", default=None, help="write results as JSON")
+    p.add_argument("--quick", action="store_true", help="fewer repeats")
+    p.add_argument("--only", nargs="+", default=None, help="run only these benchmarks")
+
+    p = sub.add_parser("demo", help="print AMSI/AMSIP of a robot along a few configurations")
+    p.add_argument("--robot", default="pa10")
+    return parser
+
+
+def _writable_file(path: str | None, what: str) -> None:
+    """Fail before any work if `path` (an output file) cannot be written."""
+    if path is None:
+        return
+    import os
+
+    from ..exceptions import RunFileError
+
+    folder = Path(path).resolve().parent
+    if not folder.is_dir():
+        raise RunFileError(f"cannot write the {what} {path}: folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise RunFileError(f"cannot write the {what} {path}: folder {folder} is not writable")
+
+
+def _check_seconds(seconds) -> None:
+    from .._checks import check_number
+
+    if seconds is not None:
+        check_number("seconds", seconds, lo=0.0)
+
+
+def _reproduce(args) -> int:
+    from .._checks import check_int
+    from .paper.claims import reproduce
+
+    check_int("jobs", args.jobs, lo=1)
+
+    summary = reproduce(
+        args.out, progress=not args.no_progress, jobs=args.jobs, browser=args.meshcat_png
+    )
+    for c in summary.claims:
+        print(f"claim {c['id']}: {c['verdict']:<18} {c['claim']}")
+    print(
+        f"wrote {len(summary.info['figures'])} figures, summary.md and summary.json to "
+        f"{args.out}/ in {summary.info['wall_s']:.1f} s"
+    )
+    return 0
+
+
+def _figure(args) -> int:
+    from .paper.figures import make_figure
+
+    print(make_figure(args.number, args.out))
+    return 0
+
+
+def _simulate(args) -> int:
+    import numpy as np
+
+    from ..scenarios import scenario
+    from ..sim import simulate
+
+    settings = _settings_from_args(args)
+    sc = scenario(settings.scenario, **settings.scenario_overrides)
+    _writable_file(args.out, "run file")  # fail before the run, not after it
+    _writable_file(args.html, "HTML replay")
+    _check_seconds(args.seconds)
+    if args.view:
+        from . import viz
+
+        with viz.LiveView(
+            sc,
+            fps=args.fps,
+            realtime=args.realtime,
+            controller=settings.controller,
+            n_preview=settings.n_preview,
+        ) as live:
+            print(f"MeshCat live view: {live.url}", flush=True)
+            run = simulate(settings, callback=live.on_step)
+            if args.seconds is None:
+                print("run finished; Ctrl-C to stop the viewer", flush=True)
+            viz.wait(args.seconds)
+    else:
+        run = simulate(settings)
+    err = np.linalg.norm(run.r - run.r_d, axis=1)
+    print(
+        f"{settings.scenario} / {settings.controller}: {len(run.t)} steps, mean AMSIP "
+        f"{run.amsip.mean():.5f}, min clearance {run.dist.min() * 1e3:.1f} mm, RMS hand "
+        f"error {np.sqrt(np.mean(err**2)) * 1e3:.3f} mm"
+    )
+    if args.out:
+        print(f"wrote {run.save(args.out)}")
+    if args.html:
+        from . import viz
+
+        print(f"wrote {viz.export_html(run, args.html)}")
+    return 0
+
+
+def _view(args) -> int:
+    from ..results import load_run
+    from . import viz
+
+    _writable_file(args.html, "HTML replay")
+    _check_seconds(args.seconds)
+    if args.run is None:
+        from ..scenarios import scenario
+        from ..sim import simulate
+
+        sc = scenario("straight")
+        with viz.LiveView(sc, controller="predictive") as live:
+            print(f"MeshCat live view: {live.url}", flush=True)
+            simulate(sc, controller="predictive", callback=live.on_step)
+            viz.wait(args.seconds)
+        return 0
+    run = load_run(args.run)
+    if args.html:
+        print(f"wrote {viz.export_html(run, args.html)}")
+        return 0
+    with viz.replay(run) as rv:
+        print(f"MeshCat replay: {rv.url}", flush=True)
+        viz.wait(args.seconds)
+    return 0
+
+
+def _bench(args) -> int:
+    from .benchmarks import suite
+
+    _writable_file(args.json, "benchmark JSON")
+    argv = (
+        (["--json", args.json] if args.json else [])
+        + (["--quick"] if args.quick else [])
+        + (["--only", *args.only] if args.only else [])
+    )
+    return int(suite.main(argv) or 0)
+
+
+def _demo(args) -> int:
+    import numpy as np
+
+    from .. import Box, Scene, amsi, amsip, load_robot, manipulability
+
+    robot = load_robot(args.robot)
+    scene = Scene([Box(center=(0.6, 0.0, 0.2), size=(0.3, 0.4, 0.4))])
+    q = robot.random_q(np.random.default_rng(0), 5)
+    print(
+        f"{robot.name}: n = {robot.nq}, link points {robot.link_frames}, "
+        f"generic ranks {robot.generic_ranks}"
+    )
+    for qi, a, b, w in zip(
+        q, amsi(robot, q), amsip(robot, q, scene), manipulability(robot, q), strict=True
+    ):
+        print(f"q = {np.round(qi, 2)}  AMSI = {a:.5f}  AMSIP = {b:.5f}  Yoshikawa = {w:.5f}")
+    return 0
+
+
+def _study(args) -> int:
+    from .._checks import check_int
+
+    jobs = check_int("jobs", args.jobs, lo=1)
+    n_seeds = args.seeds if args.seeds is not None else (2 if args.name == "dynamics" else 5)
+    seeds = tuple(range(check_int("seeds", n_seeds, lo=1)))
+    out = args.out or f"results/study-{args.name}"
+    if args.name == "dynamics":
+        from .studies.dynamics import study_dynamics
+
+        res = study_dynamics(out, jobs=jobs, progress=not args.no_progress, seeds=seeds)
+        print(
+            f"wrote dynamics.md, dynamics.json and figures to {out}/ "
+            f"({res['info']['runs']} runs in {res['info']['wall_s']:.0f} s)"
+        )
+        return 0
+    from .studies.predictors import study_predictors
+
+    result = study_predictors(out, jobs=jobs, progress=not args.no_progress, seeds=seeds)
+    print(
+        f"wrote predictors.md, predictors.json and figures to {out}/ "
+        f"({result.info['runs']} runs in {result.info['wall_s']:.0f} s)"
+    )
+    return 0
+
+
+def _bench_scenes(args) -> int:
+    from .benchmarks.scenes import bench_scenes, summary_table
+
+    out = args.out or f"results/bench-scenes-{args.robot}"
+    result = bench_scenes(
+        out,
+        n=args.n,
+        robot=args.robot,
+        seed=args.seed,
+        controllers=args.controllers,
+        safety=args.safety,
+        duration_s=args.duration,
+        workers=args.workers,
+        progress=not args.no_progress,
+    )
+    print(summary_table(result.summary))
+    print(
+        f"wrote bench_scenes.parquet, bench_scenes.md and bench_scenes.json to {out}/ "
+        f"({result.info['runs']} runs in {result.info['wall_s']:.1f} s)"
+    )
+    return 0
+
+
+def _sweep(args) -> int:
+    from .._checks import check_int
+    from .sweeps import describe, estimate_s, load_spec, sweep
+    from .sweeps.table import ResultsTable
+
+    workers = check_int("workers", args.workers, lo=1)
+    spec = load_spec(args.spec, confirm=args.yes)
+    if args.dry_run:
+        path = Path(args.out) / "results.parquet"
+        done = ResultsTable(path).keys if path.exists() else set()
+        todo = [s for s in spec.runs if s.key() not in done]
+        print(
+            f"{len(spec)} runs ({len(spec) - len(todo)} already in {path}); about "
+            f"{estimate_s(spec, workers) * len(todo) / max(1, len(spec)):.0f} s with "
+            f"{workers} workers"
+        )
+        return 0
+    result = sweep(
+        spec,
+        args.out,
+        workers=workers,
+        scheduler=args.scheduler,
+        keep_runs=args.keep_runs,
+        progress=not args.no_progress,
+        confirm=args.yes,
+    )
+    print(describe(result))
+    return 130 if result.interrupted else 0
+
+
+def _sweep_report(args) -> int:
+    from .sweeps.report import sweep_report
+
+    for path in sweep_report(args.out):
+        print(f"wrote {path}")
+    return 0
+
+
+COMMANDS = {
+    "reproduce": _reproduce,
+    "figure": _figure,
+    "simulate": _simulate,
+    "view": _view,
+    "study": _study,
+    "sweep": _sweep,
+    "sweep-report": _sweep_report,
+    "bench-scenes": _bench_scenes,
+    "bench": _bench,
+    "demo": _demo,
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 0
+    from ..exceptions import AmsipError
+
+    try:
+        return COMMANDS[args.command](args)
+    except AmsipError as exc:
+        print(f"amsip-pin {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"amsip-pin {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

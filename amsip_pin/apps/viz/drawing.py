@@ -1,0 +1,555 @@
+"""The scene drawn into a meshcat Visualizer: materials, tubes, floor, primitives, ellipsoids,
+the robot's visual (or stick) model, ghost arms, camera, and a run's animation.
+
+What is drawn (node names under ``/meshcat``; colours in `COLORS`, legend in the README):
+
+========================  ===================================================================
+``robot``                 the manipulator (Pinocchio's MeshcatVisualizer, URDF colours)
+``scene/target_object``   the target object (the scene's first primitive), brown
+``scene/obstacle_<j>``    the other primitives, translucent red
+``path``                  the desired hand path r_d(t), a green tube
+``desired``               the current desired hand point r_d(t), a green ball
+``hand_trace``            the hand's trace r(t) so far, a black tube (one chunk per frame)
+``ellipsoids/<frame>``    the avoidance manipulability ellipsoid {M_i l : |l| <= 1} (eq 6) of
+                          every link point, at the point, scaled for visibility; degenerate
+                          axes are drawn flat; sky blue
+``imaginary/<i>``         translucent blue ghosts of the imaginary manipulators q~_d(t_i*)
+                          (control laws that use the GA's plan)
+``predicted/<i>``         translucent purple ghosts of the predicted shapes q^(t_i*)
+                          (control laws that use the prediction)
+========================  ===================================================================
+
+meshcat 0.3.2 pitfall handled here: camera settings go through the scene tree
+(``/Cameras/default`` and its ``rotated/<object>``), never pinocchio's setCameraPosition /
+captureImage (they call methods 0.3.2 does not have).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pinocchio as pin
+
+from ...control import law_class
+from ...exceptions import SettingError
+from .transport import _Raw
+
+#: Colours (0xRRGGBB) and opacities of the drawn items (Okabe-Ito-like, colour-blind safe).
+COLORS = {
+    "target_object": (0x8C6D46, 0.85),
+    "obstacle": (0xCC3311, 0.55),
+    "path": (0x009E73, 1.0),
+    "desired": (0x009E73, 1.0),
+    "hand_trace": (0x222222, 1.0),
+    "ellipsoid": (0x56B4E9, 0.45),
+    "imaginary": (0x0072B2, 0.22),
+    "predicted": (0xAA3377, 0.22),
+}
+#: Drawn size [m] of a large ellipsoid semi-axis (see `_auto_ellipsoid_scale`).
+ELLIPSOID_SIZE_M = 0.15
+#: Semi-axis [m] of a degenerate (zero) ellipsoid axis: drawn flat, not invisible.
+ELLIPSOID_FLAT_M = 0.002
+
+_PATH_RADIUS_M = 0.004
+_TRACE_RADIUS_M = 0.003
+
+
+# ===== geometry helpers ==========================================================================
+
+
+def _embed(robot, r) -> np.ndarray:
+    """Task-space points (..., m) -> world points (..., 3) (missing axes are 0)."""
+    r = np.asarray(r, float)
+    out = np.zeros(r.shape[:-1] + (3,))
+    out[..., list(robot.task_axes)] = r
+    return out
+
+
+def _frames_along(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rotation-minimising normals/binormals along a polyline (N, 3)."""
+    N = len(points)
+    tang = (
+        np.gradient(points, axis=0)
+        if N > 2
+        else np.repeat((points[-1] - points[0])[None], N, axis=0)
+    )
+    tang /= np.maximum(np.linalg.norm(tang, axis=1, keepdims=True), 1e-12)
+    ref = np.array([0.0, 0.0, 1.0]) if abs(tang[0, 2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    nrm = np.empty_like(points)
+    nrm[0] = np.cross(tang[0], ref)
+    nrm[0] /= np.linalg.norm(nrm[0])
+    for i in range(1, N):  # project the previous normal (parallel transport, good enough here)
+        v = nrm[i - 1] - tang[i] * (nrm[i - 1] @ tang[i])
+        L = float(np.linalg.norm(v))
+        if L < 1e-9:
+            v = np.cross(tang[i], ref)
+            L = float(np.linalg.norm(v)) or 1.0
+        nrm[i] = v / L
+    return nrm, np.cross(tang, nrm)
+
+
+def _tube(points, radius: float, sides: int = 8):
+    """A closed-ended tube mesh along a polyline (meshcat TriangularMeshGeometry)."""
+    import meshcat.geometry as mg
+
+    P = np.asarray(points, float)
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(P, axis=0), axis=1) > 1e-9])
+    P = P[keep]
+    if len(P) < 2:
+        P = np.vstack([P[:1], P[:1] + [1e-6, 0, 0]])
+    nrm, bin_ = _frames_along(P)
+    ang = 2 * np.pi * np.arange(sides) / sides
+    ring = (
+        np.cos(ang)[None, :, None] * nrm[:, None, :] + np.sin(ang)[None, :, None] * bin_[:, None, :]
+    )
+    V = (P[:, None, :] + radius * ring).reshape(-1, 3)
+    V = np.vstack([V, P[0], P[-1]])
+    faces = []
+    N = len(P)
+    for i in range(N - 1):
+        for j in range(sides):
+            a, b = i * sides + j, i * sides + (j + 1) % sides
+            c, d = a + sides, b + sides
+            faces += [(a, b, d), (a, d, c)]
+    c0, c1 = len(V) - 2, len(V) - 1
+    for j in range(sides):
+        faces.append((c0, (j + 1) % sides, j))
+        last = (N - 1) * sides
+        faces.append((c1, last + j, last + (j + 1) % sides))
+    return mg.TriangularMeshGeometry(V.astype(np.float32), np.asarray(faces, np.uint32))
+
+
+def _material(key: str, **kw):
+    import meshcat.geometry as mg
+
+    color, opacity = COLORS[key]
+    return mg.MeshPhongMaterial(
+        color=color, opacity=opacity, transparent=opacity < 1.0, depthWrite=opacity >= 1.0, **kw
+    )
+
+
+def _se3_matrix(R=None, p=(0.0, 0.0, 0.0), scale=None) -> np.ndarray:
+    T = np.eye(4)
+    if R is not None:
+        T[:3, :3] = R
+    if scale is not None:
+        T[:3, :3] = T[:3, :3] @ np.diag(scale)
+    T[:3, 3] = p
+    return T
+
+
+def _draw_floor(vis, half_m: float = 1.0, step_m: float = 0.1) -> None:
+    """A grey grid on the floor z = 0 (world x-y plane), 0.1 m cells."""
+    import meshcat.geometry as mg
+
+    ticks = np.arange(-half_m, half_m + 1e-9, step_m)
+    segs = []
+    for v in ticks:
+        segs += [(v, -half_m, 0.0), (v, half_m, 0.0), (-half_m, v, 0.0), (half_m, v, 0.0)]
+    pts = np.asarray(segs, np.float32).T
+    pts[2] -= 1e-3
+    vis.set_object(mg.LineSegments(mg.PointsGeometry(pts), mg.LineBasicMaterial(color=0xB4B4B4)))
+
+
+def _draw_primitive(vis, prim, key: str) -> None:
+    import meshcat.geometry as mg
+
+    from ...avoidance.scene import Box, Capsule, Sphere
+
+    mat = _material(key)
+    if isinstance(prim, Box):
+        vis.set_object(mg.Box(list(prim.size)), mat)
+        vis.set_transform(_se3_matrix(prim.R, prim.center))
+    elif isinstance(prim, Sphere):
+        vis.set_object(mg.Sphere(prim.radius), mat)
+        vis.set_transform(_se3_matrix(p=prim.center))
+    elif isinstance(prim, Capsule):
+        a, b = np.asarray(prim.a), np.asarray(prim.b)
+        vis["body"].set_object(_tube([a, b], prim.radius, sides=24), mat)
+        for name, c in (("cap_a", a), ("cap_b", b)):
+            vis[name].set_object(mg.Sphere(prim.radius), mat)
+            vis[name].set_transform(_se3_matrix(p=c))
+
+
+def _ellipsoid_transforms(robot, q, scale: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Positions (..., k, 3), quaternions xyzw (..., k, 4) and scales (..., k, 3) of the link
+    points' ellipsoids (eq 6) at q (n,) or (T, n); radii times `scale` [m], floored flat."""
+    from ...avoidance.manipulability import avoidance_ellipsoids
+
+    q = np.atleast_2d(q)
+    U, s = avoidance_ellipsoids(robot, q)  # (T, k, m, m), (T, k, m)
+    kin = robot.kinematics(q)
+    T_, k, m = s.shape
+    R = np.zeros((T_, k, 3, 3))
+    sc = np.full((T_, k, 3), ELLIPSOID_FLAT_M)
+    ax = list(robot.task_axes)
+    for j in range(m):
+        R[:, :, ax, j] = U[:, :, :, j]
+        sc[:, :, j] = np.maximum(scale * s[:, :, j], ELLIPSOID_FLAT_M)
+    if m == 2:  # planar: the third axis is the missing world axis
+        other = [a for a in range(3) if a not in ax]
+        R[:, :, other[0], 2] = 1.0
+    elif m < 2:
+        raise SettingError("task_axes", robot.task_axes, "2 or 3 task axes for the view")
+    det = np.linalg.det(R)
+    R[..., :, 2] *= np.where(det < 0, -1.0, 1.0)[..., None]
+    quat = np.array([pin.Quaternion(Ri).coeffs() for Ri in R.reshape(-1, 3, 3)])
+    return kin.r_links, quat.reshape(T_, k, 4), sc
+
+
+def _auto_ellipsoid_scale(robot, q0=None) -> float:
+    """Drawing scale of the ellipsoids, the same for every view of a robot: the 90th percentile
+    of the largest semi-axis over 200 seeded random configurations is drawn ELLIPSOID_SIZE_M."""
+    from ...avoidance.manipulability import avoidance_ellipsoids
+
+    q = robot.random_q(np.random.default_rng(5), 200, margin=0.05)
+    _, s = avoidance_ellipsoids(robot, q)
+    big = float(np.percentile(s.max(axis=(-1, -2)), 90)) if np.size(s) else 0.0
+    return ELLIPSOID_SIZE_M / big if big > 1e-9 else 1.0
+
+
+def _visual_model(robot) -> pin.GeometryModel:
+    """The robot's visual geometry: from its URDF, or a stick figure when it has none."""
+    if robot.urdf_path is not None:
+        try:
+            return pin.buildGeomFromUrdf(
+                robot.model,
+                str(robot.urdf_path),
+                pin.GeometryType.VISUAL,
+                package_dirs=[str(d) for d in robot.package_dirs],
+            )
+        except Exception as exc:  # pinocchio raises RuntimeError/ValueError with its own text
+            warnings.warn(
+                f"visual geometry of {robot.urdf_path} not loaded ({exc}); drawing a stick figure",
+                stacklevel=3,
+            )
+    return _stick_model(robot)
+
+
+def _stick_model(robot) -> pin.GeometryModel:
+    import coal
+
+    model = robot.model
+    data = model.createData()
+    pin.forwardKinematics(model, data, pin.neutral(model))
+    pin.updateFramePlacements(model, data)
+    gm = pin.GeometryModel()
+    ends = [(j, data.oMi[j]) for j in range(1, model.njoints)]
+    ends.append((model.frames[robot.hand_frame_id].parentJoint, data.oMf[robot.hand_frame_id]))
+    for (j0, M0), (_j1, M1) in zip(ends[:-1], ends[1:], strict=True):
+        d = M1.translation - M0.translation
+        L = float(np.linalg.norm(d))
+        if L < 1e-6:
+            continue
+        R = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), d / L).toRotationMatrix()
+        world = pin.SE3(R, 0.5 * (M0.translation + M1.translation))
+        parent = data.oMi[j0]
+        geom = pin.GeometryObject(
+            f"stick_{j0}", j0, parent.inverse() * world, coal.Capsule(0.02, 0.5 * L)
+        )
+        geom.meshColor = np.array([0.8, 0.8, 0.8, 1.0])
+        gm.addGeometryObject(geom)
+    return gm
+
+
+class _Arm:
+    """One drawn instance of the robot (the real one or a ghost), via pinocchio's
+    MeshcatVisualizer; placements computed with the instance's own `pin.Data`."""
+
+    def __init__(self, robot, visual_model, vis, root: str, color=None):
+        from pinocchio.visualize import MeshcatVisualizer
+
+        self.robot, self.root = robot, root
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            self.pin_vis = MeshcatVisualizer(robot.model, None, visual_model)
+            self.pin_vis.initViewer(viewer=vis)
+            self.pin_vis.loadViewerModel(rootNodeName=root, visual_color=color)
+        self.node_paths = [
+            f"/meshcat/{self.pin_vis.getViewerNodeName(g, pin.GeometryType.VISUAL)}"
+            for g in visual_model.geometryObjects
+        ]
+        self.mesh_scales = [np.asarray(g.meshScale, float) for g in visual_model.geometryObjects]
+        self.vis = vis[root]
+        self.visible = True
+
+    def display(self, q) -> None:
+        """Place every visual at q: one ``set_transform`` per visual, the 4x4 matrix packed as
+        one float32 array (what pinocchio's ``display`` sends, without its per-float packing)."""
+        import umsgpack
+
+        pv = self.pin_vis
+        model, data, gm, gd = pv.model, pv.data, pv.visual_model, pv.visual_data
+        pin.forwardKinematics(model, data, np.asarray(q, float))
+        pin.updateGeometryPlacements(model, data, gm, gd)
+        send = self.vis.window.send
+        for g, path in enumerate(self.node_paths):
+            T = gd.oMg[g].homogeneous
+            T[:3, :3] *= self.mesh_scales[g][None, :]
+            send(
+                _Raw(
+                    {
+                        "type": "set_transform",
+                        "path": path,
+                        "matrix": umsgpack.Ext(0x17, T.T.astype("<f4").tobytes()),
+                    }
+                )
+            )
+
+    def set_visible(self, visible: bool) -> None:
+        if visible != self.visible:
+            self.vis.set_property("visible", bool(visible))
+            self.visible = bool(visible)
+
+    def placements(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Positions (T, g, 3) and quaternions xyzw (T, g, 4) of every visual along Q (T, n)."""
+        pv = self.pin_vis
+        model, data, gm, gd = pv.model, pv.data, pv.visual_model, pv.visual_data
+        G = len(gm.geometryObjects)
+        pos, quat = np.zeros((len(Q), G, 3)), np.zeros((len(Q), G, 4))
+        for t, q in enumerate(Q):
+            if not np.all(np.isfinite(q)):
+                q = pin.neutral(model)
+            pin.forwardKinematics(model, data, q)
+            pin.updateGeometryPlacements(model, data, gm, gd)
+            for g in range(G):
+                M = gd.oMg[g]
+                pos[t, g] = M.translation
+                quat[t, g] = pin.Quaternion(M.rotation).coeffs()
+        return pos, quat
+
+
+# ===== the scene =================================================================================
+
+
+def _ghost_flags(controller: str | None) -> tuple[bool, bool]:
+    """(show_imaginary, show_predicted) for a control law, from the control-law registry: the
+    imaginary manipulators for a law that uses the GA's plan (``uses_plan``), the predicted
+    shapes for one that uses the prediction (``uses_prediction``); both for None.
+
+    Raises:
+        SettingError: `controller` is not a registered control law.
+    """
+    if controller is None:
+        return True, True
+    law = law_class(controller)
+    return bool(law.uses_plan), bool(law.uses_prediction)
+
+
+class _SceneView:
+    """Everything drawn for one scenario into one meshcat Visualizer (live or recording)."""
+
+    def __init__(
+        self,
+        vis,
+        robot,
+        scene,
+        q0,
+        path_points,
+        n_preview: int,
+        show_imaginary: bool = True,
+        show_predicted: bool = True,
+        ellipsoid_scale: float | None = None,
+        camera=None,
+    ):
+        import meshcat.geometry as mg
+
+        self.vis, self.robot = vis, robot
+        self.visual_model = _visual_model(robot)
+        self.ellipsoid_scale = (
+            _auto_ellipsoid_scale(robot, q0) if ellipsoid_scale is None else float(ellipsoid_scale)
+        )
+        _set_camera(vis, robot, scene, q0, path_points, camera)
+        _draw_floor(vis["floor"])
+        # scene
+        for j, prim in enumerate(scene.primitives if scene is not None else ()):
+            name = "target_object" if j == 0 else f"obstacle_{j}"
+            _draw_primitive(vis["scene"][name], prim, "target_object" if j == 0 else "obstacle")
+        # path and desired point
+        vis["path"].set_object(_tube(path_points, _PATH_RADIUS_M), _material("path"))
+        vis["desired"].set_object(mg.Sphere(0.012), _material("desired"))
+        vis["desired"].set_transform(_se3_matrix(p=path_points[0]))
+        # arms
+        self.arm = _Arm(robot, self.visual_model, vis, "robot")
+        self.ghosts: dict[str, list[_Arm]] = {"imaginary": [], "predicted": []}
+        for kind, show in (("imaginary", show_imaginary), ("predicted", show_predicted)):
+            if not show:
+                continue
+            c, a = COLORS[kind]
+            rgba = [((c >> 16) & 255) / 255, ((c >> 8) & 255) / 255, (c & 255) / 255, a]
+            for i in range(1, n_preview + 1):
+                self.ghosts[kind].append(
+                    _Arm(robot, self.visual_model, vis, f"{kind}/{i}", color=rgba)
+                )
+        # ellipsoids
+        self.ellipsoid_paths = []
+        for f in robot.link_frames:
+            node = vis["ellipsoids"][f]
+            node.set_object(mg.Sphere(1.0), _material("ellipsoid"))
+            self.ellipsoid_paths.append(f"/meshcat/ellipsoids/{f}")
+        self.show_pose(q0)
+
+    # ----- a single pose (live frames) ---------------------------------------------------------
+    def show_pose(self, q, q_tilde=None, q_pred=None, r_d=None) -> None:
+        q = np.asarray(q, float)
+        self.arm.display(q)
+        for kind, Q in (("imaginary", q_tilde), ("predicted", q_pred)):
+            for i, ghost in enumerate(self.ghosts[kind]):
+                qi = None if Q is None or i >= len(Q) else np.asarray(Q[i], float)
+                ok = qi is not None and bool(np.all(np.isfinite(qi)))
+                ghost.set_visible(ok)
+                if ok:
+                    ghost.display(qi)
+        pos, quat, scale = _ellipsoid_transforms(self.robot, q, self.ellipsoid_scale)
+        for j, f in enumerate(self.robot.link_frames):
+            R = pin.Quaternion(*np.roll(quat[0, j], 1)).toRotationMatrix()  # (w, x, y, z)
+            self.vis["ellipsoids"][f].set_transform(_se3_matrix(R, pos[0, j], scale[0, j]))
+        if r_d is not None:
+            self.vis["desired"].set_transform(_se3_matrix(p=_embed(self.robot, r_d)))
+
+    def add_trace(self, chunk_id: int, points: np.ndarray) -> None:
+        if len(points) >= 2:
+            self.vis["hand_trace"][f"c{chunk_id:05d}"].set_object(
+                _tube(points, _TRACE_RADIUS_M, sides=6), _material("hand_trace")
+            )
+
+    # ----- a whole run (animation) -------------------------------------------------------------
+    def animation(self, run, repetitions: int = 1000) -> dict:
+        """The ``set_animation`` command of a run: every moving node keyed at run.t [s]."""
+        from meshcat.geometry import pack_numpy_array
+
+        t = np.asarray(run.t, np.float32)
+
+        def arr(x):
+            return pack_numpy_array(np.ascontiguousarray(x, np.float32).reshape(-1, 1))["array"]
+
+        def track(name, kind, values, times=t):
+            return {"name": "." + name, "type": kind, "times": arr(times), "values": arr(values)}
+
+        anims = []
+
+        def add(path, tracks):
+            anims.append({"path": path, "clip": {"fps": 1.0, "name": "default", "tracks": tracks}})
+
+        def add_arm(arm, Q):
+            pos, quat = arm.placements(Q)
+            for g, path in enumerate(arm.node_paths):
+                add(
+                    path,
+                    [
+                        track("position", "vector3", pos[:, g]),
+                        track("quaternion", "quaternion", quat[:, g]),
+                    ],
+                )
+
+        add_arm(self.arm, run.q)
+        for kind, Q in (("imaginary", run.q_tilde), ("predicted", run.q_pred)):
+            for i, ghost in enumerate(self.ghosts[kind]):
+                finite = np.all(np.isfinite(Q[:, i]), axis=-1)
+                add_arm(ghost, Q[:, i])
+                add(
+                    f"/meshcat/{ghost.root}",
+                    [
+                        {
+                            "name": ".visible",
+                            "type": "boolean",
+                            "times": arr(t),
+                            "values": [bool(v) for v in finite],
+                            "interpolation": 2300,
+                        }
+                    ],
+                )
+        pos, quat, scale = _ellipsoid_transforms(self.robot, run.q, self.ellipsoid_scale)
+        for j, path in enumerate(self.ellipsoid_paths):
+            add(
+                path,
+                [
+                    track("position", "vector3", pos[:, j]),
+                    track("quaternion", "quaternion", quat[:, j]),
+                    track("scale", "vector3", scale[:, j]),
+                ],
+            )
+        add("/meshcat/desired", [track("position", "vector3", _embed(self.robot, run.r_d))])
+        # hand trace: chunks revealed at their time (discrete visibility tracks)
+        r = _embed(self.robot, run.r)
+        edges = np.unique(np.linspace(0, len(t) - 1, min(len(t), 61)).round().astype(int))
+        self.trace_end_times = []
+        for c, (a, b) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
+            self.add_trace(c, r[a : b + 1])
+            self.trace_end_times.append(float(t[b]))
+            path = f"/meshcat/hand_trace/c{c:05d}"
+            times = np.array([0.0, t[b]], np.float32) if t[b] > 0 else np.array([0.0])
+            vals = [False, True] if t[b] > 0 else [True]
+            add(
+                path,
+                [
+                    {
+                        "name": ".visible",
+                        "type": "boolean",
+                        "times": arr(times),
+                        "values": vals,
+                        "interpolation": 2300,
+                    }
+                ],
+            )
+        return {
+            "type": "set_animation",
+            "path": "",
+            "animations": anims,
+            "options": {"play": True, "repetitions": int(repetitions)},
+        }
+
+
+def _scene_points(robot, scene, q0, path_points) -> np.ndarray:
+    """Points that the default camera keeps in view: path, scene, robot at q0, base."""
+    from ...avoidance.scene import Box, Capsule, Sphere
+
+    pts = [np.asarray(path_points, float).reshape(-1, 3), np.zeros((1, 3))]
+    kin = robot.kinematics(q0)
+    pts += [kin.seg_a[0], kin.seg_b[0], kin.r_hand]
+    for prim in scene.primitives if scene is not None else ():
+        if isinstance(prim, Box):
+            corners = np.array(np.meshgrid(*[[-0.5, 0.5]] * 3)).reshape(3, -1).T
+            pts.append(np.asarray(prim.center) + (corners * prim.size) @ prim.R.T)
+        elif isinstance(prim, Sphere):
+            pts.append(np.asarray(prim.center) + prim.radius * np.vstack([np.eye(3), -np.eye(3)]))
+        elif isinstance(prim, Capsule):
+            pts.append(np.array([prim.a, prim.b]))
+    return np.vstack(pts)
+
+
+def _set_camera(vis, robot, scene, q0, path_points, camera=None) -> None:
+    """Aim the camera through the scene tree (meshcat 0.3.2 has no camera-target command).
+
+    The viewer's orbit controls always look at the world origin, so the drawn content
+    (``/meshcat``) and the ``/Grid`` and ``/Axes`` are shifted by -target; the eye goes to the
+    position of ``/Cameras/default/rotated/<object>`` (three.js axes: x, z, -y).
+    """
+    if camera is None:
+        pts = _scene_points(robot, scene, q0, path_points)
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        target = 0.5 * (lo + hi)
+        size = max(float(np.linalg.norm(hi - lo)), 0.4)
+        if robot.m == 2:  # planar: from above, slightly tilted
+            target[2] = 0.0
+            direction = np.array([0.0, -0.35, 1.0])
+        else:
+            direction = np.array([0.8, -1.5, 0.75])
+        eye_offset = 1.0 * size * direction / np.linalg.norm(direction)
+    else:
+        target, eye = (np.asarray(v, float) for v in camera)
+        eye_offset = eye - target
+    shift = _se3_matrix(p=-np.asarray(target, float))
+    for node in ("/meshcat", "/Axes"):
+        vis[node].set_transform(shift)
+    vis["/Grid"].set_property("visible", False)  # replaced by the floor grid of _draw_floor
+    x, y, z = eye_offset
+    vis["/Cameras/default/rotated/<object>"].set_property(
+        "position", [float(x), float(z), float(-y)]
+    )
+
+
+def _path_points(sc, duration_s: float, samples: int = 200) -> np.ndarray:
+    ts = np.linspace(0.0, duration_s, samples)
+    return _embed(sc.robot, np.array([sc.path(t)[0] for t in ts]))

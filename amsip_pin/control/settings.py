@@ -1,0 +1,351 @@
+"""`SimSettings`: every setting of a run, in one frozen, validated, JSON-safe object.
+
+The signature of `ap.simulate`, the CLI's flags, the run file's `settings` and the sweep and
+cache keys all come from its fields. Defaults that depend on other settings stay `None`
+here and are resolved by the simulation (the run records them under `Run.resolved`):
+`duration_s` (the scenario's), `K_v` (the law's default), `weights` (uniform), `mask` (all
+joints).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import InitVar, dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from .._checks import MAX_PREVIEW_POINTS, check_int, check_memory, check_number
+from ..estimation import ORDERS, Estimator, predictor_class
+from ..exceptions import SettingError
+from ..planning.ga import GAOptions, ga_bytes
+from ..scenarios.library import check_overrides, check_scenario_name
+from .base import check_mask, check_weights, law_class
+from .safety import check_dampers
+from .stability import FORM_PREDICTOR
+
+#: GA options of the on-line (1-step) use, over `GAOptions`' defaults. Random immigrants
+#: help the offline `solve` escape local peaks, but on-line they make the best individual jump
+#: to distant self-motion branches that the null-space law cannot reach (measured on
+#: `straight`: multi-preview mean AMSIP 0.0027 with 2 immigrants, 0.033 without).
+PLANTS = ("kinematic", "dynamic")
+#: Fastest servo rate of the dynamic plant [Hz] (real joint servos run at <= 40 kHz; each
+#: servo step is one ABA call).
+MAX_SERVO_RATE_HZ = 1e6
+ONLINE_GA_OPTIONS: dict[str, Any] = {"immigrants": 0}
+
+
+def _online_ga() -> GAOptions:
+    return GAOptions(**ONLINE_GA_OPTIONS)
+
+
+def _f(default: Any = None, help: str = "", **kw: Any) -> Any:
+    if "default_factory" in kw:
+        return field(default_factory=kw.pop("default_factory"), metadata={"help": help, **kw})
+    return field(default=default, metadata={"help": help, **kw})
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    """Every setting of one simulation run (SPEC sections 5-6), validated at construction.
+
+    Fields carry their units; `help` of each field's metadata is the CLI's help text.
+    Construct with keywords; `to_dict` / `from_dict` round-trip exactly through JSON;
+    `key()` is a stable hash of the canonical JSON.
+    """
+
+    scenario: str = _f("straight", "scenario name (straight | planar | curve, or registered)")
+    scenario_overrides: dict = _f(
+        help="keyword overrides of the scenario, e.g. speed_m_s, back_and_forth, duration_s",
+        default_factory=dict,
+    )
+    controller: str = _f("predictive", "control law")
+    order: int = _f(2, "prediction order, 1 (eq 14) or 2 (eq 15)")
+    predictor: str = _f("paper", "estimator of the predictive law")
+    predictor_options: dict = _f(help="options of the predictor", default_factory=dict)
+    prediction_form: str | None = _f(
+        None,
+        "former name of the predictor: paper | exact (= predictor lagrange); resolved "
+        "into `predictor` at construction (then None)",
+    )
+    preview_s: float = _f(0.3, "preview time t~ [s] (> 0, a multiple of h_s)")
+    n_preview: int = _f(3, "number p of preview points t + i t~")
+    h_s: float = _f(0.03, "RK4 step and sampling period h [s]")
+    noise_std: float = _f(0.0, "joint-angle noise sigma [rad]")
+    seed: int = _f(0, "seed of the noise and of the GA (two independent streams)")
+    duration_s: float | None = _f(None, "simulated time [s] (default: the scenario's)")
+    K_v: float | None = _f(
+        None,
+        "null-space gain [1/s] (default: 2 for multi-preview; for predictive the largest "
+        "stable gain without ringing)",
+    )
+    K_p: float = _f(10.0, "hand feedback gain [1/s] (0: the paper's literal eq 7)")
+    weights: tuple[float, ...] | None = _f(None, "preview weights k_i (default uniform)")
+    mask: tuple[float, ...] | str | None = _f(
+        None, "redundant-joint mask S, one 0/1 per joint, or 'auto' (default: all joints)"
+    )
+    allow_unstable: bool = _f(False, "accept an unstable predictive K_v")
+    plant: str = _f("kinematic", "the arm: kinematic (follows q'_d exactly) | dynamic")
+    servo_bandwidth_hz: float = _f(5.0, "dynamic plant: joint-servo bandwidth [Hz]")
+    servo_rate_hz: float = _f(1000.0, "dynamic plant: servo rate [Hz], a multiple of 1 / h_s")
+    population: int = _f(64, "GA population per preview point")
+    gradient_gain: float = _f(50.0, "k_g of the gradient baseline")
+    manipulability_gain: float = _f(
+        5.0, "k_m of the manipulability baselines park and neo: l = k_m dm/dq [1/s per m^3]"
+    )
+    safety: bool = _f(False, "the safety layer: a QP keeps every link d_safe from the scene")
+    d_safe: float = _f(0.02, "safety layer and neo: the clearance kept [m]")
+    d_influence: float = _f(
+        0.15, "safety layer and neo: clearance below which a link's damper acts [m]"
+    )
+    damper_gain: float = _f(
+        1.0,
+        "safety layer and neo: damper gain xi [m/s], the approach speed allowed at "
+        "d_influence (NEO's; <= (d_influence - d_safe) / h_s)",
+    )
+    ga_options: GAOptions = _f(
+        help="options of the 1-step GA (over the on-line defaults: no immigrants)",
+        default_factory=_online_ga,
+    )
+    #: True for the settings of a `Scenario` object given to `simulate` (its name need not
+    #: be registered).
+    given_scenario: InitVar[bool] = False
+
+    def __post_init__(self, given_scenario: bool) -> None:
+        set_ = object.__setattr__
+        set_(self, "_given_scenario", bool(given_scenario))
+        if not given_scenario:
+            check_scenario_name(self.scenario)
+        elif not isinstance(self.scenario, str):
+            raise SettingError("scenario", self.scenario, "a scenario name")
+        if not isinstance(self.scenario_overrides, dict):
+            raise SettingError(
+                "scenario_overrides", self.scenario_overrides, "a dict of scenario keywords"
+            )
+        set_(self, "scenario_overrides", dict(self.scenario_overrides))
+        if not given_scenario:
+            check_overrides(self.scenario, self.scenario_overrides)
+        law = law_class(self.controller)
+        if self.order not in ORDERS or isinstance(self.order, bool):
+            raise SettingError("order", self.order, "1 or 2")
+        set_(self, "order", int(self.order))
+        self._resolve_predictor()
+        h_s = check_number("h_s", self.h_s, lo=0.0, lo_open=True)
+        preview_s = check_number("preview_s", self.preview_s, lo=0.0, lo_open=True)
+        ratio = preview_s / h_s
+        if not np.isfinite(ratio):
+            raise SettingError("h_s", h_s, f"preview_s / h_s finite (preview_s = {preview_s} s)")
+        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+            raise SettingError("preview_s", preview_s, f"a multiple of h_s = {h_s} s")
+        set_(self, "h_s", h_s)
+        set_(self, "preview_s", preview_s)
+        n_preview = check_int("n_preview", self.n_preview, lo=1, hi=MAX_PREVIEW_POINTS)
+        set_(self, "n_preview", n_preview)
+        set_(self, "noise_std", check_number("noise_std", self.noise_std, lo=0.0))
+        set_(self, "seed", check_int("seed", self.seed, lo=0))
+        if self.duration_s is not None:
+            duration = check_number("duration_s", self.duration_s, lo=0.0, lo_open=True)
+            check_steps(duration, h_s)
+            set_(self, "duration_s", duration)
+        set_(self, "population", check_int("population", self.population, lo=4))
+        if self.weights is not None:
+            w = check_weights(
+                self.weights, (n_preview,), f"({n_preview},): one weight per preview point"
+            )
+            set_(self, "weights", tuple(float(x) for x in w))
+        set_(self, "mask", _check_mask(self.mask))
+        if self.plant not in PLANTS:
+            raise SettingError("plant", self.plant, " | ".join(PLANTS))
+        bw = check_number("servo_bandwidth_hz", self.servo_bandwidth_hz, lo=0.0, lo_open=True)
+        set_(self, "servo_bandwidth_hz", bw)
+        rate = check_number(
+            "servo_rate_hz", self.servo_rate_hz, lo=0.0, hi=MAX_SERVO_RATE_HZ, lo_open=True
+        )
+        set_(self, "servo_rate_hz", rate)
+        if self.plant == "dynamic":
+            servo_steps(h_s, rate)
+        if not isinstance(self.allow_unstable, bool):
+            raise SettingError("allow_unstable", self.allow_unstable, "True or False")
+        if isinstance(self.ga_options, dict):
+            set_(self, "ga_options", GAOptions.merged(_online_ga(), self.ga_options))
+        elif not isinstance(self.ga_options, GAOptions):
+            raise SettingError(
+                "ga_options", self.ga_options, "a dict of OneStepGA keyword arguments"
+            )
+        set_(self, "K_p", check_number("K_p", self.K_p, lo=0.0))
+        if self.K_v is not None:
+            set_(self, "K_v", check_number("K_v", self.K_v, lo=0.0))
+        set_(self, "gradient_gain", check_number("gradient_gain", self.gradient_gain, lo=0.0))
+        self._check_safety(law.uses_dampers)
+        self._check_derived()
+        law.check_settings(self, self.raw_weights())
+
+    def _check_derived(self) -> None:
+        """Refuse settings whose derived quantities overflow: the preview horizon
+        p t~, the predictors' coefficients ~ (p t~ / h)^2, the gains times h_s."""
+        p, t, h = self.n_preview, np.float64(self.preview_s), np.float64(self.h_s)
+        with np.errstate(over="ignore", invalid="ignore"):
+            derived = [
+                ("preview_s", "n_preview * preview_s (the preview horizon)", p * t),
+                (
+                    "preview_s",
+                    "(n_preview * preview_s / h_s)^2 (predictor terms)",
+                    (p * t / h) ** 2,
+                ),
+                (
+                    "noise_std",
+                    "noise_std * (n_preview * preview_s / h_s)^2",
+                    self.noise_std * (p * t / h) ** 2,
+                ),
+                ("K_p", "K_p * h_s", self.K_p * h),
+                ("gradient_gain", "gradient_gain * h_s", self.gradient_gain * h),
+            ]
+            if self.K_v is not None:
+                derived.append(("K_v", "K_v * n_preview * preview_s", self.K_v * p * t))
+        for name, what, value in derived:
+            if not np.isfinite(value):
+                raise SettingError(name, getattr(self, name), f"settings whose {what} is finite")
+
+    def _check_safety(self, law_uses_dampers: bool) -> None:
+        gain = check_number("manipulability_gain", self.manipulability_gain, lo=0.0)
+        object.__setattr__(self, "manipulability_gain", gain)
+        if not isinstance(self.safety, bool):
+            raise SettingError("safety", self.safety, "True or False")
+        h_s = self.h_s if (self.safety or law_uses_dampers) else None
+        ds, di, xi = check_dampers(self.d_safe, self.d_influence, self.damper_gain, h_s)
+        for name, v in (("d_safe", ds), ("d_influence", di), ("damper_gain", xi)):
+            object.__setattr__(self, name, v)
+
+    def _resolve_predictor(self) -> None:
+        form = self.prediction_form
+        if form is not None:
+            if form not in FORM_PREDICTOR:
+                raise SettingError("prediction_form", form, " | ".join(FORM_PREDICTOR))
+            if self.predictor not in ("paper", FORM_PREDICTOR[form]):
+                raise SettingError(
+                    "prediction_form",
+                    form,
+                    f"None with predictor={self.predictor!r} (prediction_form={form!r} means "
+                    f"predictor={FORM_PREDICTOR[form]!r})",
+                )
+            object.__setattr__(self, "predictor", FORM_PREDICTOR[form])
+            object.__setattr__(self, "prediction_form", None)  # resolved: one key per run
+        if not isinstance(self.predictor_options, dict):
+            raise SettingError("predictor_options", self.predictor_options, "a dict of options")
+        object.__setattr__(self, "predictor_options", dict(self.predictor_options))
+        self.make_estimator()  # validates the predictor's name and options
+
+    # ----- derived --------------------------------------------------------------------------
+    def make_estimator(self) -> Estimator:
+        """The estimator block of these settings (predictor, order, h_s, noise_std, options)."""
+        cls = predictor_class(self.predictor)
+        return cls(self.order, self.h_s, self.noise_std, **self.predictor_options)
+
+    def raw_weights(self) -> np.ndarray:
+        """The preview weights as given (uniform 1/p by default), before normalisation."""
+        if self.weights is None:
+            return np.full(self.n_preview, 1.0 / self.n_preview)
+        return np.asarray(self.weights, float)
+
+    def preview_offsets(self) -> np.ndarray:
+        """i t~ for i = 1..p [s]."""
+        return np.arange(1, self.n_preview + 1) * self.preview_s
+
+    # ----- serialisation --------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """Every field, JSON-safe (lists for tuples, a dict for the GA options)."""
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, GAOptions):
+                v = v.to_dict()
+            elif isinstance(v, tuple):
+                v = list(v)
+            elif isinstance(v, dict):
+                v = dict(v)
+            out[f.name] = v
+        return out
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> SimSettings:
+        """The settings of `to_dict` (or of a run file's `settings`); unknown keys rejected."""
+        if not isinstance(d, dict):
+            raise SettingError("settings", type(d).__name__, "a dict of SimSettings fields")
+        unknown = set(d) - set(cls.field_names())
+        if unknown:
+            raise SettingError("setting", sorted(unknown)[0], ", ".join(cls.field_names()))
+        return cls(**d)
+
+    @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        """Every setting's name, in field order."""
+        return tuple(f.name for f in fields(cls))
+
+    def canonical_json(self) -> str:
+        """`to_dict` as JSON with sorted keys and no spaces (the input of `key`)."""
+        return json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+
+    def key(self) -> str:
+        """A stable hash of the settings (16 hex digits of the SHA-256 of `canonical_json`)."""
+        return hashlib.sha256(self.canonical_json().encode()).hexdigest()[:16]
+
+    def replace(self, **changes: Any) -> SimSettings:
+        """A copy with `changes` (validated again)."""
+        given = getattr(self, "_given_scenario", False)
+        return type(self)(**{**self.to_dict(), **changes}, given_scenario=given)
+
+
+def check_steps(duration_s: float, h_s: float) -> int:
+    """The number of RK4 steps of `duration_s`, at least one (else SettingError)."""
+    ratio = duration_s / h_s
+    if not np.isfinite(ratio):
+        raise SettingError("duration_s", duration_s, f"duration_s / h_s finite (h_s = {h_s} s)")
+    n_steps = int(round(ratio))
+    if n_steps < 1:
+        raise SettingError("duration_s", duration_s, f">= h_s = {h_s} s (at least one step)")
+    return n_steps
+
+
+def _check_mask(mask: object) -> tuple[float, ...] | str | None:
+    if mask is None:
+        return None
+    if isinstance(mask, str):
+        if mask == "auto":
+            return mask
+        raise SettingError("mask", mask, "(n,): 0 or 1 per joint, or 'auto'")
+    return tuple(float(x) for x in check_mask(mask, "(n,): 0 or 1 per joint, or 'auto'"))
+
+
+def run_bytes(n_steps: int, n: int, p: int, m: int, k: int) -> float:
+    """Estimated bytes of a run's arrays: the recorder's (t, q, q_meas, v, tau, r_d, and
+    q_pred, q_tilde of p shapes) and the batched kinematics of the recorded configurations
+    (hand and link Jacobians, positions, segments), 8 bytes per float."""
+    per_step = 1 + 5 * n + 2 * p * n + 2 * m + m * n + k * (m * n + 11)
+    return 8.0 * (n_steps + 1) * per_step
+
+
+def check_run_memory(n_steps: int, h_s: float, robot, p: int, population: int = 0) -> None:
+    """Refuse, before allocating, a run whose arrays (`run_bytes` + `ga_bytes`) would not
+    fit (`ResourceError` naming the estimated size and the budget)."""
+    run = run_bytes(n_steps, robot.nq, p, robot.m, robot.n_links)
+    ga = ga_bytes(p, population, robot.nq, robot.m)
+    check_memory(
+        run + ga,
+        f"a run of {n_steps:,.4g} steps (h_s = {h_s} s, {p} x {population} GA individuals)",
+        "shorten duration_s or raise h_s" if run >= ga else "lower population or n_preview",
+    )
+
+
+def servo_steps(h_s: float, servo_rate_hz: float) -> int:
+    """Servo steps per control period (SettingError unless a whole number >= 1)."""
+    rate = check_number("servo_rate_hz", servo_rate_hz, lo=0.0, lo_open=True)
+    n = h_s * rate
+    if abs(n - round(n)) > 1e-9 * max(1.0, n) or round(n) < 1:
+        raise SettingError(
+            "servo_rate_hz",
+            servo_rate_hz,
+            f"a whole number of servo steps per control period h_s = {h_s} s "
+            f"(h_s x rate = {n:g}), e.g. {1.0 / h_s * max(1, round(n)):g}",
+        )
+    return int(round(n))

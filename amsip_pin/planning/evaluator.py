@@ -1,0 +1,394 @@
+"""Vectorised population evaluator: AMSIP, AMSI, hand position and clearances of a whole
+population of configurations, and the batched repair onto a hand target (SPEC section 4).
+
+The GA evaluates every individual of every preview population at every control period, so
+this module does it for a population `Q` of shape (P, n) in one batched computation, with no
+Python loop over individuals:
+
+    backend="numba"  the compiled kernel (`amsip_pin._kernel.evaluate_rows`: small numba
+                     helpers composed, cache=True, fastmath=False), with the robot's chain
+                     from the per-robot cache of `amsip_pin.kinematics._compiled`; from
+                     `parallel_min_rows` (128) rows on it may run multi-threaded (prange over
+                     chunks of individuals), chosen by timing (`parallel="auto"`): on a shared
+                     machine a preempted thread stalls the parallel barrier. Results are
+                     identical either way;
+    backend="numpy"  batched numpy: forward kinematics over (P, ...) arrays, then the core's own
+                     batched `damped_pinv`, `elementary_symmetric` and `Scene.distances`.
+    backend="auto"   numba if it imports, else numpy.
+
+Both compute exactly the quantities of `amsip_pin.avoidance.manipulability` and
+`amsip_pin.avoidance.scene` (agreement with the core and with Pinocchio to 1e-10 is tested):
+
+    J_n^+ = J^T (J J^T + lambda^2 I)^-1,  lambda^2 = 0 if s_min >= PINV_EPS, else
+            2 PINV_LAMBDA_MAX^2 (1 - u)^2 / (2 - u), u = s_min^2 / PINV_EPS^2  (`_linalg.damping`)
+    M_i = J_i (I - J_n^+ J_n)                                              eq (4)
+    w_i = sqrt(e_{p_i}(M_i M_i^T)),  AMSI = sum_i w_i,  AMSIP = sum_i w_i phi(d_i)
+
+Pinocchio is the reference: the kinematic chain (parents, joint placements, joint axes, frame
+placements) is read once from `robot.model` (`_compiled.chain_from_robot`). Supported joints:
+1-DOF revolute (RX, RY, RZ, RevoluteUnaligned) and prismatic (PX, PY, PZ,
+PrismaticUnaligned) joints of a kinematic tree (serial chains in practice); a URDF's
+continuous joints reach it as revolute joints limited to +-2 pi (`robot.load_robot`), and mimic
+joints are refused at loading unless locked. Anything else (spherical, free-flyer, planar,
+composite, helical, universal joints) is rejected with a `RobotLoadError`. The task space is
+any subset of the world axes (m <= 3).
+
+`repair` moves each individual with up to `steps` damped-least-squares steps and stops as soon
+as its hand error is below `tol`; `repair_evaluate` does both in one pass (the FK of the last
+iteration is reused by the evaluation when the repair has converged). Mode 3 of the kernel is
+the GA's whole generation (breeding, repair, evaluation, fitness), see `amsip_pin.planning.ga`. The
+public `ap.amsip` and `ap.link_distances` run mode 0 of the same kernel.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import NamedTuple
+
+import numpy as np
+
+from .._checks import check_array, check_int, check_number
+from ..avoidance.manipulability import damped_pinv, elementary_symmetric
+from ..avoidance.scene import Scene, pack_scene
+from ..exceptions import SettingError, ShapeError
+from ..kinematics._compiled import (
+    HAVE_NUMBA,
+    PARALLEL_MIN_P,
+    Chain,
+    ThreadChoice,
+    call_kernel,
+    compiled,
+    contiguous,
+    kernel_scene,
+)
+from ..kinematics.robot import Robot, check_robot
+
+if HAVE_NUMBA:
+    from .. import _kernel
+    from .._kernel import SEED_STRIDE
+else:  # pragma: no cover - exercised only without numba
+    SEED_STRIDE = (0x9E3779B97F4A7C15 << 32) % 2**64
+
+BACKENDS = ("auto", "numba", "numpy")
+#: Hand error [m] below which the repair stops early (the step would not change q).
+REPAIR_TOL = 1e-9
+#: Individuals per chunk of the numpy backend (bounds its peak memory).
+NUMPY_CHUNK = 4096
+
+
+class Evaluation(NamedTuple):
+    """Batched evaluation of a population (leading axis P; dropped for a single q)."""
+
+    amsip: np.ndarray  # (P,)   AMSIP = sum_i w_i phi(d_i)
+    amsi: np.ndarray  # (P,)   AMSI = sum_i w_i
+    r_hand: np.ndarray  # (P, m) [m] hand position in the task axes
+    dist: np.ndarray  # (P, k) [m] clearance of each link capsule (inf without a scene)
+    w: np.ndarray  # (P, k) shape index of each link point
+
+
+# ----- numpy backend -------------------------------------------------------------------------
+
+
+def _fk_numpy(ch: Chain, Q: np.ndarray, n_jac: int):
+    """Batched forward kinematics: frame positions (P, F, 3) and Jacobians (P, n_jac, 3, n)."""
+    P, n = Q.shape
+    nj = ch.parent.shape[0]
+    R = np.empty((nj, P, 3, 3))
+    o = np.empty((nj, P, 3))
+    z = np.zeros((nj, P, 3))
+    R[0], o[0] = np.eye(3), 0.0
+    for j in range(1, nj):
+        p = ch.parent[j]
+        qj = Q[:, ch.idx_v[j]]
+        if ch.jtype[j] == 1:
+            loc = (
+                ch.A[j, 0]
+                + np.sin(qj)[:, None, None] * ch.A[j, 1]
+                + (1.0 - np.cos(qj))[:, None, None] * ch.A[j, 2]
+            )
+            R[j] = R[p] @ loc
+            o[j] = o[p] + R[p] @ ch.t_pl[j]
+        else:
+            R[j] = R[p] @ ch.A[j, 0]
+            o[j] = o[p] + np.einsum(
+                "pab,pb->pa", R[p], ch.t_pl[j][None, :] + ch.b[j][None, :] * qj[:, None]
+            )
+        z[j] = R[p] @ ch.b[j]
+    pf = o[ch.frame_joint] + np.einsum("fpab,fb->fpa", R[ch.frame_joint], ch.frame_t)
+    pf = np.swapaxes(pf, 0, 1)  # (P, F, 3)
+    J = np.zeros((P, n_jac, 3, n))
+    for f in range(n_jac):
+        jf = ch.frame_joint[f]
+        for j in range(1, nj):
+            if ch.support[jf, j]:
+                c = ch.idx_v[j]
+                if ch.jtype[j] == 1:
+                    J[:, f, :, c] = np.cross(z[j], pf[:, f] - o[j])
+                else:
+                    J[:, f, :, c] = z[j]
+    return pf, J
+
+
+def _evaluate_numpy(ch: Chain, scene: Scene | None, Q: np.ndarray) -> tuple:
+    k = ch.ranks.shape[0]
+    pf, J = _fk_numpy(ch, Q, 1 + k)
+    J = J[:, :, ch.axes, :]  # (P, 1 + k, m, n)
+    J_hand, J_links = J[:, 0], J[:, 1:]
+    N = np.eye(Q.shape[1]) - damped_pinv(J_hand) @ J_hand
+    M = J_links @ N[:, None]
+    G = M @ np.swapaxes(M, -1, -2)
+    w = np.zeros((Q.shape[0], k))
+    for i, p in enumerate(ch.ranks):
+        if p > 0:
+            w[:, i] = np.sqrt(elementary_symmetric(G[:, i], int(p)))
+    amsi = w.sum(axis=-1)
+    if scene is None or not scene.primitives:
+        dist = np.full((Q.shape[0], k), np.inf)
+        amsip = amsi.copy()
+    else:
+        dist = scene.distances(pf[:, 1 + k : 1 + 2 * k], pf[:, 1 + 2 * k :], ch.radii)
+        amsip = (w * scene.potential(dist)).sum(axis=-1)
+    return amsip, amsi, pf[:, 0][:, ch.axes], dist, w
+
+
+def _repair_numpy(
+    ch: Chain, Q: np.ndarray, targets: np.ndarray, steps: int, tol: float
+) -> np.ndarray:
+    Q = Q.copy()
+    active = np.arange(Q.shape[0])
+    for _ in range(steps):
+        pf, J = _fk_numpy(ch, Q[active], 1)
+        J_hand = J[:, 0][:, ch.axes]
+        e = targets[active] - pf[:, 0][:, ch.axes]
+        move = np.einsum("ij,ij->i", e, e) > tol * tol
+        active, J_hand, e = active[move], J_hand[move], e[move]
+        if active.size == 0:
+            break
+        Q[active] = np.clip(
+            Q[active] + np.einsum("pnm,pm->pn", damped_pinv(J_hand), e), ch.lower, ch.upper
+        )
+    return Q
+
+
+# ----- public class ----------------------------------------------------------------------------
+
+
+class PopulationEvaluator:
+    """Batched AMSIP / AMSI / hand position / clearances of a population, and its repair.
+
+    Args:
+        robot: The robot (its Pinocchio model gives the kinematic chain).
+        scene: The scene for AMSIP's distances; None (or an empty scene) gives AMSIP = AMSI.
+        backend: "numba" (compiled kernel), "numpy" (batched numpy) or "auto" (numba if
+            available).
+        parallel: numba backend: "auto" (multi-threaded for >= `parallel_min_rows` rows when
+            timing says it is faster), True or False.
+
+    Raises:
+        SettingError: unknown backend, or "numba" requested without numba installed.
+        RobotLoadError: the model has a joint other than 1-DOF revolute/prismatic.
+    """
+
+    def __init__(
+        self, robot: Robot, scene: Scene | None = None, backend: str = "auto", parallel="auto"
+    ):
+        if parallel not in ("auto", True, False):
+            raise SettingError("parallel", parallel, '"auto", True or False')
+        if backend not in BACKENDS:
+            raise SettingError("backend", backend, " | ".join(BACKENDS))
+        if backend == "numba" and not HAVE_NUMBA:
+            raise SettingError("backend", backend, "numpy (numba is not installed)")
+        if scene is not None and not isinstance(scene, Scene):
+            raise SettingError("scene", scene, "an amsip_pin.Scene or None")
+        self.robot = check_robot(robot)
+        self.scene = scene if scene is not None and scene.primitives else None
+        self.backend = ("numba" if HAVE_NUMBA else "numpy") if backend == "auto" else backend
+        self._compiled = compiled(self.robot)
+        self.chain: Chain = self._compiled.chain
+        if HAVE_NUMBA:
+            self._kscene = kernel_scene(self.scene, pack_scene)
+            self._no_targets = np.empty((0, self.robot.m))
+            self._no_ga = _kernel.KGA(
+                1, np.empty(0), np.uint64(0), np.zeros(3, np.int64), np.zeros(4), 1.0
+            )
+        #: Serial or multi-threaded kernel (`_compiled.ThreadChoice`): "auto" by timing.
+        self.threads = ThreadChoice(parallel, PARALLEL_MIN_P)
+
+    @property
+    def m(self) -> int:
+        return self.robot.m
+
+    # ----- input checking ---------------------------------------------------------------------
+    def _check_targets(self, targets, P: int) -> np.ndarray:
+        m = self.robot.m
+        t = check_array(
+            "targets", targets, None, f"({m},) or ({P}, {m}) hand positions [m]", finite=False
+        )
+        if t.shape == (m,):
+            t = np.broadcast_to(t, (P, m))
+        elif t.shape != (P, m):
+            raise ShapeError("targets", f"({m},) or ({P}, {m})", t.shape)
+        if not np.all(np.isfinite(t)):
+            raise SettingError("targets", "non-finite values", "finite hand positions [m]")
+        return np.ascontiguousarray(t)
+
+    # ----- the kernels --------------------------------------------------------------------------
+    def kernel(
+        self, mode: int, Q, targets=None, steps: int = 0, ga=None, eps_fit=1.0, tol: float = 0.0
+    ):
+        """Run the compiled kernel (modes of `_kernel.evaluate_rows`); returns (Qout, outputs
+        (amsip, amsi, r_hand, dist, w, fit, err)).
+
+        `ga` = (P_pop, fit_old (rows,), base seed (1,) uint64,
+        ga_i int64 [n_elite, tournament, n_immigrants], ga_f [crossover_rate, blend_alpha,
+        mutation_rate, mutation_std]) for mode 3.
+        """
+        c = self._compiled
+        rows, n = Q.shape
+        k, m = c.k, c.m
+        ev_rows = rows if mode != 1 else 0
+        fit_rows = rows if mode == 3 else 0
+        out = _kernel.KOut(
+            np.empty((rows, n)) if mode != 0 else np.empty((0, n)),
+            np.empty(ev_rows),
+            np.empty(ev_rows),
+            np.empty((ev_rows, m)),
+            np.empty((ev_rows, k)),
+            np.empty((ev_rows, k)),
+            np.empty(fit_rows),
+            np.empty(fit_rows),
+            c.empty[2],
+            c.empty[0],
+        )
+        T = self._no_targets if targets is None else contiguous(targets)
+        rep = _kernel.KRepair(T, int(steps), float(tol))
+        if ga is None:
+            kga = self._no_ga
+        else:
+            P_pop, fit_old, seed, ga_i, ga_f = ga
+            kga = _kernel.KGA(
+                int(P_pop),
+                contiguous(fit_old),
+                np.uint64(seed[0]),
+                np.ascontiguousarray(ga_i, dtype=np.int64),
+                contiguous(ga_f),
+                float(eps_fit),
+            )
+        args = (int(mode), contiguous(Q), c.kchain, self._kscene, rep, kga, out)
+        parallel = self.threads.choose(mode, rows)
+        t0 = time.perf_counter()
+        if parallel:
+            call_kernel(_kernel.evaluate_rows_parallel, 2 * self.threads.n_threads, *args)
+        else:
+            call_kernel(_kernel.evaluate_rows, 0, rows, *args)
+        self.threads.record(mode, rows, parallel, time.perf_counter() - t0)
+        return out.Q, (out.amsip, out.amsi, out.r, out.dist, out.w, out.fit, out.err)
+
+    @property
+    def parallel(self) -> bool | str:
+        """Use the multi-threaded kernel: "auto" (by timing), True or False."""
+        return self.threads.parallel
+
+    @parallel.setter
+    def parallel(self, value: bool | str) -> None:
+        if value not in ("auto", True, False):
+            raise SettingError("parallel", value, '"auto", True or False')
+        self.threads.parallel = value
+
+    @property
+    def parallel_min_rows(self) -> int:
+        """Populations (rows) at least this large may use the multi-threaded kernel."""
+        return self.threads.min_rows
+
+    @parallel_min_rows.setter
+    def parallel_min_rows(self, value: int) -> None:
+        self.threads.min_rows = check_int("parallel_min_rows", value, lo=1)
+
+    @property
+    def n_threads(self) -> int:
+        """numba's threads (the multi-threaded kernel runs 2 chunks per thread)."""
+        return self.threads.n_threads
+
+    # ----- public API ---------------------------------------------------------------------------
+    def evaluate(self, Q) -> Evaluation:
+        """AMSIP, AMSI, hand position (task axes), clearances and shape indices of `Q`.
+
+        Args:
+            Q: Joint angles [rad], shape (P, n) (or (n,): the fields lose their P axis).
+
+        Returns:
+            `Evaluation(amsip (P,), amsi (P,), r_hand (P, m) [m], dist (P, k) [m], w (P, k))`.
+        """
+        Q, single = self.robot.check_q(Q)
+        Q = np.ascontiguousarray(Q)
+        if self.backend == "numba":
+            _, out = self.kernel(0, Q)
+            out = out[:5]
+        else:
+            parts = [
+                _evaluate_numpy(self.chain, self.scene, Q[s : s + NUMPY_CHUNK])
+                for s in range(0, Q.shape[0], NUMPY_CHUNK)
+            ]
+            out = tuple(np.concatenate(f) for f in zip(*parts, strict=True))
+        ev = Evaluation(*out)
+        return Evaluation(*(f[0] for f in ev)) if single else ev
+
+    def repair(self, Q, targets, steps: int = 3, tol: float = REPAIR_TOL) -> np.ndarray:
+        """Move every individual toward its hand target: up to `steps` damped-least-squares
+        steps
+
+            q <- clip(q + J_n^+(q) (r_d - r(q)), lower, upper)
+
+        with the core's damped pseudo-inverse (exactly Moore-Penrose away from singularities).
+        An individual stops as soon as its hand error |r_d - r(q)| <= `tol` [m].
+
+        Args:
+            Q: Joint angles [rad], shape (P, n) (or (n,)).
+            targets: Hand targets r_d [m] in the task axes, shape (m,) or (P, m).
+            steps: Maximum number of steps (>= 0).
+            tol: Hand error [m] at which an individual stops (default 1e-9 m).
+
+        Returns:
+            The repaired configurations, same shape as `Q` (a new array).
+        """
+        Q, single = self.robot.check_q(Q)
+        steps = self._check_steps(steps)
+        tol = check_number("tol", tol, lo=0.0)
+        T = self._check_targets(targets, Q.shape[0])
+        Q = np.ascontiguousarray(Q)
+        if steps == 0:
+            out = Q.copy()
+        elif self.backend == "numba":
+            out, _ = self.kernel(1, Q, T, steps, tol=tol)
+        else:
+            out = _repair_numpy(self.chain, Q, T, steps, tol)
+        return out[0] if single else out
+
+    def repair_evaluate(
+        self, Q, targets, steps: int = 3, tol: float = REPAIR_TOL
+    ) -> tuple[np.ndarray, Evaluation]:
+        """`repair` then `evaluate` of the repaired population in one pass (used by the GA).
+
+        Returns:
+            (Q_repaired (P, n), Evaluation of Q_repaired).
+        """
+        Q, single = self.robot.check_q(Q)
+        steps = self._check_steps(steps)
+        tol = check_number("tol", tol, lo=0.0)
+        T = self._check_targets(targets, Q.shape[0])
+        Q = np.ascontiguousarray(Q)
+        if self.backend == "numba":
+            Qr, out = self.kernel(2, Q, T, steps, tol=tol)
+            ev = Evaluation(*out[:5])
+        else:
+            Qr = _repair_numpy(self.chain, Q, T, steps, tol)
+            ev = self.evaluate(Qr)
+        if single:
+            return Qr[0], Evaluation(*(f[0] for f in ev))
+        return Qr, ev
+
+    @staticmethod
+    def _check_steps(steps) -> int:
+        if isinstance(steps, bool) or not isinstance(steps, int | np.integer) or steps < 0:
+            raise SettingError("steps", steps, "an integer >= 0")
+        return int(steps)

@@ -1,0 +1,297 @@
+"""Random, reproducible scenarios for benchmarks, in the spirit of the NEO paper's
+experiments (Haviland & Corke 2021): a reachable hand path and obstacles where the links
+pass, but clear of the hand's path.
+
+`random_scenes(n, robot, seed)` returns n scenarios; scene i is made by its own
+`numpy.random.Generator`, seeded by `SeedSequence(seed, spawn_key=(robot, i))`, so it depends on
+(robot, seed, i) only: the first 3 of 10 scenes are the 3 scenes of n = 3. Each is also the
+registered scenario "random" (overrides robot, seed, index), so a run file names its scene.
+The rules are in `random_scene`'s docstring and the README.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cache, lru_cache
+
+import numpy as np
+
+from .._checks import check_int
+from ..avoidance.scene import Box, Capsule, Primitive, Scene, Sphere, primitive_distance
+from ..exceptions import SettingError
+from ..kinematics.ik import solve_ik
+from ..kinematics.robot import Robot, load_robot
+from .library import Scenario, register_scenario
+from .paths import ArcPath, LinePath
+
+#: The hand's speed along every random path [m/s] (as the built-in scenarios).
+SPEED_M_S = 0.05
+#: Length of a straight path [m].
+LINE_LENGTH_M = (0.15, 0.30)
+#: Radius [m] and swept angle [rad] of an arc.
+ARC_RADIUS_M = (0.10, 0.20)
+ARC_ANGLE_RAD = (0.8, 1.6)
+#: Number of obstacles (both included).
+N_OBSTACLES = (1, 4)
+#: Every obstacle keeps this from every point of the hand path [m]: the largest link-capsule
+#: radius of the PA10 and the Panda (6 cm, the forearm's) plus the safety layer's default
+#: d_safe (2 cm), so the forearm can keep d_safe from it by turning away.
+HAND_MARGIN_M = 0.08
+#: Every obstacle keeps this from every link capsule at t = 0 [m]: the run starts clear,
+#: outside the safety layer's default d_safe (2 cm).
+START_CLEARANCE_M = 0.03
+#: Every obstacle comes this close to a link capsule along the reference motion [m].
+NEAR_M = 0.05
+#: Target gap between an obstacle and the link it is placed beside [m].
+GAP_M = (0.0, 0.04)
+#: Along the reference motion every joint keeps this from its limits [rad] ...
+JOINT_MARGIN_RAD = 0.05
+#: ... the hand Jacobian's smallest singular value stays above this [m/rad] ...
+SIGMA_MIN = 0.03
+#: ... and no joint moves more than this between two of its samples [rad].
+MAX_JOINT_STEP_RAD = 0.25
+#: Samples of the reference motion (IK along the path).
+N_SAMPLES = 25
+#: Chords of the hand path in the clearance test (an arc's chord error is < 2e-5 m).
+N_CHORDS = 64
+#: Sizes: sphere radius, box edge, capsule radius and length [m].
+SPHERE_RADIUS_M = (0.04, 0.10)
+BOX_EDGE_M = (0.05, 0.20)
+CAPSULE_RADIUS_M = (0.03, 0.07)
+CAPSULE_LENGTH_M = (0.10, 0.40)
+#: Tries before a scene gives up (a hand path; obstacles on one path).
+PATH_TRIES, OBSTACLE_TRIES = 200, 60
+KINDS = ("sphere", "box", "capsule")
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """Where a robot's random paths start, and its reference posture.
+
+    Args:
+        home: IK seed and rest posture (n,) [rad]; joint 1 (about the base's z) is turned
+            toward the start.
+        rho_m: Horizontal distance of the start from the base's z axis [m].
+        azimuth_rad: Azimuth of the start about z [rad].
+        z_m: Height of the start [m].
+    """
+
+    home: tuple[float, ...]
+    rho_m: tuple[float, float]
+    azimuth_rad: tuple[float, float]
+    z_m: tuple[float, float]
+
+
+#: The robots `random_scenes` knows, with their workspaces.
+WORKSPACES = {
+    "pa10": Workspace((0.0, 0.6, 0.0, 1.4, 0.0, 1.0, 0.0), (0.35, 0.70), (-1.0, 1.0), (0.2, 0.8)),
+    "panda": Workspace(
+        (0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8), (0.30, 0.60), (-1.0, 1.0), (0.15, 0.65)
+    ),
+}
+
+
+def random_scenes(n: int, robot: str = "pa10", seed: int = 0) -> list[Scenario]:
+    """n reproducible random scenarios of `robot` ("pa10" | "panda"); see `random_scene`.
+
+    Same (n, robot, seed): identical scenes, bit for bit; scene i depends on (robot, seed,
+    i) only.
+    """
+    n = check_int("n", n, lo=1)
+    robot, seed = _check_robot_name(robot), check_int("seed", seed, lo=0)
+    return [random_scene(i, robot, seed) for i in range(n)]
+
+
+def random_scene(index: int, robot: str = "pa10", seed: int = 0) -> Scenario:
+    """Random scenario `index` of `(robot, seed)`, drawn by its own generator
+    ``default_rng(SeedSequence(seed, spawn_key=(k, index)))``, k the robot's position in
+    `WORKSPACES` (pa10 0, panda 1).
+
+    The rules (the constants of this module):
+
+    - **path**: straight (length 0.15-0.30 m, random direction) or, with probability 1/2,
+      a circular arc (radius 0.10-0.20 m, 0.8-1.6 rad, in a random plane), from a start at
+      horizontal distance `rho_m`, azimuth `azimuth_rad` and height `z_m` of the robot's
+      `Workspace`; at 0.05 m/s, so 3-6 s (lines) or 1.6-6.4 s (arcs) long; the
+      scenario's duration is the path's.
+    - **reachable**: q0 by IK from the robot's home posture (joint 1 turned toward the
+      start), the hand on r_d(0) to 1e-9 m; the reference motion, IK warm-started along
+      25 samples of the path with the home posture as rest, keeps the hand within 1e-6 m
+      of the path, every joint 0.05 rad inside its limits, the hand Jacobian's smallest
+      singular value above 0.03 and joint steps below 0.25 rad; else the path is drawn
+      again.
+    - **obstacles**: 1-4 (drawn uniformly; if one cannot be placed in 60 tries, path and
+      count are drawn again), each a sphere (radius 0.04-0.10 m), a box (edges
+      0.05-0.20 m, random rotation) or a capsule (radius 0.03-0.07 m, length 0.10-0.40 m,
+      random axis), uniform over the three. Each is put beside a link: at a random
+      sample of the reference motion, a random point of a random link segment, a random
+      direction perpendicular to the segment, its surface 0-4 cm beyond the link capsule.
+      It is kept if it comes within 5 cm (`NEAR_M`) of some link capsule along the
+      reference motion (touching allowed: the plain pseudo-inverse may collide), stays
+      8 cm (`HAND_MARGIN_M`: the forearm capsule's radius 6 cm + the default d_safe 2 cm)
+      from every point of the hand path (tested on the path's chords, exact for lines)
+      and 3 cm (`START_CLEARANCE_M`) from every link at t = 0; else it is drawn again.
+
+    The scene has no target object (AMSIP counts every primitive alike) and no floor.
+
+    Raises:
+        SettingError: An unknown robot, a negative index or seed.
+    """
+    robot_name = _check_robot_name(robot)
+    index, seed = check_int("index", index, lo=0), check_int("seed", seed, lo=0)
+    key = (list(WORKSPACES).index(robot_name), index)
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key))
+    arm, ws = _robot(robot_name), WORKSPACES[robot_name]
+    for _ in range(PATH_TRIES):
+        path = _random_path(rng, ws)
+        ref = _reference_motion(arm, ws, path)
+        if ref is None:
+            continue
+        primitives = _obstacles(
+            rng, arm, path, ref, int(rng.integers(N_OBSTACLES[0], N_OBSTACLES[1] + 1))
+        )
+        if primitives is None:
+            continue
+        overrides = {"robot": robot_name, "seed": seed, "index": index}
+        scene = Scene(primitives, rho=0.10)
+        return Scenario("random", arm, scene, path, ref[0], path.duration_s, overrides)
+    raise SettingError(  # not seen: a fallback, so generation always ends
+        "random scene", (robot_name, seed, index), f"a scene found within {PATH_TRIES} paths"
+    )
+
+
+def _check_robot_name(robot: object) -> str:
+    if robot not in WORKSPACES:
+        raise SettingError("robot", robot, " | ".join(WORKSPACES))
+    return str(robot)
+
+
+@cache
+def _robot(name: str) -> Robot:
+    return load_robot(name)
+
+
+def _unit(rng: np.random.Generator) -> np.ndarray:
+    v = rng.normal(size=3)
+    return v / np.linalg.norm(v)
+
+
+def _random_path(rng: np.random.Generator, ws: Workspace) -> LinePath | ArcPath:
+    rho, phi, z = (rng.uniform(*r) for r in (ws.rho_m, ws.azimuth_rad, ws.z_m))
+    start = np.array([rho * np.cos(phi), rho * np.sin(phi), z])
+    if rng.random() < 0.5:
+        end = start + rng.uniform(*LINE_LENGTH_M) * _unit(rng)
+        T = float(np.linalg.norm(end - start) / SPEED_M_S)
+        return LinePath(tuple(start), tuple(end), T)
+    radius, sweep = rng.uniform(*ARC_RADIUS_M), rng.uniform(*ARC_ANGLE_RAD)
+    u = _unit(rng)
+    v = _unit(rng)
+    v = v - (v @ u) * u
+    v = v / np.linalg.norm(v)
+    angle0 = rng.uniform(-np.pi, np.pi)
+    center = start - radius * (np.cos(angle0) * u + np.sin(angle0) * v)
+    T = float(radius * sweep / SPEED_M_S)
+    return ArcPath(tuple(center), float(radius), tuple(u), tuple(v), angle0, angle0 + sweep, T)
+
+
+def _reference_motion(arm: Robot, ws: Workspace, path: LinePath | ArcPath) -> np.ndarray | None:
+    """The IK motion along the path (N_SAMPLES, n), or None if it breaks a rule."""
+    r0 = path(0.0)[0]
+    home = np.array(ws.home)
+    home[0] = np.arctan2(r0[1], r0[0])
+    q, err = solve_ik(arm, r0, home, q_rest=home)
+    if err > 1e-9:
+        return None
+    lo, hi = arm.lower + JOINT_MARGIN_RAD, arm.upper - JOINT_MARGIN_RAD
+    Q = np.empty((N_SAMPLES, arm.nq))
+    for j, t in enumerate(np.linspace(0.0, path.duration_s, N_SAMPLES)):
+        q_next, err = solve_ik(arm, path(float(t))[0], q, q_rest=home, tol_m=1e-9)
+        if err > 1e-6 or np.any(q_next < lo) or np.any(q_next > hi):
+            return None
+        if j and np.max(np.abs(q_next - q)) > MAX_JOINT_STEP_RAD:
+            return None
+        Q[j] = q = q_next
+    J = arm.kinematics(Q).J_hand
+    if np.linalg.svd(J, compute_uv=False)[:, -1].min() < SIGMA_MIN:
+        return None
+    return Q
+
+
+def _hand_chords(path: LinePath | ArcPath) -> tuple[np.ndarray, np.ndarray]:
+    """The hand path as segments (a, b), each (N, 3): one for a line, N_CHORDS for an arc."""
+    if isinstance(path, LinePath):
+        return path(0.0)[0][None], path(path.duration_s)[0][None]
+    pts = np.array([path(float(t))[0] for t in np.linspace(0.0, path.duration_s, N_CHORDS + 1)])
+    return pts[:-1], pts[1:]
+
+
+def _random_primitive(
+    rng: np.random.Generator, kind: str, anchor: np.ndarray, normal: np.ndarray, gap_m: float
+) -> Primitive:
+    """A primitive of `kind` whose support plane toward `anchor` is `gap_m` beyond it
+    along `normal` (its surface point nearest the plane's normal line is there)."""
+    if kind == "sphere":
+        radius = rng.uniform(*SPHERE_RADIUS_M)
+        return Sphere(tuple(anchor + (gap_m + radius) * normal), radius)
+    if kind == "box":
+        size = rng.uniform(*BOX_EDGE_M, size=3)
+        R = _rotation(rng)
+        extent = float(np.abs(R.T @ normal) @ (0.5 * size))  # support distance along -normal
+        return Box(tuple(anchor + (gap_m + extent) * normal), tuple(size), tuple(map(tuple, R)))
+    radius, length = rng.uniform(*CAPSULE_RADIUS_M), rng.uniform(*CAPSULE_LENGTH_M)
+    axis = _unit(rng)
+    extent = 0.5 * length * abs(float(axis @ normal)) + radius
+    c = anchor + (gap_m + extent) * normal
+    return Capsule(tuple(c - 0.5 * length * axis), tuple(c + 0.5 * length * axis), radius)
+
+
+def _rotation(rng: np.random.Generator) -> np.ndarray:
+    """A uniform random rotation (QR of a Gaussian matrix, signs fixed, det +1)."""
+    Qm, Rm = np.linalg.qr(rng.normal(size=(3, 3)))
+    Qm = Qm * np.sign(np.diag(Rm))
+    if np.linalg.det(Qm) < 0:
+        Qm[:, 0] = -Qm[:, 0]
+    return Qm
+
+
+def _obstacles(
+    rng: np.random.Generator, arm: Robot, path: LinePath | ArcPath, ref: np.ndarray, count: int
+) -> list[Primitive] | None:
+    """`count` obstacles by the rules of `random_scene`, or None if one is not found."""
+    kin = arm.kinematics(ref)
+    radii = np.array([s.radius for s in arm.segments])
+    hand_a, hand_b = _hand_chords(path)
+    out: list[Primitive] = []
+    for _ in range(count):
+        kind = KINDS[int(rng.integers(len(KINDS)))]
+        for _ in range(OBSTACLE_TRIES):
+            j, i = int(rng.integers(len(ref))), int(rng.integers(arm.n_links))
+            a, b = kin.seg_a[j, i], kin.seg_b[j, i]
+            axis = (b - a) / max(float(np.linalg.norm(b - a)), 1e-12)
+            normal = _unit(rng)
+            normal = normal - (normal @ axis) * axis
+            if np.linalg.norm(normal) < 1e-6:
+                continue
+            normal = normal / np.linalg.norm(normal)
+            anchor = a + rng.uniform() * (b - a) + radii[i] * normal
+            prim = _random_primitive(rng, kind, anchor, normal, rng.uniform(*GAP_M))
+            d_links = np.clip(primitive_distance(prim, kin.seg_a, kin.seg_b) - radii, 0.0, None)
+            if (
+                d_links.min() <= NEAR_M
+                and d_links[0].min() >= START_CLEARANCE_M
+                and primitive_distance(prim, hand_a, hand_b).min() >= HAND_MARGIN_M
+            ):
+                out.append(prim)
+                break
+        else:
+            return None
+    return out
+
+
+@lru_cache(maxsize=256)
+def _random_builder(robot: str = "pa10", seed: int = 0, index: int = 0) -> Scenario:
+    """The registered "random" scenario (cached: a sweep's runs of one scene share it)."""
+    return random_scene(index, robot, seed)
+
+
+register_scenario("random", _random_builder, ("robot", "seed", "index"))
