@@ -12,10 +12,12 @@ from .avoidance.manipulability import (
     shape_indices,
 )
 from .avoidance.scene import Box, Capsule, Scene, Sphere, amsip, link_distances
+from .control import Controller, StepInfo
 from .control.settings import SimSettings
 from .estimation import Predictor, noise_gain
 from .exceptions import (
     AmsipError,
+    ControllerStateError,
     DivergenceError,
     DTypeError,
     NonFiniteError,
@@ -27,6 +29,7 @@ from .exceptions import (
     SettingError,
     ShapeError,
     SweepError,
+    TimingError,
     UnknownFrameError,
     UnknownRobotError,
     UnreachablePathError,
@@ -59,6 +62,10 @@ def sweep(spec, out, client=None, **options) -> Any:
 
 __all__ = [
     "AmsipError",
+    "ControllerStateError",
+    "TimingError",
+    "Controller",
+    "StepInfo",
     "DivergenceError",
     "DTypeError",
     "NonFiniteError",

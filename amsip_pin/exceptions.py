@@ -104,3 +104,16 @@ class DivergenceError(AmsipError, RuntimeError):
 
 class ResourceError(AmsipError, MemoryError):
     """A run or computation whose arrays would not fit in memory (estimated beforehand)."""
+
+
+class ControllerStateError(AmsipError, RuntimeError):
+    """A controller used out of order (`step` before `reset`)."""
+
+
+class TimingError(AmsipError, ValueError):
+    """A controller tick at a time its period clock cannot take (early, backwards, off the
+    start); carries the time given and the times allowed."""
+
+    def __init__(self, message: str, t: float, allowed: tuple[float, float]):
+        self.t, self.allowed = t, allowed
+        super().__init__(message)

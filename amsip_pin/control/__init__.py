@@ -1,6 +1,7 @@
 """Redundancy control: one class per law (`laws`, the baselines in `baselines`), their common
 form and registry (`base`), the stability analysis of the predictive loop (`stability`) and
-the QP safety layer (`safety`)."""
+the QP safety layer (`safety`), the run settings (`settings`) and `Controller`, one control
+period as a call (`controller`)."""
 
 from .base import (
     ControlLaw,
@@ -15,6 +16,7 @@ from .base import (
     register_law,
 )
 from .baselines import ManipulabilityGradient, Neo, PinkIK, VelocityLaw, require_pink
+from .controller import Controller, StepInfo
 from .laws import DEFAULT_K_V, AmsipGradient, MultiPreview, NoRedundancy, Predictive, amsip_gradient
 from .safety import Dampers, HeldVelocity, SafetyFilter, SafetyStats
 from .stability import (
@@ -32,6 +34,8 @@ CONTROLLERS = law_names()
 USES_GA = tuple(n for n in CONTROLLERS if law_class(n).uses_plan)
 
 __all__ = [
+    "Controller",
+    "StepInfo",
     "CONTROLLERS",
     "DEFAULT_K_V",
     "RINGING_MAX",

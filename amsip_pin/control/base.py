@@ -160,6 +160,11 @@ class ControlLaw(ABC):
         self.weights = tuple(w / w.sum())
         self.mask: tuple | None = None if mask is None else tuple(check_mask(mask))
 
+    def reset(self) -> None:
+        """Forget what the law carries from period to period (a new run); the laws with a
+        warm-started solver or a remembered target override it."""
+        return None
+
     @abstractmethod
     def redundant_term(self, q_meas: np.ndarray, q_tilde=None, q_pred=None) -> np.ndarray:
         """l(t) of the law, shape (n,), before the mask S."""

@@ -131,6 +131,10 @@ class Neo(VelocityLaw):
         g = -(self.manipulability_gain * S * J_m + self.hand_weight * (J.T @ nu))
         return H, g, state
 
+    def reset(self) -> None:
+        """Forget the QP's warm start."""
+        self.qp.reset()
+
     def velocity(self, t: float, q_meas: np.ndarray, path: Callable) -> np.ndarray:
         H, g, state = self.objective(t, q_meas, path)
         cons = self.dampers.constraints(state, q_meas)
@@ -182,6 +186,10 @@ class PinkIK(VelocityLaw):
     def __init__(self, solver, K_p: float = 10.0, mask=None, weights=(1.0,)):
         super().__init__(K_p, mask, weights)
         self.solver = solver
+
+    def reset(self) -> None:
+        """The posture target is taken again from the next measurement."""
+        self.solver.reset()
 
     def velocity(self, t: float, q_meas: np.ndarray, path: Callable) -> np.ndarray:
         return self.solver.velocity(t, q_meas, path, self.K_p)

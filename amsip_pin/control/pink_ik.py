@@ -74,6 +74,11 @@ class PinkSolver:
         #: Periods where pink found no solution (the arm was stopped for them).
         self.failures = 0
 
+    def reset(self) -> None:
+        """A new run: the posture target is the next measurement; no failures counted."""
+        self._posture_set = False
+        self.failures = 0
+
     def velocity(self, t: float, q_meas: np.ndarray, path: Callable, K_p: float) -> np.ndarray:
         """pink's joint velocity [rad/s] at the measured angles for the period at t."""
         q = np.clip(q_meas, self.robot.lower, self.robot.upper)  # pink refuses q off limits

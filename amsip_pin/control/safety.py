@@ -314,14 +314,18 @@ class DamperQP:
 
         self._proxqp = proxqp
         self.n, self.n_rows = n, n_rows
-        self.qp = proxqp.dense.QP(n, 0, n_rows, True)
+        self._upper = np.full(n_rows, np.inf)
+        #: Wall time of every solve [s].
+        self.solve_times: list[float] = []
+        self.reset()
+
+    def reset(self) -> None:
+        """A fresh solver: no warm start, as at construction (the timings are kept)."""
+        self.qp = self._proxqp.dense.QP(self.n, 0, self.n_rows, True)
         self.qp.settings.eps_abs = QP_EPS_ABS
         self.qp.settings.eps_rel = 0.0
         self.qp.settings.verbose = False
         self._initialised = False
-        self._upper = np.full(n_rows, np.inf)
-        #: Wall time of every solve [s].
-        self.solve_times: list[float] = []
 
     def solve(self, H: np.ndarray, g: np.ndarray, cons: Constraints) -> np.ndarray:
         """The minimiser (SafetyError when the solver finds none)."""
@@ -401,6 +405,8 @@ class SafetyFilter:
         self._max_slack = 0.0
         #: Wall time of every `filter` call [s] (kinematics, distances and the QP).
         self.filter_times: list[float] = []
+        #: The constraints of the last filtered period (None before the first).
+        self.last_constraints: Constraints | None = None
 
     @classmethod
     def from_settings(cls, s, robot: Robot, scene: Scene | None) -> SafetyFilter:
@@ -440,9 +446,19 @@ class SafetyFilter:
     def filter(self, q_meas: np.ndarray, qdot_d: np.ndarray) -> HeldVelocity:
         """The plant's command of this period: the safe q', held over the step."""
         t0 = time.perf_counter()
-        v, _ = self.solve(q_meas, np.asarray(qdot_d, float))
+        v, self.last_constraints = self.solve(q_meas, np.asarray(qdot_d, float))
         self.filter_times.append(time.perf_counter() - t0)
         return HeldVelocity(v)
+
+    def reset(self) -> None:
+        """Forget the QP's warm start, the counters and the timings (a new run)."""
+        self.qp.reset()
+        self.qp.solve_times.clear()
+        self._periods = self._solves = self._active = self._cut_periods = 0
+        self._min_clearance = np.inf
+        self._max_slack = 0.0
+        self.filter_times.clear()
+        self.last_constraints = None
 
     def stats(self) -> SafetyStats:
         """What the filter did so far."""

@@ -191,13 +191,7 @@ class OneStepGA:
         self.n_elite = check_int("n_elite", opts.n_elite, 0, P - 1)
         self.immigrants = check_int("immigrants", opts.immigrants, 0, P - 1 - self.n_elite)
         immigrants, backend = opts.immigrants, opts.backend
-        if isinstance(seed, np.random.Generator):
-            self.rng = seed
-        else:
-            try:
-                self.rng = np.random.default_rng(seed)
-            except (TypeError, ValueError) as exc:
-                raise SettingError("seed", seed, "an int, None or a numpy Generator") from exc
+        self.rng = self._generator(seed)
         self.evaluator = PopulationEvaluator(robot, scene, backend=backend)
         self.lower, self.upper = robot.lower, robot.upper
         finite = np.all(np.isfinite(self.lower)) and np.all(np.isfinite(self.upper))
@@ -219,9 +213,25 @@ class OneStepGA:
             [self.crossover_rate, self.blend_alpha, self.mutation_rate, self.mutation_std]
         )
         self._ga_i = np.array([self.n_elite, self.tournament, self.immigrants], np.int64)
+        self.reset()
+
+    def reset(self, seed=None) -> None:
+        """A new initial population (as at construction), drawn from `seed` when given (an
+        int or a numpy Generator), else from the GA's own stream as it stands."""
+        if seed is not None:
+            self.rng = self._generator(seed)
         self._pop = self._initial(self.n_preview)  # (p, P, n)
         self._fit: np.ndarray | None = None  # (p, P) once evaluated
         self.generation = 0
+
+    @staticmethod
+    def _generator(seed) -> np.random.Generator:
+        if isinstance(seed, np.random.Generator):
+            return seed
+        try:
+            return np.random.default_rng(seed)
+        except (TypeError, ValueError) as exc:
+            raise SettingError("seed", seed, "an int, None or a numpy Generator") from exc
 
     # ----- helpers ----------------------------------------------------------------------------
     def _initial(self, p: int) -> np.ndarray:

@@ -148,10 +148,16 @@ class DynamicPlant:
         return state.v, self.tau
 
     def step(
-        self, t: float, state: PlantState, command: Callable[[float, np.ndarray], np.ndarray]
+        self,
+        t: float,
+        state: PlantState,
+        command: Callable[[float, np.ndarray], np.ndarray],
+        first: np.ndarray | None = None,
     ) -> tuple[PlantState, np.ndarray]:
-        """One control period: the command at its start, then the servo steps."""
-        v_cmd = np.clip(command(t, state.q), -self.velocity, self.velocity)
+        """One control period: the command at its start (`first`: command(t, state.q), when
+        the caller has it already), clipped to the velocity limits, then the servo steps."""
+        v0 = command(t, state.q) if first is None else first
+        v_cmd = np.clip(v0, -self.velocity, self.velocity)
         self.last_command = v_cmd
         q, v = state.q, state.v
         assert v is not None

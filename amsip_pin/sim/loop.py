@@ -1,21 +1,19 @@
-"""The simulation (paper section V, Fig. 3) composed of its blocks.
+"""The simulation (paper section V, Fig. 3): a `Controller` in a loop with a sensor, a plant
+and a recorder, as a user's own loop would run it.
 
 Each control period k:
 
 1. measure  q_meas[k] = q[k] + eps_k (`JointSensor`);
-2. estimate the estimator takes q_meas[k] and the last command, and predicts
-            q^(t_k + i t~) (eqs 14, 15);
-3. plan     one generation of the 1-step GA per preview point, targets r_d(t_k + i t~);
-4. control  the law's joint-velocity command, l(t) held over the step (as the GA output,
-            the prediction and the measurement error);
-   safety   with ``safety=True``, the QP safety layer (`control.safety`) replaces the
-            command by the closest velocity that keeps every link d_safe from the scene,
-            held constant over the step;
-5. record;
-6. plant    one RK4 step of the kinematic arm. At every stage the law is evaluated at the
-            stage state as the controller measures it (stage state + eps_k) and at the stage
-            time (path feed-forward r_d, r'_d), so with sigma = 0 this is plain RK4 of the
-            closed loop.
+2. control  ``controller.step(q_meas[k], t_k, applied=plant.last_command)``: estimate,
+            plan (1-step GA), the law, and the safety layer (`control.controller`);
+3. record;
+4. plant    one step of the plant. The kinematic plant is RK4 of q' = held(t, q + eps_k):
+            at every stage the period's law (l(t), the plan and the prediction held) is
+            evaluated at the stage state as the controller measures it and at the stage time
+            (path feed-forward r_d, r'_d), so with sigma = 0 this is plain RK4 of the closed
+            loop. Its first stage is the command `step` returned. The dynamic plant holds
+            the command over the period (zero-order hold) and clips it to the velocity
+            limits, which reaches the estimator through `applied`.
 
 The controller, the Jacobians and the estimator see only measured angles.
 """
@@ -25,21 +23,15 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
-from .._checks import check_array
-from ..control import ControlLaw, SafetyFilter, default_mask, law_class
+from ..control.controller import Controller, StepInfo, settings_and_scenario
 from ..control.settings import SimSettings, check_run_memory, check_steps
-from ..estimation import Estimator
 from ..exceptions import SettingError
-from ..kinematics.ik import HandKinematics
-from ..planning.ga import OneStepGA
-from ..planning.preview import PreviewPlanner
 from ..results import Run
-from ..scenarios.library import Scenario, check_reachable, scenario_names
-from ..scenarios.library import scenario as named_scenario
+from ..scenarios.library import Scenario
 from .divergence import DivergenceGuard
 from .dynamics import DynamicPlant
 from .plant import KinematicPlant
@@ -55,14 +47,25 @@ class Simulation:
     scenario: Scenario
     n_steps: int
     sensor: JointSensor
-    estimator: Estimator
-    planner: PreviewPlanner | None
-    law: ControlLaw
+    controller: Controller
     plant: KinematicPlant | DynamicPlant
-    hand: HandKinematics
     recorder: Recorder
     resolved: dict[str, Any]
-    safety: SafetyFilter | None = None
+
+    @property
+    def law(self):
+        """The controller's law."""
+        return self.controller.law
+
+    @property
+    def safety(self):
+        """The controller's safety layer (None without one)."""
+        return self.controller.safety
+
+    @property
+    def planner(self):
+        """The controller's preview planner (None for laws without a plan)."""
+        return self.controller.planner
 
 
 def simulate(
@@ -91,7 +94,7 @@ def simulate(
     Returns:
         The `Run` record.
     """
-    settings, scen = _settings_and_scenario(sc, keywords)
+    settings, scen = settings_and_scenario(sc, keywords)
     for name, fn in (("callback", callback), ("progress", progress)):
         if fn is not None and not callable(fn):
             raise SettingError(name, fn, "a callable or None")
@@ -109,92 +112,62 @@ def run_simulation(
     given) is left in ``sim.recorder.period_s``, not in the `Run` (whose files stay
     bit-identical run to run).
     """
-    sc, rec, law = sim.scenario, sim.recorder, sim.law
-    offsets, T = sim.settings.preview_offsets(), sim.n_steps + 1
+    sc, rec, ctrl, sensor = sim.scenario, sim.recorder, sim.controller, sim.sensor
+    T = sim.n_steps + 1
     state = sim.plant.initial(sc.q0)
-    sim.estimator.reset()
+    ctrl.reset(sc.q0, float(rec.t[0]))
     guard = DivergenceGuard.of(sim)  # stops a blown-up run with a DivergenceError
+
+    def command(t: float, q: np.ndarray) -> np.ndarray:  # the law at a stage, as measured
+        return ctrl.held(t, sensor.held(q))
+
     for k in range(T):
         tic = time.perf_counter()
         t = rec.t[k]
-        q_meas = sim.sensor.measure(state.q)
-        sim.estimator.update(q_meas, sim.plant.last_command)
-        q_pred = sim.estimator.predict(offsets)
-        q_tilde = sim.planner.plan(t) if sim.planner is not None else None
-        command = law.command(q_meas, q_tilde, q_pred, sim.hand, sc.path, sim.sensor.held, t=t)
-        if sim.safety is not None:  # law -> safety filter -> plant
-            command = sim.safety.filter(q_meas, command(t, state.q))
-        rec.record(k, state.q, q_meas, q_pred, q_tilde, sc.path(t)[0])
+        q_meas = sensor.measure(state.q)
+        v = ctrl.step(q_meas, t, applied=sim.plant.last_command)
+        info = cast(StepInfo, ctrl.info)  # set by the step just taken
+        rec.record(k, state.q, q_meas, info.q_pred, info.q_tilde, sc.path(t)[0])
         if callback is not None:
-            callback(rec.frame(k, sim.hand(state.q)[1]))
+            callback(rec.frame(k, ctrl.hand(state.q)[1]))
         if progress is not None:
             progress(k + 1, T)
         if k < T - 1:
-            new_state, v_cmd = sim.plant.step(t, state, command)
+            new_state, v_cmd = sim.plant.step(t, state, command, first=v)
             guard.check(k + 1, new_state.q)
         else:
-            new_state, v_cmd = state, command(t, state.q)
+            new_state, v_cmd = state, v
         rec.record_motion(k, *sim.plant.motion(state, v_cmd))
         state = new_state
         rec.period_s[k] = time.perf_counter() - tic
     if isinstance(sim.plant, DynamicPlant):
         sim.resolved["saturated_servo_steps"] = sim.plant.saturated_steps
         sim.resolved["servo_steps"] = sim.plant.steps * sim.n_steps
-    if sim.safety is not None:
-        sim.resolved["safety"] = sim.safety.stats().to_dict()
+    if ctrl.safety is not None:
+        sim.resolved["safety"] = ctrl.safety.stats().to_dict()
     return rec.run(sc.robot, sc.scene, sim.settings.to_dict(), sim.resolved)
 
 
 def build_simulation(settings: SimSettings, sc: Scenario) -> Simulation:
-    """The blocks of a run: resolve the defaults that need the scenario, then build."""
+    """The blocks of a run: the controller of the settings, the sensor, the plant and the
+    recorder (the run's length and memory checked before anything is allocated)."""
     robot, n, p = sc.robot, sc.robot.nq, settings.n_preview
     duration = sc.duration_s if settings.duration_s is None else settings.duration_s
     n_steps = check_steps(duration, settings.h_s)
     check_run_memory(n_steps, settings.h_s, robot, p, settings.population)  # before allocating
-    weights = settings.raw_weights()
-    mask = _resolve_mask(settings.mask, robot)
-    law = law_class(settings.controller).from_settings(settings, weights, mask, robot, sc.scene)
-    estimator = settings.make_estimator()
-    check_reachable(sc, duration + p * settings.preview_s)
+    controller = Controller(sc, settings)
     # independent streams: the noise is the same for every controller with the same seed
-    noise_seq, ga_seq = np.random.SeedSequence(settings.seed).spawn(2)
-    planner = None
-    if law.uses_plan:
-        ga = OneStepGA(
-            robot,
-            sc.scene,
-            n_preview=p,
-            population=settings.population,
-            seed=np.random.default_rng(ga_seq),
-            q0=sc.q0,
-            options=settings.ga_options,
-        )
-        planner = PreviewPlanner(ga, sc.path, settings.preview_offsets())
-    resolved = dict(
-        robot=robot.name,
-        K_v=law.K_v,
-        duration_s=n_steps * settings.h_s,
-        n_steps=n_steps,
-        weights=list(law.weights),
-        mask=mask.tolist(),
-        link_frames=list(robot.link_frames),
-        hand_frame=robot.hand_frame,
-        uses_plan=law.uses_plan,
-        uses_prediction=law.uses_prediction,
-    )
+    noise_seq = np.random.SeedSequence(settings.seed).spawn(2)[0]
+    resolved = dict(controller.resolved, duration_s=n_steps * settings.h_s, n_steps=n_steps)
     return Simulation(
         settings=settings,
         scenario=sc,
         n_steps=n_steps,
         sensor=JointSensor(settings.noise_std, np.random.default_rng(noise_seq), n),
-        estimator=estimator,
-        planner=planner,
-        law=law,
+        controller=controller,
         plant=_plant(settings, robot),
-        hand=HandKinematics(robot),
         recorder=Recorder(n_steps + 1, settings.h_s, n, p, robot.m),
         resolved=resolved,
-        safety=SafetyFilter.from_settings(settings, robot, sc.scene) if settings.safety else None,
     )
 
 
@@ -204,50 +177,6 @@ def _plant(settings: SimSettings, robot) -> KinematicPlant | DynamicPlant:
             robot, settings.h_s, settings.servo_bandwidth_hz, settings.servo_rate_hz
         )
     return KinematicPlant(settings.h_s)
-
-
-def _resolve_mask(mask: tuple[float, ...] | str | None, robot) -> np.ndarray:
-    n = robot.nq
-    if mask == "auto":
-        return default_mask(robot)
-    return check_array(
-        "mask",
-        np.ones(n) if mask is None else mask,
-        (n,),
-        f"({n},): 0 or 1 per joint, or 'auto'",
-        setting=True,
-        allow_bool=True,
-    )
-
-
-def _settings_and_scenario(sc: object, keywords: dict) -> tuple[SimSettings, Scenario]:
-    if isinstance(sc, SimSettings):
-        if keywords:
-            sc = sc.replace(**keywords)
-        return sc, named_scenario(sc.scenario, **sc.scenario_overrides)
-    if isinstance(sc, str):
-        settings = SimSettings(scenario=sc, **_known(keywords))
-        return settings, named_scenario(settings.scenario, **settings.scenario_overrides)
-    if isinstance(sc, Scenario):
-        kw = _known(keywords)
-        if "scenario" in kw or "scenario_overrides" in kw:
-            raise SettingError("scenario", kw.get("scenario"), "given once: the Scenario object")
-        settings = SimSettings(
-            scenario=sc.name, scenario_overrides=sc.overrides, **kw, given_scenario=True
-        )
-        return settings, sc
-    raise SettingError(
-        "scenario",
-        type(sc).__name__,
-        "an ap.SimSettings, an ap.Scenario or one of " + " | ".join(scenario_names()),
-    )
-
-
-def _known(keywords: dict) -> dict:
-    unknown = set(keywords) - set(SimSettings.field_names())
-    if unknown:
-        raise SettingError("setting", sorted(unknown)[0], ", ".join(SimSettings.field_names()))
-    return keywords
 
 
 __all__ = [

@@ -14,8 +14,12 @@ def rk4_step(f: Callable, t: float, y: np.ndarray, h: float) -> np.ndarray:
     return _rk4(f, t, y, h)[0]
 
 
-def _rk4(f: Callable, t: float, y: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    k1 = f(t, y)
+def _rk4(
+    f: Callable, t: float, y: np.ndarray, h: float, k1: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(y after the step, k1); `k1` = f(t, y) when the caller has it already."""
+    if k1 is None:
+        k1 = f(t, y)
     k2 = f(t + 0.5 * h, y + 0.5 * h * k1)
     k3 = f(t + 0.5 * h, y + 0.5 * h * k2)
     k4 = f(t + h, y + h * k3)
@@ -54,8 +58,13 @@ class KinematicPlant:
         return v_cmd, None
 
     def step(
-        self, t: float, state: PlantState, command: Callable[[float, np.ndarray], np.ndarray]
+        self,
+        t: float,
+        state: PlantState,
+        command: Callable[[float, np.ndarray], np.ndarray],
+        first: np.ndarray | None = None,
     ) -> tuple[PlantState, np.ndarray]:
-        """The state after one step, and the joint velocity commanded at its start."""
-        q, self.last_command = _rk4(command, t, state.q, self.h_s)
+        """The state after one step, and the joint velocity commanded at its start
+        (`first`: command(t, state.q), when the caller has it already)."""
+        q, self.last_command = _rk4(command, t, state.q, self.h_s, first)
         return PlantState(q), self.last_command

@@ -1,0 +1,419 @@
+"""`Controller`: one control period of the paper's Fig. 3 as a call, for anyone's loop.
+
+Each call of ``step(q_meas, t)`` is the block diagram, in order:
+
+1. measure   the caller's measured joint angles q_meas (n,) [rad] at time t [s];
+2. estimate  the estimator takes q_meas and the velocity the arm executed over the last
+             period (`applied`, by default the controller's own last command), and predicts
+             q^(t + i t~) (eqs 14, 15);
+3. plan      one generation of the 1-step GA per preview point toward r_d(t + i t~)
+             (Section III), for the laws that use the imaginary manipulators;
+4. control   the law's joint velocity q'_d = J^+ (r'_d + K_p (r_d - r)) + (I - J^+ J) S l
+             (eqs 1, 7-9), evaluated at q_meas;
+5. safety    with a safety layer, the QP's closest velocity that keeps every damped pair
+             d_safe apart (`control.safety`), held over the period.
+
+`step` returns q'_d (n,) [rad/s] for the period [t, t + h): a zero-order-hold command. A
+simulator that evaluates the law at every integrator stage (as `simulate`'s RK4 does) uses
+`held(t_stage, q_stage_measured)`, the period's law with l(t), the plan and the prediction
+held; ``held(t, q_meas)`` is exactly what `step` returned.
+
+**Timing.** The controller keeps a period clock of step h (`h`) from ``reset(t0=...)``:
+
+- the first `step` after `reset` is at t0 +- h/2 (a `TimingError` otherwise);
+- a tick within half a period of its slot (t_last + h +- h/2) is a regular period: a late
+  or early tick is accepted and the path is read at the t given;
+- the same t again (a repeated tick) returns the period's command again, unchanged, without
+  touching the estimator, the GA or the safety layer;
+- a tick more than 1.5 h after the last one (skipped periods) re-initialises the estimator
+  from this measurement (its coefficients assume evenly spaced samples) and is reported
+  in ``info.reinitialised``; the GA keeps its population (still a good warm start);
+- a tick earlier than t_last + h/2 (but not a repeat), or before t_last, is a `TimingError`.
+
+Non-finite or mis-shaped measurements are `NonFiniteError` / `ShapeError`; `step` before
+`reset` is a `ControllerStateError`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, NamedTuple
+
+import numpy as np
+
+from .._checks import check_array, check_number
+from ..exceptions import ControllerStateError, SettingError, TimingError
+from ..kinematics.ik import HandKinematics
+from ..planning.ga import OneStepGA
+from ..planning.preview import PreviewPlanner
+from ..scenarios.library import Scenario, check_reachable, scenario_names
+from ..scenarios.library import scenario as named_scenario
+from .base import ControlLaw, HeldCommand, default_mask, law_class
+from .safety import SafetyFilter
+from .settings import SimSettings
+
+if TYPE_CHECKING:
+    from ..avoidance.scene import Scene
+    from ..estimation import Estimator
+    from ..kinematics.robot import Robot
+
+#: A tick this close to the last one (relative to h) is the same tick again.
+REPEAT_TOL = 1e-9
+
+
+class StepInfo(NamedTuple):
+    """What the controller did in its last period (`Controller.info`)."""
+
+    t: float  # the period's time [s]
+    k: int  # the period's index since reset (slot of the period clock)
+    q_pred: np.ndarray  # (p, n) the estimator's predictions q^(t + i t~) [rad]
+    q_tilde: np.ndarray | None  # (p, n) the GA's imaginary manipulators (None: no planner)
+    redundant: np.ndarray | None  # (n,) the redundant term l(t) (None: a whole-velocity law)
+    command: np.ndarray  # (n,) the commanded joint velocity [rad/s]
+    safety_rows: int | None  # damper rows within d_influence (None: no safety layer)
+    clearance_m: float | None  # smallest damped-pair clearance the safety layer saw [m]
+    wall_s: float  # wall time of the step [s]
+    repeated: bool  # a repeated tick (the period's command returned again)
+    reinitialised: bool  # skipped periods re-initialised the estimator
+
+
+def resolve_mask(mask: tuple[float, ...] | str | None, robot: Robot) -> np.ndarray:
+    """The diagonal of S (eq 8) of a `mask` setting: None (all joints), 'auto'
+    (`default_mask`) or one 0/1 per joint."""
+    n = robot.nq
+    if mask == "auto":
+        return default_mask(robot)
+    return check_array(
+        "mask",
+        np.ones(n) if mask is None else mask,
+        (n,),
+        f"({n},): 0 or 1 per joint, or 'auto'",
+        setting=True,
+        allow_bool=True,
+    )
+
+
+def settings_and_scenario(sc: object, keywords: dict) -> tuple[SimSettings, Scenario]:
+    """The run's settings and scenario of `sc` (an `ap.SimSettings`, a scenario name or an
+    `ap.Scenario`) and `SimSettings` fields as keywords."""
+    if isinstance(sc, SimSettings):
+        if keywords:
+            sc = sc.replace(**keywords)
+        return sc, named_scenario(sc.scenario, **sc.scenario_overrides)
+    if isinstance(sc, str):
+        settings = SimSettings(scenario=sc, **_known(keywords))
+        return settings, named_scenario(settings.scenario, **settings.scenario_overrides)
+    if isinstance(sc, Scenario):
+        kw = _known(keywords)
+        if "scenario" in kw or "scenario_overrides" in kw:
+            raise SettingError("scenario", kw.get("scenario"), "given once: the Scenario object")
+        settings = SimSettings(
+            scenario=sc.name, scenario_overrides=sc.overrides, **kw, given_scenario=True
+        )
+        return settings, sc
+    raise SettingError(
+        "scenario",
+        type(sc).__name__,
+        "an ap.SimSettings, an ap.Scenario or one of " + " | ".join(scenario_names()),
+    )
+
+
+def _known(keywords: dict) -> dict:
+    unknown = set(keywords) - set(SimSettings.field_names())
+    if unknown:
+        raise SettingError("setting", sorted(unknown)[0], ", ".join(SimSettings.field_names()))
+    return keywords
+
+
+class _Clock:
+    """The period clock of `Controller.step` (module docstring, Timing)."""
+
+    def __init__(self, h: float, t0: float):
+        self.h, self.t0 = h, t0
+        self.t_last: float | None = None
+        self.k = -1
+
+    def tick(self, t: float) -> str:
+        """'first' | 'regular' | 'repeat' | 'skipped' for a tick at t (TimingError if none)."""
+        h = self.h
+        if self.t_last is None:
+            if abs(t - self.t0) > 0.5 * h:
+                raise TimingError(
+                    f"the first step after reset(t0={self.t0:g}) must be at t0 +- h/2 "
+                    f"(h = {h:g} s), got t = {t:g}; call reset(t0=t) to start there",
+                    t,
+                    (self.t0 - 0.5 * h, self.t0 + 0.5 * h),
+                )
+            return self._advance(t, 1, "first")
+        dt = t - self.t_last
+        if abs(dt) <= REPEAT_TOL * h:
+            return "repeat"
+        if dt < 0.5 * h:
+            raise TimingError(
+                f"step at t = {t:g} s is {'before' if dt < 0 else 'too soon after'} the last "
+                f"step at {self.t_last:g} s: the next period is due at {self.t_last + h:g} s "
+                f"(accepted from {self.t_last + 0.5 * h:g} s on; the same t repeats the period)",
+                t,
+                (self.t_last + 0.5 * h, np.inf),
+            )
+        slots = max(1, int(np.floor(dt / h + 0.5)))
+        return self._advance(t, slots, "regular" if dt <= 1.5 * h else "skipped")
+
+    def _advance(self, t: float, slots: int, kind: str) -> str:
+        self.t_last, self.k = t, self.k + slots
+        return kind
+
+
+class Controller:
+    """The control laws in anyone's loop: ``reset(q0, t0)``, then ``step(q_meas, t)`` once
+    per period h (module docstring: the period's blocks and the timing rules).
+
+    Built like `simulate`: ``Controller("straight", controller="predictive", safety=True)``,
+    ``Controller(scenario_object, **keywords)`` or ``Controller(settings)``; `settings`, a
+    `SimSettings` given beside a scenario, is the base the keywords override. Or from your
+    own parts with `Controller.from_parts`.
+
+    Replay contract: for the kinematic plant, ``run.v[k]`` of ``simulate(...)`` is exactly
+    (bit for bit) what a fresh Controller with the run's settings returns for
+    ``step(run.q_meas[k], run.t[k])``, replayed in order from ``reset()``.
+
+    Attributes:
+        h: The control period [s].
+        robot, scene, path: The arm, its scene, the hand path t -> (r_d, r'_d).
+        settings: The `SimSettings` (None for a controller built from parts).
+        law, estimator, planner, safety: The blocks (planner/safety None when absent).
+        info: `StepInfo` of the last step (None before the first).
+        resolved: The values the controller resolved (K_v, weights, mask, ...).
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario | str | SimSettings = "straight",
+        settings: SimSettings | None = None,
+        **keywords: Any,
+    ):
+        if settings is not None:
+            if not isinstance(settings, SimSettings):
+                raise SettingError("settings", type(settings).__name__, "an ap.SimSettings")
+            if isinstance(scenario, SimSettings):
+                raise SettingError("settings", "twice", "one ap.SimSettings: the first argument")
+            keywords = {**_settings_keywords(settings), **keywords}
+        s, sc = settings_and_scenario(scenario, dict(keywords))
+        self._build_from_settings(s, sc)
+
+    # ----- construction -------------------------------------------------------------------
+    def _build_from_settings(self, s: SimSettings, sc: Scenario) -> None:
+        robot = sc.robot
+        mask = resolve_mask(s.mask, robot)
+        law = law_class(s.controller).from_settings(s, s.raw_weights(), mask, robot, sc.scene)
+        estimator = s.make_estimator()
+        duration = sc.duration_s if s.duration_s is None else s.duration_s
+        check_reachable(sc, duration + s.n_preview * s.preview_s)
+        # the GA's stream is the second of the seed's two (the first is simulate's noise)
+        ga_seed = np.random.SeedSequence(s.seed).spawn(2)[1]
+        planner = None
+        if law.uses_plan:
+            ga = OneStepGA(
+                robot,
+                sc.scene,
+                n_preview=s.n_preview,
+                population=s.population,
+                seed=np.random.default_rng(ga_seed),
+                q0=sc.q0,
+                options=s.ga_options,
+            )
+            planner = PreviewPlanner(ga, sc.path, s.preview_offsets())
+        safety = SafetyFilter.from_settings(s, robot, sc.scene) if s.safety else None
+        self._setup(robot, sc.scene, sc.path, law, estimator, planner, safety, s.h_s,
+                    s.preview_offsets(), sc.q0)  # fmt: skip
+        self._ga_seed = ga_seed
+        self.settings: SimSettings | None = s
+        self.scenario: Scenario | None = sc
+        self.resolved.update(mask=mask.tolist())
+
+    @classmethod
+    def from_parts(
+        cls,
+        robot: Robot,
+        path: Callable[[float], tuple[np.ndarray, np.ndarray]],
+        law: ControlLaw,
+        estimator: Estimator,
+        h: float,
+        *,
+        scene: Scene | None = None,
+        planner: PreviewPlanner | None = None,
+        safety: SafetyFilter | None = None,
+        offsets_s: np.ndarray | None = None,
+        q0: np.ndarray | None = None,
+    ) -> Controller:
+        """A controller from your own blocks.
+
+        Args:
+            robot: The arm.
+            path: t -> (r_d (m,), r'_d (m,)) [m, m/s], e.g. an `ap.LinePath`.
+            law: A `ControlLaw` (e.g. ``ap.control.MultiPreview(K_v=2.0)``).
+            estimator: An `Estimator` (e.g. ``settings.make_estimator()``).
+            h: The control period [s] (> 0).
+            scene: The obstacles (the safety layer and the GA have their own copy).
+            planner: A `PreviewPlanner` (needed by laws with ``uses_plan``).
+            safety: A `SafetyFilter`, or None.
+            offsets_s: The preview offsets i t~ [s] of the predictions (default: the
+                planner's, else one offset of h).
+            q0: The default initial configuration of `reset`.
+        """
+        h = float(check_number("h", h, lo=0.0, lo_open=True))
+        if law.uses_plan and planner is None:
+            raise SettingError("planner", None, f"a PreviewPlanner: {law.name!r} uses the plan")
+        if offsets_s is None:
+            offsets_s = planner.offsets_s if planner is not None else np.array([h])
+        self = cls.__new__(cls)
+        self._setup(robot, scene, path, law, estimator, planner, safety, h,
+                    np.asarray(offsets_s, float), q0)  # fmt: skip
+        self.settings, self.scenario = None, None
+        return self
+
+    def _setup(
+        self,
+        robot: Robot,
+        scene: Scene | None,
+        path: Callable[[float], tuple[np.ndarray, np.ndarray]],
+        law: ControlLaw,
+        estimator: Estimator,
+        planner: PreviewPlanner | None,
+        safety: SafetyFilter | None,
+        h: float,
+        offsets: np.ndarray,
+        q0: np.ndarray | None,
+    ) -> None:
+        self.robot, self.scene, self.path = robot, scene, path
+        self.law, self.estimator, self.planner, self.safety = law, estimator, planner, safety
+        self.h, self.offsets_s = h, offsets
+        self.q0 = None if q0 is None else np.array(q0, float)
+        self.hand = HandKinematics(robot)
+        self.info: StepInfo | None = None
+        self.resolved: dict[str, Any] = dict(
+            robot=robot.name,
+            K_v=law.K_v,
+            weights=list(law.weights),
+            link_frames=list(robot.link_frames),
+            hand_frame=robot.hand_frame,
+            uses_plan=law.uses_plan,
+            uses_prediction=law.uses_prediction,
+        )
+        self._ga_seed: np.random.SeedSequence | None = None
+        self._clock: _Clock | None = None
+        self._held: Callable[[float, np.ndarray], np.ndarray] | None = None
+        self._last: np.ndarray | None = None
+
+    # ----- the period ---------------------------------------------------------------------
+    def reset(self, q0: np.ndarray | None = None, t0: float = 0.0) -> None:
+        """Start a run at t0 [s]: clear the estimator, the GA's population (drawn anew, as
+        at construction, from the settings' seed) and the safety layer's warm start.
+
+        Args:
+            q0: The configuration the GA's first population is drawn around (default: the
+                scenario's, or `from_parts`' q0).
+            t0: The time of the first `step` [s].
+        """
+        t0 = float(check_number("t0", t0))
+        if q0 is not None:
+            q0 = check_array("q0", q0, (self.robot.nq,), f"({self.robot.nq},) joint angles")
+        self.estimator.reset()
+        self.law.reset()
+        if self.planner is not None:
+            ga = self.planner.ga
+            if q0 is not None:
+                ga.q0 = np.clip(q0, ga.lower, ga.upper)
+            elif self.q0 is not None:
+                ga.q0 = np.clip(self.q0, ga.lower, ga.upper)
+            seed = None if self._ga_seed is None else np.random.default_rng(self._ga_seed)
+            ga.reset(seed)
+        if self.safety is not None:
+            self.safety.reset()
+        self._clock = _Clock(self.h, t0)
+        self._held, self._last, self.info = None, None, None
+
+    def step(self, q_meas: np.ndarray, t: float, applied: np.ndarray | None = None) -> np.ndarray:
+        """The commanded joint velocity (n,) [rad/s] for the period [t, t + h).
+
+        Args:
+            q_meas: The measured joint angles (n,) [rad].
+            t: The period's time [s] (module docstring: the timing rules).
+            applied: The joint velocity (n,) [rad/s] the arm executed over the last period,
+                when it clipped or changed the command (default: the last command).
+        """
+        tic = time.perf_counter()
+        if self._clock is None:
+            raise ControllerStateError("call reset() before the first step()")
+        n = self.robot.nq
+        q_meas = check_array("q_meas", q_meas, (n,), f"({n},) measured joint angles [rad]")
+        t = float(check_number("t", t))
+        if applied is not None:
+            applied = check_array("applied", applied, (n,), f"({n},) joint velocities [rad/s]")
+        kind = self._clock.tick(t)
+        if kind == "repeat" and self._last is not None and self.info is not None:  # the same t
+            self.info = self.info._replace(repeated=True, wall_s=time.perf_counter() - tic)
+            return self._last.copy()
+        if kind == "skipped":
+            self.estimator.reset()
+        self.estimator.update(q_meas, self._last if applied is None else applied)
+        q_pred = self.estimator.predict(self.offsets_s)
+        q_tilde = self.planner.plan(t) if self.planner is not None else None
+        held = self.law.command(q_meas, q_tilde, q_pred, self.hand, self.path, _same, t=t)
+        if self.safety is not None:  # law -> safety filter
+            held = self.safety.filter(q_meas, held(t, q_meas))
+        v = held(t, q_meas)
+        self._held, self._last = held, v
+        k = self._clock.k
+        self.info = self._info(t, k, q_pred, q_tilde, held, v, kind, time.perf_counter() - tic)
+        return v.copy()
+
+    @property
+    def held(self) -> Callable[[float, np.ndarray], np.ndarray]:
+        """The last period's law, (stage time [s], measured stage angles (n,)) -> q'_d (n,),
+        with l(t), the plan and the prediction held (constant with a safety layer)."""
+        if self._held is None:
+            raise ControllerStateError("no period yet: call reset() and step() first")
+        return self._held
+
+    def _info(self, t, k, q_pred, q_tilde, held, v, kind: str, wall_s: float) -> StepInfo:
+        rows = clearance = None
+        cons = self.safety.last_constraints if self.safety is not None else None
+        if cons is not None:
+            rows = int(np.count_nonzero(cons.active()))
+            clearance = float(cons.clearance.min()) if cons.clearance.size else None
+        return StepInfo(
+            t=t,
+            k=k,
+            q_pred=q_pred,
+            q_tilde=q_tilde,
+            redundant=held.l if isinstance(held, HeldCommand) else None,
+            command=v,
+            safety_rows=rows,
+            clearance_m=clearance,
+            wall_s=wall_s,
+            repeated=False,
+            reinitialised=kind == "skipped",
+        )
+
+
+def _same(q: np.ndarray) -> np.ndarray:
+    """The controller's measurement of a stage configuration: the configuration itself (a
+    simulator with sensor noise passes its stage states measured)."""
+    return q
+
+
+def _settings_keywords(settings: SimSettings) -> dict:
+    """`settings` as keywords, for a scenario given beside it (which names itself)."""
+    skip = ("scenario", "scenario_overrides")
+    return {f: getattr(settings, f) for f in SimSettings.field_names() if f not in skip}
+
+
+__all__ = [
+    "REPEAT_TOL",
+    "Controller",
+    "StepInfo",
+    "resolve_mask",
+    "settings_and_scenario",
+]
