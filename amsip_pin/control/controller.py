@@ -227,7 +227,7 @@ class Controller:
         safety = SafetyFilter.from_settings(s, robot, sc.scene) if s.safety else None
         self._setup(robot, sc.scene, sc.path, law, estimator, planner, safety, s.h_s,
                     s.preview_offsets(), sc.q0)  # fmt: skip
-        self._ga_seed = ga_seed
+        self._ga_seed: np.random.SeedSequence | None = ga_seed
         self.settings: SimSettings | None = s
         self.scenario: Scenario | None = sc
         self.resolved.update(mask=mask.tolist())
@@ -301,7 +301,7 @@ class Controller:
             uses_plan=law.uses_plan,
             uses_prediction=law.uses_prediction,
         )
-        self._ga_seed: np.random.SeedSequence | None = None
+        self._ga_seed = None
         self._clock: _Clock | None = None
         self._held: Callable[[float, np.ndarray], np.ndarray] | None = None
         self._last: np.ndarray | None = None
