@@ -210,8 +210,7 @@ class Controller:
         estimator = s.make_estimator()
         duration = sc.duration_s if s.duration_s is None else s.duration_s
         check_reachable(sc, duration + s.n_preview * s.preview_s)
-        # the GA's stream is the second of the seed's two (the first is simulate's noise)
-        ga_seed = np.random.SeedSequence(s.seed).spawn(2)[1]
+        ga_seed = np.random.SeedSequence(s.seed).spawn(2)[1]  # [0]: simulate's noise
         planner = None
         if law.uses_plan:
             ga = OneStepGA(
@@ -227,7 +226,6 @@ class Controller:
         safety = SafetyFilter.from_settings(s, robot, sc.scene) if s.safety else None
         self._setup(robot, sc.scene, sc.path, law, estimator, planner, safety, s.h_s,
                     s.preview_offsets(), sc.q0)  # fmt: skip
-        self._ga_seed: np.random.SeedSequence | None = ga_seed
         self.settings: SimSettings | None = s
         self.scenario: Scenario | None = sc
         self.resolved.update(mask=mask.tolist())
@@ -301,15 +299,14 @@ class Controller:
             uses_plan=law.uses_plan,
             uses_prediction=law.uses_prediction,
         )
-        self._ga_seed = None
         self._clock: _Clock | None = None
         self._held: Callable[[float, np.ndarray], np.ndarray] | None = None
         self._last: np.ndarray | None = None
 
     # ----- the period ---------------------------------------------------------------------
     def reset(self, q0: np.ndarray | None = None, t0: float = 0.0) -> None:
-        """Start a run at t0 [s]: clear the estimator, the GA's population (drawn anew, as
-        at construction, from the settings' seed) and the safety layer's warm start.
+        """Start a run at t0 [s]: clear the estimator, the GA's population (drawn anew as at
+        construction, its generator rewound) and the safety layer's warm start.
 
         Args:
             q0: The configuration the GA's first population is drawn around (default: the
@@ -322,13 +319,7 @@ class Controller:
         self.estimator.reset()
         self.law.reset()
         if self.planner is not None:
-            ga = self.planner.ga
-            if q0 is not None:
-                ga.q0 = np.clip(q0, ga.lower, ga.upper)
-            elif self.q0 is not None:
-                ga.q0 = np.clip(self.q0, ga.lower, ga.upper)
-            seed = None if self._ga_seed is None else np.random.default_rng(self._ga_seed)
-            ga.reset(seed)
+            self.planner.ga.reset(q0 if q0 is not None else self.q0)
         if self.safety is not None:
             self.safety.reset()
         self._clock = _Clock(self.h, t0)
@@ -360,13 +351,12 @@ class Controller:
         self.estimator.update(q_meas, self._last if applied is None else applied)
         q_pred = self.estimator.predict(self.offsets_s)
         q_tilde = self.planner.plan(t) if self.planner is not None else None
-        held = self.law.command(q_meas, q_tilde, q_pred, self.hand, self.path, _same, t=t)
-        if self.safety is not None:  # law -> safety filter
-            held = self.safety.filter(q_meas, held(t, q_meas))
+        law = self.law.command(q_meas, q_tilde, q_pred, self.hand, self.path, _same, t=t)
+        held = law if self.safety is None else self.safety.filter(q_meas, law(t, q_meas))
         v = held(t, q_meas)
         self._held, self._last = held, v
         k = self._clock.k
-        self.info = self._info(t, k, q_pred, q_tilde, held, v, kind, time.perf_counter() - tic)
+        self.info = self._info(t, k, q_pred, q_tilde, law, v, kind, time.perf_counter() - tic)
         return v.copy()
 
     @property
@@ -377,7 +367,7 @@ class Controller:
             raise ControllerStateError("no period yet: call reset() and step() first")
         return self._held
 
-    def _info(self, t, k, q_pred, q_tilde, held, v, kind: str, wall_s: float) -> StepInfo:
+    def _info(self, t, k, q_pred, q_tilde, law, v, kind: str, wall_s: float) -> StepInfo:
         rows = clearance = None
         cons = self.safety.last_constraints if self.safety is not None else None
         if cons is not None:
@@ -388,7 +378,7 @@ class Controller:
             k=k,
             q_pred=q_pred,
             q_tilde=q_tilde,
-            redundant=held.l if isinstance(held, HeldCommand) else None,
+            redundant=law.l if isinstance(law, HeldCommand) else None,
             command=v,
             safety_rows=rows,
             clearance_m=clearance,

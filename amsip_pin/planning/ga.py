@@ -27,6 +27,7 @@ sequence of calls give identical results.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any, NamedTuple
 
@@ -213,13 +214,22 @@ class OneStepGA:
             [self.crossover_rate, self.blend_alpha, self.mutation_rate, self.mutation_std]
         )
         self._ga_i = np.array([self.n_elite, self.tournament, self.immigrants], np.int64)
+        self._rng_start = copy.deepcopy(self.rng.bit_generator.state)
         self.reset()
 
-    def reset(self, seed=None) -> None:
-        """A new initial population (as at construction), drawn from `seed` when given (an
-        int or a numpy Generator), else from the GA's own stream as it stands."""
-        if seed is not None:
-            self.rng = self._generator(seed)
+    def reset(self, q0=None) -> None:
+        """The initial population again: the GA's generator is rewound to where it stood
+        at construction and the population drawn around `q0` (default: the GA's q0), so a
+        reset GA repeats its generations exactly.
+
+        Args:
+            q0: A new configuration (n,) to draw the population around [rad].
+        """
+        if q0 is not None:
+            n = self.robot.nq
+            q0 = check_array("q0", q0, (n,), f"({n},) joint angles [rad]")
+            self.q0 = np.clip(q0, self.lower, self.upper)
+        self.rng.bit_generator.state = copy.deepcopy(self._rng_start)
         self._pop = self._initial(self.n_preview)  # (p, P, n)
         self._fit: np.ndarray | None = None  # (p, P) once evaluated
         self.generation = 0
