@@ -258,3 +258,23 @@ def test_info_holds_the_period():
     plain.step(plain.scenario.q0, 0.0)
     assert plain.info.safety_rows is None and plain.info.clearance_m is None
     np.testing.assert_array_equal(plain.held(0.0, plain.scenario.q0), plain.info.command)
+
+
+def test_a_zero_order_hold_loop_outside_the_package_tracks_the_path():
+    """The issue's target: predictive + Kalman + GA + safety, 1 mrad sensor noise, on
+    `straight`, in a plain loop that holds each command over the period: RMS hand error
+    <= 5 mm (measured 0.39 mm over the scenario's 6 s)."""
+    ctrl = ap.Controller("straight", controller="predictive", predictor="kalman", order=1,
+                         safety=True)  # fmt: skip
+    rng = np.random.default_rng(0)
+    q = ctrl.scenario.q0.copy()
+    ctrl.reset(q0=q)
+    steps = int(round(ctrl.scenario.duration_s / ctrl.h))
+    err = np.zeros(steps)
+    for k in range(steps):
+        t = k * ctrl.h
+        qd = ctrl.step(q + rng.normal(0.0, 1e-3, q.size), t)
+        err[k] = np.linalg.norm(ctrl.robot.hand_position(q) - ctrl.path(t)[0])
+        q = q + ctrl.h * qd
+    assert np.sqrt(np.mean(err**2)) <= 5e-3
+    assert ctrl.safety is not None and ctrl.safety.stats().periods == steps

@@ -19,6 +19,10 @@ TUTORIALS = {
     "tutorial_02_live_view.py": (["--duration-s", "0.3", "--seconds", "0"], "11 steps"),
     "tutorial_03_custom_scenario.py": (["--duration-s", "0.6"], "registered: 'wall'"),
     "tutorial_04_settings_and_run_files.py": (["--duration-s", "0.3"], "rerun identical: True"),
+    "tutorial_05_your_own_loop.py": (
+        ["--duration-s", "0.6", "--out", "{tmp}/t5.png"],
+        "predictive + GA + safety",
+    ),
 }
 
 
@@ -38,8 +42,9 @@ def test_examples_have_a_docstring_and_a_main_guard(path):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(TUTORIALS))
-def test_tutorial_runs(name):
+def test_tutorial_runs(name, tmp_path):
     flags, needle = TUTORIALS[name]
+    flags = [f.format(tmp=tmp_path) for f in flags]
     out = subprocess.run(
         [sys.executable, str(REPO / "examples" / name), *flags],
         cwd=REPO,
