@@ -316,6 +316,79 @@ def bench_peak_memory(quick: bool) -> dict:
     return out
 
 
+def _zoh_latencies(ctrl, steps: int) -> np.ndarray:
+    """Wall times [s] of `ctrl.step` in a zero-order-hold loop (q += h q'_d, 1 mrad noise)."""
+    rng = np.random.default_rng(0)
+    q = ctrl.scenario.q0.copy()
+    ctrl.reset(q0=q)
+    lat = np.empty(steps)
+    for k in range(steps):
+        q_meas = q + rng.normal(0.0, 1e-3, q.size)
+        t0 = time.perf_counter()
+        qd = ctrl.step(q_meas, k * ctrl.h)
+        lat[k] = time.perf_counter() - t0
+        q = q + ctrl.h * qd
+    return lat
+
+
+@benchmark("controller_step")
+def bench_controller_step(quick: bool) -> dict:
+    """`Controller.step` latency, p50 and p99, in a zero-order-hold loop on `straight` (PA10)
+    and random Panda scene 0, for every controller with safety off and on; beside it the
+    `simulate` period of predictive + GA on the PA10 measured in the same run (the reference
+    of the issue's target: step p50 <= 0.3 ms and p99 <= 1.5 ms for predictive + GA + safety
+    where that period measured 0.30 ms)."""
+    import amsip_pin as ap
+    from amsip_pin.control import CONTROLLERS
+
+    steps = 60 if quick else 200
+    scenes = {"pa10": ap.scenario("straight"), "panda": ap.random_scenes(1, robot="panda")[0]}
+    rows: list[dict[str, Any]] = []
+    for robot, sc in scenes.items():
+        for controller in CONTROLLERS:
+            if controller == "pink" and not _has_module("pink"):
+                continue
+            for safety in (False, True):
+                kw: dict[str, Any] = dict(controller=controller, safety=safety)
+                if controller == "predictive":
+                    kw.update(predictor="kalman", order=1)
+                ctrl = ap.Controller(sc, **kw)
+                _zoh_latencies(ctrl, 10)  # warm-up (numba, caches)
+                lat = _zoh_latencies(ctrl, steps) * 1e3
+                rows.append(
+                    {
+                        "robot": robot,
+                        "controller": controller,
+                        "safety": safety,
+                        "p50_ms": float(np.median(lat)),
+                        "p99_ms": float(np.quantile(lat, 0.99)),
+                    }
+                )
+    from amsip_pin.sim import build_simulation, run_simulation
+
+    settings = ap.SimSettings(controller="predictive", predictor="kalman", order=1)
+    sim = build_simulation(settings, ap.scenario("straight"))
+    run_simulation(sim)
+    period_ms = float(np.nanmedian(sim.recorder.period_s)) * 1e3
+    key = next(r for r in rows if r["robot"] == "pa10" and r["controller"] == "predictive"
+               and r["safety"])  # fmt: skip
+    return {
+        "steps": steps,
+        "rows": rows,
+        "simulate_period_ms": period_ms,
+        "target_p50_ms": 0.3,
+        "target_p99_ms": 1.5,
+        "predictive_safety_p50_over_period": key["p50_ms"] / period_ms,
+        "meets_target": key["p50_ms"] <= 0.3 and key["p99_ms"] <= 1.5,
+    }
+
+
+def _has_module(name: str) -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec(name) is not None
+
+
 @benchmark("control_period")
 def bench_control_period(quick: bool) -> dict:
     """One control period on PA10 `straight`: 3 preview populations x 64 (one GA generation
@@ -499,7 +572,23 @@ def bench_safety_qp(quick: bool) -> dict:
     }
 
 
+def _print_controller_step(r: dict) -> None:
+    print(f"\nController.step latency [ms] in a zero-order-hold loop ({r['steps']} steps)")
+    print(f"{'robot':<6} {'controller':<14} {'safety':<6} {'p50':>7} {'p99':>7}")
+    for row in r["rows"]:
+        print(f"{row['robot']:<6} {row['controller']:<14} {str(row['safety']):<6} "
+              f"{row['p50_ms']:>7.3f} {row['p99_ms']:>7.3f}")  # fmt: skip
+    print(
+        f"simulate period (predictive + GA, PA10, same run): {r['simulate_period_ms']:.3f} ms; "
+        f"predictive + GA + safety step p50 / period = "
+        f"{r['predictive_safety_p50_over_period']:.2f}; target p50 <= {r['target_p50_ms']} ms, "
+        f"p99 <= {r['target_p99_ms']} ms: {r['meets_target']}"
+    )
+
+
 def print_report(results: dict) -> None:
+    if "controller_step" in results:
+        _print_controller_step(results["controller_step"])
     r = results.get("amsip_throughput")
     if r:
         print("\nAMSIP evaluations/s, PA10 + 3 primitives (same run; ratios vs the naive loop)")
