@@ -30,6 +30,12 @@ held; ``held(t, q_meas)`` is exactly what `step` returned.
   in ``info.reinitialised``; the GA keeps its population (still a good warm start);
 - a tick earlier than t_last + h/2 (but not a repeat), or before t_last, is a `TimingError`.
 
+**Latency.** The GA of a controller built from settings runs numba's serial kernel (the
+results are the same as the multi-threaded one's): in a loop that does other work between
+periods, the parallel kernel's worker threads sleep, and a woken or preempted thread stalls
+its barrier for milliseconds (p99 of `step` 8-90 ms on a shared 2-core machine). Set
+``ctrl.planner.ga.evaluator.parallel = "auto"`` to let it choose by timing.
+
 Non-finite or mis-shaped measurements are `NonFiniteError` / `ShapeError`; `step` before
 `reset` is a `ControllerStateError`.
 """
@@ -222,6 +228,9 @@ class Controller:
                 q0=sc.q0,
                 options=s.ga_options,
             )
+            # a control period is latency-bound: the serial kernel (identical results); the
+            # parallel one stalls for milliseconds whenever a worker thread is preempted
+            ga.evaluator.parallel = False
             planner = PreviewPlanner(ga, sc.path, s.preview_offsets())
         safety = SafetyFilter.from_settings(s, robot, sc.scene) if s.safety else None
         self._setup(robot, sc.scene, sc.path, law, estimator, planner, safety, s.h_s,

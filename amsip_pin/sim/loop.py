@@ -76,15 +76,19 @@ def simulate(
     progress: Callable[[int, int], None] | None = None,
     **keywords: Any,
 ) -> Run:
-    """Simulate a scenario under a control law (SPEC sections 5-6).
+    """Simulate a scenario under a control law: a `Controller` in a loop with the sensor, a
+    plant and the recorder (module docstring; the paper's Section V).
 
     ``simulate(settings)`` runs an `ap.SimSettings`; ``simulate("straight", **keywords)``
-    and ``simulate(scenario_object, **keywords)`` build the settings from the keywords (the
-    fields of `SimSettings`: controller, order, preview_s, n_preview, h_s, noise_std, seed,
-    duration_s, predictor, predictor_options, K_v, K_p, weights, mask, allow_unstable, population,
-    gradient_gain, ga_options, manipulability_gain, safety, d_safe, d_influence, damper_gain).
-    The run's `settings` equal ``settings.to_dict()``; the
-    values the run resolved (K_v, duration, mask, ...) are in `Run.resolved`.
+    and ``simulate(scenario_object, **keywords)`` build the settings from the keywords (any
+    field of `SimSettings`, whose docstring lists them). The run's `settings` equal
+    ``settings.to_dict()``; the values the run resolved (K_v, duration, mask, ...) are in
+    `Run.resolved`.
+
+    Replay contract: with the kinematic plant, ``run.v[k]`` is exactly, bit for bit, what a
+    fresh ``Controller(SimSettings.from_dict(run.settings))`` returns for
+    ``step(run.q_meas[k], run.t[k])`` replayed in order from ``reset()`` (for every
+    controller, with noise and with the safety layer; `tests/test_controller.py`).
 
     Args:
         sc: `SimSettings`, a scenario name, or a `Scenario`.
