@@ -184,6 +184,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--workers", type=int, default=1, help="1: this process; more: a Dask LocalCluster"
     )
     p.add_argument(
+        "--plant",
+        default="kinematic",
+        help="kinematic | dynamic | mujoco (MuJoCo physics: pip install amsip_pin[mujoco])",
+    )
+    p.add_argument(
         "--out", default=None, help="output folder (default: results/bench-scenes-ROBOT)"
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -385,6 +390,7 @@ def _bench_scenes(args) -> int:
         duration_s=args.duration,
         workers=args.workers,
         progress=not args.no_progress,
+        plant=args.plant,
     )
     print(summary_table(result.summary))
     print(

@@ -25,14 +25,19 @@ from .base import check_mask, check_weights, law_class
 from .safety import check_dampers
 from .stability import FORM_PREDICTOR
 
+#: The plants (`SimSettings.plant`).
+PLANTS = ("kinematic", "dynamic", "mujoco")
+#: The MuJoCo plant's floor version (MjSpec's URDF import, mj_geomDistance, the pid actuator
+#: with position and velocity setpoints) and the extra that installs it.
+MUJOCO_MIN_VERSION = (4, 1)
+MUJOCO_EXTRA = "pip install amsip_pin[mujoco]"
+#: Fastest servo rate of the dynamic plant [Hz] (real joint servos run at <= 40 kHz; each
+#: servo step is one ABA call).
+MAX_SERVO_RATE_HZ = 1e6
 #: GA options of the on-line (1-step) use, over `GAOptions`' defaults. Random immigrants
 #: help the offline `solve` escape local peaks, but on-line they make the best individual jump
 #: to distant self-motion branches that the null-space law cannot reach (measured on
 #: `straight`: multi-preview mean AMSIP 0.0027 with 2 immigrants, 0.033 without).
-PLANTS = ("kinematic", "dynamic")
-#: Fastest servo rate of the dynamic plant [Hz] (real joint servos run at <= 40 kHz; each
-#: servo step is one ABA call).
-MAX_SERVO_RATE_HZ = 1e6
 ONLINE_GA_OPTIONS: dict[str, Any] = {"immigrants": 0}
 
 
@@ -86,9 +91,17 @@ class SimSettings:
         None, "redundant-joint mask S, one 0/1 per joint, or 'auto' (default: all joints)"
     )
     allow_unstable: bool = _f(False, "accept an unstable predictive K_v")
-    plant: str = _f("kinematic", "the arm: kinematic (follows q'_d exactly) | dynamic")
-    servo_bandwidth_hz: float = _f(5.0, "dynamic plant: joint-servo bandwidth [Hz]")
-    servo_rate_hz: float = _f(1000.0, "dynamic plant: servo rate [Hz], a multiple of 1 / h_s")
+    plant: str = _f(
+        "kinematic",
+        "the arm: kinematic (follows q'_d exactly) | dynamic (rigid-body dynamics, joint "
+        "servo) | mujoco (MuJoCo physics with contacts; extra: pip install amsip_pin[mujoco])",
+    )
+    servo_bandwidth_hz: float = _f(5.0, "dynamic and mujoco plants: joint-servo bandwidth [Hz]")
+    servo_rate_hz: float = _f(
+        1000.0,
+        "dynamic and mujoco plants: servo rate [Hz] (MuJoCo's timestep 1 / rate), a multiple "
+        "of 1 / h_s",
+    )
     population: int = _f(64, "GA population per preview point")
     gradient_gain: float = _f(50.0, "k_g of the gradient baseline")
     manipulability_gain: float = _f(
@@ -163,8 +176,10 @@ class SimSettings:
             "servo_rate_hz", self.servo_rate_hz, lo=0.0, hi=MAX_SERVO_RATE_HZ, lo_open=True
         )
         set_(self, "servo_rate_hz", rate)
-        if self.plant == "dynamic":
+        if self.plant in ("dynamic", "mujoco"):
             servo_steps(h_s, rate)
+        if self.plant == "mujoco":
+            require_mujoco()
         if not isinstance(self.allow_unstable, bool):
             raise SettingError("allow_unstable", self.allow_unstable, "True or False")
         if isinstance(self.ga_options, dict):
@@ -335,6 +350,29 @@ def check_run_memory(n_steps: int, h_s: float, robot, p: int, population: int = 
         f"a run of {n_steps:,.4g} steps (h_s = {h_s} s, {p} x {population} GA individuals)",
         "shorten duration_s or raise h_s" if run >= ga else "lower population or n_preview",
     )
+
+
+def require_mujoco() -> Any:
+    """The `mujoco` module (the MuJoCo plant's optional extra), else a SettingError naming
+    the extra: not installed, or older than `MUJOCO_MIN_VERSION`."""
+    try:
+        import mujoco
+    except ImportError as exc:
+        raise SettingError(
+            "plant",
+            "mujoco",
+            f"an installed MuJoCo: {MUJOCO_EXTRA} (or pip install "
+            f"'mujoco>={MUJOCO_MIN_VERSION[0]}.{MUJOCO_MIN_VERSION[1]}'); import failed: {exc}",
+        ) from None
+    version = tuple(int(p) for p in mujoco.__version__.split(".")[:2] if p.isdigit())
+    if version < MUJOCO_MIN_VERSION:
+        raise SettingError(
+            "plant",
+            "mujoco",
+            f"MuJoCo >= {MUJOCO_MIN_VERSION[0]}.{MUJOCO_MIN_VERSION[1]} (installed: "
+            f"{mujoco.__version__}): {MUJOCO_EXTRA}",
+        )
+    return mujoco
 
 
 def servo_steps(h_s: float, servo_rate_hz: float) -> int:

@@ -56,6 +56,20 @@ def check_inertias(robot: Robot) -> None:
         )
 
 
+def check_limits(robot: Robot, plant: str = "dynamic") -> tuple[np.ndarray, np.ndarray]:
+    """The URDF's effort [N m or N] and velocity [rad/s or m/s] limits, RobotLoadError
+    unless all > 0 (the plant clips to them)."""
+    effort = np.asarray(robot.model.effortLimit, float)
+    velocity = np.asarray(robot.model.velocityLimit, float)
+    for what, limit in (("effort", effort), ("velocity", velocity)):
+        if not np.all(limit > 0):
+            raise RobotLoadError(
+                f"{robot.name}: the URDF's {what} limits {limit.tolist()} are not all > 0; "
+                f"the {plant} plant clips to them (give every joint a positive limit)"
+            )
+    return effort, velocity
+
+
 class DynamicPlant:
     """Rigid-body dynamics under a computed-torque joint servo (module docstring).
 
@@ -81,24 +95,18 @@ class DynamicPlant:
         self.dt = h_s / self.steps
         w = 2.0 * np.pi * bw
         self.K_p, self.K_d = w * w, 2.0 * w
-        self.effort = np.asarray(self.model.effortLimit, float)
-        self.velocity = np.asarray(self.model.velocityLimit, float)
+        self.effort, self.velocity = check_limits(robot)
         self.damping = np.asarray(self.model.damping, float)
-        for what, limit in (("effort", self.effort), ("velocity", self.velocity)):
-            if not np.all(limit > 0):
-                raise RobotLoadError(
-                    f"{robot.name}: the URDF's {what} limits {limit.tolist()} are not all > 0; "
-                    "the dynamic plant clips to them (give every joint a positive limit)"
-                )
         self._damped = bool(np.any(self.damping != 0))
         self.last_command: np.ndarray | None = None
         self.tau = np.zeros(self.model.nv)  # the torque at the last control instant
         self.saturated_steps = 0
+        self.periods = 0  # control periods stepped since `initial`
         self.q_ref = np.zeros(self.model.nq)
 
     def initial(self, q0: np.ndarray) -> PlantState:
         self.q_ref = np.array(q0, float)
-        self.saturated_steps = 0
+        self.saturated_steps = self.periods = 0
         self.last_command = None
         self.tau = pin.rnea(
             self.model, self.data, q0, np.zeros(self.model.nv), np.zeros(self.model.nv)
@@ -166,4 +174,13 @@ class DynamicPlant:
             q, v = self.integrate(q, v, tau)
             q_ref = q_ref + step_ref
         self.q_ref = self.q_ref + self.h_s * v_cmd
+        self.periods += 1
         return PlantState(q, v), v_cmd
+
+    def resolved(self) -> dict[str, int]:
+        """What the run adds to `Run.resolved`: the servo steps whose torque was clipped to
+        the effort limits, of all servo steps."""
+        return {
+            "saturated_servo_steps": self.saturated_steps,
+            "servo_steps": self.steps * self.periods,
+        }

@@ -42,6 +42,7 @@ from ..scenarios.library import Scenario, check_reachable, scenario_names
 from ..scenarios.library import scenario as named_scenario
 from .divergence import DivergenceGuard
 from .dynamics import DynamicPlant
+from .mujoco_plant import MujocoPlant
 from .plant import KinematicPlant
 from .recorder import Recorder, StepFrame
 from .sensor import JointSensor
@@ -58,7 +59,7 @@ class Simulation:
     estimator: Estimator
     planner: PreviewPlanner | None
     law: ControlLaw
-    plant: KinematicPlant | DynamicPlant
+    plant: KinematicPlant | DynamicPlant | MujocoPlant
     hand: HandKinematics
     recorder: Recorder
     resolved: dict[str, Any]
@@ -137,9 +138,7 @@ def run_simulation(
         rec.record_motion(k, *sim.plant.motion(state, v_cmd))
         state = new_state
         rec.period_s[k] = time.perf_counter() - tic
-    if isinstance(sim.plant, DynamicPlant):
-        sim.resolved["saturated_servo_steps"] = sim.plant.saturated_steps
-        sim.resolved["servo_steps"] = sim.plant.steps * sim.n_steps
+    sim.resolved.update(sim.plant.resolved())  # e.g. the dynamic plant's saturated steps
     if sim.safety is not None:
         sim.resolved["safety"] = sim.safety.stats().to_dict()
     return rec.run(sc.robot, sc.scene, sim.settings.to_dict(), sim.resolved)
@@ -190,7 +189,7 @@ def build_simulation(settings: SimSettings, sc: Scenario) -> Simulation:
         estimator=estimator,
         planner=planner,
         law=law,
-        plant=_plant(settings, robot),
+        plant=_plant(settings, robot, sc.scene),
         hand=HandKinematics(robot),
         recorder=Recorder(n_steps + 1, settings.h_s, n, p, robot.m),
         resolved=resolved,
@@ -198,10 +197,14 @@ def build_simulation(settings: SimSettings, sc: Scenario) -> Simulation:
     )
 
 
-def _plant(settings: SimSettings, robot) -> KinematicPlant | DynamicPlant:
+def _plant(settings: SimSettings, robot, scene) -> KinematicPlant | DynamicPlant | MujocoPlant:
     if settings.plant == "dynamic":
         return DynamicPlant(
             robot, settings.h_s, settings.servo_bandwidth_hz, settings.servo_rate_hz
+        )
+    if settings.plant == "mujoco":  # the robot and the scene in MuJoCo (extra [mujoco])
+        return MujocoPlant(
+            robot, scene, settings.h_s, settings.servo_bandwidth_hz, settings.servo_rate_hz
         )
     return KinematicPlant(settings.h_s)
 

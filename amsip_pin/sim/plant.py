@@ -4,7 +4,7 @@ and the state type it shares with the dynamic plant (`sim.dynamics`)."""
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -59,3 +59,7 @@ class KinematicPlant:
         """The state after one step, and the joint velocity commanded at its start."""
         q, self.last_command = _rk4(command, t, state.q, self.h_s)
         return PlantState(q), self.last_command
+
+    def resolved(self) -> dict[str, Any]:
+        """What the run adds to `Run.resolved`: nothing for this plant."""
+        return {}

@@ -4,9 +4,11 @@ Each run is scene i of ``random_scenes(n, robot, seed)`` (the registered scenari
 overrides robot, seed, index) under one controller (the SimSettings defaults, plus
 `CONTROLLER_SETTINGS`) and one safety mode (`SAFETY_MODES`: settings overrides, "off" and
 "on" = ``safety=True`` with the layer's default d_safe, d_influence and damper gain).
-The run's `seed` (noise, GA) is the bench's seed; noise-free.
+The run's `seed` (noise, GA) is the bench's seed; noise-free. `plant` is the runs' plant
+(``--plant mujoco``: MuJoCo's physics, where a contact also counts MuJoCo's own contacts).
 
-Measured per run: **success** (no contact: every link clearance > 0 at every step; and the
+Measured per run: **success** (no contact: every link clearance > 0 at every step, and
+with the MuJoCo plant no MuJoCo contact, ``run.resolved["mujoco_contacts"]`` = 0; and the
 hand within 5 mm of its path at every step; the run finished), minimum clearance [m], mean
 AMSIP, mean Yoshikawa manipulability of the hand, RMS and max hand error [m], the wall time
 of each control period [ms] (`Recorder.period_s`: median and 95th percentile of the run;
@@ -132,7 +134,13 @@ def safety_modes(modes: Sequence[str] | None = None) -> tuple[str, ...]:
 
 
 def run_settings(
-    robot: str, seed: int, index: int, controller: str, mode: str, duration_s: float | None
+    robot: str,
+    seed: int,
+    index: int,
+    controller: str,
+    mode: str,
+    duration_s: float | None,
+    plant: str = "kinematic",
 ) -> dict[str, Any]:
     """The `SimSettings.to_dict()` of one run of the bench."""
     s = SimSettings(
@@ -141,6 +149,7 @@ def run_settings(
         controller=controller,
         seed=seed,
         duration_s=duration_s,
+        plant=plant,
         **CONTROLLER_SETTINGS.get(controller, {}),
         **SAFETY_MODES[mode],
     )
@@ -216,7 +225,7 @@ def bench_row(settings: dict[str, Any], mode: str) -> tuple[dict[str, Any], list
         run = run_simulation(sim)
         periods = (sim.recorder.period_s * 1e3).tolist()
         err = np.linalg.norm(run.r - run.r_d, axis=1)
-        contact = bool(np.any(run.dist <= 0.0))
+        contact = bool(np.any(run.dist <= 0.0)) or run.resolved.get("mujoco_contacts", 0) > 0
         gone = diverged(run)
         row.update(
             status="diverged" if gone else "ok",
@@ -297,6 +306,7 @@ def bench_scenes(
     duration_s: float | None = None,
     workers: int = 1,
     progress: bool = True,
+    plant: str = "kinematic",
 ) -> BenchResult:
     """Run every controller x safety mode over `n` random scenes of `robot`; write the table.
 
@@ -310,6 +320,7 @@ def bench_scenes(
         duration_s: Simulated time per run [s] (None: each scene's path duration).
         workers: 1: in this process; more: a Dask LocalCluster of that many workers.
         progress: Show a progress bar.
+        plant: The runs' plant, kinematic | dynamic | mujoco (`SimSettings.plant`).
     """
     t0 = time.perf_counter()
     n = check_int("n", n, lo=1)
@@ -318,6 +329,7 @@ def bench_scenes(
     seed, workers = check_int("seed", seed, lo=0), check_int("workers", workers, lo=1)
     if duration_s is not None:
         duration_s = check_number("duration_s", duration_s, lo=0.0, lo_open=True)
+    SimSettings(plant=plant)  # validates the plant (and MuJoCo's extra) before any run
     names = check_controllers(controllers)
     modes = safety_modes(safety)
     pairs, skipped = _accepted_pairs(robot, seed, names, modes, duration_s, controllers is None)
@@ -326,11 +338,16 @@ def bench_scenes(
     out = ensure_folder(Path(out))
     scenes = random_scenes(n, robot, seed)
     t_scenes = time.perf_counter() - t0
-    jobs = [(run_settings(robot, seed, i, c, m, duration_s), m) for i in range(n) for c, m in pairs]
+    jobs = [
+        (run_settings(robot, seed, i, c, m, duration_s, plant), m)
+        for i in range(n)
+        for c, m in pairs
+    ]
     results = _run_all(jobs, workers, progress)
     rows, periods = [r for r, _ in results], [p for _, p in results]
     info = {
         "robot": robot,
+        "plant": plant,
         "n": n,
         "seed": seed,
         "controllers": list(names),
@@ -431,7 +448,8 @@ def bench_markdown(result: BenchResult) -> str:
     counts = [len(s["obstacles"]) for s in info["scenes"]]
     kinds = [k for s in info["scenes"] for k in s["obstacles"]]
     text = [
-        f"# bench-scenes: {info['n']} random {info['robot']} scenes, seed {info['seed']}",
+        f"# bench-scenes: {info['n']} random {info['robot']} scenes, seed {info['seed']}, "
+        f"{info.get('plant', 'kinematic')} plant",
         "",
         f"{info['runs']} runs in {info['wall_s']:.1f} s ({info['workers']} worker(s); scenes "
         f"generated in {info['scene_generation_s']:.2f} s). Success: no contact (every link "
