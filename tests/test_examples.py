@@ -19,6 +19,7 @@ TUTORIALS = {
     "tutorial_02_live_view.py": (["--duration-s", "0.3", "--seconds", "0"], "11 steps"),
     "tutorial_03_custom_scenario.py": (["--duration-s", "0.6"], "registered: 'wall'"),
     "tutorial_04_settings_and_run_files.py": (["--duration-s", "0.3"], "rerun identical: True"),
+    "tutorial_06_mujoco.py": (["--duration-s", "6.0", "--view"], "0 with the safety layer"),
 }
 
 
