@@ -265,6 +265,17 @@ def test_mujoco_plant_settings():
         ap.SimSettings(plant="bullet")
 
 
+def test_a_state_mujoco_resets_is_a_divergence_error_not_a_silent_reset():
+    from amsip_pin.sim.plant import PlantState
+
+    plant = MujocoPlant(ap.load_robot("planar4"), None, 0.03)
+    plant.initial(np.zeros(4))
+    bad = PlantState(np.array([np.nan, 0.0, 0.0, 0.0]), np.zeros(4))
+    with pytest.raises(ap.DivergenceError, match="qpos became non-finite") as info:
+        plant.step(0.3, bad, _hold)
+    assert info.value.step == 11 and info.value.t == pytest.approx(0.33)
+
+
 def test_a_robot_without_a_urdf_file_is_refused():
     robot = ap.load_robot("planar4", link_lengths=[0.3, 0.3, 0.2])
     with pytest.raises(ap.RobotLoadError, match="urdf_path is None"):

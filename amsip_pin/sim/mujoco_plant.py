@@ -15,10 +15,12 @@ The model (`build_mujoco_model`). The robot's URDF goes in through `mujoco.MjSpe
   joints at the value the Robot holds them at (0 clipped into their limits).
 - The URDF's joint limits are MuJoCo joint limits (a physical stop; the kinematic and
   dynamic plants do not enforce them), its effort limits clamp each joint's total
-  actuator force (``actfrcrange``), its ``damping`` is MuJoCo's joint damping; gravity is
+  actuator force (``actfrcrange``), its ``damping`` and ``friction`` are MuJoCo's joint
+  damping and friction loss (the dynamic plant models the damping only); gravity is
   Pinocchio's.
 
-The scene's primitives (Sphere, Box, Capsule) are static world geoms. Contacts: a robot
+The scene's primitives (Sphere, Box, Capsule; the target object too) are static world
+geoms. Contacts: a robot
 geom collides with an obstacle geom (contype 1 / conaffinity 0 on the robot, contype 0 /
 conaffinity 1 on the obstacles); robot self-contacts are off, as in the package's
 controllers and other plants, which model no self-collision (and the URDF's primitives of
@@ -69,7 +71,7 @@ import pinocchio as pin
 from .._checks import check_number
 from ..avoidance.scene import Box, Capsule, Scene, Sphere
 from ..control.settings import require_mujoco, servo_steps
-from ..exceptions import RobotLoadError
+from ..exceptions import DivergenceError, RobotLoadError
 from ..kinematics.robot import Robot
 from .dynamics import SERVO_BANDWIDTH_HZ, SERVO_RATE_HZ, check_inertias, check_limits
 from .plant import PlantState
@@ -420,6 +422,23 @@ class MujocoPlant:
         tau = d.qfrc_actuator[self.mj.dof]
         self.saturated_steps += bool(np.any(np.abs(tau) >= self.effort * (1.0 - 1e-9)))
 
+    def _check_stable(self, t: float) -> None:
+        """DivergenceError if MuJoCo met a non-finite or huge q, q' or q'' this period (it
+        then resets the state to the model's qpos0 and goes on, with a warning only)."""
+        w = self.mujoco.mjtWarning
+        for kind in (w.mjWARN_BADQPOS, w.mjWARN_BADQVEL, w.mjWARN_BADQACC):
+            if self.data.warning[kind].number > 0:
+                what = kind.name.removeprefix("mjWARN_BAD").lower()
+                k = int(round(t / self.h_s)) + 1
+                raise DivergenceError(
+                    f"MuJoCo's {what} became non-finite or huge in the period ending at step "
+                    f"{k} (t = {t + self.h_s:.4g} s) and MuJoCo reset the arm: the servo "
+                    "(servo_bandwidth_hz, servo_rate_hz) or the controller's gains are too "
+                    "large for the timestep",
+                    k,
+                    t + self.h_s,
+                )
+
     # ----- the plant interface -----------------------------------------------------------
     def initial(self, q0: np.ndarray) -> PlantState:
         """Rest at q0; the servo's gains from the inertia there; the counts reset."""
@@ -462,6 +481,7 @@ class MujocoPlant:
             if i == 0:
                 self.tau = self.data.qfrc_actuator[self.mj.dof].copy()
         self.q_ref = self.q_ref + self.h_s * v_cmd
+        self._check_stable(t)
         self._clearance()
         d = self.data
         return PlantState(d.qpos[self.mj.qpos].copy(), d.qvel[self.mj.dof].copy()), v_cmd
