@@ -98,7 +98,11 @@ def test_the_panda_reads_its_stl_collision_meshes_from_package_paths():
     files = sorted(p.name for p in (example_robot_data_dir() / "panda_description" / "meshes"
                                     / "collision").glob("link*.stl"))  # fmt: skip
     assert m.nmesh == len(files) + 1  # link0-7 and the hand (no visual DAE is read)
-    meshes = {m.body(m.geom_bodyid[g]).name for g in mj.robot_geoms if m.geom_type[g] == 7}
+    meshes = {
+        m.body(m.geom_bodyid[g]).name
+        for g in mj.robot_geoms
+        if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH
+    }
     assert {"panda_link1", "panda_link7", "panda_hand"} <= meshes
     # the fingers' boxes are robot geoms too; panda_link0 (fixed to the world) is not moving
     assert "panda_leftfinger" in {m.body(m.geom_bodyid[g]).name for g in mj.robot_geoms}
@@ -121,7 +125,11 @@ def test_obstacle_geoms_match_the_packages_closed_form_distances():
     mj = build_mujoco_model(robot, scene, 1e-3)
     m, d = mj.model, mujoco.MjData(mj.model)
     link2 = m.body("link2").id
-    (probe,) = [g for g in mj.robot_geoms if m.geom_bodyid[g] == link2 and m.geom_type[g] == 2]
+    (probe,) = [
+        g
+        for g in mj.robot_geoms
+        if m.geom_bodyid[g] == link2 and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE
+    ]
     assert m.geom_size[probe][0] == 0.09 and len(mj.obstacle_geoms) == 3
     rng = np.random.default_rng(0)
     for q in robot.random_q(rng, 10):
