@@ -273,8 +273,10 @@ def test_mujoco_plant_settings():
         ap.SimSettings(plant="bullet")
 
 
-def test_a_state_mujoco_resets_is_a_divergence_error_not_a_silent_reset():
+def test_a_state_mujoco_resets_is_a_divergence_error_not_a_silent_reset(tmp_path, monkeypatch):
     from amsip_pin.sim.plant import PlantState
+
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warning to ./MUJOCO_LOG.TXT
 
     plant = MujocoPlant(ap.load_robot("planar4"), None, 0.03)
     plant.initial(np.zeros(4))
@@ -282,6 +284,7 @@ def test_a_state_mujoco_resets_is_a_divergence_error_not_a_silent_reset():
     with pytest.raises(ap.DivergenceError, match="qpos became non-finite") as info:
         plant.step(0.3, bad, _hold)
     assert info.value.step == 11 and info.value.t == pytest.approx(0.33)
+    assert "QPOS" in (tmp_path / "MUJOCO_LOG.TXT").read_text()
 
 
 def test_a_robot_without_a_urdf_file_is_refused():
