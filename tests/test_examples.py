@@ -23,6 +23,7 @@ TUTORIALS = {
         ["--duration-s", "0.6", "--out", "{tmp}/t5.png"],
         "predictive + GA + safety",
     ),
+    "tutorial_06_mujoco.py": (["--duration-s", "6.0", "--view"], "0 with the safety layer"),
 }
 
 

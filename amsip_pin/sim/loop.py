@@ -34,6 +34,7 @@ from ..results import Run
 from ..scenarios.library import Scenario
 from .divergence import DivergenceGuard
 from .dynamics import DynamicPlant
+from .mujoco_plant import MujocoPlant
 from .plant import KinematicPlant
 from .recorder import Recorder, StepFrame
 from .sensor import JointSensor
@@ -48,7 +49,7 @@ class Simulation:
     n_steps: int
     sensor: JointSensor
     controller: Controller
-    plant: KinematicPlant | DynamicPlant
+    plant: KinematicPlant | DynamicPlant | MujocoPlant
     recorder: Recorder
     resolved: dict[str, Any]
 
@@ -144,9 +145,7 @@ def run_simulation(
         rec.record_motion(k, *sim.plant.motion(state, v_cmd))
         state = new_state
         rec.period_s[k] = time.perf_counter() - tic
-    if isinstance(sim.plant, DynamicPlant):
-        sim.resolved["saturated_servo_steps"] = sim.plant.saturated_steps
-        sim.resolved["servo_steps"] = sim.plant.steps * sim.n_steps
+    sim.resolved.update(sim.plant.resolved())  # e.g. the dynamic plant's saturated steps
     if ctrl.safety is not None:
         sim.resolved["safety"] = ctrl.safety.stats().to_dict()
     return rec.run(sc.robot, sc.scene, sim.settings.to_dict(), sim.resolved)
@@ -169,16 +168,20 @@ def build_simulation(settings: SimSettings, sc: Scenario) -> Simulation:
         n_steps=n_steps,
         sensor=JointSensor(settings.noise_std, np.random.default_rng(noise_seq), n),
         controller=controller,
-        plant=_plant(settings, robot),
+        plant=_plant(settings, robot, sc.scene),
         recorder=Recorder(n_steps + 1, settings.h_s, n, p, robot.m),
         resolved=resolved,
     )
 
 
-def _plant(settings: SimSettings, robot) -> KinematicPlant | DynamicPlant:
+def _plant(settings: SimSettings, robot, scene) -> KinematicPlant | DynamicPlant | MujocoPlant:
     if settings.plant == "dynamic":
         return DynamicPlant(
             robot, settings.h_s, settings.servo_bandwidth_hz, settings.servo_rate_hz
+        )
+    if settings.plant == "mujoco":  # the robot and the scene in MuJoCo (extra [mujoco])
+        return MujocoPlant(
+            robot, scene, settings.h_s, settings.servo_bandwidth_hz, settings.servo_rate_hz
         )
     return KinematicPlant(settings.h_s)
 

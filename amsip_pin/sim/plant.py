@@ -4,7 +4,7 @@ and the state type it shares with the dynamic plant (`sim.dynamics`)."""
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -68,3 +68,7 @@ class KinematicPlant:
         (`first`: command(t, state.q), when the caller has it already)."""
         q, self.last_command = _rk4(command, t, state.q, self.h_s, first)
         return PlantState(q), self.last_command
+
+    def resolved(self) -> dict[str, Any]:
+        """What the run adds to `Run.resolved`: nothing for this plant."""
+        return {}
