@@ -41,9 +41,46 @@ def _online_ga() -> GAOptions:
 
 
 def _f(default: Any = None, help: str = "", **kw: Any) -> Any:
+    """A field with its metadata: `help` (the CLI's help text) and how `check_field`
+    validates it (`kind` and its keywords; a field without `kind` is checked by a method of
+    `SimSettings`, as its rule involves other fields)."""
     if "default_factory" in kw:
         return field(default_factory=kw.pop("default_factory"), metadata={"help": help, **kw})
     return field(default=default, metadata={"help": help, **kw})
+
+
+def check_field(name: str, value: Any, meta: Any) -> Any:
+    """`value` of the field `name` validated by its metadata, in its canonical type.
+
+    Kinds: "number" (`check_number` with lo, hi, lo_open), "int" (`check_int` with lo, hi),
+    "bool" (True or False), "choice" (one of `choices`, never a bool; the allowed values are
+    given as `allowed`, else the choices joined by " | "), "dict" (a dict, copied; `allowed`
+    describes it). `optional=True` also accepts None. Raises `SettingError`.
+    """
+    kind = meta["kind"]
+    if value is None and meta.get("optional", False):
+        return None
+    if kind == "number":
+        return check_number(
+            name, value, meta.get("lo"), meta.get("hi"), lo_open=meta.get("lo_open", False)
+        )
+    if kind == "int":
+        return check_int(name, value, meta.get("lo"), meta.get("hi"))
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise SettingError(name, value, "True or False")
+        return value
+    if kind == "choice":
+        choices = meta["choices"]
+        allowed = meta.get("allowed") or " | ".join(str(c) for c in choices)
+        if isinstance(value, bool) or value not in choices:
+            raise SettingError(name, value, allowed)
+        return next(c for c in choices if c == value)  # e.g. the int 2 for 2.0
+    if kind == "dict":
+        if not isinstance(value, dict):
+            raise SettingError(name, value, meta["allowed"])
+        return dict(value)
+    raise TypeError(f"SimSettings.{name}: unknown kind {kind!r}")  # pragma: no cover
 
 
 @dataclass(frozen=True)
@@ -59,42 +96,90 @@ class SimSettings:
     scenario_overrides: dict = _f(
         help="keyword overrides of the scenario, e.g. speed_m_s, back_and_forth, duration_s",
         default_factory=dict,
+        kind="dict",
+        allowed="a dict of scenario keywords",
     )
     controller: str = _f("predictive", "control law")
-    order: int = _f(2, "prediction order, 1 (eq 14) or 2 (eq 15)")
+    order: int = _f(
+        2,
+        "prediction order, 1 (eq 14) or 2 (eq 15)",
+        kind="choice",
+        choices=ORDERS,
+        allowed="1 or 2",
+    )
     predictor: str = _f("paper", "estimator of the predictive law")
-    predictor_options: dict = _f(help="options of the predictor", default_factory=dict)
+    predictor_options: dict = _f(
+        help="options of the predictor",
+        default_factory=dict,
+        kind="dict",
+        allowed="a dict of options",
+    )
     prediction_form: str | None = _f(
         None,
         "former name of the predictor: paper | exact (= predictor lagrange); resolved "
         "into `predictor` at construction (then None)",
     )
-    preview_s: float = _f(0.3, "preview time t~ [s] (> 0, a multiple of h_s)")
-    n_preview: int = _f(3, "number p of preview points t + i t~")
-    h_s: float = _f(0.03, "RK4 step and sampling period h [s]")
-    noise_std: float = _f(0.0, "joint-angle noise sigma [rad]")
-    seed: int = _f(0, "seed of the noise and of the GA (two independent streams)")
-    duration_s: float | None = _f(None, "simulated time [s] (default: the scenario's)")
+    preview_s: float = _f(
+        0.3, "preview time t~ [s] (> 0, a multiple of h_s)", kind="number", lo=0.0, lo_open=True
+    )
+    n_preview: int = _f(
+        3, "number p of preview points t + i t~", kind="int", lo=1, hi=MAX_PREVIEW_POINTS
+    )
+    h_s: float = _f(0.03, "RK4 step and sampling period h [s]", kind="number", lo=0.0, lo_open=True)
+    noise_std: float = _f(0.0, "joint-angle noise sigma [rad]", kind="number", lo=0.0)
+    seed: int = _f(0, "seed of the noise and of the GA (two independent streams)", kind="int", lo=0)
+    duration_s: float | None = _f(
+        None,
+        "simulated time [s] (default: the scenario's)",
+        kind="number",
+        lo=0.0,
+        lo_open=True,
+        optional=True,
+    )
     K_v: float | None = _f(
         None,
         "null-space gain [1/s] (default: 2 for multi-preview; for predictive the largest "
         "stable gain without ringing)",
+        kind="number",
+        lo=0.0,
+        optional=True,
     )
-    K_p: float = _f(10.0, "hand feedback gain [1/s] (0: the paper's literal eq 7)")
+    K_p: float = _f(
+        10.0, "hand feedback gain [1/s] (0: the paper's literal eq 7)", kind="number", lo=0.0
+    )
     weights: tuple[float, ...] | None = _f(None, "preview weights k_i (default uniform)")
     mask: tuple[float, ...] | str | None = _f(
         None, "redundant-joint mask S, one 0/1 per joint, or 'auto' (default: all joints)"
     )
-    allow_unstable: bool = _f(False, "accept an unstable predictive K_v")
-    plant: str = _f("kinematic", "the arm: kinematic (follows q'_d exactly) | dynamic")
-    servo_bandwidth_hz: float = _f(5.0, "dynamic plant: joint-servo bandwidth [Hz]")
-    servo_rate_hz: float = _f(1000.0, "dynamic plant: servo rate [Hz], a multiple of 1 / h_s")
-    population: int = _f(64, "GA population per preview point")
-    gradient_gain: float = _f(50.0, "k_g of the gradient baseline")
-    manipulability_gain: float = _f(
-        5.0, "k_m of the manipulability baselines park and neo: l = k_m dm/dq [1/s per m^3]"
+    allow_unstable: bool = _f(False, "accept an unstable predictive K_v", kind="bool")
+    plant: str = _f(
+        "kinematic",
+        "the arm: kinematic (follows q'_d exactly) | dynamic",
+        kind="choice",
+        choices=PLANTS,
     )
-    safety: bool = _f(False, "the safety layer: a QP keeps every link d_safe from the scene")
+    servo_bandwidth_hz: float = _f(
+        5.0, "dynamic plant: joint-servo bandwidth [Hz]", kind="number", lo=0.0, lo_open=True
+    )
+    servo_rate_hz: float = _f(
+        1000.0,
+        "dynamic plant: servo rate [Hz], a multiple of 1 / h_s",
+        kind="number",
+        lo=0.0,
+        hi=MAX_SERVO_RATE_HZ,
+        lo_open=True,
+    )
+    population: int = _f(64, "GA population per preview point", kind="int", lo=4)
+    gradient_gain: float = _f(50.0, "k_g of the gradient baseline", kind="number", lo=0.0)
+    manipulability_gain: float = _f(
+        5.0,
+        "k_m of the manipulability baselines park and neo: l = k_m dm/dq [1/s per m^3]",
+        kind="number",
+        lo=0.0,
+    )
+    safety: bool = _f(
+        False, "the safety layer: a QP keeps every link d_safe from the scene", kind="bool"
+    )
     d_safe: float = _f(0.02, "safety layer and neo: the clearance kept [m]")
     d_influence: float = _f(
         0.15, "safety layer and neo: clearance below which a link's damper acts [m]"
@@ -113,73 +198,54 @@ class SimSettings:
     given_scenario: InitVar[bool] = False
 
     def __post_init__(self, given_scenario: bool) -> None:
-        set_ = object.__setattr__
-        set_(self, "_given_scenario", bool(given_scenario))
+        object.__setattr__(self, "_given_scenario", bool(given_scenario))
+        for f in fields(self):  # the fields checked alone, by their metadata
+            if "kind" in f.metadata:
+                value = check_field(f.name, getattr(self, f.name), f.metadata)
+                object.__setattr__(self, f.name, value)
+        self._check_scenario(given_scenario)
+        law = law_class(self.controller)
+        self._resolve_predictor()
+        self._check_timing()
+        if self.weights is not None:
+            w = check_weights(
+                self.weights,
+                (self.n_preview,),
+                f"({self.n_preview},): one weight per preview point",
+            )
+            object.__setattr__(self, "weights", tuple(float(x) for x in w))
+        object.__setattr__(self, "mask", _check_mask(self.mask))
+        if isinstance(self.ga_options, dict):
+            object.__setattr__(self, "ga_options", GAOptions.merged(_online_ga(), self.ga_options))
+        elif not isinstance(self.ga_options, GAOptions):
+            raise SettingError(
+                "ga_options", self.ga_options, "a dict of OneStepGA keyword arguments"
+            )
+        self._check_safety(law.uses_dampers)
+        self._check_derived()
+        law.check_settings(self, self.raw_weights())
+
+    def _check_scenario(self, given_scenario: bool) -> None:
+        """A registered scenario and its overrides (any name for a given `Scenario`)."""
         if not given_scenario:
             check_scenario_name(self.scenario)
+            check_overrides(self.scenario, self.scenario_overrides)
         elif not isinstance(self.scenario, str):
             raise SettingError("scenario", self.scenario, "a scenario name")
-        if not isinstance(self.scenario_overrides, dict):
-            raise SettingError(
-                "scenario_overrides", self.scenario_overrides, "a dict of scenario keywords"
-            )
-        set_(self, "scenario_overrides", dict(self.scenario_overrides))
-        if not given_scenario:
-            check_overrides(self.scenario, self.scenario_overrides)
-        law = law_class(self.controller)
-        if self.order not in ORDERS or isinstance(self.order, bool):
-            raise SettingError("order", self.order, "1 or 2")
-        set_(self, "order", int(self.order))
-        self._resolve_predictor()
-        h_s = check_number("h_s", self.h_s, lo=0.0, lo_open=True)
-        preview_s = check_number("preview_s", self.preview_s, lo=0.0, lo_open=True)
+
+    def _check_timing(self) -> None:
+        """preview_s a multiple of h_s; duration_s at least one step; with the dynamic
+        plant, a whole number of servo steps per control period."""
+        h_s, preview_s = self.h_s, self.preview_s
         ratio = preview_s / h_s
         if not np.isfinite(ratio):
             raise SettingError("h_s", h_s, f"preview_s / h_s finite (preview_s = {preview_s} s)")
         if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
             raise SettingError("preview_s", preview_s, f"a multiple of h_s = {h_s} s")
-        set_(self, "h_s", h_s)
-        set_(self, "preview_s", preview_s)
-        n_preview = check_int("n_preview", self.n_preview, lo=1, hi=MAX_PREVIEW_POINTS)
-        set_(self, "n_preview", n_preview)
-        set_(self, "noise_std", check_number("noise_std", self.noise_std, lo=0.0))
-        set_(self, "seed", check_int("seed", self.seed, lo=0))
         if self.duration_s is not None:
-            duration = check_number("duration_s", self.duration_s, lo=0.0, lo_open=True)
-            check_steps(duration, h_s)
-            set_(self, "duration_s", duration)
-        set_(self, "population", check_int("population", self.population, lo=4))
-        if self.weights is not None:
-            w = check_weights(
-                self.weights, (n_preview,), f"({n_preview},): one weight per preview point"
-            )
-            set_(self, "weights", tuple(float(x) for x in w))
-        set_(self, "mask", _check_mask(self.mask))
-        if self.plant not in PLANTS:
-            raise SettingError("plant", self.plant, " | ".join(PLANTS))
-        bw = check_number("servo_bandwidth_hz", self.servo_bandwidth_hz, lo=0.0, lo_open=True)
-        set_(self, "servo_bandwidth_hz", bw)
-        rate = check_number(
-            "servo_rate_hz", self.servo_rate_hz, lo=0.0, hi=MAX_SERVO_RATE_HZ, lo_open=True
-        )
-        set_(self, "servo_rate_hz", rate)
+            check_steps(self.duration_s, h_s)
         if self.plant == "dynamic":
-            servo_steps(h_s, rate)
-        if not isinstance(self.allow_unstable, bool):
-            raise SettingError("allow_unstable", self.allow_unstable, "True or False")
-        if isinstance(self.ga_options, dict):
-            set_(self, "ga_options", GAOptions.merged(_online_ga(), self.ga_options))
-        elif not isinstance(self.ga_options, GAOptions):
-            raise SettingError(
-                "ga_options", self.ga_options, "a dict of OneStepGA keyword arguments"
-            )
-        set_(self, "K_p", check_number("K_p", self.K_p, lo=0.0))
-        if self.K_v is not None:
-            set_(self, "K_v", check_number("K_v", self.K_v, lo=0.0))
-        set_(self, "gradient_gain", check_number("gradient_gain", self.gradient_gain, lo=0.0))
-        self._check_safety(law.uses_dampers)
-        self._check_derived()
-        law.check_settings(self, self.raw_weights())
+            servo_steps(h_s, self.servo_rate_hz)
 
     def _check_derived(self) -> None:
         """Refuse settings whose derived quantities overflow: the preview horizon
@@ -208,10 +274,8 @@ class SimSettings:
                 raise SettingError(name, getattr(self, name), f"settings whose {what} is finite")
 
     def _check_safety(self, law_uses_dampers: bool) -> None:
-        gain = check_number("manipulability_gain", self.manipulability_gain, lo=0.0)
-        object.__setattr__(self, "manipulability_gain", gain)
-        if not isinstance(self.safety, bool):
-            raise SettingError("safety", self.safety, "True or False")
+        """d_safe, d_influence and damper_gain (`check_dampers`; with the safety layer or a
+        law with dampers, also against h_s)."""
         h_s = self.h_s if (self.safety or law_uses_dampers) else None
         ds, di, xi = check_dampers(self.d_safe, self.d_influence, self.damper_gain, h_s)
         for name, v in (("d_safe", ds), ("d_influence", di), ("damper_gain", xi)):
@@ -231,9 +295,6 @@ class SimSettings:
                 )
             object.__setattr__(self, "predictor", FORM_PREDICTOR[form])
             object.__setattr__(self, "prediction_form", None)  # resolved: one key per run
-        if not isinstance(self.predictor_options, dict):
-            raise SettingError("predictor_options", self.predictor_options, "a dict of options")
-        object.__setattr__(self, "predictor_options", dict(self.predictor_options))
         self.make_estimator()  # validates the predictor's name and options
 
     # ----- derived --------------------------------------------------------------------------
