@@ -194,35 +194,104 @@ def sweep(
             default=str,
         ),
     )
-    if not todo:
-        result.wall_s = time.perf_counter() - t0
-        return result
-    runs_dir = None
-    if keep_runs:
-        runs_dir = str(ensure_folder(out / "runs"))
-    from dask.distributed import Client, as_completed
-    from distributed.scheduler import KilledWorker
-    from tqdm import tqdm
+    if todo:
+        runs_dir = str(ensure_folder(out / "runs")) if keep_runs else None
+        batch = _Batch(table, result, progress, batch_rows, batch_s)
+        _run_missing(todo, runs_dir, batch, client, scheduler, workers)
+    result.wall_s = time.perf_counter() - t0
+    return result
 
-    cluster = own_client = None
-    futures: list[Any] = []
-    by_key: dict[str, dict[str, Any]] = {}
 
-    def take(fut: Any) -> None:
+class _Batch:
+    """The runs of one sweep call: submitted to a client, their rows written to the table
+    as they finish (in batches of `batch_rows` rows or `batch_s` seconds), counted in the
+    `SweepResult`."""
+
+    def __init__(
+        self,
+        table: ResultsTable,
+        result: SweepResult,
+        progress: bool,
+        batch_rows: int,
+        batch_s: float,
+    ) -> None:
+        self.table, self.result = table, result
+        self.progress, self.batch_rows, self.batch_s = progress, batch_rows, batch_s
+        self.futures: list[Any] = []
+        self.by_key: dict[str, dict[str, Any]] = {}
+
+    def submit(self, client: Any, todo: list, runs_dir: str | None) -> None:
+        """One task per run (keyed by its settings key)."""
+        settings = [s.to_dict() for s in todo]
+        self.futures = client.map(
+            run_row,
+            settings,
+            [runs_dir] * len(settings),
+            key=[f"amsip-run-{s.key()}" for s in todo],
+            pure=False,
+        )
+        self.by_key = {f.key: d for f, d in zip(self.futures, settings, strict=True)}
+
+    def drain(self, guard: _Guard) -> None:
+        """Take the futures as they complete, flushing the table by batches; a signal that
+        came meanwhile raises `_Terminate` (`_Guard.check`)."""
+        from dask.distributed import as_completed
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(self.futures), desc="sweep", unit="run", disable=not self.progress)
+        last = time.monotonic()
+        for fut in as_completed(self.futures):
+            self.take(fut)
+            bar.update(1)
+            if self.table.pending >= self.batch_rows or time.monotonic() - last >= self.batch_s:
+                self.table.flush()
+                last = time.monotonic()
+            guard.check()
+        guard.check()
+        bar.close()
+
+    def take(self, fut: Any) -> None:
         """Write the row of a finished future; a task lost to the cluster (cancelled, a
         broken connection) writes nothing, so a rerun runs it again."""
+        from distributed.scheduler import KilledWorker
+
+        statuses = self.result.statuses
         try:
             row = fut.result()
         except KilledWorker as exc:  # the run itself kills its workers: deterministic
-            row = failed_row(by_key[fut.key], f"KilledWorker: {exc}")
+            row = failed_row(self.by_key[fut.key], f"KilledWorker: {exc}")
         except Exception:  # noqa: BLE001 - lost with the cluster, not a result
-            result.statuses["lost"] = result.statuses.get("lost", 0) + 1
+            statuses["lost"] = statuses.get("lost", 0) + 1
             return
-        table.add(row)
-        result.ran += 1
-        result.statuses[row["status"]] = result.statuses.get(row["status"], 0) + 1
+        self.table.add(row)
+        self.result.ran += 1
+        statuses[row["status"]] = statuses.get(row["status"], 0) + 1
 
-    with _Guard() as guard, _exclusive(out):
+    def interrupted(self, client: Any) -> None:
+        """Keep what finished, cancel the rest."""
+        self.result.interrupted = True
+        for fut in self.futures:
+            if fut.status == "finished":
+                self.take(fut)
+        if client is not None and self.futures:
+            client.cancel(self.futures)
+
+
+def _run_missing(
+    todo: list,
+    runs_dir: str | None,
+    batch: _Batch,
+    client: Any,
+    scheduler: str | None,
+    workers: int,
+) -> None:
+    """Run `todo` on `client`, else on a client of `scheduler`, else on a `LocalCluster` of
+    `workers` processes (closed at the end, as the client this opened); Ctrl-C and
+    SIGTERM end it cleanly (`_Guard`), with the table written."""
+    from dask.distributed import Client
+
+    cluster = own_client = None
+    with _Guard() as guard, _exclusive(batch.result.out):
         try:
             if client is None:
                 if scheduler is not None:
@@ -230,43 +299,18 @@ def sweep(
                 else:
                     cluster = local_cluster(workers)
                     client = own_client = Client(cluster)
-            settings = [s.to_dict() for s in todo]
-            futures = client.map(
-                run_row,
-                settings,
-                [runs_dir] * len(settings),
-                key=[f"amsip-run-{s.key()}" for s in todo],
-                pure=False,
-            )
-            by_key = {f.key: d for f, d in zip(futures, settings, strict=True)}
-            bar = tqdm(total=len(futures), desc="sweep", unit="run", disable=not progress)
-            last = time.monotonic()
-            for fut in as_completed(futures):
-                take(fut)
-                bar.update(1)
-                if table.pending >= batch_rows or time.monotonic() - last >= batch_s:
-                    table.flush()
-                    last = time.monotonic()
-                guard.check()
-            guard.check()
-            bar.close()
+            batch.submit(client, todo, runs_dir)
+            batch.drain(guard)
         except (KeyboardInterrupt, _Terminate):
-            result.interrupted = True
             guard.quiet()  # a second signal must not skip the cleanup below
-            for fut in futures:  # what finished is kept; the rest is cancelled
-                if fut.status == "finished":
-                    take(fut)
-            if client is not None and futures:
-                client.cancel(futures)
+            batch.interrupted(client)
         finally:
             guard.quiet()
-            table.flush()
+            batch.table.flush()
             if own_client is not None:
                 own_client.close()
             if cluster is not None:
                 cluster.close()
-    result.wall_s = time.perf_counter() - t0
-    return result
 
 
 def describe(result: SweepResult) -> str:
