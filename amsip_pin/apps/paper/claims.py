@@ -467,6 +467,30 @@ def _pm(d: dict, scale: float = 1.0, fmt: str = ".4f") -> str:
 
 
 def summary_markdown(summary: Summary) -> str:
+    """The claims summary (``summary.md``): the claims and their numbers, the predictors'
+    noise gain, the controllers on `straight` and `curve`, claims 2 and 4 with the other
+    predictors, and the run's facts; one function per section."""
+    lines = _md_claims(summary.claims) + _md_noise_gain(summary.noise_gain)
+    lines += _md_controllers("Controllers on `straight`", summary.controllers, TABLE_SEEDS)
+    lines += _md_controllers(
+        "The paper's future work: controllers on `curve` (an arc), noise-free",
+        summary.curve or [],
+        CURVE_SEEDS,
+    )
+    lines += _md_per_predictor(summary.per_predictor) + _md_run(summary.info)
+    return "\n".join(lines) + "\n"
+
+
+def _md_cell(v: object) -> str:
+    if isinstance(v, dict):
+        return _pm(v, fmt=".5f")
+    if isinstance(v, float):
+        return f"{v:.5g}"
+    return str(v)
+
+
+def _md_claims(claims: list) -> list[str]:
+    """The title, the table of verdicts, then each claim: its rule, numbers and verdict."""
     lines = [
         "# amsip_pin: reproduction of the paper's claims",
         "",
@@ -479,98 +503,96 @@ def summary_markdown(summary: Summary) -> str:
         "| # | claim | verdict |",
         "|---|---|---|",
     ]
-    lines += [f"| {c['id']} | {c['claim']} | **{c['verdict']}** |" for c in summary.claims]
-    for c in summary.claims:
+    lines += [f"| {c['id']} | {c['claim']} | **{c['verdict']}** |" for c in claims]
+    for c in claims:
         lines += ["", f"### Claim {c['id']}: {c['claim']}", "", f"Rule: {c['rule']}.", ""]
         rows = c["numbers"]
         keys = list(rows[0].keys())
         lines += ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
-        for r in rows:
-            cells = []
-            for k in keys:
-                v = r.get(k, "")
-                if isinstance(v, dict):
-                    cells.append(_pm(v, fmt=".5f"))
-                elif isinstance(v, float):
-                    cells.append(f"{v:.5g}")
-                else:
-                    cells.append(str(v))
-            lines.append("| " + " | ".join(cells) + " |")
+        lines += ["| " + " | ".join(_md_cell(r.get(k, "")) for k in keys) + " |" for r in rows]
         if "explanation" in c:
             lines += ["", c["explanation"]]
         lines += ["", f"Verdict: **{c['verdict']}**."]
-    lines += [
+    return lines
+
+
+def _md_noise_gain(noise_gain: list) -> list[str]:
+    """Measured against analytic noise gain of the predictors."""
+    lines = [
         "",
         "## Noise gain of the predictors (t~ = 0.3 s, sigma = 0.03 rad, i = 1)",
         "",
         "| order | h [s] | a = t~/h | measured | analytic | measured / analytic |",
         "|---|---|---|---|---|---|",
     ]
-    lines += [
+    return lines + [
         f"| {r['order']} | {r['h_s']} | {r['a']:.0f} | {r['measured_gain']:.2f} | "
         f"{r['analytic_gain']:.2f} | {r['ratio']:.3f} |"
-        for r in summary.noise_gain
+        for r in noise_gain
     ]
-    for title, rows, seeds in (
-        ("Controllers on `straight`", summary.controllers, TABLE_SEEDS),
-        (
-            "The paper's future work: controllers on `curve` (an arc), noise-free",
-            summary.curve or [],
-            CURVE_SEEDS,
-        ),
-    ):
-        lines += [
-            "",
-            f"## {title} (mean ± std over {len(seeds)} seeds)",
-            "",
-            "| controller | noise σ [rad] | mean AMSIP | min link–object distance [mm] | "
-            "RMS hand error [mm] | max hand error [mm] |",
-            "|---|---|---|---|---|---|",
-        ]
-        for r in rows:
-            lines.append(
-                f"| {r['controller']} | {r['noise_std']} | {_pm(r['mean_amsip'])} | "
-                f"{_pm(r['min_distance_m'], 1e3, '.1f')} | "
-                f"{_pm(r['rms_hand_error_m'], 1e3, '.3f')} | "
-                f"{_pm(r['max_hand_error_m'], 1e3, '.2f')} |"
+
+
+def _md_controllers(title: str, rows: list, seeds: tuple) -> list[str]:
+    """A table of controllers: mean AMSIP, clearance and hand errors over `seeds`."""
+    lines = [
+        "",
+        f"## {title} (mean ± std over {len(seeds)} seeds)",
+        "",
+        "| controller | noise σ [rad] | mean AMSIP | min link–object distance [mm] | "
+        "RMS hand error [mm] | max hand error [mm] |",
+        "|---|---|---|---|---|---|",
+    ]
+    return lines + [
+        f"| {r['controller']} | {r['noise_std']} | {_pm(r['mean_amsip'])} | "
+        f"{_pm(r['min_distance_m'], 1e3, '.1f')} | "
+        f"{_pm(r['rms_hand_error_m'], 1e3, '.3f')} | "
+        f"{_pm(r['max_hand_error_m'], 1e3, '.2f')} |"
+        for r in rows
+    ]
+
+
+def _md_per_predictor(per_predictor: list | None) -> list[str]:
+    """Claims 2 and 4 judged again with each of the other predictors (none: no section)."""
+    if not per_predictor:
+        return []
+    lines = [
+        "",
+        "## Claims 2 and 4 with the other predictors",
+        "",
+        "The same rules, each predictor and order at its default K_v (the headline "
+        "verdicts above are the paper's predictors'). Claim 4 ratios: order 2 / order 1 "
+        "at h = " + " / ".join(str(h) for h in NOISE_HS) + " s.",
+        "",
+        "| predictor | K_v order 1 / 2 [1/s] | claim 2 | claim 4 | spread ratios | "
+        "prediction-error ratios | AMSIP ratios |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in per_predictor:
+        rat = r["claim4_ratios_2_over_1"]
+        lines.append(
+            f"| {r['predictor']} | {r['K_v_order1']:.3g} / {r['K_v_order2']:.3g} | "
+            f"{r['claim2_verdict']} | {r['claim4_verdict']} | "
+            + " | ".join(
+                " / ".join(f"{x[k]:.2f}" for x in rat) for k in ("spread", "error", "amsip")
             )
-    if summary.per_predictor:
-        lines += [
-            "",
-            "## Claims 2 and 4 with the other predictors",
-            "",
-            "The same rules, each predictor and order at its default K_v (the headline "
-            "verdicts above are the paper's predictors'). Claim 4 ratios: order 2 / order 1 "
-            "at h = " + " / ".join(str(h) for h in NOISE_HS) + " s.",
-            "",
-            "| predictor | K_v order 1 / 2 [1/s] | claim 2 | claim 4 | spread ratios | "
-            "prediction-error ratios | AMSIP ratios |",
-            "|---|---|---|---|---|---|---|",
-        ]
-        for r in summary.per_predictor:
-            rat = r["claim4_ratios_2_over_1"]
-            lines.append(
-                f"| {r['predictor']} | {r['K_v_order1']:.3g} / {r['K_v_order2']:.3g} | "
-                f"{r['claim2_verdict']} | {r['claim4_verdict']} | "
-                + " / ".join(f"{x['spread']:.2f}" for x in rat)
-                + " | "
-                + " / ".join(f"{x['error']:.2f}" for x in rat)
-                + " | "
-                + " / ".join(f"{x['amsip']:.2f}" for x in rat)
-                + " |"
-            )
-    info = summary.info
-    if info:
-        lines += [
-            "",
-            "## Run",
-            "",
-            f"- runs simulated: {info.get('runs')}",
-            f"- wall time: {info.get('wall_s', 0):.1f} s",
-            f"- figures: {', '.join(info.get('figures', []))}",
-            "- versions: " + ", ".join(f"{k} {v}" for k, v in info.get("versions", {}).items()),
-        ]
-    return "\n".join(lines) + "\n"
+            + " |"
+        )
+    return lines
+
+
+def _md_run(info: dict) -> list[str]:
+    """The run's facts: runs, wall time, figures, versions (none: no section)."""
+    if not info:
+        return []
+    return [
+        "",
+        "## Run",
+        "",
+        f"- runs simulated: {info.get('runs')}",
+        f"- wall time: {info.get('wall_s', 0):.1f} s",
+        f"- figures: {', '.join(info.get('figures', []))}",
+        "- versions: " + ", ".join(f"{k} {v}" for k, v in info.get("versions", {}).items()),
+    ]
 
 
 def reproduce(
