@@ -1,7 +1,8 @@
 """MeshCat views of a tracking run: live streaming, replay of saved runs, static HTML export.
 
 `server` holds `MeshcatServer` (a meshcat-server subprocess that is local only, drained and
-always killed) and the subprocess's entry point; `transport` holds the windows the drawing
+always killed) and the subprocess's entry point, whose bridge (local ports, capture time-out,
+batched commands) is in `bridge`; `transport` holds the windows the drawing
 commands go to (`_ZmqWindow`: a server, with a time-out on every request; `_RecordingWindow`:
 a scene tree for the HTML export); `drawing` holds what is drawn and how (node names in its
 docstring, colours in `COLORS`, the robot and its ghosts, ellipsoids, floor, camera, a run's
@@ -10,7 +11,7 @@ animation); `live` holds `LiveView` (stream frames while `simulate` runs,
 line); `export` holds `replay` (a saved run as a MeshCat animation: play / pause / scrub in the
 browser), `static_html` / `export_html` (the same animation as one self-contained HTML file:
 no server, no network) and `screenshot_png` (a PNG of the view rendered in headless Chromium).
-Imports go one way: server, transport <- drawing <- live, export.
+Imports go one way: bridge <- server, transport <- drawing <- live, export.
 """
 
 from __future__ import annotations

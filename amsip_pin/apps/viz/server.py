@@ -220,106 +220,13 @@ def _serve(
     capture_timeout_s: float = CAPTURE_TIMEOUT_S,
     cleanup_dir: str | None = None,
 ) -> None:
-    import tornado.httpserver
+    """Serve until SIGTERM, Ctrl-C or (with `parent_pid`) the parent's exit, after printing
+    the two URL lines; an orphaned server removes `cleanup_dir` (its log folder)."""
     import tornado.ioloop
-    import tornado.netutil
-    import tornado.web
-    import zmq
-    from meshcat.servers import zmqserver
 
-    host = "127.0.0.1"
+    from .bridge import LocalBridge
 
-    class LocalApplication(tornado.web.Application):
-        """Listens on 127.0.0.1 only; port 0 means a free port chosen by the OS."""
-
-        bound_port = None
-
-        def listen(self, port, address=host, **kwargs):
-            sockets = tornado.netutil.bind_sockets(port, address=host)
-            server = tornado.httpserver.HTTPServer(self, **kwargs)
-            server.add_sockets(sockets)
-            self.bound_port = sockets[0].getsockname()[1]
-            return server
-
-    class LocalBridge(zmqserver.ZMQWebSocketBridge):
-        def make_app(self):
-            return LocalApplication(
-                [
-                    (
-                        r"/static/(.*)",
-                        zmqserver.StaticFileHandlerNoCache,
-                        {"path": zmqserver.VIEWER_ROOT, "default_filename": zmqserver.VIEWER_HTML},
-                    ),
-                    (r"/", zmqserver.WebSocketHandler, {"bridge": self}),
-                ]
-            )
-
-        def setup_zmq(self, url):
-            sock, stream, _ = super().setup_zmq(url)
-            return sock, stream, sock.getsockopt(zmq.LAST_ENDPOINT).decode()
-
-        def handle_zmq(self, frames):
-            if frames[0] == b"capture_image" and not self.websocket_pool:
-                self._capture_deadline = getattr(self, "_capture_deadline", None) or (
-                    time.monotonic() + capture_timeout_s
-                )
-                if time.monotonic() > self._capture_deadline:
-                    self._capture_deadline = None
-                    # through the stream: a direct send from a timer leaves the stream's
-                    # edge-triggered poller unaware of requests queued meanwhile
-                    self.zmq_stream.send(b"error: no browser connected")
-                    return
-                self.ioloop.call_later(0.2, lambda: self.handle_zmq(frames))
-                return
-            if frames[0] == b"capture_image":
-                self._capture_deadline = None
-            elif frames[0] == b"n_browsers":
-                self.zmq_socket.send(str(len(self.websocket_pool)).encode())
-                return
-            elif frames[0] == b"batch":
-                self.handle_batch(frames[1:])
-                return
-            super().handle_zmq(frames)
-
-        def handle_batch(self, frames):
-            """Many scene commands in one request: (type, path, data) triples, one reply."""
-            if len(frames) % 3:
-                self.zmq_socket.send(b"error: a batch needs (type, path, data) triples")
-                return
-            # reply first: the client does not wait for the forwarding to the browsers
-            self.zmq_socket.send(b"ok")
-            for i in range(0, len(frames), 3):
-                cmd = frames[i].decode("utf-8")
-                if cmd not in zmqserver.MESHCAT_COMMANDS:
-                    continue
-                path = [p for p in frames[i + 1].decode("utf-8").split("/") if p]
-                self.apply(cmd, path, frames[i : i + 3])
-
-        def apply(self, cmd, path, triple):
-            """The scene-tree update and forwarding of meshcat's handle_zmq, without reply."""
-            node = zmqserver.find_node(self.tree, path)
-            data = triple[2]
-            if not (cmd == "set_object" and node.object and node.object == data):
-                self.forward_to_websockets(triple)
-            if cmd == "set_transform":
-                node.transform = data
-            elif cmd == "set_object":
-                node.object, node.properties = data, []
-            elif cmd == "set_property":
-                node.properties.append(data)
-            elif cmd == "set_animation":
-                node.animation = data
-            elif cmd == "delete":
-                if path:
-                    parent = zmqserver.find_node(self.tree, path[:-1])
-                    if path[-1] in parent:
-                        del parent[path[-1]]
-                else:
-                    self.tree = zmqserver.SceneTree()
-
-    bridge = LocalBridge(zmq_url=f"tcp://{host}:*", host=host, port=0)
-    bridge.fileserver_port = bridge.app.bound_port
-    bridge.web_url = f"http://{host}:{bridge.fileserver_port}/static/"
+    bridge = LocalBridge(capture_timeout_s)
     print(f"zmq_url={bridge.zmq_url}", flush=True)
     print(f"web_url={bridge.web_url}", flush=True)
 
