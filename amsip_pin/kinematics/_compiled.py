@@ -19,18 +19,15 @@ from typing import Any
 
 import numpy as np
 
+from .. import _kernel
 from ..exceptions import RobotLoadError, SettingError
 from .linalg import PINV_EPS, PINV_LAMBDA_MAX
 from .robot import Robot
 
-try:  # numba is a declared dependency; the numpy path keeps working without it
+#: numba imports (a declared dependency); without it the public functions use their numpy path.
+HAVE_NUMBA = _kernel.HAVE_NUMBA
+if HAVE_NUMBA:
     import numba
-
-    from .. import _kernel
-
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - exercised only without numba
-    HAVE_NUMBA = False
 
 #: The backends of the public functions.
 PUBLIC_BACKENDS = ("compiled", "numpy")

@@ -6,13 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from .. import _kernel
 from ._compiled import HAVE_NUMBA, call_kernel, contiguous
 from ._compiled import compiled as _compiled_robot
 from .linalg import damped_pinv
 from .robot import Robot
-
-if HAVE_NUMBA:
-    from .. import _kernel
 
 
 def _compiled_chain(robot: Robot):

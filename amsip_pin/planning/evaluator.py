@@ -47,6 +47,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .. import _kernel
 from .._checks import check_array, check_int, check_number
 from ..avoidance.manipulability import damped_pinv, elementary_symmetric
 from ..avoidance.scene import Scene, pack_scene
@@ -62,12 +63,6 @@ from ..kinematics._compiled import (
     kernel_scene,
 )
 from ..kinematics.robot import Robot, check_robot
-
-if HAVE_NUMBA:
-    from .. import _kernel
-    from .._kernel import SEED_STRIDE
-else:  # pragma: no cover - exercised only without numba
-    SEED_STRIDE = (0x9E3779B97F4A7C15 << 32) % 2**64
 
 BACKENDS = ("auto", "numba", "numpy")
 #: Hand error [m] below which the repair stops early (the step would not change q).

@@ -33,10 +33,11 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .._checks import check_array, check_int, check_memory, check_number
+from .._kernel import SEED_STRIDE
 from ..avoidance.scene import Scene
 from ..exceptions import SettingError
 from ..kinematics.robot import Robot, check_robot
-from .evaluator import BACKENDS, SEED_STRIDE, PopulationEvaluator
+from .evaluator import BACKENDS, PopulationEvaluator
 
 
 class GAResult(NamedTuple):

@@ -1,0 +1,150 @@
+"""The compositions of the helpers: `evaluate_rows` (the evaluator's modes, the public AMSIP
+and clearances) and `matrices_rows` (manipulability, avoidance matrices, shape indices,
+AMSI), each also over chunks of rows on numba's threads.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import prange
+
+from .avoidance import _avoidance_matrix, _clearance, _potential, _shape_index
+from .breeding import _breed
+from .bundles import _work
+from .jit import jit, parallel_jit
+from .kinematics import _dls_step, _frame_jacobian, _frame_points, _hand_error, _joint_fk, _sincos
+from .linalg import _elem_sym, _pinv_factor
+
+
+@jit
+def evaluate_rows(lo, hi, mode, Q, ch, sc, rep, ga, out):
+    """Rows lo..hi-1. mode 0: evaluate Q; 1: repair Q; 2: repair then evaluate;
+    3: the GA's generation (breed child p from population p // P_pop of Q, repair toward
+    that population's target, evaluate, fitness).
+
+    The FK of the last repair iteration is reused by the evaluation when the hand error is
+    already <= tol (then the step would not change q anyway).
+    """
+    ji, jd, fr, ft, axes, ranks, radii, lower, upper, eps, lmax = ch
+    par, rho = sc
+    targets, steps, tol = rep
+    P_pop, fit_old, seed, ga_i, ga_f, eps_fit = ga
+    out_Q, out_amsip, out_amsi, out_r, out_dist, out_w, out_fit, out_err, _, _ = out
+    n, m, k, nf = Q.shape[1], axes.shape[0], ranks.shape[0], fr.shape[0]
+    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, q, sn, cn = _work(ch, n)
+    do_eval = mode != 1
+    n_steps = 0 if mode == 0 else steps
+    if mode == 3:  # the GA's children first: an elite or a bred child, into out_Q
+        for p in range(lo, hi):
+            _breed(p, Q, lower, upper, P_pop, fit_old, seed, ga_i, ga_f, out_Q)
+    src = out_Q if mode == 3 else Q
+    for p in range(lo, hi):
+        # ---- the individual: a row of Q, or (GA) the child --------------------------------
+        for c in range(n):
+            q[c] = src[p, c]
+        tgt = p // P_pop if mode == 3 else p
+        _sincos(q, sn, cn)
+        # ---- repair steps, then the evaluation: one FK pass each ------------------------------
+        for it in range(n_steps + 1):
+            if it == n_steps and not do_eval:
+                break
+            _joint_fk(ji, jd, q, sn, cn, R, o, z)
+            _frame_points(fr, ft, R, o, pf, 0, 1)
+            _frame_jacobian(ji, axes, fr[0], o, z, pf, 0, J)
+            _pinv_factor(J, eps, lmax, G, L)
+            if it < n_steps:
+                if _hand_error(targets, tgt, axes, pf, x) > tol * tol:
+                    _dls_step(J, L, x, lower, upper, q, sn, cn)
+                    continue
+                if not do_eval:
+                    break
+            # ---- evaluation at q: the other frames, shape indices, clearances, AMSIP ----------
+            _frame_points(fr, ft, R, o, pf, 1, nf)
+            for r in range(m):
+                out_r[p, r] = pf[0, axes[r]]
+            amsi = 0.0
+            for i in range(k):  # shape indices
+                wi = 0.0
+                if ranks[i] > 0:
+                    _frame_jacobian(ji, axes, fr[1 + i], o, z, pf, 1 + i, Jl)
+                    _avoidance_matrix(J, Jl, L, C, x, Mi)
+                    wi = _shape_index(Mi, Gi, ranks[i])
+                out_w[p, i] = wi
+                amsi += wi
+            amsip = 0.0
+            for i in range(k):  # clearances and AMSIP
+                d = _clearance(par, pf, k, i, radii[i], ts)
+                out_dist[p, i] = d
+                amsip += out_w[p, i] * _potential(d, rho)
+            out_amsip[p] = amsip
+            out_amsi[p] = amsi
+            break
+        if mode != 0:
+            for c in range(n):
+                out_Q[p, c] = q[c]
+        if mode == 3:  # fitness AMSIP exp(-|e|^2 / eps^2) and the hand error |e|
+            e2 = 0.0
+            for r in range(m):
+                e = targets[tgt, r] - out_r[p, r]
+                e2 += e * e
+            out_err[p] = np.sqrt(e2)
+            out_fit[p] = out_amsip[p] * np.exp(-e2 / (eps_fit * eps_fit))
+
+
+@parallel_jit
+def evaluate_rows_parallel(n_chunks, mode, Q, ch, sc, rep, ga, out):
+    """`evaluate_rows` over n_chunks chunks of rows on numba's threads."""
+    n_rows = out.Q.shape[0] if mode != 0 else Q.shape[0]
+    for c in prange(n_chunks):
+        evaluate_rows(
+            c * n_rows // n_chunks, (c + 1) * n_rows // n_chunks, mode, Q, ch, sc, rep, ga, out
+        )
+
+
+@jit
+def matrices_rows(lo, hi, Q, ch, out):
+    """Rows lo..hi-1 of Q, without a scene: the hand's Yoshikawa manipulability
+    sqrt(det(J J^T)) (out.manip), the avoidance matrices (out.M), the shape indices (out.w)
+    and AMSI (out.amsi); an output with 0 rows is skipped. (Clearances and AMSIP are
+    `evaluate_rows`' mode 0, whose shape indices and AMSI are the same numbers.)"""
+    ji, jd, fr, ft, axes, ranks, radii, lower, upper, eps, lmax = ch
+    out_manip, out_M, out_w, out_amsi = out.manip, out.M, out.w, out.amsi
+    n, m, k = Q.shape[1], axes.shape[0], ranks.shape[0]
+    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, q, sn, cn = _work(ch, n)
+    want_M = out_M.shape[0] > 0
+    want_w = out_w.shape[0] > 0 or out_amsi.shape[0] > 0
+    for p in range(lo, hi):
+        for c in range(n):
+            q[c] = Q[p, c]
+        _sincos(q, sn, cn)
+        _joint_fk(ji, jd, q, sn, cn, R, o, z)
+        _frame_points(fr, ft, R, o, pf, 0, 1 + k)
+        _frame_jacobian(ji, axes, fr[0], o, z, pf, 0, J)
+        _pinv_factor(J, eps, lmax, G, L)
+        if out_manip.shape[0] > 0:
+            out_manip[p] = np.sqrt(_elem_sym(G, m))
+        amsi = 0.0
+        for i in range(k):
+            if not (want_M or (want_w and ranks[i] > 0)):
+                if out_w.shape[0] > 0:
+                    out_w[p, i] = 0.0
+                continue
+            _frame_jacobian(ji, axes, fr[1 + i], o, z, pf, 1 + i, Jl)
+            _avoidance_matrix(J, Jl, L, C, x, Mi)
+            if want_M:
+                out_M[p, i] = Mi
+            if want_w:
+                wi = _shape_index(Mi, Gi, ranks[i]) if ranks[i] > 0 else 0.0
+                if out_w.shape[0] > 0:
+                    out_w[p, i] = wi
+                amsi += wi
+        if out_amsi.shape[0] > 0:
+            out_amsi[p] = amsi
+
+
+@parallel_jit
+def matrices_rows_parallel(n_chunks, Q, ch, out):
+    """`matrices_rows` over n_chunks chunks of rows on numba's threads."""
+    n_rows = Q.shape[0]
+    for c in prange(n_chunks):
+        matrices_rows(c * n_rows // n_chunks, (c + 1) * n_rows // n_chunks, Q, ch, out)

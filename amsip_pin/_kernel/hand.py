@@ -1,0 +1,59 @@
+"""The control law's hand kinematics (one configuration): the hand's position and Jacobian,
+and the joint velocity of the redundancy laws.
+"""
+
+from __future__ import annotations
+
+from .bundles import _work
+from .jit import jit
+from .kinematics import _frame_jacobian, _frame_points, _joint_fk, _sincos
+from .linalg import _chol_solve, _pinv_factor
+
+
+@jit
+def hand_kinematics(q, ch, r_out, J_out):
+    """Hand position r (m,) and Jacobian J (m, n) of one configuration, task axes."""
+    ji, jd, fr, ft, axes, ranks, radii, lower, upper, eps, lmax = ch
+    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, qw, sn, cn = _work(ch, q.shape[0])
+    _sincos(q, sn, cn)
+    _joint_fk(ji, jd, q, sn, cn, R, o, z)
+    _frame_points(fr, ft, R, o, pf, 0, 1)
+    _frame_jacobian(ji, axes, fr[0], o, z, pf, 0, J_out)
+    for r in range(axes.shape[0]):
+        r_out[r] = pf[0, axes[r]]
+
+
+@jit
+def hand_velocity(q, ch, law, out):
+    """The joint velocity of the redundancy laws (`control.joint_velocity`) at q:
+
+        q'_d = J^+ (r'_d + K_p (r_d - r)) + S l - J^+ (J S l),
+
+    J^+ = J^T (J J^T + lambda^2 I)^-1 (the damped pseudo-inverse), `law` = (r_d (m,),
+    r'_d (m,), l (n,), mask (n,), K_p)."""
+    ji, jd, fr, ft, axes, ranks, radii, lower, upper, eps, lmax = ch
+    rd, rdot, l, mask, K_p = law
+    n, m = q.shape[0], axes.shape[0]
+    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, qw, sn, cn = _work(ch, n)
+    _sincos(q, sn, cn)
+    _joint_fk(ji, jd, q, sn, cn, R, o, z)
+    _frame_points(fr, ft, R, o, pf, 0, 1)
+    _frame_jacobian(ji, axes, fr[0], o, z, pf, 0, J)
+    _pinv_factor(J, eps, lmax, G, L)
+    for r in range(m):  # the task term: J^+ (r'_d + K_p (r_d - r))
+        x[r] = rdot[r] + K_p * (rd[r] - pf[0, axes[r]])
+    _chol_solve(L, x)
+    y = Gi[0]  # the null-space term: J^+ (J S l)
+    for r in range(m):
+        acc = 0.0
+        for c in range(n):
+            acc += J[r, c] * (mask[c] * l[c])
+        y[r] = acc
+    _chol_solve(L, y)
+    for c in range(n):
+        task = 0.0
+        back = 0.0
+        for r in range(m):
+            task += J[r, c] * x[r]
+            back += J[r, c] * y[r]
+        out[c] = (task + mask[c] * l[c]) - back
