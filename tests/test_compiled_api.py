@@ -339,6 +339,65 @@ def test_numba_on_disk_cache_is_used_by_a_second_process(tmp_path):
     assert any(tmp_path.rglob("*.nbi"))
 
 
+_EDIT_CHILD = """
+import json, numpy as np, amsip_pin as ap
+from amsip_pin import _kernel
+from amsip_pin.kinematics.ik import HandKinematics
+_, r = HandKinematics(ap.load_robot("planar4"))(np.array([0.1, 0.2, 0.3, 0.4]))
+s = _kernel.hand_kinematics.stats
+print(json.dumps({"r": r.tolist(), "file": ap.__file__,
+                  "hits": len(s.cache_hits), "misses": len(s.cache_misses)}))
+"""
+
+
+@pytest.mark.slow
+def test_editing_a_kernel_helper_recompiles_its_callers(tmp_path):
+    """numba keys a function's cache by its own file only; the kernel's functions are keyed
+    by every kernel module (`_kernel.jit`), so a composer (`hand.hand_kinematics`) is
+    recompiled when a helper of another module (`kinematics._frame_points`) is edited,
+    instead of loading its stale compiled form."""
+    import json
+    import os
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    repo = Path(ap.__file__).resolve().parent.parent
+    shutil.copytree(
+        repo / "amsip_pin", tmp_path / "amsip_pin", ignore=shutil.ignore_patterns("__pycache__")
+    )
+    env = {
+        **os.environ,
+        "PYTHONPATH": str(tmp_path),
+        "NUMBA_CACHE_DIR": str(tmp_path / "cache"),
+        "AMSIP_PIN_URDF_DIR": str(repo / "urdf"),
+    }
+
+    def run() -> dict:
+        res = subprocess.run(
+            [sys.executable, "-c", _EDIT_CHILD],
+            cwd=tmp_path,
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=600,
+            check=True,
+        )
+        return json.loads(res.stdout.strip().splitlines()[-1])
+
+    first, cached = run(), run()
+    assert first["file"] == str(tmp_path / "amsip_pin" / "__init__.py")
+    assert first["misses"] > 0 and cached == {**first, "hits": 1, "misses": 0}
+    helper = tmp_path / "amsip_pin" / "_kernel" / "kinematics.py"
+    text = helper.read_text()
+    assert text.count("pf[f, a] = o[jf, a] + (") == 1
+    helper.write_text(text.replace("pf[f, a] = o[jf, a] + (", "pf[f, a] = 1.0 + o[jf, a] + ("))
+    edited = run()
+    assert edited["misses"] > 0 and edited["hits"] == 0  # recompiled, not the stale entry
+    np.testing.assert_allclose(edited["r"], np.add(first["r"], 1.0), rtol=0, atol=1e-12)
+
+
 def test_evaluator_parallel_settings_stay_settable(arms):
     ev = ap.PopulationEvaluator(arms["pa10"], _scene())
     Q = arms["pa10"].random_q(np.random.default_rng(2), 200)
