@@ -7,7 +7,6 @@ software WebGL (SwiftShader). Chromium's config and cache go to a temporary fold
 from __future__ import annotations
 
 import io
-import time
 from pathlib import Path
 
 import numpy as np
@@ -81,15 +80,13 @@ def test_live_view_in_browser(page):
     srv = viz.MeshcatServer()
     try:
         with viz.LiveView(sc, server=srv) as lv:
-            t_url = time.monotonic()
             page.goto(lv.url)
             page.wait_for_function(
                 NODES_JS,
                 arg=["robot", "target_object", "path", "ellipsoids", "imaginary", "predicted"],
                 timeout=20_000,
             )
-            page.evaluate(TWO_FRAMES_JS)
-            first_frame_s = time.monotonic() - t_url
+            page.evaluate(TWO_FRAMES_JS)  # the time to here is the benchmark browser_first_frame
             for frame in frames_of(run):
                 lv.on_step(frame)
             lv.flush()
@@ -110,7 +107,6 @@ def test_live_view_in_browser(page):
             # the server's ports: 127.0.0.1 only
             addrs = listening_addresses(srv.pid)
             assert addrs and all(ip == "127.0.0.1" for ip, _ in addrs), addrs
-        assert first_frame_s <= 3.0, first_frame_s
         assert page.errors == []
     finally:
         srv.close()

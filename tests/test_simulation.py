@@ -215,7 +215,8 @@ def test_ten_minute_back_and_forth_run_stays_bounded():
     assert np.all(np.isfinite(run.q)) and np.all(np.isfinite(run.amsip))
     err = np.linalg.norm(run.r - run.r_d, axis=1)
     assert err.max() < 0.1  # noise of 0.03 rad on 7 joints -> hand feedback error of cm
-    assert np.all(run.q >= sc.robot.lower - 1e-9) or True
+    # the kinematic plant does not clip: the law itself keeps q inside the joint limits
+    assert np.all(run.q >= sc.robot.lower) and np.all(run.q <= sc.robot.upper)
 
 
 @pytest.mark.parametrize("order", [1, 2])

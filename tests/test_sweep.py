@@ -198,10 +198,23 @@ def _workers(proc: subprocess.Popen) -> list[psutil.Process]:
     return [k for k in kids if "spawn_main" in " ".join(k.cmdline())]
 
 
-def _wait_for_workers(proc: subprocess.Popen, count: int = 2, timeout_s: float = 120) -> None:
+def _wait_until(state, what: str, timeout_s: float = 120.0) -> None:
+    """Poll `state()` every 0.2 s until it is true; fail naming `what` after `timeout_s`."""
     deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline and len(_workers(proc)) < count:
+    while not state():
+        if time.monotonic() > deadline:
+            pytest.fail(f"no {what} after {timeout_s:.0f} s")
         time.sleep(0.2)
+
+
+def _wait_for_first_rows(proc: subprocess.Popen, out: Path, workers: int = 2) -> None:
+    """Wait until the sweep's worker processes exist and the table holds a finished run
+    (the workers have imported the package and are taking runs)."""
+    _wait_until(lambda: len(_workers(proc)) >= workers, f"{workers} worker processes")
+    _wait_until(
+        lambda: (out / "results.parquet").exists() or proc.poll() is not None,
+        "finished run in the table",
+    )
 
 
 @pytest.mark.slow
@@ -211,8 +224,7 @@ def test_killing_a_worker_mid_sweep_loses_and_repeats_no_run(tmp_path):
     out = tmp_path / "out"
     proc = _sweep_cli(spec, out)
     try:
-        _wait_for_workers(proc)
-        time.sleep(3.0)  # the workers import the package and take runs
+        _wait_for_first_rows(proc, out)
         victims = _workers(proc)
         assert victims, "no worker process found"
         assert proc.poll() is None, "the sweep ended before the kill"
@@ -234,8 +246,7 @@ def test_sigint_stops_cleanly_keeping_what_finished(tmp_path):
     out = tmp_path / "out"
     proc = _sweep_cli(spec, out)
     try:
-        _wait_for_workers(proc)
-        time.sleep(6.0)
+        _wait_for_first_rows(proc, out)
         assert proc.poll() is None, "the sweep ended before the signal"
         family = [psutil.Process(proc.pid), *psutil.Process(proc.pid).children(recursive=True)]
         proc.send_signal(signal.SIGINT)

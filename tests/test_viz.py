@@ -191,10 +191,9 @@ def test_server_is_gone_when_the_command_ends(how):
 def test_get_image_without_browser_times_out_and_server_recovers():
     sc, _ = synthetic_run(duration_s=0.3)
     with viz.MeshcatServer(capture_timeout_s=1.5) as server, viz.LiveView(sc, server=server) as lv:
-        t0 = time.monotonic()
+        # how long the caller waits is the benchmark `viewer_capture_timeout`
         with pytest.raises(ap.ViewerError, match="did not answer|no browser"):
             lv.get_image(timeout_s=1.0)
-        assert time.monotonic() - t0 < 3.0
         lv.set_visible("robot", False)  # the server answers again (after its own time-out)
         assert lv.n_browsers() == 0
 
@@ -358,14 +357,13 @@ def test_export_html_is_self_contained_and_animates_the_run(tmp_path):
     assert {"/meshcat/scene/target_object", "/meshcat/path"} <= objects
 
 
-def test_export_html_of_a_10s_run_is_small_and_fast(tmp_path):
+def test_export_html_of_a_10s_run_is_small(tmp_path):
+    """The file size; the export's wall time is the benchmark `export_html`."""
     sc, run = synthetic_run(duration_s=10.0, h_s=0.03)
     assert len(run.t) == 334
-    t0 = time.perf_counter()
     path = viz.export_html(run, tmp_path / "replay.html", scenario=sc)
-    elapsed = time.perf_counter() - t0
     size_mb = path.stat().st_size / 1e6
-    assert size_mb <= 25.0 and elapsed <= 5.0, (size_mb, elapsed)
+    assert size_mb <= 25.0, size_mb
 
 
 def test_export_html_without_ga_has_no_ghosts(tmp_path):
@@ -423,3 +421,13 @@ def test_wait_returns_on_timeout_and_on_sigterm():
     assert res.reason == "sigterm" and res.waited_s < 5.0
     with pytest.raises(ap.SettingError):
         viz.wait(-1)
+
+
+@pytest.mark.slow
+def test_the_viewer_timings_are_benchmarks():
+    """The wall-clock bounds of the viewer live in the benchmark suite, not in these tests."""
+    from amsip_pin.apps.benchmarks.suite import BENCHMARKS
+
+    assert {"viewer_capture_timeout", "export_html", "browser_first_frame"} <= set(BENCHMARKS)
+    res = BENCHMARKS["export_html"](True)
+    assert res["frames"] == 334 and 0 < res["size_MB"] <= 25.0 and res["best_s"] > 0
