@@ -400,9 +400,18 @@ def test_the_loop_times_every_control_period():
 
 @pytest.mark.slow
 def test_bench_scenes_on_a_local_cluster_matches_the_serial_rows(tmp_path):
-    kw = dict(n=1, robot="pa10", controllers=["none"], safety=["off"], progress=False)
+    """2 workers with the safety layer and the GA: every run finishes (the workers once
+    failed every run that compiled a kernel after the GA had launched numba's threads)."""
+    kw = dict(
+        n=1, robot="panda", controllers=["none", "multi-preview"], safety=["off", "on"],
+        duration_s=1.0, progress=False,
+    )  # fmt: skip
     serial = bench.bench_scenes(tmp_path / "a", workers=1, **kw)
     dask = bench.bench_scenes(tmp_path / "b", workers=2, **kw)
+    assert [r["status"] for r in dask.rows] == ["ok"] * 4, [r["error"] for r in dask.rows]
+    assert [(r["controller"], r["safety"]) for r in dask.rows] == [
+        ("none", "off"), ("none", "on"), ("multi-preview", "off"), ("multi-preview", "on")
+    ]  # fmt: skip
     timing = {"period_ms_median", "period_ms_p95", "wall_s"}
     strip = [{k: v for k, v in r.items() if k not in timing} for r in serial.rows]
     assert strip == [{k: v for k, v in r.items() if k not in timing} for r in dask.rows]

@@ -162,6 +162,44 @@ def test_small_sweep_rows_rerun_and_loopback_only(tmp_path, monkeypatch):
     assert not left
 
 
+def _numba_state_around_a_planned_run() -> dict:
+    """In a worker: numba's thread count against the environment before a GA run (the GA's
+    batch of 3 x 64 rows may run multi-threaded), then whether a compilation still works."""
+    import numba
+    from numba.core import config
+    from numba.np.ufunc import parallel
+
+    from amsip_pin.kinematics import _compiled
+
+    state = {
+        "env": os.environ.get("NUMBA_NUM_THREADS"),
+        "config": config.NUMBA_NUM_THREADS,
+        "serial": _compiled._SERIAL_PROCESS,
+    }
+    ap.simulate(ap.scenario("planar"), controller="multi-preview", duration_s=0.3)
+    state["launched"] = parallel._is_initialized
+    state["compiled"] = numba.njit(lambda x: x + 1)(1)  # numba reloads its config here
+    return state
+
+
+@pytest.mark.slow
+def test_local_cluster_workers_run_serial_and_numba_agrees_with_their_environment():
+    """The workers get NUMBA_NUM_THREADS=1 after the spawned interpreter imported numba:
+    without the worker preload numba kept the core count, the GA launched that many threads,
+    and the next compilation raised 'Cannot set NUMBA_NUM_THREADS to a different value'."""
+    from dask.distributed import Client
+
+    from amsip_pin.apps.sweeps import local_cluster
+
+    with local_cluster(2) as cluster, Client(cluster) as client:
+        states = client.run(_numba_state_around_a_planned_run)
+    assert len(states) == 2
+    for state in states.values():
+        assert state == {
+            "env": "1", "config": 1, "serial": True, "launched": False, "compiled": 2
+        }  # fmt: skip
+
+
 def _write_spec(path: Path, runs: int, duration_s: float) -> Path:
     text = (
         '[fixed]\nscenario = "planar"\ncontroller = "multi-preview"\n'

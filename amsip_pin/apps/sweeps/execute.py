@@ -69,7 +69,7 @@ def estimate_s(spec: SweepSpec, workers: int = 2) -> float:
 def local_cluster(workers: int) -> Any:
     """A `LocalCluster` of `workers` single-threaded worker processes, every server on
     127.0.0.1 (the scheduler's HTTP server, which also serves health checks, on a free port
-    of the loopback)."""
+    of the loopback). Each worker runs `worker.prepare_worker` before its first task."""
     from dask.distributed import LocalCluster
 
     return LocalCluster(
@@ -80,6 +80,7 @@ def local_cluster(workers: int) -> Any:
         dashboard_address="127.0.0.1:0",
         silence_logs=logging.ERROR,
         env=dict(WORKER_ENV),
+        preload=["amsip_pin.apps.sweeps.worker"],
     )
 
 
