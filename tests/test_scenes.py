@@ -387,6 +387,50 @@ def test_a_failing_run_is_an_error_row(monkeypatch):
     assert summary["errors"] == 1 and summary["success_pct"] == 0.0
 
 
+def test_a_run_that_crashes_inside_the_package_is_named_and_fails_the_command(
+    tmp_path, capsys, monkeypatch
+):
+    """A RuntimeError (not an AmsipError: a defect, not the scene's) in one law: its runs are
+    `crashed` rows, the command names the error at the end and exits with status 1."""
+    from amsip_pin.control import NoRedundancy
+
+    def boom(self, q_meas, q_tilde=None, q_pred=None):
+        raise RuntimeError("boom in the law")
+
+    monkeypatch.setattr(NoRedundancy, "redundant_term", boom)
+    out = tmp_path / "bench"
+    argv = ["bench-scenes", "--n", "2", "--robot", "panda", "--controllers", "none",
+            "gradient", "--safety", "off", "--duration", "0.3", "--out", str(out),
+            "--no-progress"]  # fmt: skip
+    assert main(argv) == 1
+    captured = capsys.readouterr()
+    assert "| none | off | 2 (2 failed) | 0 |" in captured.out
+    err = captured.err.strip().splitlines()
+    assert err == [
+        "amsip-pin bench-scenes: 2 of 4 runs crashed inside amsip_pin (not because of their "
+        "scene; their rows are in the table with status 'crashed'):",
+        "amsip-pin bench-scenes:   2 x RuntimeError: boom in the law (first: scene 0 none "
+        "safety off)",
+    ]
+    rows = pd.read_parquet(out / "bench_scenes.parquet")
+    assert list(rows.status) == ["crashed", "ok", "crashed", "ok"]
+    info = json.loads((out / "bench_scenes.json").read_text())["info"]
+    assert info["crashed"] == [
+        {"error": "RuntimeError: boom in the law", "runs": 2, "first": "scene 0 none safety off"}
+    ]
+    assert "2 x RuntimeError: boom in the law" in (out / "bench_scenes.md").read_text()
+    # a run's own failure (an AmsipError: an error row) does not fail the command
+
+    def unreachable(self, q_meas, q_tilde=None, q_pred=None):
+        raise ap.UnreachablePathError("the path left the workspace")
+
+    monkeypatch.setattr(NoRedundancy, "redundant_term", unreachable)
+    assert main(argv) == 0
+    assert capsys.readouterr().err == ""
+    rows = pd.read_parquet(out / "bench_scenes.parquet")
+    assert list(rows.status) == ["error", "ok", "error", "ok"]
+
+
 def test_the_loop_times_every_control_period():
     from amsip_pin.sim import build_simulation, run_simulation
 

@@ -158,6 +158,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "bench-scenes",
         help="every controller x safety mode over random scenes: bench_scenes.parquet/.md/.json",
+        description="Every controller x safety mode over random scenes. Exit status 1 when a "
+        "run crashed inside amsip_pin (an exception that is not an AmsipError: a defect, not "
+        "the scene's), named at the end; 2 for bad arguments.",
     )
     p.add_argument("--n", type=int, default=100, help="number of random scenes (default: 100)")
     p.add_argument("--robot", default="pa10", help="pa10 | panda (default: pa10)")
@@ -372,7 +375,7 @@ def _study(args) -> int:
 
 
 def _bench_scenes(args) -> int:
-    from .benchmarks.scenes import bench_scenes, summary_table
+    from .benchmarks.scenes import bench_scenes, crash_lines, summary_table
 
     out = args.out or f"results/bench-scenes-{args.robot}"
     result = bench_scenes(
@@ -391,7 +394,10 @@ def _bench_scenes(args) -> int:
         f"wrote bench_scenes.parquet, bench_scenes.md and bench_scenes.json to {out}/ "
         f"({result.info['runs']} runs in {result.info['wall_s']:.1f} s)"
     )
-    return 0
+    crashed = crash_lines(result.info)
+    for line in crashed:
+        print(f"amsip-pin bench-scenes: {line}", file=sys.stderr)
+    return 1 if crashed else 0
 
 
 def _sweep(args) -> int:

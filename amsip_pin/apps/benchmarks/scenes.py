@@ -13,7 +13,13 @@ of each control period [ms] (`Recorder.period_s`: median and 95th percentile of 
 each controller x mode runs 3 periods once per process first, so numba's compilation is not
 timed) and of the whole run (scene build, reachability check, simulation) [s].
 
-Per controller x safety mode (`summarize`): runs, errors (runs that raised or diverged),
+A run's status: `ok`; `diverged` (it left its path, or its angles are not finite);
+`error` (an `AmsipError`: the run's scene or settings, e.g. an unreachable path or an
+infeasible safety QP); `crashed` (any other exception: a defect of amsip_pin or of a
+library it calls, not of the scene). Crashed runs are listed in ``info["crashed"]`` (the
+CLI names them at the end and exits with status 1).
+
+Per controller x safety mode (`summarize`): runs, errors (runs that did not end `ok`),
 success % over all runs, the minimum clearance over the runs, the means of mean AMSIP and
 manipulability, the RMS hand error over every step of every run, the median and 95th
 percentile of every control period of every run [ms].
@@ -186,8 +192,9 @@ def _divergence(err: np.ndarray) -> str:
 def bench_row(settings: dict[str, Any], mode: str) -> tuple[dict[str, Any], list[float]]:
     """Run one bench run: its row (`ROW_COLUMNS`) and its control periods' wall times [ms].
 
-    A run that raises is an `error` row, one whose hand leaves its path by 0.1 m or whose
-    angles are not finite a `diverged` row; neither succeeds.
+    A run that raises an `AmsipError` is an `error` row, one that raises anything else a
+    `crashed` row, one whose hand leaves its path by 0.1 m or whose angles are not finite a
+    `diverged` row; none succeeds.
     """
     t0 = time.perf_counter()
     s = SimSettings.from_dict(settings)
@@ -236,8 +243,8 @@ def bench_row(settings: dict[str, Any], mode: str) -> tuple[dict[str, Any], list
         )
     except AmsipError as exc:
         row.update(status="error", error=f"{type(exc).__name__}: {exc}")
-    except Exception as exc:  # noqa: BLE001 - a failing run is a row, not a crash
-        row.update(status="error", error=traceback.format_exception_only(exc)[-1].strip())
+    except Exception as exc:  # noqa: BLE001 - a failing run is a row; `crashes` names it
+        row.update(status="crashed", error=traceback.format_exception_only(exc)[-1].strip())
     row["wall_s"] = time.perf_counter() - t0
     return row, periods
 
@@ -345,6 +352,7 @@ def bench_scenes(
         "wall_s": time.perf_counter() - t0,
         "versions": versions(),
         "scenes": [_describe(i, sc) for i, sc in enumerate(scenes)],
+        "crashed": crashes(rows),
     }
     result = BenchResult(rows, summarize(rows, periods), info)
     result.paths = write_bench(out, result)
@@ -377,6 +385,32 @@ def _run_all(
             bar.update(1)
     bar.close()
     return done
+
+
+def crashes(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The distinct errors of the `crashed` rows, most frequent first: error, runs, and
+    the first run's scene, controller and safety mode."""
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for r in rows:
+        if r["status"] == "crashed":
+            groups.setdefault(r["error"], []).append(r)
+    return [
+        {"error": e, "runs": len(g), "first": f"scene {g[0]['scene']} {g[0]['controller']} "
+         f"safety {g[0]['safety']}"}
+        for e, g in sorted(groups.items(), key=lambda kv: -len(kv[1]))
+    ]  # fmt: skip
+
+
+def crash_lines(info: dict[str, Any]) -> list[str]:
+    """One line per distinct error of the crashed runs (none when no run crashed)."""
+    total = sum(c["runs"] for c in info["crashed"])
+    if not total:
+        return []
+    head = (
+        f"{total} of {info['runs']} runs crashed inside amsip_pin (not because of their scene; "
+        "their rows are in the table with status 'crashed'):"
+    )
+    return [head] + [f"  {c['runs']} x {c['error']} (first: {c['first']})" for c in info["crashed"]]
 
 
 def _describe(index: int, sc: Any) -> dict[str, Any]:
@@ -443,6 +477,7 @@ def bench_markdown(result: BenchResult) -> str:
         "",
     ]
     text += [f"- {m}" for m in info["skipped"]]
+    text += [f"- {m}" for m in crash_lines(info)]
     text += [
         "",
         f"Scenes: {paths.count('LinePath')} lines, {paths.count('ArcPath')} arcs; "
