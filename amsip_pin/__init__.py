@@ -18,6 +18,7 @@ from .exceptions import (
     AmsipError,
     DivergenceError,
     DTypeError,
+    MissingExtraError,
     NonFiniteError,
     ResourceError,
     RobotLoadError,
@@ -51,7 +52,8 @@ from .sim import StepFrame, simulate
 def sweep(spec, out, client=None, **options) -> Any:
     """Run a parameter sweep (`amsip_pin.apps.sweeps.sweep`: a TOML path, a spec dict or a
     `SweepSpec`, into the folder `out`; `client`: a `dask.distributed.Client`, None for a
-    LocalCluster). Imports Dask and pyarrow only when called."""
+    LocalCluster). Imports Dask and pyarrow only when called: `MissingExtraError` without
+    the `sweep` extra (pip install amsip_pin[sweep])."""
     from .apps.sweeps import sweep as run_sweep
 
     return run_sweep(spec, out, client=client, **options)
@@ -61,6 +63,7 @@ __all__ = [
     "AmsipError",
     "DivergenceError",
     "DTypeError",
+    "MissingExtraError",
     "NonFiniteError",
     "ResourceError",
     "RobotLoadError",

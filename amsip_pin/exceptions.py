@@ -71,6 +71,20 @@ class SettingError(AmsipError, ValueError):
         super().__init__(f"invalid {name}={value!r}; allowed: {allowed}")
 
 
+class MissingExtraError(SettingError):
+    """An optional part of amsip_pin whose packages are not installed; names the extra
+    (`pip install amsip_pin[EXTRA]`) and the import that failed."""
+
+    def __init__(self, what: str, extra: str, missing: str):
+        self.name, self.value, self.allowed = "extra", extra, f"pip install amsip_pin[{extra}]"
+        self.what, self.extra, self.missing = what, extra, missing
+        AmsipError.__init__(
+            self,
+            f"{what} needs the optional packages of the [{extra}] extra: "
+            f"pip install amsip_pin[{extra}] (import failed: {missing})",
+        )
+
+
 class UnreachablePathError(AmsipError, ValueError):
     """A desired hand path leaves the robot's reachable workspace."""
 

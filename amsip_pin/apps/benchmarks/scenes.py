@@ -54,6 +54,7 @@ from ...scenarios import scenario
 from ...scenarios.generator import WORKSPACES, random_scenes
 from ...sim import build_simulation, run_simulation
 from ...sim.metrics import DIVERGED_HAND_ERROR_M, diverged
+from ..extras import require_extra
 
 #: The safety axis: mode -> SimSettings overrides.
 SAFETY_MODES: dict[str, dict[str, Any]] = {"off": {}, "on": {"safety": True}}
@@ -319,6 +320,7 @@ def bench_scenes(
         progress: Show a progress bar.
     """
     t0 = time.perf_counter()
+    require_extra("sweep", "bench-scenes (its Parquet table and its Dask workers)")
     n = check_int("n", n, lo=1)
     if robot not in WORKSPACES:
         raise SettingError("robot", robot, " | ".join(WORKSPACES))

@@ -640,7 +640,11 @@ def bench_sweep(quick: bool) -> dict:
     import threading
 
     import amsip_pin as ap
-    from amsip_pin.apps.sweeps import execute, make_spec
+
+    try:
+        from amsip_pin.apps.sweeps import execute, make_spec
+    except ap.MissingExtraError as exc:
+        return {"skipped": str(exc)}
 
     def spec(seeds, duration_s, scenario="straight", controller="multi-preview"):
         return make_spec(

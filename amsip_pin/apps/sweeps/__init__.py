@@ -1,9 +1,14 @@
 """Parameter studies at scale: TOML specs (`spec`), one pure run per settings (`runner`),
 Dask execution (`execute`), the Parquet results table (`table`) and reports (`report`)."""
 
-from .execute import SweepResult, describe, estimate_s, local_cluster, sweep
-from .spec import MAX_RUNS_UNCONFIRMED, SweepSpec, load_spec, make_spec
-from .table import METRICS, ResultsTable, read_rows
+from ..extras import require_extra
+
+# Dask, pyarrow and pandas are the `sweep` extra: without them a clear error, not an ImportError
+require_extra("sweep", "the parameter sweeps (amsip-pin sweep, sweep-report; ap.sweep)")
+
+from .execute import SweepResult, describe, estimate_s, local_cluster, sweep  # noqa: E402
+from .spec import MAX_RUNS_UNCONFIRMED, SweepSpec, load_spec, make_spec  # noqa: E402
+from .table import METRICS, ResultsTable, read_rows  # noqa: E402
 
 __all__ = [
     "MAX_RUNS_UNCONFIRMED",
