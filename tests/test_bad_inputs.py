@@ -297,3 +297,38 @@ def test_sweep_row_of_a_divergent_run_is_diverged():
     s = ap.SimSettings(controller="multi-preview", K_v=1e6, duration_s=0.3)
     row = run_row(s.to_dict())
     assert row["status"] == "diverged" and "DivergenceError" in row["error"]
+
+
+# ----- issue 18: inputs a new user tried ----------------------------------------------------
+
+ONE_JOINT_URDF = """<?xml version="1.0"?>
+<robot name="one">
+  <link name="base_link"/>
+  <joint name="joint1" type="revolute">
+    <parent link="base_link"/><child link="link1"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" velocity="3" effort="10"/>
+  </joint>
+  <link name="link1"/>
+  <joint name="hand_joint" type="fixed">
+    <parent link="link1"/><child link="hand"/><origin xyz="0.2 0 0"/>
+  </joint>
+  <link name="hand"/>
+</robot>
+"""
+
+
+def test_a_one_joint_urdf_loads_or_says_which_task_axes(tmp_path):
+    """One revolute joint (pinocchio returns its 6 x 1 Jacobians as vectors of 6): the hand
+    moves on a circle in x-y, a 1-D subspace of two axes, so the default detection asks for
+    task_axes; with one axis the robot loads and its quantities are the closed forms."""
+    path = tmp_path / "one.urdf"
+    path.write_text(ONE_JOINT_URDF)
+    with pytest.raises(ap.RobotLoadError, match=r"1-D subspace.*pass task_axes="):
+        ap.load_robot(path, link_frames=["link1"], hand_frame="hand")
+    robot = ap.load_robot(path, link_frames=["hand"], hand_frame="hand", task_axes=(1,))
+    q = np.array([[0.3], [-1.2]])
+    np.testing.assert_allclose(robot.hand_position(q), 0.2 * np.sin(q), atol=1e-15)
+    np.testing.assert_allclose(robot.jacobian(q), 0.2 * np.cos(q)[:, :, None], atol=1e-15)
+    np.testing.assert_allclose(ap.manipulability(robot, q), 0.2 * np.abs(np.cos(q[:, 0])))
+    assert robot.generic_ranks == (0,)  # no redundancy: no avoidance manipulability
+    np.testing.assert_array_equal(ap.amsi(robot, q), [0.0, 0.0])

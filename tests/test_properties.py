@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -304,3 +304,95 @@ KEYS = {
 def test_any_constructor_value_gives_an_object_or_an_amsip_error(what, data, value):
     key = data.draw(st.sampled_from(KEYS[what]))
     _result_or_amsip_error(CONSTRUCTORS[what], key, value)
+
+
+# ----- 3. every chain shape, 1 to 12 joints: a robot and values, or an AmsipError -----------
+
+
+@st.composite
+def any_chains(draw):
+    """URDF text of any serial chain of 1..12 movable joints (revolute, continuous,
+    prismatic; any axis, origin and limits, zero-width limits included), fixed joints
+    between them, a hand; link frames any non-empty subset of the links and the hand;
+    task axes detected or any drawn subset."""
+    n = draw(st.integers(1, 12))
+    coord = st.floats(-0.4, 0.4, allow_nan=False)
+    angle = st.floats(-np.pi, np.pi, allow_nan=False)
+    axis_s = st.one_of(
+        st.sampled_from([(1, 0, 0), (0, 1, 0), (0, 0, 1), (0, 0, -1)]),
+        st.tuples(coord, coord, coord).filter(lambda a: np.linalg.norm(a) > 0.1),
+    )
+    parts = ['<?xml version="1.0"?>\n<robot name="any">\n  <link name="l0"/>\n']
+    parent, links = "l0", []
+    for i in range(1, n + 1):
+        if draw(st.booleans()) and draw(st.booleans()):  # a fixed joint before this one
+            offset = " ".join(map(repr, draw(st.tuples(coord, coord, coord))))
+            parts.append(
+                f'  <joint name="f{i}" type="fixed"><parent link="{parent}"/>'
+                f'<child link="m{i}"/><origin xyz="{offset}"/></joint>\n  <link name="m{i}"/>\n'
+            )
+            parent = f"m{i}"
+        kind = draw(KINDS)
+        xyz = draw(st.tuples(coord, coord, coord))
+        rpy = draw(st.tuples(angle, angle, angle))
+        lo = draw(st.floats(-3.0, 0.0))
+        hi = draw(st.one_of(st.just(lo), st.floats(0.0, 3.0)))
+        limit = (
+            ""
+            if kind == "continuous"
+            else f'<limit lower="{lo!r}" upper="{hi!r}" effort="1" velocity="1"/>'
+        )
+        parts.append(
+            f'  <joint name="j{i}" type="{kind}"><parent link="{parent}"/><child link="l{i}"/>'
+            f'<origin xyz="{" ".join(map(repr, xyz))}" rpy="{" ".join(map(repr, rpy))}"/>'
+            f'<axis xyz="{" ".join(map(repr, draw(axis_s)))}"/>{limit}</joint>\n'
+            f'  <link name="l{i}"/>\n'
+        )
+        parent = f"l{i}"
+        links.append(parent)
+    tip = draw(st.tuples(coord, coord, coord))
+    parts.append(
+        f'  <joint name="tip" type="fixed"><parent link="{parent}"/><child link="hand"/>'
+        f'<origin xyz="{" ".join(map(repr, tip))}"/></joint>\n  <link name="hand"/>\n</robot>\n'
+    )
+    frames = draw(st.lists(st.sampled_from([*links, "hand"]), min_size=1, max_size=4, unique=True))
+    axes = draw(
+        st.one_of(st.none(), st.lists(st.integers(0, 2), min_size=1, max_size=3, unique=True))
+    )
+    return "".join(parts), frames, None if axes is None else tuple(sorted(axes))
+
+
+CHAIN_FUNCTIONS = {
+    "amsi": ap.amsi,
+    "manipulability": ap.manipulability,
+    "shape_indices": ap.shape_indices,
+    "amsip": lambda r, Q: ap.amsip(r, Q, ap.Scene([ap.Sphere((0.3, 0.1, 0.2), 0.05)])),
+    "evaluate numba": lambda r, Q: ap.PopulationEvaluator(r, backend="numba").evaluate(Q).amsi,
+    "evaluate numpy": lambda r, Q: ap.PopulationEvaluator(r, backend="numpy").evaluate(Q).amsi,
+}
+
+
+@budget(120)
+@given(chain=any_chains(), seed=st.integers(0, 2**16))
+def test_every_chain_shape_gives_a_robot_and_values_or_an_amsip_error(
+    tmp_path_factory, chain, seed
+):
+    text, frames, axes = chain
+    path = Path(tmp_path_factory.mktemp("chain")) / "chain.urdf"
+    path.write_text(text)
+    robot = _result_or_amsip_error(
+        lambda: ap.load_robot(path, link_frames=frames, hand_frame="hand", task_axes=axes)
+    )
+    event(f"loaded: {robot is not None}")
+    if robot is None:
+        return
+    event(f"loaded n = {robot.nq}, m = {robot.m}")
+    assert robot.nq == text.count('type="revolute"') + text.count('type="continuous"') + (
+        text.count('type="prismatic"')
+    )
+    Q = robot.random_q(np.random.default_rng(seed), 4)
+    for name, fn in CHAIN_FUNCTIONS.items():
+        for q in (Q[0], Q):
+            out = _result_or_amsip_error(fn, robot, q)
+            assert out is not None, name  # a loaded robot computes every quantity
+            assert np.all(np.isfinite(out)) and np.shape(out)[: q.ndim - 1] == q.shape[:-1]

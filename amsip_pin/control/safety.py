@@ -53,6 +53,7 @@ import pinocchio as pin
 from .._checks import check_number
 from ..avoidance.witness import WitnessKernel
 from ..exceptions import SafetyError, SettingError
+from ..kinematics.linalg import jacobian6
 
 if TYPE_CHECKING:
     from ..avoidance.scene import Scene
@@ -115,11 +116,11 @@ class ArmKinematics:
         pin.updateFramePlacements(model, data)
 
         def jac(fid: int) -> np.ndarray:
-            return pin.getFrameJacobian(model, data, fid, ref)[:3]
+            return jacobian6(pin.getFrameJacobian(model, data, fid, ref), model.nv)[:3]
 
         hid = self.robot.hand_frame_id
         return ArmState(
-            pin.getFrameJacobian(model, data, hid, ref),
+            jacobian6(pin.getFrameJacobian(model, data, hid, ref), model.nv),
             data.oMf[hid].translation.copy(),
             np.array([data.oMf[f].translation for f in self.start_ids]),
             np.array([data.oMf[f].translation for f in self.end_ids]),

@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from .linalg import jacobian6
 from .robot import Robot, check_robot
 
 
@@ -29,7 +30,8 @@ def hand_jacobian6(robot: Robot, q: np.ndarray, data: pin.Data | None = None) ->
     """The hand frame's 6 x n Jacobian (LOCAL_WORLD_ALIGNED: [J_v; J_w]) at one q (n,)."""
     data = robot.model.createData() if data is None else data
     ref = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    return pin.computeFrameJacobian(robot.model, data, q, robot.hand_frame_id, ref)
+    J6 = pin.computeFrameJacobian(robot.model, data, q, robot.hand_frame_id, ref)
+    return jacobian6(J6, robot.model.nv)
 
 
 def position_hessian(J6: np.ndarray) -> np.ndarray:

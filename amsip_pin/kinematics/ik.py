@@ -8,7 +8,7 @@ import pinocchio as pin
 
 from ._compiled import HAVE_NUMBA, call_kernel, contiguous
 from ._compiled import compiled as _compiled_robot
-from .linalg import damped_pinv
+from .linalg import damped_pinv, jacobian6
 from .robot import Robot
 
 if HAVE_NUMBA:
@@ -35,9 +35,10 @@ class HandKinematics:
     def __call__(self, q) -> tuple[np.ndarray, np.ndarray]:
         """(J (m, n) [m/rad], r (m,) [m]) of the hand at q, task axes."""
         if self._kchain is None:
-            J = pin.computeFrameJacobian(
+            J6 = pin.computeFrameJacobian(
                 self.model, self.data, q, self.fid, pin.LOCAL_WORLD_ALIGNED
-            )[:3][self.ax]
+            )
+            J = jacobian6(J6, self.n)[:3][self.ax]
             return J, self.data.oMf[self.fid].translation[self.ax]
         J, r = np.empty((self.m, self.n)), np.empty(self.m)
         call_kernel(_kernel.hand_kinematics, contiguous(q), self._kchain, r, J)

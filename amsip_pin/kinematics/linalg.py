@@ -17,6 +17,12 @@ PINV_LAMBDA_MAX = PINV_EPS / 2**0.5
 RANK_RTOL = 1e-8
 
 
+def jacobian6(J: np.ndarray, nv: int) -> np.ndarray:
+    """A frame Jacobian from Pinocchio as a 6 x nv array (eigenpy returns a 6 x 1 matrix as
+    a vector of 6 for a one-joint model)."""
+    return np.reshape(J, (6, nv))
+
+
 def damping(s_min2, eps: float = PINV_EPS, lambda_max: float = PINV_LAMBDA_MAX):
     """lambda^2 of the damped pseudo-inverse for the smallest squared singular value s_min2.
 

@@ -25,7 +25,7 @@ from ..exceptions import (
     UnknownFrameError,
     UnknownRobotError,
 )
-from .linalg import null_space_projector
+from .linalg import jacobian6, null_space_projector
 
 
 def _urdf_dir() -> Path:
@@ -269,10 +269,12 @@ class Robot:
         for p in range(P):
             pin.computeJointJacobians(self.model, data, q[p])
             pin.updateFramePlacements(self.model, data)
-            J_hand[p] = pin.getFrameJacobian(self.model, data, self.hand_frame_id, ref)[ax]
+            J_hand[p] = jacobian6(
+                pin.getFrameJacobian(self.model, data, self.hand_frame_id, ref), n
+            )[ax]
             r_hand[p] = data.oMf[self.hand_frame_id].translation
             for i, fid in enumerate(self.link_frame_ids):
-                J_links[p, i] = pin.getFrameJacobian(self.model, data, fid, ref)[ax]
+                J_links[p, i] = jacobian6(pin.getFrameJacobian(self.model, data, fid, ref), n)[ax]
                 r_links[p, i] = data.oMf[fid].translation
                 seg_a[p, i] = data.oMf[start_ids[i]].translation
                 seg_b[p, i] = data.oMf[end_ids[i]].translation
@@ -298,9 +300,12 @@ class Robot:
         q, single = self.check_q(q)
         data = self.model.createData()
         ref = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        J = np.stack([pin.computeFrameJacobian(self.model, data, qp, fid, ref)[:3] for qp in q])[
-            :, list(self.task_axes)
-        ]
+        J = np.stack(
+            [
+                jacobian6(pin.computeFrameJacobian(self.model, data, qp, fid, ref), self.nq)[:3]
+                for qp in q
+            ]
+        )[:, list(self.task_axes)]
         return J[0] if single else J
 
     def frame_position(self, q, frame: str | None = None) -> np.ndarray:
@@ -377,7 +382,9 @@ def _hand_jacobians(model: pin.Model, hand_id: int, samples: int, seed: int) -> 
     Q = rng.uniform(model.lowerPositionLimit, model.upperPositionLimit, (samples, model.nq))
     data = model.createData()
     ref = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    return np.stack([pin.computeFrameJacobian(model, data, q, hand_id, ref)[:3] for q in Q])
+    return np.stack(
+        [jacobian6(pin.computeFrameJacobian(model, data, q, hand_id, ref), model.nv)[:3] for q in Q]
+    )
 
 
 def detect_task_axes(model: pin.Model, hand_id: int, hand: str = "hand") -> tuple[int, ...]:
