@@ -396,3 +396,44 @@ def test_every_chain_shape_gives_a_robot_and_values_or_an_amsip_error(
             out = _result_or_amsip_error(fn, robot, q)
             assert out is not None, name  # a loaded robot computes every quantity
             assert np.all(np.isfinite(out)) and np.shape(out)[: q.ndim - 1] == q.shape[:-1]
+
+
+# ----- 4. every path at any time: its point and velocity, or an AmsipError -------------------
+
+PATHS = {
+    "line once": ap.LinePath((0.4, -0.3, 0.5), (0.1, 0.2, 0.8), 4.0),
+    "line back-and-forth": ap.LinePath((0.65, -0.2), (0.65, 0.2), 2.0, mode="back-and-forth"),
+    "arc": ap.ArcPath((0.55, 0.0, 0.48), 0.25, (1, 0, 0), (0, 0.6, 0.8), 0.3, -1.1, 3.0),
+    **{f"scenario {name}": ap.scenario(name).path for name in ("straight", "planar", "curve")},
+    "random scene": ap.random_scenes(1, robot="panda", seed=3)[0].path,
+}
+ANY_TIME = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(-(10**30), 10**30),
+    st.sampled_from([None, "1.0", True, np.nan, np.float32(np.inf), 1 + 2j, [0.5], ()]),
+    arrays(1),
+)
+
+
+@pytest.mark.parametrize("name", sorted(PATHS))
+@budget(60)
+@given(t=ANY_TIME)
+def test_any_path_at_any_time_gives_its_point_or_an_amsip_error(name, t):
+    out = _result_or_amsip_error(PATHS[name], t)
+    finite_real = False
+    if isinstance(t, (int, float, np.floating, np.integer)) and not isinstance(t, bool):
+        finite_real = bool(np.isfinite(float(t)))
+    if out is None:
+        assert not finite_real  # only a time that is not one finite real number is refused
+        return
+    assert finite_real
+    r, v = out
+    assert np.all(np.isfinite(r)) and np.all(np.isfinite(v)) and r.shape == v.shape
+
+
+@pytest.mark.parametrize("name", sorted(PATHS))
+def test_a_path_at_a_non_finite_time_names_the_time(name):
+    """Held at their ends, the paths once answered t = nan or +-inf with an end point."""
+    for t in (np.nan, np.inf, -np.inf):
+        with pytest.raises(ap.SettingError, match="invalid t=.*; allowed: a finite time"):
+            PATHS[name](t)

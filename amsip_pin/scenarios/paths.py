@@ -1,12 +1,14 @@
 """Desired hand paths: callables t -> (r_d(t), r'_d(t)) in the robot's task axes [m, m/s].
 
 Any callable of that form is a path; `LinePath` and `ArcPath` are the two shapes the built-in
-and the random scenarios use. Both validate their parameters at construction
-(`SettingError` naming the parameter and what is allowed).
+and the random scenarios use. Both validate their parameters at construction, and the time
+at each call (`SettingError` naming the parameter and what is allowed).
 """
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -29,6 +31,20 @@ def _point(name: str, value: object, dim: int | None = None) -> np.ndarray:
     if np.any(np.abs(p) > PATH_MAX_M):
         raise SettingError(name, value, f"{expected}, within +-{PATH_MAX_M:g} m")
     return p
+
+
+def _time(t: object) -> float:
+    """The time a path is called at, a finite real number [s] (`SettingError` otherwise:
+    held at its ends, a path would silently answer NaN or infinite times with an end point)."""
+    if isinstance(t, (bool, np.bool_)) or not isinstance(t, numbers.Real):
+        raise SettingError("t", t, "a finite time [s] (one real number)")
+    try:
+        value = float(t)
+    except OverflowError:  # an int beyond the floats
+        raise SettingError("t", t, "a finite time [s]") from None
+    if not math.isfinite(value):
+        raise SettingError("t", t, "a finite time [s]")
+    return value
 
 
 @dataclass(frozen=True)
@@ -70,6 +86,7 @@ class LinePath:
         return float(np.linalg.norm(self._ab))
 
     def __call__(self, t: float):
+        t = _time(t)
         T = self.duration_s
         if self.mode == "back-and-forth":
             s = 0.5 * (1.0 - np.cos(np.pi * t / T))
@@ -135,6 +152,7 @@ class ArcPath:
         return float(self.radius * abs(self.angle1 - self.angle0))
 
     def __call__(self, t: float):
+        t = _time(t)
         c, u, v = self._c, self._u, self._v
         s = min(max(t / self.duration_s, 0.0), 1.0)
         w = (self.angle1 - self.angle0) / self.duration_s if 0 <= t < self.duration_s else 0.0
