@@ -18,6 +18,7 @@ import json
 import os
 import tempfile
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -183,12 +184,16 @@ def load_run(path: str | os.PathLike) -> Run:
     path = _as_path(path)
     if not path.is_file():
         raise RunFileError(f"run file not found: {path}")
+    if path.stat().st_size == 0:
+        raise RunFileError(f"{path} is not an amsip_pin run file: the file is empty")
     try:
-        with np.load(path, allow_pickle=False) as npz, zipfile.ZipFile(path) as zf:
+        # one handle, closed here whatever fails (np.load(path) leaks its own on a bad zip)
+        with open(path, "rb") as f, np.load(f, allow_pickle=False) as npz, zipfile.ZipFile(f) as zf:
             arrays = {name: npz[name] for name in RUN_ARRAYS}
             arrays.update({name: npz[name] for name in OPTIONAL_ARRAYS if name in npz.files})
             meta = json.loads(zf.read("metadata.json"))
-    except (KeyError, ValueError, zipfile.BadZipFile, OSError) as exc:
+    except (KeyError, ValueError, EOFError, zipfile.BadZipFile, zlib.error, OSError) as exc:
+        # EOFError: an empty or cut .npy member (or file); zlib.error: damaged compressed data
         raise RunFileError(f"{path} is not an amsip_pin run file: {exc}") from exc
     if not isinstance(meta, dict) or not isinstance(meta.get("settings", {}), dict):
         raise RunFileError(

@@ -332,3 +332,11 @@ def test_a_one_joint_urdf_loads_or_says_which_task_axes(tmp_path):
     np.testing.assert_allclose(ap.manipulability(robot, q), 0.2 * np.abs(np.cos(q[:, 0])))
     assert robot.generic_ranks == (0,)  # no redundancy: no avoidance manipulability
     np.testing.assert_array_equal(ap.amsi(robot, q), [0.0, 0.0])
+
+
+def test_a_joint_with_limits_minus_zero_to_minus_zero_samples(tmp_path):
+    """lower = upper = -0.0 once made numpy's uniform refuse the range (high - low < 0)."""
+    path = tmp_path / "zero.urdf"
+    path.write_text(ONE_JOINT_URDF.replace('lower="-3" upper="3"', 'lower="-0.0" upper="-0.0"'))
+    robot = ap.load_robot(path, link_frames=["hand"], hand_frame="hand", task_axes=(1,))
+    np.testing.assert_array_equal(robot.random_q(np.random.default_rng(0), 3), np.zeros((3, 1)))

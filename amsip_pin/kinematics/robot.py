@@ -213,6 +213,7 @@ class Robot:
         # a joint narrower than 2 margins is sampled at its mid-range
         half = np.minimum(margin, 0.5 * (self.upper - self.lower))
         lo, hi = self.lower + half, self.upper - half
+        hi = np.where(hi == lo, lo, hi)  # a zero-width joint: not -0.0 above 0.0 (numpy refuses)
         shape = (self.nq,) if size is None else (check_int("size", size, lo=1), self.nq)
         return rng.uniform(lo, hi, size=shape)
 

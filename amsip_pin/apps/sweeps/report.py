@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ...exceptions import SweepError
 from ...results import atomic_write_text, save_figure
 from .table import read_rows
 
@@ -31,7 +32,7 @@ def _frame(out: Path) -> Any:
 def _axes(out: Path, df: Any) -> list[str]:
     spec = out / "spec.json"
     if spec.exists():
-        axes = json.loads(spec.read_text()).get("axes", [])
+        axes = _spec_axes(spec)
     else:
         axes = [
             c
@@ -49,6 +50,21 @@ def _axes(out: Path, df: Any) -> list[str]:
             if c in df and df[c].nunique() > 1
         ]
     return [a for a in axes if a in df]
+
+
+def _spec_axes(spec: Path) -> list[str]:
+    """The axes recorded in a sweep's spec.json (SweepError naming a damaged file)."""
+    try:
+        data = json.loads(spec.read_bytes())
+    except (OSError, ValueError) as exc:  # unreadable, not UTF-8, not JSON
+        raise SweepError(f"{spec} cannot be read as the sweep's spec.json ({exc})") from exc
+    axes = data.get("axes", []) if isinstance(data, dict) else None
+    if not isinstance(axes, list) or not all(isinstance(a, str) for a in axes):
+        raise SweepError(
+            f"{spec} is not a sweep's spec.json: it needs an object whose 'axes' is a list "
+            "of setting names"
+        )
+    return axes
 
 
 def _numeric(df: Any, axis: str) -> bool:

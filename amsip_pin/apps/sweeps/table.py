@@ -126,14 +126,15 @@ def read_rows(path: str | Path) -> list[dict[str, Any]]:
     path = Path(path)
     try:
         table = pq.read_table(path)
-    except (OSError, pa.ArrowException) as exc:
+        missing = set(schema().names) - set(table.column_names)
+        rows = None if missing else table.select(schema().names).to_pylist()
+    except (OSError, ValueError, pa.ArrowException) as exc:  # ValueError: text not UTF-8
         raise SweepError(
             f"the results table {path} cannot be read ({exc}); move it away to start afresh"
         ) from exc
-    missing = set(schema().names) - set(table.column_names)
-    if missing:
+    if rows is None:
         raise SweepError(
             f"the results table {path} lacks the columns {sorted(missing)} "
             "(made by another version?); move it away to start afresh"
         )
-    return table.select(schema().names).to_pylist()
+    return rows
