@@ -162,42 +162,62 @@ def test_small_sweep_rows_rerun_and_loopback_only(tmp_path, monkeypatch):
     assert not left
 
 
-def _numba_state_around_a_planned_run() -> dict:
-    """In a worker: numba's thread count against the environment before a GA run (the GA's
-    batch of 3 x 64 rows may run multi-threaded), then whether a compilation still works."""
+_WORKER_PROBE = """
+import json, os, sys
+import numpy as np
+import amsip_pin as ap  # imported by the main module, as the CLI does: numba comes first
+
+
+def probe():
     import numba
     from numba.core import config
     from numba.np.ufunc import parallel
 
     from amsip_pin.kinematics import _compiled
 
-    state = {
-        "env": os.environ.get("NUMBA_NUM_THREADS"),
-        "config": config.NUMBA_NUM_THREADS,
-        "serial": _compiled._SERIAL_PROCESS,
-    }
-    ap.simulate(ap.scenario("planar"), controller="multi-preview", duration_s=0.3)
+    state = {"env": os.environ.get("NUMBA_NUM_THREADS"), "config": config.NUMBA_NUM_THREADS,
+             "serial": _compiled._SERIAL_PROCESS}
+    robot = ap.load_robot("pa10")
+    ap.amsi(robot, robot.random_q(np.random.default_rng(0), 512))  # multi-threaded kernel
+    run = ap.simulate(ap.scenario("planar"), controller="multi-preview", duration_s=0.3)
     state["launched"] = parallel._is_initialized
-    state["compiled"] = numba.njit(lambda x: x + 1)(1)  # numba reloads its config here
+    try:
+        state["compiled"] = numba.njit(lambda x: x + 1)(1)  # numba reloads its config here
+    except RuntimeError as exc:
+        state["compiled"] = str(exc)
+    state["steps"] = len(run.t)
     return state
 
 
-@pytest.mark.slow
-def test_local_cluster_workers_run_serial_and_numba_agrees_with_their_environment():
-    """The workers get NUMBA_NUM_THREADS=1 after the spawned interpreter imported numba:
-    without the worker preload numba kept the core count, the GA launched that many threads,
-    and the next compilation raised 'Cannot set NUMBA_NUM_THREADS to a different value'."""
+if __name__ == "__main__":
     from dask.distributed import Client
-
     from amsip_pin.apps.sweeps import local_cluster
 
     with local_cluster(2) as cluster, Client(cluster) as client:
-        states = client.run(_numba_state_around_a_planned_run)
-    assert len(states) == 2
-    for state in states.values():
-        assert state == {
-            "env": "1", "config": 1, "serial": True, "launched": False, "compiled": 2
-        }  # fmt: skip
+        print(json.dumps(list(client.run(probe).values())))
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_local_cluster_workers_run_serial_and_numba_agrees_with_their_environment(tmp_path):
+    """The workers get NUMBA_NUM_THREADS=1 after the spawned interpreter has imported the
+    main module (here a script that imports amsip_pin, as `amsip-pin` does) and so numba:
+    without the worker preload numba kept the core count, a batched call launched that many
+    threads, and the next compilation raised 'Cannot set NUMBA_NUM_THREADS to a different
+    value once the threads have been launched' (bench-scenes --workers 2)."""
+    script = tmp_path / "probe.py"
+    script.write_text(_WORKER_PROBE)
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent.parent)}
+    env.pop("NUMBA_NUM_THREADS", None)
+    res = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=240, env=env,
+        cwd=tmp_path, check=False,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr[-3000:]
+    states = json.loads(res.stdout.strip().splitlines()[-1])
+    want = {"env": "1", "config": 1, "serial": True, "launched": False, "compiled": 2, "steps": 11}
+    assert states == [want, want]
 
 
 def _write_spec(path: Path, runs: int, duration_s: float) -> Path:
