@@ -162,6 +162,64 @@ def test_small_sweep_rows_rerun_and_loopback_only(tmp_path, monkeypatch):
     assert not left
 
 
+_WORKER_PROBE = """
+import json, os, sys
+import numpy as np
+import amsip_pin as ap  # imported by the main module, as the CLI does: numba comes first
+
+
+def probe():
+    import numba
+    from numba.core import config
+    from numba.np.ufunc import parallel
+
+    from amsip_pin.kinematics import _compiled
+
+    state = {"env": os.environ.get("NUMBA_NUM_THREADS"), "config": config.NUMBA_NUM_THREADS,
+             "serial": _compiled._SERIAL_PROCESS}
+    robot = ap.load_robot("pa10")
+    ap.amsi(robot, robot.random_q(np.random.default_rng(0), 512))  # multi-threaded kernel
+    run = ap.simulate(ap.scenario("planar"), controller="multi-preview", duration_s=0.3)
+    state["launched"] = parallel._is_initialized
+    try:
+        state["compiled"] = numba.njit(lambda x: x + 1)(1)  # numba reloads its config here
+    except RuntimeError as exc:
+        state["compiled"] = str(exc)
+    state["steps"] = len(run.t)
+    return state
+
+
+if __name__ == "__main__":
+    from dask.distributed import Client
+    from amsip_pin.apps.sweeps import local_cluster
+
+    with local_cluster(2) as cluster, Client(cluster) as client:
+        print(json.dumps(list(client.run(probe).values())))
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_local_cluster_workers_run_serial_and_numba_agrees_with_their_environment(tmp_path):
+    """The workers get NUMBA_NUM_THREADS=1 after the spawned interpreter has imported the
+    main module (here a script that imports amsip_pin, as `amsip-pin` does) and so numba:
+    without the worker preload numba kept the core count, a batched call launched that many
+    threads, and the next compilation raised 'Cannot set NUMBA_NUM_THREADS to a different
+    value once the threads have been launched' (bench-scenes --workers 2)."""
+    script = tmp_path / "probe.py"
+    script.write_text(_WORKER_PROBE)
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent.parent)}
+    env.pop("NUMBA_NUM_THREADS", None)
+    res = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=240, env=env,
+        cwd=tmp_path, check=False,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr[-3000:]
+    states = json.loads(res.stdout.strip().splitlines()[-1])
+    want = {"env": "1", "config": 1, "serial": True, "launched": False, "compiled": 2, "steps": 11}
+    assert states == [want, want]
+
+
 def _write_spec(path: Path, runs: int, duration_s: float) -> Path:
     text = (
         '[fixed]\nscenario = "planar"\ncontroller = "multi-preview"\n'
@@ -198,10 +256,23 @@ def _workers(proc: subprocess.Popen) -> list[psutil.Process]:
     return [k for k in kids if "spawn_main" in " ".join(k.cmdline())]
 
 
-def _wait_for_workers(proc: subprocess.Popen, count: int = 2, timeout_s: float = 120) -> None:
+def _wait_until(state, what: str, timeout_s: float = 120.0) -> None:
+    """Poll `state()` every 0.2 s until it is true; fail naming `what` after `timeout_s`."""
     deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline and len(_workers(proc)) < count:
+    while not state():
+        if time.monotonic() > deadline:
+            pytest.fail(f"no {what} after {timeout_s:.0f} s")
         time.sleep(0.2)
+
+
+def _wait_for_first_rows(proc: subprocess.Popen, out: Path, workers: int = 2) -> None:
+    """Wait until the sweep's worker processes exist and the table holds a finished run
+    (the workers have imported the package and are taking runs)."""
+    _wait_until(lambda: len(_workers(proc)) >= workers, f"{workers} worker processes")
+    _wait_until(
+        lambda: (out / "results.parquet").exists() or proc.poll() is not None,
+        "finished run in the table",
+    )
 
 
 @pytest.mark.slow
@@ -211,8 +282,7 @@ def test_killing_a_worker_mid_sweep_loses_and_repeats_no_run(tmp_path):
     out = tmp_path / "out"
     proc = _sweep_cli(spec, out)
     try:
-        _wait_for_workers(proc)
-        time.sleep(3.0)  # the workers import the package and take runs
+        _wait_for_first_rows(proc, out)
         victims = _workers(proc)
         assert victims, "no worker process found"
         assert proc.poll() is None, "the sweep ended before the kill"
@@ -234,8 +304,7 @@ def test_sigint_stops_cleanly_keeping_what_finished(tmp_path):
     out = tmp_path / "out"
     proc = _sweep_cli(spec, out)
     try:
-        _wait_for_workers(proc)
-        time.sleep(6.0)
+        _wait_for_first_rows(proc, out)
         assert proc.poll() is None, "the sweep ended before the signal"
         family = [psutil.Process(proc.pid), *psutil.Process(proc.pid).children(recursive=True)]
         proc.send_signal(signal.SIGINT)
