@@ -36,6 +36,7 @@ extensions = [
     "sphinx.ext.napoleon",
     "sphinx_autodoc_typehints",
     "sphinx.ext.mathjax",
+    "sphinx-mathjax-offline",  # MathJax 3 served from _static/mathjax: no CDN, no network
     "myst_parser",
     "sphinx_gallery.gen_gallery",
     "amsip_docs",
@@ -65,7 +66,6 @@ myst_heading_anchors = 3
 autodoc_default_options = {"member-order": "bysource"}
 autodoc_typehints = "description"  # sphinx-autodoc-typehints renders them in the description
 autodoc_preserve_defaults = True
-autodoc_mock_imports = ["pink"]  # the optional `pink` extra (pin-pink)
 autoclass_content = "class"
 napoleon_google_docstring = True
 napoleon_numpy_docstring = False

@@ -82,11 +82,20 @@ def gallery_pattern(quick: bool) -> str:
     return rf"[\\/](?![^\\/]*({never}))[^\\/]+\.py$"
 
 
+def executed(path: str | Path, quick: bool) -> bool:
+    """Whether the gallery build runs the script at `path`."""
+    return re.search(gallery_pattern(quick), str(Path(path).resolve())) is not None
+
+
 def _quick() -> bool:
     return os.environ.get("AMSIP_DOCS_QUICK", "") not in ("", "0")
 
 
 _OUT = Path(tempfile.mkdtemp(prefix="amsip-docs-gallery-"))
+#: Such a folder (of this build or an earlier one) and a script's subfolder, in its output.
+_OUT_PATH = re.compile(
+    re.escape(str(_OUT.parent)) + r"[\\/]amsip-docs-gallery-[^\\/\s]+[\\/][^\\/\s]+[\\/]"
+)
 atexit.register(shutil.rmtree, _OUT, ignore_errors=True)
 
 
@@ -167,6 +176,9 @@ def gallery_titles(app, docname: str, source: list[str]) -> None:
         return f"{m.group(1)}{text}\n{'=' * len(text)}\n"
 
     source[0] = _GALLERY_LABEL.sub(title, source[0], count=1)
+    # a figure script prints the file it wrote: show the path a user's run writes
+    # (the default --out results), not the build's temporary folder
+    source[0] = _OUT_PATH.sub("results/", source[0])
 
 
 # ----- the API reference --------------------------------------------------------------------
@@ -244,7 +256,9 @@ class ApiDirective(SphinxDirective):
                 lines += [f".. amsip-alias:: {full} {kind} {home}.{name}"]
             lines.append("")
         node = nodes.container()
-        nested_parse_with_titles(self.state, StringList(lines, source=f"<amsip-api {mod_name}>"), node)
+        nested_parse_with_titles(
+            self.state, StringList(lines, source=f"<amsip-api {mod_name}>"), node
+        )
         return node.children
 
 
@@ -301,7 +315,7 @@ def settings_rows() -> list[list[str]]:
             default = f.default_factory()  # type: ignore[misc]
         if hasattr(default, "to_dict"):
             default = default.to_dict()
-        shown = json.dumps(default) if isinstance(default, dict | bool) or default is None else default
+        shown = json.dumps(default) if isinstance(default, dict) else repr(default)
         rows.append(
             [
                 f"``{f.name}``",
@@ -319,7 +333,7 @@ class SettingsDirective(SphinxDirective):
 
     def run(self) -> list[nodes.Node]:
         lines = _rst_table(
-            ["field", "type", "default", "flag", "meaning"], settings_rows(), "14 14 14 16 42"
+            ["field", "type", "default", "flag", "meaning"], settings_rows(), "14 10 10 14 52"
         )
         node = nodes.container()
         self.state.nested_parse(StringList(lines, source="<simsettings-fields>"), 0, node)
@@ -373,7 +387,45 @@ class CliDirective(SphinxDirective):
 
     def run(self) -> list[nodes.Node]:
         node = nodes.section()
-        nested_parse_with_titles(self.state, StringList(cli_lines(), source="<cli-reference>"), node)
+        nested_parse_with_titles(
+            self.state, StringList(cli_lines(), source="<cli-reference>"), node
+        )
+        return node.children
+
+
+# ----- the layout -----------------------------------------------------------------------------
+
+
+def _first_sentence(doc: str) -> str:
+    text = " ".join(doc.split("\n\n")[0].split())
+    m = re.search(r"\.(\s|$)", text)
+    return text[: m.start() + 1] if m else text
+
+
+def layout_rows(package: str = "amsip_pin") -> list[list[str]]:
+    """One row per module file of `package`: its path and the first sentence of its docstring
+    (read with `ast`, nothing imported)."""
+    import ast
+
+    root = Path(_import(package).__file__).parent
+    rows = []
+    for path in sorted(
+        root.rglob("*.py"),
+        key=lambda p: (p.parent.relative_to(root).parts, p.name != "__init__.py", p.name),
+    ):
+        rel = path.relative_to(root.parent).as_posix()
+        doc = ast.get_docstring(ast.parse(path.read_text(encoding="utf-8"))) or ""
+        rows.append([f"``{rel}``", _escape(_first_sentence(doc))])
+    return rows
+
+
+class LayoutDirective(SphinxDirective):
+    """``.. amsip-layout::``: every module of the package with its docstring's first sentence."""
+
+    def run(self) -> list[nodes.Node]:
+        lines = _rst_table(["module", "what it is"], layout_rows(), "35 65")
+        node = nodes.container()
+        self.state.nested_parse(StringList(lines, source="<amsip-layout>"), 0, node)
         return node.children
 
 
@@ -405,5 +457,6 @@ def setup(app) -> dict:
     app.add_directive("simsettings-fields", SettingsDirective)
     app.add_directive("cli-reference", CliDirective)
     app.add_directive("bench-tables", BenchDirective)
+    app.add_directive("amsip-layout", LayoutDirective)
     app.connect("autodoc-process-docstring", process_docstring, priority=100)
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}
