@@ -57,6 +57,7 @@ exclude_patterns = [
     *amsip_docs.PENDING_PAGES,
 ]
 templates_path: list[str] = []
+smartquotes = False  # command lines keep their "--" (no en dashes, no curly quotes)
 
 # ----- Markdown (MyST) ------------------------------------------------------------------------
 myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence", "deflist"]

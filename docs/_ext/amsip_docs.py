@@ -210,6 +210,37 @@ def _kind(obj: Any) -> str:
     return "data"
 
 
+def _attr_doc(mod_name: str, name: str) -> list[str]:
+    """The ``#:`` comment of `name` in the package `mod_name` or in the module of it that
+    defines it (a re-exported constant keeps its comment)."""
+    import pkgutil
+
+    from sphinx.pycode import ModuleAnalyzer
+
+    mod = _import(mod_name)
+    candidates = [mod_name]
+    if hasattr(mod, "__path__"):
+        candidates += [m.name for m in pkgutil.iter_modules(mod.__path__, mod_name + ".")]
+    for candidate in candidates:
+        try:
+            docs = ModuleAnalyzer.for_module(candidate).find_attr_docs()
+        except Exception:  # noqa: BLE001 - a module without source: no comment
+            continue
+        if ("", name) in docs:
+            return [line for line in docs[("", name)] if line.strip()]
+    return []
+
+
+def _data_lines(mod_name: str, name: str, obj: Any) -> list[str]:
+    """A ``py:data`` entry for a constant: its value and its ``#:`` comment (autodoc would
+    show the docstring of the value's type, e.g. float's, when the comment is elsewhere)."""
+    value = repr(obj)
+    if len(value) > 120:
+        value = value[:117] + "..."
+    lines = [f".. py:data:: {mod_name}.{name}", f"   :value: {value}", ""]
+    return lines + [f"   {line}" for line in _attr_doc(mod_name, name)]
+
+
 class AliasDirective(SphinxDirective):
     """``.. amsip-alias:: NAME KIND TARGET``: NAME is the same object as TARGET, documented
     elsewhere. NAME enters the object inventory as an alias (so a short cross-reference to
@@ -247,7 +278,7 @@ class ApiDirective(SphinxDirective):
             full = f"{mod_name}.{name}"
             home = canonical.get(id(obj), mod_name)
             if kind == "data":
-                lines += [f".. autodata:: {full}", "   :no-value:" if name == "__all__" else ""]
+                lines += _data_lines(mod_name, name, obj)
             elif home == mod_name:
                 lines += [f".. auto{kind}:: {full}"]
                 if kind != "function":

@@ -100,14 +100,25 @@ def descriptions() -> dict[str, str]:
 
 
 def targets(data: dict) -> list[list[str]]:
+    """One row per ``*meets*`` flag: the benchmark, the target values it is judged against
+    (the ``target*`` keys of the same prefix) and met / missed."""
     rows = []
     for name, res in data.items():
         if name.startswith("_") or not isinstance(res, dict):
             continue
         for key, value in res.items():
-            if key.startswith("meets") and isinstance(value, bool):
-                what = key.removeprefix("meets_").removeprefix("meets") or "target"
-                rows.append([name, what.replace("_", " "), "met" if value else "**missed**"])
+            if "meets" not in key or not isinstance(value, bool):
+                continue
+            prefix, _, suffix = key.partition("meets")
+            suffix = suffix.lstrip("_")
+            goal = [
+                f"{k} = {fmt(v)}"
+                for k, v in res.items()
+                if k.startswith(prefix + "target")
+                and (suffix in ("", "target") or suffix in k)
+                and not isinstance(v, dict | list)
+            ]
+            rows.append([name, key, "; ".join(goal), "met" if value else "**missed**"])
     return rows
 
 
@@ -116,11 +127,11 @@ def rst_lines(data: dict) -> list[str]:
     meta = data.get("_meta", {})
     lines = ["Run", "---", ""]
     rows = [[META_LABELS.get(k, k), fmt(v)] for k, v in meta.items()]
-    lines += table(["", "value"], rows)
+    lines += table(["field", "value"], rows)
     goal = targets(data)
     if goal:
         lines += ["Targets", "-------", ""]
-        lines += table(["benchmark", "target", "this run"], goal)
+        lines += table(["benchmark", "flag", "target", "this run"], goal)
         # cell() escapes the bold markers; restore them for "missed"
         lines = [ln.replace(r"\*\*missed\*\*", "**missed**") for ln in lines]
     docs = descriptions()
