@@ -209,6 +209,8 @@ def test_gallery_pages_carry_their_figures(site):
         html = (site / "auto_examples" / f"{script.stem}.html").read_text()
         images = re.findall(r'<img[^>]+src="(\.\./_images/sphx_glr_[^"]+\.png)"', html)
         if not ext.executed(script, _quick()):
+            if script.stem in ext.PICTURES:  # not run: its kept picture instead
+                assert re.search(r'<img[^>]+src="\.\./_images/[^"]+\.png"', html), script.name
             continue
         assert images, script.name
         folder = site / "auto_examples"

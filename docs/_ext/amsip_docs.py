@@ -62,6 +62,12 @@ PENDING_PAGES = (
 
 #: Scripts that need a server, a display or a browser: listed in the gallery, never run.
 NOT_EXECUTED = ("fig07_meshcat_view", "tutorial_02_live_view", "mujoco")
+#: A kept picture (under docs/) of what a script that is not run shows: on its page and as its
+#: gallery thumbnail.
+PICTURES = {
+    "fig07_meshcat_view": "img/meshcat.png",
+    "tutorial_02_live_view": "img/meshcat.png",
+}
 #: Quick mode (``AMSIP_DOCS_QUICK=1``): only these run.
 QUICK_EXECUTED = ("fig04_", "fig10_", "fig16_", "tutorial_01_", "tutorial_03_", "tutorial_04_")
 #: Fast flags of the tutorials in quick mode (the figure scripts have no length flag).
@@ -171,14 +177,43 @@ def gallery_titles(app, docname: str, source: list[str]) -> None:
     if not docname.startswith("auto_examples/") or docname.endswith("index"):
         return
 
+    stem = docname.split("/")[-1]
+
     def title(m: re.Match) -> str:
         text = m.group(2).strip().rstrip(".")
-        return f"{m.group(1)}{text}\n{'=' * len(text)}\n"
+        head = f"{m.group(1)}{text}\n{'=' * len(text)}\n"
+        if stem in PICTURES:
+            head += (
+                f"\n.. figure:: /{PICTURES[stem]}\n   :alt: {text}\n\n"
+                f"   What the script shows, from a screenshot kept in ``docs/{PICTURES[stem]}``:"
+                " the script needs a MeshCat server and a browser, so it is not run when this"
+                " site is built.\n"
+            )
+        return head
 
     source[0] = _GALLERY_LABEL.sub(title, source[0], count=1)
     # a figure script prints the file it wrote: show the path a user's run writes
     # (the default --out results), not the build's temporary folder
     source[0] = _OUT_PATH.sub("results/", source[0])
+
+
+def picture_thumbnails(app) -> None:
+    """The gallery thumbnails of the scripts that are not run: their kept picture, scaled
+    (after sphinx-gallery has written the gallery; it keeps an existing thumbnail)."""
+    from sphinx_gallery.utils import scale_image
+
+    conf = app.config.sphinx_gallery_conf
+    thumbs = Path(app.srcdir) / conf.get("gallery_dirs", "auto_examples") / "images" / "thumb"
+    if not thumbs.is_dir():
+        return
+    for stem, picture in PICTURES.items():
+        width, height = conf.get("thumbnail_size", (400, 280))
+        scale_image(
+            str(Path(app.srcdir) / picture),
+            str(thumbs / f"sphx_glr_{stem}_thumb.png"),
+            width,
+            height,
+        )
 
 
 # ----- the API reference --------------------------------------------------------------------
@@ -237,7 +272,7 @@ def _data_lines(mod_name: str, name: str, obj: Any) -> list[str]:
     value = repr(obj)
     if len(value) > 120:
         value = value[:117] + "..."
-    lines = [f".. py:data:: {mod_name}.{name}", f"   :value: {value}", ""]
+    lines = [f".. py:data:: {name}", f"   :module: {mod_name}", f"   :value: {value}", ""]
     return lines + [f"   {line}" for line in _attr_doc(mod_name, name)]
 
 
@@ -485,6 +520,7 @@ def setup(app) -> dict:
     app.add_directive("amsip-api", ApiDirective)
     app.add_directive("amsip-alias", AliasDirective)
     app.connect("source-read", gallery_titles)
+    app.connect("builder-inited", picture_thumbnails, priority=900)
     app.add_directive("simsettings-fields", SettingsDirective)
     app.add_directive("cli-reference", CliDirective)
     app.add_directive("bench-tables", BenchDirective)
