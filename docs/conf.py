@@ -103,7 +103,8 @@ sphinx_gallery_conf = {
     "filename_pattern": amsip_docs.gallery_pattern(QUICK),
     "ignore_pattern": r"__init__\.py",
     "within_subsection_order": "FileNameSortKey",
-    "image_scrapers": ("amsip_docs.png_scraper",),
+    # figures a script leaves open (matplotlib), and the PNG files a figure script writes
+    "image_scrapers": ("matplotlib", "amsip_docs.png_scraper"),
     "reset_argv": "amsip_docs.gallery_argv",
     "write_computation_times": False,  # no sg_execution_times.rst in the source folder
     "download_all_examples": False,
