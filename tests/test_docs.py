@@ -27,6 +27,7 @@ SUBPACKAGES = ("kinematics", "avoidance", "planning", "estimation", "control", "
 CODE_PAGES = (
     "getting_started.md",
     "tutorials/urdf_arm.md",
+    "tutorials/your_own_loop.md",
     "tutorials/safety_layer.md",
     "tutorials/dask_sweeps.md",
 )

@@ -52,8 +52,6 @@ API_MODULES = (
 #: lands, then added to tutorials/index.md's toctree and removed from here. Listed so that a
 #: page dropped into docs/ early does not break the build (an orphan page would warn).
 PENDING_PAGES = (
-    "tutorials/your_own_loop.md",
-    "tutorials/mujoco.md",
     "tutorials/full_pose.md",
     "studies/position_vs_pose.md",
 )
