@@ -49,13 +49,16 @@ disabled: the split kernel then matched the former one-function kernel).
 mirror). Compiled with cache=True, fastmath=False: the floating-point operations are those of
 the numpy reference, up to their order.
 
-`constants` (the numbers shared with the callers) imports no numba; without numba only it is
-importable from here (`HAVE_NUMBA` False) and the callers use their numpy paths.
+`constants` holds the numbers shared with the callers: the modes of `evaluate_rows`
+(`KernelMode`), the joint kinds of `KChain.ji` (`JointKind`), the primitive kinds of
+`KScene.par` (`PrimitiveKind`) and the random streams' layout. It imports no numba:
+without numba only it is importable from here (`HAVE_NUMBA` False) and the callers use
+their numpy paths.
 """
 
 from __future__ import annotations
 
-from .constants import SEED_STRIDE, STREAM_LAYOUT
+from .constants import SEED_STRIDE, STREAM_LAYOUT, JointKind, KernelMode, PrimitiveKind
 
 try:
     import numba  # noqa: F401
@@ -75,6 +78,9 @@ else:
 __all__ = [
     "HAVE_NUMBA",
     "KGA",
+    "JointKind",
+    "KernelMode",
+    "PrimitiveKind",
     "SEED_STRIDE",
     "STREAM_LAYOUT",
     "KChain",

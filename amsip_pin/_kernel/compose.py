@@ -11,6 +11,7 @@ from numba import prange
 from .avoidance import _avoidance_matrix, _clearance, _potential, _shape_index
 from .breeding import _breed
 from .bundles import _work
+from .constants import KernelMode
 from .jit import jit, parallel_jit
 from .kinematics import _dls_step, _frame_jacobian, _frame_points, _hand_error, _joint_fk, _sincos
 from .linalg import _elem_sym, _pinv_factor
@@ -18,9 +19,9 @@ from .linalg import _elem_sym, _pinv_factor
 
 @jit
 def evaluate_rows(lo, hi, mode, Q, ch, sc, rep, ga, out):
-    """Rows lo..hi-1. mode 0: evaluate Q; 1: repair Q; 2: repair then evaluate;
-    3: the GA's generation (breed child p from population p // P_pop of Q, repair toward
-    that population's target, evaluate, fitness).
+    """Rows lo..hi-1, by `mode` (a `KernelMode`): EVALUATE Q; REPAIR Q; REPAIR_EVALUATE
+    (repair then evaluate); GA_GENERATION (breed child p from population p // P_pop of Q,
+    repair toward that population's target, evaluate, fitness).
 
     The FK of the last repair iteration is reused by the evaluation when the hand error is
     already <= tol (then the step would not change q anyway).
@@ -32,17 +33,17 @@ def evaluate_rows(lo, hi, mode, Q, ch, sc, rep, ga, out):
     out_Q, out_amsip, out_amsi, out_r, out_dist, out_w, out_fit, out_err, _, _ = out
     n, m, k, nf = Q.shape[1], axes.shape[0], ranks.shape[0], fr.shape[0]
     R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, q, sn, cn = _work(ch, n)
-    do_eval = mode != 1
-    n_steps = 0 if mode == 0 else steps
-    if mode == 3:  # the GA's children first: an elite or a bred child, into out_Q
+    do_eval = mode != KernelMode.REPAIR
+    n_steps = 0 if mode == KernelMode.EVALUATE else steps
+    if mode == KernelMode.GA_GENERATION:  # the children first (elite or bred), into out_Q
         for p in range(lo, hi):
             _breed(p, Q, lower, upper, P_pop, fit_old, seed, ga_i, ga_f, out_Q)
-    src = out_Q if mode == 3 else Q
+    src = out_Q if mode == KernelMode.GA_GENERATION else Q
     for p in range(lo, hi):
         # ---- the individual: a row of Q, or (GA) the child --------------------------------
         for c in range(n):
             q[c] = src[p, c]
-        tgt = p // P_pop if mode == 3 else p
+        tgt = p // P_pop if mode == KernelMode.GA_GENERATION else p
         _sincos(q, sn, cn)
         # ---- repair steps, then the evaluation: one FK pass each ------------------------------
         for it in range(n_steps + 1):
@@ -79,10 +80,10 @@ def evaluate_rows(lo, hi, mode, Q, ch, sc, rep, ga, out):
             out_amsip[p] = amsip
             out_amsi[p] = amsi
             break
-        if mode != 0:
+        if mode != KernelMode.EVALUATE:
             for c in range(n):
                 out_Q[p, c] = q[c]
-        if mode == 3:  # fitness AMSIP exp(-|e|^2 / eps^2) and the hand error |e|
+        if mode == KernelMode.GA_GENERATION:  # fitness AMSIP exp(-|e|^2 / eps^2), error |e|
             e2 = 0.0
             for r in range(m):
                 e = targets[tgt, r] - out_r[p, r]
@@ -94,7 +95,7 @@ def evaluate_rows(lo, hi, mode, Q, ch, sc, rep, ga, out):
 @parallel_jit
 def evaluate_rows_parallel(n_chunks, mode, Q, ch, sc, rep, ga, out):
     """`evaluate_rows` over n_chunks chunks of rows on numba's threads."""
-    n_rows = out.Q.shape[0] if mode != 0 else Q.shape[0]
+    n_rows = out.Q.shape[0] if mode != KernelMode.EVALUATE else Q.shape[0]
     for c in prange(n_chunks):
         evaluate_rows(
             c * n_rows // n_chunks, (c + 1) * n_rows // n_chunks, mode, Q, ch, sc, rep, ga, out
@@ -106,7 +107,7 @@ def matrices_rows(lo, hi, Q, ch, out):
     """Rows lo..hi-1 of Q, without a scene: the hand's Yoshikawa manipulability
     sqrt(det(J J^T)) (out.manip), the avoidance matrices (out.M), the shape indices (out.w)
     and AMSI (out.amsi); an output with 0 rows is skipped. (Clearances and AMSIP are
-    `evaluate_rows`' mode 0, whose shape indices and AMSI are the same numbers.)"""
+    `evaluate_rows`' mode EVALUATE, whose shape indices and AMSI are the same numbers.)"""
     ji, jd, fr, ft, axes, ranks, radii, lower, upper, eps, lmax = ch
     out_manip, out_M, out_w, out_amsi = out.manip, out.M, out.w, out.amsi
     n, m, k = Q.shape[1], axes.shape[0], ranks.shape[0]

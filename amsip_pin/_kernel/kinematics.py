@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .constants import _PRISMATIC, _ROT_X, _ROT_Y, _ROT_Z
+from .constants import JointKind
 from .jit import inline
 from .linalg import _chol_solve
 
@@ -30,7 +30,7 @@ def _joint_fk(ji, jd, q, sn, cn, R, o, z):
             r2 = R[pj, a, 2]
             o[j, a] = o[pj, a] + (r0 * jd[j, 27] + r1 * jd[j, 28] + r2 * jd[j, 29])
             z[j, a] = r0 * jd[j, 30] + r1 * jd[j, 31] + r2 * jd[j, 32]
-        if kind == _PRISMATIC:
+        if kind == JointKind.PRISMATIC:
             qj = q[ji[j, 2]]
             for a in range(3):
                 o[j, a] += z[j, a] * qj
@@ -43,28 +43,28 @@ def _joint_fk(ji, jd, q, sn, cn, R, o, z):
             continue
         s = sn[ji[j, 2]]
         cs = cn[ji[j, 2]]
-        if kind == _ROT_Z:  # identity placement rotation, axis z
+        if kind == JointKind.ROT_Z:  # identity placement rotation, axis z
             for a in range(3):
                 r0 = R[pj, a, 0]
                 r1 = R[pj, a, 1]
                 R[j, a, 0] = cs * r0 + s * r1
                 R[j, a, 1] = cs * r1 - s * r0
                 R[j, a, 2] = R[pj, a, 2]
-        elif kind == _ROT_Y:
+        elif kind == JointKind.ROT_Y:
             for a in range(3):
                 r0 = R[pj, a, 0]
                 r2 = R[pj, a, 2]
                 R[j, a, 0] = cs * r0 - s * r2
                 R[j, a, 1] = R[pj, a, 1]
                 R[j, a, 2] = s * r0 + cs * r2
-        elif kind == _ROT_X:
+        elif kind == JointKind.ROT_X:
             for a in range(3):
                 r1 = R[pj, a, 1]
                 r2 = R[pj, a, 2]
                 R[j, a, 0] = R[pj, a, 0]
                 R[j, a, 1] = cs * r1 + s * r2
                 R[j, a, 2] = cs * r2 - s * r1
-        else:  # R_pl Rot(a, q) = A0 + sin q A1 + (1 - cos q) A2
+        else:  # JointKind.REVOLUTE: R_pl Rot(a, q) = A0 + sin q A1 + (1 - cos q) A2
             cm = 1.0 - cs
             for c in range(3):
                 l0 = jd[j, c] + s * jd[j, 9 + c] + cm * jd[j, 18 + c]
@@ -95,7 +95,7 @@ def _frame_jacobian(ji, axes, jf, o, z, pf, f, Jt):
         if ji[jf, 3 + j] == 0:
             for r in range(m):
                 Jt[r, cidx] = 0.0
-        elif ji[j, 1] == _PRISMATIC:
+        elif ji[j, 1] == JointKind.PRISMATIC:
             for r in range(m):
                 Jt[r, cidx] = z[j, axes[r]]
         else:

@@ -20,6 +20,7 @@ from typing import Literal, overload
 import numpy as np
 
 from .._checks import real_array
+from .._kernel import PrimitiveKind
 from ..exceptions import DTypeError, SceneError, SettingError, ShapeError
 from ..kinematics._compiled import compiled, kernel_scene, public_outputs, use_compiled
 from ..kinematics.robot import Robot, check_robot
@@ -293,19 +294,19 @@ def pack_scene(scene: Scene | None) -> tuple[np.ndarray, float]:
     """Scene primitives as (params (S, 16), rho) for the compiled kernel.
 
     Sphere: center, radius. Capsule: a, b, radius. Box: center, half sizes, R (row-major).
-    Column 15 is the kind (0 sphere, 1 capsule, 2 box).
+    Column 15 is the kind (`PrimitiveKind`: 0 sphere, 1 capsule, 2 box).
     """
     prims = () if scene is None else scene.primitives
     par = np.zeros((len(prims), 16))
     for s, p in enumerate(prims):
         if isinstance(p, Sphere):
-            par[s, 15] = 0
+            par[s, 15] = PrimitiveKind.SPHERE
             par[s, :3], par[s, 3] = p.center, p.radius
         elif isinstance(p, Capsule):
-            par[s, 15] = 1
+            par[s, 15] = PrimitiveKind.CAPSULE
             par[s, :3], par[s, 3:6], par[s, 6] = p.a, p.b, p.radius
         elif isinstance(p, Box):
-            par[s, 15] = 2
+            par[s, 15] = PrimitiveKind.BOX
             par[s, :3], par[s, 3:6] = p.center, 0.5 * np.asarray(p.size)
             par[s, 6:15] = p.R.reshape(-1)
         else:  # pragma: no cover - Scene validates its primitives

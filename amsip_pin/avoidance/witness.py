@@ -22,6 +22,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .._kernel import PrimitiveKind
 from ..exceptions import SceneError
 from .scene import (
     Box,
@@ -129,7 +130,7 @@ def closest_points(scene: Scene, a, b) -> Witness:
 # box). `WitnessKernel` packs a scene once and runs these scalar kernels (tested against the
 # numpy functions above).
 
-_SPHERE, _CAPSULE, _BOX = 0, 1, 2
+_SPHERE, _CAPSULE, _BOX = (int(k) for k in PrimitiveKind)  # the codes of `kinds`
 
 try:  # numba is a declared dependency; without it `WitnessKernel` uses the numpy path
     from numba import njit

@@ -15,11 +15,13 @@ import time
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from enum import IntEnum
 from typing import Any
 
 import numpy as np
 
 from .. import _kernel
+from .._kernel import JointKind, KernelMode
 from ..exceptions import RobotLoadError, SettingError
 from .linalg import PINV_EPS, PINV_LAMBDA_MAX
 from .robot import Robot
@@ -58,7 +60,7 @@ class Chain:
     """
 
     parent: np.ndarray  # (nj,) int64, parent joint (0 = universe)
-    jtype: np.ndarray  # (nj,) int64, 0 universe, 1 revolute, 2 prismatic
+    jtype: np.ndarray  # (nj,) int64 `JointType`: universe, revolute, prismatic
     idx_v: np.ndarray  # (nj,) int64, column of the joint in q and in the Jacobians
     A: np.ndarray  # (nj, 3, 3, 3) A0, A1, A2
     t_pl: np.ndarray  # (nj, 3)
@@ -71,7 +73,7 @@ class Chain:
     radii: np.ndarray  # (k,) link capsule radii [m]
     lower: np.ndarray  # (n,)
     upper: np.ndarray  # (n,)
-    ji: np.ndarray  # (nj, 3 + nj) int64: parent, kind, idx_v, support row (kernel)
+    ji: np.ndarray  # (nj, 3 + nj) int64: parent, `JointKind`, idx_v, support row (kernel)
     jd: np.ndarray  # (nj, 33): A0, A1, A2 (row-major), t_pl, b (kernel)
 
     def kernel(self) -> Any:
@@ -91,52 +93,71 @@ class Chain:
         )
 
 
+class JointType(IntEnum):
+    """`Chain.jtype`: a joint's motion (the numpy path's forward kinematics reads it)."""
+
+    UNIVERSE = 0  # row 0: the world frame
+    REVOLUTE = 1
+    PRISMATIC = 2
+
+
+def _joint_axis(model, j: int) -> tuple[JointType, np.ndarray]:
+    """The type and unit axis (in the joint frame) of joint j of `model`; `RobotLoadError`
+    for a joint the compiled evaluator does not support."""
+    jm = model.joints[j]
+    kind = jm.shortname()
+    if kind in _REVOLUTE:
+        jtype, axis = JointType.REVOLUTE, _REVOLUTE[kind]
+    elif kind in _PRISMATIC:
+        jtype, axis = JointType.PRISMATIC, _PRISMATIC[kind]
+    else:
+        raise RobotLoadError(
+            f"joint {model.names[j]!r} is a {kind}; the compiled evaluator supports "
+            "1-DOF revolute (RX, RY, RZ, RevoluteUnaligned) and prismatic (PX, PY, PZ, "
+            "PrismaticUnaligned) joints only"
+        )
+    if jm.nq != 1 or jm.nv != 1 or jm.idx_q != jm.idx_v:
+        raise RobotLoadError(
+            f"joint {model.names[j]!r}: nq = nv = 1 with idx_q = idx_v "
+            "is required by the compiled evaluator"
+        )
+    a = np.asarray(jm.extract().axis if axis is None else axis, float)
+    return jtype, a / np.linalg.norm(a)
+
+
+def _kernel_kind(jtype: JointType, a: np.ndarray, R_pl: np.ndarray) -> JointKind:
+    """The kernel's `JointKind` of a joint of type `jtype`, unit axis `a` and placement
+    rotation `R_pl`: a rotation about x, y or z of the parent frame where it is one."""
+    if jtype == JointType.PRISMATIC:
+        return JointKind.PRISMATIC
+    aligned = [c for c in range(3) if np.array_equal(a, np.eye(3)[c])]
+    if aligned and np.array_equal(R_pl, np.eye(3)):
+        return (JointKind.ROT_X, JointKind.ROT_Y, JointKind.ROT_Z)[aligned[0]]
+    return JointKind.REVOLUTE
+
+
 def chain_from_robot(robot: Robot) -> Chain:
     """Read the kinematic tree of `robot.model` into a `Chain`; reject unsupported joints."""
     model = robot.model
     nj = model.njoints
     parent = np.zeros(nj, np.int64)
-    jtype = np.zeros(nj, np.int64)
+    jtype = np.full(nj, JointType.UNIVERSE, np.int64)
     idx_v = np.zeros(nj, np.int64)
     A = np.zeros((nj, 3, 3, 3))
     A[0, 0] = np.eye(3)
     t_pl = np.zeros((nj, 3))
     b = np.zeros((nj, 3))
     support = np.zeros((nj, nj), np.int64)
-    kernel_kind = np.zeros(nj, np.int64)
+    kernel_kind = np.full(nj, JointKind.UNIVERSE, np.int64)
     for j in range(1, nj):
-        jm = model.joints[j]
-        kind = jm.shortname()
-        if kind in _REVOLUTE:
-            jtype[j], axis = 1, _REVOLUTE[kind]
-        elif kind in _PRISMATIC:
-            jtype[j], axis = 2, _PRISMATIC[kind]
-        else:
-            raise RobotLoadError(
-                f"joint {model.names[j]!r} is a {kind}; the compiled evaluator supports "
-                "1-DOF revolute (RX, RY, RZ, RevoluteUnaligned) and prismatic (PX, PY, PZ, "
-                "PrismaticUnaligned) joints only"
-            )
-        if jm.nq != 1 or jm.nv != 1 or jm.idx_q != jm.idx_v:
-            raise RobotLoadError(
-                f"joint {model.names[j]!r}: nq = nv = 1 with idx_q = idx_v "
-                "is required by the compiled evaluator"
-            )
-        a = np.asarray(jm.extract().axis if axis is None else axis, float)
-        a = a / np.linalg.norm(a)
+        jtype[j], a = _joint_axis(model, j)
         K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
         M = model.jointPlacements[j]
         R_pl = np.array(M.rotation)
-        parent[j], idx_v[j] = model.parents[j], jm.idx_v
+        parent[j], idx_v[j] = model.parents[j], model.joints[j].idx_v
         A[j, 0], A[j, 1], A[j, 2] = R_pl, R_pl @ K, R_pl @ K @ K
         t_pl[j], b[j] = np.array(M.translation), R_pl @ a
-        aligned = [c for c in range(3) if np.array_equal(a, np.eye(3)[c])]
-        if jtype[j] == 2:
-            kernel_kind[j] = 5
-        elif aligned and np.array_equal(R_pl, np.eye(3)):
-            kernel_kind[j] = 1 + aligned[0]  # rotation about x, y or z of the parent frame
-        else:
-            kernel_kind[j] = 4
+        kernel_kind[j] = _kernel_kind(JointType(jtype[j]), a, R_pl)
         for i in model.supports[j]:
             if i > 0:
                 support[j, i] = 1
@@ -381,7 +402,7 @@ def public_outputs(c: CompiledRobot, Q: np.ndarray, kscene: Any, what: str) -> n
     """The compiled output `what` of a public function for Q (P, n).
 
     `what`: "manip", "M", "w" and "amsi" (no scene) run `matrices_rows`; "dist" and
-    "amsip" `evaluate_rows` (mode 0, the evaluator's own kernel).
+    "amsip" `evaluate_rows` (`KernelMode.EVALUATE`, the evaluator's own kernel).
     """
     P = Q.shape[0]
     e1, ek, eM = c.empty
@@ -390,7 +411,8 @@ def public_outputs(c: CompiledRobot, Q: np.ndarray, kscene: Any, what: str) -> n
         w, dist, amsi, amsip = np.empty((P, c.k)), np.empty((P, c.k)), np.empty(P), np.empty(P)
         r = np.empty((P, c.m))
         out = _kernel.KOut(c.empty_q, amsip, amsi, r, dist, w, e1, e1, eM, e1)
-        args: tuple = (0, Q, c.kchain, kscene, c.no_repair, c.no_ga, out)
+        mode = int(KernelMode.EVALUATE)  # an int: the kernels' one signature (`call_kernel`)
+        args: tuple = (mode, Q, c.kchain, kscene, c.no_repair, c.no_ga, out)
         kernels: tuple[Any, Any] = (_kernel.evaluate_rows, _kernel.evaluate_rows_parallel)
         results = {"dist": dist, "amsip": amsip}
     else:

@@ -35,9 +35,10 @@ any subset of the world axes (m <= 3).
 
 `repair` moves each individual with up to `steps` damped-least-squares steps and stops as soon
 as its hand error is below `tol`; `repair_evaluate` does both in one pass (the FK of the last
-iteration is reused by the evaluation when the repair has converged). Mode 3 of the kernel is
-the GA's whole generation (breeding, repair, evaluation, fitness), see `amsip_pin.planning.ga`. The
-public `ap.amsip` and `ap.link_distances` run mode 0 of the same kernel.
+iteration is reused by the evaluation when the repair has converged). The kernel's mode
+`KernelMode.GA_GENERATION` is the GA's whole generation (breeding, repair, evaluation,
+fitness), see `amsip_pin.planning.ga`. The public `ap.amsip` and `ap.link_distances` run its
+mode `KernelMode.EVALUATE`.
 """
 
 from __future__ import annotations
@@ -49,6 +50,7 @@ import numpy as np
 
 from .. import _kernel
 from .._checks import check_array, check_int, check_number
+from .._kernel import KernelMode
 from ..avoidance.manipulability import damped_pinv, elementary_symmetric
 from ..avoidance.scene import Scene, pack_scene
 from ..exceptions import SettingError, ShapeError
@@ -56,6 +58,7 @@ from ..kinematics._compiled import (
     HAVE_NUMBA,
     PARALLEL_MIN_P,
     Chain,
+    JointType,
     ThreadChoice,
     call_kernel,
     compiled,
@@ -81,6 +84,11 @@ class Evaluation(NamedTuple):
     w: np.ndarray  # (P, k) shape index of each link point
 
 
+def _evaluation(out: _kernel.KOut) -> Evaluation:
+    """The `Evaluation` among the compiled kernel's outputs."""
+    return Evaluation(out.amsip, out.amsi, out.r, out.dist, out.w)
+
+
 # ----- numpy backend -------------------------------------------------------------------------
 
 
@@ -95,7 +103,7 @@ def _fk_numpy(ch: Chain, Q: np.ndarray, n_jac: int):
     for j in range(1, nj):
         p = ch.parent[j]
         qj = Q[:, ch.idx_v[j]]
-        if ch.jtype[j] == 1:
+        if ch.jtype[j] == JointType.REVOLUTE:
             loc = (
                 ch.A[j, 0]
                 + np.sin(qj)[:, None, None] * ch.A[j, 1]
@@ -117,7 +125,7 @@ def _fk_numpy(ch: Chain, Q: np.ndarray, n_jac: int):
         for j in range(1, nj):
             if ch.support[jf, j]:
                 c = ch.idx_v[j]
-                if ch.jtype[j] == 1:
+                if ch.jtype[j] == JointType.REVOLUTE:
                     J[:, f, :, c] = np.cross(z[j], pf[:, f] - o[j])
                 else:
                     J[:, f, :, c] = z[j]
@@ -230,21 +238,23 @@ class PopulationEvaluator:
     # ----- the kernels --------------------------------------------------------------------------
     def kernel(
         self, mode: int, Q, targets=None, steps: int = 0, ga=None, eps_fit=1.0, tol: float = 0.0
-    ):
-        """Run the compiled kernel (modes of `_kernel.evaluate_rows`); returns (Qout, outputs
-        (amsip, amsi, r_hand, dist, w, fit, err)).
+    ) -> _kernel.KOut:
+        """Run the compiled kernel in `mode` (a `KernelMode` of `_kernel.evaluate_rows`);
+        returns its outputs, a `_kernel.KOut` (Q: the repaired or bred rows, amsip, amsi, r
+        (the hand), dist, w, and for GA_GENERATION fit and err; the outputs a mode does not
+        compute have 0 rows).
 
         `ga` = (P_pop, fit_old (rows,), base seed (1,) uint64,
         ga_i int64 [n_elite, tournament, n_immigrants], ga_f [crossover_rate, blend_alpha,
-        mutation_rate, mutation_std]) for mode 3.
+        mutation_rate, mutation_std]) for GA_GENERATION.
         """
         c = self._compiled
         rows, n = Q.shape
         k, m = c.k, c.m
-        ev_rows = rows if mode != 1 else 0
-        fit_rows = rows if mode == 3 else 0
+        ev_rows = rows if mode != KernelMode.REPAIR else 0
+        fit_rows = rows if mode == KernelMode.GA_GENERATION else 0
         out = _kernel.KOut(
-            np.empty((rows, n)) if mode != 0 else np.empty((0, n)),
+            np.empty((rows, n)) if mode != KernelMode.EVALUATE else np.empty((0, n)),
             np.empty(ev_rows),
             np.empty(ev_rows),
             np.empty((ev_rows, m)),
@@ -277,7 +287,7 @@ class PopulationEvaluator:
         else:
             call_kernel(_kernel.evaluate_rows, 0, rows, *args)
         self.threads.record(mode, rows, parallel, time.perf_counter() - t0)
-        return out.Q, (out.amsip, out.amsi, out.r, out.dist, out.w, out.fit, out.err)
+        return out
 
     @property
     def parallel(self) -> bool | str:
@@ -317,15 +327,13 @@ class PopulationEvaluator:
         Q, single = self.robot.check_q(Q)
         Q = np.ascontiguousarray(Q)
         if self.backend == "numba":
-            _, out = self.kernel(0, Q)
-            out = out[:5]
+            ev = _evaluation(self.kernel(KernelMode.EVALUATE, Q))
         else:
             parts = [
                 _evaluate_numpy(self.chain, self.scene, Q[s : s + NUMPY_CHUNK])
                 for s in range(0, Q.shape[0], NUMPY_CHUNK)
             ]
-            out = tuple(np.concatenate(f) for f in zip(*parts, strict=True))
-        ev = Evaluation(*out)
+            ev = Evaluation(*(np.concatenate(f) for f in zip(*parts, strict=True)))
         return Evaluation(*(f[0] for f in ev)) if single else ev
 
     def repair(self, Q, targets, steps: int = 3, tol: float = REPAIR_TOL) -> np.ndarray:
@@ -354,7 +362,7 @@ class PopulationEvaluator:
         if steps == 0:
             out = Q.copy()
         elif self.backend == "numba":
-            out, _ = self.kernel(1, Q, T, steps, tol=tol)
+            out = self.kernel(KernelMode.REPAIR, Q, T, steps, tol=tol).Q
         else:
             out = _repair_numpy(self.chain, Q, T, steps, tol)
         return out[0] if single else out
@@ -373,8 +381,8 @@ class PopulationEvaluator:
         T = self._check_targets(targets, Q.shape[0])
         Q = np.ascontiguousarray(Q)
         if self.backend == "numba":
-            Qr, out = self.kernel(2, Q, T, steps, tol=tol)
-            ev = Evaluation(*out[:5])
+            kout = self.kernel(KernelMode.REPAIR_EVALUATE, Q, T, steps, tol=tol)
+            Qr, ev = kout.Q, _evaluation(kout)
         else:
             Qr = _repair_numpy(self.chain, Q, T, steps, tol)
             ev = self.evaluate(Qr)

@@ -33,7 +33,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .._checks import check_array, check_int, check_memory, check_number
-from .._kernel import SEED_STRIDE
+from .._kernel import SEED_STRIDE, KernelMode
 from ..avoidance.scene import Scene
 from ..exceptions import SettingError
 from ..kinematics.robot import Robot, check_robot
@@ -260,8 +260,8 @@ class OneStepGA:
         ga_f = self._ga_f
         if ev.backend == "numba":
             ga = (P, np.ascontiguousarray(fit.reshape(-1)), base, self._ga_i, ga_f)
-            Qr, out = ev.kernel(
-                3,
+            out = ev.kernel(
+                KernelMode.GA_GENERATION,
                 np.ascontiguousarray(rows),
                 targets,
                 self.repair_steps,
@@ -269,7 +269,7 @@ class OneStepGA:
                 eps_fit=self.error_eps,
                 tol=self.repair_tol,
             )
-            amsip, fitness, err = out[0], out[5], out[6]
+            Qr, amsip, fitness, err = out.Q, out.amsip, out.fit, out.err
         else:
             U, Z, V = draws_numpy(child_seeds(base, p * P), 2 * t + 1 + 2 * n, n, n)
             elite = np.argsort(-fit, axis=1, kind="stable")[:, : self.n_elite]
@@ -355,7 +355,8 @@ class OneStepGA:
 
 
 def breed_numpy(pop, fit, elite, U, Z, tournament, ga_f, lower, upper) -> np.ndarray:
-    """The GA's breeding in numpy (the numba kernel does the same in its mode 3).
+    """The GA's breeding in numpy (the numba kernel does the same in its mode
+    `KernelMode.GA_GENERATION`).
 
     pop (p, P, n), fit (p, P), elite (p, n_elite) indices, U (p P, 2 t + 1 + 2 n) uniforms,
     Z (p P, n) normals, ga_f = [crossover_rate, blend_alpha, mutation_rate, mutation_std].
