@@ -26,7 +26,7 @@ import numpy as np
 
 from .exceptions import RunFileError
 
-#: Arrays every run records (SPEC section 6), with their shapes.
+#: Arrays every run records, with their shapes.
 RUN_ARRAYS = {
     "t": "(T,) [s]",
     "q": "(T, n) true joint angles [rad]",
@@ -55,7 +55,7 @@ _FIXED_DATE = (1980, 1, 1, 0, 0, 0)
 
 @dataclass(frozen=True, eq=False)
 class Run:
-    """The record of one simulation (SPEC section 6). Arrays are indexed by control step k.
+    """The record of one simulation (`RUN_ARRAYS`). Arrays are indexed by control step k.
 
     ``q_pred[k, i]`` is the prediction of q(t_k + (i+1) t~) made at t_k from q_meas[k],
     q_meas[k-1] (and q_meas[k-2]); ``q_tilde[k, i]`` is the GA's best shape for that time.

@@ -6,10 +6,11 @@ case is the batch case with P = 1. The public functions run compiled by default
 `backend="numpy"` is the readable numpy path below, kept as the test oracle. The two agree to
 1e-10 relative to each quantity's scale (tests/test_compiled_api.py states the bounds).
 
-Definitions (SPEC section 2):
-    N   = I_n - J_n^+ J_n                       null-space projector of the hand Jacobian
+Definitions (the paper's section II):
+    N   = I_n - J_n^+ J_n                       null-space projector of J_n           eq (1)
     M_i = J_i N                                 avoidance matrix of link point i      eq (4)
-    w_i = prod of the p_i largest singular values of M_i = sqrt(e_{p_i}(M_i M_i^T))
+    w_i = prod of the p_i largest singular values of M_i = sqrt(e_{p_i}(M_i M_i^T)),
+          the shape index: proportional to the volume of the ellipsoid of eq (6)
     AMSI = sum_i w_i
 where p_i is the generic rank of M_i (computed once per robot) and e_p the p-th elementary
 symmetric polynomial of the eigenvalues of the Gram matrix (sum of its p x p principal minors).
@@ -21,19 +22,19 @@ with s_min the smallest singular value of J, EPS = 1e-3 m/rad and LAMBDA_MAX = E
 (`_linalg.damping`). Away from singularities this is exactly the Moore-Penrose inverse; at a
 singularity it stays finite (never NaN/inf).
 
-Why this schedule (SPEC 2 leaves it open). AMSI is discontinuous at an exact singularity of
-the hand: the null space gains the direction the hand cannot move in, so w_i jumps (planar4,
-q = (0, t, 0, 0): AMSI 0.375 at t = 0, 0.164 for |t| > 1 mrad). Damping turns the jump into a
-transition whose steepness is set by the filter factor f = s^2 / (s^2 + lambda^2) of the
-weakest direction (N = I - J^+ J keeps 1 - f of it). The former schedule
-lambda^2 = (1e-3)^2 (1 - u) with EPS = 1e-4 made f fall from 1 to 0.33 between s = EPS and
-0.99 EPS, with a kink at EPS: the whole jump happened within 0.04 mrad and the gradient
-law's central difference reached 3.6e4. Here f = 1 - (1 - u)^2 exactly: f = 1 with zero
-slope at s = EPS (C^1), f -> 0 at s = 0, |df/ds| <= 1.54 / EPS, so the transition spreads
-over the whole band s in [0, EPS] and |grad_q AMSI| ~ (jump) * 1.54 / EPS * |ds/dq|. With
-EPS = 1e-3 m/rad the planar4 sweep above gives max |grad_q AMSI| = 81 (810 with EPS = 1e-4,
-hence the wider band); the largest damping, LAMBDA_MAX = 7.1e-4 m/rad, is close to the former
-1e-3. The hand is tracked exactly (J J^+ = I) wherever s_min >= 1e-3 m/rad.
+Why this schedule (the paper leaves the pseudo-inverse at a singularity open). AMSI is
+discontinuous at an exact singularity of the hand: the null space gains the direction the hand
+cannot move in, so w_i jumps (planar4, q = (0, t, 0, 0): AMSI 0.375 at t = 0, 0.164 for |t| > 1
+mrad). Damping turns the jump into a transition whose steepness is set by the filter factor f =
+s^2 / (s^2 + lambda^2) of the weakest direction (N = I - J^+ J keeps 1 - f of it). The former
+schedule lambda^2 = (1e-3)^2 (1 - u) with EPS = 1e-4 made f fall from 1 to 0.33 between s = EPS
+and 0.99 EPS, with a kink at EPS: the whole jump happened within 0.04 mrad and the gradient
+law's central difference reached 3.6e4. Here f = 1 - (1 - u)^2 exactly: f = 1 with zero slope
+at s = EPS (C^1), f -> 0 at s = 0, |df/ds| <= 1.54 / EPS, so the transition spreads over the
+whole band s in [0, EPS] and |grad_q AMSI| ~ (jump) * 1.54 / EPS * |ds/dq|. With EPS = 1e-3
+m/rad the planar4 sweep above gives max |grad_q AMSI| = 81 (810 with EPS = 1e-4, hence the
+wider band); the largest damping, LAMBDA_MAX = 7.1e-4 m/rad, is close to the former 1e-3. The
+hand is tracked exactly (J J^+ = I) wherever s_min >= 1e-3 m/rad.
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""Scene primitives, link-segment distances, the potential and AMSIP (SPEC section 3).
+"""Scene primitives, link-segment distances, the potential and AMSIP (the paper's section II:
+AMSI weighted by a potential of each link's distance to the object).
 
 A `Scene` holds the target object (the workpiece the hand works on; by convention the first
 primitive) and optional obstacles, as boxes, spheres and capsules. Each link point i has a link

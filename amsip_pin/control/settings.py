@@ -85,9 +85,11 @@ def check_field(name: str, value: Any, meta: Any) -> Any:
 
 @dataclass(frozen=True)
 class SimSettings:
-    """Every setting of one simulation run (SPEC sections 5-6), validated at construction.
+    """Every setting of one simulation run (the control laws of the paper's eqs 7-15 and the
+    simulation of its section V), validated at construction.
 
-    Fields carry their units; `help` of each field's metadata is the CLI's help text.
+    Fields carry their units; `help` of each field's metadata is the CLI's help text, and
+    the rest of the metadata is the field's check (`check_field`).
     Construct with keywords; `to_dict` / `from_dict` round-trip exactly through JSON;
     `key()` is a stable hash of the canonical JSON.
     """

@@ -54,7 +54,8 @@ def prediction_coefficients(order: int, a, form: str = "paper") -> np.ndarray:
 
 
 def noise_gain(order: int, a, form: str = "paper") -> np.ndarray:
-    """Analytic ratio std(q^) / sigma for white noise on every sample (SPEC section 7)."""
+    """Analytic ratio std(q^) / sigma for white noise on every sample: sqrt of the sum of the
+    squared coefficients of eq (14) or (15) (the module docstring)."""
     return np.sqrt(np.sum(prediction_coefficients(order, a, form) ** 2, axis=-1))
 
 

@@ -1,5 +1,6 @@
 """Vectorised population evaluator: AMSIP, AMSI, hand position and clearances of a whole
-population of configurations, and the batched repair onto a hand target (SPEC section 4).
+population of configurations, and the batched repair onto a hand target (the GA's inner
+loop, `amsip_pin.planning.ga`).
 
 The GA evaluates every individual of every preview population at every control period, so
 this module does it for a population `Q` of shape (P, n) in one batched computation, with no

@@ -1,4 +1,5 @@
-"""The 1-step GA of Multi-Preview control (paper section III, SPEC section 4).
+"""The 1-step GA of Multi-Preview control (the paper's section III: the imaginary
+manipulators q~_d(t_i*) of eq 7).
 
 One population per preview point t_i* = t + i t~ (i = 1..p); an individual is a full joint
 vector q within the joint limits. Each call of `OneStepGA.step` runs exactly one generation:

@@ -73,15 +73,16 @@ def simulate(
     progress: Callable[[int, int], None] | None = None,
     **keywords: Any,
 ) -> Run:
-    """Simulate a scenario under a control law (SPEC sections 5-6).
+    """Simulate a scenario under a control law: the laws of the paper's eqs 7-15 on the
+    simulated arm of its section V, one control period after the other.
 
     ``simulate(settings)`` runs an `ap.SimSettings`; ``simulate("straight", **keywords)``
-    and ``simulate(scenario_object, **keywords)`` build the settings from the keywords (the
-    fields of `SimSettings`: controller, order, preview_s, n_preview, h_s, noise_std, seed,
-    duration_s, predictor, predictor_options, K_v, K_p, weights, mask, allow_unstable, population,
-    gradient_gain, ga_options, manipulability_gain, safety, d_safe, d_influence, damper_gain).
-    The run's `settings` equal ``settings.to_dict()``; the
-    values the run resolved (K_v, duration, mask, ...) are in `Run.resolved`.
+    and ``simulate(scenario_object, **keywords)`` build the settings from the keywords,
+    which are the fields of `SimSettings` (all of them but `scenario`, which `sc` gives;
+    `SimSettings.field_names()` lists them, and each field's ``help`` metadata gives its
+    meaning, unit and default, as ``amsip-pin simulate --help`` shows). The run's
+    `settings` equal ``settings.to_dict()``; the values the run resolved (K_v, duration,
+    mask, ...) are in `Run.resolved`.
 
     Args:
         sc: `SimSettings`, a scenario name, or a `Scenario`.

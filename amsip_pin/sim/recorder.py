@@ -25,7 +25,7 @@ class StepFrame(NamedTuple):
 
 
 class Recorder:
-    """Arrays indexed by control step k = 0..T-1 (SPEC section 6).
+    """Arrays indexed by control step k = 0..T-1 (the arrays of a `Run`, `results.RUN_ARRAYS`).
 
     The quantities of the true configuration (hand position, AMSI, AMSIP, clearances) are
     computed once, batched, by `run`.

@@ -1,4 +1,5 @@
-"""One function per paper figure (SPEC section 7), sharing simulated runs through a cache.
+"""One function per paper figure (figs 4 and 6-22, `FIGURES`), sharing simulated runs through
+a cache.
 
 Every figure function takes a `RunCache` and an output folder and writes ``figNN.png``.
 Runs are memoised by their settings, so `amsip-pin reproduce` simulates each setting once
