@@ -87,7 +87,23 @@ def build_parser() -> argparse.ArgumentParser:
         "configuration control of redundant manipulators, on Pinocchio.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for add in (
+        _add_reproduce,
+        _add_figure,
+        _add_simulate,
+        _add_view,
+        _add_study,
+        _add_sweep,
+        _add_sweep_report,
+        _add_bench_scenes,
+        _add_bench,
+        _add_demo,
+    ):
+        add(sub)
+    return parser
 
+
+def _add_reproduce(sub) -> None:
     p = sub.add_parser("reproduce", help="every paper figure plus summary.md / summary.json")
     p.add_argument("--out", default="results", help="output folder (default: results)")
     p.add_argument("--jobs", type=int, default=2, help="simulation processes (default: 2)")
@@ -98,10 +114,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="figure 7 as the MeshCat view in headless Chromium (~600 MB more)",
     )
 
+
+def _add_figure(sub) -> None:
     p = sub.add_parser("figure", help="one paper figure as PNG")
     p.add_argument("number", type=int, help="4, 6, 7, 8 ... 22")
     p.add_argument("--out", default="results")
 
+
+def _add_simulate(sub) -> None:
     p = sub.add_parser("simulate", help="simulate a scenario, save the run (NPZ + JSON)")
     _add_simulate_flags(p)
     p.add_argument("--out", default=None, help="run file to write (.npz)")
@@ -116,6 +136,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="with --view: keep the viewer this long after the run (default: until Ctrl-C)",
     )
 
+
+def _add_view(sub) -> None:
     p = sub.add_parser("view", help="MeshCat in the browser: replay a run, or a live run")
     p.add_argument("run", nargs="?", default=None, help="run file; none: simulate live")
     p.add_argument("--html", default=None, help="write the self-contained HTML replay")
@@ -126,6 +148,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="keep the server this long (default: until Ctrl-C)",
     )
 
+
+def _add_study(sub) -> None:
     p = sub.add_parser("study", help="a study: a grid of runs, a table and figures")
     p.add_argument(
         "name",
@@ -142,6 +166,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
+
+def _add_sweep(sub) -> None:
     p = sub.add_parser("sweep", help="a parameter sweep on Dask into a Parquet table")
     p.add_argument("spec", help="the sweep spec (TOML: [fixed], [grid], [[cases]])")
     p.add_argument("--out", required=True, help="output folder (results.parquet, spec.json)")
@@ -152,9 +178,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--keep-runs", action="store_true", help="also save run files under runs/")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
+
+def _add_sweep_report(sub) -> None:
     p = sub.add_parser("sweep-report", help="summary.md and plots of a sweep's table")
     p.add_argument("out", help="the sweep's output folder")
 
+
+def _add_bench_scenes(sub) -> None:
     p = sub.add_parser(
         "bench-scenes",
         help="every controller x safety mode over random scenes: bench_scenes.parquet/.md/.json",
@@ -188,14 +218,17 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
+
+def _add_bench(sub) -> None:
     p = sub.add_parser("bench", help="the benchmarks (amsip_pin.apps.benchmarks.suite)")
     p.add_argument("--json", default=None, help="write results as JSON")
     p.add_argument("--quick", action="store_true", help="fewer repeats")
     p.add_argument("--only", nargs="+", default=None, help="run only these benchmarks")
 
+
+def _add_demo(sub) -> None:
     p = sub.add_parser("demo", help="print AMSI/AMSIP of a robot along a few configurations")
     p.add_argument("--robot", default="pa10")
-    return parser
 
 
 def _writable_file(path: str | None, what: str) -> None:
