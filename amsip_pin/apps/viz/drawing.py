@@ -27,6 +27,7 @@ captureImage (they call methods 0.3.2 does not have).
 from __future__ import annotations
 
 import warnings
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -417,88 +418,91 @@ class _SceneView:
     # ----- a whole run (animation) -------------------------------------------------------------
     def animation(self, run, repetitions: int = 1000) -> dict:
         """The ``set_animation`` command of a run: every moving node keyed at run.t [s]."""
-        from meshcat.geometry import pack_numpy_array
-
         t = np.asarray(run.t, np.float32)
-
-        def arr(x):
-            return pack_numpy_array(np.ascontiguousarray(x, np.float32).reshape(-1, 1))["array"]
-
-        def track(name, kind, values, times=t):
-            return {"name": "." + name, "type": kind, "times": arr(times), "values": arr(values)}
-
-        anims = []
-
-        def add(path, tracks):
-            anims.append({"path": path, "clip": {"fps": 1.0, "name": "default", "tracks": tracks}})
-
-        def add_arm(arm, Q):
-            pos, quat = arm.placements(Q)
-            for g, path in enumerate(arm.node_paths):
-                add(
-                    path,
-                    [
-                        track("position", "vector3", pos[:, g]),
-                        track("quaternion", "quaternion", quat[:, g]),
-                    ],
-                )
-
-        add_arm(self.arm, run.q)
+        clips = _arm_clips(self.arm, run.q, t)
         for kind, Q in (("imaginary", run.q_tilde), ("predicted", run.q_pred)):
             for i, ghost in enumerate(self.ghosts[kind]):
                 finite = np.all(np.isfinite(Q[:, i]), axis=-1)
-                add_arm(ghost, Q[:, i])
-                add(
-                    f"/meshcat/{ghost.root}",
-                    [
-                        {
-                            "name": ".visible",
-                            "type": "boolean",
-                            "times": arr(t),
-                            "values": [bool(v) for v in finite],
-                            "interpolation": 2300,
-                        }
-                    ],
-                )
+                clips += _arm_clips(ghost, Q[:, i], t)
+                visible = _visibility(t, [bool(v) for v in finite])
+                clips.append(_clip(f"/meshcat/{ghost.root}", [visible]))
         pos, quat, scale = _ellipsoid_transforms(self.robot, run.q, self.ellipsoid_scale)
         for j, path in enumerate(self.ellipsoid_paths):
-            add(
-                path,
-                [
-                    track("position", "vector3", pos[:, j]),
-                    track("quaternion", "quaternion", quat[:, j]),
-                    track("scale", "vector3", scale[:, j]),
-                ],
-            )
-        add("/meshcat/desired", [track("position", "vector3", _embed(self.robot, run.r_d))])
-        # hand trace: chunks revealed at their time (discrete visibility tracks)
-        r = _embed(self.robot, run.r)
-        edges = np.unique(np.linspace(0, len(t) - 1, min(len(t), 61)).round().astype(int))
-        self.trace_end_times = []
-        for c, (a, b) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
-            self.add_trace(c, r[a : b + 1])
-            self.trace_end_times.append(float(t[b]))
-            path = f"/meshcat/hand_trace/c{c:05d}"
-            times = np.array([0.0, t[b]], np.float32) if t[b] > 0 else np.array([0.0])
-            vals = [False, True] if t[b] > 0 else [True]
-            add(
-                path,
-                [
-                    {
-                        "name": ".visible",
-                        "type": "boolean",
-                        "times": arr(times),
-                        "values": vals,
-                        "interpolation": 2300,
-                    }
-                ],
-            )
+            tracks = [
+                _track("position", "vector3", t, pos[:, j]),
+                _track("quaternion", "quaternion", t, quat[:, j]),
+                _track("scale", "vector3", t, scale[:, j]),
+            ]
+            clips.append(_clip(path, tracks))
+        desired = _track("position", "vector3", t, _embed(self.robot, run.r_d))
+        clips.append(_clip("/meshcat/desired", [desired]))
+        clips += self._trace_clips(_embed(self.robot, run.r), t)
         return {
             "type": "set_animation",
             "path": "",
-            "animations": anims,
+            "animations": clips,
             "options": {"play": True, "repetitions": int(repetitions)},
         }
+
+    def _trace_clips(self, r: np.ndarray, t: np.ndarray) -> list[dict]:
+        """The hand trace `r` in chunks, each revealed at its end time (discrete visibility
+        tracks); draws the chunks and records their end times in `trace_end_times`."""
+        edges = np.unique(np.linspace(0, len(t) - 1, min(len(t), 61)).round().astype(int))
+        self.trace_end_times = []
+        clips = []
+        for c, (a, b) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
+            self.add_trace(c, r[a : b + 1])
+            self.trace_end_times.append(float(t[b]))
+            times = np.array([0.0, t[b]], np.float32) if t[b] > 0 else np.array([0.0])
+            vals = [False, True] if t[b] > 0 else [True]
+            clips.append(_clip(f"/meshcat/hand_trace/c{c:05d}", [_visibility(times, vals)]))
+        return clips
+
+
+# ----- animation clips (meshcat's set_animation format) -------------------------------------------
+
+
+def _packed(x) -> Any:
+    """`x` as meshcat's packed float32 array."""
+    from meshcat.geometry import pack_numpy_array
+
+    return pack_numpy_array(np.ascontiguousarray(x, np.float32).reshape(-1, 1))["array"]
+
+
+def _track(name: str, kind: str, times, values) -> dict:
+    """A keyframe track of the property `name` (a "vector3", "quaternion" ...)."""
+    return {"name": "." + name, "type": kind, "times": _packed(times), "values": _packed(values)}
+
+
+def _visibility(times, values: list[bool]) -> dict:
+    """A discrete (step) track of the node's visibility."""
+    return {
+        "name": ".visible",
+        "type": "boolean",
+        "times": _packed(times),
+        "values": values,
+        "interpolation": 2300,
+    }
+
+
+def _clip(path: str, tracks: list[dict]) -> dict:
+    """The animation of the node `path`: its tracks."""
+    return {"path": path, "clip": {"fps": 1.0, "name": "default", "tracks": tracks}}
+
+
+def _arm_clips(arm, Q: np.ndarray, t: np.ndarray) -> list[dict]:
+    """The clips of an arm's link geometries along the configurations Q, keyed at t."""
+    pos, quat = arm.placements(Q)
+    return [
+        _clip(
+            path,
+            [
+                _track("position", "vector3", t, pos[:, g]),
+                _track("quaternion", "quaternion", t, quat[:, g]),
+            ],
+        )
+        for g, path in enumerate(arm.node_paths)
+    ]
 
 
 def _scene_points(robot, scene, q0, path_points) -> np.ndarray:
