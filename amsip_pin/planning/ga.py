@@ -27,6 +27,7 @@ sequence of calls give identical results.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any, NamedTuple
 
@@ -191,13 +192,7 @@ class OneStepGA:
         self.n_elite = check_int("n_elite", opts.n_elite, 0, P - 1)
         self.immigrants = check_int("immigrants", opts.immigrants, 0, P - 1 - self.n_elite)
         immigrants, backend = opts.immigrants, opts.backend
-        if isinstance(seed, np.random.Generator):
-            self.rng = seed
-        else:
-            try:
-                self.rng = np.random.default_rng(seed)
-            except (TypeError, ValueError) as exc:
-                raise SettingError("seed", seed, "an int, None or a numpy Generator") from exc
+        self.rng = self._generator(seed)
         self.evaluator = PopulationEvaluator(robot, scene, backend=backend)
         self.lower, self.upper = robot.lower, robot.upper
         finite = np.all(np.isfinite(self.lower)) and np.all(np.isfinite(self.upper))
@@ -219,9 +214,34 @@ class OneStepGA:
             [self.crossover_rate, self.blend_alpha, self.mutation_rate, self.mutation_std]
         )
         self._ga_i = np.array([self.n_elite, self.tournament, self.immigrants], np.int64)
+        self._rng_start = copy.deepcopy(self.rng.bit_generator.state)
+        self.reset()
+
+    def reset(self, q0=None) -> None:
+        """The initial population again: the GA's generator is rewound to where it stood
+        at construction and the population drawn around `q0` (default: the GA's q0), so a
+        reset GA repeats its generations exactly.
+
+        Args:
+            q0: A new configuration (n,) to draw the population around [rad].
+        """
+        if q0 is not None:
+            n = self.robot.nq
+            q0 = check_array("q0", q0, (n,), f"({n},) joint angles [rad]")
+            self.q0 = np.clip(q0, self.lower, self.upper)
+        self.rng.bit_generator.state = copy.deepcopy(self._rng_start)
         self._pop = self._initial(self.n_preview)  # (p, P, n)
         self._fit: np.ndarray | None = None  # (p, P) once evaluated
         self.generation = 0
+
+    @staticmethod
+    def _generator(seed) -> np.random.Generator:
+        if isinstance(seed, np.random.Generator):
+            return seed
+        try:
+            return np.random.default_rng(seed)
+        except (TypeError, ValueError) as exc:
+            raise SettingError("seed", seed, "an int, None or a numpy Generator") from exc
 
     # ----- helpers ----------------------------------------------------------------------------
     def _initial(self, p: int) -> np.ndarray:
