@@ -33,8 +33,8 @@ RUN_ARRAYS = {
     "q_meas": "(T, n) measured joint angles [rad]",
     "q_pred": "(T, p, n) q_hat(t_k + i t~) predicted at t_k [rad]",
     "q_tilde": "(T, p, n) imaginary manipulator q~_d(t_k + i t~) [rad]",
-    "r": "(T, m) true hand position [m]",
-    "r_d": "(T, m) desired hand position [m]",
+    "r": "(T, m) true hand position [m] (the linear task axes)",
+    "r_d": "(T, m) desired hand position [m] (the linear task axes)",
     "amsi": "(T,) AMSI of the true configuration",
     "amsip": "(T,) AMSIP of the true configuration",
     "dist": "(T, k) link-segment clearances to the scene [m]",
@@ -43,6 +43,8 @@ RUN_ARRAYS = {
 OPTIONAL_ARRAYS = {
     "v": "(T, n) joint velocities [rad/s] (kinematic plant: the commanded q'_d(t_k))",
     "tau": "(T, n) joint torques [N m]",
+    "R": "(T, 3, 3) true hand rotation, world (a task with angular axes)",
+    "R_d": "(T, 3, 3) desired hand rotation, world (a task with angular axes)",
 }
 #: The run-file format written; `load_run` reads every format of FORMATS.
 FORMAT = "amsip_pin.run/2"
@@ -75,6 +77,8 @@ class Run:
     metadata: dict = field(default_factory=dict)
     v: np.ndarray | None = None
     tau: np.ndarray | None = None
+    R: np.ndarray | None = None
+    R_d: np.ndarray | None = None
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Every recorded array: the required ones, then the optional ones present."""

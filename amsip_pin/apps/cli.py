@@ -181,6 +181,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="simulated time per run [s] (default: the path's)",
     )
     p.add_argument(
+        "--task",
+        nargs="+",
+        default=None,
+        help="hand tasks, position | pose (default: position; both: compares them)",
+    )
+    p.add_argument(
         "--workers", type=int, default=1, help="1: this process; more: a Dask LocalCluster"
     )
     p.add_argument(
@@ -385,6 +391,7 @@ def _bench_scenes(args) -> int:
         duration_s=args.duration,
         workers=args.workers,
         progress=not args.no_progress,
+        tasks=args.task,
     )
     print(summary_table(result.summary))
     print(

@@ -4,7 +4,11 @@ Every law commands
 
     q'_d = J_n^+ (r'_d + K_p (r_d - r)) + (I - J_n^+ J_n) S l(t)
 
-evaluated with the *measured* joint angles; the laws differ in the redundant term l(t)
+evaluated with the *measured* joint angles. With angular task axes (`kinematics.pose`) the
+task term is J_n^+ (xi_d + K e): xi_d the desired twist (linear, then world angular
+velocity rows), e the task error (p_d - p, e_R = log3(R_d R^T)), K = K_p on the position
+rows and K_R on the angular rows (K_R = K_p unless given: 1/s on both, so a position error
+and an angle error decay alike); the laws differ in the redundant term l(t)
 (`ControlLaw.redundant_term`). `K_p = 0` reproduces the paper's literal eq (7); `S` is the
 diagonal mask of the redundant joints used (eq 8). Each law declares what it needs: the
 planner's imaginary manipulators (`uses_plan`), the estimator's predictions
@@ -25,6 +29,7 @@ from .._registry import Registry
 from ..avoidance.manipulability import damped_pinv
 from ..exceptions import SettingError
 from ..kinematics.ik import HandKinematics
+from ..kinematics.pose import task_error
 
 if TYPE_CHECKING:
     from ..avoidance.scene import Scene
@@ -53,6 +58,8 @@ class LawSettings(Protocol):
     def K_v(self) -> float | None: ...
     @property
     def K_p(self) -> float: ...
+    @property
+    def K_R(self) -> float | None: ...
     @property
     def gradient_gain(self) -> float: ...
     @property
@@ -91,10 +98,28 @@ def check_mask(mask: object, expected: str = "(n,): 0 or 1 per joint") -> np.nda
     return s
 
 
-def joint_velocity(J_hand, r_hand, r_d, rdot_d, l, K_p: float, mask) -> np.ndarray:
-    """q'_d = J^+ (r'_d + K_p (r_d - r)) + (I - J^+ J) S l   (eq 1 with hand feedback)."""
+def task_feedback(
+    r_d, r_hand, K_p: float, K_R: float | None = None, task_axes: tuple[int, ...] | None = None
+) -> np.ndarray:
+    """K e of the task term: K_p (r_d - r) for a position task; with angular `task_axes`
+    (task vectors r_d, r_hand, `kinematics.pose`) K_p on the position rows of the task error
+    and K_R (default K_p) on its angular rows."""
+    if task_axes is None or max(task_axes) < 3:
+        return K_p * (r_d - r_hand)
+    e = task_error(task_axes, r_d, r_hand)
+    n_pos = sum(a < 3 for a in task_axes)
+    e[:n_pos] *= K_p
+    e[n_pos:] *= K_p if K_R is None else K_R
+    return e
+
+
+def joint_velocity(
+    J_hand, r_hand, r_d, rdot_d, l, K_p: float, mask, K_R: float | None = None, task_axes=None
+) -> np.ndarray:
+    """q'_d = J^+ (r'_d + K_p (r_d - r)) + (I - J^+ J) S l   (eq 1 with hand feedback);
+    with angular `task_axes` J^+ (xi_d + K e) + (I - J^+ J) S l (`task_feedback`)."""
     J_pinv = damped_pinv(J_hand)
-    task = J_pinv @ (rdot_d + K_p * (r_d - r_hand))
+    task = J_pinv @ (rdot_d + task_feedback(r_d, r_hand, K_p, K_R, task_axes))
     Sl = np.asarray(mask) * l
     return task + Sl - J_pinv @ (J_hand @ Sl)
 
@@ -104,15 +129,17 @@ class HeldCommand:
 
     Args:
         l: The redundant term (n,) of the period.
-        K_p: Hand feedback gain [1/s].
+        K_p: Hand feedback gain [1/s] (the position rows).
         mask: Diagonal of S (n,).
-        hand: q -> (J_hand (m, n), r_hand (m,)) of a configuration.
-        path: t -> (r_d, r'_d) [m, m/s].
+        hand: q -> (J_hand (m, n), r_hand (task_size,)) of a configuration.
+        path: t -> (r_d, r'_d) [m, m/s] (task vectors and twists, `kinematics.pose`).
         measure: q -> the configuration as the controller measures it (q + the period's
             measurement error).
+        K_R: Feedback gain of the angular rows [1/s] (None: K_p).
+        task_axes: The robot's task axes (for a `hand` that is not a `HandKinematics`).
     """
 
-    __slots__ = ("l", "K_p", "mask", "hand", "path", "measure")
+    __slots__ = ("l", "K_p", "mask", "hand", "path", "measure", "K_R", "task_axes")
 
     def __init__(
         self,
@@ -122,16 +149,21 @@ class HeldCommand:
         hand: Callable,
         path: Callable,
         measure: Callable[[np.ndarray], np.ndarray],
+        K_R: float | None = None,
+        task_axes: tuple[int, ...] | None = None,
     ):
         self.l, self.K_p, self.mask = l, K_p, mask
         self.hand, self.path, self.measure = hand, path, measure
+        self.K_R, self.task_axes = K_R, task_axes
 
     def __call__(self, t: float, q: np.ndarray) -> np.ndarray:
         rd, rdot = self.path(t)
         if isinstance(self.hand, HandKinematics):  # the kinematics and the law in one call
-            return self.hand.joint_velocity(self.measure(q), rd, rdot, self.l, self.K_p, self.mask)
+            return self.hand.joint_velocity(
+                self.measure(q), rd, rdot, self.l, self.K_p, self.mask, self.K_R
+            )
         J, r = self.hand(self.measure(q))
-        return joint_velocity(J, r, rd, rdot, self.l, self.K_p, self.mask)
+        return joint_velocity(J, r, rd, rdot, self.l, self.K_p, self.mask, self.K_R, self.task_axes)
 
 
 class ControlLaw(ABC):
@@ -141,6 +173,8 @@ class ControlLaw(ABC):
         K_p: Hand-position feedback gain [1/s] (>= 0).
         mask: Diagonal of S (n,), 0 or 1 per joint.
         weights: Preview weights k_i (p,), each >= 0, not all 0; normalised to sum 1.
+        K_R: Hand-orientation feedback gain [1/s] (>= 0) of the angular task axes; None:
+            the same as K_p.
     """
 
     #: Name in the registry (the `controller` setting).
@@ -154,8 +188,9 @@ class ControlLaw(ABC):
     #: The null-space gain K_v [1/s] of the laws that have one (None otherwise).
     K_v: float | None = None
 
-    def __init__(self, K_p: float = 10.0, mask=None, weights=(1.0,)):
+    def __init__(self, K_p: float = 10.0, mask=None, weights=(1.0,), K_R: float | None = None):
         self.K_p = check_number("K_p", K_p, lo=0.0)
+        self.K_R: float | None = None if K_R is None else check_number("K_R", K_R, lo=0.0)
         w = check_weights(weights)
         self.weights = tuple(w / w.sum())
         self.mask: tuple | None = None if mask is None else tuple(check_mask(mask))
@@ -184,8 +219,20 @@ class ControlLaw(ABC):
         once per period read it)."""
         mask = np.ones(q_meas.shape[-1]) if self.mask is None else np.asarray(self.mask)
         return HeldCommand(
-            self.redundant_term(q_meas, q_tilde, q_pred), self.K_p, mask, hand, path, measure
+            self.redundant_term(q_meas, q_tilde, q_pred),
+            self.K_p,
+            mask,
+            hand,
+            path,
+            measure,
+            self.K_R,
+            getattr(hand, "task_axes", None),
         )
+
+    @property
+    def gain_R(self) -> float:
+        """The angular rows' feedback gain in use [1/s]: K_R, or K_p when K_R is None."""
+        return self.K_p if self.K_R is None else self.K_R
 
     # ----- construction from a run's settings ---------------------------------------------
     @classmethod

@@ -4,16 +4,20 @@ park   l = k_m dm/dq                              Park et al.: the hand's manipu
                                                   gradient in the null space (the peer of
                                                   the AMSIP `gradient` law)
 neo    min 1/2 |q'|^2 - k_m J_m q' + w/2 |delta|^2   NEO (Haviland & Corke 2021): a QP with
-       s.t. J q' + delta = r'_d + K_p (r_d - r),    the manipulability Jacobian as linear
+       s.t. J q' + delta = xi_d + K e,              the manipulability Jacobian as linear
        the link and joint dampers, velocity limits  cost and a slack on the hand task
-pink   pink's differential IK: a hand FrameTask (position), a PostureTask, pink's
+pink   pink's differential IK: a hand FrameTask (position; and orientation when the task has
+       angular axes), a PostureTask, pink's
        configuration and velocity limits and one pink barrier per link-primitive pair
        (optional extra: pip install amsip_pin[pink])
 
-m = sqrt(det(J_n J_n^T)) is the hand position manipulability of `ap.manipulability` and
-J_m = dm/dq its analytic gradient (`amsip_pin.kinematics.hessian`). With the same k_m, NEO without
-active constraints and with an infinite slack weight is Park's law (its null-space motion is
-exactly k_m N J_m), so the two differ only in the dampers and the slack.
+m = sqrt(det(J_n J_n^T)) is the hand's manipulability of `ap.manipulability` and J_m = dm/dq
+its analytic gradient (`amsip_pin.kinematics.hessian`); J_n, the task term xi_d + K e and
+the slack are those of the robot's task axes: the position, or the pose with angular task
+axes (NEO's 6-D equality constraint on the end-effector twist; `kinematics.pose`). With the
+same k_m, NEO without active constraints and with an infinite slack weight is Park's law
+(its null-space motion is exactly k_m N J_m), so the two differ only in the dampers and the
+slack.
 
 `neo` and `pink` command the whole joint velocity once per period (a QP), held over the
 control period like the safety layer's output (`VelocityLaw`); `neo` keeps the safety
@@ -31,7 +35,8 @@ import numpy as np
 from .._checks import check_number
 from ..exceptions import AmsipError, SettingError
 from ..kinematics.hessian import hand_jacobian6, manipulability_jacobian_from
-from .base import ControlLaw, LawSettings, register_law
+from ..kinematics.pose import task_vector
+from .base import ControlLaw, LawSettings, register_law, task_feedback
 from .laws import AmsipGradient
 from .safety import HAND_TASK_WEIGHT, ArmKinematics, DamperQP, Dampers, HeldVelocity
 
@@ -63,7 +68,9 @@ class ManipulabilityGradient(AmsipGradient):
 
     @classmethod
     def from_settings(cls, s, weights, mask, robot, scene) -> ManipulabilityGradient:
-        return cls(manipulability_gradient(robot), s.manipulability_gain, s.K_p, mask, weights)
+        return cls(
+            manipulability_gradient(robot), s.manipulability_gain, s.K_p, mask, weights, s.K_R
+        )
 
 
 class VelocityLaw(ControlLaw):
@@ -85,17 +92,19 @@ class VelocityLaw(ControlLaw):
 
 @register_law("neo")
 class Neo(VelocityLaw):
-    """NEO (Haviland & Corke 2021) on the hand position (module docstring).
+    """NEO (Haviland & Corke 2021) on the hand task: the position, or the pose with angular
+    task axes (module docstring).
 
     The slack delta is eliminated: the cost 1/2 |q'|^2 - k_m (S J_m) q' + w/2 |J q' - nu|^2,
-    nu = r'_d + K_p (r_d - r), under the safety layer's link and joint dampers and velocity
-    limits (`Dampers`), solved by proxsuite, warm-started.
+    nu = r'_d + K_p (r_d - r) (xi_d + K e with angular task axes: `control.task_feedback`),
+    under the safety layer's link and joint dampers and velocity limits (`Dampers`), solved
+    by proxsuite, warm-started.
 
     Args:
         robot: The arm.
         dampers: The constraints (the run's d_safe, d_influence, damper_gain).
         manipulability_gain: k_m (>= 0).
-        K_p, mask, weights: as `ControlLaw` (S masks J_m).
+        K_p, mask, weights, K_R: as `ControlLaw` (S masks J_m).
         hand_weight: w of the hand task's slack.
     """
 
@@ -110,8 +119,9 @@ class Neo(VelocityLaw):
         mask=None,
         weights=(1.0,),
         hand_weight: float = HAND_TASK_WEIGHT,
+        K_R: float | None = None,
     ):
-        super().__init__(K_p, mask, weights)
+        super().__init__(K_p, mask, weights, K_R)
         self.robot, self.dampers = robot, dampers
         self.manipulability_gain = check_number("manipulability_gain", manipulability_gain, lo=0)
         self.hand_weight = check_number("hand_weight", hand_weight, lo=0.0, lo_open=True)
@@ -122,9 +132,14 @@ class Neo(VelocityLaw):
     def objective(self, t: float, q_meas: np.ndarray, path: Callable):
         """(H, g, the arm's state) of the period's QP 1/2 x^T H x + g^T x."""
         state = self.kinematics(q_meas)
-        J, r = state.J_hand6[:3][self.ax], state.r_hand[self.ax]
         r_d, rdot_d = path(t)
-        nu = rdot_d + self.K_p * (r_d - r)
+        if self.robot.rotation_axes:
+            J = state.J_hand6[self.ax]
+            x = task_vector(self.robot.task_axes, state.r_hand, state.R_hand)
+            nu = rdot_d + task_feedback(r_d, x, self.K_p, self.K_R, self.robot.task_axes)
+        else:
+            J, r = state.J_hand6[:3][self.ax], state.r_hand[self.ax]
+            nu = rdot_d + self.K_p * (r_d - r)
         _, J_m = manipulability_jacobian_from(state.J_hand6, self.ax)
         S = np.ones(self.robot.nq) if self.mask is None else np.asarray(self.mask)
         H = np.eye(self.robot.nq) + self.hand_weight * (J.T @ J)
@@ -145,7 +160,7 @@ class Neo(VelocityLaw):
     @classmethod
     def from_settings(cls, s, weights, mask, robot, scene) -> Neo:
         dampers = Dampers(robot, scene, s.d_safe, s.d_influence, s.damper_gain, s.h_s)
-        return cls(robot, dampers, s.manipulability_gain, s.K_p, mask, weights)
+        return cls(robot, dampers, s.manipulability_gain, s.K_p, mask, weights, K_R=s.K_R)
 
 
 def require_pink() -> None:
@@ -166,7 +181,9 @@ class PinkIK(VelocityLaw):
     """pink's differential IK as the ecosystem's reference (`amsip_pin.control.pink_ik`).
 
     Tasks: the hand position (a `FrameTask` with no orientation cost) aiming at
-    r + h (r'_d + K_p (r_d - r)), the same hand velocity as every law, and a `PostureTask`
+    r + h (r'_d + K_p (r_d - r)), the same hand velocity as every law (with angular task
+    axes also the orientation, cost 1 per rad as 1 per m, aiming at exp3(h (omega_d + K_R
+    e_R)) R; `pink_ik.PinkSolver`), and a `PostureTask`
     toward the run's first configuration (cost `PINK_POSTURE_COST`); pink's configuration
     and velocity limits; one pink `Barrier` per link-segment-primitive pair,
     h(q) = d(q) - d_safe with gain damper_gain / (d_influence - d_safe) (pink's built-in
@@ -178,13 +195,13 @@ class PinkIK(VelocityLaw):
 
     Args:
         solver: The `pink_ik.PinkSolver`.
-        K_p, mask, weights: as `ControlLaw`.
+        K_p, mask, weights, K_R: as `ControlLaw`.
     """
 
     uses_dampers = True
 
-    def __init__(self, solver, K_p: float = 10.0, mask=None, weights=(1.0,)):
-        super().__init__(K_p, mask, weights)
+    def __init__(self, solver, K_p: float = 10.0, mask=None, weights=(1.0,), K_R=None):
+        super().__init__(K_p, mask, weights, K_R)
         self.solver = solver
 
     def reset(self) -> None:
@@ -192,7 +209,7 @@ class PinkIK(VelocityLaw):
         self.solver.reset()
 
     def velocity(self, t: float, q_meas: np.ndarray, path: Callable) -> np.ndarray:
-        return self.solver.velocity(t, q_meas, path, self.K_p)
+        return self.solver.velocity(t, q_meas, path, self.K_p, self.gain_R)
 
     @classmethod
     def check_settings(cls, s: LawSettings, weights: np.ndarray) -> None:
@@ -204,7 +221,8 @@ class PinkIK(VelocityLaw):
         from .pink_ik import PinkSolver
 
         dampers = Dampers(robot, scene, s.d_safe, s.d_influence, s.damper_gain, s.h_s)
-        return cls(PinkSolver(robot, dampers, s.h_s, PINK_POSTURE_COST), s.K_p, mask, weights)
+        solver = PinkSolver(robot, dampers, s.h_s, PINK_POSTURE_COST)
+        return cls(solver, s.K_p, mask, weights, s.K_R)
 
 
 __all__ = [

@@ -35,7 +35,7 @@ class NoRedundancy(ControlLaw):
 
     @classmethod
     def from_settings(cls, s, weights, mask, robot, scene) -> NoRedundancy:
-        return cls(K_p=s.K_p, mask=mask, weights=weights)
+        return cls(K_p=s.K_p, mask=mask, weights=weights, K_R=s.K_R)
 
 
 @register_law("multi-preview")
@@ -44,13 +44,20 @@ class MultiPreview(ControlLaw):
 
     Args:
         K_v: Null-space gain [1/s] (>= 0).
-        K_p, mask, weights: as `ControlLaw`.
+        K_p, mask, weights, K_R: as `ControlLaw`.
     """
 
     uses_plan = True
 
-    def __init__(self, K_p: float = 10.0, K_v: float = DEFAULT_K_V, mask=None, weights=(1.0,)):
-        super().__init__(K_p, mask, weights)
+    def __init__(
+        self,
+        K_p: float = 10.0,
+        K_v: float = DEFAULT_K_V,
+        mask=None,
+        weights=(1.0,),
+        K_R: float | None = None,
+    ):
+        super().__init__(K_p, mask, weights, K_R)
         self.K_v = check_number("K_v", K_v, lo=0.0)
 
     def redundant_term(self, q_meas, q_tilde=None, q_pred=None) -> np.ndarray:
@@ -59,7 +66,7 @@ class MultiPreview(ControlLaw):
     @classmethod
     def from_settings(cls, s, weights, mask, robot, scene) -> MultiPreview:
         K_v = DEFAULT_K_V if s.K_v is None else s.K_v
-        return cls(K_p=s.K_p, K_v=K_v, mask=mask, weights=weights)
+        return cls(K_p=s.K_p, K_v=K_v, mask=mask, weights=weights, K_R=s.K_R)
 
 
 @register_law("predictive")
@@ -102,7 +109,7 @@ class Predictive(MultiPreview):
     @classmethod
     def from_settings(cls, s, weights, mask, robot, scene) -> Predictive:
         K_v = cls.default_gain(s, weights) if s.K_v is None else s.K_v
-        return cls(K_p=s.K_p, K_v=K_v, mask=mask, weights=weights)
+        return cls(K_p=s.K_p, K_v=K_v, mask=mask, weights=weights, K_R=s.K_R)
 
 
 @register_law("gradient")
@@ -112,7 +119,7 @@ class AmsipGradient(ControlLaw):
     Args:
         gradient: q (n,) -> grad_q AMSIP (n,) (`amsip_gradient`).
         gradient_gain: k_g (>= 0).
-        K_p, mask, weights: as `ControlLaw`.
+        K_p, mask, weights, K_R: as `ControlLaw`.
     """
 
     def __init__(
@@ -122,8 +129,9 @@ class AmsipGradient(ControlLaw):
         K_p: float = 10.0,
         mask=None,
         weights=(1.0,),
+        K_R: float | None = None,
     ):
-        super().__init__(K_p, mask, weights)
+        super().__init__(K_p, mask, weights, K_R)
         self.gradient = gradient
         self.gradient_gain = check_number("gradient_gain", gradient_gain, lo=0.0)
 
@@ -132,7 +140,7 @@ class AmsipGradient(ControlLaw):
 
     @classmethod
     def from_settings(cls, s, weights, mask, robot, scene) -> AmsipGradient:
-        return cls(amsip_gradient(robot, scene), s.gradient_gain, s.K_p, mask, weights)
+        return cls(amsip_gradient(robot, scene), s.gradient_gain, s.K_p, mask, weights, s.K_R)
 
 
 def amsip_gradient(

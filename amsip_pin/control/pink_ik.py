@@ -14,7 +14,9 @@ from pink.barriers import Barrier
 from pink.exceptions import NoSolutionFound
 from pink.tasks import FrameTask, PostureTask
 
+from ..kinematics.pose import exp3, task_vector
 from ..kinematics.robot import Robot
+from .base import task_feedback
 from .safety import ArmKinematics, Dampers
 
 #: proxqp tolerance of pink's QP (qpsolvers' default for proxqp, 1e-3, is coarse for a
@@ -52,6 +54,26 @@ class LinkClearanceBarrier(Barrier):
         return self._at(configuration.q)[0]
 
 
+def step_target(
+    robot: Robot, hand: pin.SE3, r_d, rdot_d, K_p: float, K_R: float | None, h_s: float
+) -> pin.SE3:
+    """The hand pose one control period h_s ahead under the task term xi_d + K e
+    (`PinkSolver.velocity`)."""
+    pos, rot = list(robot.position_axes), list(robot.rotation_axes)
+    target = hand.translation.copy()
+    if not rot:
+        r = target[pos]
+        target[pos] = r + h_s * (rdot_d + K_p * (r_d - r))
+        return pin.SE3(hand.rotation, target)
+    x = task_vector(robot.task_axes, hand.translation, hand.rotation)
+    xi = rdot_d + task_feedback(r_d, x, K_p, K_R, robot.task_axes)
+    n_pos = len(pos)
+    target[pos] = target[pos] + h_s * xi[:n_pos]
+    omega = np.zeros(3)
+    omega[rot] = xi[n_pos:]
+    return pin.SE3(exp3(h_s * omega) @ hand.rotation, target)
+
+
 class PinkSolver:
     """One pink IK step per control period (see `PinkIK`).
 
@@ -66,7 +88,12 @@ class PinkSolver:
         self.robot, self.h_s = robot, h_s
         self.model = pin.Model(robot.model)  # pink sets attributes on its model
         self.data = self.model.createData()
-        self.hand = FrameTask(robot.hand_frame, position_cost=1.0, orientation_cost=0.0)
+        #: The hand task: its position; and its orientation with angular task axes (cost 1
+        #: per rad, as 1 per m of position).
+        orientation_cost = 1.0 if robot.rotation_axes else 0.0
+        self.hand = FrameTask(
+            robot.hand_frame, position_cost=1.0, orientation_cost=orientation_cost
+        )
         self.posture = PostureTask(cost=posture_cost)
         self.barriers = [LinkClearanceBarrier(robot, dampers)] if dampers.n_rows else []
         self.ax = list(robot.task_axes)
@@ -74,13 +101,23 @@ class PinkSolver:
         #: Periods where pink found no solution (the arm was stopped for them).
         self.failures = 0
 
+    def _target(self, hand: pin.SE3, r_d, rdot_d, K_p: float, K_R: float | None) -> pin.SE3:
+        return step_target(self.robot, hand, r_d, rdot_d, K_p, K_R, self.h_s)
+
     def reset(self) -> None:
         """A new run: the posture target is the next measurement; no failures counted."""
         self._posture_set = False
         self.failures = 0
 
-    def velocity(self, t: float, q_meas: np.ndarray, path: Callable, K_p: float) -> np.ndarray:
-        """pink's joint velocity [rad/s] at the measured angles for the period at t."""
+    def velocity(
+        self, t: float, q_meas: np.ndarray, path: Callable, K_p: float, K_R: float | None = None
+    ) -> np.ndarray:
+        """pink's joint velocity [rad/s] at the measured angles for the period at t.
+
+        The hand target is one period ahead: r + h (r'_d + K_p (r_d - r)) on the linear task
+        axes (the others held), and with angular task axes the rotation exp3(h (omega_d +
+        K_R e_R)) R, e_R = log3(R_d R^T) on the angular axes (0 on the others: they are held
+        too, pink's orientation cost being on all three axes of the hand frame)."""
         q = np.clip(q_meas, self.robot.lower, self.robot.upper)  # pink refuses q off limits
         conf = pink.Configuration(self.model, self.data, q)
         if not self._posture_set:
@@ -88,10 +125,7 @@ class PinkSolver:
             self._posture_set = True
         hand = conf.get_transform_frame_to_world(self.robot.hand_frame)
         r_d, rdot_d = path(t)
-        target = hand.translation.copy()
-        r = target[self.ax]
-        target[self.ax] = r + self.h_s * (rdot_d + K_p * (r_d - r))
-        self.hand.set_target(pin.SE3(hand.rotation, target))
+        self.hand.set_target(self._target(hand, r_d, rdot_d, K_p, K_R))
         try:
             v = pink.solve_ik(
                 conf,

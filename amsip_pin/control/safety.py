@@ -8,8 +8,10 @@ measured angles, is replaced by the solution of
             lb <= q' <= ub                                   joint dampers, velocity limits
 
 - **Hand task: soft, with a slack.** The second term is the hand task J q' + delta = J q'_d
-  with its slack delta eliminated (cost w/2 |delta|^2, w = `HAND_TASK_WEIGHT` = 1e4 [s^2 per
-  rad^2 / m^2]: 1 mm/s of hand error costs as much as 0.1 rad/s of joint motion). When the
+  (J the task axes' rows of the hand's world-aligned Jacobian: its position, and its
+  orientation with angular task axes, `kinematics.pose`) with its slack delta eliminated
+  (cost w/2 |delta|^2, w = `HAND_TASK_WEIGHT` = 1e4 [s^2 per rad^2 / m^2]: 1 mm/s of hand
+  error costs as much as 0.1 rad/s of joint motion, as does 1 mrad/s). When the
   dampers leave room, the hand task holds exactly; when a hand path runs into an obstacle the
   QP stays feasible and the hand yields (NEO's choice; a hard task would make the QP
   infeasible there).
@@ -98,6 +100,7 @@ class ArmState(NamedTuple):
     seg_b: np.ndarray  # (k, 3) segment ends [m]
     J_a: np.ndarray  # (k, 3, n) translational Jacobians of the segment starts
     J_b: np.ndarray  # (k, 3, n) ... of the segment ends
+    R_hand: np.ndarray | None = None  # (3, 3) hand rotation, world
 
 
 class ArmKinematics:
@@ -125,6 +128,7 @@ class ArmKinematics:
             np.array([data.oMf[f].translation for f in self.end_ids]),
             np.array([jac(f) for f in self.start_ids]),
             np.array([jac(f) for f in self.end_ids]),
+            data.oMf[hid].rotation.copy(),
         )
 
     def segments(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -433,13 +437,13 @@ class SafetyFilter:
         if cons.satisfied_by(qdot_d):
             v = qdot_d
         else:
-            H = self.hessian(state.J_hand6[:3][self.ax])
+            H = self.hessian(state.J_hand6[self.ax])
             v = self.qp.solve(H, -H @ qdot_d, cons)
             self._solves += 1
         v, cuts = self.dampers.checked_step(self.kinematics, q_meas, v, cons)
         self._cut_periods += cuts > 0
         if v is not qdot_d:
-            J = state.J_hand6[:3][self.ax]
+            J = state.J_hand6[self.ax]
             self._max_slack = max(self._max_slack, float(np.linalg.norm(J @ (v - qdot_d))))
         return v, cons
 

@@ -34,6 +34,10 @@ PLANTS = ("kinematic", "dynamic")
 #: servo step is one ABA call).
 MAX_SERVO_RATE_HZ = 1e6
 ONLINE_GA_OPTIONS: dict[str, Any] = {"immigrants": 0}
+#: Fields added after settings keys were first recorded (sweep tables, run caches), with
+#: the default that `canonical_json` leaves out: the keys of settings at these defaults are
+#: those of the same settings before the field existed.
+KEY_OMITTED_DEFAULTS: dict[str, Any] = {"K_R": None}
 
 
 def _online_ga() -> GAOptions:
@@ -146,6 +150,14 @@ class SimSettings:
     )
     K_p: float = _f(
         10.0, "hand feedback gain [1/s] (0: the paper's literal eq 7)", kind="number", lo=0.0
+    )
+    K_R: float | None = _f(
+        None,
+        "hand orientation feedback gain [1/s] of a task with angular axes (default: the "
+        "same as K_p)",
+        kind="number",
+        lo=0.0,
+        optional=True,
     )
     weights: tuple[float, ...] | None = _f(None, "preview weights k_i (default uniform)")
     mask: tuple[float, ...] | str | None = _f(
@@ -265,6 +277,7 @@ class SimSettings:
                     self.noise_std * (p * t / h) ** 2,
                 ),
                 ("K_p", "K_p * h_s", self.K_p * h),
+                ("K_R", "K_R * h_s", (self.K_R or 0.0) * h),
                 ("gradient_gain", "gradient_gain * h_s", self.gradient_gain * h),
             ]
             if self.K_v is not None:
@@ -344,8 +357,15 @@ class SimSettings:
         return tuple(f.name for f in fields(cls))
 
     def canonical_json(self) -> str:
-        """`to_dict` as JSON with sorted keys and no spaces (the input of `key`)."""
-        return json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+        """`to_dict` as JSON with sorted keys and no spaces (the input of `key`), without
+        the fields of `KEY_OMITTED_DEFAULTS` at their default (so a field added later does
+        not change the keys of the sweeps and caches made before it)."""
+        d = {
+            k: v
+            for k, v in self.to_dict().items()
+            if not (k in KEY_OMITTED_DEFAULTS and v == KEY_OMITTED_DEFAULTS[k])
+        }
+        return json.dumps(d, sort_keys=True, separators=(",", ":"))
 
     def key(self) -> str:
         """A stable hash of the settings (16 hex digits of the SHA-256 of `canonical_json`)."""

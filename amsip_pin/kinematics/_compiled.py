@@ -57,7 +57,9 @@ class Chain:
     (joint frame) is Rot(a, q) or a q. With K = [a]_x, R_pl Rot(a, q) = A0 + sin q A1 +
     (1 - cos q) A2 with A0 = R_pl, A1 = R_pl K, A2 = R_pl K^2 (Rodrigues). `b = R_pl a` is the
     axis in the parent frame. Frame rows: 0 the hand, 1..k the link points, k+1..2k the
-    segment starts, 2k+1..3k the segment ends; frames 0..k also get Jacobians.
+    segment starts, 2k+1..3k the segment ends; frames 0..k also get Jacobians: the hand's
+    rows are the task axes (0-2 linear, 3-5 angular, `kinematics.pose`), the link points'
+    the linear task axes (`link_axes`).
     """
 
     parent: np.ndarray  # (nj,) int64, parent joint (0 = universe)
@@ -69,7 +71,9 @@ class Chain:
     frame_joint: np.ndarray  # (F,) int64
     frame_t: np.ndarray  # (F, 3) frame origin in its joint's frame
     support: np.ndarray  # (nj, nj) int64: support[j, i] = 1 if joint i moves joint j
-    axes: np.ndarray  # (m,) int64 task axes
+    axes: np.ndarray  # (m,) int64 task axes (0-2 linear, 3-5 angular)
+    link_axes: np.ndarray  # (m_links,) int64 the linear task axes (rows of the link points)
+    hand_R: np.ndarray  # (3, 3) the hand frame's rotation in its joint's frame
     ranks: np.ndarray  # (k,) int64 generic ranks
     radii: np.ndarray  # (k,) link capsule radii [m]
     lower: np.ndarray  # (n,)
@@ -169,6 +173,8 @@ def chain_from_robot(robot: Robot) -> Chain:
         frame_t=np.ascontiguousarray(frame_t),
         support=support,
         axes=np.array(robot.task_axes, np.int64),
+        link_axes=np.array(robot.position_axes, np.int64),
+        hand_R=np.ascontiguousarray(model.frames[fids[0]].placement.rotation, dtype=float),
         ranks=np.array(robot.generic_ranks, np.int64),
         radii=np.array([s.radius for s in robot.segments], float),
         lower=np.ascontiguousarray(robot.lower, dtype=float),

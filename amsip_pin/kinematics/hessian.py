@@ -6,9 +6,11 @@ rows J_v and angular rows J_w (LOCAL_WORLD_ALIGNED: the joint axes z_j for revol
 
     dJ_v[:, j] / dq_i = J_w[:, min(i, j)] x J_v[:, max(i, j)]
 
-(Haviland & Corke, "Manipulator differential kinematics, part II", the kinematic Hessian).
-With J = J_v restricted to the task axes and m = sqrt(det(J J^T)) the position
-manipulability of `amsip_pin.avoidance.manipulability` (Yoshikawa),
+(Haviland & Corke, "Manipulator differential kinematics, part II", the kinematic Hessian),
+and that of the angular column j by joint i is J_w[:, i] x J_w[:, j] for i < j, else 0 (a
+joint turns the axes after it). With J the task axes' rows of [J_v; J_w] (the position rows
+of a position task, `kinematics.pose`) and m = sqrt(det(J J^T)) the hand's manipulability
+of `amsip_pin.avoidance.manipulability` (Yoshikawa),
 
     dm/dq_i = m tr((J J^T)^-1 (dJ/dq_i) J^T)      (d det A = det A tr(A^-1 dA), A = J J^T)
 
@@ -41,23 +43,43 @@ def position_hessian(J6: np.ndarray) -> np.ndarray:
     return np.moveaxis(H, 0, 1)
 
 
+def angular_hessian(J6: np.ndarray) -> np.ndarray:
+    """dJ_w/dq of a frame from its 6 x n world-aligned Jacobian: H[i][:, j] = J_w[:, i] x
+    J_w[:, j] for i < j, else 0; shape (n, 3, n)."""
+    n = J6.shape[1]
+    i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    Jw = J6[3:]
+    H = np.cross(Jw[:, i], Jw[:, j], axis=0) * (i < j)  # (3, n_i, n_j)
+    return np.moveaxis(H, 0, 1)
+
+
+def task_hessian(J6: np.ndarray, task_axes) -> np.ndarray:
+    """dJ/dq of the task axes' rows of a 6 x n world-aligned Jacobian: (n, m, n)."""
+    ax = list(task_axes)
+    if max(ax) < 3:
+        return position_hessian(J6)[:, ax, :]
+    H6 = np.concatenate([position_hessian(J6), angular_hessian(J6)], axis=1)
+    return H6[:, ax, :]
+
+
 def manipulability_jacobian_from(J6: np.ndarray, task_axes) -> tuple[float, np.ndarray]:
     """(m, dm/dq (n,)) from the hand's 6 x n world-aligned Jacobian (module docstring)."""
     ax = list(task_axes)
-    J = J6[:3][ax]
+    J = J6[:3][ax] if max(ax) < 3 else J6[ax]
     A = J @ J.T
     det = float(np.linalg.det(A))
     if det <= 0.0:  # a singular hand Jacobian: m = 0, not differentiable
         return 0.0, np.zeros(J6.shape[1])
     m = np.sqrt(det)
-    dJ = position_hessian(J6)[:, ax, :]  # (n, m_task, n)
+    dJ = task_hessian(J6, ax)  # (n, m_task, n)
     B = np.linalg.solve(A, J)  # A^-1 J
     return float(m), m * np.einsum("aj,iaj->i", B, dJ)
 
 
 def manipulability_jacobian(robot: Robot, q) -> np.ndarray:
-    """NEO's manipulability Jacobian J_m = dm/dq of the hand position manipulability
-    m = sqrt(det(J_n J_n^T)): shape (n,) for q (n,), (P, n) for q (P, n) [1/rad]."""
+    """NEO's manipulability Jacobian J_m = dm/dq of the hand's manipulability
+    m = sqrt(det(J_n J_n^T)) (J_n the task axes' rows): shape (n,) for q (n,), (P, n) for q
+    (P, n) [1/rad]."""
     qs, single = check_robot(robot).check_q(q)
     data = robot.model.createData()
     out = np.stack(
@@ -68,8 +90,10 @@ def manipulability_jacobian(robot: Robot, q) -> np.ndarray:
 
 
 __all__ = [
+    "angular_hessian",
     "hand_jacobian6",
     "manipulability_jacobian",
     "manipulability_jacobian_from",
     "position_hessian",
+    "task_hessian",
 ]

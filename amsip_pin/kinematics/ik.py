@@ -1,5 +1,6 @@
-"""Hand kinematics of one configuration and hand-position inverse kinematics (damped least
-squares), used to place a scenario's initial configuration and to check a path's reach."""
+"""Hand kinematics of one configuration and the hand task's inverse kinematics (damped least
+squares, the position or the pose: `kinematics.pose`), used to place a scenario's initial
+configuration and to check a path's reach."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import pinocchio as pin
 from ._compiled import HAVE_NUMBA, call_kernel, contiguous
 from ._compiled import compiled as _compiled_robot
 from .linalg import damped_pinv
+from .pose import task_error, task_vector
 from .robot import Robot
 
 if HAVE_NUMBA:
@@ -20,7 +22,7 @@ def _compiled_chain(robot: Robot):
 
 
 class HandKinematics:
-    """Hand position and Jacobian of one configuration, and the redundancy laws' joint
+    """Hand task vector and Jacobian of one configuration, and the redundancy laws' joint
     velocity, on the compiled kernel (`_kernel.hand_kinematics`, `_kernel.hand_velocity`;
     Pinocchio and numpy with `compiled=False` or without numba). The control loop calls it
     at every RK4 stage; `solve_ik` (scenario set-up) uses Pinocchio, so building a scenario
@@ -29,32 +31,56 @@ class HandKinematics:
     def __init__(self, robot: Robot, compiled: bool = True):
         self.model, self.data = robot.model, robot.model.createData()
         self.fid, self.ax = robot.hand_frame_id, list(robot.task_axes)
-        self.n, self.m = robot.nq, robot.m
+        self.task_axes = robot.task_axes
+        self.n, self.m, self.size = robot.nq, robot.m, robot.task_size
+        self.pose = bool(robot.rotation_axes)
         self._kchain = _compiled_chain(robot) if HAVE_NUMBA and compiled else None
 
     def __call__(self, q) -> tuple[np.ndarray, np.ndarray]:
-        """(J (m, n) [m/rad], r (m,) [m]) of the hand at q, task axes."""
+        """(J (m, n), x (task_size,)) of the hand at q: the task axes' rows of its
+        world-aligned Jacobian [m/rad; rad/rad] and its task vector (its position [m] in
+        the task axes for a position task; `kinematics.pose`)."""
         if self._kchain is None:
-            J = pin.computeFrameJacobian(
+            J6 = pin.computeFrameJacobian(
                 self.model, self.data, q, self.fid, pin.LOCAL_WORLD_ALIGNED
-            )[:3][self.ax]
-            return J, self.data.oMf[self.fid].translation[self.ax]
-        J, r = np.empty((self.m, self.n)), np.empty(self.m)
+            )
+            oMf = self.data.oMf[self.fid]
+            if not self.pose:
+                return J6[:3][self.ax], oMf.translation[self.ax]
+            return J6[self.ax], task_vector(self.task_axes, oMf.translation, oMf.rotation)
+        J, r = np.empty((self.m, self.n)), np.empty(self.size)
         call_kernel(_kernel.hand_kinematics, contiguous(q), self._kchain, r, J)
         return J, r
 
-    def joint_velocity(self, q, r_d, rdot_d, l, K_p: float, mask) -> np.ndarray:
-        """q'_d = J^+ (r'_d + K_p (r_d - r)) + (I - J^+ J) S l at q (`control.joint_velocity`)
-        in one compiled call [rad/s]."""
+    def joint_velocity(
+        self, q, r_d, rdot_d, l, K_p: float, mask, K_R: float | None = None
+    ) -> np.ndarray:
+        """q'_d = J^+ (xi_d + K e) + (I - J^+ J) S l at q (`control.joint_velocity`; K = K_p
+        on the position rows, K_R (default K_p) on the angular rows) in one compiled call
+        [rad/s]."""
+        K_R = K_p if K_R is None else K_R
         if self._kchain is None:
             from .linalg import damped_pinv as pinv
 
             J, r = self(q)
             J_pinv = pinv(J)
             Sl = np.asarray(mask) * l
-            return J_pinv @ (rdot_d + K_p * (r_d - r)) + Sl - J_pinv @ (J @ Sl)
+            if not self.pose:
+                return J_pinv @ (rdot_d + K_p * (r_d - r)) + Sl - J_pinv @ (J @ Sl)
+            e = task_error(self.task_axes, r_d, r)
+            n_pos = self.size - 9
+            e[:n_pos] *= K_p
+            e[n_pos:] *= K_R
+            return J_pinv @ (rdot_d + e) + Sl - J_pinv @ (J @ Sl)
         out = np.empty(self.n)
-        law = (contiguous(r_d), contiguous(rdot_d), contiguous(l), contiguous(mask), float(K_p))
+        law = (
+            contiguous(r_d),
+            contiguous(rdot_d),
+            contiguous(l),
+            contiguous(mask),
+            float(K_p),
+            float(K_R),
+        )
         call_kernel(_kernel.hand_velocity, contiguous(q), self._kchain, law, out)
         return out
 
@@ -68,17 +94,29 @@ def solve_ik(
     q_rest=None,
     rest_gain: float = 0.1,
 ) -> tuple[np.ndarray, float]:
-    """Hand-position IK by damped least squares from `q_seed`, staying near `q_rest`.
+    """The hand task's IK by damped least squares from `q_seed`, staying near `q_rest`.
 
-    Returns (q, hand error [m]).
+    Args:
+        robot: The arm.
+        target: The hand's target: its position in the task axes (m,) [m], or with angular
+            task axes its task vector (position rows, rotation matrix; `kinematics.pose`).
+        q_seed: The start (n,) [rad].
+        iters: At most this many steps.
+        tol_m: Stop once the hand error |e| is below it (e = (p_d - p [m],
+            log3(R_d R^T) [rad]): 1 mrad counts as 1 mm).
+        q_rest: The posture the null-space term pulls toward (default `q_seed`).
+        rest_gain: Its gain per step.
+
+    Returns (q, hand error |e|).
     """
     q = np.array(q_seed, float)
     q_rest = q if q_rest is None else np.asarray(q_rest, float)
     hand = HandKinematics(robot, compiled=False)
+    pose = bool(robot.rotation_axes)
     err = np.inf
     for _ in range(iters):
         J, r = hand(q)
-        e = np.asarray(target) - r
+        e = task_error(robot.task_axes, target, r) if pose else np.asarray(target) - r
         err = float(np.linalg.norm(e))
         if err < tol_m:
             break

@@ -29,6 +29,7 @@ from ..exceptions import (
 )
 from .known import KNOWN, LinkPoint
 from .linalg import null_space_projector
+from .pose import parse_task_axes, split_axes, task_size, task_vector
 
 # re-exported (their home is the URDF loading)
 from .urdf import CONTINUOUS_LIMIT as CONTINUOUS_LIMIT
@@ -71,24 +72,6 @@ def resolve_frame(model: pin.Model, name: object) -> int:
     return min(ids, key=lambda i: (FRAME_TYPE_ORDER.index(model.frames[i].type), i))
 
 
-def _task_axes(task_axes) -> tuple[int, ...]:
-    allowed = "distinct world axes among 0, 1, 2, e.g. (0, 1, 2) or (0, 1)"
-    try:
-        axes = tuple(task_axes)
-    except TypeError:
-        raise SettingError("task_axes", task_axes, allowed) from None
-    if (
-        not axes
-        or not all(
-            isinstance(a, int | np.integer) and not isinstance(a, bool) and 0 <= a <= 2
-            for a in axes
-        )
-        or len(set(axes)) != len(axes)
-    ):
-        raise SettingError("task_axes", task_axes, allowed)
-    return tuple(int(a) for a in axes)
-
-
 @dataclass(frozen=True)
 class LinkSegment:
     """The capsule of a link point, used for distances: from frame `start` to frame `end`."""
@@ -114,7 +97,10 @@ class Robot:
         link_frames: Names of the link-point frames whose avoidance manipulability is measured.
         hand_frame: Name of the hand frame (the tracked point).
         segments: One `LinkSegment` per link point (same order as `link_frames`).
-        task_axes: World axes of the task space: (0, 1, 2) for spatial arms, (0, 1) for planar.
+        task_axes: The task axes (`amsip_pin.kinematics.pose`): 0-2 the world-aligned linear
+            axes of the hand position, 3-5 its world-aligned angular axes; (0, 1, 2) for
+            the position in space, (0, 1) for a planar arm, (0, 1, 2, 3, 4, 5) for the
+            pose. Given also as "pose" or "position".
         urdf_path: The URDF the model came from (for viewers and yourdfpy), or None.
         package_dirs: Folders that resolve ``package://`` mesh paths.
     """
@@ -136,7 +122,7 @@ class Robot:
         if not isinstance(self.model, pin.Model):
             raise SettingError("model", type(self.model).__name__, "a pinocchio.Model")
         check_joints(self.model)
-        set_(self, "task_axes", _task_axes(self.task_axes))
+        set_(self, "task_axes", parse_task_axes(self.task_axes))
         if len(self.segments) != len(self.link_frames):
             raise SettingError(
                 "segments",
@@ -158,8 +144,32 @@ class Robot:
 
     @property
     def m(self) -> int:
-        """Task dimension m (3 for the hand position in space, 2 for a planar arm)."""
+        """Task dimension m: the task axes (3 for the hand position in space, 2 for a planar
+        arm, 6 for the pose): the rows of the hand Jacobian and of a twist."""
         return len(self.task_axes)
+
+    @property
+    def position_axes(self) -> tuple[int, ...]:
+        """The world axes (0-2) of the task's linear axes: the rows of the link points'
+        position Jacobians and of the avoidance matrices."""
+        return split_axes(self.task_axes)[0]
+
+    @property
+    def rotation_axes(self) -> tuple[int, ...]:
+        """The world axes (0-2) of the task's angular axes (task axes 3-5 minus 3); () for a
+        position task."""
+        return split_axes(self.task_axes)[1]
+
+    @property
+    def m_links(self) -> int:
+        """Rows of the link points' Jacobians and avoidance matrices: the linear task axes."""
+        return len(self.position_axes)
+
+    @property
+    def task_size(self) -> int:
+        """Size of a task vector (a path's target, `hand_task`): m for a position task; the
+        linear axes + 9 (the hand rotation) with angular axes (`kinematics.pose`)."""
+        return task_size(self.task_axes)
 
     @property
     def n_links(self) -> int:
@@ -226,11 +236,12 @@ class Robot:
 
     # ----- kinematics (one Pinocchio pass per configuration) --------------------------------
     def kinematics(self, q) -> Kinematics:
-        """Positions and position Jacobians of the hand and every link point and segment end.
+        """Positions and Jacobians of the hand and every link point and segment end.
 
         One `computeJointJacobians` + `updateFramePlacements` pass per configuration gives
-        them all. Jacobians are of the frame origins, in world axes (LOCAL_WORLD_ALIGNED),
-        restricted to `task_axes`.
+        them all. Jacobians are of the frame origins, in world axes (LOCAL_WORLD_ALIGNED):
+        the hand's the task axes' rows of its 6 x n Jacobian, the link points' the position
+        rows of the linear task axes.
 
         Args:
             q: Joint angles [rad], shape (n,) or (P, n).
@@ -239,12 +250,13 @@ class Robot:
             `Kinematics` with arrays batched over P (P = 1 for a single q; see `.single`).
         """
         q, single = self.check_q(q)
-        P, n, ax = q.shape[0], self.nq, list(self.task_axes)
+        P, n, ax, lax = q.shape[0], self.nq, list(self.task_axes), list(self.position_axes)
         k = self.n_links
         data = self.model.createData()
         J_hand = np.empty((P, self.m, n))
-        J_links = np.empty((P, k, self.m, n))
+        J_links = np.empty((P, k, self.m_links, n))
         r_hand = np.empty((P, 3))
+        R_hand = np.empty((P, 3, 3))
         r_links = np.empty((P, k, 3))
         seg_a, seg_b = np.empty((P, k, 3)), np.empty((P, k, 3))
         start_ids = [self.frame_id(s.start) for s in self.segments]
@@ -255,34 +267,58 @@ class Robot:
             pin.updateFramePlacements(self.model, data)
             J_hand[p] = pin.getFrameJacobian(self.model, data, self.hand_frame_id, ref)[ax]
             r_hand[p] = data.oMf[self.hand_frame_id].translation
+            R_hand[p] = data.oMf[self.hand_frame_id].rotation
             for i, fid in enumerate(self.link_frame_ids):
-                J_links[p, i] = pin.getFrameJacobian(self.model, data, fid, ref)[ax]
+                J_links[p, i] = pin.getFrameJacobian(self.model, data, fid, ref)[lax]
                 r_links[p, i] = data.oMf[fid].translation
                 seg_a[p, i] = data.oMf[start_ids[i]].translation
                 seg_b[p, i] = data.oMf[end_ids[i]].translation
-        return Kinematics(J_hand, J_links, r_hand, r_links, seg_a, seg_b, single)
+        return Kinematics(J_hand, J_links, r_hand, r_links, seg_a, seg_b, single, R_hand)
 
     def hand_position(self, q) -> np.ndarray:
-        """Hand position in the task axes [m]: shape (m,) or (P, m)."""
+        """Hand position along the linear task axes [m]: shape (m_links,) or (P, m_links)."""
         kin = self.kinematics(q)
-        r = kin.r_hand[:, list(self.task_axes)]
+        r = kin.r_hand[:, list(self.position_axes)]
         return r[0] if kin.single else r
 
+    def hand_task(self, q) -> np.ndarray:
+        """The hand's task vector (`kinematics.pose`: the position rows, then the rotation
+        matrix with angular task axes): shape (task_size,) or (P, task_size)."""
+        q, single = self.check_q(q)
+        data = self.model.createData()
+        fid = self.hand_frame_id
+        p, R = np.empty((q.shape[0], 3)), np.empty((q.shape[0], 3, 3))
+        for i, qp in enumerate(q):
+            pin.framesForwardKinematics(self.model, data, qp)
+            p[i], R[i] = data.oMf[fid].translation, data.oMf[fid].rotation
+        x = task_vector(self.task_axes, p, R)
+        return x[0] if single else x
+
+    def hand_pose(self, q) -> pin.SE3:
+        """The hand frame's pose in the world (a `pin.SE3`) at one configuration (n,)."""
+        q, single = self.check_q(q)
+        if not single:
+            raise ShapeError("q", f"({self.nq},): one configuration", q.shape)
+        data = self.model.createData()
+        pin.framesForwardKinematics(self.model, data, q[0])
+        return pin.SE3(data.oMf[self.hand_frame_id])
+
     def jacobian(self, q, frame: str | None = None) -> np.ndarray:
-        """Position Jacobian of a frame's origin in world axes (task axes rows).
+        """A frame's Jacobian in world axes (LOCAL_WORLD_ALIGNED), the task axes' rows of its
+        6 x n [J_v; J_w] (the position rows of a position task).
 
         Args:
             q: Joint angles [rad], shape (n,) or (P, n).
             frame: Any frame name of the model (default: the hand frame).
 
         Returns:
-            Shape (m, n) or (P, m, n) [m/rad].
+            Shape (m, n) or (P, m, n) [m/rad; rad/rad].
         """
         fid = self.frame_id(self.hand_frame if frame is None else frame)
         q, single = self.check_q(q)
         data = self.model.createData()
         ref = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        J = np.stack([pin.computeFrameJacobian(self.model, data, qp, fid, ref)[:3] for qp in q])[
+        J = np.stack([pin.computeFrameJacobian(self.model, data, qp, fid, ref) for qp in q])[
             :, list(self.task_axes)
         ]
         return J[0] if single else J
@@ -303,13 +339,14 @@ class Robot:
 class Kinematics:
     """Batched kinematic quantities (leading axis P)."""
 
-    J_hand: np.ndarray  # (P, m, n)   hand position Jacobian
-    J_links: np.ndarray  # (P, k, m, n) link-point position Jacobians
+    J_hand: np.ndarray  # (P, m, n)   hand Jacobian, the task axes' rows
+    J_links: np.ndarray  # (P, k, m_links, n) link-point position Jacobians (linear task axes)
     r_hand: np.ndarray  # (P, 3) [m]  hand position, world
     r_links: np.ndarray  # (P, k, 3) [m] link points, world
     seg_a: np.ndarray  # (P, k, 3) [m] link segment starts
     seg_b: np.ndarray  # (P, k, 3) [m] link segment ends
     single: bool
+    R_hand: np.ndarray  # (P, 3, 3) hand rotation, world
 
 
 # ----- generic ranks and task axes -----------------------------------------------------------
@@ -356,12 +393,12 @@ def compute_generic_ranks(
 
 
 def _hand_jacobians(model: pin.Model, hand_id: int, samples: int, seed: int) -> np.ndarray:
-    """World-axes position Jacobians (S, 3, n) of the hand at random configurations."""
+    """World-axes Jacobians (S, 6, n) [J_v; J_w] of the hand at random configurations."""
     rng = np.random.default_rng(seed)
     Q = rng.uniform(model.lowerPositionLimit, model.upperPositionLimit, (samples, model.nq))
     data = model.createData()
     ref = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    return np.stack([pin.computeFrameJacobian(model, data, q, hand_id, ref)[:3] for q in Q])
+    return np.stack([pin.computeFrameJacobian(model, data, q, hand_id, ref) for q in Q])
 
 
 def detect_task_axes(model: pin.Model, hand_id: int, hand: str = "hand") -> tuple[int, ...]:
@@ -370,7 +407,7 @@ def detect_task_axes(model: pin.Model, hand_id: int, hand: str = "hand") -> tupl
 
     Raises `RobotLoadError` when the hand does not move, or moves in a subspace not
     spanned by world axes (then pass `task_axes=` explicitly)."""
-    J = _hand_jacobians(model, hand_id, RANK_SAMPLES, RANK_SEED)
+    J = _hand_jacobians(model, hand_id, RANK_SAMPLES, RANK_SEED)[:, :3]
     scale = float(np.abs(J).max())
     if not scale > 0:
         raise RobotLoadError(f"the hand frame {hand!r} does not move with any joint")
@@ -391,18 +428,30 @@ def _jacobian_rank(J: np.ndarray, scale: float) -> int:
 
 def check_task_axes(model: pin.Model, hand_id: int, axes: tuple[int, ...], hand: str) -> None:
     """Refuse task axes along which the hand never moves, or more axes than its Jacobian's
-    generic rank (the damping would always be on, and AMSI off): `SettingError`."""
+    generic rank (the damping would always be on, and AMSI off): `SettingError`.
+
+    A row is still when it stays below RANK_FLOOR times the largest entry of its kind
+    (linear rows [m/rad], angular rows [rad/rad]); the rank's floor is the larger scale of
+    the kinds used."""
     J = _hand_jacobians(model, hand_id, RANK_SAMPLES, RANK_SEED)
-    scale = float(np.abs(J).max())
-    still = [a for a in axes if not np.abs(J[:, a]).max() > RANK_FLOOR * scale]
-    rank = _jacobian_rank(J[:, list(axes)], scale) if scale > 0 else 0
-    if still or rank < len(axes):
-        moving = tuple(a for a in range(3) if np.abs(J[:, a]).max() > RANK_FLOOR * scale)
+    kinds = (float(np.abs(J[:, :3]).max()), float(np.abs(J[:, 3:]).max()))
+    universe = range(3) if max(axes) < 3 else range(6)
+
+    def moves(a: int) -> bool:
+        return bool(np.abs(J[:, a]).max() > RANK_FLOOR * kinds[a // 3])
+
+    def rank(sel) -> int:
+        scale = max(kinds[a // 3] for a in sel)
+        return _jacobian_rank(J[:, list(sel)], scale) if scale > 0 else 0
+
+    still = [a for a in axes if not moves(a)]
+    if still or rank(axes) < len(axes):
+        moving = tuple(a for a in universe if moves(a))
         raise SettingError(
             "task_axes",
             axes,
             f"world axes along which the hand {hand!r} can move independently: a subset of "
-            f"{moving} with at most {_jacobian_rank(J[:, list(moving)], scale) if moving else 0}"
+            f"{moving} with at most {rank(moving) if moving else 0}"
             " axes (load_robot detects them when task_axes is not given)",
         )
 
@@ -456,8 +505,13 @@ def load_robot(
             defaults of named robots.
         hand_frame: Hand frame name (required for a URDF path).
         link_radii: Capsule radius [m] of each link segment (one float or one per link).
-        task_axes: World axes of the task space, e.g. (0, 1) for a planar arm. Default for
-            a URDF path: the axes along which the hand can move (`detect_task_axes`).
+        task_axes: The task axes (`amsip_pin.kinematics.pose`): 0-2 the world-aligned
+            linear axes of the hand position, 3-5 the world-aligned angular axes of its
+            orientation, the linear ones first; e.g. (0, 1) for a planar arm, (0, 1, 5) for
+            its position and heading, (0, 1, 2, 3, 4, 5) or "pose" for the full pose of a
+            spatial arm ("position": (0, 1, 2)). Default: the robot's own (its position),
+            for a URDF path the linear axes along which the hand can move
+            (`detect_task_axes`).
         link_lengths: planar4 only: the link lengths [m] (default 0.25 each).
         locked_joints: Names of joints held at 0 (clipped into their limits), e.g. the
             fingers of a gripper; they leave q.

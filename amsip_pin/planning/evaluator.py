@@ -31,7 +31,8 @@ PrismaticUnaligned) joints of a kinematic tree (serial chains in practice); a UR
 continuous joints reach it as revolute joints limited to +-2 pi (`robot.load_robot`), and mimic
 joints are refused at loading unless locked. Anything else (spherical, free-flyer, planar,
 composite, helical, universal joints) is rejected with a `RobotLoadError`. The task space is
-any subset of the world axes (m <= 3).
+any subset of the task axes (`kinematics.pose`: 0-2 linear, 3-5 angular; m <= 6), the
+link points' rows the linear ones.
 
 `repair` moves each individual with up to `steps` damped-least-squares steps and stops as soon
 as its hand error is below `tol`; `repair_evaluate` does both in one pass (the FK of the last
@@ -61,6 +62,7 @@ from ..kinematics._compiled import (
     contiguous,
     kernel_scene,
 )
+from ..kinematics.pose import task_error, task_vector
 from ..kinematics.robot import Robot, check_robot
 
 if HAVE_NUMBA:
@@ -81,7 +83,9 @@ class Evaluation(NamedTuple):
 
     amsip: np.ndarray  # (P,)   AMSIP = sum_i w_i phi(d_i)
     amsi: np.ndarray  # (P,)   AMSI = sum_i w_i
-    r_hand: np.ndarray  # (P, m) [m] hand position in the task axes
+    r_hand: np.ndarray  # (P, task_size) the hand's task vector (`kinematics.pose`): its
+    # position in the task axes [m] for a position task; with angular task axes the
+    # position rows, then the hand rotation matrix (9, row-major)
     dist: np.ndarray  # (P, k) [m] clearance of each link capsule (inf without a scene)
     w: np.ndarray  # (P, k) shape index of each link point
 
@@ -90,7 +94,9 @@ class Evaluation(NamedTuple):
 
 
 def _fk_numpy(ch: Chain, Q: np.ndarray, n_jac: int):
-    """Batched forward kinematics: frame positions (P, F, 3) and Jacobians (P, n_jac, 3, n)."""
+    """Batched forward kinematics: frame positions (P, F, 3), the 6 x n world-aligned
+    Jacobians [J_v; J_w] of the first n_jac frames (P, n_jac, 6, n) and the hand rotation
+    (P, 3, 3)."""
     P, n = Q.shape
     nj = ch.parent.shape[0]
     R = np.empty((nj, P, 3, 3))
@@ -116,24 +122,29 @@ def _fk_numpy(ch: Chain, Q: np.ndarray, n_jac: int):
         z[j] = R[p] @ ch.b[j]
     pf = o[ch.frame_joint] + np.einsum("fpab,fb->fpa", R[ch.frame_joint], ch.frame_t)
     pf = np.swapaxes(pf, 0, 1)  # (P, F, 3)
-    J = np.zeros((P, n_jac, 3, n))
+    J = np.zeros((P, n_jac, 6, n))
     for f in range(n_jac):
         jf = ch.frame_joint[f]
         for j in range(1, nj):
             if ch.support[jf, j]:
                 c = ch.idx_v[j]
                 if ch.jtype[j] == 1:
-                    J[:, f, :, c] = np.cross(z[j], pf[:, f] - o[j])
+                    J[:, f, :3, c] = np.cross(z[j], pf[:, f] - o[j])
+                    J[:, f, 3:, c] = z[j]
                 else:
-                    J[:, f, :, c] = z[j]
-    return pf, J
+                    J[:, f, :3, c] = z[j]
+    return pf, J, R[ch.frame_joint[0]] @ ch.hand_R
+
+
+def _hand_task(ch: Chain, pf: np.ndarray, R_hand: np.ndarray) -> np.ndarray:
+    """The hand's task vector (P, task_size) (`kinematics.pose`)."""
+    return task_vector(tuple(ch.axes.tolist()), pf[:, 0], R_hand)
 
 
 def _evaluate_numpy(ch: Chain, scene: Scene | None, Q: np.ndarray) -> tuple:
     k = ch.ranks.shape[0]
-    pf, J = _fk_numpy(ch, Q, 1 + k)
-    J = J[:, :, ch.axes, :]  # (P, 1 + k, m, n)
-    J_hand, J_links = J[:, 0], J[:, 1:]
+    pf, J, R_hand = _fk_numpy(ch, Q, 1 + k)
+    J_hand, J_links = J[:, 0][:, ch.axes], J[:, 1:][:, :, ch.link_axes]
     N = np.eye(Q.shape[1]) - damped_pinv(J_hand) @ J_hand
     M = J_links @ N[:, None]
     G = M @ np.swapaxes(M, -1, -2)
@@ -148,7 +159,7 @@ def _evaluate_numpy(ch: Chain, scene: Scene | None, Q: np.ndarray) -> tuple:
     else:
         dist = scene.distances(pf[:, 1 + k : 1 + 2 * k], pf[:, 1 + 2 * k :], ch.radii)
         amsip = (w * scene.potential(dist)).sum(axis=-1)
-    return amsip, amsi, pf[:, 0][:, ch.axes], dist, w
+    return amsip, amsi, _hand_task(ch, pf, R_hand), dist, w
 
 
 def _repair_numpy(
@@ -156,10 +167,11 @@ def _repair_numpy(
 ) -> np.ndarray:
     Q = Q.copy()
     active = np.arange(Q.shape[0])
+    axes = tuple(ch.axes.tolist())
     for _ in range(steps):
-        pf, J = _fk_numpy(ch, Q[active], 1)
+        pf, J, R_hand = _fk_numpy(ch, Q[active], 1)
         J_hand = J[:, 0][:, ch.axes]
-        e = targets[active] - pf[:, 0][:, ch.axes]
+        e = task_error(axes, targets[active], _hand_task(ch, pf, R_hand))
         move = np.einsum("ij,ij->i", e, e) > tol * tol
         active, J_hand, e = active[move], J_hand[move], e[move]
         if active.size == 0:
@@ -171,6 +183,33 @@ def _repair_numpy(
 
 
 # ----- public class ----------------------------------------------------------------------------
+
+
+#: Largest |R R^T - I| of a target's rotation matrix.
+ROTATION_TOL = 1e-6
+
+
+def check_targets(robot: Robot, targets, P: int) -> np.ndarray:
+    """Hand targets (task vectors, `kinematics.pose`) of shape (task_size,) or (P,
+    task_size), as a C-contiguous (P, task_size) array; a target's rotation (angular task
+    axes) must be a rotation matrix (`ROTATION_TOL`)."""
+    m = robot.task_size
+    what = "hand positions [m]" if not robot.rotation_axes else "task vectors (position, R)"
+    t = check_array("targets", targets, None, f"({m},) or ({P}, {m}) {what}", finite=False)
+    if t.shape == (m,):
+        t = np.broadcast_to(t, (P, m))
+    elif t.shape != (P, m):
+        raise ShapeError("targets", f"({m},) or ({P}, {m})", t.shape)
+    if not np.all(np.isfinite(t)):
+        raise SettingError("targets", "non-finite values", f"finite {what}")
+    if robot.rotation_axes:
+        R = t[:, robot.m_links :].reshape(-1, 3, 3)
+        off = np.abs(R @ np.swapaxes(R, -1, -2) - np.eye(3)).max(axis=(1, 2))
+        if np.any(off > ROTATION_TOL) or np.any(np.linalg.det(R) < 0):
+            raise SettingError(
+                "targets", "a rotation that is not orthonormal", "rotation matrices (det +1)"
+            )
+    return np.ascontiguousarray(t)
 
 
 class PopulationEvaluator:
@@ -207,7 +246,7 @@ class PopulationEvaluator:
         self.chain: Chain = self._compiled.chain
         if HAVE_NUMBA:
             self._kscene = kernel_scene(self.scene, pack_scene)
-            self._no_targets = np.empty((0, self.robot.m))
+            self._no_targets = np.empty((0, self.robot.task_size))
             self._no_ga = _kernel.KGA(
                 1, np.empty(0), np.uint64(0), np.zeros(3, np.int64), np.zeros(4), 1.0
             )
@@ -220,17 +259,7 @@ class PopulationEvaluator:
 
     # ----- input checking ---------------------------------------------------------------------
     def _check_targets(self, targets, P: int) -> np.ndarray:
-        m = self.robot.m
-        t = check_array(
-            "targets", targets, None, f"({m},) or ({P}, {m}) hand positions [m]", finite=False
-        )
-        if t.shape == (m,):
-            t = np.broadcast_to(t, (P, m))
-        elif t.shape != (P, m):
-            raise ShapeError("targets", f"({m},) or ({P}, {m})", t.shape)
-        if not np.all(np.isfinite(t)):
-            raise SettingError("targets", "non-finite values", "finite hand positions [m]")
-        return np.ascontiguousarray(t)
+        return check_targets(self.robot, targets, P)
 
     # ----- the kernels --------------------------------------------------------------------------
     def kernel(
@@ -317,7 +346,9 @@ class PopulationEvaluator:
             Q: Joint angles [rad], shape (P, n) (or (n,): the fields lose their P axis).
 
         Returns:
-            `Evaluation(amsip (P,), amsi (P,), r_hand (P, m) [m], dist (P, k) [m], w (P, k))`.
+            `Evaluation(amsip (P,), amsi (P,), r_hand (P, task_size), dist (P, k) [m],
+            w (P, k))`; r_hand is the hand position [m] of a position task (the task vector
+            with angular task axes, `kinematics.pose`).
         """
         Q, single = self.robot.check_q(Q)
         Q = np.ascontiguousarray(Q)
@@ -337,16 +368,21 @@ class PopulationEvaluator:
         """Move every individual toward its hand target: up to `steps` damped-least-squares
         steps
 
-            q <- clip(q + J_n^+(q) (r_d - r(q)), lower, upper)
+            q <- clip(q + J_n^+(q) e(q), lower, upper),  e = r_d - r(q)
 
-        with the core's damped pseudo-inverse (exactly Moore-Penrose away from singularities).
-        An individual stops as soon as its hand error |r_d - r(q)| <= `tol` [m].
+        with the core's damped pseudo-inverse (exactly Moore-Penrose away from singularities);
+        with angular task axes J_n is the task Jacobian and e the task error (p_d - p,
+        log3(R_d R^T)) of `kinematics.pose`, a 6-D step for the pose. An individual stops
+        as soon as its hand error |e| <= `tol`.
 
         Args:
             Q: Joint angles [rad], shape (P, n) (or (n,)).
-            targets: Hand targets r_d [m] in the task axes, shape (m,) or (P, m).
+            targets: Hand targets r_d [m] in the task axes, shape (m,) or (P, m); with
+                angular task axes task vectors (task_size,) or (P, task_size): the
+                position rows and the target rotation (`kinematics.pose`).
             steps: Maximum number of steps (>= 0).
-            tol: Hand error [m] at which an individual stops (default 1e-9 m).
+            tol: Hand error at which an individual stops (default 1e-9): |e| of the task
+                error e = (p_d - p [m], log3(R_d R^T) [rad]) (1 mrad counts as 1 mm).
 
         Returns:
             The repaired configurations, same shape as `Q` (a new array).

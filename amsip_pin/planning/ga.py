@@ -12,10 +12,14 @@ vector q within the joint limits. Each call of `OneStepGA.step` runs exactly one
    individuals (uniform within the limits), which keeps a population exploring other peaks;
 2. repair (Lamarckian: the repaired individual replaces the original): up to `repair_steps`
    damped-least-squares steps q <- clip(q + J_n^+ (r_d(t_i*) - r(q))) toward the population's
-   hand target, stopping once the hand error is below `repair_tol`;
+   hand target, stopping once the hand error is below `repair_tol`; with angular task axes
+   (`kinematics.pose`) a step of the whole task, q <- clip(q + J_n^+ e), e = (p_d - p,
+   log3(R_d R^T)) the task error (a 6-D step for the pose), with the same damping schedule;
 3. fitness of the repaired individual: F = AMSIP(q) exp(-(|e| / error_eps)^2), with
    e = r_d(t_i*) - r(q) the remaining hand error [m] (default error_eps = 2 mm: an individual
-   1 mm off keeps 78 % of its AMSIP, one 5 mm off under 0.2 %).
+   1 mm off keeps 78 % of its AMSIP, one 5 mm off under 0.2 %); for the pose |e|^2 =
+   |p_d - p|^2 + |log3(R_d R^T)|^2: 1 mrad of angle counts as 1 mm. The hand error is
+   reported in position (`hand_error` [m]) and angle (`angle_error` [rad]).
 
 The populations persist across calls, so each keeps tracking its moving target; the best
 individual of population i is the imaginary manipulator's shape q~_d(t_i*). The whole set of
@@ -36,8 +40,9 @@ import numpy as np
 from .._checks import check_array, check_int, check_memory, check_number
 from ..avoidance.scene import Scene
 from ..exceptions import SettingError
+from ..kinematics.pose import error_norms, task_error
 from ..kinematics.robot import Robot, check_robot
-from .evaluator import BACKENDS, SEED_STRIDE, PopulationEvaluator
+from .evaluator import BACKENDS, SEED_STRIDE, PopulationEvaluator, check_targets
 
 
 class GAResult(NamedTuple):
@@ -50,6 +55,8 @@ class GAResult(NamedTuple):
     population: np.ndarray  # (p, P, n) [rad] the repaired, evaluated populations
     best_amsip: np.ndarray | float  # (p,) AMSIP of the best individual
     fitness: np.ndarray  # (p, P) fitness of every individual
+    angle_error: np.ndarray | float = 0.0  # (p,) [rad] its remaining hand angle error
+    # |log3(R_d R^T)| over the angular task axes (zeros for a position task)
 
 
 @dataclass(frozen=True)
@@ -65,8 +72,9 @@ class GAOptions:
         tournament: Tournament size, 1..P.
         n_elite: Individuals kept unchanged (then re-repaired) per population, 0..P-1.
         repair_steps: Maximum damped-least-squares repair steps per generation, >= 0.
-        repair_tol: Hand error [m] at which the repair of an individual stops, >= 0.
-        error_eps: eps [m] of the fitness penalty exp(-(|e|/eps)^2), > 0.
+        repair_tol: Hand error [m] at which the repair of an individual stops, >= 0 (with
+            angular task axes of the task error |e|, 1 mrad counting as 1 mm).
+        error_eps: eps [m] of the fitness penalty exp(-(|e|/eps)^2), > 0 (the same).
         init_std: Spread [rad] of the initial populations around q0, >= 0.
         immigrants: Children per population and generation replaced by fresh individuals
             drawn uniformly within the limits (keeps exploring other peaks), 0..P-1-n_elite.
@@ -253,26 +261,42 @@ class OneStepGA:
         return np.clip(pop, self.lower, self.upper)
 
     def _check_targets(self, targets, p: int) -> np.ndarray:
-        m = self.robot.m
-        t = check_array("targets", targets, (p, m), f"({p}, {m}) (n_preview, task dimension)")
-        return np.ascontiguousarray(t)
+        m = self.robot.task_size
+        what = "task dimension" if not self.robot.rotation_axes else "task vector size"
+        t = check_array("targets", targets, (p, m), f"({p}, {m}) (n_preview, {what})")
+        return check_targets(self.robot, t, p)
+
+    def _pose_errors(self, T: np.ndarray, r_hand: np.ndarray):
+        """(|e|^2, position error [m], angle error [rad]) of the task errors of targets T at
+        the hands r_hand (rows, task_size) (a task with angular axes)."""
+        e = task_error(self.robot.task_axes, T, r_hand)
+        err, ang = error_norms(self.robot.task_axes, e)
+        return err * err + ang * ang, err, ang
 
     def _generation(self, pop: np.ndarray, fit: np.ndarray | None, targets: np.ndarray):
         """One generation: (breed if fit is given), repair, evaluate. Returns
-        (population (p, P, n), fitness (p, P), amsip (p, P), hand error (p, P))."""
+        (population (p, P, n), fitness (p, P), amsip (p, P), hand error (p, P) [m],
+        angle error (p, P) [rad])."""
         p, P, n = pop.shape
         ev = self.evaluator
         rows = pop.reshape(p * P, n)
+        pose = bool(self.robot.rotation_axes)
         if fit is None:  # first generation: the initial individuals, repaired
             T = np.repeat(targets, P, axis=0)
             Qr, e = ev.repair_evaluate(rows, T, self.repair_steps, tol=self.repair_tol)
-            err = np.linalg.norm(T - e.r_hand, axis=-1)
-            fitness = e.amsip * np.exp(-((err / self.error_eps) ** 2))
+            if pose:
+                e2, err, ang = self._pose_errors(T, e.r_hand)
+                fitness = e.amsip * np.exp(-e2 / (self.error_eps * self.error_eps))
+            else:
+                err = np.linalg.norm(T - e.r_hand, axis=-1)
+                ang = np.zeros_like(err)
+                fitness = e.amsip * np.exp(-((err / self.error_eps) ** 2))
             return (
                 Qr.reshape(p, P, n),
                 fitness.reshape(p, P),
                 e.amsip.reshape(p, P),
                 err.reshape(p, P),
+                ang.reshape(p, P),
             )
         t = self.tournament
         base = np.array([self.rng.bit_generator.random_raw()], np.uint64)
@@ -288,7 +312,7 @@ class OneStepGA:
                 eps_fit=self.error_eps,
                 tol=self.repair_tol,
             )
-            amsip, fitness, err = out[0], out[5], out[6]
+            amsip, fitness, err, ang = out[0], out[5], out[6], out[7]
         else:
             U, Z, V = draws_numpy(child_seeds(base, p * P), 2 * t + 1 + 2 * n, n, n)
             elite = np.argsort(-fit, axis=1, kind="stable")[:, : self.n_elite]
@@ -301,38 +325,50 @@ class OneStepGA:
                 children.reshape(p * P, n), T, self.repair_steps, tol=self.repair_tol
             )
             amsip = e.amsip
-            e2 = np.sum((T - e.r_hand) ** 2, axis=-1)
-            err = np.sqrt(e2)
+            if pose:
+                e2, err, ang = self._pose_errors(T, e.r_hand)
+            else:
+                e2 = np.sum((T - e.r_hand) ** 2, axis=-1)
+                err = np.sqrt(e2)
+                ang = np.zeros_like(err)
             fitness = amsip * np.exp(-e2 / (self.error_eps * self.error_eps))
-        return Qr.reshape(p, P, n), fitness.reshape(p, P), amsip.reshape(p, P), err.reshape(p, P)
+        return (
+            Qr.reshape(p, P, n),
+            fitness.reshape(p, P),
+            amsip.reshape(p, P),
+            err.reshape(p, P),
+            ang.reshape(p, P),
+        )
 
     @staticmethod
-    def _best(pop, fit, amsip, err) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """The best individual of each population: (q, fitness, hand error, AMSIP)."""
+    def _best(pop, fit, amsip, err, ang) -> tuple[np.ndarray, ...]:
+        """The best individual of each population: (q, fitness, hand error, AMSIP, angle
+        error)."""
         b = fit.argmax(axis=1)
         ix = (np.arange(pop.shape[0]), b)
-        return pop[ix], fit[ix], err[ix], amsip[ix]
+        return pop[ix], fit[ix], err[ix], amsip[ix], ang[ix]
 
     @classmethod
-    def _result(cls, pop, fit, amsip, err) -> GAResult:
-        q, f, e, a = cls._best(pop, fit, amsip, err)
-        return GAResult(q, f, e, pop, a, fit)
+    def _result(cls, pop, fit, amsip, err, ang) -> GAResult:
+        q, f, e, a, g = cls._best(pop, fit, amsip, err, ang)
+        return GAResult(q, f, e, pop, a, fit, g)
 
     # ----- public API ---------------------------------------------------------------------------
     def step(self, targets) -> GAResult:
         """One generation of every preview population toward its hand target.
 
         Args:
-            targets: Hand targets r_d(t_i*) [m], shape (n_preview, m).
+            targets: Hand targets r_d(t_i*) [m], shape (n_preview, m); with angular task
+                axes task vectors (n_preview, task_size) (`kinematics.pose`).
 
         Returns:
             `GAResult` with the best shape q~_d(t_i*) of each population.
         """
         T = self._check_targets(targets, self.n_preview)
-        pop, fit, amsip, err = self._generation(self._pop, self._fit, T)
+        pop, fit, amsip, err, ang = self._generation(self._pop, self._fit, T)
         self._pop, self._fit = pop, fit
         self.generation += 1
-        return self._result(pop.copy(), fit, amsip, err)
+        return self._result(pop.copy(), fit, amsip, err, ang)
 
     def solve(self, target, generations: int = 200) -> GAResult:
         """Offline optimisation for one fixed hand target, from a fresh population.
@@ -341,7 +377,8 @@ class OneStepGA:
         GA's own populations are not touched, but its random generator advances.
 
         Args:
-            target: Hand target [m], shape (m,).
+            target: Hand target [m], shape (m,) (a task vector (task_size,) with angular
+                task axes).
             generations: Number of generations, >= 1.
 
         Returns:
@@ -349,20 +386,22 @@ class OneStepGA:
             generations, population the last one (P, n).
         """
         generations = check_int("generations", generations, lo=1)
-        t = check_array("target", target, (self.robot.m,), f"({self.robot.m},) hand position [m]")
+        m = self.robot.task_size
+        what = "hand position [m]" if not self.robot.rotation_axes else "task vector"
+        t = check_array("target", target, (m,), f"({m},) {what}")
         T = self._check_targets(t[None], 1)
         pop = self._initial(1)
         fit: np.ndarray | None = None
-        # the best (q, fitness, hand error, AMSIP) seen, each with the p axis of length 1
-        best: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        # the best (q, fitness, hand error, AMSIP, angle error) seen, p axis of length 1
+        best: tuple[np.ndarray, ...] | None = None
         for _ in range(generations):
-            pop, fit, amsip, err = self._generation(pop, fit, T)
-            r = self._best(pop, fit, amsip, err)
+            pop, fit, amsip, err, ang = self._generation(pop, fit, T)
+            r = self._best(pop, fit, amsip, err, ang)
             if best is None or r[1][0] > best[1][0]:
                 best = r
         if best is None or fit is None:  # unreachable: generations >= 1
             raise RuntimeError("no generation was run")
-        best_q, best_fitness, hand_error, best_amsip = best
+        best_q, best_fitness, hand_error, best_amsip, angle_error = best
         return GAResult(
             best_q=best_q[0],
             best_fitness=float(best_fitness[0]),
@@ -370,6 +409,7 @@ class OneStepGA:
             population=pop[0].copy(),
             best_amsip=float(best_amsip[0]),
             fitness=fit[0].copy(),
+            angle_error=float(angle_error[0]),
         )
 
 

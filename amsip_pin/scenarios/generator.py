@@ -5,13 +5,17 @@ pass, but clear of the hand's path.
 `random_scenes(n, robot, seed)` returns n scenarios; scene i is made by its own
 `numpy.random.Generator`, seeded by `SeedSequence(seed, spawn_key=(robot, i))`, so it depends on
 (robot, seed, i) only: the first 3 of 10 scenes are the 3 scenes of n = 3. Each is also the
-registered scenario "random" (overrides robot, seed, index), so a run file names its scene.
-The rules are in `random_scene`'s docstring and the README.
+registered scenario "random" (overrides robot, seed, index, and task for the pose), so a run
+file names its scene. The rules are in `random_scene`'s docstring and the README.
+
+``task="pose"`` gives the same scenes (the same draws, path, obstacles and q0) with the
+hand's pose as the task: the robot loads with ``task_axes="pose"`` and the path holds the
+hand's rotation at q0 (`TASKS`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cache, lru_cache
 
 import numpy as np
@@ -62,6 +66,9 @@ CAPSULE_LENGTH_M = (0.10, 0.40)
 #: Tries before a scene gives up (a hand path; obstacles on one path).
 PATH_TRIES, OBSTACLE_TRIES = 200, 60
 KINDS = ("sphere", "box", "capsule")
+#: The hand tasks of a random scene: "position" (the hand position, as drawn) and "pose" (the
+#: same scene, the robot's task the pose, the path holding the hand rotation of q0).
+TASKS = ("position", "pose")
 
 
 @dataclass(frozen=True)
@@ -91,18 +98,23 @@ WORKSPACES = {
 }
 
 
-def random_scenes(n: int, robot: str = "pa10", seed: int = 0) -> list[Scenario]:
+def random_scenes(
+    n: int, robot: str = "pa10", seed: int = 0, task: str = "position"
+) -> list[Scenario]:
     """n reproducible random scenarios of `robot` ("pa10" | "panda"); see `random_scene`.
 
     Same (n, robot, seed): identical scenes, bit for bit; scene i depends on (robot, seed,
-    i) only.
+    i) only. `task` "pose": the same scenes with the hand's pose as the task (`TASKS`).
     """
     n = check_int("n", n, lo=1)
     robot, seed = _check_robot_name(robot), check_int("seed", seed, lo=0)
-    return [random_scene(i, robot, seed) for i in range(n)]
+    task = _check_task(task)
+    return [random_scene(i, robot, seed, task) for i in range(n)]
 
 
-def random_scene(index: int, robot: str = "pa10", seed: int = 0) -> Scenario:
+def random_scene(
+    index: int, robot: str = "pa10", seed: int = 0, task: str = "position"
+) -> Scenario:
     """Random scenario `index` of `(robot, seed)`, drawn by its own generator
     ``default_rng(SeedSequence(seed, spawn_key=(k, index)))``, k the robot's position in
     `WORKSPACES` (pa10 0, panda 1).
@@ -134,11 +146,18 @@ def random_scene(index: int, robot: str = "pa10", seed: int = 0) -> Scenario:
 
     The scene has no target object (AMSIP counts every primitive alike) and no floor.
 
+    - **task** "pose" (`TASKS`): the scene drawn by these rules for the position, then the
+      robot loaded with ``task_axes="pose"`` and the path given ``orientation=`` the hand's
+      rotation at q0 (held along the path; the overrides gain ``task="pose"``). The rules
+      are those of the position: a path whose fixed rotation leaves the reach fails when
+      the run checks it (`UnreachablePathError`).
+
     Raises:
-        SettingError: An unknown robot, a negative index or seed.
+        SettingError: An unknown robot or task, a negative index or seed.
     """
     robot_name = _check_robot_name(robot)
     index, seed = check_int("index", index, lo=0), check_int("seed", seed, lo=0)
+    task = _check_task(task)
     key = (list(WORKSPACES).index(robot_name), index)
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key))
     arm, ws = _robot(robot_name), WORKSPACES[robot_name]
@@ -154,10 +173,29 @@ def random_scene(index: int, robot: str = "pa10", seed: int = 0) -> Scenario:
             continue
         overrides = {"robot": robot_name, "seed": seed, "index": index}
         scene = Scene(primitives, rho=0.10)
+        if task == "pose":
+            return _pose_scenario(robot_name, scene, path, ref[0], {**overrides, "task": task})
         return Scenario("random", arm, scene, path, ref[0], path.duration_s, overrides)
     raise SettingError(  # not seen: a fallback, so generation always ends
         "random scene", (robot_name, seed, index), f"a scene found within {PATH_TRIES} paths"
     )
+
+
+def _pose_scenario(
+    robot: str, scene: Scene, path: LinePath | ArcPath, q0: np.ndarray, overrides: dict
+) -> Scenario:
+    """The scenario of a scene with the hand's pose as the task: the path holds the hand's
+    rotation at q0."""
+    arm = _robot(robot, "pose")
+    R0 = np.array(arm.hand_pose(q0).rotation)
+    held = replace(path, orientation=R0)
+    return Scenario("random", arm, scene, held, q0, path.duration_s, overrides)
+
+
+def _check_task(task: object) -> str:
+    if task not in TASKS:
+        raise SettingError("task", task, " | ".join(TASKS))
+    return str(task)
 
 
 def _check_robot_name(robot: object) -> str:
@@ -167,8 +205,8 @@ def _check_robot_name(robot: object) -> str:
 
 
 @cache
-def _robot(name: str) -> Robot:
-    return load_robot(name)
+def _robot(name: str, task_axes: str = "position") -> Robot:
+    return load_robot(name) if task_axes == "position" else load_robot(name, task_axes=task_axes)
 
 
 def _unit(rng: np.random.Generator) -> np.ndarray:
@@ -289,9 +327,11 @@ def _obstacles(
 
 
 @lru_cache(maxsize=256)
-def _random_builder(robot: str = "pa10", seed: int = 0, index: int = 0) -> Scenario:
+def _random_builder(
+    robot: str = "pa10", seed: int = 0, index: int = 0, task: str = "position"
+) -> Scenario:
     """The registered "random" scenario (cached: a sweep's runs of one scene share it)."""
-    return random_scene(index, robot, seed)
+    return random_scene(index, robot, seed, task)
 
 
-register_scenario("random", _random_builder, ("robot", "seed", "index"))
+register_scenario("random", _random_builder, ("robot", "seed", "index", "task"))

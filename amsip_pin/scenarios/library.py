@@ -27,7 +27,8 @@ from .paths import ArcPath, LinePath
 class Scenario:
     """A robot, its scene, a desired hand path and the initial configuration.
 
-    `path(t)` returns (r_d, r'_d) in the task axes of the robot [m, m/s].
+    `path(t)` returns (r_d, r'_d) in the task axes of the robot [m, m/s] (with angular task
+    axes the task vector and the twist, `scenarios.paths`).
     """
 
     name: str
@@ -192,9 +193,20 @@ def check_reachable(sc: Scenario, t_end: float, samples: int = 60, tol_m: float 
         if err > tol_m:
             raise UnreachablePathError(
                 f"the desired hand path of scenario {sc.name!r} is not reachable by "
-                f"{sc.robot.name} at t = {t:.2f} s (r_d = {np.round(r, 3).tolist()} m; closest "
-                f"hand error {err * 1000:.1f} mm)"
+                f"{sc.robot.name} at t = {t:.2f} s (r_d = {_where(sc.robot, r)}; closest "
+                f"hand error {err * 1000:.1f} {_unit(sc.robot)})"
             )
+
+
+def _where(robot: Robot, r: np.ndarray) -> str:
+    """A target for a message: its position rows [m] (and that it has a rotation)."""
+    pos = np.round(np.asarray(r)[: robot.m_links], 3).tolist()
+    return f"{pos} m" + (" with a rotation" if robot.rotation_axes else "")
+
+
+def _unit(robot: Robot) -> str:
+    """The unit of a hand error |e| in thousandths: mm, or mm and mrad for the pose."""
+    return "mm" if not robot.rotation_axes else "(mm, mrad)"
 
 
 #: IK start of `make_scenario`: the hand within this of r_d(0) [m].
@@ -219,10 +231,12 @@ def make_scenario(
         robot: An `ap.Robot`, or a name / URDF path for `ap.load_robot`.
         scene: An `ap.Scene` (None: no objects).
         path: t -> (r_d (m,), r'_d (m,)) [m, m/s] in the robot's task axes, e.g. an
-            `ap.LinePath` or an `ap.ArcPath`.
+            `ap.LinePath` or an `ap.ArcPath`; for a task with angular axes t -> (task
+            vector (task_size,), twist (m,)), e.g. an `ap.PosePath` (`scenarios.paths`).
         duration_s: Simulated time [s] > 0.
         q0: Initial configuration (n,) [rad] within the joint limits; None: by IK, the hand
-            on r_d(0) to `START_TOL_M`, from `q_seed` if given, else from the joint-range
+            on r_d(0) (the start pose with angular task axes) to `START_TOL_M` (|e| of
+            position [m] and angle [rad]), from `q_seed` if given, else from the joint-range
             midpoint and then `START_SEEDS` seeded random configurations (the first that
             reaches wins, so the result is reproducible).
         name: The scenario's name (the runs' `scenario` setting).
@@ -238,7 +252,7 @@ def make_scenario(
     if not isinstance(name, str) or not name:
         raise SettingError("name", name, "a non-empty scenario name")
     duration_s = check_number("duration_s", duration_s, lo=0.0, lo_open=True)
-    r0 = _path_start(path, robot.m)
+    r0 = _path_start(path, robot.task_size, robot.m)
     if q0 is None:
         q0 = _ik_start(robot, r0, q_seed, name)
     else:
@@ -261,16 +275,23 @@ def _configuration(what: str, q: object, robot: Robot) -> np.ndarray:
     return q
 
 
-def _path_start(path: object, m: int) -> np.ndarray:
-    """r_d(0) of a path, checked: callable, returning two finite (m,) arrays."""
-    expected = f"a callable t -> (r_d ({m},), r'_d ({m},)) [m, m/s]"
+def _path_start(path: object, size: int, m: int) -> np.ndarray:
+    """r_d(0) of a path, checked: callable, returning two finite arrays, (size,) and (m,)
+    (size = m for a position task, the task vector's size with angular task axes)."""
+    if size == m:
+        expected = f"a callable t -> (r_d ({m},), r'_d ({m},)) [m, m/s]"
+    else:
+        expected = (
+            f"a callable t -> (r_d ({size},): the task vector, the target rotation included; "
+            f"xi_d ({m},): the twist), e.g. an ap.PosePath or a LinePath with orientation="
+        )
     if not callable(path):
         raise SettingError("path", type(path).__name__, expected)
     try:
         r, rdot = path(0.0)
     except (TypeError, ValueError):
         raise SettingError("path", path, expected) from None
-    r = check_array("path r_d(0)", r, (m,), expected, setting=True)
+    r = check_array("path r_d(0)", r, (size,), expected, setting=True)
     check_array("path r'_d(0)", rdot, (m,), expected, setting=True)
     return r
 
@@ -288,7 +309,7 @@ def _ik_start(robot: Robot, r0: np.ndarray, q_seed: object, name: str) -> np.nda
             return q
         best = min(best, err)
     raise UnreachablePathError(
-        f"the start of the path of scenario {name!r}, r_d(0) = {np.round(r0, 3).tolist()} m, "
-        f"is not reachable by {robot.name} (closest hand error {best * 1000:.1f} mm from "
-        f"{len(seeds)} IK seed(s)); give q0 or q_seed, or move the path"
+        f"the start of the path of scenario {name!r}, r_d(0) = {_where(robot, r0)}, "
+        f"is not reachable by {robot.name} (closest hand error {best * 1000:.1f} "
+        f"{_unit(robot)} from {len(seeds)} IK seed(s)); give q0 or q_seed, or move the path"
     )

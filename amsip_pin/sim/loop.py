@@ -170,7 +170,9 @@ def build_simulation(settings: SimSettings, sc: Scenario) -> Simulation:
         sensor=JointSensor(settings.noise_std, np.random.default_rng(noise_seq), n),
         controller=controller,
         plant=_plant(settings, robot),
-        recorder=Recorder(n_steps + 1, settings.h_s, n, p, robot.m),
+        recorder=Recorder(
+            n_steps + 1, settings.h_s, n, p, robot.m_links, bool(robot.rotation_axes)
+        ),
         resolved=resolved,
     )
 

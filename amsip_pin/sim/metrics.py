@@ -8,6 +8,7 @@ import numpy as np
 from ..control.settings import SimSettings
 from ..control.stability import FORM_PREDICTOR
 from ..estimation import Estimator, predictor_class
+from ..kinematics.pose import log3
 from ..results import Run
 
 #: A run whose hand strays this far from its path [m], or whose angles are not finite, has
@@ -78,6 +79,15 @@ def run_metrics(run: Run) -> dict[str, float]:
         "noise_gain_measured": noise_spread(run) / noise if noise > 0 else float("nan"),
         "K_v": float(run.resolved["K_v"]) if run.resolved.get("K_v") is not None else float("nan"),
     }
+
+
+def orientation_errors(run: Run) -> np.ndarray:
+    """The hand's angle from its desired rotation at every step, |log3(R_d R^T)| (T,) [rad],
+    of a run whose task has angular axes (zeros for a position task, which records no
+    rotation)."""
+    if run.R is None or run.R_d is None:
+        return np.zeros(len(run.t))
+    return np.linalg.norm(log3(run.R_d @ np.swapaxes(run.R, -1, -2)), axis=-1)
 
 
 def diverged(run: Run) -> bool:

@@ -20,18 +20,22 @@ class StepFrame(NamedTuple):
     q_meas: np.ndarray  # (n,) measured [rad]
     q_pred: np.ndarray  # (p, n) predicted shapes [rad]
     q_tilde: np.ndarray  # (p, n) imaginary manipulators [rad] (NaN without GA)
-    r: np.ndarray  # (m,) true hand position [m]
-    r_d: np.ndarray  # (m,) desired hand position [m]
+    r: np.ndarray  # (task_size,) true hand position [m] (task vector with angular axes)
+    r_d: np.ndarray  # (task_size,) desired hand position [m] (the path's task vector)
 
 
 class Recorder:
     """Arrays indexed by control step k = 0..T-1 (SPEC section 6).
 
     The quantities of the true configuration (hand position, AMSI, AMSIP, clearances) are
-    computed once, batched, by `run`.
+    computed once, batched, by `run`. `m` is the number of position rows of the path's
+    targets; with `pose` the targets also hold a rotation (`kinematics.pose`), recorded as
+    R_d (T, 3, 3).
     """
 
-    def __init__(self, T: int, h_s: float, n: int, p: int, m: int):
+    def __init__(self, T: int, h_s: float, n: int, p: int, m: int, pose: bool = False):
+        self.m, self.pose = m, pose
+        self.R_d = np.empty((T, 3, 3)) if pose else None
         self.t = np.arange(T) * h_s
         self.q = np.empty((T, n))
         self.q_meas = np.empty((T, n))
@@ -52,7 +56,11 @@ class Recorder:
         q_tilde: np.ndarray | None,
         r_d: np.ndarray,
     ) -> None:
-        self.q[k], self.q_meas[k], self.q_pred[k], self.r_d[k] = q, q_meas, q_pred, r_d
+        self.q[k], self.q_meas[k], self.q_pred[k] = q, q_meas, q_pred
+        if self.R_d is None:
+            self.r_d[k] = r_d
+        else:
+            self.r_d[k], self.R_d[k] = r_d[: self.m], np.reshape(r_d[self.m :], (3, 3))
         if q_tilde is not None:
             self.q_tilde[k] = q_tilde
 
@@ -75,7 +83,9 @@ class Recorder:
             self.q_pred[k].copy(),
             self.q_tilde[k].copy(),
             r_hand.copy(),
-            self.r_d[k].copy(),
+            self.r_d[k].copy()
+            if self.R_d is None
+            else np.concatenate([self.r_d[k], self.R_d[k].ravel()]),
         )
 
     def run(self, robot: Robot, scene: Scene, settings: dict, resolved: dict) -> Run:
@@ -88,7 +98,7 @@ class Recorder:
             q_meas=self.q_meas,
             q_pred=self.q_pred,
             q_tilde=self.q_tilde,
-            r=kin.r_hand[:, list(robot.task_axes)],
+            r=kin.r_hand[:, list(robot.position_axes)],
             r_d=self.r_d,
             amsi=w.sum(axis=-1),
             amsip=amsip_v,
@@ -97,4 +107,6 @@ class Recorder:
             metadata={"versions": versions(), "resolved": resolved},
             v=self.v,
             tau=self.tau,
+            R=kin.R_hand if self.R_d is not None else None,
+            R_d=self.R_d,
         )

@@ -1,22 +1,29 @@
-"""`amsip-pin bench-scenes`: every controller x safety mode over random scenes.
+"""`amsip-pin bench-scenes`: every controller x safety mode x hand task over random scenes.
 
-Each run is scene i of ``random_scenes(n, robot, seed)`` (the registered scenario "random",
-overrides robot, seed, index) under one controller (the SimSettings defaults, plus
-`CONTROLLER_SETTINGS`) and one safety mode (`SAFETY_MODES`: settings overrides, "off" and
-"on" = ``safety=True`` with the layer's default d_safe, d_influence and damper gain).
-The run's `seed` (noise, GA) is the bench's seed; noise-free.
+Each run is scene i of ``random_scenes(n, robot, seed, task)`` (the registered scenario
+"random", overrides robot, seed, index, and task="pose" for the pose) under one controller
+(the SimSettings defaults, plus `CONTROLLER_SETTINGS`), one safety mode (`SAFETY_MODES`:
+settings overrides, "off" and "on" = ``safety=True`` with the layer's default d_safe,
+d_influence and damper gain) and one hand task (`TASKS`: "position", the default, or
+"pose": the same scene with the hand rotation of q0 held along the path). The run's `seed`
+(noise, GA) is the bench's seed; noise-free.
 
 Measured per run: **success** (no contact: every link clearance > 0 at every step; and the
-hand within 5 mm of its path at every step; the run finished), minimum clearance [m], mean
-AMSIP, mean Yoshikawa manipulability of the hand, RMS and max hand error [m], the wall time
-of each control period [ms] (`Recorder.period_s`: median and 95th percentile of the run;
-each controller x mode runs 3 periods once per process first, so numba's compilation is not
-timed) and of the whole run (scene build, reachability check, simulation) [s].
+hand within 5 mm of its path at every step, and for the pose within 5 mrad of its
+orientation; the run finished), minimum clearance [m] (of the link capsules), mean AMSIP,
+mean Yoshikawa manipulability of the hand position (sqrt(det(J_v J_v^T)), the same measure
+for both tasks), RMS and max hand error [m], RMS and max orientation error
+|log3(R_d R^T)| [rad] (0 for the position task), the wall time of each control period [ms]
+(`Recorder.period_s`: median and 95th percentile of the run; each controller x mode x task
+runs 3 periods once per process first, so numba's compilation is not timed) and of the
+whole run (scene build, reachability check, simulation) [s].
 
-Per controller x safety mode (`summarize`): runs, errors (runs that raised or diverged),
-success % over all runs, the minimum clearance over the runs, the means of mean AMSIP and
-manipulability, the RMS hand error over every step of every run, the median and 95th
-percentile of every control period of every run [ms].
+Per controller x safety mode x task (`summarize`): runs, errors (runs that raised or
+diverged), success % over all runs, the minimum clearance over the runs, the means of mean
+AMSIP and manipulability, the RMS hand error over every step of every run, the largest
+orientation error, the median and 95th percentile of every control period of every run
+[ms]. With both tasks, bench_scenes.md compares them per controller and safety mode over
+the scenes that both ran (`pose_cost`).
 
 Writes ``DIR/bench_scenes.parquet`` (one row per run, the columns of `ROW_COLUMNS`),
 ``DIR/bench_scenes.md`` (the summary table, the scenes, the settings) and
@@ -43,11 +50,12 @@ from ...avoidance.manipulability import manipulability
 from ...control import law_class, law_names
 from ...control.settings import SimSettings
 from ...exceptions import AmsipError, SettingError
+from ...kinematics.robot import load_robot
 from ...results import atomic_write_bytes, atomic_write_text, ensure_folder, versions
 from ...scenarios import scenario
 from ...scenarios.generator import WORKSPACES, random_scenes
 from ...sim import build_simulation, run_simulation
-from ...sim.metrics import DIVERGED_HAND_ERROR_M, diverged
+from ...sim.metrics import DIVERGED_HAND_ERROR_M, diverged, orientation_errors
 
 #: The safety axis: mode -> SimSettings overrides.
 SAFETY_MODES: dict[str, dict[str, Any]] = {"off": {}, "on": {"safety": True}}
@@ -57,8 +65,12 @@ SAFETY_MODES: dict[str, dict[str, Any]] = {"off": {}, "on": {"safety": True}}
 CONTROLLER_SETTINGS: dict[str, dict[str, Any]] = {
     "predictive": {"predictor": "kalman", "order": 1},
 }
-#: Success: the hand within this of its path at every step [m].
+#: Success: the hand within this of its path at every step [m] ...
 SUCCESS_HAND_ERROR_M = 0.005
+#: ... and, for the pose, within this of its orientation [rad].
+SUCCESS_ANGLE_ERROR_RAD = 0.005
+#: The hand tasks (`random_scenes`' task).
+TASKS = ("position", "pose")
 #: The columns of ``bench_scenes.parquet``, in order.
 ROW_COLUMNS = (
     "robot",
@@ -69,6 +81,7 @@ ROW_COLUMNS = (
     "obstacles",
     "controller",
     "safety",
+    "task",
     "status",
     "error",
     "success",
@@ -78,6 +91,8 @@ ROW_COLUMNS = (
     "mean_manipulability",
     "rms_hand_error_m",
     "max_hand_error_m",
+    "rms_orientation_error_rad",
+    "max_orientation_error_rad",
     "period_ms_median",
     "period_ms_p95",
     "n_periods",
@@ -87,6 +102,7 @@ ROW_COLUMNS = (
 SUMMARY_COLUMNS = (
     "controller",
     "safety",
+    "task",
     "runs",
     "errors",
     "success_pct",
@@ -94,6 +110,7 @@ SUMMARY_COLUMNS = (
     "mean_amsip",
     "mean_manipulability",
     "rms_hand_error_m",
+    "max_orientation_error_rad",
     "period_ms_median",
     "period_ms_p95",
 )
@@ -131,13 +148,34 @@ def safety_modes(modes: Sequence[str] | None = None) -> tuple[str, ...]:
     return tuple(dict.fromkeys(modes))
 
 
+def check_tasks(tasks: Sequence[str] | None) -> tuple[str, ...]:
+    """The hand tasks to run (None: the position only), each once."""
+    if tasks is None:
+        return ("position",)
+    if isinstance(tasks, str) or not tasks:
+        raise SettingError("tasks", tasks, "a list of: " + " | ".join(TASKS))
+    for t in tasks:
+        if t not in TASKS:
+            raise SettingError("task", t, " | ".join(TASKS))
+    return tuple(dict.fromkeys(tasks))
+
+
 def run_settings(
-    robot: str, seed: int, index: int, controller: str, mode: str, duration_s: float | None
+    robot: str,
+    seed: int,
+    index: int,
+    controller: str,
+    mode: str,
+    duration_s: float | None,
+    task: str = "position",
 ) -> dict[str, Any]:
     """The `SimSettings.to_dict()` of one run of the bench."""
+    overrides: dict[str, Any] = {"robot": robot, "seed": seed, "index": index}
+    if task != "position":
+        overrides["task"] = task
     s = SimSettings(
         scenario="random",
-        scenario_overrides={"robot": robot, "seed": seed, "index": index},
+        scenario_overrides=overrides,
         controller=controller,
         seed=seed,
         duration_s=duration_s,
@@ -202,6 +240,7 @@ def bench_row(settings: dict[str, Any], mode: str) -> tuple[dict[str, Any], list
         "obstacles": ",".join(type(p).__name__.lower() for p in sc.scene.primitives),
         "controller": s.controller,
         "safety": mode,
+        "task": ov.get("task", "position"),
         "status": "ok",
         "error": "",
         "success": False,
@@ -216,6 +255,7 @@ def bench_row(settings: dict[str, Any], mode: str) -> tuple[dict[str, Any], list
         run = run_simulation(sim)
         periods = (sim.recorder.period_s * 1e3).tolist()
         err = np.linalg.norm(run.r - run.r_d, axis=1)
+        angle = orientation_errors(run)
         contact = bool(np.any(run.dist <= 0.0))
         gone = diverged(run)
         row.update(
@@ -224,15 +264,20 @@ def bench_row(settings: dict[str, Any], mode: str) -> tuple[dict[str, Any], list
             contact=contact,
             min_clearance_m=float(run.dist.min()),
             mean_amsip=float(run.amsip.mean()),
-            mean_manipulability=float(np.mean(manipulability(sc.robot, run.q))),
+            mean_manipulability=float(np.mean(manipulability(_position_robot(sc.robot), run.q))),
             rms_hand_error_m=float(np.sqrt(np.mean(err**2))),
             max_hand_error_m=float(err.max()),
+            rms_orientation_error_rad=float(np.sqrt(np.mean(angle**2))),
+            max_orientation_error_rad=float(angle.max()),
             period_ms_median=float(np.median(periods)),
             period_ms_p95=float(np.percentile(periods, 95)),
             n_periods=len(periods),
         )
         row["success"] = bool(
-            row["status"] == "ok" and not contact and err.max() < SUCCESS_HAND_ERROR_M
+            row["status"] == "ok"
+            and not contact
+            and err.max() < SUCCESS_HAND_ERROR_M
+            and angle.max() < SUCCESS_ANGLE_ERROR_RAD
         )
     except AmsipError as exc:
         row.update(status="error", error=f"{type(exc).__name__}: {exc}")
@@ -242,23 +287,32 @@ def bench_row(settings: dict[str, Any], mode: str) -> tuple[dict[str, Any], list
     return row, periods
 
 
-#: (controller, safety mode) warmed up in this process.
-_WARM: set[tuple[str, str]] = set()
+def _position_robot(robot: Any) -> Any:
+    """The arm with the hand position as its task (the robot itself for a position task)."""
+    if not robot.rotation_axes:
+        return robot
+    return _POSITION_ROBOTS.setdefault(robot.name, load_robot(robot.name))
+
+
+_POSITION_ROBOTS: dict[str, Any] = {}
+#: (controller, safety mode, task) warmed up in this process.
+_WARM: set[tuple[str, str, str]] = set()
 
 
 def _warm_up(s: SimSettings, sc: Any, mode: str) -> None:
-    """A 3-period run of each controller x mode once per process before the timed runs:
-    numba compiles the GA's kernels at their first call, a cost no control period has."""
-    if (s.controller, mode) not in _WARM:
+    """A 3-period run of each controller x mode x task once per process before the timed
+    runs: numba compiles the GA's kernels at their first call, a cost no control period has."""
+    key = (s.controller, mode, s.scenario_overrides.get("task", "position"))
+    if key not in _WARM:
         run_simulation(build_simulation(s.replace(duration_s=3 * s.h_s), sc))
-        _WARM.add((s.controller, mode))
+        _WARM.add(key)
 
 
 def summarize(rows: list[dict[str, Any]], periods: list[list[float]]) -> list[dict[str, Any]]:
     """One row per controller x safety mode (`SUMMARY_COLUMNS`), in the runs' order."""
-    groups: dict[tuple[str, str], list[int]] = {}
+    groups: dict[tuple[str, str, str], list[int]] = {}
     for i, r in enumerate(rows):
-        groups.setdefault((r["controller"], r["safety"]), []).append(i)
+        groups.setdefault((r["controller"], r["safety"], r["task"]), []).append(i)
     return [
         _group_summary([rows[i] for i in idx], [periods[i] for i in idx]) for idx in groups.values()
     ]
@@ -273,6 +327,7 @@ def _group_summary(rows: list[dict[str, Any]], periods: list[list[float]]) -> di
     return {
         "controller": rows[0]["controller"],
         "safety": rows[0]["safety"],
+        "task": rows[0]["task"],
         "runs": len(rows),
         "errors": sum(r["status"] != "ok" for r in rows),
         "success_pct": 100.0 * sum(r["success"] for r in rows) / len(rows),
@@ -282,6 +337,9 @@ def _group_summary(rows: list[dict[str, Any]], periods: list[list[float]]) -> di
             float(np.mean([r["mean_manipulability"] for r in ok])) if ok else nan
         ),
         "rms_hand_error_m": float(np.sqrt(np.sum(steps * rms**2) / steps.sum())) if ok else nan,
+        "max_orientation_error_rad": (
+            float(max(r["max_orientation_error_rad"] for r in ok)) if ok else nan
+        ),
         "period_ms_median": float(np.percentile(times, 50)) if times.size else nan,
         "period_ms_p95": float(np.percentile(times, 95)) if times.size else nan,
     }
@@ -297,8 +355,10 @@ def bench_scenes(
     duration_s: float | None = None,
     workers: int = 1,
     progress: bool = True,
+    tasks: Sequence[str] | None = None,
 ) -> BenchResult:
-    """Run every controller x safety mode over `n` random scenes of `robot`; write the table.
+    """Run every controller x safety mode x task over `n` random scenes of `robot`; write the
+    table.
 
     Args:
         out: Output folder (bench_scenes.parquet, .md, .json).
@@ -310,6 +370,7 @@ def bench_scenes(
         duration_s: Simulated time per run [s] (None: each scene's path duration).
         workers: 1: in this process; more: a Dask LocalCluster of that many workers.
         progress: Show a progress bar.
+        tasks: The hand tasks, names of `TASKS` (None: the position only).
     """
     t0 = time.perf_counter()
     n = check_int("n", n, lo=1)
@@ -320,13 +381,19 @@ def bench_scenes(
         duration_s = check_number("duration_s", duration_s, lo=0.0, lo_open=True)
     names = check_controllers(controllers)
     modes = safety_modes(safety)
+    task_names = check_tasks(tasks)
     pairs, skipped = _accepted_pairs(robot, seed, names, modes, duration_s, controllers is None)
     for msg in skipped:
         print(f"bench-scenes: {msg}", flush=True)
     out = ensure_folder(Path(out))
     scenes = random_scenes(n, robot, seed)
     t_scenes = time.perf_counter() - t0
-    jobs = [(run_settings(robot, seed, i, c, m, duration_s), m) for i in range(n) for c, m in pairs]
+    jobs = [
+        (run_settings(robot, seed, i, c, m, duration_s, task), m)
+        for i in range(n)
+        for task in task_names
+        for c, m in pairs
+    ]
     results = _run_all(jobs, workers, progress)
     rows, periods = [r for r, _ in results], [p for _, p in results]
     info = {
@@ -335,6 +402,7 @@ def bench_scenes(
         "seed": seed,
         "controllers": list(names),
         "safety": list(modes),
+        "tasks": list(task_names),
         "pairs": [list(p) for p in pairs],
         "skipped": skipped,
         "controller_settings": {c: CONTROLLER_SETTINGS.get(c, {}) for c in names},
@@ -409,17 +477,63 @@ def write_bench(out: Path, result: BenchResult) -> tuple[Path, ...]:
 def summary_table(summary: list[dict[str, Any]]) -> str:
     """The summary as a markdown table (clearances and errors in mm)."""
     lines = [
-        "| controller | safety | runs | success % | min clearance [mm] | mean AMSIP | "
-        "mean manipulability | RMS hand error [mm] | ms / period median | ms / period p95 |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| controller | safety | task | runs | success % | min clearance [mm] | mean AMSIP | "
+        "mean manipulability | RMS hand error [mm] | max orientation error [mrad] | "
+        "ms / period median | ms / period p95 |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for s in summary:
         err = f" ({s['errors']} failed)" if s["errors"] else ""
         lines.append(
-            f"| {s['controller']} | {s['safety']} | {s['runs']}{err} | {s['success_pct']:.0f} | "
-            f"{s['min_clearance_m'] * 1e3:.1f} | {s['mean_amsip']:.4f} | "
-            f"{s['mean_manipulability']:.4f} | {s['rms_hand_error_m'] * 1e3:.3f} | "
+            f"| {s['controller']} | {s['safety']} | {s['task']} | {s['runs']}{err} | "
+            f"{s['success_pct']:.0f} | {s['min_clearance_m'] * 1e3:.1f} | "
+            f"{s['mean_amsip']:.4f} | {s['mean_manipulability']:.4f} | "
+            f"{s['rms_hand_error_m'] * 1e3:.3f} | {s['max_orientation_error_rad'] * 1e3:.2f} | "
             f"{s['period_ms_median']:.3f} | {s['period_ms_p95']:.3f} |"
+        )
+    return "\n".join(lines)
+
+
+def pose_cost(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per controller x safety mode, the pose task against the position task over the
+    scenes where both ran without error: scenes, success of each, and the mean over those
+    scenes of each run's mean AMSIP and mean manipulability (and their ratio pose /
+    position)."""
+    by: dict[tuple[str, str, int], dict[str, dict[str, Any]]] = {}
+    for r in rows:
+        by.setdefault((r["controller"], r["safety"], r["scene"]), {})[r["task"]] = r
+    groups: dict[tuple[str, str], list[dict[str, dict[str, Any]]]] = {}
+    for (c, m, _), tasks in by.items():
+        if all(t in tasks and tasks[t]["status"] != "error" for t in TASKS):
+            groups.setdefault((c, m), []).append(tasks)
+    out = []
+    for (c, m), pairs in groups.items():
+        entry: dict[str, Any] = {"controller": c, "safety": m, "scenes": len(pairs)}
+        for t in TASKS:
+            entry[f"success_pct_{t}"] = 100.0 * np.mean([p[t]["success"] for p in pairs])
+            for what in ("mean_amsip", "mean_manipulability"):
+                entry[f"{what}_{t}"] = float(np.mean([p[t][what] for p in pairs]))
+        for what in ("mean_amsip", "mean_manipulability"):
+            base = entry[f"{what}_position"]
+            entry[f"{what}_ratio"] = entry[f"{what}_pose"] / base if base > 0 else float("nan")
+        out.append(entry)
+    return out
+
+
+def pose_cost_table(cost: list[dict[str, Any]]) -> str:
+    """`pose_cost` as a markdown table."""
+    lines = [
+        "| controller | safety | scenes | success % position / pose | mean AMSIP position | "
+        "mean AMSIP pose | pose / position | manipulability position | manipulability pose |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for e in cost:
+        lines.append(
+            f"| {e['controller']} | {e['safety']} | {e['scenes']} | "
+            f"{e['success_pct_position']:.0f} / {e['success_pct_pose']:.0f} | "
+            f"{e['mean_amsip_position']:.4f} | {e['mean_amsip_pose']:.4f} | "
+            f"{e['mean_amsip_ratio']:.3f} | {e['mean_manipulability_position']:.4f} | "
+            f"{e['mean_manipulability_pose']:.4f} |"
         )
     return "\n".join(lines)
 
@@ -442,6 +556,15 @@ def bench_markdown(result: BenchResult) -> str:
         summary_table(result.summary),
         "",
     ]
+    cost = pose_cost(result.rows)
+    if cost:
+        text += [
+            "Pose against position, over the scenes where both tasks ran (mean over those "
+            "scenes of each run's mean AMSIP and of its mean hand-position manipulability):",
+            "",
+            pose_cost_table(cost),
+            "",
+        ]
     text += [f"- {m}" for m in info["skipped"]]
     text += [
         "",

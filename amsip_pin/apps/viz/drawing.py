@@ -17,6 +17,10 @@ What is drawn (node names under ``/meshcat``; colours in `COLORS`, legend in the
                           (control laws that use the GA's plan)
 ``predicted/<i>``         translucent purple ghosts of the predicted shapes q^(t_i*)
                           (control laws that use the prediction)
+``target_frame``          a task with angular axes: the desired hand frame (R_d, p_d), a
+                          triad of x, y, z bars (vermillion, green, blue)
+``hand_frame``            ... and the hand frame (R, p), a thinner, shorter triad of the same
+                          colours
 ========================  ===================================================================
 
 meshcat 0.3.2 pitfall handled here: camera settings go through the scene tree
@@ -46,6 +50,10 @@ COLORS = {
     "imaginary": (0x0072B2, 0.22),
     "predicted": (0xAA3377, 0.22),
 }
+#: Colours of the x, y, z bars of the frame triads.
+TRIAD_COLORS = (0xD55E00, 0x009E73, 0x0072B2)
+#: (length, width) [m] of the target frame's and the hand frame's triad bars.
+TRIAD_SIZES_M = {"target_frame": (0.10, 0.006), "hand_frame": (0.07, 0.012)}
 #: Drawn size [m] of a large ellipsoid semi-axis (see `_auto_ellipsoid_scale`).
 ELLIPSOID_SIZE_M = 0.15
 #: Semi-axis [m] of a degenerate (zero) ellipsoid axis: drawn flat, not invisible.
@@ -59,11 +67,30 @@ _TRACE_RADIUS_M = 0.003
 
 
 def _embed(robot, r) -> np.ndarray:
-    """Task-space points (..., m) -> world points (..., 3) (missing axes are 0)."""
+    """Task-space points (..., m_links) or task vectors (..., task_size) -> world points
+    (..., 3) (the position rows; missing axes are 0)."""
     r = np.asarray(r, float)
     out = np.zeros(r.shape[:-1] + (3,))
-    out[..., list(robot.task_axes)] = r
+    out[..., list(robot.position_axes)] = r[..., : robot.m_links]
     return out
+
+
+def _target_rotation(robot, r_d) -> np.ndarray:
+    """The rotation (3, 3) of a task vector with angular task axes."""
+    return np.asarray(r_d, float)[robot.m_links : robot.m_links + 9].reshape(3, 3)
+
+
+def _draw_triad(vis, length: float, width: float) -> None:
+    """A frame's x, y, z axes as three bars (`TRIAD_COLORS`) from the node's origin."""
+    import meshcat.geometry as mg
+
+    for i, (axis, color) in enumerate(zip("xyz", TRIAD_COLORS, strict=True)):
+        size = [width] * 3
+        size[i] = length
+        offset = np.zeros(3)
+        offset[i] = 0.5 * length
+        vis[axis].set_object(mg.Box(size), mg.MeshPhongMaterial(color=color))
+        vis[axis].set_transform(_se3_matrix(p=offset))
 
 
 def _frames_along(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -183,7 +210,7 @@ def _ellipsoid_transforms(robot, q, scale: float) -> tuple[np.ndarray, np.ndarra
     T_, k, m = s.shape
     R = np.zeros((T_, k, 3, 3))
     sc = np.full((T_, k, 3), ELLIPSOID_FLAT_M)
-    ax = list(robot.task_axes)
+    ax = list(robot.position_axes)
     for j in range(m):
         R[:, :, ax, j] = U[:, :, :, j]
         sc[:, :, j] = np.maximum(scale * s[:, :, j], ELLIPSOID_FLAT_M)
@@ -191,7 +218,7 @@ def _ellipsoid_transforms(robot, q, scale: float) -> tuple[np.ndarray, np.ndarra
         other = [a for a in range(3) if a not in ax]
         R[:, :, other[0], 2] = 1.0
     elif m < 2:
-        raise SettingError("task_axes", robot.task_axes, "2 or 3 task axes for the view")
+        raise SettingError("task_axes", robot.task_axes, "2 or 3 linear task axes for the view")
     det = np.linalg.det(R)
     R[..., :, 2] *= np.where(det < 0, -1.0, 1.0)[..., None]
     quat = np.array([pin.Quaternion(Ri).coeffs() for Ri in R.reshape(-1, 3, 3)])
@@ -388,6 +415,11 @@ class _SceneView:
             node = vis["ellipsoids"][f]
             node.set_object(mg.Sphere(1.0), _material("ellipsoid"))
             self.ellipsoid_paths.append(f"/meshcat/ellipsoids/{f}")
+        # the target and hand frames of a task with angular axes
+        self.frames = bool(robot.rotation_axes)
+        if self.frames:
+            for name, (length, width) in TRIAD_SIZES_M.items():
+                _draw_triad(vis[name], length, width)
         self.show_pose(q0)
 
     # ----- a single pose (live frames) ---------------------------------------------------------
@@ -407,6 +439,12 @@ class _SceneView:
             self.vis["ellipsoids"][f].set_transform(_se3_matrix(R, pos[0, j], scale[0, j]))
         if r_d is not None:
             self.vis["desired"].set_transform(_se3_matrix(p=_embed(self.robot, r_d)))
+        if self.frames:
+            hand = self.robot.hand_pose(q)
+            self.vis["hand_frame"].set_transform(np.array(hand.homogeneous))
+            if r_d is not None and np.size(r_d) == self.robot.task_size:
+                R_d = _target_rotation(self.robot, r_d)
+                self.vis["target_frame"].set_transform(_se3_matrix(R_d, _embed(self.robot, r_d)))
 
     def add_trace(self, chunk_id: int, points: np.ndarray) -> None:
         if len(points) >= 2:
@@ -471,6 +509,16 @@ class _SceneView:
                 ],
             )
         add("/meshcat/desired", [track("position", "vector3", _embed(self.robot, run.r_d))])
+        if self.frames and run.R is not None and run.R_d is not None:
+            for name, p, R in (("target_frame", run.r_d, run.R_d), ("hand_frame", run.r, run.R)):
+                quat = np.array([pin.Quaternion(Ri).coeffs() for Ri in R])
+                add(
+                    f"/meshcat/{name}",
+                    [
+                        track("position", "vector3", _embed(self.robot, p)),
+                        track("quaternion", "quaternion", quat),
+                    ],
+                )
         # hand trace: chunks revealed at their time (discrete visibility tracks)
         r = _embed(self.robot, run.r)
         edges = np.unique(np.linspace(0, len(t) - 1, min(len(t), 61)).round().astype(int))
@@ -531,7 +579,7 @@ def _set_camera(vis, robot, scene, q0, path_points, camera=None) -> None:
         lo, hi = pts.min(axis=0), pts.max(axis=0)
         target = 0.5 * (lo + hi)
         size = max(float(np.linalg.norm(hi - lo)), 0.4)
-        if robot.m == 2:  # planar: from above, slightly tilted
+        if robot.m_links == 2:  # planar: from above, slightly tilted
             target[2] = 0.0
             direction = np.array([0.0, -0.35, 1.0])
         else:

@@ -208,7 +208,10 @@ def static_html(
             window.send(_Raw(anim))
         else:
             k = len(source.t) - 1 if t_s is None else int(np.argmin(np.abs(source.t - t_s)))
-            view.show_pose(source.q[k], source.q_tilde[k], source.q_pred[k], source.r_d[k])
+            r_d = source.r_d[k]
+            if source.R_d is not None:  # the target's rotation too (`_embed` reads the rows)
+                r_d = np.concatenate([r_d, source.R_d[k].ravel()])
+            view.show_pose(source.q[k], source.q_tilde[k], source.q_pred[k], r_d)
             for c, t_end in enumerate(view.trace_end_times):
                 vis["hand_trace"][f"c{c:05d}"].set_property(
                     "visible", bool(t_end <= source.t[k] + 1e-9)
