@@ -93,8 +93,14 @@ def test_bad_planar_lengths():
 
 
 def test_bad_task_axes():
+    # (0, 3) is a task since the pose (x and the rotation about x); 6 is no axis, and a task
+    # needs a linear axis, given first
     with pytest.raises(ap.SettingError, match="task_axes"):
-        ap.load_robot("pa10", task_axes=(0, 3))
+        ap.load_robot("pa10", task_axes=(0, 6))
+    with pytest.raises(ap.SettingError, match="task_axes"):
+        ap.load_robot("pa10", task_axes=(3, 4, 5))
+    with pytest.raises(ap.SettingError, match="task_axes"):
+        ap.load_robot("pa10", task_axes=(3, 0))
     with pytest.raises(ap.SettingError, match="task_axes"):
         ap.load_robot("pa10", task_axes=(0, 0))
 

@@ -259,13 +259,15 @@ def test_random_scenes_bad_arguments():
 
 ROW_COLUMNS = [
     "robot", "scene", "scene_seed", "path", "n_obstacles", "obstacles", "controller",
-    "safety", "status", "error", "success", "contact", "min_clearance_m", "mean_amsip",
-    "mean_manipulability", "rms_hand_error_m", "max_hand_error_m", "period_ms_median",
+    "safety", "task", "status", "error", "success", "contact", "min_clearance_m", "mean_amsip",
+    "mean_manipulability", "rms_hand_error_m", "max_hand_error_m",
+    "rms_orientation_error_rad", "max_orientation_error_rad", "period_ms_median",
     "period_ms_p95", "n_periods", "wall_s",
 ]  # fmt: skip
 SUMMARY_COLUMNS = [
-    "controller", "safety", "runs", "errors", "success_pct", "min_clearance_m", "mean_amsip",
-    "mean_manipulability", "rms_hand_error_m", "period_ms_median", "period_ms_p95",
+    "controller", "safety", "task", "runs", "errors", "success_pct", "min_clearance_m",
+    "mean_amsip", "mean_manipulability", "rms_hand_error_m", "max_orientation_error_rad",
+    "period_ms_median", "period_ms_p95",
 ]  # fmt: skip
 
 
@@ -275,7 +277,7 @@ def test_bench_scenes_cli_end_to_end(tmp_path, capsys):
             "none", "gradient", "--safety", "off", "--out", str(out), "--no-progress"]  # fmt: skip
     assert main(argv) == 0
     printed = capsys.readouterr().out
-    assert "| none | off | 2 |" in printed and "4 runs" in printed
+    assert "| none | off | position | 2 |" in printed and "4 runs" in printed
     assert sorted(p.name for p in out.iterdir()) == [
         "bench_scenes.json",
         "bench_scenes.md",
@@ -284,6 +286,7 @@ def test_bench_scenes_cli_end_to_end(tmp_path, capsys):
     rows = pd.read_parquet(out / "bench_scenes.parquet")
     assert list(rows.columns) == ROW_COLUMNS and len(rows) == 4
     assert list(rows.controller) == ["none", "gradient"] * 2 and set(rows.safety) == {"off"}
+    assert set(rows.task) == {"position"} and (rows.max_orientation_error_rad == 0).all()
     assert list(rows.scene) == [0, 0, 1, 1] and set(rows.robot) == {"panda"}
     assert (rows.status == "ok").all() and (rows.n_periods > 10).all()
     scenes = ap.random_scenes(2, robot="panda", seed=5)
@@ -310,7 +313,8 @@ def test_bench_scenes_cli_end_to_end(tmp_path, capsys):
         assert 0 < s["period_ms_median"] <= s["period_ms_p95"]
     assert data["info"]["n"] == 2 and data["info"]["controllers"] == ["none", "gradient"]
     md = (out / "bench_scenes.md").read_text()
-    assert "| controller | safety | runs | success % |" in md and "| gradient | off | 2 |" in md
+    assert "| controller | safety | task | runs | success % |" in md
+    assert "| gradient | off | position | 2 |" in md
 
 
 @pytest.mark.parametrize(

@@ -13,9 +13,11 @@ from .linalg import _chol_solve, _elem_sym, _gram
 @inline
 def _avoidance_matrix(J, Jl, L, C, x, Mi):
     """M_i = J_i - (J_i J^T) (J J^T + lambda^2 I)^-1 J = J_i (I - J^+ J), eq (4), into Mi;
-    J the hand Jacobian, Jl = J_i the link's, L from `_pinv_factor`."""
+    J the hand Jacobian (m rows: the task axes), Jl = J_i the link's (m_l rows: the linear
+    task axes), L from `_pinv_factor`."""
     m, n = J.shape
-    for a in range(m):
+    ml = Jl.shape[0]
+    for a in range(ml):
         for c in range(m):
             acc = 0.0
             for d in range(n):
@@ -24,7 +26,7 @@ def _avoidance_matrix(J, Jl, L, C, x, Mi):
         _chol_solve(L, x)
         for c in range(m):
             C[a, c] = x[c]
-    for a in range(m):
+    for a in range(ml):
         for d in range(n):
             acc = Jl[a, d]
             for c in range(m):

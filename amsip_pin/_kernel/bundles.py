@@ -18,7 +18,9 @@ class KChain(NamedTuple):
     jd: np.ndarray  # (nj, 33): A0, A1, A2 (row-major), t_pl, b
     fr: np.ndarray  # (F,) int64 parent joint of each frame row
     ft: np.ndarray  # (F, 3) frame origin in its joint's frame
-    axes: np.ndarray  # (m,) int64 task axes
+    axes: np.ndarray  # (m,) int64 task axes (0-2 linear, 3-5 angular)
+    laxes: np.ndarray  # (m_l,) int64 the linear task axes (the link points' rows)
+    hR: np.ndarray  # (3, 3) the hand frame's rotation in its joint's frame
     ranks: np.ndarray  # (k,) int64 generic ranks
     radii: np.ndarray  # (k,) link capsule radii [m]
     lower: np.ndarray  # (n,) joint limits
@@ -35,9 +37,10 @@ class KScene(NamedTuple):
 
 
 class KRepair(NamedTuple):
-    targets: np.ndarray  # (rows or populations, m) hand targets [m]
+    targets: np.ndarray  # (rows or populations, task size) hand targets: task vectors
+    # (`kinematics.pose`: the position rows [m], then R_d row-major with angular axes)
     steps: int
-    tol: float  # [m]
+    tol: float  # [m] (of the task error |e|, 1 mrad counting as 1 mm)
 
 
 class KGA(NamedTuple):
@@ -55,13 +58,15 @@ class KOut(NamedTuple):
     Q: np.ndarray  # (rows, n) the (bred, repaired) configurations
     amsip: np.ndarray  # (rows,)
     amsi: np.ndarray  # (rows,)
-    r: np.ndarray  # (rows, m) hand position, task axes [m]
+    r: np.ndarray  # (rows, task size) the hand's task vector (its position [m] in the
+    # linear task axes, then its rotation matrix with angular axes)
     dist: np.ndarray  # (rows, k) clearances [m]
     w: np.ndarray  # (rows, k) shape indices
     fit: np.ndarray  # (rows,) GA fitness
-    err: np.ndarray  # (rows,) hand error [m]
-    M: np.ndarray  # (rows, k, m, n) avoidance matrices
-    manip: np.ndarray  # (rows,) Yoshikawa manipulability of the hand
+    err: np.ndarray  # (rows,) hand error [m] (the position rows)
+    M: np.ndarray  # (rows, k, m_l, n) avoidance matrices
+    manip: np.ndarray  # (rows,) Yoshikawa manipulability of the hand (task rows)
+    err_R: np.ndarray  # (rows,) hand angle error [rad] (the angular rows; GA mode)
 
 
 class Work(NamedTuple):
@@ -70,23 +75,29 @@ class Work(NamedTuple):
     z: np.ndarray  # (nj, 3) joint axes
     pf: np.ndarray  # (F, 3) frame positions
     J: np.ndarray  # (m, n) hand Jacobian
-    Jl: np.ndarray  # (m, n) link Jacobian
+    Jl: np.ndarray  # (m_l, n) link Jacobian
     G: np.ndarray  # (m, m) J J^T
     L: np.ndarray  # (m, m) Cholesky factor of J J^T + lambda^2 I
-    Gi: np.ndarray  # (m, m)
-    C: np.ndarray  # (m, m)
-    Mi: np.ndarray  # (m, n)
+    Gi: np.ndarray  # (m_l, m_l)
+    C: np.ndarray  # (m_l, m)
+    Mi: np.ndarray  # (m_l, n)
     x: np.ndarray  # (m,)
     ts: np.ndarray  # (14,) segment-box work
     q: np.ndarray  # (n,)
     sn: np.ndarray  # (n,) sin q
     cn: np.ndarray  # (n,) cos q
+    y: np.ndarray  # (m,)
+    W: np.ndarray  # (m, m) eigenvalue / Cholesky work of m > 3
+    Rh: np.ndarray  # (3, 3) hand rotation (world)
+    xh: np.ndarray  # (task size,) the hand's task vector
 
 
 @inline
 def _work(ch, n):
     nj = ch.ji.shape[0]
     m = ch.axes.shape[0]
+    ml = ch.laxes.shape[0]
+    size = ml + (9 if m > ml else 0)
     R = np.empty((nj, 3, 3))
     o = np.empty((nj, 3))
     z = np.empty((nj, 3))
@@ -101,15 +112,19 @@ def _work(ch, n):
         z,
         np.empty((ch.fr.shape[0], 3)),
         np.zeros((m, n)),
-        np.zeros((m, n)),
+        np.zeros((ml, n)),
         np.empty((m, m)),
         np.zeros((m, m)),
-        np.empty((m, m)),
-        np.empty((m, m)),
-        np.empty((m, n)),
+        np.empty((ml, ml)),
+        np.empty((ml, m)),
+        np.empty((ml, n)),
         np.empty(m),
         np.empty(14),
         np.empty(n),
         np.empty(n),
         np.empty(n),
+        np.empty(m),
+        np.zeros((m, m)),
+        np.empty((3, 3)),
+        np.empty(size),
     )

@@ -12,8 +12,16 @@ from .avoidance import _avoidance_matrix, _clearance, _potential, _shape_index
 from .breeding import _breed
 from .bundles import _work
 from .jit import jit, parallel_jit
-from .kinematics import _dls_step, _frame_jacobian, _frame_points, _hand_error, _joint_fk, _sincos
-from .linalg import _elem_sym, _pinv_factor
+from .kinematics import (
+    _dls_step,
+    _frame_jacobian,
+    _frame_points,
+    _hand_task,
+    _joint_fk,
+    _sincos,
+    _task_error,
+)
+from .linalg import _det_psd, _elem_sym, _pinv_factor
 
 
 @jit
@@ -23,15 +31,19 @@ def evaluate_rows(lo, hi, mode, Q, ch, sc, rep, ga, out):
     that population's target, evaluate, fitness).
 
     The FK of the last repair iteration is reused by the evaluation when the hand error is
-    already <= tol (then the step would not change q anyway).
+    already <= tol (then the step would not change q anyway). Hand errors, targets and
+    out.r are of the task vector (`kinematics.pose`): with angular task axes the repair is
+    a step of the whole task (6-D for the pose) and the fitness counts 1 mrad as 1 mm.
     """
-    ji, jd, fr, ft, axes, ranks, radii, lower, upper, eps, lmax = ch
+    ji, jd, fr, ft, axes, laxes, hR, ranks, radii, lower, upper, eps, lmax = ch
     par, rho = sc
     targets, steps, tol = rep
     P_pop, fit_old, seed, ga_i, ga_f, eps_fit = ga
-    out_Q, out_amsip, out_amsi, out_r, out_dist, out_w, out_fit, out_err, _, _ = out
+    out_Q, out_amsip, out_amsi, out_r, out_dist, out_w, out_fit, out_err = out[:8]
+    out_err_R = out.err_R
     n, m, k, nf = Q.shape[1], axes.shape[0], ranks.shape[0], fr.shape[0]
-    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, q, sn, cn = _work(ch, n)
+    nl = laxes.shape[0]
+    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, q, sn, cn, y, W, Rh, xh = _work(ch, n)
     do_eval = mode != 1
     n_steps = 0 if mode == 0 else steps
     if mode == 3:  # the GA's children first: an elite or a bred child, into out_Q
@@ -51,22 +63,23 @@ def evaluate_rows(lo, hi, mode, Q, ch, sc, rep, ga, out):
             _joint_fk(ji, jd, q, sn, cn, R, o, z)
             _frame_points(fr, ft, R, o, pf, 0, 1)
             _frame_jacobian(ji, axes, fr[0], o, z, pf, 0, J)
-            _pinv_factor(J, eps, lmax, G, L)
+            _pinv_factor(J, eps, lmax, G, L, W)
+            _hand_task(axes, nl, fr[0], hR, R, pf, Rh, xh)
             if it < n_steps:
-                if _hand_error(targets, tgt, axes, pf, x) > tol * tol:
+                if _task_error(targets, tgt, axes, nl, xh, x) > tol * tol:
                     _dls_step(J, L, x, lower, upper, q, sn, cn)
                     continue
                 if not do_eval:
                     break
             # ---- evaluation at q: the other frames, shape indices, clearances, AMSIP ----------
             _frame_points(fr, ft, R, o, pf, 1, nf)
-            for r in range(m):
-                out_r[p, r] = pf[0, axes[r]]
+            for r in range(xh.shape[0]):
+                out_r[p, r] = xh[r]
             amsi = 0.0
             for i in range(k):  # shape indices
                 wi = 0.0
                 if ranks[i] > 0:
-                    _frame_jacobian(ji, axes, fr[1 + i], o, z, pf, 1 + i, Jl)
+                    _frame_jacobian(ji, laxes, fr[1 + i], o, z, pf, 1 + i, Jl)
                     _avoidance_matrix(J, Jl, L, C, x, Mi)
                     wi = _shape_index(Mi, Gi, ranks[i])
                 out_w[p, i] = wi
@@ -83,12 +96,17 @@ def evaluate_rows(lo, hi, mode, Q, ch, sc, rep, ga, out):
             for c in range(n):
                 out_Q[p, c] = q[c]
         if mode == 3:  # fitness AMSIP exp(-|e|^2 / eps^2) and the hand error |e|
-            e2 = 0.0
-            for r in range(m):
-                e = targets[tgt, r] - out_r[p, r]
-                e2 += e * e
+            e2 = _task_error(targets, tgt, axes, nl, xh, x)  # xh: the evaluated hand
+            e2_R = 0.0
+            for r in range(nl, m):
+                e2_R += x[r] * x[r]
+            if m > nl:
+                e2 = 0.0
+                for r in range(nl):
+                    e2 += x[r] * x[r]
             out_err[p] = np.sqrt(e2)
-            out_fit[p] = out_amsip[p] * np.exp(-e2 / (eps_fit * eps_fit))
+            out_err_R[p] = np.sqrt(e2_R)
+            out_fit[p] = out_amsip[p] * np.exp(-(e2 + e2_R) / (eps_fit * eps_fit))
 
 
 @parallel_jit
@@ -107,10 +125,10 @@ def matrices_rows(lo, hi, Q, ch, out):
     sqrt(det(J J^T)) (out.manip), the avoidance matrices (out.M), the shape indices (out.w)
     and AMSI (out.amsi); an output with 0 rows is skipped. (Clearances and AMSIP are
     `evaluate_rows`' mode 0, whose shape indices and AMSI are the same numbers.)"""
-    ji, jd, fr, ft, axes, ranks, radii, lower, upper, eps, lmax = ch
+    ji, jd, fr, ft, axes, laxes, hR, ranks, radii, lower, upper, eps, lmax = ch
     out_manip, out_M, out_w, out_amsi = out.manip, out.M, out.w, out.amsi
     n, m, k = Q.shape[1], axes.shape[0], ranks.shape[0]
-    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, q, sn, cn = _work(ch, n)
+    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, q, sn, cn, y, W, Rh, xh = _work(ch, n)
     want_M = out_M.shape[0] > 0
     want_w = out_w.shape[0] > 0 or out_amsi.shape[0] > 0
     for p in range(lo, hi):
@@ -120,16 +138,16 @@ def matrices_rows(lo, hi, Q, ch, out):
         _joint_fk(ji, jd, q, sn, cn, R, o, z)
         _frame_points(fr, ft, R, o, pf, 0, 1 + k)
         _frame_jacobian(ji, axes, fr[0], o, z, pf, 0, J)
-        _pinv_factor(J, eps, lmax, G, L)
+        _pinv_factor(J, eps, lmax, G, L, W)
         if out_manip.shape[0] > 0:
-            out_manip[p] = np.sqrt(_elem_sym(G, m))
+            out_manip[p] = np.sqrt(_elem_sym(G, m) if m <= 3 else _det_psd(G, W))
         amsi = 0.0
         for i in range(k):
             if not (want_M or (want_w and ranks[i] > 0)):
                 if out_w.shape[0] > 0:
                     out_w[p, i] = 0.0
                 continue
-            _frame_jacobian(ji, axes, fr[1 + i], o, z, pf, 1 + i, Jl)
+            _frame_jacobian(ji, laxes, fr[1 + i], o, z, pf, 1 + i, Jl)
             _avoidance_matrix(J, Jl, L, C, x, Mi)
             if want_M:
                 out_M[p, i] = Mi

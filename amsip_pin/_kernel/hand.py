@@ -1,26 +1,36 @@
-"""The control law's hand kinematics (one configuration): the hand's position and Jacobian,
-and the joint velocity of the redundancy laws.
+"""The control law's hand kinematics (one configuration): the hand's task vector and
+Jacobian, and the joint velocity of the redundancy laws (position rows with K_p, angular
+rows, the pose's orientation, with K_R: `kinematics.pose`).
 """
 
 from __future__ import annotations
 
 from .bundles import _work
 from .jit import jit
-from .kinematics import _frame_jacobian, _frame_points, _joint_fk, _sincos
+from .kinematics import (
+    _frame_jacobian,
+    _frame_points,
+    _hand_task,
+    _joint_fk,
+    _sincos,
+    _task_error,
+)
 from .linalg import _chol_solve, _pinv_factor
 
 
 @jit
 def hand_kinematics(q, ch, r_out, J_out):
-    """Hand position r (m,) and Jacobian J (m, n) of one configuration, task axes."""
-    ji, jd, fr, ft, axes, ranks, radii, lower, upper, eps, lmax = ch
-    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, qw, sn, cn = _work(ch, q.shape[0])
+    """The hand's task vector r (task size,) (its position in the task axes for a position
+    task) and Jacobian J (m, n) of one configuration, task axes."""
+    ji, jd, fr, ft, axes, laxes, hR, ranks, radii, lower, upper, eps, lmax = ch
+    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, qw, sn, cn, y, W, Rh, xh = _work(ch, q.shape[0])
     _sincos(q, sn, cn)
     _joint_fk(ji, jd, q, sn, cn, R, o, z)
     _frame_points(fr, ft, R, o, pf, 0, 1)
     _frame_jacobian(ji, axes, fr[0], o, z, pf, 0, J_out)
-    for r in range(axes.shape[0]):
-        r_out[r] = pf[0, axes[r]]
+    _hand_task(axes, laxes.shape[0], fr[0], hR, R, pf, Rh, xh)
+    for r in range(xh.shape[0]):
+        r_out[r] = xh[r]
 
 
 @jit
@@ -29,21 +39,28 @@ def hand_velocity(q, ch, law, out):
 
         q'_d = J^+ (r'_d + K_p (r_d - r)) + S l - J^+ (J S l),
 
-    J^+ = J^T (J J^T + lambda^2 I)^-1 (the damped pseudo-inverse), `law` = (r_d (m,),
-    r'_d (m,), l (n,), mask (n,), K_p)."""
-    ji, jd, fr, ft, axes, ranks, radii, lower, upper, eps, lmax = ch
-    rd, rdot, l, mask, K_p = law
-    n, m = q.shape[0], axes.shape[0]
-    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, qw, sn, cn = _work(ch, n)
+    J^+ = J^T (J J^T + lambda^2 I)^-1 (the damped pseudo-inverse), `law` = (r_d (task
+    size,), r'_d (m,), l (n,), mask (n,), K_p, K_R). With angular task axes r_d is the
+    target's task vector, r'_d its twist and the task term J^+ (xi_d + K e): K_p (r_d - r)
+    on the position rows, K_R log3(R_d R^T) on the angular rows."""
+    ji, jd, fr, ft, axes, laxes, hR, ranks, radii, lower, upper, eps, lmax = ch
+    rd, rdot, l, mask, K_p, K_R = law
+    n, m, nl = q.shape[0], axes.shape[0], laxes.shape[0]
+    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, qw, sn, cn, y, W, Rh, xh = _work(ch, n)
     _sincos(q, sn, cn)
     _joint_fk(ji, jd, q, sn, cn, R, o, z)
     _frame_points(fr, ft, R, o, pf, 0, 1)
     _frame_jacobian(ji, axes, fr[0], o, z, pf, 0, J)
-    _pinv_factor(J, eps, lmax, G, L)
-    for r in range(m):  # the task term: J^+ (r'_d + K_p (r_d - r))
+    _pinv_factor(J, eps, lmax, G, L, W)
+    if m > nl:  # the angular rows' error log3(R_d R^T), into x[nl:]
+        _hand_task(axes, nl, fr[0], hR, R, pf, Rh, xh)
+        _task_error(rd.reshape((1, rd.shape[0])), 0, axes, nl, xh, x)
+        for r in range(nl, m):
+            x[r] = rdot[r] + K_R * x[r]
+    for r in range(nl):  # the task term: J^+ (r'_d + K_p (r_d - r))
         x[r] = rdot[r] + K_p * (rd[r] - pf[0, axes[r]])
     _chol_solve(L, x)
-    y = Gi[0]  # the null-space term: J^+ (J S l)
+    # the null-space term: J^+ (J S l)
     for r in range(m):
         acc = 0.0
         for c in range(n):

@@ -86,6 +86,8 @@ class Chain:
             self.frame_joint,
             self.frame_t,
             self.axes,
+            self.link_axes,
+            self.hand_R,
             self.ranks,
             self.radii,
             self.lower,
@@ -185,12 +187,15 @@ def chain_from_robot(robot: Robot) -> Chain:
 @dataclass(eq=False)
 class CompiledRobot:
     """A robot's `Chain` and its kernel bundle (no reference to the `Robot`, so the
-    weak-keyed cache can drop it)."""
+    weak-keyed cache can drop it). m: the task's rows; ml: the link points' rows (the linear
+    task axes); size: the task vector's size (`kinematics.pose`)."""
 
     chain: Chain
     n: int
     k: int
     m: int
+    ml: int = field(init=False)
+    size: int = field(init=False)
     kchain: Any = field(init=False)
     empty: tuple = field(init=False)
     empty_q: np.ndarray = field(init=False)
@@ -200,14 +205,16 @@ class CompiledRobot:
 
     def __post_init__(self) -> None:
         k, m, n = self.k, self.m, self.n
+        self.ml = ml = int(self.chain.link_axes.shape[0])
+        self.size = ml + (9 if m > ml else 0)
         if not HAVE_NUMBA:  # pragma: no cover - the numpy paths need only the chain
             self.kchain = self.no_repair = self.no_ga = None
             return
         self.kchain = self.chain.kernel()
         # the zero-row outputs that the kernel skips, and the bundles of a plain evaluation
-        self.empty = (np.empty(0), np.empty((0, k)), np.empty((0, k, m, n)))
-        self.empty_q, self.empty_r = np.empty((0, n)), np.empty((0, m))
-        self.no_repair = _kernel.KRepair(np.empty((0, m)), 0, 0.0)
+        self.empty = (np.empty(0), np.empty((0, k)), np.empty((0, k, ml, n)))
+        self.empty_q, self.empty_r = np.empty((0, n)), np.empty((0, self.size))
+        self.no_repair = _kernel.KRepair(np.empty((0, self.size)), 0, 0.0)
         self.no_ga = _kernel.KGA(
             1, np.empty(0), np.uint64(0), np.zeros(3, np.int64), np.zeros(4), 1.0
         )
@@ -394,17 +401,17 @@ def public_outputs(c: CompiledRobot, Q: np.ndarray, kscene: Any, what: str) -> n
     Q = contiguous(Q)
     if what in ("dist", "amsip"):
         w, dist, amsi, amsip = np.empty((P, c.k)), np.empty((P, c.k)), np.empty(P), np.empty(P)
-        r = np.empty((P, c.m))
-        out = _kernel.KOut(c.empty_q, amsip, amsi, r, dist, w, e1, e1, eM, e1)
+        r = np.empty((P, c.size))
+        out = _kernel.KOut(c.empty_q, amsip, amsi, r, dist, w, e1, e1, eM, e1, e1)
         args: tuple = (0, Q, c.kchain, kscene, c.no_repair, c.no_ga, out)
         kernels: tuple[Any, Any] = (_kernel.evaluate_rows, _kernel.evaluate_rows_parallel)
         results = {"dist": dist, "amsip": amsip}
     else:
         manip = np.empty(P) if what == "manip" else e1
-        M = np.empty((P, c.k, c.m, c.n)) if what == "M" else eM
+        M = np.empty((P, c.k, c.ml, c.n)) if what == "M" else eM
         w = np.empty((P, c.k)) if what == "w" else ek
         amsi = np.empty(P) if what == "amsi" else e1
-        out = _kernel.KOut(c.empty_q, e1, amsi, c.empty_r, ek, w, e1, e1, M, manip)
+        out = _kernel.KOut(c.empty_q, e1, amsi, c.empty_r, ek, w, e1, e1, M, manip, e1)
         args = (Q, c.kchain, out)
         kernels = (_kernel.matrices_rows, _kernel.matrices_rows_parallel)
         results = {"manip": manip, "M": M, "w": w, "amsi": amsi}

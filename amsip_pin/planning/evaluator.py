@@ -261,7 +261,8 @@ class PopulationEvaluator:
         self, mode: int, Q, targets=None, steps: int = 0, ga=None, eps_fit=1.0, tol: float = 0.0
     ):
         """Run the compiled kernel (modes of `_kernel.evaluate_rows`); returns (Qout, outputs
-        (amsip, amsi, r_hand, dist, w, fit, err)).
+        (amsip, amsi, r_hand, dist, w, fit, err, err_R)): r_hand the task vectors, err the
+        position error [m], err_R the angle error [rad] (mode 3).
 
         `ga` = (P_pop, fit_old (rows,), base seed (1,) uint64,
         ga_i int64 [n_elite, tournament, n_immigrants], ga_f [crossover_rate, blend_alpha,
@@ -269,20 +270,21 @@ class PopulationEvaluator:
         """
         c = self._compiled
         rows, n = Q.shape
-        k, m = c.k, c.m
+        k = c.k
         ev_rows = rows if mode != 1 else 0
         fit_rows = rows if mode == 3 else 0
         out = _kernel.KOut(
             np.empty((rows, n)) if mode != 0 else np.empty((0, n)),
             np.empty(ev_rows),
             np.empty(ev_rows),
-            np.empty((ev_rows, m)),
+            np.empty((ev_rows, c.size)),
             np.empty((ev_rows, k)),
             np.empty((ev_rows, k)),
             np.empty(fit_rows),
             np.empty(fit_rows),
             c.empty[2],
             c.empty[0],
+            np.zeros(fit_rows),
         )
         T = self._no_targets if targets is None else contiguous(targets)
         rep = _kernel.KRepair(T, int(steps), float(tol))
@@ -306,7 +308,7 @@ class PopulationEvaluator:
         else:
             call_kernel(_kernel.evaluate_rows, 0, rows, *args)
         self.threads.record(mode, rows, parallel, time.perf_counter() - t0)
-        return out.Q, (out.amsip, out.amsi, out.r, out.dist, out.w, out.fit, out.err)
+        return out.Q, (out.amsip, out.amsi, out.r, out.dist, out.w, out.fit, out.err, out.err_R)
 
     @property
     def parallel(self) -> bool | str:
