@@ -42,6 +42,7 @@ from .results import Run, load_run
 from .scenarios import (
     ArcPath,
     LinePath,
+    PosePath,
     Scenario,
     make_scenario,
     random_scenes,
@@ -105,6 +106,7 @@ __all__ = [
     "StepFrame",
     "ArcPath",
     "LinePath",
+    "PosePath",
     "make_scenario",
     "random_scenes",
     "register_scenario",

@@ -260,13 +260,14 @@ def test_random_scenes_bad_arguments():
 ROW_COLUMNS = [
     "robot", "scene", "scene_seed", "path", "n_obstacles", "obstacles", "controller",
     "safety", "task", "status", "error", "success", "contact", "min_clearance_m", "mean_amsip",
-    "mean_manipulability", "rms_hand_error_m", "max_hand_error_m",
+    "mean_manipulability", "mean_avoidance_axis", "rms_hand_error_m", "max_hand_error_m",
     "rms_orientation_error_rad", "max_orientation_error_rad", "period_ms_median",
     "period_ms_p95", "n_periods", "wall_s",
 ]  # fmt: skip
 SUMMARY_COLUMNS = [
     "controller", "safety", "task", "runs", "errors", "success_pct", "min_clearance_m",
-    "mean_amsip", "mean_manipulability", "rms_hand_error_m", "max_orientation_error_rad",
+    "mean_amsip", "mean_manipulability", "mean_avoidance_axis", "rms_hand_error_m",
+    "max_orientation_error_rad",
     "period_ms_median", "period_ms_p95",
 ]  # fmt: skip
 

@@ -12,12 +12,13 @@ from .library import (
     scenario_names,
     scenario_of,
 )
-from .paths import ArcPath, LinePath
+from .paths import ArcPath, LinePath, PosePath
 
 __all__ = [
     "SCENARIOS",
     "ArcPath",
     "LinePath",
+    "PosePath",
     "Scenario",
     "check_reachable",
     "make_scenario",

@@ -12,7 +12,10 @@ Measured per run: **success** (no contact: every link clearance > 0 at every ste
 hand within 5 mm of its path at every step, and for the pose within 5 mrad of its
 orientation; the run finished), minimum clearance [m] (of the link capsules), mean AMSIP,
 mean Yoshikawa manipulability of the hand position (sqrt(det(J_v J_v^T)), the same measure
-for both tasks), RMS and max hand error [m], RMS and max orientation error
+for both tasks), the mean avoidance axis (`avoidance_axes`: the sum over the link points of
+their avoidance ellipsoid's largest semi-axis [m/rad], of the run's own task; comparable
+across tasks, AMSI is not: it multiplies 2 semi-axes on the Panda for its position, 1 for
+its pose), RMS and max hand error [m], RMS and max orientation error
 |log3(R_d R^T)| [rad] (0 for the position task), the wall time of each control period [ms]
 (`Recorder.period_s`: median and 95th percentile of the run; each controller x mode x task
 runs 3 periods once per process first, so numba's compilation is not timed) and of the
@@ -46,7 +49,7 @@ from typing import Any
 import numpy as np
 
 from ..._checks import check_int, check_number
-from ...avoidance.manipulability import manipulability
+from ...avoidance.manipulability import avoidance_ellipsoids, manipulability
 from ...control import law_class, law_names
 from ...control.settings import SimSettings
 from ...exceptions import AmsipError, SettingError
@@ -89,6 +92,7 @@ ROW_COLUMNS = (
     "min_clearance_m",
     "mean_amsip",
     "mean_manipulability",
+    "mean_avoidance_axis",
     "rms_hand_error_m",
     "max_hand_error_m",
     "rms_orientation_error_rad",
@@ -109,6 +113,7 @@ SUMMARY_COLUMNS = (
     "min_clearance_m",
     "mean_amsip",
     "mean_manipulability",
+    "mean_avoidance_axis",
     "rms_hand_error_m",
     "max_orientation_error_rad",
     "period_ms_median",
@@ -265,6 +270,7 @@ def bench_row(settings: dict[str, Any], mode: str) -> tuple[dict[str, Any], list
             min_clearance_m=float(run.dist.min()),
             mean_amsip=float(run.amsip.mean()),
             mean_manipulability=float(np.mean(manipulability(_position_robot(sc.robot), run.q))),
+            mean_avoidance_axis=float(np.mean(avoidance_axes(sc.robot, run.q))),
             rms_hand_error_m=float(np.sqrt(np.mean(err**2))),
             max_hand_error_m=float(err.max()),
             rms_orientation_error_rad=float(np.sqrt(np.mean(angle**2))),
@@ -285,6 +291,14 @@ def bench_row(settings: dict[str, Any], mode: str) -> tuple[dict[str, Any], list
         row.update(status="error", error=traceback.format_exception_only(exc)[-1].strip())
     row["wall_s"] = time.perf_counter() - t0
     return row, periods
+
+
+def avoidance_axes(robot: Any, q: np.ndarray) -> np.ndarray:
+    """sum_i sigma_1(M_i) (T,) [m/rad]: the largest semi-axis of every link point's avoidance
+    ellipsoid (eq 6), summed: how fast the self-motion can move the link points, per unit
+    null-space velocity. Unlike AMSI (the product of p_i semi-axes: p_i = 2 on the Panda
+    for its position, 1 for its pose) it has the same unit for every task."""
+    return avoidance_ellipsoids(robot, q)[1][..., 0].sum(axis=-1)
 
 
 def _position_robot(robot: Any) -> Any:
@@ -335,6 +349,9 @@ def _group_summary(rows: list[dict[str, Any]], periods: list[list[float]]) -> di
         "mean_amsip": float(np.mean([r["mean_amsip"] for r in ok])) if ok else nan,
         "mean_manipulability": (
             float(np.mean([r["mean_manipulability"] for r in ok])) if ok else nan
+        ),
+        "mean_avoidance_axis": (
+            float(np.mean([r["mean_avoidance_axis"] for r in ok])) if ok else nan
         ),
         "rms_hand_error_m": float(np.sqrt(np.sum(steps * rms**2) / steps.sum())) if ok else nan,
         "max_orientation_error_rad": (
@@ -511,9 +528,10 @@ def pose_cost(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         entry: dict[str, Any] = {"controller": c, "safety": m, "scenes": len(pairs)}
         for t in TASKS:
             entry[f"success_pct_{t}"] = 100.0 * np.mean([p[t]["success"] for p in pairs])
-            for what in ("mean_amsip", "mean_manipulability"):
+            for what in ("mean_amsip", "mean_manipulability", "mean_avoidance_axis"):
                 entry[f"{what}_{t}"] = float(np.mean([p[t][what] for p in pairs]))
-        for what in ("mean_amsip", "mean_manipulability"):
+            entry[f"min_clearance_m_{t}"] = float(min(p[t]["min_clearance_m"] for p in pairs))
+        for what in ("mean_amsip", "mean_manipulability", "mean_avoidance_axis"):
             base = entry[f"{what}_position"]
             entry[f"{what}_ratio"] = entry[f"{what}_pose"] / base if base > 0 else float("nan")
         out.append(entry)
@@ -523,17 +541,20 @@ def pose_cost(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 def pose_cost_table(cost: list[dict[str, Any]]) -> str:
     """`pose_cost` as a markdown table."""
     lines = [
-        "| controller | safety | scenes | success % position / pose | mean AMSIP position | "
-        "mean AMSIP pose | pose / position | manipulability position | manipulability pose |",
+        "| controller | safety | scenes | success % position / pose | min clearance [mm] "
+        "position / pose | avoidance axis [m/rad] position / pose | pose / position | "
+        "mean AMSIP position / pose | manipulability position / pose |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for e in cost:
         lines.append(
             f"| {e['controller']} | {e['safety']} | {e['scenes']} | "
             f"{e['success_pct_position']:.0f} / {e['success_pct_pose']:.0f} | "
-            f"{e['mean_amsip_position']:.4f} | {e['mean_amsip_pose']:.4f} | "
-            f"{e['mean_amsip_ratio']:.3f} | {e['mean_manipulability_position']:.4f} | "
-            f"{e['mean_manipulability_pose']:.4f} |"
+            f"{e['min_clearance_m_position'] * 1e3:.1f} / {e['min_clearance_m_pose'] * 1e3:.1f} | "
+            f"{e['mean_avoidance_axis_position']:.4f} / {e['mean_avoidance_axis_pose']:.4f} | "
+            f"{e['mean_avoidance_axis_ratio']:.3f} | "
+            f"{e['mean_amsip_position']:.4f} / {e['mean_amsip_pose']:.4f} | "
+            f"{e['mean_manipulability_position']:.4f} / {e['mean_manipulability_pose']:.4f} |"
         )
     return "\n".join(lines)
 
@@ -550,7 +571,9 @@ def bench_markdown(result: BenchResult) -> str:
         f"{info['runs']} runs in {info['wall_s']:.1f} s ({info['workers']} worker(s); scenes "
         f"generated in {info['scene_generation_s']:.2f} s). Success: no contact (every link "
         f"clearance > 0 at every step) and the hand within {SUCCESS_HAND_ERROR_M * 1e3:.0f} mm "
-        "of its path throughout. Clearance: the minimum over the runs; RMS hand error: over "
+        f"of its path throughout (for the pose, within {SUCCESS_ANGLE_ERROR_RAD * 1e3:.0f} mrad "
+        "of its orientation too). Clearance: the minimum over the runs (link capsules); RMS "
+        "hand error: over "
         "every step of every run; ms per control period: over every period of every run.",
         "",
         summary_table(result.summary),
@@ -559,8 +582,10 @@ def bench_markdown(result: BenchResult) -> str:
     cost = pose_cost(result.rows)
     if cost:
         text += [
-            "Pose against position, over the scenes where both tasks ran (mean over those "
-            "scenes of each run's mean AMSIP and of its mean hand-position manipulability):",
+            "Pose against position, over the scenes where both tasks ran (means over those "
+            "scenes of each run's mean; the avoidance axis is comparable across the tasks, "
+            "AMSIP is not: its shape indices multiply each link point's p_i largest "
+            "semi-axes, p_i its generic rank under the task):",
             "",
             pose_cost_table(cost),
             "",
