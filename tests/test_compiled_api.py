@@ -14,7 +14,10 @@ scale, or 0). Those are compared to the scale, the rest value by value (1e-10 re
 Where a shape index is exactly 0 (a degenerate avoidance ellipsoid, e.g. the PA10 stretched
 straight up), both paths give sqrt(e_p) of rounding noise, ~sqrt(2.2e-16) = 1.5e-8 of the
 scale: values below 1e-6 of the scale, and AMSI/AMSIP where one of their shape indices is
-such a value, are held to 1e-7 of the scale.
+such a value, are held to 1e-7 of the scale. A configuration in the damping band (hand
+Jacobian's s_min < 2 PINV_EPS; a random one of the 6-D task now and then) is compared to the
+scale too: there w depends on lambda^2, whose relative error is that of 1 - s_min^2 / eps^2
+(the PA10's pose at s_min = 0.98 eps: 9.5e-9 relative, 3.6e-11 of the scale).
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ import pytest
 import amsip_pin as ap
 from amsip_pin.exceptions import AmsipError
 from amsip_pin.kinematics import _compiled
+from amsip_pin.kinematics.linalg import PINV_EPS
 from amsip_pin.kinematics.robot import URDF_DIR, example_robot_data_dir
 
 RTOL = 1e-10
@@ -57,6 +61,17 @@ def arms(robots):
         "xarm7-by-path": ap.load_robot(
             xarm, link_frames=("link3", "link5"), hand_frame="link_eef", link_radii=0.05
         ),
+        # tasks with angular axes (the pose; the planar arm's position and heading)
+        "panda-pose": ap.load_robot("panda", task_axes="pose"),
+        "pa10-pose": ap.load_robot("pa10", task_axes="pose"),
+        "planar4-heading": ap.load_robot("planar4", task_axes=(0, 1, 5)),
+        "xarm7-pose": ap.load_robot(
+            xarm,
+            link_frames=("link3", "link5"),
+            hand_frame="link_eef",
+            link_radii=0.05,
+            task_axes="pose",
+        ),
     }
 
 
@@ -77,14 +92,18 @@ def _configurations(robot, rng):
     return np.clip(np.concatenate(Q), robot.lower, robot.upper)
 
 
-def _close(a, b, scale_only=False, loose=None):
-    """`loose`: entries that hold a degenerate shape index in a sum (AMSI, AMSIP)."""
+def _close(a, b, scale_only=False, loose=None, band=None):
+    """`loose`: entries that hold a degenerate shape index in a sum (AMSI, AMSIP); `band`:
+    rows in the damping band (compared to the scale only)."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     assert a.shape == b.shape
     finite = np.isfinite(b)
     assert np.array_equal(finite, np.isfinite(a)) and np.array_equal(a[~finite], b[~finite])
     loose = np.zeros(b.shape, bool) if loose is None else loose
-    a, b, loose = a[finite], b[finite], loose[finite]
+    by_value = np.ones(b.shape, bool)
+    if band is not None:  # rows of the damping band: to the scale only
+        by_value = ~np.broadcast_to(band.reshape(band.shape + (1,) * (b.ndim - 1)), b.shape)
+    a, b, loose, by_value = a[finite], b[finite], loose[finite], by_value[finite]
     scale = max(float(np.abs(b).max(initial=0.0)), 1e-300)
     err = np.abs(a - b)
     # sqrt of rounding noise (module docstring)
@@ -93,7 +112,7 @@ def _close(a, b, scale_only=False, loose=None):
     assert err[degenerate].max(initial=0.0) <= DEGENERATE_TOL * scale, (err.max(), scale)
     if not scale_only:
         # value by value where the value is not a cancellation (>= 1e-3 of the scale)
-        big = (np.abs(b) >= 1e-3 * scale) & ~loose
+        big = (np.abs(b) >= 1e-3 * scale) & ~loose & by_value
         np.testing.assert_allclose(a[big], b[big], rtol=RTOL, atol=0)
 
 
@@ -109,12 +128,18 @@ FUNCTIONS = {
 }
 
 
-@pytest.mark.parametrize("name", ["pa10", "planar4", "panda", "pa10-by-path", "xarm7-by-path"])
+POSE_ARMS = ["panda-pose", "pa10-pose", "planar4-heading", "xarm7-pose"]
+
+
+@pytest.mark.parametrize(
+    "name", ["pa10", "planar4", "panda", "pa10-by-path", "xarm7-by-path", *POSE_ARMS]
+)
 @pytest.mark.parametrize("fn", sorted(FUNCTIONS))
 def test_compiled_equals_numpy_single_and_batch(arms, name, fn):
     robot = arms[name]
     f = FUNCTIONS[fn]
     Q = _configurations(robot, np.random.default_rng(len(name)))
+    band = np.linalg.svd(robot.kinematics(Q).J_hand, compute_uv=False)[:, -1] < 2 * PINV_EPS
     batch, ref = f(robot, Q, "compiled"), f(robot, Q, "numpy")
     # near singularities the matrices and the values built on them: to the scale
     near_singular = fn in ("avoidance_matrices", "manipulability", "ellipsoid_radii")
@@ -122,7 +147,7 @@ def test_compiled_equals_numpy_single_and_batch(arms, name, fn):
     if fn.startswith("amsi"):  # rows with a degenerate shape index in the sum
         w = ap.shape_indices(robot, Q, backend="numpy")
         loose = np.any(w < 1e-6 * w.max(), axis=-1)
-    _close(batch, ref, scale_only=near_singular, loose=loose)
+    _close(batch, ref, scale_only=near_singular, loose=loose, band=band)
     for p in (0, 24, 25, len(Q) - 1):  # random, stretched, near it, (0.5, 0, ...)
         single = f(robot, Q[p], "compiled")
         assert np.shape(single) == np.shape(ref[p])
@@ -130,7 +155,7 @@ def test_compiled_equals_numpy_single_and_batch(arms, name, fn):
         # the single call is the batch call with P = 1: identical
         np.testing.assert_array_equal(single, batch[p])
     if fn in ("amsi", "amsip", "shape_indices", "link_distances"):
-        _close(batch[:24], ref[:24])  # away from singularities, value by value
+        _close(batch[:24], ref[:24], band=band[:24])  # random: value by value
 
 
 def test_ellipsoid_axes_span_the_same_ellipsoid(arms):
@@ -211,28 +236,48 @@ def test_large_batches_serial_and_multi_threaded_are_identical(arms, monkeypatch
     _close(results[0], ap.amsip(robot, Q, _scene(), backend="numpy"))
 
 
-@pytest.mark.parametrize("name", ["pa10", "planar4", "panda", "xarm7-by-path"])
+@pytest.mark.parametrize("name", ["pa10", "planar4", "panda", "xarm7-by-path", *POSE_ARMS])
 def test_control_hand_kinematics_and_law_equal_pinocchio_and_numpy(arms, name):
     """The control loop's compiled hand kinematics against Pinocchio, and its one-call joint
     velocity against `control.joint_velocity` (numpy, the damped pseudo-inverse), also at
-    and near the stretched (singular) arm."""
+    and near the stretched (singular) arm; with angular task axes the target's rotation a
+    small turn of the hand's and K_R != K_p."""
     from amsip_pin.control import joint_velocity
     from amsip_pin.kinematics.ik import HandKinematics
+    from amsip_pin.kinematics.pose import exp3, task_vector
 
     robot = arms[name]
     hand = HandKinematics(robot)
     rng = np.random.default_rng(7)
-    m, n = robot.m, robot.nq
+    m, n, ml = robot.m, robot.nq, robot.m_links
     for q in _configurations(robot, rng):
         J, r = hand(q)
         np.testing.assert_allclose(J, robot.jacobian(q), rtol=0, atol=1e-13)
-        np.testing.assert_allclose(r, robot.hand_position(q), rtol=0, atol=1e-13)
-        rd, rdot = r + rng.normal(size=m) * 1e-3, rng.normal(size=m) * 0.1
+        np.testing.assert_allclose(r, robot.hand_task(q), rtol=0, atol=1e-13)
+        np.testing.assert_allclose(r[:ml], robot.hand_position(q), rtol=0, atol=1e-13)
+        rd, rdot = r.copy(), rng.normal(size=m) * 0.1
+        rd[:ml] += rng.normal(size=ml) * 1e-3
+        if robot.rotation_axes:
+            M = robot.hand_pose(q)
+            R_d = exp3(rng.normal(size=3) * 1e-2) @ M.rotation
+            rd = np.concatenate([rd[:ml], R_d.ravel()])
         l, mask = rng.normal(size=n), (rng.random(n) > 0.2).astype(float)
-        v = hand.joint_velocity(q, rd, rdot, l, 10.0, mask)
-        v0 = joint_velocity(robot.jacobian(q), robot.hand_position(q), rd, rdot, l, 10.0, mask)
+        v = hand.joint_velocity(q, rd, rdot, l, 10.0, mask, K_R=4.0)
+        x = task_vector(
+            robot.task_axes, robot.hand_pose(q).translation, robot.hand_pose(q).rotation
+        )
+        v0 = joint_velocity(
+            robot.jacobian(q), x, rd, rdot, l, 10.0, mask, K_R=4.0, task_axes=robot.task_axes
+        )
         # the damped inverse near a singularity: ~1e-16 * |J^+|^2 |J|; at most 1/(eps^2)
-        _close(v, v0, scale_only=True)
+        s = np.linalg.svd(robot.jacobian(q), compute_uv=False)
+        if robot.rotation_axes and s[-1] < 2 * PINV_EPS:
+            # the 6-D task in the damping band (the stretched arm loses one or two
+            # directions): the damped solve's terms reach |rdot| / lambda^2 ~ 1e5 before
+            # they cancel to |v| ~ 10 (seen: 8.7e-10 of the scale on the xArm, 3e-10 PA10)
+            assert np.abs(v - v0).max() <= 1e-8 * np.abs(v0).max()
+        else:
+            _close(v, v0, scale_only=True)
 
 
 def test_thread_choice_backs_off_from_the_slower_kernel(monkeypatch):

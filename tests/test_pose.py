@@ -10,7 +10,6 @@ import pinocchio as pin
 import pytest
 
 import amsip_pin as ap
-from amsip_pin.sim.metrics import orientation_errors
 from amsip_pin.kinematics.pose import (
     check_rotation,
     exp3,
@@ -19,6 +18,7 @@ from amsip_pin.kinematics.pose import (
     task_error,
     task_vector,
 )
+from amsip_pin.sim.metrics import orientation_errors
 
 
 @pytest.fixture(scope="module")

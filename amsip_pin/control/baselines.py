@@ -28,7 +28,7 @@ its output.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -135,7 +135,8 @@ class Neo(VelocityLaw):
         r_d, rdot_d = path(t)
         if self.robot.rotation_axes:
             J = state.J_hand6[self.ax]
-            x = task_vector(self.robot.task_axes, state.r_hand, state.R_hand)
+            R_hand = cast(np.ndarray, state.R_hand)  # ArmKinematics always gives it
+            x = task_vector(self.robot.task_axes, state.r_hand, R_hand)
             nu = rdot_d + task_feedback(r_d, x, self.K_p, self.K_R, self.robot.task_axes)
         else:
             J, r = state.J_hand6[:3][self.ax], state.r_hand[self.ax]

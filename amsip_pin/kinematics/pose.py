@@ -49,7 +49,7 @@ def parse_task_axes(task_axes: object) -> tuple[int, ...]:
             raise SettingError("task_axes", task_axes, allowed)
         return TASK_SHORTHANDS[task_axes]
     try:
-        axes = tuple(task_axes)  # type: ignore[arg-type]
+        axes: tuple = tuple(task_axes)  # type: ignore[arg-type]
     except TypeError:
         raise SettingError("task_axes", task_axes, allowed) from None
     ok = (
