@@ -17,11 +17,13 @@ The helpers, in the order of one individual, by module:
     kinematics  _joint_fk          forward kinematics of every joint (R, o, z) from the sines
                                    and cosines
                 _frame_points      the world positions of frame rows
-                _frame_jacobian    the task-axes position Jacobian of a frame row
+                _frame_jacobian    the task-axes Jacobian of a frame row (linear rows 0-2,
+                                   angular rows 3-5)
     linalg      _pinv_factor       Cholesky factor of J J^T + lambda^2 I (the damping of
-                                   `_linalg.damping`)
-    kinematics  _hand_error        r_d - r(q) and its squared norm
-                _dls_step          one damped-least-squares step q <- clip(q + J^+ (r_d - r(q)))
+                                   `_linalg.damping`; m > 3: Cholesky test, Jacobi)
+    kinematics  _hand_task         the hand's task vector (position rows, rotation)
+                _task_error        the task error e = (r_d - r, log3(R_d R^T)) and |e|^2
+                _dls_step          one damped-least-squares step q <- clip(q + J^+ e)
     avoidance   _avoidance_matrix  M_i = J_i (I - J^+ J)                               eq (4)
                 _shape_index       w_i = sqrt(e_p(M_i M_i^T))                          eq (6)
                 _clearance         d_i, capsule of link i to the nearest primitive (with the

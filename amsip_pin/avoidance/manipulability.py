@@ -9,6 +9,10 @@ case is the batch case with P = 1. The public functions run compiled by default
 Definitions (SPEC section 2):
     N   = I_n - J_n^+ J_n                       null-space projector of the hand Jacobian
     M_i = J_i N                                 avoidance matrix of link point i      eq (4)
+J_n is the m x n task Jacobian: the task axes' rows of the hand's world-aligned 6 x n
+Jacobian (the position, or the pose with angular task axes, `kinematics.pose`), so N
+projects on the null space of the whole task; J_i is link point i's position Jacobian over
+the linear task axes (m_links rows), so M_i is m_links x n.
     w_i = prod of the p_i largest singular values of M_i = sqrt(e_{p_i}(M_i M_i^T))
     AMSI = sum_i w_i
 where p_i is the generic rank of M_i (computed once per robot) and e_p the p-th elementary
@@ -75,7 +79,7 @@ __all__ = [
 
 
 def avoidance_matrices_from(kin: Kinematics) -> np.ndarray:
-    """M_i = J_i (I - J_n^+ J_n), eq (4): shape (P, k, m, n)."""
+    """M_i = J_i (I - J_n^+ J_n), eq (4): shape (P, k, m_links, n)."""
     N = null_space_projector(kin.J_hand)  # (P, n, n)
     return kin.J_links @ N[:, None, :, :]
 
@@ -119,7 +123,8 @@ def _compiled_output(robot: Robot, q, what: str, backend) -> tuple[np.ndarray, b
 
 
 def avoidance_matrices(robot: Robot, q, *, backend: str = "compiled") -> np.ndarray:
-    """Avoidance matrices M_i (eq 4) of every link point: (k, m, n) or (P, k, m, n)."""
+    """Avoidance matrices M_i (eq 4) of every link point: (k, m_links, n) or (P, k, m_links,
+    n) (m_links = m for a position task)."""
     robot = check_robot(robot)
     res = _compiled_output(robot, q, "M", backend)
     if res is not None:
@@ -167,7 +172,8 @@ def amsi(robot: Robot, q, *, backend: str = "compiled"):
 
 
 def manipulability(robot: Robot, q, *, backend: str = "compiled"):
-    """Yoshikawa manipulability of the hand position, sqrt(det(J_n J_n^T)). float or (P,)."""
+    """Yoshikawa manipulability of the hand task, sqrt(det(J_n J_n^T)) (J_n the task axes'
+    rows: the hand position's, or its pose's with angular task axes). float or (P,)."""
     robot = check_robot(robot)
     res = _compiled_output(robot, q, "manip", backend)
     if res is not None:
@@ -184,8 +190,9 @@ def avoidance_ellipsoids(robot: Robot, q, *, backend: str = "compiled"):
     avoidance matrices from `backend`, the SVD by numpy).
 
     Returns:
-        (axes, radii): unit axes U of shape (k, m, m) or (P, k, m, m) (columns), and semi-axis
-        lengths of shape (k, m) or (P, k, m) [m/s per unit |l|]. Degenerate axes have radius 0.
+        (axes, radii): unit axes U of shape (k, m_l, m_l) or (P, k, m_l, m_l) (columns), and
+        semi-axis lengths of shape (k, m_l) or (P, k, m_l) [m/s per unit |l|], m_l =
+        `Robot.m_links` (the linear task axes). Degenerate axes have radius 0.
     """
     robot = check_robot(robot)
     res = _compiled_output(robot, q, "M", backend)

@@ -9,7 +9,8 @@ Each call of ``step(q_meas, t)`` is the block diagram, in order:
 3. plan      one generation of the 1-step GA per preview point toward r_d(t + i t~)
              (Section III), for the laws that use the imaginary manipulators;
 4. control   the law's joint velocity q'_d = J^+ (r'_d + K_p (r_d - r)) + (I - J^+ J) S l
-             (eqs 1, 7-9), evaluated at q_meas;
+             (eqs 1, 7-9), evaluated at q_meas (with the pose, J^+ (xi_d + K e): the task
+             error's orientation rows log3(R_d R^T) with K_R; `kinematics.pose`);
 5. safety    with a safety layer, the QP's closest velocity that keeps every damped pair
              d_safe apart (`control.safety`), held over the period.
 
@@ -258,7 +259,8 @@ class Controller:
 
         Args:
             robot: The arm.
-            path: t -> (r_d (m,), r'_d (m,)) [m, m/s], e.g. an `ap.LinePath`.
+            path: t -> (r_d (m,), r'_d (m,)) [m, m/s], e.g. an `ap.LinePath`; with angular
+                task axes (task vector, twist), e.g. an `ap.PosePath`.
             law: A `ControlLaw` (e.g. ``ap.control.MultiPreview(K_v=2.0)``).
             estimator: An `Estimator` (e.g. ``settings.make_estimator()``).
             h: The control period [s] (> 0).
