@@ -23,6 +23,10 @@ TUTORIALS = {
         ["--duration-s", "0.6", "--out", "{tmp}/t5.png"],
         "predictive + GA + safety",
     ),
+    "tutorial_06_pose.py": (
+        ["--duration-s", "0.6", "--out", "{tmp}/t6.png"],
+        "pose + multi-preview: orientation error",
+    ),
 }
 
 

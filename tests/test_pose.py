@@ -560,3 +560,26 @@ def test_the_viewer_draws_the_target_and_hand_frames(pose_line, tmp_path):
     want = np.array([pin.Quaternion(R).coeffs() for R in run.R_d])
     np.testing.assert_allclose(quat.reshape(-1, 4), want, atol=1e-6)
     assert "/meshcat/hand_frame" in tracks
+
+
+def test_the_kernels_orientation_error_is_log3_up_to_pi(panda6, rng):
+    """The compiled law's angular rows K_R log3(R_d R^T) against `kinematics.pose.log3`
+    (numpy), from 1e-9 rad to within 1e-6 rad of pi (where log3 takes the axis from the
+    symmetric part)."""
+    from amsip_pin.kinematics.ik import HandKinematics
+
+    compiled, reference = HandKinematics(panda6), HandKinematics(panda6, compiled=False)
+    q = _regular(panda6, rng, 1)[0]
+    x = panda6.hand_task(q)
+    zero, l, mask = np.zeros(6), np.zeros(7), np.ones(7)
+    for angle in (1e-9, 1e-4, 0.5, 2.0, 3.0, np.pi - 1e-3, np.pi - 1e-4, np.pi - 1e-6):
+        axis = rng.normal(size=3)
+        R_d = exp3(angle * axis / np.linalg.norm(axis)) @ x[3:].reshape(3, 3)
+        target = np.concatenate([x[:3], R_d.ravel()])
+        v = compiled.joint_velocity(q, target, zero, l, 0.0, mask, K_R=1.0)
+        v0 = reference.joint_velocity(q, target, zero, l, 0.0, mask, K_R=1.0)
+        # R_d R^T is rounded differently by the two paths: ~1e-16 rad absolute
+        np.testing.assert_allclose(v, v0, rtol=1e-9, atol=1e-14)
+        # the angular rows' error is the rotation vector: J v = e (the task is exact here)
+        e = panda6.jacobian(q) @ v
+        np.testing.assert_allclose(e[3:], log3(R_d @ x[3:].reshape(3, 3).T), atol=1e-9)
