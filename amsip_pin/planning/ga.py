@@ -1,4 +1,5 @@
-"""The 1-step GA of Multi-Preview control (paper section III, SPEC section 4).
+"""The 1-step GA of Multi-Preview control (the paper's section III: the imaginary
+manipulators q~_d(t_i*) of eq 7).
 
 One population per preview point t_i* = t + i t~ (i = 1..p); an individual is a full joint
 vector q within the joint limits. Each call of `OneStepGA.step` runs exactly one generation:
@@ -38,7 +39,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .._checks import check_array, check_int, check_memory, check_number
-from .._kernel import SEED_STRIDE
+from .._kernel import SEED_STRIDE, KernelMode
 from ..avoidance.scene import Scene
 from ..exceptions import SettingError
 from ..kinematics.pose import error_norms, task_error
@@ -304,8 +305,8 @@ class OneStepGA:
         ga_f = self._ga_f
         if ev.backend == "numba":
             ga = (P, np.ascontiguousarray(fit.reshape(-1)), base, self._ga_i, ga_f)
-            Qr, out = ev.kernel(
-                3,
+            out = ev.kernel(
+                KernelMode.GA_GENERATION,
                 np.ascontiguousarray(rows),
                 targets,
                 self.repair_steps,
@@ -313,7 +314,7 @@ class OneStepGA:
                 eps_fit=self.error_eps,
                 tol=self.repair_tol,
             )
-            amsip, fitness, err, ang = out[0], out[5], out[6], out[7]
+            Qr, amsip, fitness, err, ang = out.Q, out.amsip, out.fit, out.err, out.err_R
         else:
             U, Z, V = draws_numpy(child_seeds(base, p * P), 2 * t + 1 + 2 * n, n, n)
             elite = np.argsort(-fit, axis=1, kind="stable")[:, : self.n_elite]
@@ -415,7 +416,8 @@ class OneStepGA:
 
 
 def breed_numpy(pop, fit, elite, U, Z, tournament, ga_f, lower, upper) -> np.ndarray:
-    """The GA's breeding in numpy (the numba kernel does the same in its mode 3).
+    """The GA's breeding in numpy (the numba kernel does the same in its mode
+    `KernelMode.GA_GENERATION`).
 
     pop (p, P, n), fit (p, P), elite (p, n_elite) indices, U (p P, 2 t + 1 + 2 n) uniforms,
     Z (p P, n) normals, ga_f = [crossover_rate, blend_alpha, mutation_rate, mutation_std].

@@ -77,13 +77,16 @@ def simulate(
     **keywords: Any,
 ) -> Run:
     """Simulate a scenario under a control law: a `Controller` in a loop with the sensor, a
-    plant and the recorder (module docstring; the paper's Section V).
+    plant and the recorder (module docstring): the laws of the paper's eqs 7-15 on the
+    simulated arm of its section V, one control period after the other.
 
     ``simulate(settings)`` runs an `ap.SimSettings`; ``simulate("straight", **keywords)``
-    and ``simulate(scenario_object, **keywords)`` build the settings from the keywords (any
-    field of `SimSettings`, whose docstring lists them). The run's `settings` equal
-    ``settings.to_dict()``; the values the run resolved (K_v, duration, mask, ...) are in
-    `Run.resolved`.
+    and ``simulate(scenario_object, **keywords)`` build the settings from the keywords,
+    which are the fields of `SimSettings` (all of them but `scenario`, which `sc` gives;
+    `SimSettings.field_names()` lists them, and each field's ``help`` metadata gives its
+    meaning, unit and default, as ``amsip-pin simulate --help`` shows). The run's
+    `settings` equal ``settings.to_dict()``; the values the run resolved (K_v, duration,
+    mask, ...) are in `Run.resolved`.
 
     Replay contract: with the kinematic plant, ``run.v[k]`` is exactly, bit for bit, what a
     fresh ``Controller(SimSettings.from_dict(run.settings))`` returns for
