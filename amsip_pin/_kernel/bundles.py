@@ -87,7 +87,6 @@ class Work(NamedTuple):
     sn: np.ndarray  # (n,) sin q
     cn: np.ndarray  # (n,) cos q
     y: np.ndarray  # (m,)
-    W: np.ndarray  # (m, m) eigenvalue / Cholesky work of m > 3
     Rh: np.ndarray  # (3, 3) hand rotation (world)
     xh: np.ndarray  # (task size,) the hand's task vector
 
@@ -124,7 +123,6 @@ def _work(ch, n):
         np.empty(n),
         np.empty(n),
         np.empty(m),
-        np.zeros((m, m)),
         np.empty((3, 3)),
         np.empty(size),
     )

@@ -17,6 +17,7 @@ from .kinematics import (
     _dls_step,
     _frame_jacobian,
     _frame_points,
+    _hand_error,
     _hand_task,
     _joint_fk,
     _sincos,
@@ -44,7 +45,8 @@ def evaluate_rows(lo, hi, mode, Q, ch, sc, rep, ga, out):
     out_err_R = out.err_R
     n, m, k, nf = Q.shape[1], axes.shape[0], ranks.shape[0], fr.shape[0]
     nl = laxes.shape[0]
-    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, q, sn, cn, y, W, Rh, xh = _work(ch, n)
+    pose = m > nl  # angular task axes: the task vector and error of `kinematics.pose`
+    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, q, sn, cn, y, Rh, xh = _work(ch, n)
     do_eval = mode != KernelMode.REPAIR
     n_steps = 0 if mode == KernelMode.EVALUATE else steps
     if mode == KernelMode.GA_GENERATION:  # the children first (elite or bred), into out_Q
@@ -64,18 +66,27 @@ def evaluate_rows(lo, hi, mode, Q, ch, sc, rep, ga, out):
             _joint_fk(ji, jd, q, sn, cn, R, o, z)
             _frame_points(fr, ft, R, o, pf, 0, 1)
             _frame_jacobian(ji, axes, fr[0], o, z, pf, 0, J)
-            _pinv_factor(J, eps, lmax, G, L, W)
-            _hand_task(axes, nl, fr[0], hR, R, pf, Rh, xh)
+            _pinv_factor(J, eps, lmax, G, L)
+            if pose:
+                _hand_task(axes, nl, fr[0], hR, R, pf, Rh, xh)
             if it < n_steps:
-                if _task_error(targets, tgt, axes, nl, xh, x) > tol * tol:
+                if pose:
+                    e2 = _task_error(targets, tgt, axes, nl, xh, x)
+                else:
+                    e2 = _hand_error(targets, tgt, axes, pf, x)
+                if e2 > tol * tol:
                     _dls_step(J, L, x, lower, upper, q, sn, cn)
                     continue
                 if not do_eval:
                     break
             # ---- evaluation at q: the other frames, shape indices, clearances, AMSIP ----------
             _frame_points(fr, ft, R, o, pf, 1, nf)
-            for r in range(xh.shape[0]):
-                out_r[p, r] = xh[r]
+            if pose:
+                for r in range(xh.shape[0]):
+                    out_r[p, r] = xh[r]
+            else:
+                for r in range(m):
+                    out_r[p, r] = pf[0, axes[r]]
             amsi = 0.0
             for i in range(k):  # shape indices
                 wi = 0.0
@@ -97,14 +108,18 @@ def evaluate_rows(lo, hi, mode, Q, ch, sc, rep, ga, out):
             for c in range(n):
                 out_Q[p, c] = q[c]
         if mode == KernelMode.GA_GENERATION:  # fitness AMSIP exp(-|e|^2 / eps^2), error |e|
-            e2 = _task_error(targets, tgt, axes, nl, xh, x)  # xh: the evaluated hand
+            e2 = 0.0
             e2_R = 0.0
-            for r in range(nl, m):
-                e2_R += x[r] * x[r]
-            if m > nl:
-                e2 = 0.0
+            if pose:  # xh: the evaluated hand; 1 mrad counts as 1 mm
+                _task_error(targets, tgt, axes, nl, xh, x)
                 for r in range(nl):
                     e2 += x[r] * x[r]
+                for r in range(nl, m):
+                    e2_R += x[r] * x[r]
+            else:
+                for r in range(m):
+                    e = targets[tgt, r] - out_r[p, r]
+                    e2 += e * e
             out_err[p] = np.sqrt(e2)
             out_err_R[p] = np.sqrt(e2_R)
             out_fit[p] = out_amsip[p] * np.exp(-(e2 + e2_R) / (eps_fit * eps_fit))
@@ -129,7 +144,7 @@ def matrices_rows(lo, hi, Q, ch, out):
     ji, jd, fr, ft, axes, laxes, hR, ranks, radii, lower, upper, eps, lmax = ch
     out_manip, out_M, out_w, out_amsi = out.manip, out.M, out.w, out.amsi
     n, m, k = Q.shape[1], axes.shape[0], ranks.shape[0]
-    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, q, sn, cn, y, W, Rh, xh = _work(ch, n)
+    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, q, sn, cn, y, Rh, xh = _work(ch, n)
     want_M = out_M.shape[0] > 0
     want_w = out_w.shape[0] > 0 or out_amsi.shape[0] > 0
     for p in range(lo, hi):
@@ -139,9 +154,9 @@ def matrices_rows(lo, hi, Q, ch, out):
         _joint_fk(ji, jd, q, sn, cn, R, o, z)
         _frame_points(fr, ft, R, o, pf, 0, 1 + k)
         _frame_jacobian(ji, axes, fr[0], o, z, pf, 0, J)
-        _pinv_factor(J, eps, lmax, G, L, W)
-        if out_manip.shape[0] > 0:
-            out_manip[p] = np.sqrt(_elem_sym(G, m) if m <= 3 else _det_psd(G, W))
+        _pinv_factor(J, eps, lmax, G, L)
+        if out_manip.shape[0] > 0 and m <= 3:
+            out_manip[p] = np.sqrt(_elem_sym(G, m))
         amsi = 0.0
         for i in range(k):
             if not (want_M or (want_w and ranks[i] > 0)):
@@ -159,6 +174,8 @@ def matrices_rows(lo, hi, Q, ch, out):
                 amsi += wi
         if out_amsi.shape[0] > 0:
             out_amsi[p] = amsi
+        if out_manip.shape[0] > 0 and m > 3:  # L is free now: the work of det
+            out_manip[p] = np.sqrt(_det_psd(G, L))
 
 
 @parallel_jit

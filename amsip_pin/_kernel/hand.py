@@ -23,14 +23,18 @@ def hand_kinematics(q, ch, r_out, J_out):
     """The hand's task vector r (task size,) (its position in the task axes for a position
     task) and Jacobian J (m, n) of one configuration, task axes."""
     ji, jd, fr, ft, axes, laxes, hR, ranks, radii, lower, upper, eps, lmax = ch
-    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, qw, sn, cn, y, W, Rh, xh = _work(ch, q.shape[0])
+    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, qw, sn, cn, y, Rh, xh = _work(ch, q.shape[0])
     _sincos(q, sn, cn)
     _joint_fk(ji, jd, q, sn, cn, R, o, z)
     _frame_points(fr, ft, R, o, pf, 0, 1)
     _frame_jacobian(ji, axes, fr[0], o, z, pf, 0, J_out)
-    _hand_task(axes, laxes.shape[0], fr[0], hR, R, pf, Rh, xh)
-    for r in range(xh.shape[0]):
-        r_out[r] = xh[r]
+    if axes.shape[0] > laxes.shape[0]:
+        _hand_task(axes, laxes.shape[0], fr[0], hR, R, pf, Rh, xh)
+        for r in range(xh.shape[0]):
+            r_out[r] = xh[r]
+    else:
+        for r in range(axes.shape[0]):
+            r_out[r] = pf[0, axes[r]]
 
 
 @jit
@@ -46,12 +50,12 @@ def hand_velocity(q, ch, law, out):
     ji, jd, fr, ft, axes, laxes, hR, ranks, radii, lower, upper, eps, lmax = ch
     rd, rdot, l, mask, K_p, K_R = law
     n, m, nl = q.shape[0], axes.shape[0], laxes.shape[0]
-    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, qw, sn, cn, y, W, Rh, xh = _work(ch, n)
+    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, ts, qw, sn, cn, y, Rh, xh = _work(ch, n)
     _sincos(q, sn, cn)
     _joint_fk(ji, jd, q, sn, cn, R, o, z)
     _frame_points(fr, ft, R, o, pf, 0, 1)
     _frame_jacobian(ji, axes, fr[0], o, z, pf, 0, J)
-    _pinv_factor(J, eps, lmax, G, L, W)
+    _pinv_factor(J, eps, lmax, G, L)
     if m > nl:  # the angular rows' error log3(R_d R^T), into x[nl:]
         _hand_task(axes, nl, fr[0], hR, R, pf, Rh, xh)
         _task_error(rd.reshape((1, rd.shape[0])), 0, axes, nl, xh, x)

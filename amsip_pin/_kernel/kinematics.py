@@ -132,6 +132,17 @@ def _sincos_step(s0, c0, dq, v):
 
 
 @inline
+def _hand_error(targets, t, axes, pf, x):
+    """x = r_d - r(q) in the task axes of a position task (r_d = targets[t]); returns
+    |x|^2."""
+    e2 = 0.0
+    for r in range(axes.shape[0]):
+        x[r] = targets[t, r] - pf[0, axes[r]]
+        e2 += x[r] * x[r]
+    return e2
+
+
+@inline
 def _hand_task(axes, nl, jf, hR, R, pf, Rh, xh):
     """The hand's task vector xh: its position on the nl linear task axes, then (angular
     axes) its rotation Rh = R_jf hR (world, row-major); jf the hand's parent joint."""

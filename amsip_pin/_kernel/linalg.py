@@ -102,22 +102,28 @@ def _det_psd(G, W):
     return det
 
 
-@inline
-def _smallest_eig(G, eps, W):
-    """The smallest eigenvalue s^2 of the PSD m x m G, exact where it may be below eps^2:
-    for m = 3, s^2 >= e3 / e2 (e_p elementary symmetric), refined when needed by Newton on
-    the characteristic polynomial from the left (increasing and concave there, so the
-    iterates rise monotonically to the root). For m > 3: eps^2 when G - eps^2 I is positive
-    definite (s^2 > eps^2: no damping), else the smallest Jacobi eigenvalue (W is work)."""
+@jit
+def _smallest_eig_large(G, eps, W):
+    """`_smallest_eig` of an m x m G with m > 3 (a task with angular axes): eps^2 when
+    G - eps^2 I is positive definite (s^2 > eps^2: no damping), else the smallest Jacobi
+    eigenvalue, clipped at 0 (W is work, overwritten)."""
     m = G.shape[0]
-    if m > 3:
-        if _cholesky_shifted(G, eps * eps, W):
-            return eps * eps
-        _jacobi_eigenvalues(G, W)
-        s2 = W[0, 0]
-        for a in range(1, m):
-            s2 = min(s2, W[a, a])
-        return s2 if s2 > 0.0 else 0.0
+    if _cholesky_shifted(G, eps * eps, W):
+        return eps * eps
+    _jacobi_eigenvalues(G, W)
+    s2 = W[0, 0]
+    for a in range(1, m):
+        s2 = min(s2, W[a, a])
+    return s2 if s2 > 0.0 else 0.0
+
+
+@inline
+def _smallest_eig(G, eps):
+    """The smallest eigenvalue s^2 of the PSD m x m G (m <= 3), exact where it may be below
+    eps^2: for m = 3, s^2 >= e3 / e2 (e_p elementary symmetric), refined when needed by
+    Newton on the characteristic polynomial from the left (increasing and concave there,
+    so the iterates rise monotonically to the root)."""
+    m = G.shape[0]
     if m == 1:
         s2 = G[0, 0]
     elif m == 2:
@@ -158,12 +164,14 @@ def _smallest_eig(G, eps, W):
 
 
 @inline
-def _pinv_factor(J, eps, lmax, G, L, W):
+def _pinv_factor(J, eps, lmax, G, L):
     """G = J J^T and the Cholesky factor L of G + lambda^2 I, lambda^2 by the schedule of
-    `_linalg.damping` (0 unless s_min < eps); W is work for m > 3."""
+    `_linalg.damping` (0 unless s_min < eps); for m > 3 `_smallest_eig_large` (L its work,
+    before the factor is written)."""
     m = J.shape[0]
     _gram(J, G)
-    u = _smallest_eig(G, eps, W) / (eps * eps)
+    s2 = _smallest_eig(G, eps) if m <= 3 else _smallest_eig_large(G, eps, L)
+    u = s2 / (eps * eps)
     lam2 = 2.0 * lmax * lmax * (1.0 - u) ** 2 / (2.0 - u) if u < 1.0 else 0.0
     for a in range(m):
         for c in range(a + 1):

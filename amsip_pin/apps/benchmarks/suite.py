@@ -271,6 +271,60 @@ def bench_ga_generation(quick: bool) -> dict:
     return out
 
 
+@benchmark("pose_task")
+def bench_pose_task(quick: bool) -> dict:
+    """What the pose costs in time, Panda position against pose task (the same arm, scene
+    and targets): one GA generation of 3 x 64 (numba; the targets move along y, the pose's
+    rotation held), AMSIP of P = 1024 configurations, and one control period of `none` and
+    `multi-preview` on random Panda scene 2 (the long-minus-short difference of
+    `control_period`)."""
+    import amsip_pin as ap
+
+    scene = pa10_scene()
+    q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8])
+    Q = ap.load_robot("panda").random_q(np.random.default_rng(3), 1024)
+    out: dict[str, Any] = {"robot": "panda", "rows": []}
+    for task in ("position", "pose"):
+        robot = ap.load_robot("panda", task_axes=task)
+        x0 = robot.hand_task(q0)
+        ga = ap.OneStepGA(robot, scene, n_preview=3, population=64, seed=0, q0=q0)
+        n = 200 if quick else 1000
+        ts = []
+        for k in range(n + 20):
+            T = np.repeat(x0[None], 3, axis=0)
+            T[:, 1] += 0.01 * np.arange(1, 4) + 0.1 * np.sin(2 * np.pi * k / 400)
+            t0 = time.perf_counter()
+            ga.step(T)
+            if k >= 20:
+                ts.append(time.perf_counter() - t0)
+        ap.amsip(robot, Q, scene)
+        t0 = time.perf_counter()
+        reps = 5 if quick else 20
+        for _ in range(reps):
+            ap.amsip(robot, Q, scene)
+        amsip_per_s = reps * len(Q) / (time.perf_counter() - t0)
+        sc = ap.random_scenes(3, robot="panda", seed=0, task=task)[2]
+        periods = {}
+        for controller in ("none", "multi-preview"):
+            ap.simulate(sc, controller=controller, duration_s=0.3)  # warm-up
+            t0 = time.perf_counter()
+            ap.simulate(sc, controller=controller, duration_s=3.0)
+            t1 = time.perf_counter()
+            ap.simulate(sc, controller=controller, duration_s=0.3)
+            t2 = time.perf_counter()
+            periods[controller] = 1e3 * ((t1 - t0) - (t2 - t1)) / 90
+        out["rows"].append(
+            {
+                "task": task,
+                "ga_median_ms": 1e3 * float(np.median(ts)),
+                "amsip_per_s": amsip_per_s,
+                "period_none_ms": periods["none"],
+                "period_multi_preview_ms": periods["multi-preview"],
+            }
+        )
+    return out
+
+
 _MEMORY_CHILD = r"""
 import json, resource, sys, tracemalloc
 import numpy as np
@@ -687,6 +741,16 @@ def _report_safety_qp(sq: dict) -> None:
     )
 
 
+def _report_pose_task(pt: dict) -> None:
+    print("\nPosition against pose task, Panda (same run)")
+    for row in pt["rows"]:
+        print(
+            f"  {row['task']:>8}: GA generation 3 x 64 median {row['ga_median_ms']:.3f} ms, "
+            f"AMSIP {row['amsip_per_s']:,.0f}/s (P = 1024), control period none "
+            f"{row['period_none_ms']:.3f} ms, multi-preview {row['period_multi_preview_ms']:.3f} ms"
+        )
+
+
 def _report_live_view(lv: dict) -> None:
     print(
         f"\nLive view: a 3-s predictive run {lv['plain_s']:.2f} s -> {lv['live_view_s']:.2f} s "
@@ -714,6 +778,7 @@ REPORTERS: dict[str, Callable[[dict], None]] = {
     "peak_memory": _report_peak_memory,
     "control_period": _report_control_period,
     "safety_qp": _report_safety_qp,
+    "pose_task": _report_pose_task,
     "live_view": _report_live_view,
     "reproduce": _report_reproduce,
 }
