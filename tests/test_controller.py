@@ -32,6 +32,13 @@ REPLAYS = {
     "neo": ("straight", dict(controller="neo", noise_std=0.005, seed=6)),
     "pink": ("straight", dict(controller="pink", noise_std=0.005, seed=7)),
 }
+#: the hand's pose as the task (one redundant degree of freedom on the Panda)
+POSE = dict(scenario_overrides=dict(robot="panda", seed=0, index=2, task="pose"))
+for _name in ("none", "multi-preview", "predictive", "neo"):
+    REPLAYS[f"{_name}-pose-noise"] = (
+        "random",
+        dict(controller=_name, noise_std=0.002, seed=12, safety=_name == "predictive", **POSE),
+    )
 #: a random scene where the safety layer's QP binds within the first half second for every
 #: controller (5-16 solves; a low damper gain makes the dampers bind early)
 SAFE = dict(scenario_overrides=dict(robot="panda", seed=0, index=7), safety=True, damper_gain=0.05)
@@ -68,7 +75,7 @@ def test_a_fresh_controller_replays_the_run_bit_for_bit(name):
         np.testing.assert_allclose(v, run.v, rtol=0, atol=1e-12)
     else:
         assert np.array_equal(v, run.v), np.abs(v - run.v).max()
-    if kw.get("safety"):
+    if kw.get("safety") and "damper_gain" in kw:
         assert run.resolved["safety"]["qp_solves"] > 0  # the layer changed commands
         assert ctrl.info.safety_rows is not None and ctrl.info.clearance_m is not None
 

@@ -24,6 +24,10 @@ TUTORIALS = {
         "predictive + GA + safety",
     ),
     "tutorial_06_mujoco.py": (["--duration-s", "6.0", "--view"], "0 with the safety layer"),
+    "tutorial_07_pose.py": (
+        ["--duration-s", "0.6", "--out", "{tmp}/t6.png"],
+        "pose + multi-preview: orientation error",
+    ),
 }
 
 

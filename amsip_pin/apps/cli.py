@@ -214,6 +214,12 @@ def _add_bench_scenes(sub) -> None:
         help="simulated time per run [s] (default: the path's)",
     )
     p.add_argument(
+        "--task",
+        nargs="+",
+        default=None,
+        help="hand tasks, position | pose (default: position; both: compares them)",
+    )
+    p.add_argument(
         "--workers", type=int, default=1, help="1: this process; more: a Dask LocalCluster"
     )
     p.add_argument(
@@ -427,6 +433,7 @@ def _bench_scenes(args) -> int:
         workers=args.workers,
         progress=not args.no_progress,
         plant=args.plant,
+        tasks=args.task,
     )
     print(summary_table(result.summary))
     print(

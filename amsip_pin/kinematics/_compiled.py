@@ -56,7 +56,9 @@ class Chain:
     (joint frame) is Rot(a, q) or a q. With K = [a]_x, R_pl Rot(a, q) = A0 + sin q A1 +
     (1 - cos q) A2 with A0 = R_pl, A1 = R_pl K, A2 = R_pl K^2 (Rodrigues). `b = R_pl a` is the
     axis in the parent frame. Frame rows: 0 the hand, 1..k the link points, k+1..2k the
-    segment starts, 2k+1..3k the segment ends; frames 0..k also get Jacobians.
+    segment starts, 2k+1..3k the segment ends; frames 0..k also get Jacobians: the hand's
+    rows are the task axes (0-2 linear, 3-5 angular, `kinematics.pose`), the link points'
+    the linear task axes (`link_axes`).
     """
 
     parent: np.ndarray  # (nj,) int64, parent joint (0 = universe)
@@ -68,7 +70,9 @@ class Chain:
     frame_joint: np.ndarray  # (F,) int64
     frame_t: np.ndarray  # (F, 3) frame origin in its joint's frame
     support: np.ndarray  # (nj, nj) int64: support[j, i] = 1 if joint i moves joint j
-    axes: np.ndarray  # (m,) int64 task axes
+    axes: np.ndarray  # (m,) int64 task axes (0-2 linear, 3-5 angular)
+    link_axes: np.ndarray  # (m_links,) int64 the linear task axes (rows of the link points)
+    hand_R: np.ndarray  # (3, 3) the hand frame's rotation in its joint's frame
     ranks: np.ndarray  # (k,) int64 generic ranks
     radii: np.ndarray  # (k,) link capsule radii [m]
     lower: np.ndarray  # (n,)
@@ -84,6 +88,8 @@ class Chain:
             self.frame_joint,
             self.frame_t,
             self.axes,
+            self.link_axes,
+            self.hand_R,
             self.ranks,
             self.radii,
             self.lower,
@@ -187,6 +193,8 @@ def chain_from_robot(robot: Robot) -> Chain:
         frame_t=np.ascontiguousarray(frame_t),
         support=support,
         axes=np.array(robot.task_axes, np.int64),
+        link_axes=np.array(robot.position_axes, np.int64),
+        hand_R=np.ascontiguousarray(model.frames[fids[0]].placement.rotation, dtype=float),
         ranks=np.array(robot.generic_ranks, np.int64),
         radii=np.array([s.radius for s in robot.segments], float),
         lower=np.ascontiguousarray(robot.lower, dtype=float),
@@ -200,12 +208,15 @@ def chain_from_robot(robot: Robot) -> Chain:
 @dataclass(eq=False)
 class CompiledRobot:
     """A robot's `Chain` and its kernel bundle (no reference to the `Robot`, so the
-    weak-keyed cache can drop it)."""
+    weak-keyed cache can drop it). m: the task's rows; ml: the link points' rows (the linear
+    task axes); size: the task vector's size (`kinematics.pose`)."""
 
     chain: Chain
     n: int
     k: int
     m: int
+    ml: int = field(init=False)
+    size: int = field(init=False)
     kchain: Any = field(init=False)
     empty: tuple = field(init=False)
     empty_q: np.ndarray = field(init=False)
@@ -215,14 +226,16 @@ class CompiledRobot:
 
     def __post_init__(self) -> None:
         k, m, n = self.k, self.m, self.n
+        self.ml = ml = int(self.chain.link_axes.shape[0])
+        self.size = ml + (9 if m > ml else 0)
         if not HAVE_NUMBA:  # pragma: no cover - the numpy paths need only the chain
             self.kchain = self.no_repair = self.no_ga = None
             return
         self.kchain = self.chain.kernel()
         # the zero-row outputs that the kernel skips, and the bundles of a plain evaluation
-        self.empty = (np.empty(0), np.empty((0, k)), np.empty((0, k, m, n)))
-        self.empty_q, self.empty_r = np.empty((0, n)), np.empty((0, m))
-        self.no_repair = _kernel.KRepair(np.empty((0, m)), 0, 0.0)
+        self.empty = (np.empty(0), np.empty((0, k)), np.empty((0, k, ml, n)))
+        self.empty_q, self.empty_r = np.empty((0, n)), np.empty((0, self.size))
+        self.no_repair = _kernel.KRepair(np.empty((0, self.size)), 0, 0.0)
         self.no_ga = _kernel.KGA(
             1, np.empty(0), np.uint64(0), np.zeros(3, np.int64), np.zeros(4), 1.0
         )
@@ -409,18 +422,18 @@ def public_outputs(c: CompiledRobot, Q: np.ndarray, kscene: Any, what: str) -> n
     Q = contiguous(Q)
     if what in ("dist", "amsip"):
         w, dist, amsi, amsip = np.empty((P, c.k)), np.empty((P, c.k)), np.empty(P), np.empty(P)
-        r = np.empty((P, c.m))
-        out = _kernel.KOut(c.empty_q, amsip, amsi, r, dist, w, e1, e1, eM, e1)
+        r = np.empty((P, c.size))
+        out = _kernel.KOut(c.empty_q, amsip, amsi, r, dist, w, e1, e1, eM, e1, e1)
         mode = int(KernelMode.EVALUATE)  # an int: the kernels' one signature (`call_kernel`)
         args: tuple = (mode, Q, c.kchain, kscene, c.no_repair, c.no_ga, out)
         kernels: tuple[Any, Any] = (_kernel.evaluate_rows, _kernel.evaluate_rows_parallel)
         results = {"dist": dist, "amsip": amsip}
     else:
         manip = np.empty(P) if what == "manip" else e1
-        M = np.empty((P, c.k, c.m, c.n)) if what == "M" else eM
+        M = np.empty((P, c.k, c.ml, c.n)) if what == "M" else eM
         w = np.empty((P, c.k)) if what == "w" else ek
         amsi = np.empty(P) if what == "amsi" else e1
-        out = _kernel.KOut(c.empty_q, e1, amsi, c.empty_r, ek, w, e1, e1, M, manip)
+        out = _kernel.KOut(c.empty_q, e1, amsi, c.empty_r, ek, w, e1, e1, M, manip, e1)
         args = (Q, c.kchain, out)
         kernels = (_kernel.matrices_rows, _kernel.matrices_rows_parallel)
         results = {"manip": manip, "M": M, "w": w, "amsi": amsi}
