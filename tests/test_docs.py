@@ -28,6 +28,7 @@ CODE_PAGES = (
     "getting_started.md",
     "tutorials/urdf_arm.md",
     "tutorials/your_own_loop.md",
+    "tutorials/full_pose.md",
     "tutorials/safety_layer.md",
     "tutorials/dask_sweeps.md",
 )

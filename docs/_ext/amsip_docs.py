@@ -51,10 +51,7 @@ API_MODULES = (
 #: Tutorial pages of features being built elsewhere: written (one file each) once the feature
 #: lands, then added to tutorials/index.md's toctree and removed from here. Listed so that a
 #: page dropped into docs/ early does not break the build (an orphan page would warn).
-PENDING_PAGES = (
-    "tutorials/full_pose.md",
-    "studies/position_vs_pose.md",
-)
+PENDING_PAGES = ()
 
 # ----- the gallery --------------------------------------------------------------------------
 
