@@ -125,6 +125,7 @@ def site() -> Path:
         assert (html / "index.html").is_file(), f"AMSIP_DOCS_HTML={given}: no index.html"
         return html
     pytest.importorskip("sphinx_gallery", reason="the docs extra: pip install -e '.[docs]'")
+    before = _untracked()
     out = subprocess.run(
         [sys.executable, "-m", "sphinx", *BUILD_COMMAND.split()[1:]],
         cwd=REPO,
@@ -133,7 +134,21 @@ def site() -> Path:
         timeout=900,
     )
     assert out.returncode == 0, (out.stdout[-3000:], out.stderr[-5000:])
+    # the build writes only into docs/_build and the gallery's folder (both git-ignored)
+    assert _untracked() - before == set()
     return REPO / "docs" / "_build" / "html"
+
+
+def _untracked() -> set[str]:
+    """Files of the checkout that git neither tracks nor ignores (empty outside a clone)."""
+    res = subprocess.run(
+        ["git", "status", "--porcelain", "--untracked-files=all"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    return {line[3:] for line in res.stdout.splitlines() if line.startswith("??")}
 
 
 @pytest.mark.slow

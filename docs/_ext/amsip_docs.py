@@ -106,12 +106,18 @@ def _out_dir(src_file: str) -> Path:
 
 def gallery_argv(gallery_conf: dict, script_vars: dict) -> list[str]:
     """The command-line flags of a gallery script (sphinx-gallery's `reset_argv`)."""
-    stem = Path(script_vars["src_file"]).stem
+    src = script_vars["src_file"]
+    stem = Path(src).stem
     if stem.startswith("fig"):
-        out = _out_dir(script_vars["src_file"])
+        out = _out_dir(src)
         out.mkdir(parents=True, exist_ok=True)
         return ["--out", str(out)]
-    return list(QUICK_FLAGS.get(stem, [])) if _quick() else []
+    flags = list(QUICK_FLAGS.get(stem, [])) if _quick() else []
+    if '"--out"' in Path(src).read_text():  # a tutorial's figure file: not into examples/
+        out = _out_dir(src)
+        out.mkdir(parents=True, exist_ok=True)
+        flags += ["--out", str(out / f"{stem}.png")]
+    return flags
 
 
 def png_scraper(block: Any, block_vars: dict, gallery_conf: dict, **kwargs: Any) -> str:
