@@ -104,3 +104,8 @@ class DivergenceError(AmsipError, RuntimeError):
 
 class ResourceError(AmsipError, MemoryError):
     """A run or computation whose arrays would not fit in memory (estimated beforehand)."""
+
+
+class GeometryWarning(AmsipError, UserWarning):
+    """A robot without usable collision geometry: its whole-body distances fall back to the
+    link capsules (the reason is in the message and in ``run.resolved["collision"]``)."""

@@ -22,6 +22,7 @@ import numpy as np
 from .._checks import real_array
 from ..exceptions import DTypeError, SceneError, SettingError, ShapeError
 from ..kinematics._compiled import compiled, kernel_scene, public_outputs, use_compiled
+from ..kinematics.collision import z_axis_rotation
 from ..kinematics.robot import Robot, check_robot
 from .manipulability import _out, shape_indices_from
 
@@ -286,6 +287,28 @@ def primitive_distance(prim, a, b) -> np.ndarray:
         return segment_box_distance(
             a, b, np.asarray(prim.center), 0.5 * np.asarray(prim.size), prim.R
         )
+    raise SceneError(f"unknown primitive {prim!r}")
+
+
+def coal_shape(prim: Primitive):
+    """A primitive as a coal shape and its world placement: (coal.CollisionGeometry, pin.SE3).
+
+    Sphere -> ``coal.Sphere``; Box -> ``coal.Box`` of its edge lengths, rotated; Capsule ->
+    ``coal.Capsule`` (coal's axis is the local z, centred), from a to b.
+    """
+    import coal
+    import pinocchio as pin
+
+    if isinstance(prim, Sphere):
+        return coal.Sphere(prim.radius), pin.SE3(np.eye(3), np.asarray(prim.center))
+    if isinstance(prim, Box):
+        return coal.Box(*prim.size), pin.SE3(prim.R, np.asarray(prim.center))
+    if isinstance(prim, Capsule):
+        a, b = np.asarray(prim.a), np.asarray(prim.b)
+        axis = b - a
+        length = float(np.linalg.norm(axis))
+        R = z_axis_rotation(axis / length if length > 0 else np.array([0.0, 0.0, 1.0]))
+        return coal.Capsule(prim.radius, length), pin.SE3(R, 0.5 * (a + b))
     raise SceneError(f"unknown primitive {prim!r}")
 
 

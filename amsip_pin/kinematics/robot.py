@@ -133,6 +133,7 @@ class Robot:
         task_axes: World axes of the task space: (0, 1, 2) for spatial arms, (0, 1) for planar.
         urdf_path: The URDF the model came from (for viewers and yourdfpy), or None.
         package_dirs: Folders that resolve ``package://`` mesh paths.
+        srdf_path: The SRDF whose ``<disable_collisions>`` leave self pairs out, or None.
     """
 
     name: str
@@ -143,9 +144,12 @@ class Robot:
     task_axes: tuple[int, ...] = (0, 1, 2)
     urdf_path: Path | None = None
     package_dirs: tuple[str, ...] = ()
+    srdf_path: Path | None = None
     link_frame_ids: tuple[int, ...] = field(init=False)
     hand_frame_id: int = field(init=False)
     generic_ranks: tuple[int, ...] = field(init=False)
+    #: Built on first use and not pickled (the collision model, `collision`).
+    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -166,7 +170,19 @@ class Robot:
         check_task_axes(self.model, self.hand_frame_id, self.task_axes, self.hand_frame)
         set_(self, "generic_ranks", compute_generic_ranks(self))
 
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_cache": {}}  # rebuilt where it is used (Dask workers)
+
     # ----- facts ---------------------------------------------------------------------------
+    @property
+    def collision(self) -> pin.GeometryModel:
+        """The collision geometry: a `pin.GeometryModel` (coal shapes) from the URDF's
+        ``<collision>`` elements, its ``collisionPairs`` the allowed self-collision pairs
+        (`amsip_pin.kinematics.collision`; built on first use)."""
+        from .collision import robot_collision
+
+        return robot_collision(self).geometry
+
     @property
     def nq(self) -> int:
         """Number of joints n."""
@@ -652,6 +668,7 @@ def load_robot(
     task_axes=None,
     link_lengths=None,
     locked_joints=None,
+    srdf=None,
 ) -> Robot:
     """Load a robot by name or from a URDF file.
 
@@ -672,12 +689,16 @@ def load_robot(
         link_lengths: planar4 only: the link lengths [m] (default 0.25 each).
         locked_joints: Names of joints held at 0 (clipped into their limits), e.g. the
             fingers of a gripper; they leave q.
+        srdf: An SRDF file whose ``<disable_collisions>`` leave self-collision pairs out
+            (`Robot.collision`). Default: ``urdf/pa10.srdf`` for "pa10",
+            example-robot-data's ``panda.srdf`` for "panda", none otherwise.
 
     Returns:
         A `Robot`.
     """
     key = str(name_or_path)
     seg_frames = None
+    default_srdf: Path | None = None
     if key == "pa10":
         path = URDF_DIR / "pa10.urdf"
         model, mimics = _build_model(path)
@@ -686,6 +707,7 @@ def load_robot(
         seg_frames = {"elbow": ("shoulder", 0.07), "wrist": ("elbow", 0.06)}
         task_axes = (0, 1, 2) if task_axes is None else task_axes
         pkg: tuple[str, ...] = ()
+        default_srdf = URDF_DIR / "pa10.srdf"
     elif key == "planar4":
         if link_lengths is None:
             path = URDF_DIR / "planar4.urdf"
@@ -713,6 +735,7 @@ def load_robot(
         seg_frames = {"panda_link4": ("panda_link2", 0.07), "panda_link6": ("panda_link4", 0.06)}
         task_axes = (0, 1, 2) if task_axes is None else task_axes
         pkg = (str(robots.parent.parent),)
+        default_srdf = robots / "panda_description" / "srdf" / "panda.srdf"
     else:
         path = Path(key)
         if path.suffix.lower() != ".urdf" and not path.exists():
@@ -759,6 +782,13 @@ def load_robot(
         LinkSegment(s, e, float(r)) for s, e, r in zip(starts, link_frames, radii, strict=True)
     )
     name = key if key in KNOWN_ROBOTS else model.name
+    if srdf is not None and not isinstance(srdf, str | os.PathLike):
+        raise SettingError("srdf", srdf, "the path of an SRDF file, or None")
+    srdf_path = default_srdf if srdf is None else Path(srdf)
+    if srdf_path is not None:
+        from .collision import read_srdf
+
+        read_srdf(srdf_path)  # a missing or invalid file fails here, not at first use
     return Robot(
         name=name,
         model=model,
@@ -768,4 +798,5 @@ def load_robot(
         task_axes=task_axes,
         urdf_path=Path(path) if path is not None else None,
         package_dirs=pkg,
+        srdf_path=srdf_path,
     )
