@@ -5,10 +5,12 @@ plus ``metadata.json`` (package and dependency versions, seed, every setting). E
 a fixed timestamp, so the same run gives a bit-identical file. Files are written to a
 temporary file in the target folder and renamed, so nothing half-written is ever left.
 
-Format versions: ``amsip_pin.run/2`` (written) adds optional arrays (`OPTIONAL_ARRAYS`, e.g.
-joint velocities and torques of a dynamic plant) and the run's resolved values
-(`Run.resolved`); ``settings`` is exactly `SimSettings.to_dict()`. Version-1 files (required
-arrays only, resolved values inside ``settings``) still load.
+Format versions: ``amsip_pin.run/3`` (written) adds the whole-body distances ``clearance``
+and ``self_clearance`` to the optional arrays; ``amsip_pin.run/2`` added optional arrays
+(`OPTIONAL_ARRAYS`, e.g. joint velocities and torques of a dynamic plant) and the run's
+resolved values (`Run.resolved`); ``settings`` is exactly `SimSettings.to_dict()`.
+Version-1 files (required arrays only, resolved values inside ``settings``) and version-2
+files still load (their runs have no whole-body distances: None).
 """
 
 from __future__ import annotations
@@ -43,11 +45,14 @@ RUN_ARRAYS = {
 OPTIONAL_ARRAYS = {
     "v": "(T, n) joint velocities [rad/s] (kinematic plant: the commanded q'_d(t_k))",
     "tau": "(T, n) joint torques [N m]",
+    "clearance": "(T,) smallest signed whole-body distance to any obstacle [m] (inf: none)",
+    "self_clearance": "(T,) smallest signed distance between allowed self pairs [m]",
 }
 #: The run-file format written; `load_run` reads every format of FORMATS.
-FORMAT = "amsip_pin.run/2"
-#: Version 1 had the required arrays only and no `resolved` metadata.
-FORMATS = ("amsip_pin.run/1", FORMAT)
+FORMAT = "amsip_pin.run/3"
+#: Version 1 had the required arrays only and no `resolved` metadata; version 2 no
+#: whole-body distances.
+FORMATS = ("amsip_pin.run/1", "amsip_pin.run/2", FORMAT)
 #: What version-1 files recorded in `settings` that version 2 records in `Run.resolved`.
 _V1_RESOLVED = ("robot", "K_v", "duration_s", "weights", "mask", "link_frames", "hand_frame")
 _FIXED_DATE = (1980, 1, 1, 0, 0, 0)
@@ -59,6 +64,8 @@ class Run:
 
     ``q_pred[k, i]`` is the prediction of q(t_k + (i+1) t~) made at t_k from q_meas[k],
     q_meas[k-1] (and q_meas[k-2]); ``q_tilde[k, i]`` is the GA's best shape for that time.
+    ``dist`` is the paper's link-segment clearance (eq 5's d_i, clipped at 0); ``clearance``
+    and ``self_clearance`` are of the robot's collision geometry (`Robot.collision`), signed.
     """
 
     t: np.ndarray
@@ -75,6 +82,8 @@ class Run:
     metadata: dict = field(default_factory=dict)
     v: np.ndarray | None = None
     tau: np.ndarray | None = None
+    clearance: np.ndarray | None = None
+    self_clearance: np.ndarray | None = None
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Every recorded array: the required ones, then the optional ones present."""

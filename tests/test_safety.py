@@ -144,7 +144,7 @@ def test_a_qp_without_a_solution_is_a_clear_error():
     robot = ap.load_robot("planar4")
     f = _filter(robot, ap.Scene([ap.Sphere(center=(0.3, 0.3, 0.0), radius=0.05)]))
     q = np.array([0.0, 0.4, 0.3, 0.2])
-    cons = f.dampers.constraints(f.kinematics(q), q)
+    cons = f.dampers.constraints(f.dampers.measure(q), q)
     bad = cons._replace(C=np.ones_like(cons.C), l=np.full_like(cons.l, 100.0))  # > 4 v_max
     with pytest.raises(ap.SafetyError, match="no joint velocity"):
         f.qp.solve(np.eye(4), np.zeros(4), bad)

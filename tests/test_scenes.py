@@ -9,11 +9,11 @@ from collections import Counter
 import numpy as np
 import pandas as pd
 import pytest
+from wholebody_judge import robot_judge, scene_obstacles
 
 import amsip_pin as ap
 from amsip_pin.apps.benchmarks import scenes as bench
 from amsip_pin.apps.cli import main
-from amsip_pin.avoidance.scene import primitive_distance
 from amsip_pin.scenarios import check_reachable, scenario, scenario_of
 from amsip_pin.scenarios import generator as rs
 
@@ -197,22 +197,44 @@ def test_random_scenes_are_reproducible_per_seed(robot):
 
 @pytest.mark.parametrize("robot", ["pa10", "panda"])
 def test_random_hand_paths_are_reachable_and_obstacles_clear_of_them(robot):
+    """The whole-body rules, judged by the independent judge (yourdfpy + meshes + coal) on
+    the generator's reference motion: every obstacle 3 cm from the body at t = 0, 5 cm from
+    the hand and gripper geometry, within 5 cm of the body somewhere; no self pair closer
+    than 2 cm."""
+    judge = robot_judge(robot)
+    hand_links = {"pa10": {"link7"}, "panda": {"panda_link7", "panda_hand",
+                  "panda_leftfinger", "panda_rightfinger"}}[robot]  # fmt: skip
+    hand = [i for i, (link, _, _) in enumerate(judge.shapes) if link in hand_links]
     scenes = ap.random_scenes(12, robot=robot, seed=0)
-    for sc in scenes:
+    for n, sc in enumerate(scenes):
         arm = sc.robot
         assert arm.name == robot and sc.name == "random"
         assert np.linalg.norm(arm.hand_position(sc.q0) - sc.path(0.0)[0]) < 1e-6
         assert np.all(sc.q0 > arm.lower) and np.all(sc.q0 < arm.upper)
         check_reachable(sc, sc.duration_s + 0.9, samples=40, tol_m=1e-6)  # + the preview
-        hand = np.array([sc.path(t)[0] for t in np.linspace(0, sc.duration_s, 400)])
-        start = ap.link_distances(arm, sc.q0, sc.scene)
-        assert start.min() >= rs.START_CLEARANCE_M - 1e-12
+        if n >= 3:  # the judge is slow: the rules on the first three scenes
+            continue
+        ref = rs._reference_motion(arm, rs.WORKSPACES[robot], sc.path)
+        np.testing.assert_array_equal(ref[0], sc.q0)
+        motion = rs.refine(ref)[::2]
         for prim in sc.scene.primitives:
-            d_hand = primitive_distance(prim, hand, hand)  # points: degenerate segments
-            assert d_hand.min() >= rs.HAND_MARGIN_M - 1e-12
-            if isinstance(prim, ap.Sphere):  # and by the sphere's own formula
-                d = np.linalg.norm(hand - prim.center, axis=1) - prim.radius
-                assert d.min() >= rs.HAND_MARGIN_M - 1e-12
+            obstacle = scene_obstacles(ap.Scene([prim]))
+            assert judge.obstacle_distance(sc.q0, obstacle) >= rs.START_CLEARANCE_M - 1e-9
+            near, hand_gap = np.inf, np.inf
+            for q in motion:
+                T = judge.transforms(q)
+                d = [judge._distance(s, t, *obstacle[0][:1], _tf(obstacle[0][1]))
+                     for (_, _, s), t in zip(judge.shapes, T, strict=True)]  # fmt: skip
+                near = min(near, min(d))
+                hand_gap = min(hand_gap, min(d[i] for i in hand))
+            assert near <= rs.NEAR_M + 1e-9 and hand_gap >= rs.HAND_MARGIN_M - 1e-9
+        assert min(judge.self_distance(q) for q in motion) >= rs.SELF_CLEARANCE_M - 1e-9
+
+
+def _tf(M):
+    import coal
+
+    return coal.Transform3s(M[:3, :3], M[:3, 3])
 
 
 def test_random_scenes_draw_every_count_kind_and_path():
@@ -259,13 +281,15 @@ def test_random_scenes_bad_arguments():
 
 ROW_COLUMNS = [
     "robot", "scene", "scene_seed", "path", "n_obstacles", "obstacles", "controller",
-    "safety", "status", "error", "success", "contact", "min_clearance_m", "mean_amsip",
-    "mean_manipulability", "rms_hand_error_m", "max_hand_error_m", "period_ms_median",
-    "period_ms_p95", "n_periods", "wall_s",
+    "safety", "status", "error", "success", "contact", "self_contact", "min_clearance_m",
+    "min_self_clearance_m", "floor_margin_m", "mean_amsip", "mean_manipulability",
+    "rms_hand_error_m", "max_hand_error_m", "period_ms_median", "period_ms_p95", "n_periods",
+    "wall_s",
 ]  # fmt: skip
 SUMMARY_COLUMNS = [
-    "controller", "safety", "runs", "errors", "success_pct", "min_clearance_m", "mean_amsip",
-    "mean_manipulability", "rms_hand_error_m", "period_ms_median", "period_ms_p95",
+    "controller", "safety", "runs", "errors", "success_pct", "contact_runs", "min_clearance_m",
+    "min_self_clearance_m", "floor_margin_m", "mean_amsip", "mean_manipulability",
+    "rms_hand_error_m", "period_ms_median", "period_ms_p95",
 ]  # fmt: skip
 
 
@@ -292,13 +316,16 @@ def test_bench_scenes_cli_end_to_end(tmp_path, capsys):
     run = ap.simulate(scenes[1], controller="gradient", seed=5)
     err = np.linalg.norm(run.r - run.r_d, axis=1)
     row = rows.iloc[3]
-    assert row.min_clearance_m == run.dist.min() and row.mean_amsip == run.amsip.mean()
+    assert row.min_clearance_m == run.clearance.min() and row.mean_amsip == run.amsip.mean()
+    assert row.min_self_clearance_m == run.self_clearance.min()
+    assert row.floor_margin_m == run.clearance.min() - min(0.02, run.clearance[0])
     assert row.max_hand_error_m == err.max()
     yoshikawa = ap.manipulability(scenes[1].robot, run.q).mean()
     assert row.mean_manipulability == pytest.approx(yoshikawa, rel=1e-12)
-    want = (rows.status == "ok") & ~rows.contact & (rows.max_hand_error_m < 0.005)
-    assert (rows.success == want).all()
+    want = (rows.status == "ok") & ~rows.contact & ~rows.self_contact
+    assert (rows.success == want & (rows.max_hand_error_m < 0.005)).all()
     assert (rows.contact == (rows.min_clearance_m <= 0)).all()
+    assert (rows.self_contact == (rows.min_self_clearance_m <= 0)).all()
     data = json.loads((out / "bench_scenes.json").read_text())
     summary = data["summary"]
     assert [list(s) for s in summary] == [SUMMARY_COLUMNS] * 2
@@ -306,11 +333,15 @@ def test_bench_scenes_cli_end_to_end(tmp_path, capsys):
         group = rows[rows.controller == s["controller"]]
         assert s["runs"] == 2 and s["success_pct"] == 100.0 * group.success.mean()
         assert s["min_clearance_m"] == group.min_clearance_m.min()
+        assert s["contact_runs"] == (group.contact | group.self_contact).sum()
         assert s["mean_amsip"] == pytest.approx(group.mean_amsip.mean(), rel=1e-12)
         assert 0 < s["period_ms_median"] <= s["period_ms_p95"]
     assert data["info"]["n"] == 2 and data["info"]["controllers"] == ["none", "gradient"]
     md = (out / "bench_scenes.md").read_text()
-    assert "| controller | safety | runs | success % |" in md and "| gradient | off | 2 |" in md
+    assert (
+        "| controller | safety | runs | success % | runs in contact |" in md
+        and "| gradient | off | 2 |" in md
+    )
 
 
 @pytest.mark.parametrize(

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -247,8 +248,50 @@ def test_optional_arrays_round_trip_and_unknown_formats_are_refused(tmp_path):
                 meta["format"] = "amsip_pin.run/99"
                 data = json.dumps(meta).encode()
             dst.writestr(item, data)
-    with pytest.raises(ap.RunFileError, match="run/99.*run/1 \\| amsip_pin.run/2"):
+    with pytest.raises(
+        ap.RunFileError, match="run/99.*run/1 \\| amsip_pin.run/2 \\| amsip_pin.run/3"
+    ):
         ap.load_run(path)
+
+
+def _rewrite(src_path, dst_path, fmt, drop=()):
+    """A copy of a run file with another format string and without some arrays."""
+    import zipfile
+
+    with zipfile.ZipFile(src_path) as src, zipfile.ZipFile(dst_path, "w") as dst:
+        for item in src.infolist():
+            if item.filename.removesuffix(".npy") in drop:
+                continue
+            data = src.read(item)
+            if item.filename == "metadata.json":
+                meta = json.loads(data)
+                meta["format"] = fmt
+                data = json.dumps(meta).encode()
+            dst.writestr(item, data)
+    return dst_path
+
+
+def test_format_3_records_the_whole_body_distances_and_format_2_still_loads(tmp_path):
+    run = ap.simulate("straight", controller="none", duration_s=0.3)
+    assert run.clearance.shape == run.self_clearance.shape == run.t.shape
+    assert np.all(run.clearance > 0) and np.all(run.self_clearance > 0)
+    path = run.save(tmp_path / "run.npz")
+    back = ap.load_run(path)
+    np.testing.assert_array_equal(back.clearance, run.clearance)
+    np.testing.assert_array_equal(back.self_clearance, run.self_clearance)
+    with np.load(path) as npz, zipfile.ZipFile(path) as zf:
+        assert {"clearance.npy", "self_clearance.npy"} <= set(zf.namelist())
+        assert json.loads(zf.read("metadata.json"))["format"] == "amsip_pin.run/3"
+        assert npz["clearance"].dtype == np.float64
+    assert back.resolved["collision"]["source"] == "urdf"
+    old = _rewrite(path, tmp_path / "v2.npz", "amsip_pin.run/2", ("clearance", "self_clearance"))
+    v2 = ap.load_run(old)
+    assert v2.clearance is None and v2.self_clearance is None
+    np.testing.assert_array_equal(v2.q, run.q)
+    from amsip_pin.sim.metrics import min_clearance
+
+    assert min_clearance(v2) == float(run.dist.min())  # before format 3: the link capsules
+    assert min_clearance(back) == float(run.clearance.min())
 
 
 def test_a_registered_scenario_is_named_by_settings():

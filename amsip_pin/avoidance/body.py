@@ -235,19 +235,15 @@ class BodyDistances:
         self.gdata.setActiveCollisionPairs(self.geometry, mask, True)
 
     def witnesses(self, pairs: np.ndarray) -> Witnesses:
-        """Witness points and normals of `pairs` (computed by the last `distances`)."""
+        """Witness points and normals of `pairs` (computed by the last `distances`); p2 is
+        p1 + d n (coal's nearest points lie along its normal, to 1e-15 m)."""
         res = self._results
         A = len(pairs)
-        d, p1, p2, n = np.empty(A), np.empty((A, 3)), np.empty((A, 3)), np.empty((A, 3))
+        d, p1, n = np.empty(A), np.empty((A, 3)), np.empty((A, 3))
         for i, k in enumerate(pairs):
             r = res[k]
-            d[i], p1[i], p2[i], n[i] = (
-                r.min_distance,
-                r.getNearestPoint1(),
-                r.getNearestPoint2(),
-                r.normal,
-            )
-        return Witnesses(np.asarray(pairs, dtype=np.int64), d, p1, p2, n)
+            d[i], p1[i], n[i] = r.min_distance, r.getNearestPoint1(), r.normal
+        return Witnesses(np.asarray(pairs, dtype=np.int64), d, p1, p1 + d[:, None] * n, n)
 
     def point_jacobians(self, geometry: np.ndarray, points: np.ndarray) -> np.ndarray:
         """(A, 3, n) translational Jacobians (world axes) of world points (A, 3) as points of

@@ -51,6 +51,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._checks import check_number
+from ..avoidance.body import BodyDistances, Witnesses
 from ..avoidance.witness import WitnessKernel
 from ..exceptions import SafetyError, SettingError
 
@@ -70,6 +71,19 @@ HAND_TASK_WEIGHT = 1e4
 #: The damper rows aim at d_safe + this [m], so that the exact end-of-step check
 #: (`Dampers.checked_step`, floor d_safe) leaves room for the arm's curvature.
 DAMPER_MARGIN = 1e-4
+#: A whole-body row below d_s asks for retreat at most this share of the fastest retreat
+#: its joints' box allows (more would make the QP infeasible near a slow joint).
+RETREAT_SHARE = 0.5
+#: The safety filter's QP (DAQP): iteration limit, primal tolerance [m/s or rad/s], and the
+#: bound that stands for "no upper bound".
+QP_ITER_LIMIT = 1000
+QP_PRIMAL_TOL = 1e-9
+DAQP_INF = 1e30
+#: A whole-body row with no entry above this [m/rad] is dropped: no joint moves the pair
+#: (0.1 mm/s at 1 rad/s; the end-of-step check still holds its distance).
+ROW_MIN = 1e-4
+#: The end-of-step check's allowance [m] for coal's GJK noise on curved shapes (~1e-9 m).
+STEP_TOL_M = 1e-7
 #: The most halvings of a step before it becomes 0.
 MAX_HALVINGS = 10
 #: The QP solver's absolute tolerance.
@@ -146,6 +160,7 @@ class Constraints(NamedTuple):
     lb: np.ndarray  # (n,) [rad/s]
     ub: np.ndarray  # (n,) [rad/s]
     clearance: np.ndarray  # (R,) signed clearance of each pair [m]
+    exact: np.ndarray | None = None  # (R,) bool: computed (else a lower bound); None: all
 
     def active(self) -> np.ndarray:
         """The rows of the pairs within the influence distance."""
@@ -195,18 +210,22 @@ class Dampers:
         self.n_primitives = 0 if scene is None else len(scene.primitives)
         self.n_rows = robot.n_links * self.n_primitives
         self.witness = WitnessKernel(scene) if scene is not None and self.n_rows else None
-        self.v_max = velocity_limits(robot)
-        self.lower, self.upper = robot.lower, robot.upper
-        span = JOINT_INFLUENCE_RAD - JOINT_SAFE_RAD
-        worst = float(np.max(self.v_max)) * h_s
-        if worst > span or JOINT_DAMPER_GAIN * h_s > span:
-            raise SettingError(
-                "h_s",
-                h_s,
-                f"<= {span / max(float(np.max(self.v_max)), JOINT_DAMPER_GAIN):.4g} s for the "
-                f"safety layer on {robot.name}: one held step at the velocity limit must not "
-                f"cross the joint dampers' {span} rad band",
-            )
+        self.n_obstacle_rows = self.n_rows
+        self.joints = JointDampers(robot, h_s)
+        self.v_max, self.lower, self.upper = self.joints.v_max, robot.lower, robot.upper
+        self._kinematics: ArmKinematics | None = None
+
+    def measure(self, q: np.ndarray) -> ArmState:
+        """The `ArmState` at q (the safety filter's entry point)."""
+        if self._kinematics is None:
+            self._kinematics = ArmKinematics(self.robot)
+        return self._kinematics(q)
+
+    def check_step(self, q: np.ndarray, v: np.ndarray, cons: Constraints) -> tuple[np.ndarray, int]:
+        """`checked_step` with this object's own kinematics."""
+        if self._kinematics is None:
+            self._kinematics = ArmKinematics(self.robot)
+        return self.checked_step(self._kinematics, q, v, cons)
 
     def constraints(self, state: ArmState, q: np.ndarray) -> Constraints:
         """The QP's constraints at configuration q (its `ArmState`)."""
@@ -263,6 +282,34 @@ class Dampers:
 
     def box(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(lb, ub) [rad/s]: the velocity limits tightened by the joint dampers."""
+        return self.joints.box(q)
+
+
+class JointDampers:
+    """The joint dampers and velocity limits (module docstring): the QP's box.
+
+    Args:
+        robot: The arm (its joint and velocity limits).
+        h_s: The control period [s]; one held step at the velocity limit (or at the damper
+            gain) must not cross the dampers' band (`SettingError` otherwise).
+    """
+
+    def __init__(self, robot: Robot, h_s: float):
+        self.v_max = velocity_limits(robot)
+        self.lower, self.upper = robot.lower, robot.upper
+        span = JOINT_INFLUENCE_RAD - JOINT_SAFE_RAD
+        worst = float(np.max(self.v_max)) * h_s
+        if worst > span or JOINT_DAMPER_GAIN * h_s > span:
+            raise SettingError(
+                "h_s",
+                h_s,
+                f"<= {span / max(float(np.max(self.v_max)), JOINT_DAMPER_GAIN):.4g} s for the "
+                f"safety layer on {robot.name}: one held step at the velocity limit must not "
+                f"cross the joint dampers' {span} rad band",
+            )
+
+    def box(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(lb, ub) [rad/s]: the velocity limits tightened by the joint dampers."""
         span = JOINT_INFLUENCE_RAD - JOINT_SAFE_RAD
         rho_lo, rho_hi = q - self.lower, self.upper - q
         lb = np.where(
@@ -278,6 +325,105 @@ class Dampers:
         lb = np.minimum(lb, self.v_max)
         ub = np.maximum(ub, -self.v_max)
         return np.minimum(lb, ub), np.maximum(lb, ub)
+
+
+class BodyState(NamedTuple):
+    """One configuration as the whole-body dampers see it (`BodyDampers.measure`)."""
+
+    J_hand6: np.ndarray  # (6, n) hand Jacobian, LOCAL_WORLD_ALIGNED [J_v; J_w]
+    d: np.ndarray  # (R,) every pair's distance [m]: exact where exact, else a lower bound
+    exact: np.ndarray  # (R,) bool: computed by coal (bound below d_influence)
+    active: np.ndarray  # (A,) the pairs within d_influence
+    rows: np.ndarray  # (A, n) their rates: d' = rows @ q'
+    witnesses: Witnesses  # their witness points and normals
+
+
+class BodyDampers:
+    """The velocity dampers of the whole body, and the joint dampers and velocity limits.
+
+    One row per pair of `amsip_pin.avoidance.body.BodyDistances`: every (robot geometry,
+    obstacle) pair, then every allowed self pair (`Robot.collision`). A pair within
+    d_influence gets the damper row n^T (J_p2 - J_p1) q' >= -xi (d - d_s) / (d_i - d_s)
+    (module docstring) from coal's witness points and normal, J_p the Jacobian of the witness
+    point as a point of its body; the other rows are inactive. Pairs whose bounding spheres
+    are d_influence apart or more are not computed (the broad phase). The end-of-step check
+    (`check_step`) uses the same geometry, exactly where the bounds are below d_safe.
+
+    Args: as `Dampers`.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        scene: Scene | None,
+        d_safe: float = 0.02,
+        d_influence: float = 0.15,
+        damper_gain: float = 1.0,
+        h_s: float = 0.03,
+    ):
+        self.d_safe, self.d_influence, self.damper_gain = check_dampers(
+            d_safe, d_influence, damper_gain, h_s
+        )
+        self.robot, self.scene, self.h_s = robot, scene, h_s
+        self.joints = JointDampers(robot, h_s)
+        self.body = BodyDistances(robot, scene)
+        self.n_rows, self.n_obstacle_rows = self.body.n_pairs, self.body.n_obstacle_pairs
+        self._hand = robot.hand_frame_id
+        #: pairs computed exactly by the last `measure` and the last step checks
+        self.exact_pairs = 0
+        self.checked_pairs = 0
+
+    def measure(self, q: np.ndarray) -> BodyState:
+        """Kinematics, distances (broad phase, then coal), witnesses and rows at q."""
+        body = self.body
+        body.update(q)
+        pd = body.distances(self.d_influence)
+        w = body.witnesses(np.flatnonzero(pd.d < self.d_influence))
+        rows = body.rates(w)
+        # a pair no joint can move (the base, a body spinning about its own axis) has a zero
+        # row: its distance stays what it is, and a row 0 >= l > 0 would be infeasible
+        movable = np.abs(rows).max(axis=1, initial=0.0) > ROW_MIN
+        w = Witnesses(*(x[movable] for x in w))
+        ref = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        J_hand6 = pin.getFrameJacobian(body.model, body.data, self._hand, ref)
+        self.exact_pairs = int(pd.exact.sum())
+        return BodyState(J_hand6, pd.d, pd.exact, w.pairs, rows[movable], w)
+
+    def constraints(self, state: BodyState, q: np.ndarray) -> Constraints:
+        """The QP's constraints at q: rows in pair order, -inf beyond d_influence."""
+        C = np.zeros((self.n_rows, self.robot.nq))
+        l = np.full(self.n_rows, -np.inf)
+        a = state.active
+        C[a] = state.rows
+        ds, di = self.d_safe + DAMPER_MARGIN, self.d_influence
+        lb, ub = self.joints.box(q)
+        la = (-self.damper_gain / (di - ds)) * (state.d[a] - ds)
+        retreat = la > 0
+        if np.any(retreat):  # below d_s: at most a share of what the box allows
+            rows = state.rows[retreat]
+            reach = np.sum(np.maximum(rows * lb, rows * ub), axis=1)
+            la[retreat] = np.minimum(la[retreat], RETREAT_SHARE * reach)
+        l[a] = la
+        return Constraints(C, l, lb, ub, state.d, state.exact)
+
+    def check_step(self, q: np.ndarray, v: np.ndarray, cons: Constraints) -> tuple[np.ndarray, int]:
+        """v, shortened where the held step q + h v would end a pair below min(d_k, d_s)
+        (`Dampers.checked_step`), checked with coal on every pair whose bound at the step's
+        end is below d_s (the others are above every floor). Returns (v, halvings)."""
+        if self.n_rows == 0 or not np.any(cons.active()):
+            return v, 0
+        floor = np.minimum(cons.clearance, self.d_safe) - STEP_TOL_M
+        alpha, checked = 1.0, 0
+        for cuts in range(MAX_HALVINGS + 1):
+            self.body.update(q + alpha * self.h_s * v, jacobians=False)
+            pd = self.body.distances(self.d_safe)
+            checked += int(pd.exact.sum())
+            if np.all(pd.d >= floor):
+                self.checked_pairs = checked
+                return alpha * v, cuts
+            alpha *= 0.5
+        self.checked_pairs = checked
+        return np.zeros_like(v), MAX_HALVINGS + 1
 
 
 def check_dampers(
@@ -356,15 +502,76 @@ class DamperQP:
         return x
 
 
+class ActiveRowsQP:
+    """The safety filter's QP on its active rows, solved by DAQP (a dual active-set solver
+    for small dense QPs):
+
+        min 1/2 x^T H x + g^T x   s.t.   C_a x >= l_a,   lb <= x <= ub
+
+    with C_a, l_a the rows within d_influence. The whole body has ~10^2 pairs of which ~20
+    are active near an obstacle: on the Panda's random scenes DAQP solves these QPs in
+    7.5 us (median) where proxsuite's dense solver takes 0.3 ms (its setup, and a warm start
+    from the previous period's multipliers that can take hundreds of iterations once the
+    active set changes); the solutions agree to 5e-12.
+
+    Args:
+        n: Number of variables (joints).
+    """
+
+    def __init__(self, n: int):
+        import daqp
+
+        self._solve, self.n = daqp.solve, n
+        self._sense = {0: np.zeros(n, dtype=np.intc)}
+        #: Wall time of every solve [s].
+        self.solve_times: list[float] = []
+
+    def solve(self, H: np.ndarray, g: np.ndarray, cons: Constraints) -> np.ndarray:
+        """The minimiser (SafetyError when the solver finds none)."""
+        t0 = time.perf_counter()
+        act = cons.active()
+        rows = int(act.sum())
+        if rows not in self._sense:
+            self._sense[rows] = np.zeros(self.n + rows, dtype=np.intc)
+        upper = np.concatenate([cons.ub, np.full(rows, DAQP_INF)])
+        lower = np.concatenate([cons.lb, cons.l[act]])
+        C = np.ascontiguousarray(cons.C[act]) if rows else np.zeros((0, self.n))
+        x, _, flag, _ = self._solve(
+            np.ascontiguousarray(H, float),
+            np.array(g, float),
+            C,
+            upper,
+            lower,
+            self._sense[rows],
+            primal_tol=QP_PRIMAL_TOL,
+            iter_limit=QP_ITER_LIMIT,
+        )
+        self.solve_times.append(time.perf_counter() - t0)
+        x = np.asarray(x, float)
+        if flag != 1 or not np.all(np.isfinite(x)):
+            raise SafetyError(
+                f"the safety QP found no joint velocity (DAQP exit flag {flag}): {rows} active "
+                "damper rows, smallest clearance "
+                f"{float(np.min(cons.clearance, initial=np.inf)) * 1000:.1f} mm"
+            )
+        return x
+
+
 class SafetyStats(NamedTuple):
     """What the safety layer did over a run (`Run.resolved["safety"]`)."""
 
     periods: int
     qp_solves: int  # periods where q'_d violated a constraint and the QP ran
-    active_periods: int  # periods with at least one link damper within d_influence
+    active_periods: int  # periods with at least one damper row within d_influence
     shortened_periods: int  # periods whose step the exact end-of-step check shortened
-    min_clearance_m: float | None  # smallest pair clearance seen (measured; None: no pair)
+    min_clearance_m: float | None  # smallest obstacle pair distance seen (None: no pair)
     max_hand_slack_m_s: float  # largest |J (q' - q'_d)|: how much the hand yielded
+    min_self_clearance_m: float | None = None  # smallest self pair distance seen (computed)
+    pairs: int = 0  # damper rows of the QP: obstacle pairs + self pairs
+    mean_rows: float = 0.0  # active damper rows per period (pairs within d_influence)
+    max_rows: int = 0
+    mean_exact_pairs: float = 0.0  # pairs coal computed per period (after the broad phase)
+    relaxed_periods: int = 0  # periods whose QP had no solution (`SafetyFilter._solve_qp`)
 
     def to_dict(self) -> dict:
         """JSON-safe (floats, ints, None)."""
@@ -379,8 +586,9 @@ class SafetyFilter:
 
     Args:
         robot: The arm.
-        scene: The scene (the target object included: links keep away from it too).
-        dampers: The constraints (`Dampers`).
+        scene: The scene (the target object included: the body keeps away from it too).
+        dampers: The constraints: `BodyDampers` (the whole body, `from_settings`) or the link
+            capsules' `Dampers`.
         hand_weight: w of the hand task's slack.
     """
 
@@ -388,25 +596,25 @@ class SafetyFilter:
         self,
         robot: Robot,
         scene: Scene | None,
-        dampers: Dampers,
+        dampers: BodyDampers | Dampers,
         hand_weight: float = HAND_TASK_WEIGHT,
     ):
         self.robot, self.scene, self.dampers = robot, scene, dampers
         self.hand_weight = check_number("hand_weight", hand_weight, lo=0.0)
-        self.kinematics = ArmKinematics(robot)
-        self.qp = DamperQP(robot.nq, dampers.n_rows)
+        self.qp = ActiveRowsQP(robot.nq)
         self.ax = list(robot.task_axes)
         self._periods = self._solves = self._active = self._cut_periods = 0
-        self._min_clearance = np.inf
+        self._min = np.full(2, np.inf)  # obstacle pairs, self pairs
         self._max_slack = 0.0
+        self._rows = self._max_rows = self._exact = self._relaxed = 0
         #: Wall time of every `filter` call [s] (kinematics, distances and the QP).
         self.filter_times: list[float] = []
 
     @classmethod
     def from_settings(cls, s, robot: Robot, scene: Scene | None) -> SafetyFilter:
-        """The filter of a run's settings (d_safe, d_influence, damper_gain, h_s)."""
-        return cls(robot, scene, Dampers(robot, scene, s.d_safe, s.d_influence, s.damper_gain,
-                                         s.h_s))  # fmt: skip
+        """The whole-body filter of a run's settings (d_safe, d_influence, damper_gain, h_s)."""
+        dampers = BodyDampers(robot, scene, s.d_safe, s.d_influence, s.damper_gain, s.h_s)
+        return cls(robot, scene, dampers)
 
     def hessian(self, J: np.ndarray) -> np.ndarray:
         """H = I + w J^T J of the cost 1/2 |q' - q'_d|^2 + w/2 |J (q' - q'_d)|^2."""
@@ -418,24 +626,49 @@ class SafetyFilter:
         Where q'_d meets every constraint it is the QP's minimiser (cost 0) and is returned
         as is, without a solve.
         """
-        state = self.kinematics(q_meas)
-        cons = self.dampers.constraints(state, q_meas)
-        self._periods += 1
-        self._active += bool(np.any(cons.active()))
-        if cons.clearance.size:
-            self._min_clearance = min(self._min_clearance, float(cons.clearance.min()))
+        state = self.dampers.measure(q_meas)
+        cons = self.dampers.constraints(state, q_meas)  # type: ignore[arg-type]
+        self._count(cons)
         if cons.satisfied_by(qdot_d):
             v = qdot_d
         else:
-            H = self.hessian(state.J_hand6[:3][self.ax])
-            v = self.qp.solve(H, -H @ qdot_d, cons)
+            v = self._solve_qp(self.hessian(state.J_hand6[:3][self.ax]), qdot_d, cons)
             self._solves += 1
-        v, cuts = self.dampers.checked_step(self.kinematics, q_meas, v, cons)
+        v, cuts = self.dampers.check_step(q_meas, v, cons)
         self._cut_periods += cuts > 0
         if v is not qdot_d:
             J = state.J_hand6[:3][self.ax]
             self._max_slack = max(self._max_slack, float(np.linalg.norm(J @ (v - qdot_d))))
         return v, cons
+
+    def _solve_qp(self, H: np.ndarray, qdot_d: np.ndarray, cons: Constraints) -> np.ndarray:
+        """The QP's minimiser. Where the solver finds none (rows of pairs below d_safe that
+        ask for more retreat than the joints give, or that conflict), the rows are relaxed
+        to "no approach" (l <= 0) and solved again; failing that the arm stops (q' = 0
+        within the box): both keep every clearance, and are counted (`relaxed_periods`)."""
+        try:
+            return self.qp.solve(H, -H @ qdot_d, cons)
+        except SafetyError:
+            self._relaxed += 1
+        try:
+            return self.qp.solve(H, -H @ qdot_d, cons._replace(l=np.minimum(cons.l, 0.0)))
+        except SafetyError:
+            return np.clip(np.zeros_like(qdot_d), cons.lb, cons.ub)
+
+    def _count(self, cons: Constraints) -> None:
+        """The period's statistics: active rows, pairs computed, smallest distances."""
+        self._periods += 1
+        rows = int(np.count_nonzero(cons.active()))
+        self._active += rows > 0
+        self._rows += rows
+        self._max_rows = max(self._max_rows, rows)
+        exact = np.ones(cons.clearance.size, bool) if cons.exact is None else cons.exact
+        self._exact += int(exact.sum())
+        m = self.dampers.n_obstacle_rows
+        for i, part in enumerate((slice(0, m), slice(m, None))):
+            d = cons.clearance[part][exact[part]]
+            if d.size:
+                self._min[i] = min(self._min[i], float(d.min()))
 
     def filter(self, q_meas: np.ndarray, qdot_d: np.ndarray) -> HeldVelocity:
         """The plant's command of this period: the safe q', held over the step."""
@@ -446,13 +679,21 @@ class SafetyFilter:
 
     def stats(self) -> SafetyStats:
         """What the filter did so far."""
+        periods = max(self._periods, 1)
+        lo, lo_self = (float(x) if np.isfinite(x) else None for x in self._min)
         return SafetyStats(
             self._periods,
             self._solves,
             self._active,
             self._cut_periods,
-            float(self._min_clearance) if np.isfinite(self._min_clearance) else None,
+            lo,
             float(self._max_slack),
+            lo_self,
+            int(self.dampers.n_rows),
+            self._rows / periods,
+            self._max_rows,
+            self._exact / periods,
+            self._relaxed,
         )
 
 
@@ -464,12 +705,21 @@ __all__ = [
     "JOINT_SAFE_RAD",
     "DAMPER_MARGIN",
     "MAX_HALVINGS",
+    "QP_ITER_LIMIT",
+    "QP_PRIMAL_TOL",
+    "RETREAT_SHARE",
+    "ROW_MIN",
+    "STEP_TOL_M",
+    "ActiveRowsQP",
     "ArmKinematics",
     "ArmState",
+    "BodyDampers",
+    "BodyState",
     "Constraints",
     "DamperQP",
     "Dampers",
     "HeldVelocity",
+    "JointDampers",
     "SafetyFilter",
     "SafetyStats",
     "check_dampers",

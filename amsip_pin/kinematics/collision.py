@@ -174,11 +174,12 @@ def urdf_geometry(robot: Robot, meshes: str = MESHES) -> pin.GeometryModel:
     Raises `RobotLoadError` when the URDF or one of its meshes does not load.
     """
     path = str(robot.urdf_path)
+    # package://NAME/... resolves in a folder holding NAME: the robot's folders, then every
+    # folder above the URDF (a description package usually sits in one of them)
+    dirs = [*robot.package_dirs, *(str(p) for p in Path(path).resolve().parents)]
     try:
         own = pin.buildModelFromUrdf(path)
-        source = pin.buildGeomFromUrdf(
-            own, path, pin.COLLISION, package_dirs=list(robot.package_dirs)
-        )
+        source = pin.buildGeomFromUrdf(own, path, pin.COLLISION, package_dirs=dirs)
     except Exception as exc:  # pinocchio/coal raise RuntimeError/ValueError with their text
         raise RobotLoadError(f"the collision geometry of {path} does not load: {exc}") from exc
     out = pin.GeometryModel()

@@ -17,7 +17,8 @@ from functools import cache, lru_cache
 import numpy as np
 
 from .._checks import check_int
-from ..avoidance.scene import Box, Capsule, Primitive, Scene, Sphere, primitive_distance
+from ..avoidance.body import BodyDistances
+from ..avoidance.scene import Box, Capsule, Primitive, Scene, Sphere
 from ..exceptions import SettingError
 from ..kinematics.ik import solve_ik
 from ..kinematics.robot import Robot, load_robot
@@ -33,15 +34,21 @@ ARC_RADIUS_M = (0.10, 0.20)
 ARC_ANGLE_RAD = (0.8, 1.6)
 #: Number of obstacles (both included).
 N_OBSTACLES = (1, 4)
-#: Every obstacle keeps this from every point of the hand path [m]: the largest link-capsule
-#: radius of the PA10 and the Panda (6 cm, the forearm's) plus the safety layer's default
-#: d_safe (2 cm), so the forearm can keep d_safe from it by turning away.
-HAND_MARGIN_M = 0.08
-#: Every obstacle keeps this from every link capsule at t = 0 [m]: the run starts clear,
+#: Every obstacle keeps this from the hand and gripper geometry (the collision geometry on the
+#: hand frame's body) along the reference motion [m]: the safety layer's default d_safe
+#: (2 cm) and 3 cm more, so the hand can follow its path while the arm turns away.
+HAND_MARGIN_M = 0.05
+#: Every obstacle keeps this from the whole body at t = 0 [m]: the run starts clear,
 #: outside the safety layer's default d_safe (2 cm).
 START_CLEARANCE_M = 0.03
-#: Every obstacle comes this close to a link capsule along the reference motion [m].
+#: Every obstacle comes this close to the whole body along the reference motion [m].
 NEAR_M = 0.05
+#: The reference motion keeps every allowed self pair this far apart [m] (free of
+#: self-collision, outside the default d_safe).
+SELF_CLEARANCE_M = 0.02
+#: The whole-body tests run on the reference motion refined this many times between its
+#: samples (joint-space interpolation; the hand moves < 4 mm between refined samples).
+REFINE = 4
 #: Target gap between an obstacle and the link it is placed beside [m].
 GAP_M = (0.0, 0.04)
 #: Along the reference motion every joint keeps this from its limits [rad] ...
@@ -52,8 +59,6 @@ SIGMA_MIN = 0.03
 MAX_JOINT_STEP_RAD = 0.25
 #: Samples of the reference motion (IK along the path).
 N_SAMPLES = 25
-#: Chords of the hand path in the clearance test (an arc's chord error is < 2e-5 m).
-N_CHORDS = 64
 #: Sizes: sphere radius, box edge, capsule radius and length [m].
 SPHERE_RADIUS_M = (0.04, 0.10)
 BOX_EDGE_M = (0.05, 0.20)
@@ -118,19 +123,21 @@ def random_scene(index: int, robot: str = "pa10", seed: int = 0) -> Scenario:
       start), the hand on r_d(0) to 1e-9 m; the reference motion, IK warm-started along
       25 samples of the path with the home posture as rest, keeps the hand within 1e-6 m
       of the path, every joint 0.05 rad inside its limits, the hand Jacobian's smallest
-      singular value above 0.03 and joint steps below 0.25 rad; else the path is drawn
-      again.
+      singular value above 0.03, joint steps below 0.25 rad, and every allowed self pair of
+      the collision geometry (`Robot.collision`) 2 cm apart (`SELF_CLEARANCE_M`: free of
+      self-collision); else the path is drawn again.
     - **obstacles**: 1-4 (drawn uniformly; if one cannot be placed in 60 tries, path and
       count are drawn again), each a sphere (radius 0.04-0.10 m), a box (edges
       0.05-0.20 m, random rotation) or a capsule (radius 0.03-0.07 m, length 0.10-0.40 m,
       random axis), uniform over the three. Each is put beside a link: at a random
       sample of the reference motion, a random point of a random link segment, a random
       direction perpendicular to the segment, its surface 0-4 cm beyond the link capsule.
-      It is kept if it comes within 5 cm (`NEAR_M`) of some link capsule along the
-      reference motion (touching allowed: the plain pseudo-inverse may collide), stays
-      8 cm (`HAND_MARGIN_M`: the forearm capsule's radius 6 cm + the default d_safe 2 cm)
-      from every point of the hand path (tested on the path's chords, exact for lines)
-      and 3 cm (`START_CLEARANCE_M`) from every link at t = 0; else it is drawn again.
+      It is kept if, by the whole body's collision geometry (`Robot.collision`, coal) along
+      the reference motion (refined 4 times between its samples), it comes within 5 cm
+      (`NEAR_M`) of the body (touching allowed: the plain pseudo-inverse may collide),
+      keeps 5 cm (`HAND_MARGIN_M`: the default d_safe 2 cm + 3 cm) from the hand and
+      gripper geometry (on the hand frame's body) and 3 cm (`START_CLEARANCE_M`) from the
+      whole body at t = 0; else it is drawn again.
 
     The scene has no target object (AMSIP counts every primitive alike) and no floor.
 
@@ -214,15 +221,30 @@ def _reference_motion(arm: Robot, ws: Workspace, path: LinePath | ArcPath) -> np
     J = arm.kinematics(Q).J_hand
     if np.linalg.svd(J, compute_uv=False)[:, -1].min() < SIGMA_MIN:
         return None
+    if _self_body(arm.name).clearances(refine(Q))[1].min() < SELF_CLEARANCE_M:
+        return None
     return Q
 
 
-def _hand_chords(path: LinePath | ArcPath) -> tuple[np.ndarray, np.ndarray]:
-    """The hand path as segments (a, b), each (N, 3): one for a line, N_CHORDS for an arc."""
-    if isinstance(path, LinePath):
-        return path(0.0)[0][None], path(path.duration_s)[0][None]
-    pts = np.array([path(float(t))[0] for t in np.linspace(0.0, path.duration_s, N_CHORDS + 1)])
-    return pts[:-1], pts[1:]
+def refine(Q: np.ndarray, k: int = REFINE) -> np.ndarray:
+    """The samples Q (N, n) with k - 1 joint-space interpolations between each two."""
+    s = np.arange(k) / k
+    inner = Q[:-1, None] + s[None, :, None] * (Q[1:] - Q[:-1])[:, None]
+    return np.concatenate([inner.reshape(-1, Q.shape[1]), Q[-1:]])
+
+
+@cache
+def _self_body(name: str) -> BodyDistances:
+    """The whole-body distances of robot `name` without obstacles (its self pairs)."""
+    return BodyDistances(_robot(name), None)
+
+
+def _hand_geometries(arm: Robot) -> np.ndarray:
+    """Indices of the collision geometries on the hand frame's body (hand and gripper)."""
+    joint = arm.model.frames[arm.hand_frame_id].parentJoint
+    return np.array(
+        [i for i, o in enumerate(arm.collision.geometryObjects) if o.parentJoint == joint]
+    )
 
 
 def _random_primitive(
@@ -260,7 +282,8 @@ def _obstacles(
     """`count` obstacles by the rules of `random_scene`, or None if one is not found."""
     kin = arm.kinematics(ref)
     radii = np.array([s.radius for s in arm.segments])
-    hand_a, hand_b = _hand_chords(path)
+    motion = refine(ref)
+    hand = _hand_geometries(arm)
     out: list[Primitive] = []
     for _ in range(count):
         kind = KINDS[int(rng.integers(len(KINDS)))]
@@ -275,17 +298,26 @@ def _obstacles(
             normal = normal / np.linalg.norm(normal)
             anchor = a + rng.uniform() * (b - a) + radii[i] * normal
             prim = _random_primitive(rng, kind, anchor, normal, rng.uniform(*GAP_M))
-            d_links = np.clip(primitive_distance(prim, kin.seg_a, kin.seg_b) - radii, 0.0, None)
-            if (
-                d_links.min() <= NEAR_M
-                and d_links[0].min() >= START_CLEARANCE_M
-                and primitive_distance(prim, hand_a, hand_b).min() >= HAND_MARGIN_M
-            ):
+            if _whole_body_rules(arm, prim, motion, hand):
                 out.append(prim)
                 break
         else:
             return None
     return out
+
+
+def _whole_body_rules(arm: Robot, prim: Primitive, motion: np.ndarray, hand: np.ndarray) -> bool:
+    """Whether obstacle `prim` keeps START_CLEARANCE_M from the whole body at t = 0, comes
+    within NEAR_M of it along the (refined) reference motion and keeps HAND_MARGIN_M from the
+    hand and gripper geometry throughout."""
+    body = BodyDistances(arm, Scene([prim]))
+    d = np.empty((len(motion), body.n_robot))  # (samples, robot geometries) to the obstacle
+    for k, q in enumerate(motion):
+        body.update(q, jacobians=False)
+        d[k] = body.all_distances()[: body.n_obstacle_pairs]
+        if k == 0 and d[0].min() < START_CLEARANCE_M:
+            return False
+    return bool(d.min() <= NEAR_M and d[:, hand].min() >= HAND_MARGIN_M)
 
 
 @lru_cache(maxsize=256)

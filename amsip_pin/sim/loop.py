@@ -34,6 +34,7 @@ from ..control import ControlLaw, SafetyFilter, default_mask, law_class
 from ..control.settings import SimSettings, check_run_memory, check_steps
 from ..estimation import Estimator
 from ..exceptions import SettingError
+from ..kinematics.collision import robot_collision
 from ..kinematics.ik import HandKinematics
 from ..planning.ga import OneStepGA
 from ..planning.preview import PreviewPlanner
@@ -181,6 +182,7 @@ def build_simulation(settings: SimSettings, sc: Scenario) -> Simulation:
         hand_frame=robot.hand_frame,
         uses_plan=law.uses_plan,
         uses_prediction=law.uses_prediction,
+        collision=robot_collision(robot).describe(),  # whole-body geometry, or why capsules
     )
     return Simulation(
         settings=settings,

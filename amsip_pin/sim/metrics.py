@@ -63,14 +63,21 @@ def prediction_errors(run: Run, preview_index: int = 0) -> tuple[float, float]:
     )
 
 
+def min_clearance(run: Run) -> float:
+    """The run's smallest whole-body clearance to the scene [m] (`Run.clearance`; the link
+    capsules' `Run.dist` for run files before format 3)."""
+    return float((run.dist if run.clearance is None else run.clearance).min())
+
+
 def run_metrics(run: Run) -> dict[str, float]:
-    """Prediction, noise and control metrics of one run (first preview point)."""
+    """Prediction, noise and control metrics of one run (first preview point);
+    ``min_clearance_m`` is the whole body's (`min_clearance`)."""
     err = np.linalg.norm(run.r - run.r_d, axis=1)
     pred, guess = prediction_errors(run)
     noise = run.settings["noise_std"]
     return {
         "mean_amsip": float(run.amsip.mean()),
-        "min_clearance_m": float(run.dist.min()),
+        "min_clearance_m": min_clearance(run),
         "rms_hand_error_m": float(np.sqrt(np.mean(err**2))),
         "max_hand_error_m": float(err.max()),
         "rms_prediction_error_rad": pred,

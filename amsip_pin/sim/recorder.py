@@ -6,6 +6,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..avoidance.body import BodyDistances
 from ..avoidance.scene import Scene, amsip_terms
 from ..kinematics.robot import Robot
 from ..results import Run, versions
@@ -27,8 +28,8 @@ class StepFrame(NamedTuple):
 class Recorder:
     """Arrays indexed by control step k = 0..T-1 (SPEC section 6).
 
-    The quantities of the true configuration (hand position, AMSI, AMSIP, clearances) are
-    computed once, batched, by `run`.
+    The quantities of the true configuration (hand position, AMSI, AMSIP, the link clearances
+    and the whole-body ones) are computed once, batched, by `run`.
     """
 
     def __init__(self, T: int, h_s: float, n: int, p: int, m: int):
@@ -82,6 +83,7 @@ class Recorder:
         """The `Run` record, with the true configuration's quantities computed in one batch."""
         kin = robot.kinematics(self.q)
         w, dist, amsip_v = amsip_terms(kin, robot, scene)
+        clearance, self_clearance = BodyDistances(robot, scene).clearances(self.q)
         return Run(
             t=self.t,
             q=self.q,
@@ -97,4 +99,6 @@ class Recorder:
             metadata={"versions": versions(), "resolved": resolved},
             v=self.v,
             tau=self.tau,
+            clearance=clearance,
+            self_clearance=self_clearance,
         )

@@ -6,8 +6,12 @@ overrides robot, seed, index) under one controller (the SimSettings defaults, pl
 "on" = ``safety=True`` with the layer's default d_safe, d_influence and damper gain).
 The run's `seed` (noise, GA) is the bench's seed; noise-free.
 
-Measured per run: **success** (no contact: every link clearance > 0 at every step; and the
-hand within 5 mm of its path at every step; the run finished), minimum clearance [m], mean
+Measured per run: **success** (no contact: the whole body's clearance to the scene
+(`Run.clearance`, the robot's collision geometry) and its self clearance
+(`Run.self_clearance`, the allowed self pairs) > 0 at every step; and the hand within 5 mm of
+its path at every step; the run finished), the minimum whole-body clearance and self
+clearance [m], the floor margin [m] (min_t clearance(t) - min(d_safe, clearance(0)): how far
+the clearance went below what the safety layer keeps; d_safe the run's), mean
 AMSIP, mean Yoshikawa manipulability of the hand, RMS and max hand error [m], the wall time
 of each control period [ms] (`Recorder.period_s`: median and 95th percentile of the run;
 each controller x mode runs 3 periods once per process first, so numba's compilation is not
@@ -73,7 +77,10 @@ ROW_COLUMNS = (
     "error",
     "success",
     "contact",
+    "self_contact",
     "min_clearance_m",
+    "min_self_clearance_m",
+    "floor_margin_m",
     "mean_amsip",
     "mean_manipulability",
     "rms_hand_error_m",
@@ -90,7 +97,10 @@ SUMMARY_COLUMNS = (
     "runs",
     "errors",
     "success_pct",
+    "contact_runs",
     "min_clearance_m",
+    "min_self_clearance_m",
+    "floor_margin_m",
     "mean_amsip",
     "mean_manipulability",
     "rms_hand_error_m",
@@ -206,6 +216,7 @@ def bench_row(settings: dict[str, Any], mode: str) -> tuple[dict[str, Any], list
         "error": "",
         "success": False,
         "contact": False,
+        "self_contact": False,
         **dict.fromkeys(_METRICS, float("nan")),
         "n_periods": 0,
     }
@@ -216,13 +227,20 @@ def bench_row(settings: dict[str, Any], mode: str) -> tuple[dict[str, Any], list
         run = run_simulation(sim)
         periods = (sim.recorder.period_s * 1e3).tolist()
         err = np.linalg.norm(run.r - run.r_d, axis=1)
-        contact = bool(np.any(run.dist <= 0.0))
+        clear, self_clear = run.clearance, run.self_clearance
+        if clear is None or self_clear is None:  # cannot happen: simulate records them
+            raise RuntimeError("the run has no whole-body clearances")
+        contact = bool(np.any(clear <= 0.0))
+        self_contact = bool(np.any(self_clear <= 0.0))
         gone = diverged(run)
         row.update(
             status="diverged" if gone else "ok",
             error=_divergence(err) if gone else "",
             contact=contact,
-            min_clearance_m=float(run.dist.min()),
+            self_contact=self_contact,
+            min_clearance_m=float(clear.min()),
+            min_self_clearance_m=float(self_clear.min()),
+            floor_margin_m=float(clear.min() - min(s.d_safe, clear[0])),
             mean_amsip=float(run.amsip.mean()),
             mean_manipulability=float(np.mean(manipulability(sc.robot, run.q))),
             rms_hand_error_m=float(np.sqrt(np.mean(err**2))),
@@ -232,7 +250,10 @@ def bench_row(settings: dict[str, Any], mode: str) -> tuple[dict[str, Any], list
             n_periods=len(periods),
         )
         row["success"] = bool(
-            row["status"] == "ok" and not contact and err.max() < SUCCESS_HAND_ERROR_M
+            row["status"] == "ok"
+            and not contact
+            and not self_contact
+            and err.max() < SUCCESS_HAND_ERROR_M
         )
     except AmsipError as exc:
         row.update(status="error", error=f"{type(exc).__name__}: {exc}")
@@ -276,7 +297,10 @@ def _group_summary(rows: list[dict[str, Any]], periods: list[list[float]]) -> di
         "runs": len(rows),
         "errors": sum(r["status"] != "ok" for r in rows),
         "success_pct": 100.0 * sum(r["success"] for r in rows) / len(rows),
+        "contact_runs": sum(bool(r["contact"] or r["self_contact"]) for r in ok),
         "min_clearance_m": min((r["min_clearance_m"] for r in ok), default=nan),
+        "min_self_clearance_m": min((r["min_self_clearance_m"] for r in ok), default=nan),
+        "floor_margin_m": min((r["floor_margin_m"] for r in ok), default=nan),
         "mean_amsip": float(np.mean([r["mean_amsip"] for r in ok])) if ok else nan,
         "mean_manipulability": (
             float(np.mean([r["mean_manipulability"] for r in ok])) if ok else nan
@@ -409,15 +433,18 @@ def write_bench(out: Path, result: BenchResult) -> tuple[Path, ...]:
 def summary_table(summary: list[dict[str, Any]]) -> str:
     """The summary as a markdown table (clearances and errors in mm)."""
     lines = [
-        "| controller | safety | runs | success % | min clearance [mm] | mean AMSIP | "
+        "| controller | safety | runs | success % | runs in contact | min clearance [mm] | "
+        "min self clearance [mm] | floor margin [mm] | mean AMSIP | "
         "mean manipulability | RMS hand error [mm] | ms / period median | ms / period p95 |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for s in summary:
         err = f" ({s['errors']} failed)" if s["errors"] else ""
         lines.append(
             f"| {s['controller']} | {s['safety']} | {s['runs']}{err} | {s['success_pct']:.0f} | "
-            f"{s['min_clearance_m'] * 1e3:.1f} | {s['mean_amsip']:.4f} | "
+            f"{s['contact_runs']} | {s['min_clearance_m'] * 1e3:.1f} | "
+            f"{s['min_self_clearance_m'] * 1e3:.1f} | {s['floor_margin_m'] * 1e3:.1f} | "
+            f"{s['mean_amsip']:.4f} | "
             f"{s['mean_manipulability']:.4f} | {s['rms_hand_error_m'] * 1e3:.3f} | "
             f"{s['period_ms_median']:.3f} | {s['period_ms_p95']:.3f} |"
         )
@@ -434,10 +461,14 @@ def bench_markdown(result: BenchResult) -> str:
         f"# bench-scenes: {info['n']} random {info['robot']} scenes, seed {info['seed']}",
         "",
         f"{info['runs']} runs in {info['wall_s']:.1f} s ({info['workers']} worker(s); scenes "
-        f"generated in {info['scene_generation_s']:.2f} s). Success: no contact (every link "
-        f"clearance > 0 at every step) and the hand within {SUCCESS_HAND_ERROR_M * 1e3:.0f} mm "
-        "of its path throughout. Clearance: the minimum over the runs; RMS hand error: over "
-        "every step of every run; ms per control period: over every period of every run.",
+        f"generated in {info['scene_generation_s']:.2f} s). Success: no contact (the whole "
+        "body's clearance to the scene and between its allowed self pairs > 0 at every step, "
+        "from the URDF's collision geometry) and the hand within "
+        f"{SUCCESS_HAND_ERROR_M * 1e3:.0f} mm of its path throughout. Runs in contact: with "
+        "the scene or with itself. Clearances: the minimum over the runs; floor margin: the "
+        "smallest min_t clearance(t) - min(d_safe, clearance(0)) (below 0: under what the "
+        "safety layer keeps); RMS hand error: over every step of every run; ms per control "
+        "period: over every period of every run.",
         "",
         summary_table(result.summary),
         "",
