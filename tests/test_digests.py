@@ -22,7 +22,7 @@ import amsip_pin as ap
 DIGESTS = Path(__file__).parent / "data" / "run_digests.json"
 ARRAYS = ("t", "q", "q_meas", "q_pred", "q_tilde", "r", "r_d", "amsi", "amsip", "dist", "v", "tau")
 
-PA10_6 = dict(scenario_overrides=dict(robot="pa10", seed=0, index=6))
+PA10_15 = dict(scenario_overrides=dict(robot="pa10", seed=0, index=15))
 PANDA_7 = dict(scenario_overrides=dict(robot="panda", seed=0, index=7))
 
 #: (scenario, keywords): every controller; straight, planar, curve; with and without noise;
@@ -76,8 +76,9 @@ CASES: dict[str, tuple[str, dict]] = {
         dict(controller="predictive", order=2, noise_std=0.03, seed=4),
     ),
     # the second stage's blocks: the safety layer, the dynamic plant, the baselines
-    # random scenes where the safety layer's QP binds within DURATION_S (2 and 13 solves)
-    "pa10-random6-none-safety": ("random", dict(controller="none", safety=True, **PA10_6)),
+    # random scenes where the whole-body safety layer's QP binds within DURATION_S (7 and 4
+    # solves; since the whole body, scene 6 of the PA10 no longer binds there: scene 15)
+    "pa10-random15-none-safety": ("random", dict(controller="none", safety=True, **PA10_15)),
     "panda-random7-multi-preview-safety": (
         "random",
         dict(controller="multi-preview", safety=True, noise_std=0.01, seed=6, **PANDA_7),
