@@ -161,6 +161,8 @@ def test_every_controller_keeps_d_safe_where_none_collides(capsys):
         run = ap.simulate(check, controller=controller, safety=True)
         assert np.all(np.isfinite(run.q))
         worst[controller] = float(run.dist.min())
+        # the layer keeps the whole body (the URDF's collision geometry), link capsules too
+        assert run.clearance.min() >= min(D_SAFE, run.clearance[0]) - 0.002
     with capsys.disabled():
         print("\nworst clearance with safety=True [mm]:",
               {c: round(d * 1000, 3) for c, d in worst.items()})  # fmt: skip
