@@ -193,7 +193,11 @@ def urdf_geometry(robot: Robot, meshes: str = MESHES) -> pin.GeometryModel:
         jMg = frame.placement * link.placement.inverse() * obj.placement
         shape = obj.geometry
         if meshes == "convex" and isinstance(shape, coal.BVHModelBase):
-            shape.buildConvexRepresentation(False)
+            # qhull's hull ("Qt": triangulated), not buildConvexRepresentation, which keeps
+            # the mesh's own faces: GJK's support search climbs their adjacency and could
+            # stop at a concave vertex
+            if not shape.buildConvexHull(True, "Qt"):
+                raise RobotLoadError(f"{path}: no convex hull of mesh {obj.meshPath}")
             shape = shape.convex
         shape.computeLocalAABB()
         new = pin.GeometryObject(obj.name, frame.parentJoint, fid, jMg, shape)
