@@ -423,3 +423,31 @@ def test_wait_returns_on_timeout_and_on_sigterm():
     assert res.reason == "sigterm" and res.waited_s < 5.0
     with pytest.raises(ap.SettingError):
         viz.wait(-1)
+
+
+def test_export_draws_the_collision_geometry_and_animates_the_closest_pair():
+    """show_collision draws every collision geometry (node ``collision``) and animates it; the
+    closest pair's witness points follow the run, |p2 - p1| = the whole-body clearance."""
+    from amsip_pin.avoidance.body import body_clearance
+
+    sc, run = synthetic_run(duration_s=0.6, controller="none")
+    plain = _embedded_commands(viz.static_html(run, scenario=sc))
+    assert not any(c["path"].startswith("/meshcat/collision") for c in plain)
+    cmds = _embedded_commands(viz.static_html(run, scenario=sc, show_collision=True))
+    objects = [c["path"] for c in cmds if c["type"] == "set_object"]
+    drawn = [p for p in objects if p.startswith("/meshcat/collision/")]
+    assert len(drawn) == sc.robot.collision.ngeoms == 11
+    assert {"/meshcat/closest/p1", "/meshcat/closest/p2", "/meshcat/closest/gap"} <= set(objects)
+    (anim,) = [c for c in cmds if c["type"] == "set_animation"]
+    tracks = {a["path"]: a["clip"]["tracks"] for a in anim["animations"]}
+    assert sum(p.startswith("/meshcat/collision/") for p in tracks) == 11
+
+    def values(path, k=0):
+        return np.frombuffer(tracks[path][k]["values"].data, np.float32).reshape(len(run.t), -1)
+
+    gap = np.linalg.norm(values("/meshcat/closest/p2") - values("/meshcat/closest/p1"), axis=1)
+    d = body_clearance(sc.robot, run.q, sc.scene)
+    np.testing.assert_allclose(gap, np.abs(d), atol=1e-5)  # float32 positions
+    np.testing.assert_allclose(values("/meshcat/closest/gap", 2)[:, 1], gap, atol=1e-5)
+    html = viz.static_html(run, scenario=sc, show_collision=True)
+    assert "collision geometry" in html and "closest pair" in html  # the legend

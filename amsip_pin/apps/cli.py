@@ -120,6 +120,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("run", nargs="?", default=None, help="run file; none: simulate live")
     p.add_argument("--html", default=None, help="write the self-contained HTML replay")
     p.add_argument(
+        "--collision", action="store_true", help="also draw the robot's collision geometry"
+    )
+    p.add_argument(
         "--seconds",
         type=float,
         default=None,
@@ -299,16 +302,16 @@ def _view(args) -> int:
         from ..sim import simulate
 
         sc = scenario("straight")
-        with viz.LiveView(sc, controller="predictive") as live:
+        with viz.LiveView(sc, controller="predictive", show_collision=args.collision) as live:
             print(f"MeshCat live view: {live.url}", flush=True)
             simulate(sc, controller="predictive", callback=live.on_step)
             viz.wait(args.seconds)
         return 0
     run = load_run(args.run)
     if args.html:
-        print(f"wrote {viz.export_html(run, args.html)}")
+        print(f"wrote {viz.export_html(run, args.html, show_collision=args.collision)}")
         return 0
-    with viz.replay(run) as rv:
+    with viz.replay(run, show_collision=args.collision) as rv:
         print(f"MeshCat replay: {rv.url}", flush=True)
         viz.wait(args.seconds)
     return 0

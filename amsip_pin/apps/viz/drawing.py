@@ -17,6 +17,12 @@ What is drawn (node names under ``/meshcat``; colours in `COLORS`, legend in the
                           (control laws that use the GA's plan)
 ``predicted/<i>``         translucent purple ghosts of the predicted shapes q^(t_i*)
                           (control laws that use the prediction)
+``collision``             the robot's collision geometry (`Robot.collision`: primitives, mesh
+                          hulls), translucent orange; drawn with ``show_collision=True``
+                          (toggle it in the viewer's scene tree, or ``set_visible``)
+``closest/{p1,p2,gap}``   the closest pair of the whole body and the scene: its witness
+                          points on the robot (p1) and on the obstacle (p2), and the segment
+                          between them, vermilion; animated along a replay
 ========================  ===================================================================
 
 meshcat 0.3.2 pitfall handled here: camera settings go through the scene tree
@@ -45,6 +51,8 @@ COLORS = {
     "ellipsoid": (0x56B4E9, 0.45),
     "imaginary": (0x0072B2, 0.22),
     "predicted": (0xAA3377, 0.22),
+    "collision": (0xE69F00, 0.35),
+    "closest": (0xD55E00, 1.0),
 }
 #: Drawn size [m] of a large ellipsoid semi-axis (see `_auto_ellipsoid_scale`).
 ELLIPSOID_SIZE_M = 0.15
@@ -53,6 +61,39 @@ ELLIPSOID_FLAT_M = 0.002
 
 _PATH_RADIUS_M = 0.004
 _TRACE_RADIUS_M = 0.003
+_CLOSEST_POINT_M = 0.008
+_CLOSEST_GAP_RADIUS_M = 0.002
+
+
+def _rgba(key: str) -> list[float]:
+    c, a = COLORS[key]
+    return [((c >> 16) & 255) / 255, ((c >> 8) & 255) / 255, (c & 255) / 255, a]
+
+
+def _closest_transforms(body, Q) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The closest pair of the whole body and the scene along Q (T, n) (`body`: their
+    `BodyDistances`): witness points p1 (T, 3) on the robot and p2 (T, 3) on the obstacle,
+    and the gap segment's quaternion xyzw (T, 4) (meshcat's cylinder axis y onto p2 - p1)
+    and length (T,)."""
+    robot = body.robot
+    T = len(Q)
+    p1, p2 = np.zeros((T, 3)), np.zeros((T, 3))
+    for t, q in enumerate(Q):
+        if not np.all(np.isfinite(q)):
+            q = pin.neutral(robot.model)
+        w = body.closest(np.asarray(q, float))
+        if w is not None:
+            p1[t], p2[t] = w.p1[0], w.p2[0]
+    d = p2 - p1
+    length = np.linalg.norm(d, axis=1)
+    y = np.array([0.0, 1.0, 0.0])
+    quat = np.array(
+        [
+            pin.Quaternion.FromTwoVectors(y, di / L if L > 1e-12 else y).coeffs()
+            for di, L in zip(d, length, strict=True)
+        ]
+    ).reshape(T, 4)
+    return p1, p2, quat, length
 
 
 # ===== geometry helpers ==========================================================================
@@ -352,10 +393,11 @@ class _SceneView:
         show_predicted: bool = True,
         ellipsoid_scale: float | None = None,
         camera=None,
+        show_collision: bool = False,
     ):
         import meshcat.geometry as mg
 
-        self.vis, self.robot = vis, robot
+        self.vis, self.robot, self.scene = vis, robot, scene
         self.visual_model = _visual_model(robot)
         self.ellipsoid_scale = (
             _auto_ellipsoid_scale(robot, q0) if ellipsoid_scale is None else float(ellipsoid_scale)
@@ -372,12 +414,27 @@ class _SceneView:
         vis["desired"].set_transform(_se3_matrix(p=path_points[0]))
         # arms
         self.arm = _Arm(robot, self.visual_model, vis, "robot")
+        self.collision_arm = (
+            _Arm(robot, robot.collision, vis, "collision", color=_rgba("collision"))
+            if show_collision
+            else None
+        )
+        # the closest pair of the whole body and the scene
+        self.has_closest = scene is not None and bool(scene.primitives)
+        if self.has_closest:
+            from ...avoidance.body import BodyDistances
+
+            self._body = BodyDistances(robot, scene)
+            for name in ("p1", "p2"):
+                vis["closest"][name].set_object(mg.Sphere(_CLOSEST_POINT_M), _material("closest"))
+            vis["closest"]["gap"].set_object(
+                mg.Cylinder(1.0, _CLOSEST_GAP_RADIUS_M), _material("closest")
+            )
         self.ghosts: dict[str, list[_Arm]] = {"imaginary": [], "predicted": []}
         for kind, show in (("imaginary", show_imaginary), ("predicted", show_predicted)):
             if not show:
                 continue
-            c, a = COLORS[kind]
-            rgba = [((c >> 16) & 255) / 255, ((c >> 8) & 255) / 255, (c & 255) / 255, a]
+            rgba = _rgba(kind)
             for i in range(1, n_preview + 1):
                 self.ghosts[kind].append(
                     _Arm(robot, self.visual_model, vis, f"{kind}/{i}", color=rgba)
@@ -394,6 +451,16 @@ class _SceneView:
     def show_pose(self, q, q_tilde=None, q_pred=None, r_d=None) -> None:
         q = np.asarray(q, float)
         self.arm.display(q)
+        if self.collision_arm is not None:
+            self.collision_arm.display(q)
+        if self.has_closest:
+            p1, p2, quat, length = _closest_transforms(self._body, q[None])
+            R = pin.Quaternion(*np.roll(quat[0], 1)).toRotationMatrix()
+            self.vis["closest"]["p1"].set_transform(_se3_matrix(p=p1[0]))
+            self.vis["closest"]["p2"].set_transform(_se3_matrix(p=p2[0]))
+            self.vis["closest"]["gap"].set_transform(
+                _se3_matrix(R, 0.5 * (p1[0] + p2[0]), (1.0, max(length[0], 1e-6), 1.0))
+            )
         for kind, Q in (("imaginary", q_tilde), ("predicted", q_pred)):
             for i, ghost in enumerate(self.ghosts[kind]):
                 qi = None if Q is None or i >= len(Q) else np.asarray(Q[i], float)
@@ -444,6 +511,23 @@ class _SceneView:
                 )
 
         add_arm(self.arm, run.q)
+        if self.collision_arm is not None:
+            add_arm(self.collision_arm, run.q)
+        if self.has_closest:
+            p1, p2, quat, length = _closest_transforms(self._body, run.q)
+            add("/meshcat/closest/p1", [track("position", "vector3", p1)])
+            add("/meshcat/closest/p2", [track("position", "vector3", p2)])
+            scale = np.stack(
+                [np.ones_like(length), np.maximum(length, 1e-6), np.ones_like(length)], 1
+            )
+            add(
+                "/meshcat/closest/gap",
+                [
+                    track("position", "vector3", 0.5 * (p1 + p2)),
+                    track("quaternion", "quaternion", quat),
+                    track("scale", "vector3", scale),
+                ],
+            )
         for kind, Q in (("imaginary", run.q_tilde), ("predicted", run.q_pred)):
             for i, ghost in enumerate(self.ghosts[kind]):
                 finite = np.all(np.isfinite(Q[:, i]), axis=-1)

@@ -35,7 +35,9 @@ CHROMIUM = "/usr/bin/chromium"
 # ===== replay and export =========================================================================
 
 
-def _run_view(run, vis, scenario=None, ellipsoid_scale=None, camera=None) -> _SceneView:
+def _run_view(
+    run, vis, scenario=None, ellipsoid_scale=None, camera=None, show_collision=False
+) -> _SceneView:
     sc = scenario_of(run) if scenario is None else scenario
     controller = run.settings.get("controller")
     q_tilde_any = bool(np.any(np.all(np.isfinite(run.q_tilde), axis=-1)))
@@ -52,6 +54,7 @@ def _run_view(run, vis, scenario=None, ellipsoid_scale=None, camera=None) -> _Sc
         show_predicted=q_pred_ok,
         ellipsoid_scale=ellipsoid_scale,
         camera=camera,
+        show_collision=show_collision,
     )
 
 
@@ -66,6 +69,7 @@ class Replay:
         scenario: Scenario | None = None,
         ellipsoid_scale: float | None = None,
         camera: tuple[ArrayLike, ArrayLike] | None = None,
+        show_collision: bool = False,
     ) -> None:
         meshcat = _import_meshcat()
         self._own_server = server is None
@@ -74,7 +78,7 @@ class Replay:
             self._window = _ZmqWindow(self.server.zmq_url, self.server.web_url, timeout_s=60.0)
             self.viewer = meshcat.Visualizer(window=self._window)
             self.viewer.delete()
-            view = _run_view(run, self.viewer, scenario, ellipsoid_scale, camera)
+            view = _run_view(run, self.viewer, scenario, ellipsoid_scale, camera, show_collision)
             self._window.send(_Raw(view.animation(run)))
         except BaseException:
             self.close()
@@ -101,7 +105,9 @@ class Replay:
 def replay(run: Run, server: MeshcatServer | None = None, **kw: Any) -> Replay:
     """Replay a `Run` as a MeshCat animation; returns a `Replay` (``.url``, ``.close()``).
 
-    Keyword arguments: scenario (default ``ap.sim.scenario_of(run)``), ellipsoid_scale, camera.
+    Keyword arguments: scenario (default ``ap.sim.scenario_of(run)``), ellipsoid_scale, camera,
+    show_collision (draw the collision geometry, node ``collision``; ``.set_visible`` toggles
+    it). The closest pair of the whole body and the scene is drawn and animated (``closest``).
     """
     return Replay(run, server, **kw)
 
@@ -115,6 +121,8 @@ _LEGEND = [
     ("ellipsoid", COLORS["ellipsoid"][0], "avoidance manipulability ellipsoids"),
     ("imaginary", COLORS["imaginary"][0], "imaginary arms q\u0303_d(t_i*)"),
     ("predicted", COLORS["predicted"][0], "predicted q\u0302(t_i*)"),
+    ("collision", COLORS["collision"][0], "collision geometry"),
+    ("closest", COLORS["closest"][0], "closest pair (whole body - scene)"),
 ]
 
 
@@ -175,6 +183,10 @@ def _legend_keys(view: _SceneView, scene) -> list[str]:
         if len(scene.primitives) > 1:
             keys.append("obstacle")
     keys += [k for k in ("imaginary", "predicted") if view.ghosts[k]]
+    if view.collision_arm is not None:
+        keys.append("collision")
+    if view.has_closest:
+        keys.append("closest")
     return keys
 
 
@@ -187,6 +199,7 @@ def static_html(
     ellipsoid_scale: float | None = None,
     camera: tuple[ArrayLike, ArrayLike] | None = None,
     legend: bool = True,
+    show_collision: bool = False,
 ) -> str:
     """The self-contained HTML of a run's animation (or of a scenario at q0).
 
@@ -195,6 +208,7 @@ def static_html(
         animate: For a run: include the animation (else the pose at `t_s` only).
         t_s: For a static run view: the time shown [s] (default the end).
         scenario: For a run: its scenario (default ``ap.sim.scenario_of(run)``).
+        show_collision: Also draw the robot's collision geometry (node ``collision``).
     """
     meshcat = _import_meshcat()
     window = _RecordingWindow()
@@ -202,7 +216,7 @@ def static_html(
     if hasattr(source, "q_tilde"):  # a Run
         source = cast("Run", source)
         sc = scenario_of(source) if scenario is None else scenario
-        view = _run_view(source, vis, sc, ellipsoid_scale, camera)
+        view = _run_view(source, vis, sc, ellipsoid_scale, camera, show_collision)
         anim = view.animation(source)
         if animate:
             window.send(_Raw(anim))
@@ -226,6 +240,7 @@ def static_html(
             n_preview=0,
             ellipsoid_scale=ellipsoid_scale,
             camera=camera,
+            show_collision=show_collision,
         )
         scene = sc.scene
         title = f"amsip_pin scene: {getattr(sc, 'name', '')}"
@@ -290,6 +305,7 @@ def screenshot_png(
     camera: tuple[ArrayLike, ArrayLike] | None = None,
     legend: bool = True,
     timeout_s: float = 30.0,
+    show_collision: bool = False,
 ) -> Path:
     """Render a MeshCat view of a `Scenario` (at q0) or a `Run` (at time `t_s`, default the
     end) in headless Chromium and write it as PNG (atomic); returns the path.
@@ -297,7 +313,13 @@ def screenshot_png(
     No server is involved: the static HTML of `static_html` is rendered from a temporary file.
     """
     html = static_html(
-        source, animate=False, t_s=t_s, scenario=scenario, camera=camera, legend=legend
+        source,
+        animate=False,
+        t_s=t_s,
+        scenario=scenario,
+        camera=camera,
+        legend=legend,
+        show_collision=show_collision,
     )
     import asyncio
 

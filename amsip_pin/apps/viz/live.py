@@ -46,6 +46,8 @@ class LiveView:
             robot, so that a large ellipsoid is drawn ELLIPSOID_SIZE_M; see
             `_auto_ellipsoid_scale`).
         camera: (target, eye) world points [m], or None for a view fitted to the path.
+        show_collision: Also draw the robot's collision geometry (node ``collision``;
+            ``set_visible("collision", ...)`` toggles it).
     """
 
     def __init__(
@@ -60,6 +62,7 @@ class LiveView:
         duration_s: float | None = None,
         ellipsoid_scale: float | None = None,
         camera: tuple[ArrayLike, ArrayLike] | None = None,
+        show_collision: bool = False,
     ) -> None:
         meshcat = _import_meshcat()
         if not (np.isfinite(fps) and fps > 0):
@@ -85,6 +88,7 @@ class LiveView:
                 show_predicted=show_predicted,
                 ellipsoid_scale=ellipsoid_scale,
                 camera=camera,
+                show_collision=show_collision,
             )
         except BaseException:
             if self._own_server:
