@@ -4,6 +4,7 @@ configuration control of redundant manipulators, on Pinocchio."""
 from typing import Any
 
 from ._version import __version__
+from .avoidance.body import body_clearance, self_clearance
 from .avoidance.manipulability import (
     amsi,
     avoidance_ellipsoids,
@@ -91,6 +92,8 @@ __all__ = [
     "Sphere",
     "amsip",
     "link_distances",
+    "body_clearance",
+    "self_clearance",
     "Predictor",
     "noise_gain",
     "Run",

@@ -1,11 +1,12 @@
-"""The safety layer: a QP that keeps every link segment `d_safe` away from the scene.
+"""The safety layer: a QP that keeps the whole robot `d_safe` away from the scene and from
+itself.
 
 Each control period (``safety=True``) the law's joint velocity q'_d, evaluated at the
 measured angles, is replaced by the solution of
 
     min_q'  1/2 |q' - q'_d|^2 + 1/2 w |J (q' - q'_d)|^2
-    s.t.    n_ij^T J_ij q' >= -xi (d_ij - d_s) / (d_i - d_s)   every pair with d_ij < d_i
-            lb <= q' <= ub                                   joint dampers, velocity limits
+    s.t.    n_ij^T (J_j - J_i) q' >= -xi (d_ij - d_s) / (d_i - d_s)   every pair, d_ij < d_i
+            lb <= q' <= ub                                          joint dampers, limits
 
 - **Hand task: soft, with a slack.** The second term is the hand task J q' + delta = J q'_d
   with its slack delta eliminated (cost w/2 |delta|^2, w = `HAND_TASK_WEIGHT` = 1e4 [s^2 per
@@ -13,18 +14,26 @@ measured angles, is replaced by the solution of
   dampers leave room, the hand task holds exactly; when a hand path runs into an obstacle the
   QP stays feasible and the hand yields (NEO's choice; a hard task would make the QP
   infeasible there).
-- **Velocity dampers** (Faverjon & Tournassoud; NEO's `link_collision_damper`): one row per
-  link-segment-primitive pair within `d_influence` d_i. d_ij is the clearance of link
-  capsule i to primitive j (signed: negative inside), n_ij the unit normal at the witness
-  point (`amsip_pin.avoidance.witness`), J_ij the translational Jacobian of the witness point
-  a + s (b - a) of the segment's axis, (1 - s) J_a + s J_b with J_a, J_b the frame Jacobians
-  of the segment's end frames (exact for the interpolated point, whichever bodies carry
-  them). Rows of pairs beyond d_i are inactive (bounds -inf), so the QP has fixed dimensions
-  and is warm-started from period to period.
-- **Joint dampers and velocity limits** as the QP's box: within `JOINT_INFLUENCE_RAD` of a
-  limit, the approach speed is at most eta (rho - rho_s) / (rho_i - rho_s) (rho the distance
-  to the limit, rho_s = `JOINT_SAFE_RAD`, eta = `JOINT_DAMPER_GAIN`); |q'| never exceeds the
-  URDF's velocity limit (`DEFAULT_VELOCITY_LIMIT` where the URDF gives none).
+- **Velocity dampers of the whole body** (Faverjon & Tournassoud; NEO's
+  `link_collision_damper`), `BodyDampers`: one row per pair of the robot's collision geometry
+  (`Robot.collision`, the URDF's ``<collision>``) with an obstacle, and per allowed self pair,
+  within `d_influence` d_i (`amsip_pin.avoidance.body`). d_ij is coal's signed distance
+  (negative inside), n_ij its unit normal from shape i to shape j and p_i, p_j its witness
+  points; J_i, J_j are the translational Jacobians of the witness points as points of their
+  bodies (the parent joint's Jacobian shifted to the point, LOCAL_WORLD_ALIGNED; an obstacle
+  does not move). Pairs whose bounding spheres are d_i apart or more are not computed (broad
+  phase). Below d_s a row asks for retreat, at most `RETREAT_SHARE` of what its joints' box
+  allows; a row no joint moves (`ROW_MIN`) is dropped. The QP of the active rows is solved by
+  DAQP (`ActiveRowsQP`). `Dampers` is the same on the paper's link capsules (one row per link
+  segment and primitive, J = (1 - s) J_a + s J_b at the witness point a + s (b - a) of the
+  segment's axis): neo's and pink's constraints, and the layer on request.
+- **Joint dampers and velocity limits** as the QP's box (`JointDampers`): within
+  `JOINT_INFLUENCE_RAD` of a limit, the approach speed is at most eta (rho - rho_s) / (rho_i -
+  rho_s) (rho the distance to the limit, rho_s = `JOINT_SAFE_RAD`, eta = `JOINT_DAMPER_GAIN`);
+  |q'| never exceeds the URDF's velocity limit (`DEFAULT_VELOCITY_LIMIT` where it gives none).
+- **Where the QP has no solution** (rows in conflict) the rows are relaxed to "no approach"
+  and solved again, and failing that the arm stops (`SafetyFilter._solve_qp`): both keep every
+  distance; the periods are counted (`SafetyStats.relaxed_periods`).
 
 **How the dampers survive the step.** The QP's output is held constant over the control
 period h (a zero-order hold, as a robot's velocity interface does; the kinematic plant's RK4
@@ -37,9 +46,11 @@ exactly (q stays >= rho_s inside its limits) when eta h <= rho_i - rho_s and
 v_max h <= rho_i - rho_s (checked at construction). What is left is the second-order
 term h^2/2 d'' of the arm's curved motion (a point on a link turning at omega about an axis
 r away accelerates by omega^2 r): about 0.5 mm at h = 0.03 s, omega = 1 rad/s, r = 1 m,
-against d_s = 20 mm; the tests report the worst clearance seen. The guarantee is for the
-configuration the controller measures: with joint-angle noise the true clearance differs
-by the noise's effect.
+against d_s = 20 mm, and the witness jumping between faces; the end-of-step check
+(`BodyDampers.check_step`) catches both: it computes the step's end exactly, on every pair
+whose bound is below d_s, and halves the step until no pair ends below min(d_k, d_s). The
+guarantee is for the configuration the controller measures: with joint-angle noise the true
+clearance differs by the noise's effect.
 """
 
 from __future__ import annotations

@@ -94,10 +94,14 @@ class SimSettings:
     manipulability_gain: float = _f(
         5.0, "k_m of the manipulability baselines park and neo: l = k_m dm/dq [1/s per m^3]"
     )
-    safety: bool = _f(False, "the safety layer: a QP keeps every link d_safe from the scene")
+    safety: bool = _f(
+        False,
+        "the safety layer: a QP keeps the whole body (its collision geometry) d_safe from the "
+        "scene and from itself",
+    )
     d_safe: float = _f(0.02, "safety layer and neo: the clearance kept [m]")
     d_influence: float = _f(
-        0.15, "safety layer and neo: clearance below which a link's damper acts [m]"
+        0.15, "safety layer and neo: distance below which a pair's damper acts [m]"
     )
     damper_gain: float = _f(
         1.0,

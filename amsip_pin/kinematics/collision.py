@@ -2,14 +2,17 @@
 `GeometryModel` (coal shapes), and the pairs of it that may collide with each other.
 
 **Geometry.** Primitives (box, cylinder, sphere, capsule) load exactly. A mesh becomes its
-convex hull (coal ``Convex``, `MESHES` = "convex"): GJK/EPA on hulls gives signed distances
-(negative inside) in microseconds, where coal's distance to a triangle mesh (BVH) is slower and
-is 0 as soon as two surfaces cross, so it cannot say how deep. A hull contains its mesh, so a
-distance to it is never above the distance to the mesh: conservative, by at most how far the
-hull's surface lies from the mesh's. For the Panda's collision meshes (example-robot-data) the
-hulls enclose the same volume to 0.03 % and the largest error is 0.4 mm (the
-``collision_hulls`` benchmark measures it over random configurations against coal's exact
-mesh distance). ``meshes="mesh"`` keeps the meshes (for that measurement).
+convex hull (qhull's, as a coal ``Convex``; `MESHES` = "convex"), measured against keeping
+the meshes: GJK/EPA on a hull takes 1.4 us per pair against 38 us for coal's mesh (BVH)
+distance, and gives signed distances (negative inside), where a mesh's distance is between
+surfaces only (0 once they cross, and "apart" for a shape inside another). A hull contains
+its mesh, so a distance to it is never above the distance to the mesh: conservative, by at
+most how far the hull's surface lies from the mesh's, 0.38 mm for the Panda's collision
+meshes (link3; their hulls enclose the same volume to 0.03 %). Measured over random
+configurations and obstacles against coal's exact mesh distance (the ``collision_hulls``
+benchmark): largest error 0.12 mm on obstacle pairs, 0.07 mm on self pairs, 0.004 mm on the
+whole-body clearance, never above the mesh's. ``meshes="mesh"`` keeps the meshes (for that
+measurement).
 
 **Placement.** The geometry is read against the URDF's own model and re-attached, by link
 name, to the frames of the robot's model, so a reduced model (locked fingers, locked joints)

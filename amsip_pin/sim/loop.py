@@ -9,7 +9,8 @@ Each control period k:
 4. control  the law's joint-velocity command, l(t) held over the step (as the GA output,
             the prediction and the measurement error);
    safety   with ``safety=True``, the QP safety layer (`control.safety`) replaces the
-            command by the closest velocity that keeps every link d_safe from the scene,
+            command by the closest velocity that keeps the whole body d_safe from the
+            scene and from itself,
             held constant over the step;
 5. record;
 6. plant    one RK4 step of the kinematic arm. At every stage the law is evaluated at the
