@@ -71,7 +71,9 @@ def test_the_broad_phase_bounds_the_distances_from_below(name):
         assert np.all(lb <= exact + 1e-9)
         pd = body.distances(cutoff=0.15)
         np.testing.assert_array_equal(pd.exact, lb < 0.15)
-        np.testing.assert_allclose(pd.d[pd.exact], exact[pd.exact], atol=1e-9)
+        apart = pd.exact & (exact > 0)  # inside, EPA's depth is to its tolerance, 1e-6 m
+        np.testing.assert_allclose(pd.d[apart], exact[apart], atol=1e-9)
+        np.testing.assert_allclose(pd.d[pd.exact], exact[pd.exact], atol=2e-6)
         assert np.all(pd.d[~pd.exact] >= 0.15)
         culled += int((~pd.exact).sum())
     assert culled > 0
@@ -185,3 +187,21 @@ def test_the_scene_primitives_become_their_coal_shapes():
     np.testing.assert_allclose(2 * shape.halfSide, box.size)
     np.testing.assert_allclose(M.rotation, box.R)
     np.testing.assert_allclose(M.translation, box.center)
+
+
+def test_a_failed_coal_distance_is_recomputed(pa10):
+    """coal's EPA can fail inside curved shapes and report -DBL_MAX (seen on the PA10 with
+    a tight EPA tolerance): such a pair is recomputed with a looser one, and the requests
+    are left as they were."""
+    scene = ap.Scene([ap.Sphere(center=(0.0, 0.0, 1.01), radius=0.05)])  # in the forearm
+    body = BodyDistances(pa10, scene)
+    body.update(np.zeros(7))
+    truth = body.all_distances()
+    inside = int(np.argmin(truth))
+    assert truth[inside] < -0.05
+    d = truth.copy()
+    d[[inside, 0]] = [-np.finfo(float).max, np.nan]  # as coal reports a failed EPA
+    body._repair(d, np.arange(body.n_pairs))
+    np.testing.assert_allclose(d, truth, atol=1e-4)
+    req = body.gdata.distanceRequests[inside]
+    assert req.epa_tolerance == 1e-6 and req.epa_max_iterations == 64

@@ -35,9 +35,13 @@ from ..kinematics.robot import Robot, check_robot
 from .manipulability import _out
 from .scene import Scene, check_scene, coal_shape
 
-#: coal's GJK and EPA tolerance [m] (coal's default 1e-6 leaves distances 0.5 um apart
-#: from call to call, as its warm start differs).
+#: coal's GJK tolerance [m] (its default 1e-6 leaves distances 0.5 um apart from call to
+#: call, as its warm start differs) and EPA tolerance [m] (the depth inside; coal's default:
+#: tighter, EPA sometimes fails on the PA10's cylinders and reports -DBL_MAX).
 GJK_TOLERANCE = 1e-9
+EPA_TOLERANCE = 1e-6
+#: A distance below this [m] is a failed computation (`BodyDistances._repair`).
+INVALID_M = -1e3
 
 
 class PairDistances(NamedTuple):
@@ -165,7 +169,7 @@ class BodyDistances:
         self.gdata = gm.createData()
         for req in self.gdata.distanceRequests:
             req.enable_signed_distance = True
-            req.gjk_tolerance = req.epa_tolerance = GJK_TOLERANCE
+            req.gjk_tolerance, req.epa_tolerance = GJK_TOLERANCE, EPA_TOLERANCE
         # held references to the C++ results (indexing the vector each time is slow)
         self._results = list(self.gdata.distanceResults)
         self._placements = np.tile(np.eye(4), (self.model.njoints, 1, 1))
@@ -216,13 +220,31 @@ class BodyDistances:
             pin.computeDistances(self.geometry, self.gdata)
             res = self._results
             d[idx] = [res[k].min_distance for k in idx]
+            if not np.all(d[idx] > INVALID_M):
+                self._repair(d, idx)
         return PairDistances(d, exact)
 
     def all_distances(self) -> np.ndarray:
         """(P,) every pair's exact distance at the last `update` (one coal pass, no culling)."""
         self._activate(None)
         pin.computeDistances(self.geometry, self.gdata)
-        return np.array([r.min_distance for r in self._results])
+        d = np.array([r.min_distance for r in self._results])
+        if not np.all(d > INVALID_M):
+            self._repair(d, np.arange(self.n_pairs))
+        return d
+
+    def _repair(self, d: np.ndarray, idx: np.ndarray) -> None:
+        """Recompute the pairs of `idx` whose distance failed (EPA not converged: -DBL_MAX,
+        or NaN) with a 100x looser EPA tolerance and 10x its iterations; one that fails again
+        is reported touching (0: the pair collides, its depth unknown)."""
+        for k in (int(i) for i in idx if not d[i] > INVALID_M):
+            req = self.gdata.distanceRequests[k]
+            tol, its = req.epa_tolerance, req.epa_max_iterations
+            req.epa_tolerance, req.epa_max_iterations = 100 * tol, 10 * its
+            pin.computeDistance(self.geometry, self.gdata, k)
+            req.epa_tolerance, req.epa_max_iterations = tol, its
+            value = self._results[k].min_distance
+            d[k] = value if value > INVALID_M else 0.0
 
     def _activate(self, idx: np.ndarray | None) -> None:
         """Make coal compute only the pairs `idx` (None: every pair)."""
