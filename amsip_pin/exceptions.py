@@ -131,3 +131,8 @@ class TimingError(AmsipError, ValueError):
     def __init__(self, message: str, t: float, allowed: tuple[float, float]):
         self.t, self.allowed = t, allowed
         super().__init__(message)
+
+
+class GeometryWarning(AmsipError, UserWarning):
+    """A robot without usable collision geometry: its whole-body distances fall back to the
+    link capsules (the reason is in the message and in ``run.resolved["collision"]``)."""

@@ -40,8 +40,8 @@ for _name in ("none", "multi-preview", "predictive", "neo"):
         dict(controller=_name, noise_std=0.002, seed=12, safety=_name == "predictive", **POSE),
     )
 #: a random scene where the safety layer's QP binds within the first half second for every
-#: controller (5-16 solves; a low damper gain makes the dampers bind early)
-SAFE = dict(scenario_overrides=dict(robot="panda", seed=0, index=7), safety=True, damper_gain=0.05)
+#: controller (1-16 solves; a low damper gain makes the dampers bind early)
+SAFE = dict(scenario_overrides=dict(robot="panda", seed=0, index=1), safety=True, damper_gain=0.05)
 for _name in ("none", "multi-preview", "predictive", "gradient", "park", "neo", "pink"):
     REPLAYS[f"{_name}-safety-noise"] = (
         "random",

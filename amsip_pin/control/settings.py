@@ -203,11 +203,14 @@ class SimSettings:
         lo=0.0,
     )
     safety: bool = _f(
-        False, "the safety layer: a QP keeps every link d_safe from the scene", kind="bool"
+        False,
+        "the safety layer: a QP keeps the whole body (its collision geometry) d_safe from the "
+        "scene and from itself",
+        kind="bool",
     )
     d_safe: float = _f(0.02, "safety layer and neo: the clearance kept [m]")
     d_influence: float = _f(
-        0.15, "safety layer and neo: clearance below which a link's damper acts [m]"
+        0.15, "safety layer and neo: distance below which a pair's damper acts [m]"
     )
     damper_gain: float = _f(
         1.0,

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import pinocchio as pin
 
@@ -30,6 +31,8 @@ class KnownRobot:
         link_points: ``link_points(n)``, n the model's joints: the default link points.
         hand_frame: The default hand frame.
         task_axes: The default world axes of the task space.
+        srdf: ``srdf()``: the default SRDF whose disabled pairs leave self-collision pairs
+            out (`Robot.collision`), or None.
     """
 
     name: str
@@ -37,6 +40,7 @@ class KnownRobot:
     link_points: Callable[[int], tuple[LinkPoint, ...]]
     hand_frame: str
     task_axes: tuple[int, ...]
+    srdf: Callable[[], Path | None] = lambda: None
 
 
 def _pa10_source(link_lengths: object) -> Source:
@@ -75,6 +79,7 @@ KNOWN: dict[str, KnownRobot] = {
             link_points=lambda n: (("elbow", "shoulder", 0.07), ("wrist", "elbow", 0.06)),
             hand_frame="hand",
             task_axes=(0, 1, 2),
+            srdf=lambda: URDF_DIR / "pa10.srdf",
         ),
         KnownRobot(
             name="planar4",
@@ -93,6 +98,7 @@ KNOWN: dict[str, KnownRobot] = {
             ),
             hand_frame="panda_link8",
             task_axes=(0, 1, 2),
+            srdf=lambda: example_robot_data_dir() / "panda_description" / "srdf" / "panda.srdf",
         ),
     )
 }

@@ -103,6 +103,7 @@ class Robot:
             pose. Given also as "pose" or "position".
         urdf_path: The URDF the model came from (for viewers and yourdfpy), or None.
         package_dirs: Folders that resolve ``package://`` mesh paths.
+        srdf_path: The SRDF whose ``<disable_collisions>`` leave self pairs out, or None.
     """
 
     name: str
@@ -113,9 +114,12 @@ class Robot:
     task_axes: tuple[int, ...] = (0, 1, 2)
     urdf_path: Path | None = None
     package_dirs: tuple[str, ...] = ()
+    srdf_path: Path | None = None
     link_frame_ids: tuple[int, ...] = field(init=False)
     hand_frame_id: int = field(init=False)
     generic_ranks: tuple[int, ...] = field(init=False)
+    #: Built on first use and not pickled (the collision model, `collision`).
+    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -136,7 +140,19 @@ class Robot:
         check_task_axes(self.model, self.hand_frame_id, self.task_axes, self.hand_frame)
         set_(self, "generic_ranks", compute_generic_ranks(self))
 
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_cache": {}}  # rebuilt where it is used (Dask workers)
+
     # ----- facts ---------------------------------------------------------------------------
+    @property
+    def collision(self) -> pin.GeometryModel:
+        """The collision geometry: a `pin.GeometryModel` (coal shapes) from the URDF's
+        ``<collision>`` elements, its ``collisionPairs`` the allowed self-collision pairs
+        (`amsip_pin.kinematics.collision`; built on first use)."""
+        from .collision import robot_collision
+
+        return robot_collision(self).geometry
+
     @property
     def nq(self) -> int:
         """Number of joints n."""
@@ -497,6 +513,7 @@ def load_robot(
     task_axes=None,
     link_lengths=None,
     locked_joints=None,
+    srdf=None,
 ) -> Robot:
     """Load a robot by name or from a URDF file.
 
@@ -523,6 +540,9 @@ def load_robot(
         link_lengths: planar4 only: the link lengths [m] (default 0.25 each).
         locked_joints: Names of joints held at 0 (clipped into their limits), e.g. the
             fingers of a gripper; they leave q.
+        srdf: An SRDF file whose ``<disable_collisions>`` leave self-collision pairs out
+            (`Robot.collision`). Default: ``urdf/pa10.srdf`` for "pa10",
+            example-robot-data's ``panda.srdf`` for "panda", none otherwise.
 
     Returns:
         A `Robot`.
@@ -530,12 +550,14 @@ def load_robot(
     key = str(name_or_path)
     known = KNOWN.get(key)
     points: tuple[LinkPoint, ...] = ()
+    default_srdf: Path | None = None
     if known is not None:
         src = known.source(link_lengths)
         points = known.link_points(src.model.nq)
         link_frames = tuple(p[0] for p in points) if link_frames is None else link_frames
         hand_frame = known.hand_frame if hand_frame is None else hand_frame
         task_axes = known.task_axes if task_axes is None else task_axes
+        default_srdf = known.srdf()
     else:
         src = _path_source(key, link_frames, hand_frame)
     model = lock_joints(src.model, locked_joints, src.mimics)
@@ -545,6 +567,13 @@ def load_robot(
         resolve_frame(model, f)
     if task_axes is None:
         task_axes = detect_task_axes(model, resolve_frame(model, hand_frame), str(hand_frame))
+    if srdf is not None and not isinstance(srdf, str | os.PathLike):
+        raise SettingError("srdf", srdf, "the path of an SRDF file, or None")
+    srdf_path = default_srdf if srdf is None else Path(srdf)
+    if srdf_path is not None:
+        from .collision import read_srdf
+
+        read_srdf(srdf_path)  # a missing or invalid file fails here, not at first use
     return Robot(
         name=key if known is not None else model.name,
         model=model,
@@ -554,6 +583,7 @@ def load_robot(
         task_axes=task_axes,
         urdf_path=src.urdf_path,
         package_dirs=src.package_dirs,
+        srdf_path=srdf_path,
     )
 
 

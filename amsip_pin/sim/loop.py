@@ -5,7 +5,8 @@ Each control period k:
 
 1. measure  q_meas[k] = q[k] + eps_k (`JointSensor`);
 2. control  ``controller.step(q_meas[k], t_k, applied=plant.last_command)``: estimate,
-            plan (1-step GA), the law, and the safety layer (`control.controller`);
+            plan (1-step GA), the law, and the safety layer (`control.controller`), which keeps
+            the whole body d_safe from the scene and from itself;
 3. record;
 4. plant    one step of the plant. The kinematic plant is RK4 of q' = held(t, q + eps_k):
             at every stage the period's law (l(t), the plan and the prediction held) is
@@ -30,6 +31,7 @@ import numpy as np
 from ..control.controller import Controller, StepInfo, settings_and_scenario
 from ..control.settings import SimSettings, check_run_memory, check_steps
 from ..exceptions import SettingError
+from ..kinematics.collision import robot_collision
 from ..results import Run
 from ..scenarios.library import Scenario
 from .divergence import DivergenceGuard
@@ -164,7 +166,12 @@ def build_simulation(settings: SimSettings, sc: Scenario) -> Simulation:
     controller = Controller(sc, settings)
     # independent streams: the noise is the same for every controller with the same seed
     noise_seq = np.random.SeedSequence(settings.seed).spawn(2)[0]
-    resolved = dict(controller.resolved, duration_s=n_steps * settings.h_s, n_steps=n_steps)
+    resolved = dict(
+        controller.resolved,
+        duration_s=n_steps * settings.h_s,
+        n_steps=n_steps,
+        collision=robot_collision(robot).describe(),  # whole-body geometry, or why capsules
+    )
     return Simulation(
         settings=settings,
         scenario=sc,

@@ -6,6 +6,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..avoidance.body import BodyDistances
 from ..avoidance.scene import Scene, amsip_terms
 from ..kinematics.robot import Robot
 from ..results import Run, versions
@@ -27,7 +28,8 @@ class StepFrame(NamedTuple):
 class Recorder:
     """Arrays indexed by control step k = 0..T-1 (the arrays of a `Run`, `results.RUN_ARRAYS`).
 
-    The quantities of the true configuration (hand position, AMSI, AMSIP, clearances) are
+    The quantities of the true configuration (hand position, AMSI, AMSIP, the link
+    clearances and the whole-body ones) are
     computed once, batched, by `run`. `m` is the number of position rows of the path's
     targets; with `pose` the targets also hold a rotation (`kinematics.pose`), recorded as
     R_d (T, 3, 3).
@@ -92,6 +94,7 @@ class Recorder:
         """The `Run` record, with the true configuration's quantities computed in one batch."""
         kin = robot.kinematics(self.q)
         w, dist, amsip_v = amsip_terms(kin, robot, scene)
+        clearance, self_clearance = BodyDistances(robot, scene).clearances(self.q)
         return Run(
             t=self.t,
             q=self.q,
@@ -109,4 +112,6 @@ class Recorder:
             tau=self.tau,
             R=kin.R_hand if self.R_d is not None else None,
             R_d=self.R_d,
+            clearance=clearance,
+            self_clearance=self_clearance,
         )

@@ -9,19 +9,23 @@ d_influence and damper gain) and one hand task (`TASKS`: "position", the default
 (noise, GA) is the bench's seed; noise-free. `plant` is the runs' plant (``--plant
 mujoco``: MuJoCo's physics, where a contact also counts MuJoCo's own contacts).
 
-Measured per run: **success** (no contact: every link clearance > 0 at every step, and with
-the MuJoCo plant no MuJoCo contact, ``run.resolved["mujoco_contacts"]`` = 0; and the
-hand within 5 mm of its path at every step, and for the pose within 5 mrad of its
-orientation; the run finished), minimum clearance [m] (of the link capsules), mean AMSIP,
-mean Yoshikawa manipulability of the hand position (sqrt(det(J_v J_v^T)), the same measure
-for both tasks), the mean avoidance axis (`avoidance_axes`: the sum over the link points of
-their avoidance ellipsoid's largest semi-axis [m/rad], of the run's own task; comparable
-across tasks, AMSI is not: it multiplies 2 semi-axes on the Panda for its position, 1 for
-its pose), RMS and max hand error [m], RMS and max orientation error
-|log3(R_d R^T)| [rad] (0 for the position task), the wall time of each control period [ms]
-(`Recorder.period_s`: median and 95th percentile of the run; each controller x mode x task
-runs 3 periods once per process first, so numba's compilation is not timed) and of the
-whole run (scene build, reachability check, simulation) [s].
+Measured per run: **success** (no contact: the whole body's clearance to the scene
+(`Run.clearance`, the robot's collision geometry) and its self clearance
+(`Run.self_clearance`, the allowed self pairs) > 0 at every step, and with the MuJoCo plant
+no MuJoCo contact, ``run.resolved["mujoco_contacts"]`` = 0; the hand within 5 mm of its path
+at every step, and for the pose within 5 mrad of its orientation; the run finished), the
+minimum whole-body clearance and self clearance [m], the floor margin [m] (min_t
+clearance(t) - min(d_safe, clearance(0)): how far the clearance went below what the safety
+layer keeps; d_safe the run's), mean AMSIP, mean Yoshikawa manipulability of the hand
+position (sqrt(det(J_v J_v^T)), the same measure for both tasks), the mean avoidance axis
+(`avoidance_axes`: the sum over the link points of their avoidance ellipsoid's largest
+semi-axis [m/rad], of the run's own task; comparable across tasks, AMSI is not: it
+multiplies 2 semi-axes on the Panda for its position, 1 for its pose), RMS and max hand
+error [m], RMS and max orientation error |log3(R_d R^T)| [rad] (0 for the position task),
+the wall time of each control period [ms] (`Recorder.period_s`: median and 95th percentile
+of the run; each controller x mode x task runs 3 periods once per process first, so numba's
+compilation is not timed) and of the whole run (scene build, reachability check,
+simulation) [s].
 
 A run's status: `ok`; `diverged` (it left its path, or its angles are not finite);
 `error` (an `AmsipError`: the run's scene or settings, e.g. an unreachable path or an
@@ -98,7 +102,10 @@ ROW_COLUMNS = (
     "error",
     "success",
     "contact",
+    "self_contact",
     "min_clearance_m",
+    "min_self_clearance_m",
+    "floor_margin_m",
     "mean_amsip",
     "mean_manipulability",
     "mean_avoidance_axis",
@@ -119,7 +126,10 @@ SUMMARY_COLUMNS = (
     "runs",
     "errors",
     "success_pct",
+    "contact_runs",
     "min_clearance_m",
+    "min_self_clearance_m",
+    "floor_margin_m",
     "mean_amsip",
     "mean_manipulability",
     "mean_avoidance_axis",
@@ -262,6 +272,7 @@ def bench_row(settings: dict[str, Any], mode: str) -> tuple[dict[str, Any], list
         "error": "",
         "success": False,
         "contact": False,
+        "self_contact": False,
         **dict.fromkeys(_METRICS, float("nan")),
         "n_periods": 0,
     }
@@ -273,13 +284,20 @@ def bench_row(settings: dict[str, Any], mode: str) -> tuple[dict[str, Any], list
         periods = (sim.recorder.period_s * 1e3).tolist()
         err = np.linalg.norm(run.r - run.r_d, axis=1)
         angle = orientation_errors(run)
-        contact = bool(np.any(run.dist <= 0.0)) or run.resolved.get("mujoco_contacts", 0) > 0
+        clear, self_clear = run.clearance, run.self_clearance
+        if clear is None or self_clear is None:  # cannot happen: simulate records them
+            raise RuntimeError("the run has no whole-body clearances")
+        contact = bool(np.any(clear <= 0.0)) or run.resolved.get("mujoco_contacts", 0) > 0
+        self_contact = bool(np.any(self_clear <= 0.0))
         gone = diverged(run)
         row.update(
             status="diverged" if gone else "ok",
             error=_divergence(err) if gone else "",
             contact=contact,
-            min_clearance_m=float(run.dist.min()),
+            self_contact=self_contact,
+            min_clearance_m=float(clear.min()),
+            min_self_clearance_m=float(self_clear.min()),
+            floor_margin_m=float(clear.min() - min(s.d_safe, clear[0])),
             mean_amsip=float(run.amsip.mean()),
             mean_manipulability=float(np.mean(manipulability(_position_robot(sc.robot), run.q))),
             mean_avoidance_axis=float(np.mean(avoidance_axes(sc.robot, run.q))),
@@ -294,6 +312,7 @@ def bench_row(settings: dict[str, Any], mode: str) -> tuple[dict[str, Any], list
         row["success"] = bool(
             row["status"] == "ok"
             and not contact
+            and not self_contact
             and err.max() < SUCCESS_HAND_ERROR_M
             and angle.max() < SUCCESS_ANGLE_ERROR_RAD
         )
@@ -357,7 +376,10 @@ def _group_summary(rows: list[dict[str, Any]], periods: list[list[float]]) -> di
         "runs": len(rows),
         "errors": sum(r["status"] != "ok" for r in rows),
         "success_pct": 100.0 * sum(r["success"] for r in rows) / len(rows),
+        "contact_runs": sum(bool(r["contact"] or r["self_contact"]) for r in ok),
         "min_clearance_m": min((r["min_clearance_m"] for r in ok), default=nan),
+        "min_self_clearance_m": min((r["min_self_clearance_m"] for r in ok), default=nan),
+        "floor_margin_m": min((r["floor_margin_m"] for r in ok), default=nan),
         "mean_amsip": float(np.mean([r["mean_amsip"] for r in ok])) if ok else nan,
         "mean_manipulability": (
             float(np.mean([r["mean_manipulability"] for r in ok])) if ok else nan
@@ -538,16 +560,18 @@ def write_bench(out: Path, result: BenchResult) -> tuple[Path, ...]:
 def summary_table(summary: list[dict[str, Any]]) -> str:
     """The summary as a markdown table (clearances and errors in mm)."""
     lines = [
-        "| controller | safety | task | runs | success % | min clearance [mm] | mean AMSIP | "
+        "| controller | safety | task | runs | success % | runs in contact | "
+        "min clearance [mm] | min self clearance [mm] | floor margin [mm] | mean AMSIP | "
         "mean manipulability | RMS hand error [mm] | max orientation error [mrad] | "
         "ms / period median | ms / period p95 |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for s in summary:
         err = f" ({s['errors']} failed)" if s["errors"] else ""
         lines.append(
             f"| {s['controller']} | {s['safety']} | {s['task']} | {s['runs']}{err} | "
-            f"{s['success_pct']:.0f} | {s['min_clearance_m'] * 1e3:.1f} | "
+            f"{s['success_pct']:.0f} | {s['contact_runs']} | {s['min_clearance_m'] * 1e3:.1f} | "
+            f"{s['min_self_clearance_m'] * 1e3:.1f} | {s['floor_margin_m'] * 1e3:.1f} | "
             f"{s['mean_amsip']:.4f} | {s['mean_manipulability']:.4f} | "
             f"{s['rms_hand_error_m'] * 1e3:.3f} | {s['max_orientation_error_rad'] * 1e3:.2f} | "
             f"{s['period_ms_median']:.3f} | {s['period_ms_p95']:.3f} |"
@@ -614,12 +638,15 @@ def bench_markdown(result: BenchResult) -> str:
         f"{info.get('plant', 'kinematic')} plant",
         "",
         f"{info['runs']} runs in {info['wall_s']:.1f} s ({info['workers']} worker(s); scenes "
-        f"generated in {info['scene_generation_s']:.2f} s). Success: no contact (every link "
-        f"clearance > 0 at every step) and the hand within {SUCCESS_HAND_ERROR_M * 1e3:.0f} mm "
-        f"of its path throughout (for the pose, within {SUCCESS_ANGLE_ERROR_RAD * 1e3:.0f} mrad "
-        "of its orientation too). Clearance: the minimum over the runs (link capsules); RMS "
-        "hand error: over "
-        "every step of every run; ms per control period: over every period of every run.",
+        f"generated in {info['scene_generation_s']:.2f} s). Success: no contact (the whole "
+        "body's clearance to the scene and between its allowed self pairs > 0 at every step, "
+        "from the URDF's collision geometry) and the hand within "
+        f"{SUCCESS_HAND_ERROR_M * 1e3:.0f} mm of its path throughout (for the pose, within "
+        f"{SUCCESS_ANGLE_ERROR_RAD * 1e3:.0f} mrad of its orientation too). Runs in contact: "
+        "with the scene or with itself. Clearances: the minimum over the runs; floor margin: "
+        "the smallest min_t clearance(t) - min(d_safe, clearance(0)) (below 0: under what the "
+        "safety layer keeps); RMS hand error: over every step of every run; ms per control "
+        "period: over every period of every run.",
         "",
         summary_table(result.summary),
         "",
