@@ -288,10 +288,12 @@ def test_format_3_records_the_whole_body_distances_and_format_2_still_loads(tmp_
     v2 = ap.load_run(old)
     assert v2.clearance is None and v2.self_clearance is None
     np.testing.assert_array_equal(v2.q, run.q)
-    from amsip_pin.sim.metrics import min_clearance
+    from amsip_pin.sim.metrics import min_clearance, run_metrics
 
     assert min_clearance(v2) == float(run.dist.min())  # before format 3: the link capsules
     assert min_clearance(back) == float(run.clearance.min())
+    # the sweeps' metric is the whole body's
+    assert run_metrics(run)["min_clearance_m"] == float(run.clearance.min())
 
 
 def test_a_registered_scenario_is_named_by_settings():
