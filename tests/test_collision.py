@@ -177,3 +177,31 @@ def test_a_robot_pickles_without_its_collision_model(pa10):
     back = pickle.loads(blob)
     assert back._cache == {} and back.collision.ngeoms == 11
     assert robot_collision(back).self_pairs == robot_collision(pa10).self_pairs
+
+
+def test_a_non_convex_mesh_becomes_its_hull_and_stays_conservative():
+    """Kinova's .dae meshes are not convex: each becomes qhull's hull (fewer points than the
+    mesh, found in a folder above the URDF for package:// paths), and its distance to a
+    sphere is never above coal's exact distance to the mesh."""
+    path = example_robot_data_dir() / "kinova_description" / "robots" / "kinova.urdf"
+    robot = ap.load_robot(path, link_frames=["j2s6s200_link_3"], hand_frame="j2s6s200_end_effector")
+    hull = build_collision(robot)
+    mesh = build_collision(robot, meshes="mesh")
+    assert hull.source == mesh.source == "urdf"
+    shapes = [(h.geometry, m.geometry) for h, m in zip(hull.geometry.geometryObjects,
+              mesh.geometry.geometryObjects, strict=True)]  # fmt: skip
+    assert all(isinstance(h, coal.ConvexBase) for h, _ in shapes)
+    assert any(h.num_points < m.num_vertices for h, m in shapes)  # a true hull: not convex
+    from amsip_pin.avoidance.body import BodyDistances
+
+    rng = np.random.default_rng(3)
+    for q in robot.random_q(rng, 10):
+        kin = robot.kinematics(q)
+        scene = ap.Scene([ap.Sphere(center=tuple(kin.r_hand[0] + rng.normal(0, 0.1, 3)),
+                                    radius=0.03)])  # fmt: skip
+        a, b = BodyDistances(robot, scene, hull), BodyDistances(robot, scene, mesh)
+        a.update(q, jacobians=False)
+        b.update(q, jacobians=False)
+        dh, dm = a.all_distances()[: a.n_obstacle_pairs], b.all_distances()[: b.n_obstacle_pairs]
+        apart = dm > 1e-6
+        assert np.all(dh[apart] <= dm[apart] + 1e-9)

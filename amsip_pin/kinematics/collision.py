@@ -199,8 +199,9 @@ def urdf_geometry(robot: Robot, meshes: str = MESHES) -> pin.GeometryModel:
         if meshes == "convex" and isinstance(shape, coal.BVHModelBase):
             # qhull's hull ("Qt": triangulated), not buildConvexRepresentation, which keeps
             # the mesh's own faces: GJK's support search climbs their adjacency and could
-            # stop at a concave vertex
-            if not shape.buildConvexHull(True, "Qt"):
+            # stop at a concave vertex. (It returns whether the mesh was convex already.)
+            shape.buildConvexHull(True, "Qt")
+            if shape.convex is None:
                 raise RobotLoadError(f"{path}: no convex hull of mesh {obj.meshPath}")
             shape = shape.convex
         shape.computeLocalAABB()
