@@ -205,3 +205,22 @@ def test_a_non_convex_mesh_becomes_its_hull_and_stays_conservative():
         dh, dm = a.all_distances()[: a.n_obstacle_pairs], b.all_distances()[: b.n_obstacle_pairs]
         apart = dm > 1e-6
         assert np.all(dh[apart] <= dm[apart] + 1e-9)
+
+
+def test_a_run_records_the_fallback_and_its_reason(tmp_path):
+    root = ET.parse(URDF_DIR / "pa10.urdf").getroot()
+    for link in root.findall("link"):
+        for col in link.findall("collision"):
+            link.remove(col)
+    ET.ElementTree(root).write(tmp_path / "bare.urdf")
+    robot = ap.load_robot(tmp_path / "bare.urdf", link_frames=["elbow", "wrist"], hand_frame="hand")
+    q0 = np.array([0.0, 0.6, 0.0, 1.4, 0.0, 1.0, 0.0])
+    r0 = robot.hand_position(q0)
+    path = ap.LinePath(tuple(r0), tuple(r0 + np.array([0.0, 0.05, 0.0])), 1.0)
+    scene = ap.Scene([ap.Sphere(center=tuple(r0 + np.array([0.0, 0.0, 0.3])), radius=0.05)])
+    sc = ap.Scenario("bare", robot, scene, path, q0, 1.0)
+    with pytest.warns(ap.GeometryWarning, match="link capsules"):
+        run = ap.simulate(sc, controller="none", safety=True, duration_s=0.3)
+    info = run.resolved["collision"]
+    assert info["source"] == "capsules" and "no <collision> element" in info["reason"]
+    np.testing.assert_allclose(run.clearance, run.dist.min(axis=1), atol=1e-7)  # the capsules
