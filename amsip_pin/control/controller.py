@@ -217,7 +217,7 @@ class Controller:
         estimator = s.make_estimator()
         duration = sc.duration_s if s.duration_s is None else s.duration_s
         check_reachable(sc, duration + s.n_preview * s.preview_s)
-        ga_seed = np.random.SeedSequence(s.seed).spawn(2)[1]  # [0]: simulate's noise
+        ga_seed = s.seed_streams()[1]  # [0]: simulate's sensor noise
         planner = None
         if law.uses_plan:
             ga = OneStepGA(

@@ -340,6 +340,12 @@ class SimSettings:
             return np.full(self.n_preview, 1.0 / self.n_preview)
         return np.asarray(self.weights, float)
 
+    def seed_streams(self) -> tuple[np.random.SeedSequence, np.random.SeedSequence]:
+        """The run's two random streams of `seed`, (sensor noise, GA): independent, so the
+        noise is the same for every controller with the same seed."""
+        noise, ga = np.random.SeedSequence(self.seed).spawn(2)
+        return noise, ga
+
     def preview_offsets(self) -> np.ndarray:
         """i t~ for i = 1..p [s]."""
         return np.arange(1, self.n_preview + 1) * self.preview_s

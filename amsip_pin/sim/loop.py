@@ -164,8 +164,7 @@ def build_simulation(settings: SimSettings, sc: Scenario) -> Simulation:
     n_steps = check_steps(duration, settings.h_s)
     check_run_memory(n_steps, settings.h_s, robot, p, settings.population)  # before allocating
     controller = Controller(sc, settings)
-    # independent streams: the noise is the same for every controller with the same seed
-    noise_seq = np.random.SeedSequence(settings.seed).spawn(2)[0]
+    noise_seq = settings.seed_streams()[0]
     resolved = dict(
         controller.resolved,
         duration_s=n_steps * settings.h_s,
