@@ -76,6 +76,7 @@ else:
         matrices_rows_parallel,
     )
     from .hand import hand_kinematics, hand_velocity
+    from .lanes_compose import LANES, evaluate_lanes, evaluate_lanes_parallel
 
 __all__ = [
     "HAVE_NUMBA",
@@ -89,8 +90,11 @@ __all__ = [
     "KOut",
     "KRepair",
     "KScene",
+    "LANES",
     "Work",
     "evaluate_rows",
+    "evaluate_lanes",
+    "evaluate_lanes_parallel",
     "evaluate_rows_parallel",
     "hand_kinematics",
     "hand_velocity",

@@ -5,7 +5,12 @@ error model, the GIL released.
     jit           a compiled helper or composer;
     inline        a helper inlined into its callers (numba IR inlining: numba does not
                   inline one compiled function into another by itself);
-    parallel_jit  a composer over chunks of rows on numba's threads (prange).
+    parallel_jit  a composer over chunks of rows on numba's threads (prange);
+    lanes         a helper of the block kernel (`lanes_compose`): its array arguments are
+                  declared not to overlap (LLVM `noalias` on their data, numba's internal
+                  `noalias` flag), so that LLVM vectorises its lane loops without runtime
+                  overlap checks. Every caller passes distinct arrays (never one array, or
+                  views of one array, as two arguments).
 
 The on-disk cache is keyed by every file of the kernel package: numba keys a function's
 cache by the stamp (modification time and size) of its own file only, so a composer
@@ -34,12 +39,22 @@ def kernel_stamp() -> tuple[tuple[str, float, int], ...]:
 KERNEL_STAMP = kernel_stamp()
 
 
-def _compiler(**options: Any) -> Any:
-    """A numba decorator with `options` and cache=True, keyed by `KERNEL_STAMP`."""
+def _noalias_flags(flags: Any) -> Any:
+    """numba's compiler flags with `noalias` set (array arguments do not overlap)."""
+    flags.noalias = True
+    return flags
+
+
+def _compiler(noalias: bool = False, **options: Any) -> Any:
+    """A numba decorator with `options` and cache=True, keyed by `KERNEL_STAMP`; with
+    `noalias` the array arguments are declared not to overlap (numba's `noalias` flag, set
+    through its function compiler's flag hook, as numba's own parfors lowering does)."""
     compile_ = njit(cache=True, fastmath=False, error_model="numpy", **options)
 
     def decorate(fn: Any) -> Any:
         dispatcher = compile_(fn)
+        if noalias:
+            dispatcher._compiler._customize_flags = _noalias_flags
         cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
         if cache_file is not None and hasattr(cache_file, "_source_stamp"):
             cache_file._source_stamp = KERNEL_STAMP
@@ -51,3 +66,4 @@ def _compiler(**options: Any) -> Any:
 jit = _compiler(nogil=True)
 inline = _compiler(nogil=True, inline="always")
 parallel_jit = _compiler(parallel=True)
+lanes = _compiler(noalias=True, nogil=True)

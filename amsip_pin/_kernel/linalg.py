@@ -148,19 +148,27 @@ def _smallest_eig(G, eps):
         )
         x = e3 / e2 if e2 > 0.0 else 0.0
         if x < eps * eps:
-            if x < 0.0:
-                x = 0.0
-            for _ in range(100):
-                fx = ((x - e1) * x + e2) * x - e3
-                dfx = (3.0 * x - 2.0 * e1) * x + e2
-                if dfx <= 0.0:
-                    break
-                dx = -fx / dfx
-                x += dx
-                if abs(dx) <= 1e-17 + 1e-15 * abs(x):
-                    break
+            x = _newton_smallest(e1, e2, e3, x)
         s2 = x
     return s2 if s2 > 0.0 else 0.0
+
+
+@inline
+def _newton_smallest(e1, e2, e3, x):
+    """The smallest root of x^3 - e1 x^2 + e2 x - e3 (the characteristic polynomial of a PSD
+    3 x 3 matrix), by Newton from max(x, 0) below it."""
+    if x < 0.0:
+        x = 0.0
+    for _ in range(100):
+        fx = ((x - e1) * x + e2) * x - e3
+        dfx = (3.0 * x - 2.0 * e1) * x + e2
+        if dfx <= 0.0:
+            break
+        dx = -fx / dfx
+        x += dx
+        if abs(dx) <= 1e-17 + 1e-15 * abs(x):
+            break
+    return x
 
 
 @inline

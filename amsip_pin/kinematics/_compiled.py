@@ -290,6 +290,19 @@ if HAVE_NUMBA:
 
 # ----- serial or multi-threaded -------------------------------------------------------------------
 
+#: Evaluations of at least this many rows run the block kernel (`_kernel.lanes_compose`: the
+#: rows are SIMD lanes), fewer the one-row kernel (`_kernel.compose`); the results are the
+#: same, bit for bit.
+LANES_MIN_ROWS = 8
+
+
+def evaluation_kernels(rows: int) -> tuple[Any, Any]:
+    """(serial, multi-threaded) kernels of `evaluate_rows`' modes for a call of `rows`."""
+    if rows >= LANES_MIN_ROWS:
+        return _kernel.evaluate_lanes, _kernel.evaluate_lanes_parallel
+    return _kernel.evaluate_rows, _kernel.evaluate_rows_parallel
+
+
 #: Kernel calls with at least this many rows may run multi-threaded.
 PARALLEL_MIN_P = 128
 
@@ -426,7 +439,7 @@ def public_outputs(c: CompiledRobot, Q: np.ndarray, kscene: Any, what: str) -> n
         out = _kernel.KOut(c.empty_q, amsip, amsi, r, dist, w, e1, e1, eM, e1, e1)
         mode = int(KernelMode.EVALUATE)  # an int: the kernels' one signature (`call_kernel`)
         args: tuple = (mode, Q, c.kchain, kscene, c.no_repair, c.no_ga, out)
-        kernels: tuple[Any, Any] = (_kernel.evaluate_rows, _kernel.evaluate_rows_parallel)
+        kernels: tuple[Any, Any] = evaluation_kernels(P)
         results = {"dist": dist, "amsip": amsip}
     else:
         manip = np.empty(P) if what == "manip" else e1

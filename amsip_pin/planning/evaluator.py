@@ -65,6 +65,7 @@ from ..kinematics._compiled import (
     call_kernel,
     compiled,
     contiguous,
+    evaluation_kernels,
     kernel_scene,
 )
 from ..kinematics.pose import task_error, task_vector
@@ -312,12 +313,13 @@ class PopulationEvaluator:
                 float(eps_fit),
             )
         args = (int(mode), contiguous(Q), c.kchain, self._kscene, rep, kga, out)
+        serial, multi = evaluation_kernels(rows)
         parallel = self.threads.choose(mode, rows)
         t0 = time.perf_counter()
         if parallel:
-            call_kernel(_kernel.evaluate_rows_parallel, 2 * self.threads.n_threads, *args)
+            call_kernel(multi, 2 * self.threads.n_threads, *args)
         else:
-            call_kernel(_kernel.evaluate_rows, 0, rows, *args)
+            call_kernel(serial, 0, rows, *args)
         self.threads.record(mode, rows, parallel, time.perf_counter() - t0)
         return out
 
