@@ -95,8 +95,7 @@ def evaluate_lanes(lo, hi, mode, Q, ch, sc, rep, ga, out):
         np.empty(work[15].shape[0]),  # xhs
         np.empty((m, m)),  # Gs
         np.empty((m, m)),  # Ws
-        np.empty(14),  # ts
-        np.zeros(W, np.bool_),  # act
+        np.zeros(W, np.int64),  # rows: the lane's row in the block
         np.zeros(W, np.bool_),  # big
         np.zeros(W, np.int64),  # tgt
     )
@@ -108,7 +107,7 @@ def evaluate_lanes(lo, hi, mode, Q, ch, sc, rep, ga, out):
 def _block(b0, B, mode, Q, ch, sc, rep, ga, out, work, vec):
     """Rows b0..b0+B-1 as lanes: load, repair, evaluate, store (`evaluate_lanes`)."""
     R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, q, sn, cn, xh = work
-    e2, acc, dmin, es, xs, xhs, Gs, Ws, ts, act, big, tgt = vec
+    e2, acc, dmin, es, xs, xhs, Gs, Ws, rows, big, tgt = vec
     ji, jd, fr, ft, axes, laxes, hR, ranks, radii, lower, upper, eps, lmax = ch
     targets, steps, tol = rep
     n, nl = Q.shape[1], laxes.shape[0]
@@ -117,46 +116,78 @@ def _block(b0, B, mode, Q, ch, sc, rep, ga, out, work, vec):
         for lane in range(B):
             q[c, lane] = src[b0 + lane, c]
     for lane in range(B):
-        p = b0 + lane
-        tgt[lane] = p // ga.P_pop if mode == KernelMode.GA_GENERATION else p
-        act[lane] = True
+        rows[lane] = lane
+        tgt[lane] = (b0 + lane) // ga.P_pop if mode == KernelMode.GA_GENERATION else b0 + lane
     sincos_lanes(q, sn, cn, B)
-    do_eval = mode != KernelMode.REPAIR
     n_steps = 0 if mode == KernelMode.EVALUATE else steps
-    for it in range(n_steps + 1):
-        if it == n_steps and not do_eval:
+    n_act = B  # the active lanes: the first n_act (`_compact`)
+    fk_all = False  # the FK of work is that of all B lanes at their final q
+    for _ in range(n_steps):
+        fk_lanes(ji, jd, q, sn, cn, R, o, z, n_act)
+        frame_points_lanes(fr, ft, R, o, pf, 0, 1, n_act)
+        frame_jacobian_lanes(ji, axes, fr[0], o, z, pf, 0, J, n_act)
+        pinv_factor_lanes(J, eps, lmax, G, L, e2, es, Gs, Ws, n_act)
+        hand_task_lanes(axes, nl, fr[0], hR, R, pf, xh, n_act)
+        task_error_lanes(targets, tgt, axes, nl, xh, x, e2, xs, xhs, n_act)
+        was = n_act
+        n_act = _compact(e2, tol * tol, n_act, work, rows, tgt)
+        if n_act == 0:  # every lane converged, and the FK above is theirs if all took part
+            fk_all = was == B
             break
-        fk_lanes(ji, jd, q, sn, cn, R, o, z, B)
-        frame_points_lanes(fr, ft, R, o, pf, 0, 1, B)
-        if it == n_steps:
-            break
-        frame_jacobian_lanes(ji, axes, fr[0], o, z, pf, 0, J, B)
-        pinv_factor_lanes(J, eps, lmax, G, L, e2, es, Gs, Ws, B)
-        hand_task_lanes(axes, nl, fr[0], hR, R, pf, xh, B)
-        task_error_lanes(targets, tgt, axes, nl, xh, x, e2, xs, xhs, B)
-        n_act = 0
-        for lane in range(B):
-            act[lane] = act[lane] and e2[lane] > tol * tol
-            n_act += 1 if act[lane] else 0
-        if n_act == 0:  # every lane converged: its q is final, the FK above is its FK
-            break
-        dls_step_lanes(J, L, x, lower, upper, q, sn, cn, act, acc, big, B)
-    if do_eval:
+        dls_step_lanes(J, L, x, lower, upper, q, sn, cn, acc, big, n_act)
+    if mode != KernelMode.REPAIR:
+        if not fk_all:
+            fk_lanes(ji, jd, q, sn, cn, R, o, z, B)
+            frame_points_lanes(fr, ft, R, o, pf, 0, 1, B)
         _evaluate_block(b0, B, ch, sc, out, work, vec)
     if mode != KernelMode.EVALUATE:
         for c in range(n):
             for lane in range(B):
-                out.Q[b0 + lane, c] = q[c, lane]
+                out.Q[b0 + rows[lane], c] = q[c, lane]
     if mode == KernelMode.GA_GENERATION:
         _fitness_block(b0, B, ch, targets, ga.eps_fit, out, work, vec)
 
 
 @jit
+def _compact(e2, tol2, n_act, work, rows, tgt):
+    """Partition the first n_act lanes: those whose error e2 > tol2 (still repairing) first,
+    with their state (q, sines, cosines, J, the factor L, the error x, row and target), the
+    converged ones after them; returns the number still repairing. (A lane's arithmetic
+    does not depend on its position: the results stay those of the one-row kernel.)"""
+    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, q, sn, cn, xh = work
+    j = 0
+    for lane in range(n_act):
+        if e2[lane] > tol2:
+            if j != lane:
+                _swap_lanes(j, lane, q, sn, cn, J, L, x, rows, tgt)
+            j += 1
+    return j
+
+
+@jit
+def _swap_lanes(i, j, q, sn, cn, J, L, x, rows, tgt):
+    """Exchange lanes i and j of the repair's state."""
+    for c in range(q.shape[0]):
+        q[c, i], q[c, j] = q[c, j], q[c, i]
+        sn[c, i], sn[c, j] = sn[c, j], sn[c, i]
+        cn[c, i], cn[c, j] = cn[c, j], cn[c, i]
+        for r in range(J.shape[0]):
+            J[r, c, i], J[r, c, j] = J[r, c, j], J[r, c, i]
+    for a in range(L.shape[0]):
+        x[a, i], x[a, j] = x[a, j], x[a, i]
+        for c in range(L.shape[1]):
+            L[a, c, i], L[a, c, j] = L[a, c, j], L[a, c, i]
+    rows[i], rows[j] = rows[j], rows[i]
+    tgt[i], tgt[j] = tgt[j], tgt[i]
+
+
+@jit
 def _evaluate_block(b0, B, ch, sc, out, work, vec):
     """The evaluation at the block's q (FK and the hand's frame already computed): the other
-    frames, the hand's task vector, shape indices, clearances and AMSIP."""
+    frames, the hand's task vector, shape indices, clearances and AMSIP, into the lanes'
+    rows b0 + rows[lane]."""
     R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, q, sn, cn, xh = work
-    e2, w, dmin, es, xs, xhs, Gs, Ws, ts, act, big, tgt = vec
+    e2, w, dmin, es, xs, xhs, Gs, Ws, rows, big, tgt = vec
     ji, jd, fr, ft, axes, laxes, hR, ranks, radii, lower, upper, eps, lmax = ch
     par, rho = sc
     k, nf = ranks.shape[0], fr.shape[0]
@@ -166,10 +197,10 @@ def _evaluate_block(b0, B, ch, sc, out, work, vec):
     hand_task_lanes(axes, laxes.shape[0], fr[0], hR, R, pf, xh, B)
     for r in range(xh.shape[0]):
         for lane in range(B):
-            out.r[b0 + lane, r] = xh[r, lane]
+            out.r[b0 + rows[lane], r] = xh[r, lane]
     for lane in range(B):
-        out.amsi[b0 + lane] = 0.0
-        out.amsip[b0 + lane] = 0.0
+        out.amsi[b0 + rows[lane]] = 0.0
+        out.amsip[b0 + rows[lane]] = 0.0
     for i in range(k):  # shape indices, eq (6); AMSI
         if ranks[i] > 0:
             frame_jacobian_lanes(ji, laxes, fr[1 + i], o, z, pf, 1 + i, Jl, B)
@@ -179,13 +210,14 @@ def _evaluate_block(b0, B, ch, sc, out, work, vec):
             for lane in range(B):
                 w[lane] = 0.0
         for lane in range(B):
-            out.w[b0 + lane, i] = w[lane]
-            out.amsi[b0 + lane] += w[lane]
+            out.w[b0 + rows[lane], i] = w[lane]
+            out.amsi[b0 + rows[lane]] += w[lane]
     for i in range(k):  # clearances and AMSIP = sum_i w_i phi(d_i)
         clearance_lanes(par, pf, k, i, radii[i], dmin, B)
         for lane in range(B):
-            out.dist[b0 + lane, i] = dmin[lane]
-            out.amsip[b0 + lane] += out.w[b0 + lane, i] * _potential(dmin[lane], rho)
+            p = b0 + rows[lane]
+            out.dist[p, i] = dmin[lane]
+            out.amsip[p] += out.w[p, i] * _potential(dmin[lane], rho)
 
 
 @jit
@@ -193,11 +225,11 @@ def _fitness_block(b0, B, ch, targets, eps_fit, out, work, vec):
     """GA fitness AMSIP exp(-|e|^2 / eps^2) and the errors |e| of the block's lanes (as
     `compose.evaluate_rows`; 1 mrad counts as 1 mm)."""
     xh = work[15]
-    xs, xhs, tgt = vec[4], vec[5], vec[11]
+    e2_, acc, dmin, es, xs, xhs, Gs, Ws, rows, big, tgt = vec
     axes, nl = ch.axes, ch.laxes.shape[0]
     m = axes.shape[0]
     for lane in range(B):
-        p = b0 + lane
+        p = b0 + rows[lane]
         e2 = 0.0
         e2_R = 0.0
         if m > nl:

@@ -197,10 +197,11 @@ def task_error_lanes(targets, tgt, axes, nl, xh, x, e2, xs, xhs, B):
 
 
 @lanes
-def dls_step_lanes(J, L, x, lower, upper, q, sn, cn, act, acc, big, B):
-    """`kinematics._dls_step` on the active lanes (act): q <- clip(q + J^+ x), with the sines
-    and cosines by `kinematics._sincos_step` (the Taylor side vectorised, libm for the lanes
-    whose step is >= 0.05 rad). acc and big (W,) are work."""
+def dls_step_lanes(J, L, x, lower, upper, q, sn, cn, acc, big, B):
+    """`kinematics._dls_step` on the first B lanes (all still repairing): q <- clip(q + J^+
+    x), with the sines and cosines by `kinematics._sincos_step` (its Taylor side
+    vectorised, libm for the lanes whose step is >= 0.05 rad). acc and big (W,) are
+    work."""
     m = J.shape[0]
     chol_solve_lanes(L, x, B)
     for c in range(q.shape[0]):
@@ -220,13 +221,12 @@ def dls_step_lanes(J, L, x, lower, upper, q, sn, cn, act, acc, big, B):
             cd = 1.0 - d2 / 2.0 * (
                 1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0)))
             )
-            on = act[lane]
-            q[c, lane] = v if on else q0
+            q[c, lane] = v
             acc[lane] = v  # the new q, for the libm side below
             small = abs(dq) < 0.05
-            sn[c, lane] = s0 * cd + c0 * sd if on and small else s0
-            cn[c, lane] = c0 * cd - s0 * sd if on and small else c0
-            big[lane] = on and not small  # the lanes for libm
+            sn[c, lane] = s0 * cd + c0 * sd if small else s0
+            cn[c, lane] = c0 * cd - s0 * sd if small else c0
+            big[lane] = not small  # the lanes for libm
         for lane in range(B):
             if big[lane]:
                 sn[c, lane] = np.sin(acc[lane])
