@@ -26,10 +26,10 @@ import numpy as np
 from numba import prange
 
 from .avoidance import _potential
-from .breeding import _breed
 from .constants import KernelMode
 from .jit import jit, parallel_jit
 from .kinematics import _task_error
+from .lanes_breeding import breed_lanes
 from .lanes_distances import clearance_lanes
 from .lanes_kinematics import (
     dls_step_lanes,
@@ -79,10 +79,6 @@ def _lane_work(ch, n, W):
 def evaluate_lanes(lo, hi, mode, Q, ch, sc, rep, ga, out):
     """`compose.evaluate_rows` (same arguments, same outputs bit for bit), rows lo..hi-1 in
     blocks of `LANES` lanes."""
-    if mode == KernelMode.GA_GENERATION:  # the children first (elite or bred), into out.Q
-        P_pop, fit_old, seed, ga_i, ga_f, eps_fit = ga
-        for p in range(lo, hi):
-            _breed(p, Q, ch.lower, ch.upper, P_pop, fit_old, seed, ga_i, ga_f, out.Q)
     W = min(LANES, hi - lo) if hi > lo else 1
     work = _lane_work(ch, Q.shape[1], W)
     m = ch.axes.shape[0]
@@ -98,6 +94,9 @@ def evaluate_lanes(lo, hi, mode, Q, ch, sc, rep, ga, out):
         np.zeros(W, np.int64),  # rows: the lane's row in the block
         np.zeros(W, np.bool_),  # big
         np.zeros(W, np.int64),  # tgt
+        np.zeros(W, np.uint64),  # sp: the children's random streams
+        np.zeros(W, np.int64),  # ia: their parents
+        np.zeros(W, np.int64),  # ib
     )
     for b0 in range(lo, hi, W):
         _block(b0, min(W, hi - b0), mode, Q, ch, sc, rep, ga, out, work, vec)
@@ -107,14 +106,19 @@ def evaluate_lanes(lo, hi, mode, Q, ch, sc, rep, ga, out):
 def _block(b0, B, mode, Q, ch, sc, rep, ga, out, work, vec):
     """Rows b0..b0+B-1 as lanes: load, repair, evaluate, store (`evaluate_lanes`)."""
     R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, q, sn, cn, xh = work
-    e2, acc, dmin, es, xs, xhs, Gs, Ws, rows, big, tgt = vec
+    e2, acc, dmin, es, xs, xhs, Gs, Ws, rows, big, tgt, sp, ia, ib = vec
     ji, jd, fr, ft, axes, laxes, hR, ranks, radii, lower, upper, eps, lmax = ch
     targets, steps, tol = rep
     n, nl = Q.shape[1], laxes.shape[0]
-    src = out.Q if mode == KernelMode.GA_GENERATION else Q
-    for c in range(n):
-        for lane in range(B):
-            q[c, lane] = src[b0 + lane, c]
+    if mode == KernelMode.GA_GENERATION:  # the children, bred from the populations of Q
+        P_pop, fit_old, seed, ga_i, ga_f, eps_fit = ga
+        breed_lanes(
+            b0, B, Q, lower, upper, P_pop, fit_old, seed, ga_i, ga_f, q, sp, ia, ib, acc, big, out.Q
+        )
+    else:
+        for c in range(n):
+            for lane in range(B):
+                q[c, lane] = Q[b0 + lane, c]
     for lane in range(B):
         rows[lane] = lane
         tgt[lane] = (b0 + lane) // ga.P_pop if mode == KernelMode.GA_GENERATION else b0 + lane
@@ -187,7 +191,7 @@ def _evaluate_block(b0, B, ch, sc, out, work, vec):
     frames, the hand's task vector, shape indices, clearances and AMSIP, into the lanes'
     rows b0 + rows[lane]."""
     R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, q, sn, cn, xh = work
-    e2, w, dmin, es, xs, xhs, Gs, Ws, rows, big, tgt = vec
+    e2, w, dmin, es, xs, xhs, Gs, Ws, rows, big, tgt, sp, ia, ib = vec
     ji, jd, fr, ft, axes, laxes, hR, ranks, radii, lower, upper, eps, lmax = ch
     par, rho = sc
     k, nf = ranks.shape[0], fr.shape[0]
@@ -225,7 +229,7 @@ def _fitness_block(b0, B, ch, targets, eps_fit, out, work, vec):
     """GA fitness AMSIP exp(-|e|^2 / eps^2) and the errors |e| of the block's lanes (as
     `compose.evaluate_rows`; 1 mrad counts as 1 mm)."""
     xh = work[15]
-    e2_, acc, dmin, es, xs, xhs, Gs, Ws, rows, big, tgt = vec
+    e2_, acc, dmin, es, xs, xhs, Gs, Ws, rows, big, tgt, sp, ia, ib = vec
     axes, nl = ch.axes, ch.laxes.shape[0]
     m = axes.shape[0]
     for lane in range(B):
@@ -262,6 +266,7 @@ def evaluate_lanes_parallel(n_chunks, mode, Q, ch, sc, rep, ga, out):
 
 #: The hot helpers whose machine code must hold packed double arithmetic.
 HOT_HELPERS = (
+    breed_lanes,
     fk_lanes,
     frame_points_lanes,
     frame_jacobian_lanes,
