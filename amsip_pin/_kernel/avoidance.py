@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .constants import _CAPSULE, _SPHERE
-from .distances import _seg_box, _seg_point, _seg_seg, box_row
+from .distances import _seg_box, _seg_point, _seg_seg
 from .jit import inline
 from .linalg import _chol_solve, _elem_sym, _gram
 
@@ -42,7 +42,7 @@ def _shape_index(Mi, Gi, p):
 
 
 @inline
-def _clearance(par, pf, k, i, radius):
+def _clearance(par, pf, k, i, radius, ts):
     """d_i: link i's capsule (frame rows 1+k+i to 1+2k+i, `radius`) to the nearest primitive
     (inf without primitives)."""
     a0, a1, a2 = pf[1 + k + i, 0], pf[1 + k + i, 1], pf[1 + k + i, 2]
@@ -71,7 +71,7 @@ def _clearance(par, pf, k, i, radius):
             )
             d = max(d - par[s, 6], 0.0)
         else:
-            d = _seg_box(a0, a1, a2, b0, b1, b2, box_row(par, s))
+            d = _seg_box(a0, a1, a2, b0, b1, b2, par, s, ts)
         if d < dmin:
             dmin = d
     return max(dmin - radius, 0.0)

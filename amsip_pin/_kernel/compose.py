@@ -98,7 +98,7 @@ def evaluate_rows(lo, hi, mode, Q, ch, sc, rep, ga, out):
                 amsi += wi
             amsip = 0.0
             for i in range(k):  # clearances and AMSIP
-                d = _clearance(par, pf, k, i, radii[i])
+                d = _clearance(par, pf, k, i, radii[i], ts)
                 out_dist[p, i] = d
                 amsip += out_w[p, i] * _potential(d, rho)
             out_amsip[p] = amsip

@@ -28,9 +28,8 @@ from numba import prange
 from .avoidance import _potential
 from .constants import KernelMode
 from .jit import jit, parallel_jit
-from .kinematics import _task_error
 from .lanes_breeding import breed_lanes
-from .lanes_distances import clearance_lanes
+from .lanes_distances import box_lanes, clearance_lanes
 from .lanes_kinematics import (
     dls_step_lanes,
     fk_lanes,
@@ -78,78 +77,119 @@ def _lane_work(ch, n, W):
 @jit
 def evaluate_lanes(lo, hi, mode, Q, ch, sc, rep, ga, out):
     """`compose.evaluate_rows` (same arguments, same outputs bit for bit), rows lo..hi-1 in
-    blocks of `LANES` lanes."""
+    blocks of `LANES` lanes: per block, load the rows (GA: breed the children), repair them
+    (the still-repairing lanes first, `_compact`), evaluate and store. The one composer of
+    the lane helpers (numba re-optimises the code a function links in: one level of
+    composition keeps the first compilation short)."""
+    ji, jd, fr, ft, axes, laxes, hR, ranks, radii, lower, upper, eps, lmax = ch
+    P_pop, fit_old, seed, ga_i, ga_f, eps_fit = ga
+    targets, steps, tol = rep
+    par, rho = sc
     W = min(LANES, hi - lo) if hi > lo else 1
     work = _lane_work(ch, Q.shape[1], W)
-    m = ch.axes.shape[0]
-    vec = (
+    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, q, sn, cn, xh = work
+    e2, acc, dmin, es, xs, xhs, Gs, Ws, rows, bw, big, tgt, sp, ia, ib = _lane_vectors(ch, W)
+    k, nf, nl = ranks.shape[0], fr.shape[0], laxes.shape[0]
+    ga_mode = mode == KernelMode.GA_GENERATION
+    n_steps = 0 if mode == KernelMode.EVALUATE else steps
+    for b0 in range(lo, hi, W):
+        B = min(W, hi - b0)
+        if ga_mode:  # the children, bred from the populations of Q
+            breed_lanes(
+                b0,
+                B,
+                Q,
+                lower,
+                upper,
+                P_pop,
+                fit_old,
+                seed,
+                ga_i,
+                ga_f,
+                q,
+                sp,
+                ia,
+                ib,
+                acc,
+                big,
+                out.Q,
+            )
+        _start_lanes(b0, B, Q, ga_mode, P_pop, q, rows, tgt)
+        sincos_lanes(q, sn, cn, B)
+        n_act = B  # the lanes still repairing: the first n_act
+        fk_all = False  # the FK in work is that of all B lanes at their final q
+        for _ in range(n_steps):
+            fk_lanes(ji, jd, q, sn, cn, R, o, z, n_act)
+            frame_points_lanes(fr, ft, R, o, pf, 0, 1, n_act)
+            frame_jacobian_lanes(ji, axes, fr[0], o, z, pf, 0, J, n_act)
+            pinv_factor_lanes(J, eps, lmax, G, L, e2, es, Gs, Ws, n_act)
+            hand_task_lanes(axes, nl, fr[0], hR, R, pf, xh, n_act)
+            task_error_lanes(targets, tgt, axes, nl, xh, x, e2, xs, xhs, n_act)
+            was = n_act
+            n_act = _compact(e2, tol * tol, n_act, work, rows, tgt)
+            if n_act == 0:  # every lane converged; the FK above is theirs if all took part
+                fk_all = was == B
+                break
+            dls_step_lanes(J, L, x, lower, upper, q, sn, cn, acc, big, n_act)
+        if mode != KernelMode.REPAIR:  # the evaluation: eqs (4) and (6), clearances, AMSIP
+            if not fk_all:
+                fk_lanes(ji, jd, q, sn, cn, R, o, z, B)
+                frame_points_lanes(fr, ft, R, o, pf, 0, 1, B)
+            frame_jacobian_lanes(ji, axes, fr[0], o, z, pf, 0, J, B)
+            pinv_factor_lanes(J, eps, lmax, G, L, e2, es, Gs, Ws, B)
+            frame_points_lanes(fr, ft, R, o, pf, 1, nf, B)
+            hand_task_lanes(axes, nl, fr[0], hR, R, pf, xh, B)
+            _store_task(b0, B, rows, xh, out)
+            for i in range(k):
+                if ranks[i] > 0:
+                    frame_jacobian_lanes(ji, laxes, fr[1 + i], o, z, pf, 1 + i, Jl, B)
+                    avoidance_matrix_lanes(J, Jl, L, C, x, Mi, B)
+                    shape_index_lanes(Mi, Gi, ranks[i], acc, B)
+                _store_shape_index(b0, B, rows, i, ranks[i] > 0, acc, out)
+            for i in range(k):
+                clearance_lanes(par, pf, k, i, radii[i], dmin, bw, B)
+                _store_clearance(b0, B, rows, i, dmin, rho, out)
+        if mode != KernelMode.EVALUATE:
+            _store_q(b0, B, rows, q, out.Q)
+        if ga_mode:
+            task_error_lanes(targets, tgt, axes, nl, xh, x, e2, xs, xhs, B)
+            _fitness_lanes(b0, B, nl, x, eps_fit, rows, out)
+
+
+@jit
+def _lane_vectors(ch, W):
+    """The per-lane vectors and small work of a block of W lanes (`evaluate_lanes`)."""
+    m, ml = ch.axes.shape[0], ch.laxes.shape[0]
+    size = ml + (9 if m > ml else 0)
+    return (
         np.empty(W),  # e2 / lambda^2
         np.empty(W),  # acc / w
         np.empty(W),  # dmin
         np.empty((3, W)),  # es
         np.empty(m),  # xs
-        np.empty(work[15].shape[0]),  # xhs
+        np.empty(size),  # xhs
         np.empty((m, m)),  # Gs
         np.empty((m, m)),  # Ws
         np.zeros(W, np.int64),  # rows: the lane's row in the block
+        np.empty((15, W)),  # bw: the boxes' work
         np.zeros(W, np.bool_),  # big
         np.zeros(W, np.int64),  # tgt
         np.zeros(W, np.uint64),  # sp: the children's random streams
         np.zeros(W, np.int64),  # ia: their parents
         np.zeros(W, np.int64),  # ib
     )
-    for b0 in range(lo, hi, W):
-        _block(b0, min(W, hi - b0), mode, Q, ch, sc, rep, ga, out, work, vec)
 
 
 @jit
-def _block(b0, B, mode, Q, ch, sc, rep, ga, out, work, vec):
-    """Rows b0..b0+B-1 as lanes: load, repair, evaluate, store (`evaluate_lanes`)."""
-    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, q, sn, cn, xh = work
-    e2, acc, dmin, es, xs, xhs, Gs, Ws, rows, big, tgt, sp, ia, ib = vec
-    ji, jd, fr, ft, axes, laxes, hR, ranks, radii, lower, upper, eps, lmax = ch
-    targets, steps, tol = rep
-    n, nl = Q.shape[1], laxes.shape[0]
-    if mode == KernelMode.GA_GENERATION:  # the children, bred from the populations of Q
-        P_pop, fit_old, seed, ga_i, ga_f, eps_fit = ga
-        breed_lanes(
-            b0, B, Q, lower, upper, P_pop, fit_old, seed, ga_i, ga_f, q, sp, ia, ib, acc, big, out.Q
-        )
-    else:
-        for c in range(n):
+def _start_lanes(b0, B, Q, ga_mode, P_pop, q, rows, tgt):
+    """The block's lanes: q from the rows of Q (unless bred), each lane's row and target."""
+    if not ga_mode:
+        for c in range(Q.shape[1]):
             for lane in range(B):
                 q[c, lane] = Q[b0 + lane, c]
     for lane in range(B):
         rows[lane] = lane
-        tgt[lane] = (b0 + lane) // ga.P_pop if mode == KernelMode.GA_GENERATION else b0 + lane
-    sincos_lanes(q, sn, cn, B)
-    n_steps = 0 if mode == KernelMode.EVALUATE else steps
-    n_act = B  # the active lanes: the first n_act (`_compact`)
-    fk_all = False  # the FK of work is that of all B lanes at their final q
-    for _ in range(n_steps):
-        fk_lanes(ji, jd, q, sn, cn, R, o, z, n_act)
-        frame_points_lanes(fr, ft, R, o, pf, 0, 1, n_act)
-        frame_jacobian_lanes(ji, axes, fr[0], o, z, pf, 0, J, n_act)
-        pinv_factor_lanes(J, eps, lmax, G, L, e2, es, Gs, Ws, n_act)
-        hand_task_lanes(axes, nl, fr[0], hR, R, pf, xh, n_act)
-        task_error_lanes(targets, tgt, axes, nl, xh, x, e2, xs, xhs, n_act)
-        was = n_act
-        n_act = _compact(e2, tol * tol, n_act, work, rows, tgt)
-        if n_act == 0:  # every lane converged, and the FK above is theirs if all took part
-            fk_all = was == B
-            break
-        dls_step_lanes(J, L, x, lower, upper, q, sn, cn, acc, big, n_act)
-    if mode != KernelMode.REPAIR:
-        if not fk_all:
-            fk_lanes(ji, jd, q, sn, cn, R, o, z, B)
-            frame_points_lanes(fr, ft, R, o, pf, 0, 1, B)
-        _evaluate_block(b0, B, ch, sc, out, work, vec)
-    if mode != KernelMode.EVALUATE:
-        for c in range(n):
-            for lane in range(B):
-                out.Q[b0 + rows[lane], c] = q[c, lane]
-    if mode == KernelMode.GA_GENERATION:
-        _fitness_block(b0, B, ch, targets, ga.eps_fit, out, work, vec)
+        tgt[lane] = (b0 + lane) // P_pop if ga_mode else b0 + lane
 
 
 @jit
@@ -186,68 +226,56 @@ def _swap_lanes(i, j, q, sn, cn, J, L, x, rows, tgt):
 
 
 @jit
-def _evaluate_block(b0, B, ch, sc, out, work, vec):
-    """The evaluation at the block's q (FK and the hand's frame already computed): the other
-    frames, the hand's task vector, shape indices, clearances and AMSIP, into the lanes'
-    rows b0 + rows[lane]."""
-    R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, q, sn, cn, xh = work
-    e2, w, dmin, es, xs, xhs, Gs, Ws, rows, big, tgt, sp, ia, ib = vec
-    ji, jd, fr, ft, axes, laxes, hR, ranks, radii, lower, upper, eps, lmax = ch
-    par, rho = sc
-    k, nf = ranks.shape[0], fr.shape[0]
-    frame_jacobian_lanes(ji, axes, fr[0], o, z, pf, 0, J, B)
-    pinv_factor_lanes(J, eps, lmax, G, L, e2, es, Gs, Ws, B)
-    frame_points_lanes(fr, ft, R, o, pf, 1, nf, B)
-    hand_task_lanes(axes, laxes.shape[0], fr[0], hR, R, pf, xh, B)
+def _store_task(b0, B, rows, xh, out):
+    """The hand's task vectors of the lanes into out.r and AMSI, AMSIP reset."""
     for r in range(xh.shape[0]):
         for lane in range(B):
             out.r[b0 + rows[lane], r] = xh[r, lane]
     for lane in range(B):
         out.amsi[b0 + rows[lane]] = 0.0
         out.amsip[b0 + rows[lane]] = 0.0
-    for i in range(k):  # shape indices, eq (6); AMSI
-        if ranks[i] > 0:
-            frame_jacobian_lanes(ji, laxes, fr[1 + i], o, z, pf, 1 + i, Jl, B)
-            avoidance_matrix_lanes(J, Jl, L, C, x, Mi, B)
-            shape_index_lanes(Mi, Gi, ranks[i], w, B)
-        else:
-            for lane in range(B):
-                w[lane] = 0.0
-        for lane in range(B):
-            out.w[b0 + rows[lane], i] = w[lane]
-            out.amsi[b0 + rows[lane]] += w[lane]
-    for i in range(k):  # clearances and AMSIP = sum_i w_i phi(d_i)
-        clearance_lanes(par, pf, k, i, radii[i], dmin, B)
-        for lane in range(B):
-            p = b0 + rows[lane]
-            out.dist[p, i] = dmin[lane]
-            out.amsip[p] += out.w[p, i] * _potential(dmin[lane], rho)
 
 
 @jit
-def _fitness_block(b0, B, ch, targets, eps_fit, out, work, vec):
-    """GA fitness AMSIP exp(-|e|^2 / eps^2) and the errors |e| of the block's lanes (as
+def _store_shape_index(b0, B, rows, i, ranked, w, out):
+    """Shape index i of the lanes (0 for a link point of generic rank 0), added to AMSI."""
+    for lane in range(B):
+        p = b0 + rows[lane]
+        wi = w[lane] if ranked else 0.0
+        out.w[p, i] = wi
+        out.amsi[p] += wi
+
+
+@jit
+def _store_clearance(b0, B, rows, i, dmin, rho, out):
+    """Clearance i of the lanes, and its term w_i phi(d_i) of AMSIP."""
+    for lane in range(B):
+        p = b0 + rows[lane]
+        out.dist[p, i] = dmin[lane]
+        out.amsip[p] += out.w[p, i] * _potential(dmin[lane], rho)
+
+
+@jit
+def _store_q(b0, B, rows, q, out_Q):
+    """The lanes' (bred, repaired) configurations into their rows of out_Q."""
+    for c in range(q.shape[0]):
+        for lane in range(B):
+            out_Q[b0 + rows[lane], c] = q[c, lane]
+
+
+@jit
+def _fitness_lanes(b0, B, nl, x, eps_fit, rows, out):
+    """GA fitness AMSIP exp(-|e|^2 / eps^2) and the errors |e| of the block's lanes from
+    their task errors x (m, W) (`task_error_lanes` at the evaluated hand: as
     `compose.evaluate_rows`; 1 mrad counts as 1 mm)."""
-    xh = work[15]
-    e2_, acc, dmin, es, xs, xhs, Gs, Ws, rows, big, tgt, sp, ia, ib = vec
-    axes, nl = ch.axes, ch.laxes.shape[0]
-    m = axes.shape[0]
     for lane in range(B):
         p = b0 + rows[lane]
         e2 = 0.0
         e2_R = 0.0
-        if m > nl:
-            for r in range(xh.shape[0]):
-                xhs[r] = xh[r, lane]
-            _task_error(targets, tgt[lane], axes, nl, xhs, xs)
-            for r in range(nl):
-                e2 += xs[r] * xs[r]
-            for r in range(nl, m):
-                e2_R += xs[r] * xs[r]
-        else:
-            for r in range(m):
-                e = targets[tgt[lane], r] - out.r[p, r]
-                e2 += e * e
+        for r in range(nl):
+            e2 += x[r, lane] * x[r, lane]
+        for r in range(nl, x.shape[0]):
+            e2_R += x[r, lane] * x[r, lane]
         out.err[p] = np.sqrt(e2)
         out.err_R[p] = np.sqrt(e2_R)
         out.fit[p] = out.amsip[p] * np.exp(-(e2 + e2_R) / (eps_fit * eps_fit))
@@ -274,6 +302,7 @@ HOT_HELPERS = (
     avoidance_matrix_lanes,
     shape_index_lanes,
     clearance_lanes,
+    box_lanes,
     dls_step_lanes,
 )
 
