@@ -106,20 +106,23 @@ def check_array(
         if setting:
             raise SettingError(name, value, f"{expected} of {exc.expected}") from None
         raise DTypeError(name, f"{expected} of {exc.expected}", exc.given[0]) from None
-    if shape is not None and (
-        a.ndim != len(shape)
-        or any(s != -1 and s != d for s, d in zip(shape, a.shape, strict=False))
-    ):
+    if shape is not None and a.shape != shape and not _shape_matches(a.shape, shape):
         if setting:
             raise SettingError(name, value, expected)
         raise ShapeError(name, expected, a.shape)
-    if finite and not (np.all(np.isfinite(a)) and np.all(np.abs(a) <= ARRAY_MAX)):
+    # one reduction, NaN and inf fail it too (the check runs at every control period)
+    if finite and a.size and not np.maximum.reduce(np.abs(a), axis=None) <= ARRAY_MAX:
         if setting:
             raise SettingError(name, value, expected + f", finite, within +-{ARRAY_MAX:g}")
         raise NonFiniteError(
             f"{name} contains NaN, inf or values beyond +-{ARRAY_MAX:g}: {a.tolist()}"
         )
     return a
+
+
+def _shape_matches(got: tuple, shape: tuple) -> bool:
+    """Whether an array shape `got` is `shape` (-1 matching any length)."""
+    return len(got) == len(shape) and all(s in (-1, d) for s, d in zip(shape, got, strict=True))
 
 
 #: Share of the machine's physical memory the arrays of one run (or one GA) may take.

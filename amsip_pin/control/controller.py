@@ -43,6 +43,7 @@ Non-finite or mis-shaped measurements are `NonFiniteError` / `ShapeError`; `step
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, NamedTuple
@@ -164,7 +165,7 @@ class _Clock:
                 t,
                 (self.t_last + 0.5 * h, np.inf),
             )
-        slots = max(1, int(np.floor(dt / h + 0.5)))
+        slots = max(1, math.floor(dt / h + 0.5))
         return self._advance(t, slots, "regular" if dt <= 1.5 * h else "skipped")
 
     def _advance(self, t: float, slots: int, kind: str) -> str:

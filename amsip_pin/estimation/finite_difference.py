@@ -126,7 +126,7 @@ class FIRPredictor(Estimator):
         """(p, W) coefficients for the offsets a = dt / h (in steps)."""
 
     def fir(self, offsets_s: np.ndarray) -> np.ndarray:
-        key = tuple(float(x) for x in offsets_s)
+        key = tuple(np.asarray(offsets_s, dtype=float).tolist())
         if key not in self._fir:
             self._fir[key] = self._coefficients(np.asarray(offsets_s, float) / self.h_s)
         return self._fir[key]
@@ -141,7 +141,7 @@ class FIRPredictor(Estimator):
     def predict(self, offsets_s: np.ndarray) -> np.ndarray:
         if not self._history:
             raise SettingError("predict", "before update", "update() with a measurement first")
-        return self.fir(offsets_s) @ np.stack(self._history)
+        return self.fir(offsets_s) @ np.array(self._history)  # (W, n): q(t), q(t - h), ...
 
     def noise_gain(self, offsets_s: np.ndarray) -> np.ndarray:
         return np.sqrt(np.sum(self.fir(offsets_s) ** 2, axis=-1))

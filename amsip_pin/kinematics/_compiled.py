@@ -413,15 +413,17 @@ def call_kernel(dispatcher: Any, *args: Any) -> None:
     entry(*args)
 
 
+_FLOAT64 = np.dtype(np.float64)
+
+
 def contiguous(Q: Any) -> np.ndarray:
-    """Q as a writeable, aligned, C-contiguous float64 array (the kernels' argument type)."""
-    if (
-        type(Q) is not np.ndarray
-        or Q.dtype != np.float64
-        or not (Q.flags.c_contiguous and Q.flags.writeable and Q.flags.aligned)
-    ):
-        Q = np.array(Q, dtype=np.float64, order="C")
-    return Q
+    """Q as a writeable, aligned, C-contiguous float64 array (the kernels' argument type):
+    Q itself when it is one (checked cheaply: it runs several times per control period)."""
+    if type(Q) is np.ndarray and Q.dtype is _FLOAT64:
+        flags = Q.flags
+        if flags.c_contiguous and flags.writeable and flags.aligned:
+            return Q
+    return np.array(Q, dtype=np.float64, order="C")
 
 
 def public_outputs(c: CompiledRobot, Q: np.ndarray, kscene: Any, what: str) -> np.ndarray:

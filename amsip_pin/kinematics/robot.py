@@ -118,6 +118,9 @@ class Robot:
     link_frame_ids: tuple[int, ...] = field(init=False)
     hand_frame_id: int = field(init=False)
     generic_ranks: tuple[int, ...] = field(init=False)
+    #: `split_axes(task_axes)` and `task_size(task_axes)`, computed once (read every period).
+    _split: tuple[tuple[int, ...], tuple[int, ...]] = field(init=False, repr=False, compare=False)
+    _task_size: int = field(init=False, repr=False, compare=False)
     #: Built on first use and not pickled (the collision model, `collision`).
     _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
@@ -127,6 +130,8 @@ class Robot:
             raise SettingError("model", type(self.model).__name__, "a pinocchio.Model")
         check_joints(self.model)
         set_(self, "task_axes", parse_task_axes(self.task_axes))
+        set_(self, "_split", split_axes(self.task_axes))
+        set_(self, "_task_size", task_size(self.task_axes))
         if len(self.segments) != len(self.link_frames):
             raise SettingError(
                 "segments",
@@ -168,13 +173,13 @@ class Robot:
     def position_axes(self) -> tuple[int, ...]:
         """The world axes (0-2) of the task's linear axes: the rows of the link points'
         position Jacobians and of the avoidance matrices."""
-        return split_axes(self.task_axes)[0]
+        return self._split[0]
 
     @property
     def rotation_axes(self) -> tuple[int, ...]:
         """The world axes (0-2) of the task's angular axes (task axes 3-5 minus 3); () for a
         position task."""
-        return split_axes(self.task_axes)[1]
+        return self._split[1]
 
     @property
     def m_links(self) -> int:
@@ -185,7 +190,7 @@ class Robot:
     def task_size(self) -> int:
         """Size of a task vector (a path's target, `hand_task`): m for a position task; the
         linear axes + 9 (the hand rotation) with angular axes (`kinematics.pose`)."""
-        return task_size(self.task_axes)
+        return self._task_size
 
     @property
     def n_links(self) -> int:

@@ -205,12 +205,12 @@ def check_targets(robot: Robot, targets, P: int) -> np.ndarray:
         t = np.broadcast_to(t, (P, m))
     elif t.shape != (P, m):
         raise ShapeError("targets", f"({m},) or ({P}, {m})", t.shape)
-    if not np.all(np.isfinite(t)):
+    if not np.isfinite(t).all():
         raise SettingError("targets", "non-finite values", f"finite {what}")
     if robot.rotation_axes:
         R = t[:, robot.m_links :].reshape(-1, 3, 3)
         off = np.abs(R @ np.swapaxes(R, -1, -2) - np.eye(3)).max(axis=(1, 2))
-        if np.any(off > ROTATION_TOL) or np.any(np.linalg.det(R) < 0):
+        if (off > ROTATION_TOL).any() or (np.linalg.det(R) < 0).any():
             raise SettingError(
                 "targets", "a rotation that is not orthonormal", "rotation matrices (det +1)"
             )

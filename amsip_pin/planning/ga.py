@@ -346,9 +346,15 @@ class OneStepGA:
     def _best(pop, fit, amsip, err, ang) -> tuple[np.ndarray, ...]:
         """The best individual of each population: (q, fitness, hand error, AMSIP, angle
         error)."""
-        b = fit.argmax(axis=1)
-        ix = (np.arange(pop.shape[0]), b)
-        return pop[ix], fit[ix], err[ix], amsip[ix], ang[ix]
+        p, P, n = pop.shape
+        flat = fit.argmax(axis=1) + P * np.arange(p)  # row of each best in the (p P) rows
+        return (
+            pop.reshape(p * P, n)[flat],
+            fit.reshape(-1)[flat],
+            err.reshape(-1)[flat],
+            amsip.reshape(-1)[flat],
+            ang.reshape(-1)[flat],
+        )
 
     @classmethod
     def _result(cls, pop, fit, amsip, err, ang) -> GAResult:

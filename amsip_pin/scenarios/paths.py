@@ -54,6 +54,10 @@ def _point(name: str, value: object, dim: int | None = None) -> np.ndarray:
 def _time(t: object) -> float:
     """The time a path is called at, a finite real number [s] (`SettingError` otherwise:
     held at its ends, a path would silently answer NaN or infinite times with an end point)."""
+    if isinstance(t, float):  # a float or a numpy float64: the call of every control period
+        if not math.isfinite(t):
+            raise SettingError("t", t, "a finite time [s]")
+        return float(t)
     if isinstance(t, (bool, np.bool_)) or not isinstance(t, numbers.Real):
         raise SettingError("t", t, "a finite time [s] (one real number)")
     try:

@@ -71,7 +71,7 @@ class DivergenceGuard:
         """Raise `DivergenceError` if the state q after step k is non-finite or far out."""
         finite = np.isfinite(q)
         lo, hi = (self.lo, self.hi) if self.check_limits else (-Q_MAX, Q_MAX)
-        if finite.all() and np.all(q >= lo) and np.all(q <= hi):
+        if (finite & (q >= lo) & (q <= hi)).all():  # one reduction: it runs every period
             return
         if not finite.all():
             j = int(np.argmin(finite))
