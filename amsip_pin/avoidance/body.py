@@ -23,6 +23,7 @@ pair computed exactly); they are a run's ``clearance`` and ``self_clearance``.
 
 from __future__ import annotations
 
+from operator import attrgetter
 from typing import NamedTuple
 
 import coal
@@ -42,6 +43,8 @@ GJK_TOLERANCE = 1e-9
 EPA_TOLERANCE = 1e-6
 #: A distance below this [m] is a failed computation (`BodyDistances._repair`).
 INVALID_M = -1e3
+#: A coal `DistanceResult`'s distance [m] (read for every pair of every recorded step).
+_MIN_DISTANCE = attrgetter("min_distance")
 
 
 class PairDistances(NamedTuple):
@@ -177,15 +180,19 @@ class BodyDistances:
     # ----- one configuration ------------------------------------------------------------------
     def update(self, q: np.ndarray, jacobians: bool = True) -> None:
         """Forward kinematics (and the joint Jacobians) at q, and the shapes' placements."""
+        self._place_shapes(q, jacobians)
+        oMi, H = self.data.oMi, self._placements  # the joints' placements, for the bounds
+        for j in self._moving:
+            H[j] = oMi[j].homogeneous
+
+    def _place_shapes(self, q: np.ndarray, jacobians: bool) -> None:
+        """Forward kinematics (and the joint Jacobians) at q, and coal's shape placements."""
         model, data = self.model, self.data
         if jacobians:
             pin.computeJointJacobians(model, data, q)
         else:
             pin.forwardKinematics(model, data, q)
         pin.updateGeometryPlacements(model, data, self.geometry, self.gdata)
-        oMi, H = data.oMi, self._placements
-        for j in self._moving:
-            H[j] = oMi[j].homogeneous
         if self._floating:
             self._place_floating()
 
@@ -227,9 +234,13 @@ class BodyDistances:
     def all_distances(self) -> np.ndarray:
         """(P,) every pair's exact distance at the last `update` (one coal pass, no culling)."""
         self._activate(None)
+        return self._active_distances()
+
+    def _active_distances(self) -> np.ndarray:
+        """(P,) the pairs' distances of one coal pass, every pair active, failures repaired."""
         pin.computeDistances(self.geometry, self.gdata)
-        d = np.array([r.min_distance for r in self._results])
-        if not np.all(d > INVALID_M):
+        d = np.fromiter(map(_MIN_DISTANCE, self._results), float, self.n_pairs)
+        if not (d > INVALID_M).all():
             self._repair(d, np.arange(self.n_pairs))
         return d
 
@@ -313,13 +324,16 @@ class BodyDistances:
         robot has none)."""
         out = np.full((len(Q), 2), np.inf)
         m = self.n_obstacle_pairs
+        self._activate(None)  # every pair, for every configuration (as `all_distances`)
         for p, q in enumerate(Q):
-            self.update(q, jacobians=False)
-            d = self.all_distances()
+            self._place_shapes(q, jacobians=False)  # the bounds' placements are not needed
+            d = self._active_distances()
             if m:
                 out[p, 0] = d[:m].min()
             if d.size > m:
                 out[p, 1] = d[m:].min()
+        if len(Q):
+            self.update(Q[-1], jacobians=False)  # left at the last configuration, as `update`
         return out[:, 0], out[:, 1]
 
     def closest(self, q: np.ndarray, self_pairs: bool = False) -> Witnesses | None:

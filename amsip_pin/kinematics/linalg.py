@@ -20,7 +20,7 @@ RANK_RTOL = 1e-8
 def jacobian6(J: np.ndarray, nv: int) -> np.ndarray:
     """A frame Jacobian from Pinocchio as a 6 x nv array (eigenpy returns a 6 x 1 matrix as
     a vector of 6 for a one-joint model)."""
-    return np.reshape(J, (6, nv))
+    return J.reshape(6, nv)
 
 
 def damping(s_min2, eps: float = PINV_EPS, lambda_max: float = PINV_LAMBDA_MAX):

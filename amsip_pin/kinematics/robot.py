@@ -272,32 +272,41 @@ class Robot:
             `Kinematics` with arrays batched over P (P = 1 for a single q; see `.single`).
         """
         q, single = self.check_q(q)
-        P, n, ax, lax = q.shape[0], self.nq, list(self.task_axes), list(self.position_axes)
-        k = self.n_links
-        data = self.model.createData()
-        J_hand = np.empty((P, self.m, n))
-        J_links = np.empty((P, k, self.m_links, n))
-        r_hand = np.empty((P, 3))
+        P, n, k, model = q.shape[0], self.nq, self.n_links, self.model
+        data = model.createData()
+        hand = self.hand_frame_id
+        jacobian_frames = (hand, *self.link_frame_ids)
+        starts = [self.frame_id(s.start) for s in self.segments]
+        ends = [self.frame_id(s.end) for s in self.segments]
+        # every frame whose position is returned, each read once per configuration
+        point_frames = list(dict.fromkeys((hand, *self.link_frame_ids, *starts, *ends)))
+        J6 = np.empty((P, 1 + k, 6, n))  # the frames' 6 x n world-aligned Jacobians
+        X = np.empty((P, len(point_frames), 3))  # the frames' world positions [m]
         R_hand = np.empty((P, 3, 3))
-        r_links = np.empty((P, k, 3))
-        seg_a, seg_b = np.empty((P, k, 3)), np.empty((P, k, 3))
-        start_ids = [self.frame_id(s.start) for s in self.segments]
-        end_ids = [self.frame_id(s.end) for s in self.segments]
         ref = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         for p in range(P):
-            pin.computeJointJacobians(self.model, data, q[p])
-            pin.updateFramePlacements(self.model, data)
-            J_hand[p] = jacobian6(
-                pin.getFrameJacobian(self.model, data, self.hand_frame_id, ref), n
-            )[ax]
-            r_hand[p] = data.oMf[self.hand_frame_id].translation
-            R_hand[p] = data.oMf[self.hand_frame_id].rotation
-            for i, fid in enumerate(self.link_frame_ids):
-                J_links[p, i] = jacobian6(pin.getFrameJacobian(self.model, data, fid, ref), n)[lax]
-                r_links[p, i] = data.oMf[fid].translation
-                seg_a[p, i] = data.oMf[start_ids[i]].translation
-                seg_b[p, i] = data.oMf[end_ids[i]].translation
-        return Kinematics(J_hand, J_links, r_hand, r_links, seg_a, seg_b, single, R_hand)
+            pin.computeJointJacobians(model, data, q[p])
+            pin.updateFramePlacements(model, data)
+            for i, fid in enumerate(jacobian_frames):
+                J6[p, i] = jacobian6(pin.getFrameJacobian(model, data, fid, ref), n)
+            oMf = data.oMf
+            for i, fid in enumerate(point_frames):
+                X[p, i] = oMf[fid].translation
+            R_hand[p] = oMf[hand].rotation
+
+        def positions(frames: list[int]) -> np.ndarray:  # (P, len(frames), 3)
+            return np.ascontiguousarray(X[:, [point_frames.index(f) for f in frames]])
+
+        return Kinematics(
+            J_hand=np.ascontiguousarray(J6[:, 0][:, list(self.task_axes)]),
+            J_links=np.ascontiguousarray(J6[:, 1:][:, :, list(self.position_axes)]),
+            r_hand=positions([hand])[:, 0],
+            r_links=positions(list(self.link_frame_ids)),
+            seg_a=positions(starts),
+            seg_b=positions(ends),
+            single=single,
+            R_hand=R_hand,
+        )
 
     def hand_position(self, q) -> np.ndarray:
         """Hand position along the linear task axes [m]: shape (m_links,) or (P, m_links)."""
