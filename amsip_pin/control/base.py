@@ -139,7 +139,7 @@ class HeldCommand:
         task_axes: The robot's task axes (for a `hand` that is not a `HandKinematics`).
     """
 
-    __slots__ = ("l", "K_p", "mask", "hand", "path", "measure", "K_R", "task_axes")
+    __slots__ = ("l", "K_p", "mask", "hand", "path", "measure", "K_R", "task_axes", "_path_at")
 
     def __init__(
         self,
@@ -155,15 +155,24 @@ class HeldCommand:
         self.l, self.K_p, self.mask = l, K_p, mask
         self.hand, self.path, self.measure = hand, path, measure
         self.K_R, self.task_axes = K_R, task_axes
+        self._path_at: tuple = (None, None)  # (t, path(t)) of the last call
 
     def __call__(self, t: float, q: np.ndarray) -> np.ndarray:
-        rd, rdot = self.path(t)
+        rd, rdot = self._path(t)
         if isinstance(self.hand, HandKinematics):  # the kinematics and the law in one call
             return self.hand.joint_velocity(
                 self.measure(q), rd, rdot, self.l, self.K_p, self.mask, self.K_R
             )
         J, r = self.hand(self.measure(q))
         return joint_velocity(J, r, rd, rdot, self.l, self.K_p, self.mask, self.K_R, self.task_axes)
+
+    def _path(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """path(t), read once for the RK4's two middle stages (at the same time)."""
+        t_last, value = self._path_at
+        if t != t_last:
+            value = self.path(t)
+            self._path_at = (t, value)
+        return value
 
 
 class ControlLaw(ABC):

@@ -207,14 +207,20 @@ def check_targets(robot: Robot, targets, P: int) -> np.ndarray:
         raise ShapeError("targets", f"({m},) or ({P}, {m})", t.shape)
     if not np.isfinite(t).all():
         raise SettingError("targets", "non-finite values", f"finite {what}")
+    check_target_rotations(robot, t)
+    return np.ascontiguousarray(t)
+
+
+def check_target_rotations(robot: Robot, targets: np.ndarray) -> None:
+    """With angular task axes, that the rotations of finite (P, task_size) targets are
+    rotation matrices (`ROTATION_TOL`; SettingError otherwise)."""
     if robot.rotation_axes:
-        R = t[:, robot.m_links :].reshape(-1, 3, 3)
+        R = targets[:, robot.m_links :].reshape(-1, 3, 3)
         off = np.abs(R @ np.swapaxes(R, -1, -2) - np.eye(3)).max(axis=(1, 2))
         if (off > ROTATION_TOL).any() or (np.linalg.det(R) < 0).any():
             raise SettingError(
                 "targets", "a rotation that is not orthonormal", "rotation matrices (det +1)"
             )
-    return np.ascontiguousarray(t)
 
 
 class PopulationEvaluator:

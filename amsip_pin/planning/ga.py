@@ -44,7 +44,7 @@ from ..avoidance.scene import Scene
 from ..exceptions import SettingError
 from ..kinematics.pose import error_norms, task_error
 from ..kinematics.robot import Robot, check_robot
-from .evaluator import BACKENDS, PopulationEvaluator, check_targets
+from .evaluator import BACKENDS, PopulationEvaluator, check_target_rotations
 
 
 class GAResult(NamedTuple):
@@ -266,7 +266,8 @@ class OneStepGA:
         m = self.robot.task_size
         what = "task dimension" if not self.robot.rotation_axes else "task vector size"
         t = check_array("targets", targets, (p, m), f"({p}, {m}) (n_preview, {what})")
-        return check_targets(self.robot, t, p)
+        check_target_rotations(self.robot, t)  # (shape and finiteness: checked)
+        return np.ascontiguousarray(t)
 
     def _pose_errors(self, T: np.ndarray, r_hand: np.ndarray):
         """(|e|^2, position error [m], angle error [rad]) of the task errors of targets T at
