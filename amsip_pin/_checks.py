@@ -4,6 +4,8 @@ exceptions (every other module may use it)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .exceptions import DTypeError, NonFiniteError, ResourceError, SettingError, ShapeError
@@ -18,6 +20,7 @@ ARRAY_MAX = 1e150
 
 #: numpy dtype kinds accepted as real numbers (signed, unsigned integers, floats).
 REAL_KINDS = "iuf"
+_FLOAT64 = np.dtype(np.float64)
 
 
 def _is_real_scalar(x) -> bool:
@@ -67,7 +70,7 @@ def check_number(
         v = float(value) if ok else float("nan")
     except OverflowError:  # a Python int beyond the float range
         v, ok = float("nan"), False
-    ok = ok and bool(np.isfinite(v))
+    ok = ok and math.isfinite(v)
     if ok and integer:
         ok = v == int(value)
     if ok:
@@ -100,12 +103,15 @@ def check_array(
     `NonFiniteError`, or `SettingError` for a `setting`.
     """
     expected = expected or (str(shape) if shape else "a numeric array")
-    try:
-        a = real_array(name, value, allow_bool=allow_bool)
-    except DTypeError as exc:
-        if setting:
-            raise SettingError(name, value, f"{expected} of {exc.expected}") from None
-        raise DTypeError(name, f"{expected} of {exc.expected}", exc.given[0]) from None
+    if type(value) is np.ndarray and value.dtype is _FLOAT64:
+        a = value  # a float array already: `real_array` returns it as it is
+    else:
+        try:
+            a = real_array(name, value, allow_bool=allow_bool)
+        except DTypeError as exc:
+            if setting:
+                raise SettingError(name, value, f"{expected} of {exc.expected}") from None
+            raise DTypeError(name, f"{expected} of {exc.expected}", exc.given[0]) from None
     if shape is not None and a.shape != shape and not _shape_matches(a.shape, shape):
         if setting:
             raise SettingError(name, value, expected)

@@ -43,6 +43,8 @@ GJK_TOLERANCE = 1e-9
 EPA_TOLERANCE = 1e-6
 #: A distance below this [m] is a failed computation (`BodyDistances._repair`).
 INVALID_M = -1e3
+#: Configurations whose pair distances `BodyDistances.clearances` holds at once.
+CLEARANCE_BLOCK = 256
 #: A coal `DistanceResult`'s distance [m] (read for every pair of every recorded step).
 _MIN_DISTANCE = attrgetter("min_distance")
 
@@ -325,16 +327,24 @@ class BodyDistances:
         out = np.full((len(Q), 2), np.inf)
         m = self.n_obstacle_pairs
         self._activate(None)  # every pair, for every configuration (as `all_distances`)
-        for p, q in enumerate(Q):
-            self._place_shapes(q, jacobians=False)  # the bounds' placements are not needed
-            d = self._active_distances()
+        for lo in range(0, len(Q), CLEARANCE_BLOCK):
+            D = self._block_distances(Q[lo : lo + CLEARANCE_BLOCK])
             if m:
-                out[p, 0] = d[:m].min()
-            if d.size > m:
-                out[p, 1] = d[m:].min()
+                out[lo : lo + len(D), 0] = D[:, :m].min(axis=1)
+            if self.n_pairs > m:
+                out[lo : lo + len(D), 1] = D[:, m:].min(axis=1)
         if len(Q):
             self.update(Q[-1], jacobians=False)  # left at the last configuration, as `update`
         return out[:, 0], out[:, 1]
+
+    def _block_distances(self, Q: np.ndarray) -> np.ndarray:
+        """(B, P) every pair's distance [m] at each configuration of Q (B, n), in order (coal
+        warm-starts each pair from its last call); the pairs must be active."""
+        D = np.empty((len(Q), self.n_pairs))
+        for p, q in enumerate(Q):
+            self._place_shapes(q, jacobians=False)  # the bounds' placements are not needed
+            D[p] = self._active_distances()
+        return D
 
     def closest(self, q: np.ndarray, self_pairs: bool = False) -> Witnesses | None:
         """The nearest obstacle pair (or self pair) at q, with its witnesses; None if none."""
