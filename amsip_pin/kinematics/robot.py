@@ -280,19 +280,20 @@ class Robot:
         ends = [self.frame_id(s.end) for s in self.segments]
         # every frame whose position is returned, each read once per configuration
         point_frames = list(dict.fromkeys((hand, *self.link_frame_ids, *starts, *ends)))
-        J6 = np.empty((P, 1 + k, 6, n))  # the frames' 6 x n world-aligned Jacobians
+        jacobians: list[np.ndarray] = []  # the frames' world-aligned Jacobians (new arrays)
         X = np.empty((P, len(point_frames), 3))  # the frames' world positions [m]
         R_hand = np.empty((P, 3, 3))
         ref = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         for p in range(P):
             pin.computeJointJacobians(model, data, q[p])
             pin.updateFramePlacements(model, data)
-            for i, fid in enumerate(jacobian_frames):
-                J6[p, i] = jacobian6(pin.getFrameJacobian(model, data, fid, ref), n)
-            oMf = data.oMf
+            jacobians += [pin.getFrameJacobian(model, data, fid, ref) for fid in jacobian_frames]
+            oMf, X_p = data.oMf, X[p]
             for i, fid in enumerate(point_frames):
-                X[p, i] = oMf[fid].translation
+                X_p[i] = oMf[fid].translation  # (a view of data: copied at once)
             R_hand[p] = oMf[hand].rotation
+        # (P, 1 + k, 6, n); a one-joint model's Jacobians come as vectors of 6
+        J6 = np.array(jacobians).reshape(P, 1 + k, 6, n)
 
         def positions(frames: list[int]) -> np.ndarray:  # (P, len(frames), 3)
             return np.ascontiguousarray(X[:, [point_frames.index(f) for f in frames]])
