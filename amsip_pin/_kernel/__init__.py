@@ -51,6 +51,14 @@ disabled: the split kernel then matched the former one-function kernel).
 mirror). Compiled with cache=True, fastmath=False: the floating-point operations are those of
 the numpy reference, up to their order.
 
+The block kernel (`lanes_compose.evaluate_lanes`, the same modes and outputs, bit for bit)
+runs the rows of a call in blocks of `LANES` (64) as SIMD lanes: structure-of-arrays work
+arrays with the lane innermost and contiguous, so that LLVM vectorises every helper's lane
+loop (`lanes_kinematics`, `lanes_linalg`, `lanes_distances`, `lanes_breeding`: the same
+arithmetic as the one-row helpers, operation for operation; `lanes_compose` says how the
+vectorisation is checked). Evaluations of at least `_compiled.LANES_MIN_ROWS` rows use it;
+the one-row kernel stays the fast entry of a single configuration.
+
 `constants` holds the numbers shared with the callers: the modes of `evaluate_rows`
 (`KernelMode`), the joint kinds of `KChain.ji` (`JointKind`), the primitive kinds of
 `KScene.par` (`PrimitiveKind`) and the random streams' layout. It imports no numba:

@@ -7,7 +7,9 @@ this module does it for a population `Q` of shape (P, n) in one batched computat
 Python loop over individuals:
 
     backend="numba"  the compiled kernel (`amsip_pin._kernel.evaluate_rows`: small numba
-                     helpers composed, cache=True, fastmath=False), with the robot's chain
+                     helpers composed, cache=True, fastmath=False; from 8 rows on its block
+                     form `evaluate_lanes`, the individuals as SIMD lanes, with the same
+                     results bit for bit), with the robot's chain
                      from the per-robot cache of `amsip_pin.kinematics._compiled`; from
                      `parallel_min_rows` (128) rows on it may run multi-threaded (prange over
                      chunks of individuals), chosen by timing (`parallel="auto"`): on a shared
