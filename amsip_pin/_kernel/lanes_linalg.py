@@ -50,12 +50,16 @@ def chol_solve_lanes(L, x, B):
 
 
 @lanes
-def smallest_eig_lanes(G, eps, s2, es, Gs, Ws, B):
+def smallest_eig_lanes(G, eps, s2, es, Gs, Ws, Wl, B):
     """s2[lane] = `linalg._smallest_eig` (m <= 3) or `linalg._smallest_eig_large` (m > 3)
-    of G[:, :, lane]; es (3, W), Gs and Ws (m, m) are work."""
+    of G[:, :, lane]; es (3, W), Gs and Ws (m, m), Wl (m, m, W) are work."""
     m = G.shape[0]
-    if m > 3:
+    if m > 3:  # eps^2 where G - eps^2 I is positive definite, else Jacobi (one lane)
+        _positive_definite_lanes(G, eps * eps, Wl, es, B)
         for lane in range(B):
+            if es[0, lane] != 0.0:
+                s2[lane] = eps * eps
+                continue
             for a in range(m):
                 for c in range(m):
                     Gs[a, c] = G[a, c, lane]
@@ -95,12 +99,38 @@ def smallest_eig_lanes(G, eps, s2, es, Gs, Ws, B):
 
 
 @lanes
+def _positive_definite_lanes(G, shift, Wl, es, B):
+    """es[0, lane] = 1.0 where G - shift I is positive definite (every pivot of its
+    Cholesky factor > 0: `linalg._cholesky_shifted` True), else 0.0; Wl (m, m, W) the
+    factor. (A lane past a non-positive pivot computes on, with NaNs: its flag is 0 either
+    way.)"""
+    m = G.shape[0]
+    for lane in range(B):
+        es[0, lane] = 1.0
+    for a in range(m):
+        for c in range(a + 1):
+            for lane in range(B):
+                Wl[a, c, lane] = G[a, c, lane] - (shift if a == c else 0.0)
+            for d in range(c):
+                for lane in range(B):
+                    Wl[a, c, lane] -= Wl[a, d, lane] * Wl[c, d, lane]
+            if a == c:
+                for lane in range(B):
+                    v = Wl[a, a, lane]
+                    es[0, lane] = es[0, lane] if v > 0.0 else 0.0
+                    Wl[a, a, lane] = np.sqrt(v)
+            else:
+                for lane in range(B):
+                    Wl[a, c, lane] = Wl[a, c, lane] / Wl[c, c, lane]
+
+
+@lanes
 def pinv_factor_lanes(J, eps, lmax, G, L, s2, es, Gs, Ws, B):
     """`linalg._pinv_factor` per lane: G = J J^T and the Cholesky factor L of
     G + lambda^2 I, lambda^2 by `_linalg.damping`'s schedule (s2 (W,) holds lambda^2)."""
     m = J.shape[0]
     gram_lanes(J, G, B)
-    smallest_eig_lanes(G, eps, s2, es, Gs, Ws, B)
+    smallest_eig_lanes(G, eps, s2, es, Gs, Ws, L, B)  # L: its work, before the factor
     e_eps = eps * eps
     for lane in range(B):
         u = s2[lane] / e_eps
