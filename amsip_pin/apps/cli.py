@@ -241,6 +241,14 @@ def _add_bench(sub) -> None:
     p.add_argument("--json", default=None, help="write results as JSON")
     p.add_argument("--quick", action="store_true", help="fewer repeats")
     p.add_argument("--only", nargs="+", default=None, help="run only these benchmarks")
+    p.add_argument(
+        "--baseline",
+        metavar="REV",
+        default=None,
+        help="a git revision to time this tree against in the same run (the baseline_* "
+        "benchmarks, all of them unless --only)",
+    )
+    p.add_argument("--pairs", type=int, default=None, help="A B pairs per paired measurement")
 
 
 def _add_demo(sub) -> None:
@@ -372,6 +380,8 @@ def _bench(args) -> int:
         (["--json", args.json] if args.json else [])
         + (["--quick"] if args.quick else [])
         + (["--only", *args.only] if args.only else [])
+        + (["--baseline", args.baseline] if args.baseline else [])
+        + (["--pairs", str(args.pairs)] if args.pairs is not None else [])
     )
     return int(suite.main(argv) or 0)
 

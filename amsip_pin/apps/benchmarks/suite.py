@@ -10,6 +10,8 @@ The machine may be shared and noisy: compare figures measured in the same run (t
 from __future__ import annotations
 
 import argparse
+import contextlib
+import functools
 import json
 import os
 import platform
@@ -22,6 +24,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from .baseline import tree_pss_mb as _tree_rss_mb
 
 #: The repository (or site-packages) folder holding the package, for child processes.
 _REPO = str(Path(__file__).resolve().parents[3])
@@ -493,26 +497,6 @@ def bench_control_period(quick: bool) -> dict:
     }
 
 
-def _tree_rss_mb(pid: int) -> float:
-    """Memory [MB] of a process and all its descendants (Linux /proc): the sum of their
-    proportional set sizes (Pss), so pages shared between processes (forked workers, the
-    browser's processes) count once, not once per process as with RSS."""
-    total, stack = 0.0, [pid]
-    while stack:
-        p = stack.pop()
-        try:
-            with open(f"/proc/{p}/smaps_rollup") as f:
-                for line in f:
-                    if line.startswith("Pss:"):
-                        total += float(line.split()[1]) / 1024.0
-            for task in os.listdir(f"/proc/{p}/task"):
-                with open(f"/proc/{p}/task/{task}/children") as f:
-                    stack += [int(c) for c in f.read().split()]
-        except (FileNotFoundError, ProcessLookupError, PermissionError):
-            continue
-    return total
-
-
 @benchmark("reproduce")
 def bench_reproduce(quick: bool) -> dict:
     """Wall time and peak memory (sum over its processes) of `amsip-pin reproduce`."""
@@ -819,6 +803,12 @@ REPORTERS: dict[str, Callable[[dict], None]] = {
     "live_view": _report_live_view,
     "reproduce": _report_reproduce,
 }
+
+
+from . import paired as _paired  # noqa: E402 - registers the baseline_* benchmarks
+
+REPORTERS.update({name: functools.partial(_paired.report_baseline, name)
+                  for name in _paired.BASELINE_NAMES})  # fmt: skip
 
 
 def print_report(results: dict) -> None:
@@ -1267,16 +1257,33 @@ def bench_browser_first_frame(quick: bool) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .baseline import BASELINE_BENCHMARKS
+
     parser = argparse.ArgumentParser(prog="amsip-pin bench", description=__doc__.split("\n")[0])
     parser.add_argument("--json", metavar="FILE", help="write the results as JSON (atomically)")
     parser.add_argument("--quick", action="store_true", help="fewer repeats")
-    parser.add_argument("--only", nargs="+", choices=sorted(BENCHMARKS), help="run only these")
+    parser.add_argument(
+        "--only", nargs="+", choices=sorted(BENCHMARKS) + sorted(BASELINE_BENCHMARKS),
+        help="run only these",
+    )  # fmt: skip
+    parser.add_argument(
+        "--baseline",
+        metavar="REV",
+        help="a git revision (branch, tag, sha) to time this tree against, alternately in "
+        "the same run: runs the baseline_* benchmarks (all of them unless --only)",
+    )
+    parser.add_argument(
+        "--pairs", type=int, default=None, help="A B pairs per paired measurement (3; 2 quick)"
+    )
     args = parser.parse_args(argv)
     if args.json:
         folder = os.path.dirname(os.path.abspath(args.json))
         if not os.path.isdir(folder) or not os.access(folder, os.W_OK):
             parser.error(f"cannot write {args.json}: folder {folder} is missing or read-only")
-    names = args.only or list(BENCHMARKS)
+    names = args.only or list(BASELINE_BENCHMARKS if args.baseline else BENCHMARKS)
+    paired = [n for n in names if n in BASELINE_BENCHMARKS]
+    if paired and not args.baseline:
+        parser.error(f"{', '.join(paired)}: these compare with a revision, give --baseline REV")
     results: dict = {
         "_meta": {
             "python": platform.python_version(),
@@ -1286,16 +1293,36 @@ def main(argv: list[str] | None = None) -> int:
             "time": time.strftime("%Y-%m-%dT%H:%M:%S"),
         }
     }
-    for name in names:
-        t0 = time.perf_counter()
-        print(f"running {name} ...", flush=True)
-        results[name] = BENCHMARKS[name](args.quick)
-        results[name]["seconds"] = time.perf_counter() - t0
+    with contextlib.ExitStack() as stack:
+        session = None
+        if paired:
+            from .baseline import baseline_session
+
+            session = stack.enter_context(baseline_session(args.baseline, args.quick, args.pairs))
+            results["_meta"].update(baseline=args.baseline, baseline_sha=session.a.sha)
+        for name in names:
+            t0 = time.perf_counter()
+            print(f"running {name} ...", flush=True)
+            if name in BASELINE_BENCHMARKS:
+                results[name] = _run_paired(name, session)
+            else:
+                results[name] = BENCHMARKS[name](args.quick)
+            results[name]["seconds"] = time.perf_counter() - t0
     print_report(results)
     if args.json:
         write_json_atomic(args.json, results)
         print(f"\nwrote {args.json}")
     return 0
+
+
+def _run_paired(name: str, session: Any) -> dict:
+    """Run the paired benchmark `name` on `session`; a failed child is its result's error."""
+    from .baseline import BASELINE_BENCHMARKS, ChildError, session_meta
+
+    try:
+        return BASELINE_BENCHMARKS[name](session)
+    except ChildError as exc:
+        return {**session_meta(session), "error": str(exc)}
 
 
 if __name__ == "__main__":
