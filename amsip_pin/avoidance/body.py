@@ -28,8 +28,8 @@ from typing import NamedTuple
 import coal
 import numpy as np
 import pinocchio as pin
-from numba import njit
 
+from .._kernel.jit import standalone_jit
 from ..kinematics.collision import CollisionModel, robot_collision, z_axis_rotation
 from ..kinematics.robot import Robot, check_robot
 from .manipulability import _out
@@ -61,7 +61,7 @@ class Witnesses(NamedTuple):
     n: np.ndarray  # (A, 3) unit normal from shape 1 toward shape 2
 
 
-@njit(cache=True, nogil=True)
+@standalone_jit
 def _bounds(H, joint, centre_local, radius, first, second, out):
     """out[k] = |c_a - c_b| - r_a - r_b of pair k = (a, b), c = the world bounding-sphere
     centres (H: the joints' placements (J, 4, 4))."""
@@ -78,7 +78,7 @@ def _bounds(H, joint, centre_local, radius, first, second, out):
         out[k] = np.sqrt(e @ e) - radius[a] - radius[b]
 
 
-@njit(cache=True, nogil=True)
+@standalone_jit
 def _rates(J, support, j1, j2, p1, p2, n, out):
     """out[a, k] = S2 (n^T J_v,k + (p2 x n)^T w_k) - S1 (n^T J_v,k + (p1 x n)^T w_k)."""
     for a in range(out.shape[0]):

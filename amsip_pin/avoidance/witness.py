@@ -22,6 +22,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .. import _kernel
 from .._kernel import PrimitiveKind
 from ..exceptions import SceneError
 from .scene import (
@@ -132,15 +133,11 @@ def closest_points(scene: Scene, a, b) -> Witness:
 
 _SPHERE, _CAPSULE, _BOX = (int(k) for k in PrimitiveKind)  # the codes of `kinds`
 
-try:  # numba is a declared dependency; without it `WitnessKernel` uses the numpy path
-    from numba import njit
-
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - exercised only without numba
-    HAVE_NUMBA = False
+#: numba is a declared dependency; without it `WitnessKernel` uses the numpy path.
+HAVE_NUMBA = _kernel.HAVE_NUMBA
 
 if HAVE_NUMBA:
-    _jit = njit(cache=True, fastmath=False, error_model="numpy", nogil=True)
+    from .._kernel.jit import standalone_jit as _jit
 
     @_jit
     def _seg_point(a, b, c):
