@@ -177,9 +177,14 @@ def test_each_kernel_is_called_with_one_signature(pa10, panda, monkeypatch):
     """Each kernel compiles (and caches) one specialisation, whoever calls it, with whatever
     array layout: the callers make every argument one fixed type (`_compiled.call_kernel`,
     which also skips numba's dispatch from the second call on, so a second type would not
-    even be seen by the dispatcher; hence the types are recorded here at the call)."""
+    even be seen by the dispatcher; hence the types are recorded here at the call). The
+    compiled functions called directly from Python (`avoidance.body`, `avoidance.witness`)
+    are dispatched by numba, which keeps their signatures. (The kernels' own helpers are
+    not checked: numba records their signatures only when it compiles them, in a process
+    with a cold cache.)"""
     import numba
 
+    from amsip_pin.avoidance import body, witness
     from amsip_pin.kinematics import _compiled, ik
     from amsip_pin.planning import evaluator
 
@@ -195,8 +200,9 @@ def test_each_kernel_is_called_with_one_signature(pa10, panda, monkeypatch):
     _workload([pa10, panda, ap.load_robot("panda", task_axes="pose")])
     names = {d.py_func.__name__ for d in seen}
     assert names >= {"evaluate_rows", "matrices_rows", "hand_kinematics", "hand_velocity"}
-    for d in kjit.KERNELS:  # the compiled functions called directly (numba dispatches)
-        if d not in seen and d.signatures:
-            seen[d] = set(d.signatures)
+    direct = [body._bounds, body._rates, witness._closest_kernel]
+    for d in direct:
+        seen[d] = set(d.signatures)
+    assert body._bounds.signatures and body._rates.signatures
     many = {d.py_func.__name__: sigs for d, sigs in seen.items() if len(sigs) > 1}
     assert not many

@@ -6,6 +6,11 @@ error model, the GIL released.
     inline          a helper inlined into its callers (numba IR inlining: numba does not
                     inline one compiled function into another by itself);
     parallel_jit    a composer over chunks of rows on numba's threads (prange);
+    lanes           a helper of the block kernel (`lanes_compose`): its array arguments are
+                    declared not to overlap (LLVM `noalias` on their data, numba's internal
+                    `noalias` flag), so that LLVM vectorises its lane loops without runtime
+                    overlap checks. Every caller passes distinct arrays (never one array, or
+                    views of one array, as two arguments);
     standalone_jit  a compiled function of another package (`avoidance.body`,
                     `avoidance.witness`), cached by its own file's stamp.
 
@@ -52,8 +57,10 @@ KERNEL_STAMP = kernel_stamp()
 
 
 #: About how long the kernels take to compile on first use [s]: the cold first call of
-#: `bench_compile_time` plus the control law's kernel, one thread, this machine.
-COMPILE_ESTIMATE_S = 30
+#: `bench_compile_time` (import, `ap.amsi`, GA steps; 50 s) plus the control law's kernel
+#: (4.5 s), one thread, on the 2-core 2.0 GHz Xeon of the development log. Update it when
+#: the kernels' compile time changes (`amsip-pin bench --only compile_time`).
+COMPILE_ESTIMATE_S = 55
 
 #: False when numba found no writable cache folder (the kernels compile in every process).
 CACHED = True
@@ -92,10 +99,18 @@ NOTICE = _CompileNotice()
 event.register("numba:compile", NOTICE)
 
 
-def _compiler(stamp: bool = True, **options: Any) -> Any:
+def _noalias_flags(flags: Any) -> Any:
+    """numba's compiler flags with `noalias` set (array arguments do not overlap)."""
+    flags.noalias = True
+    return flags
+
+
+def _compiler(noalias: bool = False, stamp: bool = True, **options: Any) -> Any:
     """A numba decorator with `options` and cache=True, keyed by `KERNEL_STAMP` (`stamp`;
     else by the function's own file, numba's default); without a cache where numba finds no
-    writable cache folder."""
+    writable cache folder. With `noalias` the array arguments are declared not to overlap
+    (numba's `noalias` flag, set through its function compiler's flag hook, as numba's own
+    parfors lowering does)."""
     options = dict(fastmath=False, error_model="numpy", **options)
 
     def decorate(fn: Any) -> Any:
@@ -107,6 +122,8 @@ def _compiler(stamp: bool = True, **options: Any) -> Any:
                 raise
             CACHED = False
             dispatcher = njit(cache=False, **options)(fn)
+        if noalias:
+            dispatcher._compiler._customize_flags = _noalias_flags
         cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
         if stamp and cache_file is not None and hasattr(cache_file, "_source_stamp"):
             cache_file._source_stamp = KERNEL_STAMP
@@ -119,6 +136,7 @@ def _compiler(stamp: bool = True, **options: Any) -> Any:
 jit = _compiler(nogil=True)
 inline = _compiler(nogil=True, inline="always")
 parallel_jit = _compiler(parallel=True)
+lanes = _compiler(noalias=True, nogil=True)
 #: A compiled function outside the kernel package (the whole-body distances, the witness
 #: points): the same options and compile notice, its cache keyed by its own file.
 standalone_jit = _compiler(stamp=False, nogil=True)
