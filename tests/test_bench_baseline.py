@@ -131,7 +131,7 @@ def test_bench_baseline_head_pairs_a_b_and_cleans_up(cache, tmp_path, monkeypatc
     def probe_bench(s: baseline.Session) -> dict:
         (pairs,) = s.paired([{"kind": "probe"}])
         seen["log"], seen["roots"] = list(s.log), (s.a.root, s.b.root)
-        seen["pids"] = [w.proc.pid for w in s.workers.values()]
+        seen["pids"] = [pid for a, b in pairs for pid in (a["pid"], b["pid"])]
         seen["files"] = [(a["amsip_pin"], b["amsip_pin"]) for a, b in pairs]
         return {**baseline.session_meta(s), "pairs_seen": len(pairs)}
 
@@ -139,8 +139,8 @@ def test_bench_baseline_head_pairs_a_b_and_cleans_up(cache, tmp_path, monkeypatc
     out = tmp_path / "bench.json"
     args = ["--baseline", "HEAD", "--quick", "--pairs", "3", "--only", "baseline_test_probe"]
     assert suite.main([*args, "--json", str(out)]) == 0
-    # the warm-up request, then 3 pairs, each A (the baseline) then B (this tree)
-    assert seen["log"] == [("A", "probe"), ("B", "probe")] * 4
+    # 3 pairs, each of a warm-up request and the measured one, A (the baseline) then B
+    assert seen["log"] == [("A", "probe"), ("B", "probe")] * 6
     export, this = seen["roots"]
     assert this == baseline.THIS_ROOT
     for file_a, file_b in seen["files"]:
@@ -151,7 +151,8 @@ def test_bench_baseline_head_pairs_a_b_and_cleans_up(cache, tmp_path, monkeypatc
     assert result["baseline_test_probe"]["pairs_seen"] == 3
     assert result["baseline_test_probe"]["baseline_sha"] == head
     assert not export.exists()  # the export is removed
-    assert not any(_alive(pid) for pid in seen["pids"])  # and every child
+    assert len(set(seen["pids"])) == 6  # each pair's own children
+    assert not any(_alive(pid) for pid in seen["pids"])  # all stopped
     assert (cache / head / "numba").parent.is_dir()  # the baseline's cache stays
 
 

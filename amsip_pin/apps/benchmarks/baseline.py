@@ -7,7 +7,9 @@ the baseline, tree B this one (the folder holding this amsip_pin). Each paired m
 runs A then B, `pairs` times (A B A B ...), so that both see the same state of a shared,
 noisy machine; the ratio of each pair (B faster: ratio > 1) and their median are reported.
 All children run `paired_child.py` (copied out of the package, the same file for both
-trees) with NUMBA_NUM_THREADS=1 unless a measurement says otherwise.
+trees) with NUMBA_NUM_THREADS=1 unless a measurement says otherwise: served children (one
+per tree, started afresh for each pair, `Session.paired`) answer short blocks of timing,
+and whole processes are timed for the first call and `reproduce`.
 
 numba caches compiled kernels per source folder (its cache path hashes the folder's
 absolute path), so the baseline is exported to a fixed path per commit,
@@ -230,17 +232,31 @@ class Session:
         self, specs: Sequence[dict], threads: int = 1, pairs: int | None = None
     ) -> list[list[tuple[dict, dict]]]:
         """For each spec, `pairs` (default the session's) pairs of answers (A, B) of the
-        served children: pair after pair, spec after spec, A then B. The first request of
-        each spec is a warm-up whose answers are dropped."""
+        served children: pair after pair, spec after spec, A then B.
+
+        Each pair has children of its own, started for it (a process's memory layout, the
+        alignment of its arrays, moves a kernel's speed by several per cent for the whole
+        life of the process: one child per tree would carry that one draw into every
+        pair), and the first request of each spec in each child is a warm-up whose answer
+        is dropped."""
         specs = list(specs)
-        for spec in specs:
-            self.ask(self.a, spec, threads)
-            self.ask(self.b, spec, threads)
         out: list[list[tuple[dict, dict]]] = [[] for _ in specs]
         for _ in range(pairs or self.pairs):
+            self.restart(threads)
+            for spec in specs:
+                self.ask(self.a, spec, threads)
+                self.ask(self.b, spec, threads)
             for j, spec in enumerate(specs):
                 out[j].append((self.ask(self.a, spec, threads), self.ask(self.b, spec, threads)))
         return out
+
+    def restart(self, threads: int) -> None:
+        """Stop both trees' served children at `threads` (new ones start on the next
+        request)."""
+        for label in (self.a.label, self.b.label):
+            worker = self.workers.pop((label, threads), None)
+            if worker is not None:
+                worker.close()
 
     def close(self) -> None:
         """Stop every served child."""

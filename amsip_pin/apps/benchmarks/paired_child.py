@@ -27,6 +27,7 @@ one long-minus-short difference), "amsip" (writes the AMSIP of a seeded populati
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 import traceback
@@ -219,11 +220,12 @@ KINDS: dict[str, Callable[[dict], dict]] = {
 
 
 def answer(spec: dict) -> dict:
-    """The result of one request, with the amsip_pin that computed it."""
+    """The result of one request, with the amsip_pin and the process that computed it."""
     result = KINDS[spec["kind"]](spec)
     import amsip_pin
 
     result["amsip_pin"] = str(amsip_pin.__file__)
+    result["pid"] = os.getpid()
     return result
 
 
