@@ -165,8 +165,10 @@ def matrices_rows(lo, hi, Q, ch, out):
                 continue
             _frame_jacobian(ji, laxes, fr[1 + i], o, z, pf, 1 + i, Jl)
             _avoidance_matrix(J, Jl, L, C, x, Mi)
-            if want_M:
-                out_M[p, i] = Mi
+            if want_M:  # element by element (a slice assignment compiles its error path: ~3 s)
+                for a in range(Mi.shape[0]):
+                    for c in range(Mi.shape[1]):
+                        out_M[p, i, a, c] = Mi[a, c]
             if want_w:
                 wi = _shape_index(Mi, Gi, ranks[i]) if ranks[i] > 0 else 0.0
                 if out_w.shape[0] > 0:

@@ -26,7 +26,8 @@ def breed_lanes(
     tsize = ga_i[1]
     for lane in range(B):
         sp[lane] = seed + np.uint64(b0 + lane) * np.uint64(SEED_STRIDE)  # the child's stream
-    _tournament_lanes(b0, B, P_pop, fit_old, sp, 0, tsize, ia, fb)
+    # (tsize - tsize: a run-time 0, so that one specialisation serves both calls)
+    _tournament_lanes(b0, B, P_pop, fit_old, sp, tsize - tsize, tsize, ia, fb)
     _tournament_lanes(b0, B, P_pop, fit_old, sp, tsize, tsize, ib, fb)
     rate, alpha, mut_rate, std = ga_f[0], ga_f[1], ga_f[2], ga_f[3]
     off = 2 * tsize + 1

@@ -90,6 +90,10 @@ def evaluate_lanes(lo, hi, mode, Q, ch, sc, rep, ga, out):
     R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, q, sn, cn, xh = work
     e2, acc, dmin, es, xs, xhs, Gs, Ws, rows, bw, big, tgt, sp, ia, ib = _lane_vectors(ch, W)
     k, nf, nl = ranks.shape[0], fr.shape[0], laxes.shape[0]
+    # the hand's frame row 0 and the row after it, as run-time integers: a literal argument
+    # would compile a second specialisation of the helpers it is passed to
+    f0 = nf - nf
+    f1 = f0 + 1
     ga_mode = mode == KernelMode.GA_GENERATION
     n_steps = 0 if mode == KernelMode.EVALUATE else steps
     for b0 in range(lo, hi, W):
@@ -120,8 +124,8 @@ def evaluate_lanes(lo, hi, mode, Q, ch, sc, rep, ga, out):
         fk_all = False  # the FK in work is that of all B lanes at their final q
         for _ in range(n_steps):
             fk_lanes(ji, jd, q, sn, cn, R, o, z, n_act)
-            frame_points_lanes(fr, ft, R, o, pf, 0, 1, n_act)
-            frame_jacobian_lanes(ji, axes, fr[0], o, z, pf, 0, J, n_act)
+            frame_points_lanes(fr, ft, R, o, pf, f0, f1, n_act)
+            frame_jacobian_lanes(ji, axes, fr[0], o, z, pf, f0, J, n_act)
             pinv_factor_lanes(J, eps, lmax, G, L, e2, es, Gs, Ws, n_act)
             hand_task_lanes(axes, nl, fr[0], hR, R, pf, xh, n_act)
             task_error_lanes(targets, tgt, axes, nl, xh, x, e2, xs, xhs, n_act)
@@ -134,10 +138,10 @@ def evaluate_lanes(lo, hi, mode, Q, ch, sc, rep, ga, out):
         if mode != KernelMode.REPAIR:  # the evaluation: eqs (4) and (6), clearances, AMSIP
             if not fk_all:
                 fk_lanes(ji, jd, q, sn, cn, R, o, z, B)
-                frame_points_lanes(fr, ft, R, o, pf, 0, 1, B)
-            frame_jacobian_lanes(ji, axes, fr[0], o, z, pf, 0, J, B)
+                frame_points_lanes(fr, ft, R, o, pf, f0, f1, B)
+            frame_jacobian_lanes(ji, axes, fr[0], o, z, pf, f0, J, B)
             pinv_factor_lanes(J, eps, lmax, G, L, e2, es, Gs, Ws, B)
-            frame_points_lanes(fr, ft, R, o, pf, 1, nf, B)
+            frame_points_lanes(fr, ft, R, o, pf, f1, nf, B)
             hand_task_lanes(axes, nl, fr[0], hR, R, pf, xh, B)
             _store_task(b0, B, rows, xh, out)
             for i in range(k):
@@ -199,7 +203,7 @@ def _compact(e2, tol2, n_act, work, rows, tgt):
     converged ones after them; returns the number still repairing. (A lane's arithmetic
     does not depend on its position: the results stay those of the one-row kernel.)"""
     R, o, z, pf, J, Jl, G, L, Gi, C, Mi, x, q, sn, cn, xh = work
-    j = 0
+    j = n_act - n_act  # a run-time 0 (see `evaluate_lanes`)
     for lane in range(n_act):
         if e2[lane] > tol2:
             if j != lane:
