@@ -27,7 +27,7 @@ from numba import prange
 
 from .avoidance import _potential
 from .constants import KernelMode
-from .jit import jit, parallel_jit
+from .jit import inline, jit, parallel_jit
 from .lanes_breeding import breed_lanes
 from .lanes_distances import box_lanes, clearance_lanes
 from .lanes_kinematics import (
@@ -216,17 +216,30 @@ def _compact(e2, tol2, n_act, work, rows, tgt):
 def _swap_lanes(i, j, q, sn, cn, J, L, x, rows, tgt):
     """Exchange lanes i and j of the repair's state."""
     for c in range(q.shape[0]):
-        q[c, i], q[c, j] = q[c, j], q[c, i]
-        sn[c, i], sn[c, j] = sn[c, j], sn[c, i]
-        cn[c, i], cn[c, j] = cn[c, j], cn[c, i]
+        _swap(q, c, i, j)
+        _swap(sn, c, i, j)
+        _swap(cn, c, i, j)
         for r in range(J.shape[0]):
-            J[r, c, i], J[r, c, j] = J[r, c, j], J[r, c, i]
+            t = J[r, c, i]
+            J[r, c, i] = J[r, c, j]
+            J[r, c, j] = t
     for a in range(L.shape[0]):
-        x[a, i], x[a, j] = x[a, j], x[a, i]
+        _swap(x, a, i, j)
         for c in range(L.shape[1]):
-            L[a, c, i], L[a, c, j] = L[a, c, j], L[a, c, i]
-    rows[i], rows[j] = rows[j], rows[i]
-    tgt[i], tgt[j] = tgt[j], tgt[i]
+            t = L[a, c, i]
+            L[a, c, i] = L[a, c, j]
+            L[a, c, j] = t
+    t_row, t_tgt = rows[i], tgt[i]
+    rows[i], tgt[i] = rows[j], tgt[j]
+    rows[j], tgt[j] = t_row, t_tgt
+
+
+@inline
+def _swap(A, r, i, j):
+    """A[r, i] <-> A[r, j]."""
+    t = A[r, i]
+    A[r, i] = A[r, j]
+    A[r, j] = t
 
 
 @jit
