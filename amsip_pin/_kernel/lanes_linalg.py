@@ -20,6 +20,9 @@ from .linalg import _newton_smallest, _smallest_eig_large
 def gram_lanes(A, G, B):
     """G = A A^T per lane (`linalg._gram`), A (m, n, W), G (m, m, W)."""
     m, n = A.shape[0], A.shape[1]
+    if m == 3:
+        _gram3_lanes(A, G, B)
+        return
     for a in range(m):
         for c in range(a + 1):
             for lane in range(B):
@@ -29,6 +32,32 @@ def gram_lanes(A, G, B):
                     G[a, c, lane] += A[a, d, lane] * A[c, d, lane]
             for lane in range(B):
                 G[c, a, lane] = G[a, c, lane]
+
+
+@lanes
+def _gram3_lanes(A, G, B):
+    """`gram_lanes` of a 3-row A: the six sums in one pass over the columns (each sum adds
+    its terms in the same order; fewer loads and stores per term)."""
+    for lane in range(B):
+        G[0, 0, lane] = 0.0
+        G[1, 0, lane] = 0.0
+        G[1, 1, lane] = 0.0
+        G[2, 0, lane] = 0.0
+        G[2, 1, lane] = 0.0
+        G[2, 2, lane] = 0.0
+    for d in range(A.shape[1]):
+        for lane in range(B):
+            a0, a1, a2 = A[0, d, lane], A[1, d, lane], A[2, d, lane]
+            G[0, 0, lane] += a0 * a0
+            G[1, 0, lane] += a1 * a0
+            G[1, 1, lane] += a1 * a1
+            G[2, 0, lane] += a2 * a0
+            G[2, 1, lane] += a2 * a1
+            G[2, 2, lane] += a2 * a2
+    for lane in range(B):
+        G[0, 1, lane] = G[1, 0, lane]
+        G[0, 2, lane] = G[2, 0, lane]
+        G[1, 2, lane] = G[2, 1, lane]
 
 
 @lanes
@@ -157,6 +186,9 @@ def avoidance_matrix_lanes(J, Jl, L, C, x, Mi, B):
     = J_i (I - J^+ J), eq (4)."""
     m, n = J.shape[0], J.shape[1]
     ml = Jl.shape[0]
+    if m == 3:
+        _avoidance_matrix3_lanes(J, Jl, L, C, x, Mi, B)
+        return
     for a in range(ml):
         for c in range(m):
             for lane in range(B):
@@ -175,6 +207,39 @@ def avoidance_matrix_lanes(J, Jl, L, C, x, Mi, B):
             for c in range(m):
                 for lane in range(B):
                     Mi[a, d, lane] -= C[a, c, lane] * J[c, d, lane]
+
+
+@lanes
+def _avoidance_matrix3_lanes(J, Jl, L, C, x, Mi, B):
+    """`avoidance_matrix_lanes` of a 3-row hand task: the three sums of J_i J^T in one pass
+    over the columns, and M_i's three corrections in one expression (the same terms in the
+    same order as the general loops)."""
+    n, ml = J.shape[1], Jl.shape[0]
+    for a in range(ml):
+        for lane in range(B):
+            x[0, lane] = 0.0
+            x[1, lane] = 0.0
+            x[2, lane] = 0.0
+        for d in range(n):
+            for lane in range(B):
+                jl = Jl[a, d, lane]
+                x[0, lane] += jl * J[0, d, lane]
+                x[1, lane] += jl * J[1, d, lane]
+                x[2, lane] += jl * J[2, d, lane]
+        chol_solve_lanes(L, x, B)
+        for lane in range(B):
+            C[a, 0, lane] = x[0, lane]
+            C[a, 1, lane] = x[1, lane]
+            C[a, 2, lane] = x[2, lane]
+    for a in range(ml):
+        for d in range(n):
+            for lane in range(B):
+                Mi[a, d, lane] = (
+                    Jl[a, d, lane]
+                    - C[a, 0, lane] * J[0, d, lane]
+                    - C[a, 1, lane] * J[1, d, lane]
+                    - C[a, 2, lane] * J[2, d, lane]
+                )
 
 
 @lanes
