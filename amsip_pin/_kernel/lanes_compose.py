@@ -6,16 +6,21 @@ instruction (LLVM's default vector width on this machine's AVX-512 cores is 256 
 
 Results are bit-identical to the scalar kernel's, row by row: each lane performs the
 scalar row's operations in the same order (no fastmath, no reassociation, no FMA
-contraction: numba does not allow LLVM to contract without fastmath). A block's repair runs
-until all its lanes have converged (or `steps`): a converged lane keeps its q (its steps are
-masked), and its evaluation recomputes the FK of that same q, equal to the FK the scalar
-kernel reuses. `tests/test_lanes.py` checks the equality bit for bit on every mode, task
-and primitive kind, with blocks of every size (the scalar tail of the last block
-included).
+contraction: numba does not allow LLVM to contract without fastmath). A block's repair
+moves its still-repairing lanes to the front after every step (`_compact`) and steps only
+those; a converged lane keeps its q, and its evaluation recomputes the FK of that same q,
+equal to the FK the scalar kernel reuses. The GA's children are bred into the block's
+lanes (`lanes_breeding`), then repaired and evaluated there. `tests/test_lanes.py` checks
+the equality bit for bit on every mode, task, joint and primitive kind, with blocks of
+every size (the scalar tail of the last block included).
 
 How the vectorisation was checked: `lanes_vectorised()` counts the packed double-precision
 arithmetic instructions (`v...pd` on `ymm`/`zmm` registers) in the machine code of the hot
-helpers (numba's `inspect_asm`); a test asserts each helper has them.
+helpers (numba's `inspect_asm`, which needs a fresh compilation: the code of cached
+functions cannot be inspected); `tests/test_lanes.py::test_hot_helpers_are_vectorised`
+runs it in a child with an empty numba cache and asserts each helper has them. On this
+machine (AVX2 + AVX-512) LLVM emits ymm arithmetic only (its preferred width here is 256
+bits), e.g. 441 packed instructions in `fk_lanes` and 429 in `clearance_lanes`.
 """
 
 from __future__ import annotations
