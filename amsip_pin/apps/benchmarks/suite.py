@@ -202,37 +202,24 @@ def bench_public_api(quick: bool) -> dict:
     return out
 
 
-_COMPILE_CHILD = r"""
-import json, sys, time
-t0 = time.perf_counter()
-import numpy as np
-sys.path.insert(0, {root!r})
-import amsip_pin as ap
-t1 = time.perf_counter()
-robot = ap.load_robot("pa10")
-q = np.zeros(7)
-ap.amsi(robot, q)
-t2 = time.perf_counter()
-ga = ap.OneStepGA(robot, None, n_preview=3, population=64, seed=0, q0=q + 0.3)
-r0 = robot.hand_position(q + 0.3)
-ga.step(np.tile(r0, (3, 1)))
-ga.step(np.tile(r0, (3, 1)))
-t3 = time.perf_counter()
-print(json.dumps({{"import_s": t1 - t0, "first_amsi_s": t2 - t1, "first_ga_s": t3 - t2}}))
-"""
+#: The first call's measurement: the paired benchmarks' child (`paired_child.first_call`).
+_FIRST_CALL_CHILD = Path(__file__).with_name("paired_child.py")
+_FIRST_CALL_KEYS = ("import_s", "first_amsi_s", "first_ga_s")
 
 
 @benchmark("compile_time")
 def bench_compile_time(quick: bool) -> dict:
     """First-call time of the compiled kernels in a fresh process: with an empty numba cache
-    (compiling) and with the cache warm (loading), NUMBA_CACHE_DIR in a temporary folder."""
-    code = _COMPILE_CHILD.format(root=_REPO)
+    (compiling) and with the cache warm (loading), NUMBA_CACHE_DIR in a temporary folder:
+    import, first `ap.amsi`, first two GA steps, measured by `paired_child.first_call`."""
+    spec = json.dumps({"kind": "first_call"})
+    path = os.pathsep.join(p for p in (_REPO, os.environ.get("PYTHONPATH", "")) if p)
     out: dict = {}
     with tempfile.TemporaryDirectory() as tmp:
-        env = {**os.environ, "NUMBA_CACHE_DIR": tmp}
+        env = {**os.environ, "NUMBA_CACHE_DIR": tmp, "PYTHONPATH": path}
         for label in ("cold", "warm"):
             res = subprocess.run(
-                [sys.executable, "-c", code],
+                [sys.executable, str(_FIRST_CALL_CHILD), spec],
                 capture_output=True,
                 text=True,
                 check=False,
@@ -242,7 +229,8 @@ def bench_compile_time(quick: bool) -> dict:
             if res.returncode != 0:
                 out[label] = {"error": res.stderr.strip()[-500:]}
             else:
-                out[label] = json.loads(res.stdout.strip().splitlines()[-1])
+                got = json.loads(res.stdout.strip().splitlines()[-1])
+                out[label] = {k: got[k] for k in _FIRST_CALL_KEYS}
     return out
 
 
