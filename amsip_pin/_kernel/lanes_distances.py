@@ -31,45 +31,17 @@ def clearance_lanes(par, pf, k, i, radius, dmin, bw, B):
         if kind == _SPHERE:
             c0, c1, c2, rs = par[s, 0], par[s, 1], par[s, 2], par[s, 3]
             for lane in range(B):
-                d = _seg_point(
-                    pf[fa, 0, lane],
-                    pf[fa, 1, lane],
-                    pf[fa, 2, lane],
-                    pf[fb, 0, lane],
-                    pf[fb, 1, lane],
-                    pf[fb, 2, lane],
-                    c0,
-                    c1,
-                    c2,
-                )
-                d = max(d - rs, 0.0)
+                a0, a1, a2 = pf[fa, 0, lane], pf[fa, 1, lane], pf[fa, 2, lane]
+                b0, b1, b2 = pf[fb, 0, lane], pf[fb, 1, lane], pf[fb, 2, lane]
+                d = max(_seg_point(a0, a1, a2, b0, b1, b2, c0, c1, c2) - rs, 0.0)
                 dmin[lane] = d if d < dmin[lane] else dmin[lane]
         elif kind == _CAPSULE:
-            c0, c1, c2, e0, e1, e2 = (
-                par[s, 0],
-                par[s, 1],
-                par[s, 2],
-                par[s, 3],
-                par[s, 4],
-                par[s, 5],
-            )
-            rc = par[s, 6]
+            c0, c1, c2, rc = par[s, 0], par[s, 1], par[s, 2], par[s, 6]
+            e0, e1, e2 = par[s, 3], par[s, 4], par[s, 5]
             for lane in range(B):
-                d = _seg_seg(
-                    pf[fa, 0, lane],
-                    pf[fa, 1, lane],
-                    pf[fa, 2, lane],
-                    pf[fb, 0, lane],
-                    pf[fb, 1, lane],
-                    pf[fb, 2, lane],
-                    c0,
-                    c1,
-                    c2,
-                    e0,
-                    e1,
-                    e2,
-                )
-                d = max(d - rc, 0.0)
+                a0, a1, a2 = pf[fa, 0, lane], pf[fa, 1, lane], pf[fa, 2, lane]
+                b0, b1, b2 = pf[fb, 0, lane], pf[fb, 1, lane], pf[fb, 2, lane]
+                d = max(_seg_seg(a0, a1, a2, b0, b1, b2, c0, c1, c2, e0, e1, e2) - rc, 0.0)
                 dmin[lane] = d if d < dmin[lane] else dmin[lane]
         else:
             box_lanes(pf, fa, fb, box_row(par, s), dmin, bw, B)
