@@ -133,6 +133,21 @@ class TimingError(AmsipError, ValueError):
         super().__init__(message)
 
 
+class MeasurementError(AmsipError, ValueError):
+    """A measured joint angle outside its joint's range by more than the tolerance
+    (`control.limits.MEASUREMENT_TOL`): a sensor fault, a unit error or a wrong joint order.
+    The controller commands nothing on it. Carries the joint, the value and the range."""
+
+    def __init__(self, joint: str, value: float, allowed: tuple[float, float], tol: float):
+        self.joint, self.value, self.allowed, self.tol = joint, value, allowed, tol
+        lo, hi = allowed
+        super().__init__(
+            f"q_meas of joint {joint!r} is {value:.6g}, outside its range [{lo:.6g}, {hi:.6g}] "
+            f"by more than {tol:g} (rad, or m for a prismatic joint): a sensor fault, "
+            f"degrees for radians or another joint order? Nothing was commanded"
+        )
+
+
 class GeometryWarning(AmsipError, UserWarning):
     """A robot without usable collision geometry: its whole-body distances fall back to the
     link capsules (the reason is in the message and in ``run.resolved["collision"]``)."""

@@ -258,9 +258,10 @@ def test_memory_estimate_matches_the_recorded_arrays(straight):
 
 
 def test_divergent_run_stops_naming_step_and_setting(straight):
-    """multi-preview at K_v = 1e6 /s returned angles of 4e43 rad; now it stops."""
+    """multi-preview at K_v = 1e6 /s, unlimited, returned angles of 4e43 rad; now it stops
+    (with the joint limits, the default, it stays within them: test_limits)."""
     with pytest.raises(ap.DivergenceError, match=r"step \d+ .*K_v=1e\+06") as info:
-        ap.simulate(straight, controller="multi-preview", K_v=1e6, duration_s=1.0)
+        ap.simulate(straight, controller="multi-preview", K_v=1e6, duration_s=1.0, limits="none")
     assert info.value.step >= 1 and info.value.t == pytest.approx(info.value.step * 0.03)
 
 
@@ -294,7 +295,7 @@ def test_guard_limits_and_non_finite():
 def test_sweep_row_of_a_divergent_run_is_diverged():
     from amsip_pin.apps.sweeps.runner import run_row
 
-    s = ap.SimSettings(controller="multi-preview", K_v=1e6, duration_s=0.3)
+    s = ap.SimSettings(controller="multi-preview", K_v=1e6, duration_s=0.3, limits="none")
     row = run_row(s.to_dict())
     assert row["status"] == "diverged" and "DivergenceError" in row["error"]
 

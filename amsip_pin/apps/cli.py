@@ -41,7 +41,7 @@ def _add_simulate_flags(p: argparse.ArgumentParser) -> None:
             p.add_argument(flag, type=json.loads, metavar="JSON", **kw)
         elif isinstance(default, int):
             p.add_argument(flag, type=int, **kw)
-        elif isinstance(default, float) or f.name in ("duration_s", "K_v"):
+        elif isinstance(default, float) or f.name in ("duration_s", "K_v", "a_max"):
             p.add_argument(flag, type=float, **kw)
         else:
             p.add_argument(flag, **kw)

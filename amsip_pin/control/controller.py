@@ -58,7 +58,8 @@ from ..planning.preview import PreviewPlanner
 from ..scenarios.library import Scenario, check_reachable, scenario_names
 from ..scenarios.library import scenario as named_scenario
 from .base import ControlLaw, HeldCommand, default_mask, law_class
-from .safety import SafetyFilter
+from .limits import JointLimits, LimitedCommand, limit_names
+from .safety import HeldVelocity, SafetyFilter
 from .settings import SimSettings
 
 if TYPE_CHECKING:
@@ -84,6 +85,9 @@ class StepInfo(NamedTuple):
     wall_s: float  # wall time of the step [s]
     repeated: bool  # a repeated tick (the period's command returned again)
     reinitialised: bool  # skipped periods re-initialised the estimator
+    #: the joint limits that changed the command this period ("velocity", "acceleration",
+    #: "position"; `control.limits`), () when none did or without limits
+    limited: tuple[str, ...] = ()
 
 
 def resolve_mask(mask: tuple[float, ...] | str | None, robot: Robot) -> np.ndarray:
@@ -235,8 +239,9 @@ class Controller:
             ga.evaluator.parallel = False
             planner = PreviewPlanner(ga, sc.path, s.preview_offsets())
         safety = SafetyFilter.from_settings(s, robot, sc.scene) if s.safety else None
+        limits = JointLimits(robot, s.h_s, s.a_max) if s.limits == "urdf" else None
         self._setup(robot, sc.scene, sc.path, law, estimator, planner, safety, s.h_s,
-                    s.preview_offsets(), sc.q0)  # fmt: skip
+                    s.preview_offsets(), sc.q0, limits)  # fmt: skip
         self.settings: SimSettings | None = s
         self.scenario: Scenario | None = sc
         self.resolved.update(mask=mask.tolist())
@@ -255,6 +260,7 @@ class Controller:
         safety: SafetyFilter | None = None,
         offsets_s: np.ndarray | None = None,
         q0: np.ndarray | None = None,
+        limits: JointLimits | str = "urdf",
     ) -> Controller:
         """A controller from your own blocks.
 
@@ -271,6 +277,9 @@ class Controller:
             offsets_s: The preview offsets i t~ [s] of the predictions (default: the
                 planner's, else one offset of h).
             q0: The default initial configuration of `reset`.
+            limits: "urdf" (the robot's velocity and position limits, `control.limits`),
+                "none" (the law's command as it is) or your own `JointLimits` (e.g. with
+                ``a_max``).
         """
         h = float(check_number("h", h, lo=0.0, lo_open=True))
         if law.uses_plan and planner is None:
@@ -279,7 +288,7 @@ class Controller:
             offsets_s = planner.offsets_s if planner is not None else np.array([h])
         self = cls.__new__(cls)
         self._setup(robot, scene, path, law, estimator, planner, safety, h,
-                    np.asarray(offsets_s, float), q0)  # fmt: skip
+                    np.asarray(offsets_s, float), q0, _limits(limits, robot, h))  # fmt: skip
         self.settings, self.scenario = None, None
         return self
 
@@ -295,8 +304,10 @@ class Controller:
         h: float,
         offsets: np.ndarray,
         q0: np.ndarray | None,
+        limits: JointLimits | None,
     ) -> None:
         self.robot, self.scene, self.path = robot, scene, path
+        self.limits = limits
         self.law, self.estimator, self.planner, self.safety = law, estimator, planner, safety
         self.h, self.offsets_s = h, offsets
         self.q0 = None if q0 is None else np.array(q0, float)
@@ -310,7 +321,9 @@ class Controller:
             hand_frame=robot.hand_frame,
             uses_plan=law.uses_plan,
             uses_prediction=law.uses_prediction,
+            limits=limits.describe() if limits is not None else {"mode": "none"},
         )
+        self._limited = dict.fromkeys(("velocity", "acceleration", "position"), 0)
         self._clock: _Clock | None = None
         self._held: Callable[[float, np.ndarray], np.ndarray] | None = None
         self._last: np.ndarray | None = None
@@ -336,6 +349,7 @@ class Controller:
             self.safety.reset()
         self._clock = _Clock(self.h, t0)
         self._held, self._last, self.info = None, None, None
+        self._limited = dict.fromkeys(self._limited, 0)
 
     def step(self, q_meas: np.ndarray, t: float, applied: np.ndarray | None = None) -> np.ndarray:
         """The commanded joint velocity (n,) [rad/s] for the period [t, t + h).
@@ -351,6 +365,8 @@ class Controller:
             raise ControllerStateError("call reset() before the first step()")
         n = self.robot.nq
         q_meas = check_array("q_meas", q_meas, (n,), f"({n},) measured joint angles [rad]")
+        if self.limits is not None:  # before anything: nothing is commanded on it
+            self.limits.check_measurement(q_meas)
         t = float(check_number("t", t))
         if applied is not None:
             applied = check_array("applied", applied, (n,), f"({n},) joint velocities [rad/s]")
@@ -364,12 +380,37 @@ class Controller:
         q_pred = self.estimator.predict(self.offsets_s)
         q_tilde = self.planner.plan(t) if self.planner is not None else None
         law = self.law.command(q_meas, q_tilde, q_pred, self.hand, self.path, _same, t=t)
-        held = law if self.safety is None else self.safety.filter(q_meas, law(t, q_meas))
-        v = held(t, q_meas)
+        held, v, bound = self._command(law, q_meas, t)
         self._held, self._last = held, v
         k = self._clock.k
         self.info = self._info(t, k, q_pred, q_tilde, law, v, kind, time.perf_counter() - tic)
+        if bound:
+            self.info = self.info._replace(limited=limit_names(bound))
+            for name in self.info.limited:
+                self._limited[name] += 1
         return v.copy()
+
+    def _command(
+        self, law: Callable[[float, np.ndarray], np.ndarray], q_meas: np.ndarray, t: float
+    ) -> tuple[Callable[[float, np.ndarray], np.ndarray], np.ndarray, int]:
+        """(the period's held command, its value at (t, q_meas), the limits that bound it):
+        the law, through the safety layer and the joint limits (`control.limits`)."""
+        lim = self.limits
+        if lim is None:
+            held = law if self.safety is None else self.safety.filter(q_meas, law(t, q_meas))
+            return held, held(t, q_meas), 0
+        if self.safety is None:
+            limited = LimitedCommand(law, lim, self._last)
+            v = limited(t, q_meas)
+            return limited, v, limited.bound
+        v0, first = lim.shape(np.asarray(law(t, q_meas), float), self._last)
+        v, second = lim.hold(self.safety.filter(q_meas, v0).v, q_meas)
+        return HeldVelocity(v), v, first | second
+
+    def counts(self) -> dict[str, Any]:
+        """What the limits did since `reset` (`run.resolved["limited_periods"]`): the periods
+        each limit changed the command."""
+        return {"limited_periods": dict(self._limited)}
 
     @property
     def held(self) -> Callable[[float, np.ndarray], np.ndarray]:
@@ -398,6 +439,17 @@ class Controller:
             repeated=False,
             reinitialised=kind == "skipped",
         )
+
+
+def _limits(limits: JointLimits | str, robot: Robot, h: float) -> JointLimits | None:
+    """The limits block of `from_parts`' `limits` argument."""
+    if isinstance(limits, JointLimits):
+        return limits
+    if limits == "urdf":
+        return JointLimits(robot, h)
+    if limits == "none":
+        return None
+    raise SettingError("limits", limits, "'urdf' | 'none' | an ap.control.JointLimits")
 
 
 def _same(q: np.ndarray) -> np.ndarray:

@@ -68,18 +68,19 @@ from ..avoidance.body import BodyDistances, Witnesses
 from ..avoidance.witness import WitnessKernel
 from ..exceptions import SafetyError, SettingError
 from ..kinematics.linalg import jacobian6
+from .limits import (
+    DEFAULT_VELOCITY_LIMIT,
+    JOINT_DAMPER_GAIN,
+    JOINT_INFLUENCE_RAD,
+    JOINT_SAFE_RAD,
+    joint_box,
+    velocity_limits,
+)
 
 if TYPE_CHECKING:
     from ..avoidance.scene import Scene
     from ..kinematics.robot import Robot
 
-#: Joint dampers: stop rho_s [rad] inside each limit, act within rho_i [rad] of it.
-JOINT_SAFE_RAD = 0.05
-JOINT_INFLUENCE_RAD = 0.3
-#: Joint damper gain eta [rad/s] (NEO's joint_velocity_damper gain).
-JOINT_DAMPER_GAIN = 1.0
-#: Joint velocity limit [rad/s] where the URDF gives none (0 or not finite).
-DEFAULT_VELOCITY_LIMIT = 2.0
 #: Weight w of the hand task's slack (module docstring).
 HAND_TASK_WEIGHT = 1e4
 #: The damper rows aim at d_safe + this [m], so that the exact end-of-step check
@@ -187,14 +188,6 @@ class Constraints(NamedTuple):
         act = self.active()
         rows_ok = bool(np.all(self.C[act] @ v >= self.l[act] - tol))
         return rows_ok and bool(np.all(v >= self.lb - tol) and np.all(v <= self.ub + tol))
-
-
-def velocity_limits(robot: Robot) -> np.ndarray:
-    """The URDF's joint velocity limits [rad/s]; `DEFAULT_VELOCITY_LIMIT` where it has none."""
-    v = np.asarray(robot.model.velocityLimit, float).copy()
-    bad = ~np.isfinite(v) | (v <= 0)
-    v[bad] = DEFAULT_VELOCITY_LIMIT
-    return v
 
 
 class Dampers:
@@ -325,22 +318,8 @@ class JointDampers:
             )
 
     def box(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(lb, ub) [rad/s]: the velocity limits tightened by the joint dampers."""
-        span = JOINT_INFLUENCE_RAD - JOINT_SAFE_RAD
-        rho_lo, rho_hi = q - self.lower, self.upper - q
-        lb = np.where(
-            rho_lo < JOINT_INFLUENCE_RAD,
-            np.maximum(-self.v_max, -JOINT_DAMPER_GAIN * (rho_lo - JOINT_SAFE_RAD) / span),
-            -self.v_max,
-        )
-        ub = np.where(
-            rho_hi < JOINT_INFLUENCE_RAD,
-            np.minimum(self.v_max, JOINT_DAMPER_GAIN * (rho_hi - JOINT_SAFE_RAD) / span),
-            self.v_max,
-        )
-        lb = np.minimum(lb, self.v_max)
-        ub = np.maximum(ub, -self.v_max)
-        return np.minimum(lb, ub), np.maximum(lb, ub)
+        """(lb, ub) [rad/s]: the velocity limits tightened by the joint dampers (`joint_box`)."""
+        return joint_box(q, self.lower, self.upper, self.v_max)
 
 
 class BodyState(NamedTuple):

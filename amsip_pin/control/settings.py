@@ -22,6 +22,7 @@ from ..exceptions import SettingError
 from ..planning.ga import GAOptions, ga_bytes
 from ..scenarios.library import check_overrides, check_scenario_name
 from .base import check_mask, check_weights, law_class
+from .limits import LIMIT_MODES
 from .safety import check_dampers
 from .stability import FORM_PREDICTOR
 
@@ -40,9 +41,10 @@ MAX_SERVO_RATE_HZ = 1e6
 #: `straight`: multi-preview mean AMSIP 0.0027 with 2 immigrants, 0.033 without).
 ONLINE_GA_OPTIONS: dict[str, Any] = {"immigrants": 0}
 #: Fields added after settings keys were first recorded (sweep tables, run caches), with
-#: the default that `canonical_json` leaves out: the keys of settings at these defaults are
-#: those of the same settings before the field existed.
-KEY_OMITTED_DEFAULTS: dict[str, Any] = {"K_R": None}
+#: the value that `canonical_json` leaves out: the one that runs as the package did before
+#: the field existed (the default, except `limits`, whose default "urdf" changes results),
+#: so the keys of such settings are those recorded before it.
+KEY_OMITTED_DEFAULTS: dict[str, Any] = {"K_R": None, "limits": "none", "a_max": None}
 
 
 def _online_ga() -> GAOptions:
@@ -217,6 +219,23 @@ class SimSettings:
         "safety layer and neo: damper gain xi [m/s], the approach speed allowed at "
         "d_influence (NEO's; <= (d_influence - d_safe) / h_s)",
     )
+    limits: str = _f(
+        "urdf",
+        "joint limits on every law's command: urdf (the URDF's velocity limits, the whole "
+        "command scaled; its position limits through joint dampers) | none (the paper's "
+        "unlimited laws)",
+        kind="choice",
+        choices=LIMIT_MODES,
+    )
+    a_max: float | None = _f(
+        None,
+        "with limits=urdf: the largest change of a joint's command per second [rad/s^2] "
+        "(default: none; URDFs carry no acceleration limits)",
+        kind="number",
+        lo=0.0,
+        lo_open=True,
+        optional=True,
+    )
     ga_options: GAOptions = _f(
         help="options of the 1-step GA (over the on-line defaults: no immigrants)",
         default_factory=_online_ga,
@@ -250,6 +269,8 @@ class SimSettings:
                 "ga_options", self.ga_options, "a dict of OneStepGA keyword arguments"
             )
         self._check_safety(law.uses_dampers)
+        if self.a_max is not None and self.limits == "none":
+            raise SettingError("a_max", self.a_max, "None with limits='none' (or limits='urdf')")
         self._check_derived()
         law.check_settings(self, self.raw_weights())
 

@@ -151,6 +151,7 @@ def run_simulation(
         state = new_state
         rec.period_s[k] = time.perf_counter() - tic
     sim.resolved.update(sim.plant.resolved())  # e.g. the dynamic plant's saturated steps
+    sim.resolved.update(ctrl.counts())  # the periods each joint limit bound
     if ctrl.safety is not None:
         sim.resolved["safety"] = ctrl.safety.stats().to_dict()
     return rec.run(sc.robot, sc.scene, sim.settings.to_dict(), sim.resolved)

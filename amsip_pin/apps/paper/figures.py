@@ -33,15 +33,20 @@ NOISE_STD = 0.03
 NOISE_PREVIEW_S = 0.3
 
 
+#: The paper's laws are unlimited (its eqs 1, 7-9): the figures and claims run them so.
+PAPER_LIMITS = "none"
+
+
 class RunCache:
-    """Memoised `simulate` calls keyed by `SimSettings.key()`."""
+    """Memoised `simulate` calls keyed by `SimSettings.key()`; the runs' `limits` default to
+    the paper's (`PAPER_LIMITS`)."""
 
     def __init__(self) -> None:
         self._runs: dict[str, Run] = {}
 
     @staticmethod
     def _key(scenario_name: str, settings: dict) -> str:
-        return SimSettings(scenario=scenario_name, **settings).key()
+        return _settings(scenario_name, settings).key()
 
     def get(self, scenario_name: str = "straight", **settings) -> Run:
         key = self._key(scenario_name, settings)
@@ -103,8 +108,12 @@ def _forkable() -> bool:
     return not getattr(parallel, "_is_initialized", False)
 
 
+def _settings(name: str, settings: dict) -> SimSettings:
+    return SimSettings(scenario=name, **{"limits": PAPER_LIMITS, **settings})
+
+
 def _simulate_spec(name: str, settings: dict) -> Run:
-    return simulate(SimSettings(scenario=name, **settings))
+    return simulate(_settings(name, settings))
 
 
 def paper_settings(

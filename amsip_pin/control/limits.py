@@ -1,0 +1,229 @@
+"""Joint limits on every law's command (``limits="urdf"``, the default): what a robot
+driver accepts.
+
+The paper's laws (eqs 1, 7-9) command whatever q'_d the task asks for: a measured jump of
+0.3 rad gives K_p (r_d - r) a step of the arm's size, and 6x the URDF's velocity limit. Each
+period the `Controller` passes the law's command through `JointLimits`, in this order:
+
+1. **velocity:** the whole command is scaled by s = min(1, min_i v_max,i / |q'_i|), so its
+   direction, and with it the hand's direction of motion, is kept (a per-joint clip would
+   turn the hand off its path);
+2. **acceleration** (``a_max`` set, none by default since URDFs carry none): each joint's
+   change from the last period's command is clipped to +-a_max h, the way drivers require it
+   (a Franka stops with a reflex error otherwise);
+3. **position:** joint dampers as the safety layer's box (`joint_box`): within
+   ``JOINT_INFLUENCE_RAD`` of a limit the approach speed is at most
+   eta (rho - rho_s) / (rho_i - rho_s), and never more than (rho - rho_s) / h, so one held step
+   never crosses rho_s (rho the distance to the limit; a joint measured past its limit is
+   driven back in at up to v_max).
+
+The box lies within +-v_max, so position and velocity hold exactly
+(``max |q'_i| / v_max,i <= 1``) and win over the acceleration limit where they conflict (a
+measurement jump that puts a joint inside its damper band). With the safety layer, steps 1-2
+shape the law's command before the QP, whose own box has the same dampers and velocity
+limits, and step 3 (with 1) is applied to the QP's result (a no-op within the QP's
+tolerance). URDF joints without a velocity limit get ``DEFAULT_VELOCITY_LIMIT``.
+
+``limits="none"`` keeps the paper's unlimited laws (`reproduce` runs them): no block, no
+measurement range check.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .._checks import check_number
+from ..exceptions import MeasurementError, SettingError
+
+if TYPE_CHECKING:
+    from ..kinematics.robot import Robot
+
+#: The `limits` setting: the URDF's velocity and position limits, or none (the paper's laws).
+LIMIT_MODES = ("urdf", "none")
+#: Joint dampers: stop rho_s [rad] inside each limit, act within rho_i [rad] of it.
+JOINT_SAFE_RAD = 0.05
+JOINT_INFLUENCE_RAD = 0.3
+#: Joint damper gain eta [rad/s] (NEO's joint_velocity_damper gain).
+JOINT_DAMPER_GAIN = 1.0
+#: Joint velocity limit [rad/s] where the URDF gives none (0 or not finite).
+DEFAULT_VELOCITY_LIMIT = 2.0
+#: A measured angle further than this outside its joint's range is refused
+#: (`MeasurementError`) [rad, or m for a prismatic joint]. No arm stands 0.35 rad (20 deg)
+#: past its limit: such a value is a sensor fault, a unit error (degrees) or a wrong joint
+#: order. A 0.3 rad glitch on a joint at its damper's stop (0.05 rad inside) stays accepted.
+MEASUREMENT_TOL = 0.35
+
+#: The bits of `JointLimits.apply`'s report: which limits changed the command.
+VELOCITY, ACCELERATION, POSITION = 1, 2, 4
+LIMIT_NAMES = ((VELOCITY, "velocity"), (ACCELERATION, "acceleration"), (POSITION, "position"))
+
+
+def velocity_limits(robot: Robot) -> np.ndarray:
+    """The URDF's joint velocity limits [rad/s]; `DEFAULT_VELOCITY_LIMIT` where it has none."""
+    v = np.asarray(robot.model.velocityLimit, float).copy()
+    bad = ~np.isfinite(v) | (v <= 0)
+    v[bad] = DEFAULT_VELOCITY_LIMIT
+    return v
+
+
+def joint_box(
+    q: np.ndarray, lower: np.ndarray, upper: np.ndarray, v_max: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(lb, ub) [rad/s]: +-v_max tightened by the joint dampers (module docstring, step 3)
+    at configuration q; always lb <= ub and both within +-v_max."""
+    span = JOINT_INFLUENCE_RAD - JOINT_SAFE_RAD
+    rho_lo, rho_hi = q - lower, upper - q
+    lb = np.where(
+        rho_lo < JOINT_INFLUENCE_RAD,
+        np.maximum(-v_max, -JOINT_DAMPER_GAIN * (rho_lo - JOINT_SAFE_RAD) / span),
+        -v_max,
+    )
+    ub = np.where(
+        rho_hi < JOINT_INFLUENCE_RAD,
+        np.minimum(v_max, JOINT_DAMPER_GAIN * (rho_hi - JOINT_SAFE_RAD) / span),
+        v_max,
+    )
+    lb = np.minimum(lb, v_max)
+    ub = np.maximum(ub, -v_max)
+    return np.minimum(lb, ub), np.maximum(lb, ub)
+
+
+def scale_to(v: np.ndarray, v_max: np.ndarray) -> tuple[np.ndarray, bool]:
+    """v scaled by min(1, min_i v_max,i / |v_i|) (its direction kept), and whether it was."""
+    worst = float(np.max(np.abs(v) / v_max))
+    if worst <= 1.0:
+        return v, False
+    return v * (1.0 / worst), True
+
+
+class JointLimits:
+    """The limits block of a controller (module docstring).
+
+    Args:
+        robot: The arm (its position and velocity limits, joint names).
+        h_s: The control period h [s] over which the command is held.
+        a_max: The largest change of a joint's command per second [rad/s^2] (None: no
+            acceleration limit).
+    """
+
+    def __init__(self, robot: Robot, h_s: float, a_max: float | None = None):
+        self.h_s = check_number("h_s", h_s, lo=0.0, lo_open=True)
+        self.a_max = None if a_max is None else check_number("a_max", a_max, lo=0.0, lo_open=True)
+        self.v_max = velocity_limits(robot)
+        self.lower, self.upper = robot.lower, robot.upper
+        self.names = tuple(robot.model.names[1:])
+
+    def describe(self) -> dict:
+        """JSON-safe: what the block enforces (`run.resolved["limits"]`)."""
+        return dict(
+            mode="urdf",
+            v_max=self.v_max.tolist(),
+            lower=self.lower.tolist(),
+            upper=self.upper.tolist(),
+            a_max=self.a_max,
+            joint_safe=JOINT_SAFE_RAD,
+            joint_influence=JOINT_INFLUENCE_RAD,
+            joint_damper_gain=JOINT_DAMPER_GAIN,
+            measurement_tol=MEASUREMENT_TOL,
+        )
+
+    def check_measurement(self, q_meas: np.ndarray) -> None:
+        """Refuse a measurement outside a joint's range by more than `MEASUREMENT_TOL`."""
+        out = (q_meas < self.lower - MEASUREMENT_TOL) | (q_meas > self.upper + MEASUREMENT_TOL)
+        if out.any():
+            i = int(np.flatnonzero(out)[0])
+            raise MeasurementError(
+                self.names[i], float(q_meas[i]), (float(self.lower[i]), float(self.upper[i])),
+                MEASUREMENT_TOL,
+            )  # fmt: skip
+
+    def box(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(lb, ub) [rad/s] at q: `joint_box`, and no held step past rho_s."""
+        lb, ub = joint_box(q, self.lower, self.upper, self.v_max)
+        h = self.h_s
+        # a held step stops at rho_s (inside rho_s: no approach; joint_box drives it back)
+        lb = np.maximum(lb, np.minimum(-(q - self.lower - JOINT_SAFE_RAD) / h, 0.0))
+        ub = np.minimum(ub, np.maximum((self.upper - q - JOINT_SAFE_RAD) / h, 0.0))
+        return lb, np.maximum(lb, ub)
+
+    def shape(self, v: np.ndarray, v_prev: np.ndarray | None) -> tuple[np.ndarray, int]:
+        """Steps 1-2 (velocity scaling, acceleration): the command and the limits that bound."""
+        v, scaled = scale_to(v, self.v_max)
+        bound = VELOCITY if scaled else 0
+        if self.a_max is not None:
+            prev = np.zeros_like(v) if v_prev is None else v_prev
+            dv = self.a_max * self.h_s
+            clipped = np.clip(v, prev - dv, prev + dv)
+            if np.any(clipped != v):
+                v, bound = clipped, bound | ACCELERATION
+        return v, bound
+
+    def hold(self, v: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, int]:
+        """Steps 1 and 3 on a command at q: the velocity scaling and the position box."""
+        v, scaled = scale_to(v, self.v_max)
+        lb, ub = self.box(q)
+        held = np.clip(v, lb, ub)
+        moved = bool(np.any(held != v))
+        return held, (VELOCITY if scaled else 0) | (POSITION if moved else 0)
+
+    def apply(
+        self, v: np.ndarray, q: np.ndarray, v_prev: np.ndarray | None
+    ) -> tuple[np.ndarray, int]:
+        """The command within every limit at q (steps 1-3) and the limits that bound."""
+        v, first = self.shape(v, v_prev)
+        v, second = self.hold(v, q)
+        return v, first | second
+
+
+def limit_names(bound: int) -> tuple[str, ...]:
+    """The names of the limits in a report of `JointLimits.apply` (() when none bound)."""
+    return tuple(name for bit, name in LIMIT_NAMES if bound & bit)
+
+
+class LimitedCommand:
+    """A period's law within the joint limits: (stage time, measured stage angles) -> q'.
+
+    Args:
+        law: The period's law (a `HeldCommand`, or any (t, q) -> q'_d).
+        limits: The `JointLimits`.
+        v_prev: The last period's command (the acceleration limit's reference).
+    """
+
+    __slots__ = ("law", "limits", "v_prev", "bound")
+
+    def __init__(self, law, limits: JointLimits, v_prev: np.ndarray | None):
+        self.law, self.limits, self.v_prev = law, limits, v_prev
+        self.bound = 0  # the limits that bound the last evaluation
+
+    def __call__(self, t: float, q: np.ndarray) -> np.ndarray:
+        v, self.bound = self.limits.apply(np.asarray(self.law(t, q), float), q, self.v_prev)
+        return v
+
+
+def check_limits_mode(value: object) -> str:
+    """The `limits` setting (SettingError naming the modes)."""
+    if not isinstance(value, str) or value not in LIMIT_MODES:
+        raise SettingError("limits", value, " | ".join(LIMIT_MODES))
+    return value
+
+
+__all__ = [
+    "ACCELERATION",
+    "DEFAULT_VELOCITY_LIMIT",
+    "JOINT_DAMPER_GAIN",
+    "JOINT_INFLUENCE_RAD",
+    "JOINT_SAFE_RAD",
+    "LIMIT_MODES",
+    "MEASUREMENT_TOL",
+    "POSITION",
+    "VELOCITY",
+    "JointLimits",
+    "LimitedCommand",
+    "check_limits_mode",
+    "joint_box",
+    "limit_names",
+    "scale_to",
+    "velocity_limits",
+]
