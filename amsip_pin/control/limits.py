@@ -90,14 +90,6 @@ def joint_box(
     return np.minimum(lb, ub), np.maximum(lb, ub)
 
 
-def scale_to(v: np.ndarray, v_max: np.ndarray) -> tuple[np.ndarray, bool]:
-    """v scaled by min(1, min_i v_max,i / |v_i|) (its direction kept), and whether it was."""
-    worst = float(np.max(np.abs(v) / v_max))
-    if worst <= 1.0:
-        return v, False
-    return v * (1.0 / worst), True
-
-
 class JointLimits:
     """The limits block of a controller (module docstring).
 
@@ -114,6 +106,16 @@ class JointLimits:
         self.v_max = velocity_limits(robot)
         self.lower, self.upper = robot.lower, robot.upper
         self.names = tuple(robot.model.names[1:])
+        # per-joint floats of the period's fast path: v_max, and the interval strictly
+        # inside which no damper acts
+        self._v_max = self.v_max.tolist()
+        self._inner = list(
+            zip(
+                (self.lower + JOINT_INFLUENCE_RAD).tolist(),
+                (self.upper - JOINT_INFLUENCE_RAD).tolist(),
+                strict=True,
+            )
+        )
 
     def describe(self) -> dict:
         """JSON-safe: what the block enforces (`run.resolved["limits"]`)."""
@@ -150,8 +152,7 @@ class JointLimits:
 
     def shape(self, v: np.ndarray, v_prev: np.ndarray | None) -> tuple[np.ndarray, int]:
         """Steps 1-2 (velocity scaling, acceleration): the command and the limits that bound."""
-        v, scaled = scale_to(v, self.v_max)
-        bound = VELOCITY if scaled else 0
+        v, bound = self._scaled(v)
         if self.a_max is not None:
             prev = np.zeros_like(v) if v_prev is None else v_prev
             dv = self.a_max * self.h_s
@@ -161,20 +162,36 @@ class JointLimits:
         return v, bound
 
     def hold(self, v: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, int]:
-        """Steps 1 and 3 on a command at q: the velocity scaling and the position box."""
-        v, scaled = scale_to(v, self.v_max)
-        lb, ub = self.box(q)
-        held = np.clip(v, lb, ub)
-        moved = bool(np.any(held != v))
-        return held, (VELOCITY if scaled else 0) | (POSITION if moved else 0)
+        """Steps 1 and 3 on a command at q (the safety QP's): velocity scaling, position box."""
+        v, first = self._scaled(v)
+        v, second = self._positioned(v, q)
+        return v, first | second
 
     def apply(
         self, v: np.ndarray, q: np.ndarray, v_prev: np.ndarray | None
     ) -> tuple[np.ndarray, int]:
         """The command within every limit at q (steps 1-3) and the limits that bound."""
         v, first = self.shape(v, v_prev)
-        v, second = self.hold(v, q)
+        v, second = self._positioned(v, q)
         return v, first | second
+
+    def _scaled(self, v: np.ndarray) -> tuple[np.ndarray, int]:
+        """Step 1: v scaled by min(1, min_i v_max,i / |v_i|) (for n ~ 7, Python floats beat
+        numpy's per-call overhead 4x)."""
+        worst = max([abs(x) / m for x, m in zip(v.tolist(), self._v_max, strict=True)])
+        if worst <= 1.0:
+            return v, 0
+        return v * (1.0 / worst), VELOCITY
+
+    def _positioned(self, v: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, int]:
+        """Step 3: v within the box at q (exactly within +-v_max; `POSITION` where a damper
+        changed it)."""
+        if all([lo < x < hi for (lo, hi), x in zip(self._inner, q.tolist(), strict=True)]):
+            return np.clip(v, -self.v_max, self.v_max), 0  # no damper acts: the box is +-v_max
+        lb, ub = self.box(q)
+        held = np.clip(v, lb, ub)
+        inside = np.clip(v, -self.v_max, self.v_max)  # what velocity alone would give
+        return held, POSITION if bool(np.any(held != inside)) else 0
 
 
 def limit_names(bound: int) -> tuple[str, ...]:
@@ -224,6 +241,5 @@ __all__ = [
     "check_limits_mode",
     "joint_box",
     "limit_names",
-    "scale_to",
     "velocity_limits",
 ]
