@@ -8,6 +8,7 @@ import json
 import sys
 from dataclasses import MISSING, fields
 from pathlib import Path
+from typing import Any
 
 
 def _add_simulate_flags(p: argparse.ArgumentParser) -> None:
@@ -30,9 +31,10 @@ def _add_simulate_flags(p: argparse.ArgumentParser) -> None:
         if f.name in choices:
             help_ += ": " + " | ".join(choices[f.name])
         help_ += f" (default: {shown})"
-        kw: dict = {"default": None, "dest": f.name, "help": help_.replace("%", "%%")}
+        # None: "not given", so the settings keep the field's default (_settings_from_args)
+        kw: dict[str, Any] = {"default": None, "dest": f.name, "help": help_.replace("%", "%%")}
         if isinstance(default, bool):
-            p.add_argument(flag, action="store_true", **{**kw, "default": None})
+            p.add_argument(flag, action="store_true", **kw)
         elif f.name in ("weights",):
             p.add_argument(flag, nargs="+", type=float, metavar="K", **kw)
         elif f.name == "mask":
