@@ -11,6 +11,7 @@ import json
 import subprocess
 import sys
 import textwrap
+from importlib import metadata
 from pathlib import Path
 
 import pytest
@@ -105,6 +106,21 @@ def test_the_core_dependencies_leave_out_the_sweep_extra_and_test_installs_it():
     assert not core & {"dask", "pyarrow", "pandas"}
     assert extras["sweep"] == {"dask", "pyarrow", "pandas"}
     assert extras["sweep"] | extras["pink"] <= extras["test"]
+
+
+def test_the_lint_tools_are_pinned_once_and_ci_and_test_install_them():
+    """ruff and mypy are exact pins in the lint extra only; [test] and .ci/run install it."""
+    extras = tomllib.loads((REPO / "pyproject.toml").read_text())["project"][
+        "optional-dependencies"
+    ]
+    pins = dict(r.split("==") for r in extras["lint"])
+    assert set(pins) == {"ruff", "mypy"}
+    assert "amsip_pin[lint]" in extras["test"]
+    others = [r for k, v in extras.items() if k != "lint" for r in v]
+    assert not [r for r in others if r.split("[")[0].split(">")[0].split("=")[0] in pins]
+    ci_extras = (REPO / ".ci" / "run").read_text().split("pip install -q -e '.[")[1].split("]")[0]
+    assert "lint" in ci_extras.split(",")
+    assert {n: metadata.version(n) for n in pins} == pins  # this venv checks what CI checks
 
 
 def test_the_blocker_blocks(tmp_path):
