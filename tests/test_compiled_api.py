@@ -3,6 +3,10 @@ reference (backend="numpy"), single and batched, on the PA10, planar4, the Panda
 repository's PA10 URDF loaded by path and example-robot-data's xArm7 loaded by path; at
 random configurations and at and near singularities.
 
+The avoidance matrices and the ellipsoids' radii are held to a bound from an error analysis
+(`derived_bound`: condition number x eps x a constant for the operation count, configuration
+by configuration). The other quantities' bound below is empirical:
+
 Bound: |compiled - numpy| <= 1e-10 * scale, the scale of a quantity being its largest
 magnitude over the batch (a matrix's largest entry). Relative to each value it cannot hold
 where the value is a difference of much larger terms: the avoidance matrices and AMSI near
@@ -31,7 +35,7 @@ import pytest
 import amsip_pin as ap
 from amsip_pin.exceptions import AmsipError
 from amsip_pin.kinematics import _compiled
-from amsip_pin.kinematics.linalg import PINV_EPS
+from amsip_pin.kinematics.linalg import PINV_EPS, damping
 from amsip_pin.kinematics.robot import URDF_DIR, example_robot_data_dir
 
 RTOL = 1e-10
@@ -116,6 +120,53 @@ def _close(a, b, scale_only=False, loose=None, band=None):
         np.testing.assert_allclose(a[big], b[big], rtol=RTOL, atol=0)
 
 
+#: Unit roundoff of float64 [-]: fl(x op y) = (x op y)(1 + d), |d| <= U.
+U = np.finfo(float).eps / 2
+
+
+def derived_bound(robot, Q, radii: bool = False) -> np.ndarray:
+    """Bound on |M_compiled - M_numpy|_2 of every link point's avoidance matrix (P, k).
+
+    M_i = J_i (I - P), P = J^T (J J^T + lambda^2 I)^-1 J (eq 4, J the m x n hand Jacobian).
+    A perturbation dG of the regularised Gram matrix G moves P by
+    dP = -J^T G^-1 dG G^-1 J, and |J^T G^-1|_2 <= 1 / sqrt(s_min^2 + lambda^2), so
+    |dP|_2 <= |dG|_2 / (s_min^2 + lambda^2) = kappa |dG|_2 / |G|_2, with
+    kappa = (s_max^2 + lambda^2) / (s_min^2 + lambda^2) the condition number of G. To first
+    order in U, each path's rounding is, relative to |G|_2 (to 1 for the products):
+
+    - forming J J^T, dot products of length n: n U;
+    - the m x m solve (Cholesky/LU, backward stable): (m + 1) U;
+    - lambda^2 from the rounded s_min^2 (backward error m U |G|_2; |d lambda^2 / d s^2| <=
+      3/4 in the damping band, `damping`): m U;
+    - the products J^T X and J_i (I - P), lengths m and n: (n + m) U <= (n + m) U kappa.
+
+    So |dM_i|_2 <= c U kappa |J_i|_2 with c = 2 (2n + 3m + 1), the 2 for the two paths'
+    independent errors (n = 7, m = 6: c = 66). The radii (singular values of M_i, by the same
+    numpy SVD on both paths) move by at most |dM_i|_2 (Weyl) plus the SVD's backward error,
+    m_links U |M_i|_2 <= m_links U kappa |J_i|_2 per path: c + 2 m_links. The bound holds
+    for any operation order, so on any CPU or BLAS kernel; it is a worst case (rounding errors
+    add like a random walk: the measured largest ratio |dM|_2 / (U kappa |J_i|_2) is 1.5, on
+    planar4 and the xArm7, against c = 30 and 48 there).
+    """
+    kin = robot.kinematics(Q)
+    n, m = robot.nq, robot.m
+    s = np.linalg.svd(kin.J_hand, compute_uv=False)  # (P, m) descending
+    lam2 = damping(s[:, -1] ** 2)
+    kappa = (s[:, 0] ** 2 + lam2) / (s[:, -1] ** 2 + lam2)
+    c = 2 * (2 * n + 3 * m + 1) + (2 * robot.m_links if radii else 0)
+    return c * U * kappa[:, None] * np.linalg.norm(kin.J_links, 2, axis=(-2, -1))
+
+
+def _within_derived_bound(robot, Q, fn: str, a: np.ndarray, b: np.ndarray) -> None:
+    """`derived_bound` per configuration and link point: the matrices' spectral-norm error,
+    the radii's largest error."""
+    radii = fn == "ellipsoid_radii"
+    err = np.abs(a - b).max(axis=-1) if radii else np.linalg.norm(a - b, 2, axis=(-2, -1))
+    bound = derived_bound(robot, Q, radii)
+    worst = np.unravel_index(np.argmax(err / bound), err.shape)
+    assert np.all(err <= bound), (worst, err[worst], bound[worst])
+
+
 FUNCTIONS = {
     "amsi": lambda r, q, b: ap.amsi(r, q, backend=b),
     "amsip": lambda r, q, b: ap.amsip(r, q, _scene(), backend=b),
@@ -141,13 +192,14 @@ def test_compiled_equals_numpy_single_and_batch(arms, name, fn):
     Q = _configurations(robot, np.random.default_rng(len(name)))
     band = np.linalg.svd(robot.kinematics(Q).J_hand, compute_uv=False)[:, -1] < 2 * PINV_EPS
     batch, ref = f(robot, Q, "compiled"), f(robot, Q, "numpy")
-    # near singularities the matrices and the values built on them: to the scale
-    near_singular = fn in ("avoidance_matrices", "manipulability", "ellipsoid_radii")
-    loose = None
-    if fn.startswith("amsi"):  # rows with a degenerate shape index in the sum
-        w = ap.shape_indices(robot, Q, backend="numpy")
-        loose = np.any(w < 1e-6 * w.max(), axis=-1)
-    _close(batch, ref, scale_only=near_singular, loose=loose, band=band)
+    if fn in ("avoidance_matrices", "ellipsoid_radii"):
+        _within_derived_bound(robot, Q, fn, batch, ref)
+    else:  # manipulability near singularities: to the scale
+        loose = None
+        if fn.startswith("amsi"):  # rows with a degenerate shape index in the sum
+            w = ap.shape_indices(robot, Q, backend="numpy")
+            loose = np.any(w < 1e-6 * w.max(), axis=-1)
+        _close(batch, ref, scale_only=fn == "manipulability", loose=loose, band=band)
     for p in (0, 24, 25, len(Q) - 1):  # random, stretched, near it, (0.5, 0, ...)
         single = f(robot, Q[p], "compiled")
         assert np.shape(single) == np.shape(ref[p])
