@@ -55,9 +55,9 @@ RUNS = REFERENCES / "runs.npz"
 MACHINE = REFERENCES / "machine.json"
 DIGESTS = REFERENCES / "digests"
 
-#: merged into every case's keywords (the cases record the paper's runs; e.g. the laws'
-#: joint limits are switched off here by name once SimSettings has them)
-BASE: dict = {}
+#: merged into every case's keywords: the cases record the paper's unlimited laws (the
+#: joint limits, `control.limits`, have cases of their own: `LIMITED`)
+BASE: dict = dict(limits="none")
 PA10_15 = dict(scenario_overrides=dict(robot="pa10", seed=0, index=15))
 PANDA_7 = dict(scenario_overrides=dict(robot="panda", seed=0, index=7))
 
@@ -131,6 +131,24 @@ CASES: dict[str, tuple[str, dict]] = {
     "straight-neo": ("straight", dict(controller="neo")),
     "panda-random7-neo-safety": ("random", dict(controller="neo", safety=True, **PANDA_7)),
     "straight-pink": ("straight", dict(controller="pink")),
+    # the fourth stage: the joint limits on (their default; BASE switches them off above):
+    # the velocity scaling binds in 6 periods, a_max in 3, and with the safety layer's QP
+    "straight-predictive-1-noise-limits": (
+        "straight",
+        dict(controller="predictive", order=1, noise_std=0.03, seed=2, limits="urdf"),
+    ),
+    "straight-gradient-a_max": ("straight", dict(controller="gradient", limits="urdf", a_max=2.0)),
+    "panda-random7-multi-preview-safety-limits": (
+        "random",
+        dict(
+            controller="multi-preview",
+            safety=True,
+            noise_std=0.01,
+            seed=6,
+            limits="urdf",
+            **PANDA_7,
+        ),
+    ),  # fmt: skip
 }
 #: cases that need an optional extra, and the module that provides it
 NEEDS = {"straight-pink": "pink"}
