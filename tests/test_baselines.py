@@ -107,6 +107,62 @@ def test_velocity_laws_have_no_separate_redundant_term():
         neo.redundant_term(sc.q0)
 
 
+# ----- a QP without a solution degrades, it does not abort the run -------------------------------
+
+
+def _conflicting(cons):
+    """Rows that ask every joint sum for 100 rad/s (beyond any velocity limit): infeasible;
+    relaxed to l <= 0 they are C q' >= 0, feasible."""
+    return cons._replace(C=np.ones_like(cons.C), l=np.full_like(cons.l, 100.0))
+
+
+def _neo(sc):
+    s = _settings("neo")
+    return law_class("neo").from_settings(s, s.raw_weights(), np.ones(7), sc.robot, sc.scene)
+
+
+def test_neo_relaxes_an_infeasible_qp_then_stops(monkeypatch):
+    from amsip_pin.control.safety import SafetyError, relaxed
+
+    sc = ap.scenario("straight")
+    neo = _neo(sc)
+    seen = []
+    real = neo.dampers.constraints
+
+    def conflicting(state, q):
+        seen.append(_conflicting(real(state, q)))
+        return seen[-1]
+
+    monkeypatch.setattr(neo.dampers, "constraints", conflicting)
+    assert neo.degraded is None and neo.qp_stats() == {"relaxed_periods": 0, "stopped_periods": 0}
+    v = neo.velocity(0.0, sc.q0, sc.path)  # proxsuite finds no solution, the relaxed QP does
+    assert neo.degraded == "relaxed"
+    assert not seen[-1].satisfied_by(v, tol=1e-6) and relaxed(seen[-1]).satisfied_by(v, 1e-6)
+
+    def fail(H, g, cons):
+        raise SafetyError("no joint velocity")
+
+    monkeypatch.setattr(neo.qp, "solve", fail)
+    v = neo.velocity(0.03, sc.q0, sc.path)
+    assert neo.degraded == "stopped"
+    np.testing.assert_array_equal(v, np.clip(np.zeros(7), seen[-1].lb, seen[-1].ub))
+    assert neo.qp_stats() == {"relaxed_periods": 1, "stopped_periods": 1}
+    monkeypatch.undo()
+    neo.velocity(0.06, sc.q0, sc.path)
+    assert neo.degraded is None and neo.qp_stats()["relaxed_periods"] == 1
+    neo.reset()
+    assert neo.qp_stats() == {"relaxed_periods": 0, "stopped_periods": 0}
+
+
+def test_laws_without_a_qp_never_degrade():
+    sc = ap.scenario("straight")
+    s = _settings("park")
+    law = law_class("park").from_settings(s, s.raw_weights(), np.ones(7), sc.robot, sc.scene)
+    law.redundant_term(sc.q0)
+    assert law.degraded is None
+    assert law.qp_stats() == {"relaxed_periods": 0, "stopped_periods": 0}
+
+
 # ----- pink --------------------------------------------------------------------------------------
 
 
@@ -116,6 +172,53 @@ def test_pink_follows_the_path_and_keeps_d_safe():
     assert run.dist.min() >= D_SAFE - 1e-4
     assert np.linalg.norm(run.r - run.r_d, axis=1).max() < 2e-3
     assert np.all(np.isfinite(run.v))
+
+
+def test_pink_relaxes_its_barriers_then_stops(monkeypatch):
+    pytest.importorskip("pink")
+    from pink.exceptions import NoSolutionFound
+
+    from amsip_pin.control import pink_ik
+
+    sc = ap.scenario("straight")
+    s = _settings("pink")
+    law = law_class("pink").from_settings(s, s.raw_weights(), np.ones(7), sc.robot, sc.scene)
+    real, calls = pink_ik.pink.solve_ik, []
+
+    def refuse(relaxed_too):
+        def solve_ik(conf, tasks, dt, barriers, **kw):
+            relaxed = all(isinstance(b, pink_ik.RelaxedBarrier) for b in barriers)
+            calls.append(relaxed)
+            if relaxed and not relaxed_too:
+                return real(conf, tasks, dt, barriers=barriers, **kw)
+            raise NoSolutionFound(None, None)
+
+        return solve_ik
+
+    monkeypatch.setattr(pink_ik.pink, "solve_ik", refuse(relaxed_too=False))
+    law.reset()
+    q = sc.q0 + 0.01
+    v = law.velocity(0.0, q, sc.path)
+    assert calls == [False, True] and law.degraded == "relaxed"
+    assert np.all(np.isfinite(v)) and np.abs(v).max() > 0
+    # the relaxed barrier: h = max(d - d_safe, 0), the rows unchanged
+    conf = pink_ik.pink.Configuration(law.solver.model, law.solver.data, q)
+    barrier, loose = law.solver.barriers[0], law.solver.relaxed_barriers[0]
+    h = barrier.compute_barrier(conf)
+    np.testing.assert_array_equal(loose.compute_barrier(conf), np.maximum(h, 0.0))
+    np.testing.assert_array_equal(loose.compute_jacobian(conf), barrier.compute_jacobian(conf))
+    monkeypatch.setattr(pink_ik.pink, "solve_ik", refuse(relaxed_too=True))
+    v = law.velocity(0.03, q, sc.path)
+    lb, ub = law.solver.dampers.box(q)
+    assert law.degraded == "stopped"
+    np.testing.assert_array_equal(v, np.clip(np.zeros(7), lb, ub))
+    assert law.qp_stats() == {"relaxed_periods": 1, "stopped_periods": 1}
+    assert law.solver.failures == 2
+    monkeypatch.undo()
+    law.velocity(0.06, q, sc.path)
+    assert law.degraded is None
+    law.reset()
+    assert law.qp_stats() == {"relaxed_periods": 0, "stopped_periods": 0}
 
 
 def test_pink_missing_is_a_clear_setting_error(monkeypatch):

@@ -150,6 +150,41 @@ def test_a_qp_without_a_solution_is_a_clear_error():
         f.qp.solve(np.eye(4), np.zeros(4), bad)
 
 
+def test_a_qp_without_a_solution_is_relaxed_then_the_arm_stops(monkeypatch):
+    """The filter degrades (no approach, then q' = 0 in the box) and counts each period."""
+    from amsip_pin.control.safety import relaxed
+
+    robot = ap.load_robot("planar4")
+    f = _filter(robot, ap.Scene([ap.Sphere(center=(0.3, 0.3, 0.0), radius=0.05)]))
+    q, qdot = np.array([0.0, 0.4, 0.3, 0.2]), np.array([0.5, -0.5, 0.5, -0.5])
+    real = f.dampers.constraints
+    monkeypatch.setattr(
+        f.dampers,
+        "constraints",
+        lambda state, q: real(state, q)._replace(
+            C=np.ones((f.dampers.n_rows, 4)), l=np.full(f.dampers.n_rows, 100.0)
+        ),
+    )
+    v, cons = f.solve(q, qdot)
+    assert f.last_degraded == "relaxed"
+    assert not cons.satisfied_by(v) and relaxed(cons).satisfied_by(v, tol=1e-7)
+
+    def fail(H, g, cons):
+        raise ap.SafetyError("no joint velocity")
+
+    monkeypatch.setattr(f.qp, "solve", fail)
+    v, cons = f.solve(q, qdot)
+    assert f.last_degraded == "stopped"
+    np.testing.assert_array_equal(v, np.clip(np.zeros(4), cons.lb, cons.ub))
+    stats = f.stats()
+    assert (stats.relaxed_periods, stats.stopped_periods, stats.qp_solves) == (1, 1, 2)
+    monkeypatch.undo()
+    f.solve(q, qdot)
+    assert f.last_degraded is None
+    f.reset()
+    assert f.stats().stopped_periods == 0 and f.last_degraded is None
+
+
 def _drive(robot, scene, q, qdot, steps, h=0.03, **kw):
     """Hold q'_d (a function of q) through the filter for `steps` periods."""
     f = _filter(robot, scene, h_s=h, **kw)

@@ -196,6 +196,11 @@ class ControlLaw(ABC):
     uses_dampers: ClassVar[bool] = False
     #: The null-space gain K_v [1/s] of the laws that have one (None otherwise).
     K_v: float | None = None
+    #: How the last period's QP ended (set by every `command` of the laws that solve one,
+    #: NEO and pink): None (solved as posed, or no QP), "relaxed" (solved with the damper
+    #: rows relaxed to "no approach") or "stopped" (q' = 0 in the joint box); as the safety
+    #: layer degrades (`control.safety.solve_or_degrade`).
+    degraded: str | None = None
 
     def __init__(self, K_p: float = 10.0, mask=None, weights=(1.0,), K_R: float | None = None):
         self.K_p = check_number("K_p", K_p, lo=0.0)
@@ -208,6 +213,12 @@ class ControlLaw(ABC):
         """Forget what the law carries from period to period (a new run); the laws with a
         warm-started solver or a remembered target override it."""
         return None
+
+    def qp_stats(self) -> dict[str, int]:
+        """The periods since `reset` whose QP was solved only relaxed and that stopped the
+        arm (`degraded`): {"relaxed_periods": int, "stopped_periods": int}; zeros for the
+        laws without a QP."""
+        return {"relaxed_periods": 0, "stopped_periods": 0}
 
     @abstractmethod
     def redundant_term(self, q_meas: np.ndarray, q_tilde=None, q_pred=None) -> np.ndarray:

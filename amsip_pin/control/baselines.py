@@ -22,7 +22,10 @@ slack.
 `neo` and `pink` command the whole joint velocity once per period (a QP), held over the
 control period like the safety layer's output (`VelocityLaw`); `neo` keeps the safety
 layer's dampers itself (`uses_dampers`), so with ``safety=True`` the filter rarely changes
-its output.
+its output. A period whose QP has no solution degrades as the safety layer's does: the
+damper rows relaxed to "no approach", failing that q' = 0 in the joint box
+(`control.safety.solve_or_degrade`); `degraded` says how the last period ended and
+`qp_stats()` counts them since `reset`.
 """
 
 from __future__ import annotations
@@ -38,7 +41,16 @@ from ..kinematics.hessian import hand_jacobian6, manipulability_jacobian_from
 from ..kinematics.pose import task_vector
 from .base import ControlLaw, LawSettings, register_law, task_feedback
 from .laws import AmsipGradient
-from .safety import HAND_TASK_WEIGHT, ArmKinematics, DamperQP, Dampers, HeldVelocity
+from .safety import (
+    HAND_TASK_WEIGHT,
+    ArmKinematics,
+    DamperQP,
+    Dampers,
+    Degraded,
+    DegradedPeriods,
+    HeldVelocity,
+    solve_or_degrade,
+)
 
 if TYPE_CHECKING:
     from ..avoidance.scene import Scene
@@ -74,7 +86,25 @@ class ManipulabilityGradient(AmsipGradient):
 
 
 class VelocityLaw(ControlLaw):
-    """A law that computes the whole joint velocity once per period, held over the step."""
+    """A law that computes the whole joint velocity once per period (a QP), held over the
+    step; its `velocity` records how the period's QP ended (`_record`)."""
+
+    def __init__(self, K_p: float = 10.0, mask=None, weights=(1.0,), K_R: float | None = None):
+        super().__init__(K_p, mask, weights, K_R)
+        self._degraded_periods = DegradedPeriods()
+
+    def reset(self) -> None:
+        """No degraded period counted."""
+        self._degraded_periods.reset()
+        self.degraded = None
+
+    def qp_stats(self) -> dict[str, int]:
+        return self._degraded_periods.stats()
+
+    def _record(self, how: Degraded) -> None:
+        """The period's QP ended as `how` (`degraded`, counted)."""
+        self.degraded = how
+        self._degraded_periods.record(how)
 
     def redundant_term(self, q_meas, q_tilde=None, q_pred=None) -> np.ndarray:
         raise AmsipError(
@@ -148,14 +178,22 @@ class Neo(VelocityLaw):
         return H, g, state
 
     def reset(self) -> None:
-        """Forget the QP's warm start."""
+        """Forget the QP's warm start and the degraded periods."""
+        super().reset()
         self.qp.reset()
 
     def velocity(self, t: float, q_meas: np.ndarray, path: Callable) -> np.ndarray:
+        """The QP's minimiser (the unconstrained one where it meets the constraints); where
+        proxsuite finds none, relaxed rows, then a stop (`solve_or_degrade`); the step
+        shortened by the exact end-of-step check (`Dampers.checked_step`)."""
         H, g, state = self.objective(t, q_meas, path)
         cons = self.dampers.constraints(state, q_meas)
         free = np.linalg.solve(H, -g)
-        v = free if cons.satisfied_by(free) else self.qp.solve(H, g, cons)
+        if cons.satisfied_by(free):
+            v, how = free, None
+        else:
+            v, how = solve_or_degrade(lambda c: self.qp.solve(H, g, c), cons)
+        self._record(how)
         return self.dampers.checked_step(self.kinematics, q_meas, v, cons)[0]
 
     @classmethod
@@ -191,8 +229,9 @@ class PinkIK(VelocityLaw):
     barriers, `PositionBarrier` and `BodySphericalBarrier`, bound frame positions and
     frame-to-frame distances, not a link's distance to a box or a capsule). Runs on a copy
     of the robot's model (pink adds attributes to the model it is given). S is not used.
-    A period where pink's QP finds no solution (proxqp: infeasible) commands q' = 0 and is
-    counted in `solver.failures`.
+    A period where pink's QP finds no solution (proxqp: infeasible) is solved again with the
+    barriers relaxed to "no approach", failing that commands q' = 0 in the joint box
+    (`degraded`, `qp_stats`; `PinkSolver.velocity`).
 
     Args:
         solver: The `pink_ik.PinkSolver`.
@@ -206,11 +245,15 @@ class PinkIK(VelocityLaw):
         self.solver = solver
 
     def reset(self) -> None:
-        """The posture target is taken again from the next measurement."""
+        """The posture target is taken again from the next measurement; no degraded
+        period counted."""
+        super().reset()
         self.solver.reset()
 
     def velocity(self, t: float, q_meas: np.ndarray, path: Callable) -> np.ndarray:
-        return self.solver.velocity(t, q_meas, path, self.K_p, self.gain_R)
+        v = self.solver.velocity(t, q_meas, path, self.K_p, self.gain_R)
+        self._record(self.solver.last_degraded)
+        return v
 
     @classmethod
     def check_settings(cls, s: LawSettings, weights: np.ndarray) -> None:

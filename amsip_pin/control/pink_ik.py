@@ -17,7 +17,7 @@ from pink.tasks import FrameTask, PostureTask
 from ..kinematics.pose import exp3, task_vector
 from ..kinematics.robot import Robot
 from .base import task_feedback
-from .safety import ArmKinematics, Dampers
+from .safety import ArmKinematics, Dampers, Degraded
 
 #: proxqp tolerance of pink's QP (qpsolvers' default for proxqp, 1e-3, is coarse for a
 #: step of Delta q = h q' ~ 0.03 rad).
@@ -52,6 +52,23 @@ class LinkClearanceBarrier(Barrier):
 
     def compute_jacobian(self, configuration) -> np.ndarray:
         return self._at(configuration.q)[0]
+
+
+class RelaxedBarrier(Barrier):
+    """A `LinkClearanceBarrier` relaxed to "no approach": h(q) = max(d_ij - d_safe, 0), so
+    a pair below d_safe need not retreat and none may come closer (the safety layer's
+    relaxed rows, `control.safety.relaxed`). Shares the barrier's rows (its own cache:
+    pink caches a barrier's values by q)."""
+
+    def __init__(self, barrier: LinkClearanceBarrier):
+        super().__init__(dim=barrier.dim, gain=barrier.gain, safe_displacement_gain=0.0)
+        self.barrier = barrier
+
+    def compute_barrier(self, configuration) -> np.ndarray:
+        return np.maximum(self.barrier.compute_barrier(configuration), 0.0)
+
+    def compute_jacobian(self, configuration) -> np.ndarray:
+        return self.barrier.compute_jacobian(configuration)
 
 
 def step_target(
@@ -95,11 +112,15 @@ class PinkSolver:
             robot.hand_frame, position_cost=1.0, orientation_cost=orientation_cost
         )
         self.posture = PostureTask(cost=posture_cost)
+        self.dampers = dampers
         self.barriers = [LinkClearanceBarrier(robot, dampers)] if dampers.n_rows else []
+        self.relaxed_barriers = [RelaxedBarrier(b) for b in self.barriers]
         self.ax = list(robot.task_axes)
         self._posture_set = False
-        #: Periods where pink found no solution (the arm was stopped for them).
+        #: Periods where pink's QP as posed found no solution (relaxed or stopped).
         self.failures = 0
+        #: How the last period's QP ended: None, "relaxed" or "stopped".
+        self.last_degraded: Degraded = None
 
     def _target(self, hand: pin.SE3, r_d, rdot_d, K_p: float, K_R: float | None) -> pin.SE3:
         return step_target(self.robot, hand, r_d, rdot_d, K_p, K_R, self.h_s)
@@ -108,6 +129,7 @@ class PinkSolver:
         """A new run: the posture target is the next measurement; no failures counted."""
         self._posture_set = False
         self.failures = 0
+        self.last_degraded = None
 
     def velocity(
         self, t: float, q_meas: np.ndarray, path: Callable, K_p: float, K_R: float | None = None
@@ -117,7 +139,12 @@ class PinkSolver:
         The hand target is one period ahead: r + h (r'_d + K_p (r_d - r)) on the linear task
         axes (the others held), and with angular task axes the rotation exp3(h (omega_d +
         K_R e_R)) R, e_R = log3(R_d R^T) on the angular axes (0 on the others: they are held
-        too, pink's orientation cost being on all three axes of the hand frame)."""
+        too, pink's orientation cost being on all three axes of the hand frame).
+
+        Where pink finds no solution (proxqp reports the problem infeasible: its barriers,
+        limits and velocity limits conflict, or a false detection on this flat QP) it is
+        solved again with the `RelaxedBarrier`s; failing that the arm stops (q' = 0 in the
+        dampers' joint box); `last_degraded` says which, `failures` counts both."""
         q = np.clip(q_meas, self.robot.lower, self.robot.upper)  # pink refuses q off limits
         conf = pink.Configuration(self.model, self.data, q)
         if not self._posture_set:
@@ -126,20 +153,32 @@ class PinkSolver:
         hand = conf.get_transform_frame_to_world(self.robot.hand_frame)
         r_d, rdot_d = path(t)
         self.hand.set_target(self._target(hand, r_d, rdot_d, K_p, K_R))
-        try:
-            v = pink.solve_ik(
-                conf,
-                [self.hand, self.posture],
-                self.h_s,
-                solver="proxqp",
-                barriers=self.barriers,
-                safety_break=False,
-                eps_abs=PINK_EPS_ABS,
-                eps_rel=0.0,
-            )
-        except NoSolutionFound:
-            # proxqp reports the problem infeasible (its barriers, limits and velocity limits
-            # conflict, or a false detection on this flat QP): stop for this period
-            self.failures += 1
-            return np.zeros(self.robot.nq)
+        attempts: tuple[tuple[Degraded, list], ...] = (
+            (None, self.barriers),
+            ("relaxed", self.relaxed_barriers),
+        )
+        for how, barriers in attempts:
+            try:
+                v = self._solve(conf, barriers)
+            except NoSolutionFound:
+                self.failures += how is None
+                continue
+            self.last_degraded = how
+            return v
+        self.last_degraded = "stopped"
+        lb, ub = self.dampers.box(q)
+        return np.clip(np.zeros(self.robot.nq), lb, ub)
+
+    def _solve(self, conf: pink.Configuration, barriers: list) -> np.ndarray:
+        """pink's joint velocity [rad/s] under `barriers` (NoSolutionFound where none)."""
+        v = pink.solve_ik(
+            conf,
+            [self.hand, self.posture],
+            self.h_s,
+            solver="proxqp",
+            barriers=barriers,
+            safety_break=False,
+            eps_abs=PINK_EPS_ABS,
+            eps_rel=0.0,
+        )
         return np.asarray(v, float)

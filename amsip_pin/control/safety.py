@@ -34,8 +34,9 @@ measured angles, is replaced by the solution of
   rho_s) (rho the distance to the limit, rho_s = `JOINT_SAFE_RAD`, eta = `JOINT_DAMPER_GAIN`);
   |q'| never exceeds the URDF's velocity limit (`DEFAULT_VELOCITY_LIMIT` where it gives none).
 - **Where the QP has no solution** (rows in conflict) the rows are relaxed to "no approach"
-  and solved again, and failing that the arm stops (`SafetyFilter._solve_qp`): both keep every
-  distance; the periods are counted (`SafetyStats.relaxed_periods`).
+  and solved again, and failing that the arm stops (`solve_or_degrade`): both keep every
+  distance; the periods are counted (`SafetyStats.relaxed_periods`, `stopped_periods`). NEO
+  and pink degrade alike (`ControlLaw.degraded`, `ControlLaw.qp_stats`).
 
 **How the dampers survive the step.** The QP's output is held constant over the control
 period h (a zero-order hold, as a robot's velocity interface does; the kinematic plant's RK4
@@ -58,7 +59,8 @@ clearance differs by the noise's effect.
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING, NamedTuple
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Literal, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -102,6 +104,11 @@ STEP_TOL_M = 1e-7
 MAX_HALVINGS = 10
 #: The QP solver's absolute tolerance.
 QP_EPS_ABS = 1e-9
+
+
+#: How a period's QP degraded where it had no solution (`solve_or_degrade`): solved with
+#: the damper rows relaxed to "no approach", or the arm stopped; None: solved as posed.
+Degraded = Literal["relaxed", "stopped"] | None
 
 
 class HeldVelocity:
@@ -522,6 +529,59 @@ class DamperQP:
         return x
 
 
+def relaxed(cons: Constraints) -> Constraints:
+    """The constraints with every damper row relaxed to "no approach": C q' >= min(l, 0)
+    (a pair below d_safe need not retreat, none may come closer)."""
+    return cons._replace(l=np.minimum(cons.l, 0.0))
+
+
+def stop(cons: Constraints) -> np.ndarray:
+    """q' = 0 clipped into the joint box [lb, ub] (the joint dampers may ask for motion off
+    a limit): it keeps every clearance to first order."""
+    return np.clip(np.zeros_like(cons.lb), cons.lb, cons.ub)
+
+
+def solve_or_degrade(
+    solve: Callable[[Constraints], np.ndarray], cons: Constraints
+) -> tuple[np.ndarray, Degraded]:
+    """(q', how) of a period's QP `solve` (SafetyError when it finds no solution) under
+    `cons`: the minimiser (how None); where there is none (rows of pairs below d_safe that
+    ask for more retreat than the joints give, or rows in conflict, or the solver's
+    iteration limit) the minimiser under the `relaxed` rows ("relaxed"); failing that the
+    arm stops (`stop`, "stopped"). Each keeps every clearance."""
+    try:
+        return solve(cons), None
+    except SafetyError:
+        pass
+    try:
+        return solve(relaxed(cons)), "relaxed"
+    except SafetyError:
+        return stop(cons), "stopped"
+
+
+class DegradedPeriods:
+    """How the last period's QP ended (`last`, a `Degraded`) and the periods since `reset`
+    whose QP was solved only relaxed (`relaxed`) or stopped the arm (`stopped`)."""
+
+    def __init__(self) -> None:
+        self.last: Degraded = None
+        self.relaxed = self.stopped = 0
+
+    def reset(self) -> None:
+        """No period yet."""
+        self.last, self.relaxed, self.stopped = None, 0, 0
+
+    def record(self, how: Degraded) -> None:
+        """Count one period that ended as `how`."""
+        self.last = how
+        self.relaxed += how == "relaxed"
+        self.stopped += how == "stopped"
+
+    def stats(self) -> dict[str, int]:
+        """{"relaxed_periods": int, "stopped_periods": int} since `reset`."""
+        return {"relaxed_periods": self.relaxed, "stopped_periods": self.stopped}
+
+
 class ActiveRowsQP:
     """The safety filter's QP on its active rows, solved by DAQP (a dual active-set solver
     for small dense QPs):
@@ -595,7 +655,8 @@ class SafetyStats(NamedTuple):
     mean_rows: float = 0.0  # active damper rows per period (pairs within d_influence)
     max_rows: int = 0
     mean_exact_pairs: float = 0.0  # pairs coal computed per period (after the broad phase)
-    relaxed_periods: int = 0  # periods whose QP had no solution (`SafetyFilter._solve_qp`)
+    relaxed_periods: int = 0  # periods solved only with the rows relaxed (`solve_or_degrade`)
+    stopped_periods: int = 0  # periods whose relaxed QP had no solution either: q' = 0
 
     def to_dict(self) -> dict:
         """JSON-safe (floats, ints, None)."""
@@ -630,7 +691,8 @@ class SafetyFilter:
         self._periods = self._solves = self._active = self._cut_periods = 0
         self._min = np.full(2, np.inf)  # obstacle pairs, self pairs
         self._max_slack = 0.0
-        self._rows = self._max_rows = self._exact = self._relaxed = 0
+        self._rows = self._max_rows = self._exact = 0
+        self._degraded = DegradedPeriods()
         #: Wall time of every `filter` call [s] (kinematics, distances and the QP).
         self.filter_times: list[float] = []
         #: The constraints of the last filtered period (None before the first).
@@ -657,6 +719,7 @@ class SafetyFilter:
         self._count(cons)
         if cons.satisfied_by(qdot_d):
             v = qdot_d
+            self._degraded.record(None)
         else:
             v = self._solve_qp(self.hessian(state.J_hand6[self.ax]), qdot_d, cons)
             self._solves += 1
@@ -667,19 +730,19 @@ class SafetyFilter:
             self._max_slack = max(self._max_slack, float(np.linalg.norm(J @ (v - qdot_d))))
         return v, cons
 
+    @property
+    def last_degraded(self) -> Degraded:
+        """How the last period's QP ended: None (solved, or not needed), "relaxed" or
+        "stopped" (`solve_or_degrade`)."""
+        return self._degraded.last
+
     def _solve_qp(self, H: np.ndarray, qdot_d: np.ndarray, cons: Constraints) -> np.ndarray:
-        """The QP's minimiser. Where the solver finds none (rows of pairs below d_safe that
-        ask for more retreat than the joints give, or that conflict), the rows are relaxed
-        to "no approach" (l <= 0) and solved again; failing that the arm stops (q' = 0
-        within the box): both keep every clearance, and are counted (`relaxed_periods`)."""
-        try:
-            return self.qp.solve(H, -H @ qdot_d, cons)
-        except SafetyError:
-            self._relaxed += 1
-        try:
-            return self.qp.solve(H, -H @ qdot_d, cons._replace(l=np.minimum(cons.l, 0.0)))
-        except SafetyError:
-            return np.clip(np.zeros_like(qdot_d), cons.lb, cons.ub)
+        """The QP's minimiser; where the solver finds none, relaxed rows and then a stop
+        (`solve_or_degrade`), counted (`relaxed_periods`, `stopped_periods`)."""
+        g = -H @ qdot_d
+        v, how = solve_or_degrade(lambda c: self.qp.solve(H, g, c), cons)
+        self._degraded.record(how)
+        return v
 
     def _count(self, cons: Constraints) -> None:
         """The period's statistics: active rows, pairs computed, smallest distances."""
@@ -710,7 +773,8 @@ class SafetyFilter:
         self._periods = self._solves = self._active = self._cut_periods = 0
         self._min = np.full(2, np.inf)
         self._max_slack = 0.0
-        self._rows = self._max_rows = self._exact = self._relaxed = 0
+        self._rows = self._max_rows = self._exact = 0
+        self._degraded.reset()
         self.filter_times.clear()
         self.last_constraints = None
 
@@ -730,7 +794,8 @@ class SafetyFilter:
             self._rows / periods,
             self._max_rows,
             self._exact / periods,
-            self._relaxed,
+            self._degraded.relaxed,
+            self._degraded.stopped,
         )
 
 
@@ -755,10 +820,15 @@ __all__ = [
     "Constraints",
     "DamperQP",
     "Dampers",
+    "Degraded",
+    "DegradedPeriods",
     "HeldVelocity",
     "JointDampers",
     "SafetyFilter",
     "SafetyStats",
     "check_dampers",
+    "relaxed",
+    "solve_or_degrade",
+    "stop",
     "velocity_limits",
 ]
