@@ -89,6 +89,13 @@ class UnreachablePathError(AmsipError, ValueError):
     """A desired hand path leaves the robot's reachable workspace."""
 
 
+class PathWarning(AmsipError, UserWarning):
+    """A desired hand path that IK reaches only approximately: somewhere its best miss is
+    above the check's tolerance (0.1 mm) but within what counts as unreachable
+    (`scenarios.library.UNREACHABLE_M`, `UNREACHABLE_RAD`); the message names t, r_d and
+    the miss."""
+
+
 class SafetyError(AmsipError, RuntimeError):
     """The safety layer's QP found no joint velocity meeting its constraints."""
 

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import warnings
 from collections import Counter
 
 import numpy as np
@@ -133,6 +134,101 @@ def test_a_made_scenario_registers_by_name():
         assert run.settings == settings.to_dict()
     finally:
         ap.scenarios.library.SCENARIO_REGISTRY.remove("made")
+
+
+# ----- the path check: refused only where IK cannot come within 1 cm / 0.05 rad ------------
+
+
+def _planar_line(end_x: float) -> ap.LinePath:
+    """planar4 (reach 1 m, at q = 0) along x from 0.6 m to end_x [m]."""
+    return ap.LinePath((0.6, 0.2), (end_x, 0.0), 4.0)
+
+
+def test_a_path_beyond_reach_is_refused_and_one_just_short_warns():
+    from amsip_pin.scenarios.library import UNREACHABLE_M
+
+    assert UNREACHABLE_M == 0.01
+    with pytest.raises(
+        ap.UnreachablePathError,
+        match=r"planar4 at t = 3\.\d\d s \(r_d = \[1\.01\d, 0\.0\d+\] m; "
+        r"closest hand error 1\d\.\d\d mm",
+    ):
+        ap.make_scenario("planar4", None, _planar_line(1.05), 4.0)
+    with pytest.warns(ap.PathWarning, match=r"only to 5\.\d+ mm at t = 4\.00 s"):
+        sc = ap.make_scenario("planar4", None, _planar_line(1.005), 4.0)
+    with pytest.warns(ap.PathWarning):
+        ap.Controller(sc, controller="none")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # reached: no warning
+        ap.make_scenario("planar4", None, _planar_line(0.99), 4.0)
+
+
+def test_the_path_check_can_be_skipped_for_reactive_tasks():
+    far = _planar_line(1.3)
+    sc = ap.make_scenario("planar4", None, far, 4.0, check_path=False)
+    with pytest.raises(ap.UnreachablePathError):
+        ap.Controller(sc, controller="none")
+    ctrl = ap.Controller(sc, controller="none", path_check=False)
+    ctrl.reset()
+    assert np.all(np.isfinite(ctrl.step(sc.q0, 0.0)))
+    assert ap.SimSettings(path_check=False).key() != ap.SimSettings().key()
+    assert "path_check" not in ap.SimSettings().canonical_json()  # the keys made before
+    with pytest.raises(ap.SettingError, match="path_check"):
+        ap.SimSettings(path_check="no")
+    with pytest.raises(ap.SettingError, match="check_path"):
+        ap.make_scenario("planar4", None, far, 4.0, check_path=1)
+
+
+def test_the_cli_skips_the_path_check_with_no_path_check():
+    import argparse
+
+    from amsip_pin.apps.cli import _add_simulate_flags, _settings_from_args
+
+    p = argparse.ArgumentParser()
+    _add_simulate_flags(p)
+    for argv, value in (([], True), (["--no-path-check"], False), (["--path-check"], True)):
+        assert _settings_from_args(p.parse_args(argv)).path_check is value
+
+
+def test_ik_that_leaves_its_branch_restarts():
+    """panda seed 77 pose: warm-started IK jumped to another branch at t = 4.16 s (1.09 m
+    off) and the scene was refused; the monotone IK and its restarts reach it."""
+    sc = rs.random_scene(0, "panda", 77, "pose")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ap.PathWarning)  # 5 mm short at the end: a warning
+        check_reachable(sc, sc.duration_s + 0.9)
+
+
+#: Pose scenes whose held rotation leaves the reach at their first draw (panda 63, pa10 26):
+#: the generator draws their path again.
+REDRAWN = (("panda", 63), ("pa10", 26))
+
+
+@pytest.mark.parametrize(("robot", "seed"), [*REDRAWN, ("panda", 77)])
+def test_random_pose_scenes_pass_the_controllers_check(robot, seed):
+    for task in rs.TASKS:
+        sc = rs.random_scene(0, robot, seed, task)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ap.PathWarning)
+            ap.Controller(sc, controller="none")
+    position, pose = (rs.random_scene(0, robot, seed, task) for task in rs.TASKS)
+    same = np.array_equal(position.q0, pose.q0)
+    assert same == ((robot, seed) not in REDRAWN)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", ["pa10", "panda"])
+def test_every_random_scene_passes_the_path_check(robot):
+    """Scene 0 of 100 seeds, both tasks: the Controller accepts each (~0.05 s a check);
+    a short simulate of three."""
+    for seed in range(100):
+        for task in rs.TASKS:
+            sc = rs.random_scene(0, robot, seed, task)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ap.PathWarning)
+                ap.Controller(sc, controller="none")
+                if seed < 3:
+                    ap.simulate(sc, controller="none", duration_s=0.3)
 
 
 def test_make_scenario_errors(pa10):

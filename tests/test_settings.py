@@ -85,7 +85,7 @@ def test_key_is_stable_across_processes_and_changes_with_every_field():
         prediction_form="exact", predictor="kalman", predictor_options={"window": 10},
         preview_s=0.6, n_preview=2, h_s=0.015, noise_std=0.01, seed=1,
         duration_s=2.0, K_v=0.01, K_p=5.0, K_R=3.0, weights=[1, 1, 2], mask="auto",
-        allow_unstable=True,
+        allow_unstable=True, path_check=False,
         population=32, gradient_gain=10.0, ga_options={"mutation_std": 0.1}, plant="dynamic",
         servo_bandwidth_hz=2.0, servo_rate_hz=500.0, manipulability_gain=2.0, safety=True,
         d_safe=0.03, d_influence=0.2, damper_gain=0.5,

@@ -31,8 +31,9 @@ def _add_simulate_flags(p: argparse.ArgumentParser) -> None:
             help_ += ": " + " | ".join(choices[f.name])
         help_ += f" (default: {shown})"
         kw: dict = {"default": None, "dest": f.name, "help": help_.replace("%", "%%")}
-        if isinstance(default, bool):
-            p.add_argument(flag, action="store_true", **{**kw, "default": None})
+        if isinstance(default, bool):  # a default-True setting also has --no-<flag>
+            action = argparse.BooleanOptionalAction if default else "store_true"
+            p.add_argument(flag, action=action, **{**kw, "default": None})
         elif f.name in ("weights",):
             p.add_argument(flag, nargs="+", type=float, metavar="K", **kw)
         elif f.name == "mask":

@@ -217,7 +217,8 @@ class Controller:
         law = law_class(s.controller).from_settings(s, s.raw_weights(), mask, robot, sc.scene)
         estimator = s.make_estimator()
         duration = sc.duration_s if s.duration_s is None else s.duration_s
-        check_reachable(sc, duration + s.n_preview * s.preview_s)
+        if s.path_check:
+            check_reachable(sc, duration + s.n_preview * s.preview_s)
         ga_seed = s.seed_streams()[1]  # [0]: simulate's sensor noise
         planner = None
         if law.uses_plan:

@@ -42,7 +42,7 @@ ONLINE_GA_OPTIONS: dict[str, Any] = {"immigrants": 0}
 #: Fields added after settings keys were first recorded (sweep tables, run caches), with
 #: the default that `canonical_json` leaves out: the keys of settings at these defaults are
 #: those of the same settings before the field existed.
-KEY_OMITTED_DEFAULTS: dict[str, Any] = {"K_R": None}
+KEY_OMITTED_DEFAULTS: dict[str, Any] = {"K_R": None, "path_check": True}
 
 
 def _online_ga() -> GAOptions:
@@ -146,6 +146,12 @@ class SimSettings:
         lo=0.0,
         lo_open=True,
         optional=True,
+    )
+    path_check: bool = _f(
+        True,
+        "refuse a desired hand path that IK cannot reach (within 1 cm, 0.05 rad) when the "
+        "run is built; False skips the check (reactive tasks whose path is not known ahead)",
+        kind="bool",
     )
     K_v: float | None = _f(
         None,

@@ -86,6 +86,12 @@ class HandKinematics:
         return out
 
 
+#: Halvings of a `solve_ik` step with ``monotone=True`` before it gives up, and the share
+#: of |e| below which a step's gain counts as none (a local minimum: it stops).
+MONOTONE_HALVINGS = 10
+MONOTONE_STALL = 1e-4
+
+
 def solve_ik(
     robot: Robot,
     target,
@@ -94,6 +100,7 @@ def solve_ik(
     tol_m: float = 1e-10,
     q_rest=None,
     rest_gain: float = 0.1,
+    monotone: bool = False,
 ) -> tuple[np.ndarray, float]:
     """The hand task's IK by damped least squares from `q_seed`, staying near `q_rest`.
 
@@ -107,6 +114,11 @@ def solve_ik(
             log3(R_d R^T) [rad]): 1 mrad counts as 1 mm).
         q_rest: The posture the null-space term pulls toward (default `q_seed`).
         rest_gain: Its gain per step.
+        monotone: Halve a step (up to `MONOTONE_HALVINGS` times) until it lowers |e|, and
+            stop where none does, or where it gains less than `MONOTONE_STALL` |e| (a
+            local minimum, e.g. a target out of reach): the error never grows, so IK stays
+            on the branch of its start (a full step toward a target just out of reach can
+            throw the arm onto another branch, metres away).
 
     Returns (q, hand error |e|).
     """
@@ -114,6 +126,8 @@ def solve_ik(
     q_rest = q if q_rest is None else np.asarray(q_rest, float)
     hand = HandKinematics(robot, compiled=False)
     pose = bool(robot.rotation_axes)
+    if monotone:
+        return _monotone_ik(robot, hand, target, q, q_rest, iters, tol_m, rest_gain)
     err = np.inf
     for _ in range(iters):
         J, r = hand(q)
@@ -124,4 +138,43 @@ def solve_ik(
         Jp = damped_pinv(J)
         q = q + Jp @ e + rest_gain * (np.eye(robot.nq) - Jp @ J) @ (q_rest - q)
         q = np.clip(q, robot.lower, robot.upper)
+    return q, err
+
+
+def _monotone_ik(
+    robot: Robot,
+    hand: HandKinematics,
+    target,
+    q: np.ndarray,
+    q_rest: np.ndarray,
+    iters: int,
+    tol_m: float,
+    rest_gain: float,
+) -> tuple[np.ndarray, float]:
+    """`solve_ik` with ``monotone=True``: (q, |e| at q)."""
+    pose = bool(robot.rotation_axes)
+
+    def error(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        J, r = hand(q)
+        e = task_error(robot.task_axes, target, r) if pose else np.asarray(target) - r
+        return J, e, float(np.linalg.norm(e))
+
+    J, e, err = error(q)
+    for _ in range(iters):
+        if err < tol_m:
+            break
+        Jp = damped_pinv(J)
+        dq = Jp @ e + rest_gain * (np.eye(robot.nq) - Jp @ J) @ (q_rest - q)
+        for _ in range(MONOTONE_HALVINGS + 1):
+            q_new = np.clip(q + dq, robot.lower, robot.upper)
+            J_new, e_new, err_new = error(q_new)
+            if err_new < err:
+                break
+            dq = 0.5 * dq
+        else:
+            break  # no step lowers the error: a local minimum
+        stalled = err - err_new < MONOTONE_STALL * err
+        q, J, e, err = q_new, J_new, e_new, err_new
+        if stalled:
+            break
     return q, err

@@ -10,11 +10,13 @@ file names its scene. The rules are in `random_scene`'s docstring and the README
 
 ``task="pose"`` gives the same scenes (the same draws, path, obstacles and q0) with the
 hand's pose as the task: the robot loads with ``task_axes="pose"`` and the path holds the
-hand's rotation at q0 (`TASKS`).
+hand's rotation at q0 (`TASKS`); where that rotation leaves the reach, the path is drawn
+again (`random_scene`).
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, replace
 from functools import cache, lru_cache
 
@@ -23,10 +25,10 @@ import numpy as np
 from .._checks import check_int
 from ..avoidance.body import BodyDistances
 from ..avoidance.scene import Box, Capsule, Primitive, Scene, Sphere
-from ..exceptions import SettingError
+from ..exceptions import PathWarning, SettingError, UnreachablePathError
 from ..kinematics.ik import solve_ik
 from ..kinematics.robot import Robot, load_robot
-from .library import Scenario, register_scenario
+from .library import Scenario, check_reachable, register_scenario
 from .paths import ArcPath, LinePath
 
 #: The hand's speed along every random path [m/s] (as the built-in scenarios).
@@ -71,6 +73,9 @@ CAPSULE_LENGTH_M = (0.10, 0.40)
 #: Tries before a scene gives up (a hand path; obstacles on one path).
 PATH_TRIES, OBSTACLE_TRIES = 200, 60
 KINDS = ("sphere", "box", "capsule")
+#: The pose scenes' path check runs this far past the path's end [s] (the default preview,
+#: 3 x 0.3 s, that `simulate` and the `Controller` check; the path holds its end after T).
+POSE_CHECK_PREVIEW_S = 0.9
 #: The hand tasks of a random scene: "position" (the hand position, as drawn) and "pose" (the
 #: same scene, the robot's task the pose, the path holding the hand rotation of q0).
 TASKS = ("position", "pose")
@@ -156,8 +161,9 @@ def random_scene(
     - **task** "pose" (`TASKS`): the scene drawn by these rules for the position, then the
       robot loaded with ``task_axes="pose"`` and the path given ``orientation=`` the hand's
       rotation at q0 (held along the path; the overrides gain ``task="pose"``). The rules
-      are those of the position: a path whose fixed rotation leaves the reach fails when
-      the run checks it (`UnreachablePathError`).
+      are those of the position, and the held path must pass `check_reachable` (to its
+      end + 0.9 s): where the fixed rotation leaves the reach (1 to 2 in 100 scenes) the
+      path is drawn again, so that pose scene differs from the position's.
 
     Raises:
         SettingError: An unknown robot or task, a negative index or seed.
@@ -181,7 +187,10 @@ def random_scene(
         overrides = {"robot": robot_name, "seed": seed, "index": index}
         scene = Scene(primitives, rho=0.10)
         if task == "pose":
-            return _pose_scenario(robot_name, scene, path, ref[0], {**overrides, "task": task})
+            sc = _pose_scenario(robot_name, scene, path, ref[0], {**overrides, "task": task})
+            if _pose_reachable(sc):
+                return sc
+            continue
         return Scenario("random", arm, scene, path, ref[0], path.duration_s, overrides)
     raise SettingError(  # not seen: a fallback, so generation always ends
         "random scene", (robot_name, seed, index), f"a scene found within {PATH_TRIES} paths"
@@ -197,6 +206,18 @@ def _pose_scenario(
     R0 = np.array(arm.hand_pose(q0).rotation)
     held = replace(path, orientation=R0)
     return Scenario("random", arm, scene, held, q0, path.duration_s, overrides)
+
+
+def _pose_reachable(sc: Scenario) -> bool:
+    """Whether the pose path passes `check_reachable` up to its end plus
+    `POSE_CHECK_PREVIEW_S` (a miss within the unreachable tolerance is not a refusal)."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", PathWarning)
+            check_reachable(sc, sc.duration_s + POSE_CHECK_PREVIEW_S)
+    except UnreachablePathError:
+        return False
+    return True
 
 
 def _check_task(task: object) -> str:

@@ -7,6 +7,7 @@ The built-in scenarios are registered by name ("straight", "planar", "curve");
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -16,8 +17,9 @@ import numpy as np
 from .._checks import check_array, check_number
 from .._registry import Registry
 from ..avoidance.scene import Box, Capsule, Scene, Sphere, check_scene
-from ..exceptions import SettingError, UnreachablePathError
-from ..kinematics.ik import solve_ik
+from ..exceptions import PathWarning, SettingError, UnreachablePathError
+from ..kinematics.ik import HandKinematics, solve_ik
+from ..kinematics.pose import task_error
 from ..kinematics.robot import Robot, check_robot, load_robot
 from ..results import Run
 from .paths import ArcPath, LinePath
@@ -181,21 +183,115 @@ def scenario_of(run: Run) -> Scenario:
     return scenario(s["scenario"], **s.get("scenario_overrides", {}))
 
 
-def check_reachable(sc: Scenario, t_end: float, samples: int = 60, tol_m: float = 1e-4) -> None:
+#: `check_reachable` refuses a path only where no IK start brings the hand this close to
+#: r_d: 1 cm of position [m] and 0.05 rad of orientation [rad] (a miss a user would call
+#: unreachable; a smaller one is a `PathWarning`).
+UNREACHABLE_M = 0.01
+UNREACHABLE_RAD = 0.05
+#: Below this miss [m; rad] the check counts a sample as reached (no warning).
+REACH_TOL = 1e-4
+#: IK restarts of `check_reachable` where the warm start misses: the joint-range midpoint,
+#: the scenario's q0 and this many seeded random configurations (seed `REACH_SEED`), each
+#: plain damped least squares (no rest posture) of at most `REACH_ITERS` steps.
+REACH_RESTARTS = 16
+REACH_SEED = 0
+REACH_ITERS = 200
+
+
+class Miss(NamedTuple):
+    """How far IK left the hand from its target: position [m] and orientation [rad] (0
+    for a position task)."""
+
+    position_m: float
+    angle_rad: float
+    pose: bool = False  # the task has angular axes
+
+    def unreachable(self) -> bool:
+        """Beyond `UNREACHABLE_M` or `UNREACHABLE_RAD`."""
+        return self.position_m > UNREACHABLE_M or self.angle_rad > UNREACHABLE_RAD
+
+    def scaled(self) -> float:
+        """The larger of the two as a share of its unreachable tolerance (ranks misses)."""
+        return max(self.position_m / UNREACHABLE_M, self.angle_rad / UNREACHABLE_RAD)
+
+    def reached(self, tol: float) -> bool:
+        """Within `tol` [m] of position and [rad] of angle."""
+        return self.position_m <= tol and self.angle_rad <= tol
+
+    def text(self) -> str:
+        """ "1.50 mm" (and ", 2.00 mrad" with angular task axes)."""
+        mm = f"{self.position_m * 1000:.2f} mm"
+        return f"{mm}, {self.angle_rad * 1000:.2f} mrad" if self.pose else mm
+
+
+def hand_miss(robot: Robot, target: np.ndarray, q: np.ndarray) -> Miss:
+    """The `Miss` of the hand at q from `target` (a task vector, `kinematics.pose`)."""
+    _, x = HandKinematics(robot, compiled=False)(q)
+    if not robot.rotation_axes:
+        return Miss(float(np.linalg.norm(np.asarray(target) - x)), 0.0)
+    e = task_error(robot.task_axes, target, x)
+    n_pos = len(robot.position_axes)
+    return Miss(float(np.linalg.norm(e[:n_pos])), float(np.linalg.norm(e[n_pos:])), True)
+
+
+def check_reachable(
+    sc: Scenario, t_end: float, samples: int = 60, tol_m: float = REACH_TOL
+) -> None:
     """Raise `UnreachablePathError` if the path leaves the workspace on [0, t_end].
 
-    Follows the path with warm-started IK at `samples` times; reports the first failure.
+    Follows the path with warm-started IK at `samples` times (`solve_ik` with
+    ``monotone=True``: a step never raises the error, so IK keeps its branch). Where the
+    warm start misses r_d by more than `UNREACHABLE_M` of position or `UNREACHABLE_RAD` of
+    angle (a local minimum off the reach of its branch), IK restarts from the joint-range
+    midpoint, q0 and `REACH_RESTARTS` seeded random configurations (reproducible) and the
+    closest one goes on. Refused only where even the closest misses by more than those;
+    a miss between `tol_m` (of position [m], and of angle [rad] with angular task axes) and
+    those is a `PathWarning` (the worst sample's). The messages name t, r_d and the miss.
     """
-    q = sc.q0
+    rng = np.random.default_rng(REACH_SEED)
+    q, worst = sc.q0, None
     for t in np.linspace(0.0, t_end, samples):
         r = sc.path(float(t))[0]
-        q, err = solve_ik(sc.robot, r, q, iters=100, tol_m=tol_m * 1e-3)
-        if err > tol_m:
+        q, miss = _closest_ik(sc, r, q, tol_m, rng)
+        if miss.unreachable():
             raise UnreachablePathError(
                 f"the desired hand path of scenario {sc.name!r} is not reachable by "
                 f"{sc.robot.name} at t = {t:.2f} s (r_d = {_where(sc.robot, r)}; closest "
-                f"hand error {err * 1000:.1f} {_unit(sc.robot)})"
+                f"hand error {miss.text()} from {REACH_RESTARTS + 3} IK starts; refused "
+                f"beyond {UNREACHABLE_M * 1000:g} mm or {UNREACHABLE_RAD * 1000:g} mrad)"
             )
+        if not miss.reached(tol_m) and (worst is None or miss.scaled() > worst[2].scaled()):
+            worst = (float(t), r, miss)
+    if worst is not None:
+        t, r, miss = worst
+        warnings.warn(
+            f"the desired hand path of scenario {sc.name!r} is reached by {sc.robot.name} "
+            f"only to {miss.text()} at t = {t:.2f} s (r_d = {_where(sc.robot, r)}; the check "
+            f"asks {tol_m * 1000:g} mm)",
+            PathWarning,
+            stacklevel=3,
+        )
+
+
+def _closest_ik(
+    sc: Scenario, r: np.ndarray, q: np.ndarray, tol_m: float, rng: np.random.Generator
+) -> tuple[np.ndarray, Miss]:
+    """(q, miss) of IK on r from the warm start q; where that misses by more than the
+    unreachable tolerance, the closest of the restarts (`check_reachable`)."""
+    robot = sc.robot
+    q_best, _ = solve_ik(robot, r, q, iters=100, tol_m=tol_m * 1e-3, monotone=True)
+    best = hand_miss(robot, r, q_best)
+    if not best.unreachable():
+        return q_best, best
+    starts = [0.5 * (robot.lower + robot.upper), sc.q0, *robot.random_q(rng, REACH_RESTARTS)]
+    for start in starts:
+        q_i, _ = solve_ik(robot, r, start, REACH_ITERS, tol_m * 1e-3, rest_gain=0.0, monotone=True)
+        miss = hand_miss(robot, r, q_i)
+        if miss.scaled() < best.scaled():
+            q_best, best = q_i, miss
+        if best.reached(tol_m):
+            break
+    return q_best, best
 
 
 def _where(robot: Robot, r: np.ndarray) -> str:
@@ -224,6 +320,7 @@ def make_scenario(
     *,
     name: str = "custom",
     q_seed=None,
+    check_path: bool = True,
 ) -> Scenario:
     """A `Scenario` from its parts: your arm, your scene, your path.
 
@@ -241,10 +338,17 @@ def make_scenario(
             reaches wins, so the result is reproducible).
         name: The scenario's name (the runs' `scenario` setting).
         q_seed: IK seed (n,) [rad] for q0 (None: as above).
+        check_path: Check that IK reaches the path on [0, duration_s] (`check_reachable`);
+            False skips it, for a reactive task whose path is not known ahead (a
+            `Controller` checks again unless its settings say ``path_check=False``).
 
     Raises:
         UnreachablePathError: No IK start reaches r_d(0), or the path leaves the workspace
-            on [0, duration_s] (warm-started IK along it, `check_reachable`).
+            on [0, duration_s] (IK along it misses by more than 1 cm or 0.05 rad,
+            `check_reachable`).
+
+    Warns:
+        PathWarning: IK reaches the path only to between 0.1 mm and that tolerance.
         SettingError: A bad duration, path, q0 or name.
     """
     robot = check_robot(robot) if isinstance(robot, Robot) else load_robot(robot)
@@ -257,8 +361,11 @@ def make_scenario(
         q0 = _ik_start(robot, r0, q_seed, name)
     else:
         q0 = _configuration("q0", q0, robot)
+    if not isinstance(check_path, bool):
+        raise SettingError("check_path", check_path, "True or False")
     sc = Scenario(name, robot, scene, path, q0, duration_s)
-    check_reachable(sc, duration_s)
+    if check_path:
+        check_reachable(sc, duration_s)
     return sc
 
 
