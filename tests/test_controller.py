@@ -251,6 +251,50 @@ def test_a_law_that_plans_needs_a_planner():
         )
 
 
+@pytest.mark.parametrize(
+    ("name", "changes"),
+    [
+        ("robot", dict(robot=None)),
+        ("robot", dict(robot="pa10")),
+        ("path", dict(path=None)),
+        ("law", dict(law=None)),
+        ("law", dict(law="none")),
+        ("estimator", dict(estimator=None)),
+        ("h", dict(h=0.0)),
+        ("h", dict(h=None)),
+        ("scene", dict(scene=[])),
+        ("planner", dict(planner="ga")),
+        ("safety", dict(safety=True)),
+        ("offsets_s", dict(offsets_s=[[0.3]])),
+        ("offsets_s", dict(offsets_s=[])),
+        ("offsets_s", dict(offsets_s=[-0.3])),
+        ("q0", dict(q0=np.zeros(3))),
+        ("q0", dict(q0="home")),
+    ],
+)
+def test_from_parts_names_a_wrong_argument(name, changes):
+    """Each argument checked: a SettingError naming it, never a raw AttributeError."""
+    sc = ap.scenario("straight")
+    parts = dict(
+        robot=sc.robot,
+        path=sc.path,
+        law=ap.control.law_class("none")(),
+        estimator=ap.SimSettings().make_estimator(),
+        h=0.03,
+    )
+    keywords = dict(scene=sc.scene, planner=None, safety=None, offsets_s=None, q0=sc.q0)
+    for key, value in changes.items():
+        (parts if key in parts else keywords)[key] = value
+    with pytest.raises(ap.SettingError) as exc:
+        ap.Controller.from_parts(*parts.values(), **keywords)
+    assert exc.value.name == name
+
+
+def test_from_parts_with_all_none_is_a_setting_error():
+    with pytest.raises(ap.SettingError, match="invalid path="):  # was an AttributeError
+        ap.Controller.from_parts(ap.load_robot("pa10"), None, None, None, 0.03)
+
+
 def test_info_holds_the_period():
     c = ap.Controller("straight", controller="multi-preview", safety=True)
     c.reset()

@@ -101,6 +101,25 @@ def test_a_failing_run_is_an_error_row():
     assert np.isnan(row["mean_amsip"])
 
 
+@pytest.mark.parametrize(
+    ("statuses", "code"),
+    [({"ok": 3}, 0), ({"ok": 2, "diverged": 1}, 0), ({"ok": 2, "error": 1}, 1)],
+)
+def test_the_sweep_command_exits_1_when_a_run_errs(tmp_path, monkeypatch, capsys, statuses, code):
+    import amsip_pin.apps.sweeps as sweeps
+    from amsip_pin.apps.cli import main
+    from amsip_pin.apps.sweeps.execute import SweepResult
+
+    spec = tmp_path / "spec.toml"
+    spec.write_text('[fixed]\nscenario = "planar"\n[grid]\nseed = [0, 1, 2]\n')
+    ran = sum(statuses.values())
+    result = SweepResult(tmp_path / "out", ran, 0, ran, statuses)
+    monkeypatch.setattr(sweeps, "sweep", lambda *a, **k: result)
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--no-progress"]) == code
+    err = capsys.readouterr().err
+    assert ("1 of 3 runs failed (status 'error'" in err) == (code == 1)
+
+
 def test_a_damaged_table_is_a_clear_error_and_nothing_else_is_lost(tmp_path):
     (tmp_path / "results.parquet").write_bytes(b"not parquet")
     (tmp_path / "runs").mkdir()

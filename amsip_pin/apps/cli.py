@@ -172,7 +172,12 @@ def _add_study(sub) -> None:
 
 
 def _add_sweep(sub) -> None:
-    p = sub.add_parser("sweep", help="a parameter sweep on Dask into a Parquet table")
+    p = sub.add_parser(
+        "sweep",
+        help="a parameter sweep on Dask into a Parquet table",
+        description="A parameter sweep on Dask into a Parquet table. Exit status 1 when a "
+        "run of this sweep failed (an `error` row), 130 when interrupted.",
+    )
     p.add_argument("spec", help="the sweep spec (TOML: [fixed], [grid], [[cases]])")
     p.add_argument("--out", required=True, help="output folder (results.parquet, spec.json)")
     p.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes")
@@ -487,7 +492,16 @@ def _sweep(args) -> int:
         confirm=args.yes,
     )
     print(describe(result))
-    return 130 if result.interrupted else 0
+    if result.interrupted:
+        return 130
+    errors = result.statuses.get("error", 0)
+    if errors:
+        print(
+            f"amsip-pin sweep: {errors} of {result.ran} runs failed (status 'error'; their "
+            f"messages are in the table's `error` column: {result.out / 'results.parquet'})",
+            file=sys.stderr,
+        )
+    return 1 if errors else 0
 
 
 def _sweep_report(args) -> int:

@@ -51,8 +51,11 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 
 from .._checks import check_array, check_number
+from ..avoidance.scene import check_scene
+from ..estimation import Estimator
 from ..exceptions import ControllerStateError, SettingError, TimingError
 from ..kinematics.ik import HandKinematics
+from ..kinematics.robot import check_robot
 from ..planning.ga import OneStepGA
 from ..planning.preview import PreviewPlanner
 from ..scenarios.library import Scenario, check_reachable, scenario_names
@@ -63,7 +66,6 @@ from .settings import SimSettings
 
 if TYPE_CHECKING:
     from ..avoidance.scene import Scene
-    from ..estimation import Estimator
     from ..kinematics.robot import Robot
 
 #: A tick this close to the last one (relative to h) is the same tick again.
@@ -272,8 +274,14 @@ class Controller:
             offsets_s: The preview offsets i t~ [s] of the predictions (default: the
                 planner's, else one offset of h).
             q0: The default initial configuration of `reset`.
+
+        Raises:
+            SettingError: An argument of the wrong kind or shape (named), h <= 0, or a law
+                that uses the plan without a planner.
         """
         h = float(check_number("h", h, lo=0.0, lo_open=True))
+        offsets_s, q0 = _check_parts(robot, path, law, estimator, scene, planner, safety,
+                                     offsets_s, q0)  # fmt: skip
         if law.uses_plan and planner is None:
             raise SettingError("planner", None, f"a PreviewPlanner: {law.name!r} uses the plan")
         if offsets_s is None:
@@ -399,6 +407,43 @@ class Controller:
             repeated=False,
             reinitialised=kind == "skipped",
         )
+
+
+def _check_parts(
+    robot: object,
+    path: object,
+    law: object,
+    estimator: object,
+    scene: object,
+    planner: object,
+    safety: object,
+    offsets_s: object,
+    q0: object,
+) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """`Controller.from_parts`' arguments checked (SettingError naming the first wrong
+    one); returns (offsets_s (p,) [s], q0 (n,) [rad]) as float arrays (or None)."""
+    robot = check_robot(robot)
+    if not callable(path):
+        raise SettingError("path", type(path).__name__, "a callable t -> (r_d, r'_d)")
+    kinds = (  # (argument, value, class, None allowed, what it must be)
+        ("law", law, ControlLaw, False, "an ap.control ControlLaw (e.g. MultiPreview())"),
+        ("estimator", estimator, Estimator, False, "an Estimator (settings.make_estimator())"),
+        ("planner", planner, PreviewPlanner, True, "a PreviewPlanner or None"),
+        ("safety", safety, SafetyFilter, True, "a SafetyFilter or None"),
+    )
+    for name, value, kind, optional, allowed in kinds:
+        if not isinstance(value, kind) and not (optional and value is None):
+            raise SettingError(name, type(value).__name__, allowed)
+    check_scene(scene)
+    if offsets_s is not None:
+        expected = "(p,) preview offsets i t~ [s], p >= 1, each > 0"
+        offsets_s = check_array("offsets_s", offsets_s, (-1,), expected, setting=True)
+        if offsets_s.size == 0 or np.any(offsets_s <= 0):
+            raise SettingError("offsets_s", offsets_s.tolist(), expected)
+    if q0 is not None:
+        n = robot.nq
+        q0 = check_array("q0", q0, (n,), f"({n},) joint angles [rad]", setting=True)
+    return offsets_s, q0
 
 
 def _same(q: np.ndarray) -> np.ndarray:
