@@ -279,7 +279,9 @@ def _closest_ik(
     """(q, miss) of IK on r from the warm start q; where that misses by more than the
     unreachable tolerance, the closest of the restarts (`check_reachable`)."""
     robot = sc.robot
-    q_best, _ = solve_ik(robot, r, q, iters=100, tol_m=tol_m * 1e-3, monotone=True)
+    q_best, err = solve_ik(robot, r, q, iters=100, tol_m=tol_m * 1e-3, monotone=True)
+    if err <= tol_m:  # |e| bounds both parts: reached (the common case, no second FK)
+        return q_best, Miss(err, 0.0, bool(robot.rotation_axes))
     best = hand_miss(robot, r, q_best)
     if not best.unreachable():
         return q_best, best
