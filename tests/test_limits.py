@@ -279,3 +279,37 @@ def test_without_limits_measurements_are_not_range_checked():
     q = ctrl.scenario.q0.copy()
     q[3] = 5.0
     ctrl.step(q, 0.0)
+
+
+# ----- a failing QP: counted, reported, the run goes on -------------------------------------
+def test_a_failing_law_qp_is_reported_in_step_info_and_resolved(monkeypatch):
+    """NEO's QP made to fail in every period: the run goes on, each period says "stopped" in
+    StepInfo.degraded and run.resolved["law_qp"] counts them."""
+    from amsip_pin.control.safety import SafetyError
+
+    def fail(H, g, cons):
+        raise SafetyError("no joint velocity (forced)")
+
+    ctrl = ap.Controller("straight", controller="neo")
+    monkeypatch.setattr(ctrl.law.qp, "solve", fail)
+    monkeypatch.setattr(ctrl.law, "objective", _unconstrained_is_infeasible(ctrl.law.objective))
+    ctrl.reset()
+    for k in range(3):
+        ctrl.step(ctrl.scenario.q0, k * ctrl.h)
+        assert ctrl.info is not None and ctrl.info.degraded == "stopped"
+    assert ctrl.counts()["law_qp"] == {"relaxed_periods": 0, "stopped_periods": 3}
+
+
+def _unconstrained_is_infeasible(objective):
+    """NEO solves only when its free minimiser breaks a constraint: ask for a fast motion."""
+
+    def fast(t, q_meas, path):
+        H, g, cons = objective(t, q_meas, path)
+        return H, g - 1e3 * np.ones_like(g), cons
+
+    return fast
+
+
+def test_runs_report_the_law_qp_counts():
+    run = ap.simulate("straight", controller="neo", duration_s=0.3)
+    assert run.resolved["law_qp"] == {"relaxed_periods": 0, "stopped_periods": 0}

@@ -51,8 +51,11 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 
 from .._checks import check_array, check_number
+from ..avoidance.scene import check_scene
+from ..estimation import Estimator
 from ..exceptions import ControllerStateError, SettingError, TimingError
 from ..kinematics.ik import HandKinematics
+from ..kinematics.robot import check_robot
 from ..planning.ga import OneStepGA
 from ..planning.preview import PreviewPlanner
 from ..scenarios.library import Scenario, check_reachable, scenario_names
@@ -64,7 +67,6 @@ from .settings import SimSettings
 
 if TYPE_CHECKING:
     from ..avoidance.scene import Scene
-    from ..estimation import Estimator
     from ..kinematics.robot import Robot
 
 #: A tick this close to the last one (relative to h) is the same tick again.
@@ -88,6 +90,10 @@ class StepInfo(NamedTuple):
     #: the joint limits that changed the command this period ("velocity", "acceleration",
     #: "position"; `control.limits`), () when none did or without limits
     limited: tuple[str, ...] = ()
+    #: how a QP that found no solution this period degraded (the law's, NEO's or pink's,
+    #: or the safety layer's; the worse of the two): "relaxed" (its damper rows to "no
+    #: approach") or "stopped" (q' = 0 within the joint box); None: no failure
+    degraded: str | None = None
 
 
 def resolve_mask(mask: tuple[float, ...] | str | None, robot: Robot) -> np.ndarray:
@@ -221,7 +227,8 @@ class Controller:
         law = law_class(s.controller).from_settings(s, s.raw_weights(), mask, robot, sc.scene)
         estimator = s.make_estimator()
         duration = sc.duration_s if s.duration_s is None else s.duration_s
-        check_reachable(sc, duration + s.n_preview * s.preview_s)
+        if s.path_check:
+            check_reachable(sc, duration + s.n_preview * s.preview_s)
         ga_seed = s.seed_streams()[1]  # [0]: simulate's sensor noise
         planner = None
         if law.uses_plan:
@@ -280,8 +287,14 @@ class Controller:
             limits: "urdf" (the robot's velocity and position limits, `control.limits`),
                 "none" (the law's command as it is) or your own `JointLimits` (e.g. with
                 ``a_max``).
+
+        Raises:
+            SettingError: An argument of the wrong kind or shape (named), h <= 0, or a law
+                that uses the plan without a planner.
         """
         h = float(check_number("h", h, lo=0.0, lo_open=True))
+        offsets_s, q0 = _check_parts(robot, path, law, estimator, scene, planner, safety,
+                                     offsets_s, q0)  # fmt: skip
         if law.uses_plan and planner is None:
             raise SettingError("planner", None, f"a PreviewPlanner: {law.name!r} uses the plan")
         if offsets_s is None:
@@ -388,7 +401,15 @@ class Controller:
             self.info = self.info._replace(limited=limit_names(bound))
             for name in self.info.limited:
                 self._limited[name] += 1
+        degraded = self._degraded()
+        if degraded is not None:
+            self.info = self.info._replace(degraded=degraded)
         return v.copy()
+
+    def _degraded(self) -> str | None:
+        """The period's worst QP degradation, of the law's and the safety layer's."""
+        found = {self.law.degraded, self.safety.last_degraded if self.safety else None}
+        return "stopped" if "stopped" in found else "relaxed" if "relaxed" in found else None
 
     def _command(
         self, law: Callable[[float, np.ndarray], np.ndarray], q_meas: np.ndarray, t: float
@@ -408,9 +429,11 @@ class Controller:
         return HeldVelocity(v), v, first | second
 
     def counts(self) -> dict[str, Any]:
-        """What the limits did since `reset` (`run.resolved["limited_periods"]`): the periods
-        each limit changed the command."""
-        return {"limited_periods": dict(self._limited)}
+        """What the limits and the law's QP did since `reset` (in `run.resolved`): the periods
+        each limit changed the command (``limited_periods``), and the periods the law's own
+        QP (NEO's, pink's) relaxed or stopped (``law_qp``; the safety layer's are in
+        ``resolved["safety"]``)."""
+        return {"limited_periods": dict(self._limited), "law_qp": self.law.qp_stats()}
 
     @property
     def held(self) -> Callable[[float, np.ndarray], np.ndarray]:
@@ -450,6 +473,43 @@ def _limits(limits: JointLimits | str, robot: Robot, h: float) -> JointLimits | 
     if limits == "none":
         return None
     raise SettingError("limits", limits, "'urdf' | 'none' | an ap.control.JointLimits")
+
+
+def _check_parts(
+    robot: object,
+    path: object,
+    law: object,
+    estimator: object,
+    scene: object,
+    planner: object,
+    safety: object,
+    offsets_s: object,
+    q0: object,
+) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """`Controller.from_parts`' arguments checked (SettingError naming the first wrong
+    one); returns (offsets_s (p,) [s], q0 (n,) [rad]) as float arrays (or None)."""
+    robot = check_robot(robot)
+    if not callable(path):
+        raise SettingError("path", type(path).__name__, "a callable t -> (r_d, r'_d)")
+    kinds = (  # (argument, value, class, None allowed, what it must be)
+        ("law", law, ControlLaw, False, "an ap.control ControlLaw (e.g. MultiPreview())"),
+        ("estimator", estimator, Estimator, False, "an Estimator (settings.make_estimator())"),
+        ("planner", planner, PreviewPlanner, True, "a PreviewPlanner or None"),
+        ("safety", safety, SafetyFilter, True, "a SafetyFilter or None"),
+    )
+    for name, value, kind, optional, allowed in kinds:
+        if not isinstance(value, kind) and not (optional and value is None):
+            raise SettingError(name, type(value).__name__, allowed)
+    check_scene(scene)
+    if offsets_s is not None:
+        expected = "(p,) preview offsets i t~ [s], p >= 1, each > 0"
+        offsets_s = check_array("offsets_s", offsets_s, (-1,), expected, setting=True)
+        if offsets_s.size == 0 or np.any(offsets_s <= 0):
+            raise SettingError("offsets_s", offsets_s.tolist(), expected)
+    if q0 is not None:
+        n = robot.nq
+        q0 = check_array("q0", q0, (n,), f"({n},) joint angles [rad]", setting=True)
+    return offsets_s, q0
 
 
 def _same(q: np.ndarray) -> np.ndarray:

@@ -44,7 +44,12 @@ ONLINE_GA_OPTIONS: dict[str, Any] = {"immigrants": 0}
 #: the value that `canonical_json` leaves out: the one that runs as the package did before
 #: the field existed (the default, except `limits`, whose default "urdf" changes results),
 #: so the keys of such settings are those recorded before it.
-KEY_OMITTED_DEFAULTS: dict[str, Any] = {"K_R": None, "limits": "none", "a_max": None}
+KEY_OMITTED_DEFAULTS: dict[str, Any] = {
+    "K_R": None,
+    "path_check": True,
+    "limits": "none",
+    "a_max": None,
+}
 
 
 def _online_ga() -> GAOptions:
@@ -148,6 +153,12 @@ class SimSettings:
         lo=0.0,
         lo_open=True,
         optional=True,
+    )
+    path_check: bool = _f(
+        True,
+        "refuse a desired hand path that IK cannot reach (within 1 cm, 0.05 rad) when the "
+        "run is built; False skips the check (reactive tasks whose path is not known ahead)",
+        kind="bool",
     )
     K_v: float | None = _f(
         None,
