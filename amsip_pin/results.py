@@ -205,8 +205,12 @@ def load_run(path: str | os.PathLike) -> Run:
             arrays = {name: npz[name] for name in RUN_ARRAYS}
             arrays.update({name: npz[name] for name in OPTIONAL_ARRAYS if name in npz.files})
             meta = json.loads(zf.read("metadata.json"))
-    except (KeyError, ValueError, EOFError, zipfile.BadZipFile, zlib.error, OSError) as exc:
-        # EOFError: an empty or cut .npy member (or file); zlib.error: damaged compressed data
+    except (
+        KeyError, ValueError, EOFError, zipfile.BadZipFile, zlib.error, OSError,
+        NotImplementedError,
+    ) as exc:  # fmt: skip
+        # EOFError: an empty or cut .npy member (or file); zlib.error: damaged compressed
+        # data; NotImplementedError: a damaged member header naming another compression
         raise RunFileError(f"{path} is not an amsip_pin run file: {exc}") from exc
     if not isinstance(meta, dict) or not isinstance(meta.get("settings", {}), dict):
         raise RunFileError(

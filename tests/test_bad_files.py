@@ -213,6 +213,19 @@ def test_an_empty_run_file_is_a_run_file_error(tmp_path):
         ap.load_run(path)
 
 
+@pytest.mark.parametrize("method", [1, 99])  # shrunk (zipfile has no codec), unknown
+def test_a_member_of_another_compression_is_a_run_file_error(good, tmp_path, method):
+    """Hypothesis found it: a flipped byte in a member's header names another compression
+    method, and zipfile raised a raw NotImplementedError."""
+    data = bytearray(good["run"])
+    at = data.index(b"PK\x01\x02") + 10  # the first central directory entry's method field
+    data[at : at + 2] = method.to_bytes(2, "little")
+    path = tmp_path / "method.npz"
+    path.write_bytes(bytes(data))
+    with pytest.raises(ap.RunFileError, match="not an amsip_pin run file"):
+        ap.load_run(path)
+
+
 # ----- a sweep's folder for sweep_report ------------------------------------------------------
 
 

@@ -313,3 +313,43 @@ def _unconstrained_is_infeasible(objective):
 def test_runs_report_the_law_qp_counts():
     run = ap.simulate("straight", controller="neo", duration_s=0.3)
     assert run.resolved["law_qp"] == {"relaxed_periods": 0, "stopped_periods": 0}
+
+
+# ----- the task first: the redundant part yields --------------------------------------------
+def test_null_share_is_the_largest_feasible_share():
+    """alpha of `null_share` against its definition: v_t + alpha v_n within the limits, and
+    any larger share (up to 1) leaves them."""
+    from amsip_pin.control.limits import null_share
+
+    rng = np.random.default_rng(2)
+    v_max = rng.uniform(0.5, 2.0, 7)
+    for _ in range(300):
+        v_t = rng.uniform(-1, 1, 7) * v_max
+        v_n = rng.normal(0, 3, 7)
+        a = null_share(v_t, v_n, v_max)
+        assert 0.0 <= a <= 1.0
+        assert np.all(np.abs(v_t + a * v_n) <= v_max * (1 + 1e-12))
+        if a < 1.0:
+            assert np.any(np.abs(v_t + (a + 1e-9) * v_n) > v_max)
+
+
+@pytest.mark.parametrize("controller", ["multi-preview", "gradient"])
+def test_the_limits_cut_the_redundant_part_before_the_task(pa10, controller):
+    """A null-space term far beyond v_max (K_v, k_g x 100): the command stays within the
+    limits and the hand moves as the task part alone asks (J q' = J q'_t)."""
+    gains = {"multi-preview": dict(K_v=200.0), "gradient": dict(gradient_gain=5000.0)}
+    ctrl = ap.Controller("straight", controller=controller, **gains[controller])
+    ctrl.reset()
+    q = ctrl.scenario.q0.copy()
+    bound = 0
+    for k in range(12):
+        v = ctrl.step(q, k * ctrl.h)
+        held = ctrl.held
+        v_t = held.law.task(k * ctrl.h, q)
+        assert np.max(np.abs(v) / ctrl.limits.v_max) <= 1.0 + RATIO_TOL
+        if ctrl.info.limited:
+            bound += 1
+            J = pa10.jacobian(q)
+            np.testing.assert_allclose(J @ v, J @ v_t, atol=1e-9)
+        q = q + ctrl.h * v
+    assert bound > 0  # the limit did bind: the test checks something

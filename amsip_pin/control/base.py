@@ -158,13 +158,20 @@ class HeldCommand:
         self._path_at: tuple = (None, None)  # (t, path(t)) of the last call
 
     def __call__(self, t: float, q: np.ndarray) -> np.ndarray:
+        return self._velocity(t, q, self.l)
+
+    def task(self, t: float, q: np.ndarray) -> np.ndarray:
+        """The task part J^+ (r'_d + K e) of the command at (t, q): the law with l = 0 (the
+        joint limits keep it and cut the null-space part first, `control.limits`)."""
+        return self._velocity(t, q, np.zeros_like(self.l))
+
+    def _velocity(self, t: float, q: np.ndarray, l: np.ndarray) -> np.ndarray:
         rd, rdot = self._path(t)
         if isinstance(self.hand, HandKinematics):  # the kinematics and the law in one call
-            return self.hand.joint_velocity(
-                self.measure(q), rd, rdot, self.l, self.K_p, self.mask, self.K_R
-            )
+            return self.hand.joint_velocity(self.measure(q), rd, rdot, l, self.K_p, self.mask,
+                                            self.K_R)  # fmt: skip
         J, r = self.hand(self.measure(q))
-        return joint_velocity(J, r, rd, rdot, self.l, self.K_p, self.mask, self.K_R, self.task_axes)
+        return joint_velocity(J, r, rd, rdot, l, self.K_p, self.mask, self.K_R, self.task_axes)
 
     def _path(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """path(t), read once for the RK4's two middle stages (at the same time)."""

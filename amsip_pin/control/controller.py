@@ -61,7 +61,7 @@ from ..planning.preview import PreviewPlanner
 from ..scenarios.library import Scenario, check_reachable, scenario_names
 from ..scenarios.library import scenario as named_scenario
 from .base import ControlLaw, HeldCommand, default_mask, law_class
-from .limits import JointLimits, LimitedCommand, limit_names
+from .limits import JointLimits, LimitedCommand, limit_names, task_of
 from .safety import HeldVelocity, SafetyFilter
 from .settings import SimSettings
 
@@ -424,7 +424,8 @@ class Controller:
             limited = LimitedCommand(law, lim, self._last)
             v = limited(t, q_meas)
             return limited, v, limited.bound
-        v0, first = lim.shape(np.asarray(law(t, q_meas), float), self._last)
+        v0, first = lim.shape(np.asarray(law(t, q_meas), float), self._last,
+                              task_of(law, t, q_meas))  # fmt: skip
         v, second = lim.hold(self.safety.filter(q_meas, v0).v, q_meas)
         return HeldVelocity(v), v, first | second
 

@@ -5,9 +5,13 @@ The paper's laws (eqs 1, 7-9) command whatever q'_d the task asks for: a measure
 0.3 rad gives K_p (r_d - r) a step of the arm's size, and 6x the URDF's velocity limit. Each
 period the `Controller` passes the law's command through `JointLimits`, in this order:
 
-1. **velocity:** the whole command is scaled by s = min(1, min_i v_max,i / |q'_i|), so its
-   direction, and with it the hand's direction of motion, is kept (a per-joint clip would
-   turn the hand off its path);
+1. **velocity, the task first:** a null-space law's command q' = q'_t + q'_n (the task
+   part J^+ (r'_d + K e) and the redundant part (I - J^+ J) S l, eq 1) keeps its task part
+   and takes the largest share alpha in [0, 1] of the redundant part within the limits,
+   q' = q'_t + alpha q'_n, so the hand stays on its path; where the task part alone is too
+   fast, it is scaled by s = min_i v_max,i / |q'_t,i| (its direction, the hand's direction
+   of motion, kept; a per-joint clip would turn the hand off its path) and the redundant
+   part dropped. A whole-velocity law (NEO, pink) is scaled as a whole;
 2. **acceleration** (``a_max`` set, none by default since URDFs carry none): each joint's
    change from the last period's command is clipped to +-a_max h, the way drivers require it
    (a Franka stops with a reflex error otherwise);
@@ -30,6 +34,7 @@ measurement range check.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -40,6 +45,8 @@ from ..exceptions import MeasurementError, SettingError
 if TYPE_CHECKING:
     from ..kinematics.robot import Robot
 
+#: () -> the task part (n,) [rad/s] of a period's command (`task_of`).
+Task = Callable[[], np.ndarray]
 #: The `limits` setting: the URDF's velocity and position limits, or none (the paper's laws).
 LIMIT_MODES = ("urdf", "none")
 #: Joint dampers: stop rho_s [rad] inside each limit, act within rho_i [rad] of it.
@@ -150,9 +157,13 @@ class JointLimits:
         ub = np.minimum(ub, np.maximum((self.upper - q - JOINT_SAFE_RAD) / h, 0.0))
         return lb, np.maximum(lb, ub)
 
-    def shape(self, v: np.ndarray, v_prev: np.ndarray | None) -> tuple[np.ndarray, int]:
-        """Steps 1-2 (velocity scaling, acceleration): the command and the limits that bound."""
-        v, bound = self._scaled(v)
+    def shape(
+        self, v: np.ndarray, v_prev: np.ndarray | None, task: Task | None = None
+    ) -> tuple[np.ndarray, int]:
+        """Steps 1-2 (velocity, acceleration): the command and the limits that bound.
+        `task`: () -> the command's task part (a null-space law's), computed only where v
+        is too fast."""
+        v, bound = self._scaled(v, task)
         if self.a_max is not None:
             prev = np.zeros_like(v) if v_prev is None else v_prev
             dv = self.a_max * self.h_s
@@ -168,20 +179,29 @@ class JointLimits:
         return v, first | second
 
     def apply(
-        self, v: np.ndarray, q: np.ndarray, v_prev: np.ndarray | None
+        self, v: np.ndarray, q: np.ndarray, v_prev: np.ndarray | None, task: Task | None = None
     ) -> tuple[np.ndarray, int]:
         """The command within every limit at q (steps 1-3) and the limits that bound."""
-        v, first = self.shape(v, v_prev)
+        v, first = self.shape(v, v_prev, task)
         v, second = self._positioned(v, q)
         return v, first | second
 
-    def _scaled(self, v: np.ndarray) -> tuple[np.ndarray, int]:
-        """Step 1: v scaled by min(1, min_i v_max,i / |v_i|) (for n ~ 7, Python floats beat
-        numpy's per-call overhead 4x)."""
-        worst = max([abs(x) / m for x, m in zip(v.tolist(), self._v_max, strict=True)])
+    def _worst(self, v: np.ndarray) -> float:
+        """max_i |v_i| / v_max,i (Python floats: for n ~ 7 they beat numpy's call overhead)."""
+        return max([abs(x) / m for x, m in zip(v.tolist(), self._v_max, strict=True)])
+
+    def _scaled(self, v: np.ndarray, task: Task | None = None) -> tuple[np.ndarray, int]:
+        """Step 1: v within the velocity limits, the task part first (module docstring)."""
+        worst = self._worst(v)
         if worst <= 1.0:
             return v, 0
-        return v * (1.0 / worst), VELOCITY
+        if task is None:
+            return v * (1.0 / worst), VELOCITY
+        v_t = np.asarray(task(), float)
+        worst_t = self._worst(v_t)
+        if worst_t >= 1.0:
+            return v_t * (1.0 / worst_t), VELOCITY
+        return v_t + null_share(v_t, v - v_t, self.v_max) * (v - v_t), VELOCITY
 
     def _positioned(self, v: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, int]:
         """Step 3: v within the box at q (exactly within +-v_max; `POSITION` where a damper
@@ -192,6 +212,16 @@ class JointLimits:
         held = np.clip(v, lb, ub)
         inside = np.clip(v, -self.v_max, self.v_max)  # what velocity alone would give
         return held, POSITION if bool(np.any(held != inside)) else 0
+
+
+def null_share(v_t: np.ndarray, v_n: np.ndarray, v_max: np.ndarray) -> float:
+    """The largest alpha in [0, 1] with |v_t + alpha v_n| <= v_max on every joint, for a task
+    part |v_t| <= v_max: each joint that v_n moves toward a bound allows
+    (+-v_max - v_t) / v_n >= 0 of it."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        room = np.where(v_n > 0, v_max - v_t, -v_max - v_t) / v_n
+    room = room[np.isfinite(room)]
+    return float(min(1.0, room.min())) if room.size else 1.0
 
 
 def limit_names(bound: int) -> tuple[str, ...]:
@@ -215,8 +245,18 @@ class LimitedCommand:
         self.bound = 0  # the limits that bound the last evaluation
 
     def __call__(self, t: float, q: np.ndarray) -> np.ndarray:
-        v, self.bound = self.limits.apply(np.asarray(self.law(t, q), float), q, self.v_prev)
+        law = self.law
+        v = np.asarray(law(t, q), float)
+        task = task_of(law, t, q)
+        v, self.bound = self.limits.apply(v, q, self.v_prev, task)
         return v
+
+
+def task_of(law: object, t: float, q: np.ndarray) -> Task | None:
+    """() -> the task part of a null-space law's command at (t, q) (a `HeldCommand`'s
+    `task`), or None for a whole-velocity law."""
+    part = getattr(law, "task", None)
+    return None if part is None else (lambda: part(t, q))
 
 
 def check_limits_mode(value: object) -> str:
@@ -241,5 +281,7 @@ __all__ = [
     "check_limits_mode",
     "joint_box",
     "limit_names",
+    "null_share",
+    "task_of",
     "velocity_limits",
 ]
