@@ -30,10 +30,10 @@ import numpy as np
 import pinocchio as pin
 
 from .._checks import check_number
-from ..control.settings import servo_steps
+from ..avoidance.scene import Scene
 from ..exceptions import RobotLoadError
 from ..kinematics.robot import Robot
-from .plant import PlantState
+from .plant import PlantSettings, PlantState, register_plant, servo_steps
 
 #: Default servo bandwidth [Hz] and rate [Hz].
 SERVO_BANDWIDTH_HZ = 5.0
@@ -70,6 +70,7 @@ def check_limits(robot: Robot, plant: str = "dynamic") -> tuple[np.ndarray, np.n
     return effort, velocity
 
 
+@register_plant("dynamic")
 class DynamicPlant:
     """Rigid-body dynamics under a computed-torque joint servo (module docstring).
 
@@ -103,6 +104,16 @@ class DynamicPlant:
         self.saturated_steps = 0
         self.periods = 0  # control periods stepped since `initial`
         self.q_ref = np.zeros(self.model.nq)
+
+    @classmethod
+    def check_settings(cls, s: PlantSettings) -> None:
+        """A whole number of servo steps per control period."""
+        servo_steps(s.h_s, s.servo_rate_hz)
+
+    @classmethod
+    def from_settings(cls, s: PlantSettings, robot: Robot, scene: Scene | None) -> DynamicPlant:
+        """The dynamic plant of `robot` (the scene is not simulated)."""
+        return cls(robot, s.h_s, s.servo_bandwidth_hz, s.servo_rate_hz)
 
     def initial(self, q0: np.ndarray) -> PlantState:
         self.q_ref = np.array(q0, float)

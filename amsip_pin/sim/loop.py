@@ -35,9 +35,7 @@ from ..kinematics.collision import robot_collision
 from ..results import Run
 from ..scenarios.library import Scenario
 from .divergence import DivergenceGuard
-from .dynamics import DynamicPlant
-from .mujoco_plant import MujocoPlant
-from .plant import KinematicPlant
+from .plant import Plant, PlantSettings, make_plant
 from .recorder import Recorder, StepFrame
 from .sensor import JointSensor
 
@@ -51,7 +49,7 @@ class Simulation:
     n_steps: int
     sensor: JointSensor
     controller: Controller
-    plant: KinematicPlant | DynamicPlant | MujocoPlant
+    plant: Plant
     recorder: Recorder
     resolved: dict[str, Any]
 
@@ -178,7 +176,7 @@ def build_simulation(settings: SimSettings, sc: Scenario) -> Simulation:
         n_steps=n_steps,
         sensor=JointSensor(settings.noise_std, np.random.default_rng(noise_seq), n),
         controller=controller,
-        plant=_plant(settings, robot, sc.scene),
+        plant=make_plant(_plant_settings(settings), robot, sc.scene),
         recorder=Recorder(
             n_steps + 1, settings.h_s, n, p, robot.m_links, bool(robot.rotation_axes)
         ),
@@ -186,16 +184,9 @@ def build_simulation(settings: SimSettings, sc: Scenario) -> Simulation:
     )
 
 
-def _plant(settings: SimSettings, robot, scene) -> KinematicPlant | DynamicPlant | MujocoPlant:
-    if settings.plant == "dynamic":
-        return DynamicPlant(
-            robot, settings.h_s, settings.servo_bandwidth_hz, settings.servo_rate_hz
-        )
-    if settings.plant == "mujoco":  # the robot and the scene in MuJoCo (extra [mujoco])
-        return MujocoPlant(
-            robot, scene, settings.h_s, settings.servo_bandwidth_hz, settings.servo_rate_hz
-        )
-    return KinematicPlant(settings.h_s)
+def _plant_settings(s: SimSettings) -> PlantSettings:
+    """The plant's slice of the run's settings."""
+    return PlantSettings(s.plant, s.h_s, s.servo_bandwidth_hz, s.servo_rate_hz)
 
 
 __all__ = [

@@ -70,11 +70,10 @@ import pinocchio as pin
 
 from .._checks import check_number
 from ..avoidance.scene import Box, Capsule, Scene, Sphere
-from ..control.settings import require_mujoco, servo_steps
 from ..exceptions import DivergenceError, RobotLoadError
 from ..kinematics.robot import Robot
 from .dynamics import SERVO_BANDWIDTH_HZ, SERVO_RATE_HZ, check_inertias, check_limits
-from .plant import PlantState
+from .plant import PlantSettings, PlantState, register_plant, require_mujoco, servo_steps
 
 #: Radius [m] given to a zero-radius Capsule obstacle (MuJoCo geoms need a positive size).
 MIN_RADIUS_M = 1e-4
@@ -326,6 +325,7 @@ def _convert_mesh(file: Path, collision: ET.Element, mesh: ET.Element) -> tuple 
 # ----- the plant ---------------------------------------------------------------------------
 
 
+@register_plant("mujoco")
 class MujocoPlant:
     """The robot in MuJoCo under joint PD servos with gravity compensation (module
     docstring); the interface of the kinematic and dynamic plants.
@@ -368,6 +368,17 @@ class MujocoPlant:
         self.tau = np.zeros(self.n)
         self.q_ref = np.zeros(self.n)
         self._reset_counts()
+
+    @classmethod
+    def check_settings(cls, s: PlantSettings) -> None:
+        """A whole number of physics steps per control period, and MuJoCo installed."""
+        servo_steps(s.h_s, s.servo_rate_hz)
+        require_mujoco()
+
+    @classmethod
+    def from_settings(cls, s: PlantSettings, robot: Robot, scene: Scene | None) -> MujocoPlant:
+        """The robot and the scene in MuJoCo (extra [mujoco])."""
+        return cls(robot, scene, s.h_s, s.servo_bandwidth_hz, s.servo_rate_hz)
 
     def _reset_counts(self) -> None:
         self.contact_steps = 0
