@@ -13,8 +13,7 @@ from .avoidance.manipulability import (
     shape_indices,
 )
 from .avoidance.scene import Box, Capsule, Scene, Sphere, amsip, link_distances
-from .control import Controller, StepInfo
-from .control.settings import SimSettings
+from .control import Controller, ControllerSettings, StepInfo
 from .estimation import Predictor, noise_gain
 from .exceptions import (
     AmsipError,
@@ -55,6 +54,7 @@ from .scenarios import (
     scenario,
 )
 from .sim import StepFrame, simulate
+from .sim.settings import SimSettings
 
 
 def sweep(spec, out, client=None, **options) -> Any:
@@ -72,6 +72,7 @@ __all__ = [
     "ControllerStateError",
     "TimingError",
     "Controller",
+    "ControllerSettings",
     "StepInfo",
     "DivergenceError",
     "DTypeError",

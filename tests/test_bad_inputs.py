@@ -246,7 +246,7 @@ def test_ga_option_overrides_must_be_a_dict(overrides):
 
 
 def test_memory_estimate_matches_the_recorded_arrays(straight):
-    from amsip_pin.control.settings import run_bytes
+    from amsip_pin.sim.settings import run_bytes
 
     run = ap.simulate(ap.scenario("planar"), controller="none", duration_s=0.3)
     n, p, m, k = 4, 3, 2, 3

@@ -210,6 +210,22 @@ def test_settings_beside_a_scenario_are_the_base_the_keywords_override():
     assert c.robot.nq == 4
 
 
+def test_a_controller_from_controller_settings_equals_the_one_from_sim_settings():
+    cs = ap.ControllerSettings(controller="multi-preview", safety=True, noise_std=0.01, seed=2)
+    mine = ap.Controller("straight", settings=cs)
+    ref = ap.Controller(ap.SimSettings(controller="multi-preview", safety=True, noise_std=0.01,
+                                       seed=2))  # fmt: skip
+    assert mine.settings is cs and mine.controller_settings is cs
+    assert ref.controller_settings == cs
+    q = ref.scenario.q0
+    mine.reset()
+    ref.reset()
+    for k in range(3):
+        assert np.array_equal(mine.step(q, k * cs.h_s), ref.step(q, k * cs.h_s))
+    with pytest.raises(ap.SettingError):
+        ap.Controller("straight", settings=cs, plant="dynamic")  # not a controller setting
+
+
 def test_a_controller_from_parts_equals_the_one_from_settings():
     s = ap.SimSettings(scenario="straight", controller="multi-preview", noise_std=0.0)
     ref = ap.Controller(s)

@@ -175,7 +175,7 @@ def test_generated_pages_follow_the_code(site):
     from dataclasses import fields
 
     from amsip_pin.apps.cli import build_parser
-    from amsip_pin.control.settings import SimSettings
+    from amsip_pin.sim.settings import SimSettings
 
     settings = (site / "reference" / "settings.html").read_text()
     for f in fields(SimSettings):

@@ -16,8 +16,8 @@ import amsip_pin as ap
 from amsip_pin.apps.cli import build_parser
 from amsip_pin.apps.paper.figures import RunCache
 from amsip_pin.control import CONTROLLERS, law_class, law_names
-from amsip_pin.control.settings import SimSettings
 from amsip_pin.scenarios import scenario_names
+from amsip_pin.sim.settings import SimSettings
 
 DATA = Path(__file__).parent / "data"
 SHORT = dict(duration_s=0.3)
@@ -344,3 +344,19 @@ def test_simulate_takes_settings_by_keyword_only():
     """The legacy positional form is gone: a second positional argument is a TypeError."""
     with pytest.raises(TypeError):
         ap.simulate("planar", "multi-preview", **SHORT)
+
+
+def test_controller_settings_are_the_slice_of_the_sim_settings():
+    s = SimSettings(controller="multi-preview", prediction_form="exact", weights=[1, 2, 3],
+                    plant="dynamic", ga_options={"immigrants": 2})  # fmt: skip
+    cs = s.controller_settings()
+    assert isinstance(cs, ap.ControllerSettings)
+    assert cs.to_dict() == {k: v for k, v in s.to_dict().items() if k in cs.field_names()}
+    assert set(cs.field_names()) < set(SimSettings.field_names())
+    assert ap.ControllerSettings.from_dict(cs.to_dict()) == cs
+    assert cs.predictor == s.predictor == "lagrange" and cs.prediction_form is None
+    assert s.plant_settings().servo_rate_hz == 1000.0
+    with pytest.raises(ap.SettingError, match="plant"):
+        ap.ControllerSettings.from_dict({"plant": "dynamic"})
+    with pytest.raises(ap.SettingError, match="K_p"):
+        ap.ControllerSettings(K_p=-1.0)

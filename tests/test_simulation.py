@@ -232,3 +232,21 @@ def test_simulated_prediction_noise_matches_the_analytic_gain(straight, order):
     ]
     gain = np.sqrt(np.mean(np.square(spreads))) / 0.03
     assert abs(gain / float(ap.noise_gain(order, 0.3 / 0.03)) - 1.0) < 0.05
+
+
+def test_a_new_plant_is_one_class_and_one_registration():
+    from amsip_pin.sim.plant import PLANTS, KinematicPlant, register_plant
+
+    @register_plant("test-kinematic")
+    class Mine(KinematicPlant):
+        pass
+
+    try:
+        assert ap.SimSettings(plant="test-kinematic").plant_settings().plant == "test-kinematic"
+        run = simulate("straight", controller="none", plant="test-kinematic", duration_s=0.3)
+        ref = simulate("straight", controller="none", duration_s=0.3)
+        assert np.array_equal(run.q, ref.q)
+    finally:
+        PLANTS.remove("test-kinematic")
+    with pytest.raises(ap.SettingError, match=r"kinematic \| dynamic \| mujoco"):
+        ap.SimSettings(plant="test-kinematic")

@@ -14,8 +14,8 @@ from typing import Any
 def _add_simulate_flags(p: argparse.ArgumentParser) -> None:
     """One flag per `SimSettings` field (--K-v for K_v, ...); defaults come from the fields."""
     from ..control import law_names
-    from ..control.settings import SimSettings
     from ..scenarios.library import scenario_names
+    from ..sim.settings import SimSettings
 
     choices = {"scenario": scenario_names(), "controller": law_names()}
     for f in fields(SimSettings):
@@ -58,7 +58,7 @@ def _add_simulate_flags(p: argparse.ArgumentParser) -> None:
 
 def _settings_from_args(args: argparse.Namespace):
     """The `SimSettings` of the flags given (the others keep the fields' defaults)."""
-    from ..control.settings import SimSettings
+    from ..sim.settings import SimSettings
 
     given = {
         n: getattr(args, n) for n in SimSettings.field_names() if getattr(args, n, None) is not None

@@ -1,12 +1,11 @@
 """Redundancy control: one class per law (`laws`, the baselines in `baselines`), their common
 form and registry (`base`), the stability analysis of the predictive loop (`stability`) and
-the QP safety layer (`safety`), the run settings (`settings`) and `Controller`, one control
-period as a call (`controller`)."""
+the QP safety layer (`safety`), the controller's settings (`settings`: `ControllerSettings`)
+and `Controller`, one control period as a call (`controller`)."""
 
 from .base import (
     ControlLaw,
     HeldCommand,
-    LawSettings,
     check_mask,
     check_weights,
     default_mask,
@@ -16,9 +15,10 @@ from .base import (
     register_law,
 )
 from .baselines import ManipulabilityGradient, Neo, PinkIK, VelocityLaw, require_pink
-from .controller import Controller, StepInfo
+from .controller import Controller, RunSettings, StepInfo
 from .laws import DEFAULT_K_V, AmsipGradient, MultiPreview, NoRedundancy, Predictive, amsip_gradient
 from .safety import Dampers, HeldVelocity, SafetyFilter, SafetyStats
+from .settings import ControllerSettings
 from .stability import (
     RINGING_MAX,
     predictive_loop_poles,
@@ -35,6 +35,8 @@ USES_GA = tuple(n for n in CONTROLLERS if law_class(n).uses_plan)
 
 __all__ = [
     "Controller",
+    "ControllerSettings",
+    "RunSettings",
     "StepInfo",
     "CONTROLLERS",
     "DEFAULT_K_V",
@@ -45,7 +47,6 @@ __all__ = [
     "Dampers",
     "HeldCommand",
     "HeldVelocity",
-    "LawSettings",
     "ManipulabilityGradient",
     "MultiPreview",
     "Neo",

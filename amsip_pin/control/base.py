@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from typing import TYPE_CHECKING, ClassVar, Protocol
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
@@ -33,47 +33,7 @@ from ..kinematics.pose import task_error
 
 if TYPE_CHECKING:
     from ..avoidance.scene import Scene
-    from ..estimation import Estimator
     from ..kinematics.robot import Robot
-
-
-class LawSettings(Protocol):
-    """What a law reads of the run's settings (`ap.SimSettings` has it all)."""
-
-    @property
-    def controller(self) -> str: ...
-    @property
-    def order(self) -> int: ...
-    @property
-    def noise_std(self) -> float: ...
-    def make_estimator(self) -> Estimator: ...
-    def preview_offsets(self) -> np.ndarray: ...
-    @property
-    def preview_s(self) -> float: ...
-    @property
-    def n_preview(self) -> int: ...
-    @property
-    def h_s(self) -> float: ...
-    @property
-    def K_v(self) -> float | None: ...
-    @property
-    def K_p(self) -> float: ...
-    @property
-    def K_R(self) -> float | None: ...
-    @property
-    def gradient_gain(self) -> float: ...
-    @property
-    def allow_unstable(self) -> bool: ...
-    @property
-    def manipulability_gain(self) -> float: ...
-    @property
-    def safety(self) -> bool: ...
-    @property
-    def d_safe(self) -> float: ...
-    @property
-    def d_influence(self) -> float: ...
-    @property
-    def damper_gain(self) -> float: ...
 
 
 def check_weights(
@@ -254,10 +214,13 @@ class ControlLaw(ABC):
         """The angular rows' feedback gain in use [1/s]: K_R, or K_p when K_R is None."""
         return self.K_p if self.K_R is None else self.K_R
 
-    # ----- construction from a run's settings ---------------------------------------------
+    # ----- construction from the controller's settings --------------------------------------
+    # `s` is a `control.settings.ControllerSettings` (typed Any here: that module imports
+    # this one; the laws' overrides name the type)
     @classmethod
-    def check_settings(cls, s: LawSettings, weights: np.ndarray) -> None:
-        """Reject settings this law cannot run with (called when the settings are made).
+    def check_settings(cls, s: Any, weights: np.ndarray) -> None:
+        """Reject `ControllerSettings` this law cannot run with (called when the settings
+        are made).
 
         The base accepts every setting; laws with constraints override it.
         """
@@ -267,13 +230,14 @@ class ControlLaw(ABC):
     @abstractmethod
     def from_settings(
         cls,
-        s: LawSettings,
+        s: Any,
         weights: np.ndarray,
         mask: np.ndarray,
         robot: Robot,
         scene: Scene | None,
     ) -> ControlLaw:
-        """The law of a run: `weights` (p,) as given (not yet normalised), `mask` (n,)."""
+        """The law of the `ControllerSettings` `s`: `weights` (p,) as given (not yet
+        normalised), `mask` (n,)."""
 
 
 #: The control laws by name (the `controller` setting).

@@ -39,7 +39,7 @@ from .._checks import check_number
 from ..exceptions import AmsipError, SettingError
 from ..kinematics.hessian import hand_jacobian6, manipulability_jacobian_from
 from ..kinematics.pose import task_vector
-from .base import ControlLaw, LawSettings, register_law, task_feedback
+from .base import ControlLaw, register_law, task_feedback
 from .laws import AmsipGradient
 from .safety import (
     HAND_TASK_WEIGHT,
@@ -55,6 +55,7 @@ from .safety import (
 if TYPE_CHECKING:
     from ..avoidance.scene import Scene
     from ..kinematics.robot import Robot
+    from .settings import ControllerSettings
 
 #: Weight of pink's posture task relative to its hand task [cost / rad vs cost / m]. At 1e-3
 #: the QP is so flat in the null space that pink's velocities chatter between the limits when
@@ -79,7 +80,9 @@ class ManipulabilityGradient(AmsipGradient):
     instead of the AMSIP gradient; `gradient_gain` holds k_m)."""
 
     @classmethod
-    def from_settings(cls, s, weights, mask, robot, scene) -> ManipulabilityGradient:
+    def from_settings(
+        cls, s: ControllerSettings, weights, mask, robot, scene
+    ) -> ManipulabilityGradient:
         return cls(
             manipulability_gradient(robot), s.manipulability_gain, s.K_p, mask, weights, s.K_R
         )
@@ -197,7 +200,7 @@ class Neo(VelocityLaw):
         return self.dampers.checked_step(self.kinematics, q_meas, v, cons)[0]
 
     @classmethod
-    def from_settings(cls, s, weights, mask, robot, scene) -> Neo:
+    def from_settings(cls, s: ControllerSettings, weights, mask, robot, scene) -> Neo:
         dampers = Dampers(robot, scene, s.d_safe, s.d_influence, s.damper_gain, s.h_s)
         return cls(robot, dampers, s.manipulability_gain, s.K_p, mask, weights, K_R=s.K_R)
 
@@ -256,11 +259,13 @@ class PinkIK(VelocityLaw):
         return v
 
     @classmethod
-    def check_settings(cls, s: LawSettings, weights: np.ndarray) -> None:
+    def check_settings(cls, s: ControllerSettings, weights: np.ndarray) -> None:
         require_pink()
 
     @classmethod
-    def from_settings(cls, s, weights, mask, robot, scene: Scene | None) -> PinkIK:
+    def from_settings(
+        cls, s: ControllerSettings, weights, mask, robot, scene: Scene | None
+    ) -> PinkIK:
         require_pink()
         from .pink_ik import PinkSolver
 

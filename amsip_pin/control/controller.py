@@ -46,7 +46,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -63,7 +63,7 @@ from ..scenarios.library import scenario as named_scenario
 from .base import ControlLaw, HeldCommand, default_mask, law_class
 from .limits import JointLimits, LimitedCommand, limit_names
 from .safety import HeldVelocity, SafetyFilter
-from .settings import SimSettings
+from .settings import ControllerSettings, known_fields
 
 if TYPE_CHECKING:
     from ..avoidance.scene import Scene
@@ -112,36 +112,32 @@ def resolve_mask(mask: tuple[float, ...] | str | None, robot: Robot) -> np.ndarr
     )
 
 
-def settings_and_scenario(sc: object, keywords: dict) -> tuple[SimSettings, Scenario]:
-    """The run's settings and scenario of `sc` (an `ap.SimSettings`, a scenario name or an
-    `ap.Scenario`) and `SimSettings` fields as keywords."""
-    if isinstance(sc, SimSettings):
-        if keywords:
-            sc = sc.replace(**keywords)
-        return sc, named_scenario(sc.scenario, **sc.scenario_overrides)
-    if isinstance(sc, str):
-        settings = SimSettings(scenario=sc, **_known(keywords))
-        return settings, named_scenario(settings.scenario, **settings.scenario_overrides)
+@runtime_checkable
+class RunSettings(Protocol):
+    """What a `Controller` reads of a run's settings (`ap.SimSettings`): the controller's
+    slice, the simulated time (the reach of the path check) and how the settings and the
+    scenario of a run are made (`SimSettings.of`)."""
+
+    @property
+    def duration_s(self) -> float | None: ...
+    def controller_settings(self) -> ControllerSettings: ...
+    @classmethod
+    def of(
+        cls, sc: object, keywords: dict[str, Any], base: Any = None
+    ) -> tuple[RunSettings, Scenario]: ...
+
+
+def _scenario(sc: object) -> Scenario:
+    """The scenario of a name or an `ap.Scenario` (SettingError otherwise)."""
     if isinstance(sc, Scenario):
-        kw = _known(keywords)
-        if "scenario" in kw or "scenario_overrides" in kw:
-            raise SettingError("scenario", kw.get("scenario"), "given once: the Scenario object")
-        settings = SimSettings(
-            scenario=sc.name, scenario_overrides=sc.overrides, **kw, given_scenario=True
-        )
-        return settings, sc
+        return sc
+    if isinstance(sc, str):
+        return named_scenario(sc)
     raise SettingError(
         "scenario",
         type(sc).__name__,
         "an ap.SimSettings, an ap.Scenario or one of " + " | ".join(scenario_names()),
     )
-
-
-def _known(keywords: dict) -> dict:
-    unknown = set(keywords) - set(SimSettings.field_names())
-    if unknown:
-        raise SettingError("setting", sorted(unknown)[0], ", ".join(SimSettings.field_names()))
-    return keywords
 
 
 class _Clock:
@@ -187,10 +183,12 @@ class Controller:
     """The control laws in anyone's loop: ``reset(q0, t0)``, then ``step(q_meas, t)`` once
     per period h (module docstring: the period's blocks and the timing rules).
 
-    Built like `simulate`: ``Controller("straight", controller="predictive", safety=True)``,
-    ``Controller(scenario_object, **keywords)`` or ``Controller(settings)``; `settings`, a
-    `SimSettings` given beside a scenario, is the base the keywords override. Or from your
-    own parts with `Controller.from_parts`.
+    Built from a scenario (a name or an `ap.Scenario`) and its `ControllerSettings`:
+    ``Controller("straight", settings=cs)``, or their fields as keywords,
+    ``Controller("straight", controller="predictive", safety=True)`` (over `settings` when
+    both are given). Or from a run's `ap.SimSettings`, as `simulate` is: ``Controller(s)``,
+    or a `SimSettings` given beside a scenario, the base the keywords (any `SimSettings`
+    field) override. Or from your own parts with `Controller.from_parts`.
 
     Replay contract: for the kinematic plant, ``run.v[k]`` of ``simulate(...)`` is exactly
     (bit for bit) what a fresh Controller with the run's settings returns for
@@ -199,7 +197,9 @@ class Controller:
     Attributes:
         h: The control period [s].
         robot, scene, path: The arm, its scene, the hand path t -> (r_d, r'_d).
-        settings: The `SimSettings` (None for a controller built from parts).
+        settings: The settings it was built from: the `ControllerSettings`, or the run's
+            `SimSettings` (None for a controller built from parts).
+        controller_settings: The `ControllerSettings` it was built from (None for parts).
         law, estimator, planner, safety: The blocks (planner/safety None when absent).
         info: `StepInfo` of the last step (None before the first).
         resolved: The values the controller resolved (K_v, weights, mask, ...).
@@ -207,29 +207,38 @@ class Controller:
 
     def __init__(
         self,
-        scenario: Scenario | str | SimSettings = "straight",
-        settings: SimSettings | None = None,
+        scenario: Scenario | str | RunSettings = "straight",
+        settings: ControllerSettings | RunSettings | None = None,
         **keywords: Any,
     ):
-        if settings is not None:
-            if not isinstance(settings, SimSettings):
-                raise SettingError("settings", type(settings).__name__, "an ap.SimSettings")
-            if isinstance(scenario, SimSettings):
-                raise SettingError("settings", "twice", "one ap.SimSettings: the first argument")
-            keywords = {**_settings_keywords(settings), **keywords}
-        s, sc = settings_and_scenario(scenario, dict(keywords))
-        self._build_from_settings(s, sc)
+        of_run = _run_settings(scenario, settings, keywords)
+        if of_run is not None:  # a run's settings (ap.SimSettings)
+            run, sc = of_run
+            self._build(run.controller_settings(), sc, run.duration_s)
+            self.settings: ControllerSettings | RunSettings | None = run
+            return
+        if settings is None:
+            cs = ControllerSettings(**known_fields(ControllerSettings, keywords))
+        elif isinstance(settings, ControllerSettings):
+            cs = settings.replace(**keywords) if keywords else settings
+        else:
+            raise SettingError(
+                "settings", type(settings).__name__, "an ap.ControllerSettings or ap.SimSettings"
+            )
+        self._build(cs, _scenario(scenario), None)
+        self.settings = cs
 
     # ----- construction -------------------------------------------------------------------
-    def _build_from_settings(self, s: SimSettings, sc: Scenario) -> None:
+    def _build(self, s: ControllerSettings, sc: Scenario, duration_s: float | None) -> None:
+        """The blocks of `s` for the scenario `sc`; `duration_s`: the run's simulated time
+        (None: the scenario's), the reach of the path check with the preview horizon."""
         robot = sc.robot
         mask = resolve_mask(s.mask, robot)
         law = law_class(s.controller).from_settings(s, s.raw_weights(), mask, robot, sc.scene)
         estimator = s.make_estimator()
-        duration = sc.duration_s if s.duration_s is None else s.duration_s
+        duration = sc.duration_s if duration_s is None else duration_s
         if s.path_check:
             check_reachable(sc, duration + s.n_preview * s.preview_s)
-        ga_seed = s.seed_streams()[1]  # [0]: simulate's sensor noise
         planner = None
         if law.uses_plan:
             ga = OneStepGA(
@@ -237,7 +246,7 @@ class Controller:
                 sc.scene,
                 n_preview=s.n_preview,
                 population=s.population,
-                seed=np.random.default_rng(ga_seed),
+                seed=np.random.default_rng(s.ga_seed()),
                 q0=sc.q0,
                 options=s.ga_options,
             )
@@ -249,7 +258,7 @@ class Controller:
         limits = JointLimits(robot, s.h_s, s.a_max) if s.limits == "urdf" else None
         self._setup(robot, sc.scene, sc.path, law, estimator, planner, safety, s.h_s,
                     s.preview_offsets(), sc.q0, limits)  # fmt: skip
-        self.settings: SimSettings | None = s
+        self.controller_settings: ControllerSettings | None = s
         self.scenario: Scenario | None = sc
         self.resolved.update(mask=mask.tolist())
 
@@ -302,7 +311,7 @@ class Controller:
         self = cls.__new__(cls)
         self._setup(robot, scene, path, law, estimator, planner, safety, h,
                     np.asarray(offsets_s, float), q0, _limits(limits, robot, h))  # fmt: skip
-        self.settings, self.scenario = None, None
+        self.settings, self.controller_settings, self.scenario = None, None, None
         return self
 
     def _setup(
@@ -518,16 +527,25 @@ def _same(q: np.ndarray) -> np.ndarray:
     return q
 
 
-def _settings_keywords(settings: SimSettings) -> dict:
-    """`settings` as keywords, for a scenario given beside it (which names itself)."""
-    skip = ("scenario", "scenario_overrides")
-    return {f: getattr(settings, f) for f in SimSettings.field_names() if f not in skip}
+def _run_settings(
+    scenario: object, settings: object, keywords: dict[str, Any]
+) -> tuple[RunSettings, Scenario] | None:
+    """The run's settings and scenario of a `RunSettings` given first, or beside a
+    scenario (the base the keywords override; the scenario names itself); None without
+    one."""
+    if isinstance(settings, RunSettings):
+        if isinstance(scenario, RunSettings):
+            raise SettingError("settings", "twice", "one ap.SimSettings: the first argument")
+        return type(settings).of(scenario, dict(keywords), base=settings)
+    if isinstance(scenario, RunSettings):
+        return type(scenario).of(scenario, dict(keywords))
+    return None
 
 
 __all__ = [
     "REPEAT_TOL",
     "Controller",
     "StepInfo",
+    "RunSettings",
     "resolve_mask",
-    "settings_and_scenario",
 ]

@@ -15,12 +15,13 @@ import numpy as np
 
 from .._checks import check_number
 from ..exceptions import SettingError
-from .base import ControlLaw, LawSettings, register_law
+from .base import ControlLaw, register_law
 from .stability import default_gain, gain_limit, loop_radius
 
 if TYPE_CHECKING:
     from ..avoidance.scene import Scene
     from ..kinematics.robot import Robot
+    from .settings import ControllerSettings
 
 #: K_v [1/s] of multi-preview when none is given.
 DEFAULT_K_V = 2.0
@@ -34,7 +35,7 @@ class NoRedundancy(ControlLaw):
         return np.zeros_like(q_meas)
 
     @classmethod
-    def from_settings(cls, s, weights, mask, robot, scene) -> NoRedundancy:
+    def from_settings(cls, s: ControllerSettings, weights, mask, robot, scene) -> NoRedundancy:
         return cls(K_p=s.K_p, mask=mask, weights=weights, K_R=s.K_R)
 
 
@@ -64,7 +65,7 @@ class MultiPreview(ControlLaw):
         return self.K_v * (np.asarray(self.weights) @ q_tilde - q_meas)  # eq (7)
 
     @classmethod
-    def from_settings(cls, s, weights, mask, robot, scene) -> MultiPreview:
+    def from_settings(cls, s: ControllerSettings, weights, mask, robot, scene) -> MultiPreview:
         K_v = DEFAULT_K_V if s.K_v is None else s.K_v
         return cls(K_p=s.K_p, K_v=K_v, mask=mask, weights=weights, K_R=s.K_R)
 
@@ -84,13 +85,13 @@ class Predictive(MultiPreview):
         return self.K_v * (np.asarray(self.weights) @ (q_tilde - q_pred))  # eq (9)
 
     @classmethod
-    def default_gain(cls, s: LawSettings, weights: np.ndarray) -> float:
+    def default_gain(cls, s: ControllerSettings, weights: np.ndarray) -> float:
         """The largest ringing-free stable K_v of the settings' predictor (`default_gain`)."""
         w = tuple(float(x) for x in np.ravel(weights))
         return default_gain(s.make_estimator(), s.preview_offsets(), w)
 
     @classmethod
-    def check_settings(cls, s: LawSettings, weights: np.ndarray) -> None:
+    def check_settings(cls, s: ControllerSettings, weights: np.ndarray) -> None:
         if s.K_v is None or s.allow_unstable:
             return
         k = tuple(np.asarray(weights) / np.sum(weights))  # the law's normalised weights
@@ -107,7 +108,7 @@ class Predictive(MultiPreview):
             )
 
     @classmethod
-    def from_settings(cls, s, weights, mask, robot, scene) -> Predictive:
+    def from_settings(cls, s: ControllerSettings, weights, mask, robot, scene) -> Predictive:
         K_v = cls.default_gain(s, weights) if s.K_v is None else s.K_v
         return cls(K_p=s.K_p, K_v=K_v, mask=mask, weights=weights, K_R=s.K_R)
 
@@ -139,7 +140,7 @@ class AmsipGradient(ControlLaw):
         return self.gradient_gain * self.gradient(q_meas)
 
     @classmethod
-    def from_settings(cls, s, weights, mask, robot, scene) -> AmsipGradient:
+    def from_settings(cls, s: ControllerSettings, weights, mask, robot, scene) -> AmsipGradient:
         return cls(amsip_gradient(robot, scene), s.gradient_gain, s.K_p, mask, weights, s.K_R)
 
 

@@ -28,16 +28,16 @@ from typing import Any, cast
 
 import numpy as np
 
-from ..control.controller import Controller, StepInfo, settings_and_scenario
-from ..control.settings import SimSettings, check_run_memory, check_steps
+from ..control.controller import Controller, StepInfo
 from ..exceptions import SettingError
 from ..kinematics.collision import robot_collision
 from ..results import Run
 from ..scenarios.library import Scenario
 from .divergence import DivergenceGuard
-from .plant import Plant, PlantSettings, make_plant
+from .plant import Plant, make_plant
 from .recorder import Recorder, StepFrame
 from .sensor import JointSensor
+from .settings import SimSettings, check_run_memory, check_steps
 
 
 @dataclass
@@ -102,7 +102,7 @@ def simulate(
     Returns:
         The `Run` record.
     """
-    settings, scen = settings_and_scenario(sc, keywords)
+    settings, scen = SimSettings.of(sc, keywords)
     for name, fn in (("callback", callback), ("progress", progress)):
         if fn is not None and not callable(fn):
             raise SettingError(name, fn, "a callable or None")
@@ -176,17 +176,12 @@ def build_simulation(settings: SimSettings, sc: Scenario) -> Simulation:
         n_steps=n_steps,
         sensor=JointSensor(settings.noise_std, np.random.default_rng(noise_seq), n),
         controller=controller,
-        plant=make_plant(_plant_settings(settings), robot, sc.scene),
+        plant=make_plant(settings.plant_settings(), robot, sc.scene),
         recorder=Recorder(
             n_steps + 1, settings.h_s, n, p, robot.m_links, bool(robot.rotation_axes)
         ),
         resolved=resolved,
     )
-
-
-def _plant_settings(s: SimSettings) -> PlantSettings:
-    """The plant's slice of the run's settings."""
-    return PlantSettings(s.plant, s.h_s, s.servo_bandwidth_hz, s.servo_rate_hz)
 
 
 __all__ = [

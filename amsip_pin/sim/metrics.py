@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..control.settings import SimSettings
 from ..control.stability import FORM_PREDICTOR
 from ..estimation import Estimator, predictor_class
 from ..kinematics.pose import log3
 from ..results import Run
+from .settings import SimSettings
 
 #: A run whose hand strays this far from its path [m], or whose angles are not finite, has
 #: diverged.

@@ -371,7 +371,7 @@ def _subparsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentP
 
 def settings_rows() -> list[list[str]]:
     """One row per `SimSettings` field: name, type, default, flag, help."""
-    from amsip_pin.control.settings import SimSettings
+    from amsip_pin.sim.settings import SimSettings
 
     flags = {a.dest: a.option_strings[0] for a in simulate_parser()._actions if a.option_strings}
     rows = []

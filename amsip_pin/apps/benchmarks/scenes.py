@@ -63,7 +63,6 @@ import numpy as np
 from ..._checks import check_int, check_number
 from ...avoidance.manipulability import avoidance_ellipsoids, manipulability
 from ...control import law_class, law_names
-from ...control.settings import SimSettings
 from ...exceptions import AmsipError, SettingError
 from ...kinematics.robot import load_robot
 from ...results import atomic_write_bytes, atomic_write_text, ensure_folder, versions
@@ -71,6 +70,7 @@ from ...scenarios import scenario
 from ...scenarios.generator import WORKSPACES, random_scenes
 from ...sim import build_simulation, run_simulation
 from ...sim.metrics import DIVERGED_HAND_ERROR_M, diverged, orientation_errors
+from ...sim.settings import SimSettings
 from ..extras import require_extra
 
 #: The safety axis: mode -> SimSettings overrides.

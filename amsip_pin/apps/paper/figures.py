@@ -18,12 +18,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ...control import law_class  # noqa: E402
-from ...control.settings import SimSettings  # noqa: E402
 from ...exceptions import SettingError  # noqa: E402
 from ...kinematics._compiled import serial_process  # noqa: E402
 from ...results import Run, ensure_folder, save_figure  # noqa: E402
 from ...scenarios import scenario  # noqa: E402
 from ...sim import simulate  # noqa: E402
+from ...sim.settings import SimSettings  # noqa: E402
 
 #: The paper's settings (section V).
 H_S = 0.03

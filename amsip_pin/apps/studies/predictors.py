@@ -23,10 +23,10 @@ from typing import Any
 
 import numpy as np
 
-from ...control.settings import SimSettings
 from ...control.stability import default_gain, gain_limit
 from ...results import Run, atomic_write_text, ensure_folder, save_figure, versions
 from ...sim import metrics
+from ...sim.settings import SimSettings
 from ._stats import mean_std, pm
 
 PREDICTORS = ("paper", "lagrange", "lsq", "kalman", "model")

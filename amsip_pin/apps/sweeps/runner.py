@@ -9,10 +9,10 @@ from pathlib import Path
 from typing import Any
 
 from ..._version import __version__
-from ...control.settings import SimSettings
 from ...exceptions import AmsipError, DivergenceError
 from ...sim import simulate
 from ...sim.metrics import diverged, run_metrics
+from ...sim.settings import SimSettings
 from .table import METRICS, settings_row
 
 

@@ -30,8 +30,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ...control.settings import SimSettings
 from ...exceptions import SettingError, SweepError
+from ...sim.settings import SimSettings
 
 if sys.version_info >= (3, 11):
     import tomllib

@@ -18,8 +18,8 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ...control.settings import SimSettings
 from ...exceptions import SweepError
+from ...sim.settings import SimSettings
 
 #: The metric columns (`sim.metrics.run_metrics`, NaN where they do not apply; `used_K_v`
 #: is the gain the run resolved, its `K_v` metric).
