@@ -28,18 +28,16 @@ from typing import Any, cast
 
 import numpy as np
 
-from ..control.controller import Controller, StepInfo, settings_and_scenario
-from ..control.settings import SimSettings, check_run_memory, check_steps
+from ..control.controller import Controller, StepInfo
 from ..exceptions import SettingError
 from ..kinematics.collision import robot_collision
 from ..results import Run
 from ..scenarios.library import Scenario
 from .divergence import DivergenceGuard
-from .dynamics import DynamicPlant
-from .mujoco_plant import MujocoPlant
-from .plant import KinematicPlant
+from .plant import Plant, make_plant
 from .recorder import Recorder, StepFrame
 from .sensor import JointSensor
+from .settings import SimSettings, check_run_memory, check_steps
 
 
 @dataclass
@@ -51,7 +49,7 @@ class Simulation:
     n_steps: int
     sensor: JointSensor
     controller: Controller
-    plant: KinematicPlant | DynamicPlant | MujocoPlant
+    plant: Plant
     recorder: Recorder
     resolved: dict[str, Any]
 
@@ -104,7 +102,7 @@ def simulate(
     Returns:
         The `Run` record.
     """
-    settings, scen = settings_and_scenario(sc, keywords)
+    settings, scen = SimSettings.of(sc, keywords)
     for name, fn in (("callback", callback), ("progress", progress)):
         if fn is not None and not callable(fn):
             raise SettingError(name, fn, "a callable or None")
@@ -178,24 +176,12 @@ def build_simulation(settings: SimSettings, sc: Scenario) -> Simulation:
         n_steps=n_steps,
         sensor=JointSensor(settings.noise_std, np.random.default_rng(noise_seq), n),
         controller=controller,
-        plant=_plant(settings, robot, sc.scene),
+        plant=make_plant(settings.plant_settings(), robot, sc.scene),
         recorder=Recorder(
             n_steps + 1, settings.h_s, n, p, robot.m_links, bool(robot.rotation_axes)
         ),
         resolved=resolved,
     )
-
-
-def _plant(settings: SimSettings, robot, scene) -> KinematicPlant | DynamicPlant | MujocoPlant:
-    if settings.plant == "dynamic":
-        return DynamicPlant(
-            robot, settings.h_s, settings.servo_bandwidth_hz, settings.servo_rate_hz
-        )
-    if settings.plant == "mujoco":  # the robot and the scene in MuJoCo (extra [mujoco])
-        return MujocoPlant(
-            robot, scene, settings.h_s, settings.servo_bandwidth_hz, settings.servo_rate_hz
-        )
-    return KinematicPlant(settings.h_s)
 
 
 __all__ = [
