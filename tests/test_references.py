@@ -48,6 +48,7 @@ import numpy as np
 import pytest
 
 import amsip_pin as ap
+from amsip_pin.avoidance.body import GJK_TOLERANCE
 from amsip_pin.kinematics.linalg import damping
 
 REFERENCES = Path(__file__).parent / "data" / "references"
@@ -160,6 +161,11 @@ DURATION_S = 0.6
 U = 2.0**-53
 #: The arrays that difference or extrapolate configurations over h_s (`tolerance`).
 DIFFERENCED = ("q_pred", "q_tilde", "v", "tau")
+#: The whole-body clearances are coal's GJK distances: an iteration stopped at
+#: GJK_TOLERANCE [m] from a warm start that depends on the process's history (the runs
+#: before it), so they are held to that tolerance, absolute, where it exceeds the rounding
+#: bound (seen: self_clearance 5.0e-12 m apart after other tests in the same process).
+GJK_ARRAYS = ("clearance", "self_clearance")
 #: Central-difference step of the gradient law (`control.laws.amsip_gradient`) [rad].
 FD_STEP = 1e-6
 
@@ -213,8 +219,9 @@ def digest(a: np.ndarray) -> str:
 
 
 def run_digests(run: ap.Run) -> dict[str, str]:
-    """The digests of every recorded array of a run."""
-    return {k: digest(a) for k, a in sorted(run.arrays().items())}
+    """The digests of every recorded array of a run but the GJK distances (`GJK_ARRAYS`:
+    their last bits follow coal's warm start, i.e. the runs before in the process)."""
+    return {k: digest(a) for k, a in sorted(run.arrays().items()) if k not in GJK_ARRAYS}
 
 
 def _openblas_core() -> str:
@@ -293,6 +300,8 @@ def _violations(run: ap.Run, ref: dict[str, np.ndarray]) -> dict[str, tuple[floa
         scale = max(float(np.nanmax(np.abs(b), initial=0.0)), 1e-300)
         err = float(np.nanmax(np.abs(a - b), initial=0.0)) / scale
         tol = tolerance(run, k, robot.nq, robot.m)
+        if k in GJK_ARRAYS:  # coal's iterative distance: its stopping tolerance, absolute
+            tol = max(tol, GJK_TOLERANCE / scale)
         if err > tol:
             out[k] = (err, tol)
     return out
