@@ -85,6 +85,21 @@ class MissingExtraError(SettingError):
         )
 
 
+class NotACloneError(AmsipError, FileNotFoundError):
+    """A command that runs a part of the repository the wheel does not install (the
+    benchmark harness, the top-level `benchmarks/`); names the folder looked for and what
+    to do instead."""
+
+    def __init__(self, what: str, folder: str):
+        self.what, self.folder = what, folder
+        super().__init__(
+            f"{what} runs the benchmark harness of a clone of the repository (the top-level "
+            f"benchmarks/ folder beside amsip_pin/; not found: {folder}), which a wheel does "
+            "not install: clone the repository, `pip install -e .` in it, and run "
+            f"`{what}` (or `python -m benchmarks`) from the clone"
+        )
+
+
 class UnreachablePathError(AmsipError, ValueError):
     """A desired hand path leaves the robot's reachable workspace."""
 

@@ -16,8 +16,8 @@ import pytest
 
 import amsip_pin as ap
 from amsip_pin.apps import cli
-from amsip_pin.apps.benchmarks import baseline, suite
-from amsip_pin.apps.benchmarks.baseline import metric, pair_ratios, resolve_revision
+from benchmarks import baseline, suite
+from benchmarks.baseline import metric, pair_ratios, resolve_revision
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -104,10 +104,11 @@ def test_a_bad_revision_is_a_setting_error_naming_it(rev):
 
 
 @needs_git
-def test_bench_with_a_bad_revision_fails_before_any_work(cache, capsys):
+def test_bench_with_a_bad_revision_fails_before_any_work(cache, capfd):
     rc = cli.main(["bench", "--baseline", "no-such-revision-xyz", "--only", "baseline_amsip"])
-    assert rc == 2
-    assert "invalid baseline='no-such-revision-xyz'" in capsys.readouterr().err
+    assert rc == 2  # the child `python -m benchmarks`'s exit code
+    err = capfd.readouterr().err
+    assert "amsip-pin bench: error: invalid baseline='no-such-revision-xyz'" in err
     assert not cache.exists() or not any(cache.iterdir())
 
 

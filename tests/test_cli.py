@@ -1,5 +1,6 @@
 """The command line: help, errors as clear messages with exit code 2, set-up consistency."""
 
+import os
 import re
 import subprocess
 import sys
@@ -117,3 +118,31 @@ def test_simulate_defaults_run_every_controller(capsys):
 def test_bad_outputs_and_numbers_fail_before_any_work(capsys, argv, needle):
     assert main(argv) == 2
     assert needle in capsys.readouterr().err
+
+
+def test_bench_from_a_wheel_install_says_to_run_from_a_clone(tmp_path):
+    """A copy of the package without the clone around it (what a wheel installs): `bench` is
+    a `NotACloneError`, exit code 2, before any work."""
+    import shutil
+
+    site = tmp_path / "site"
+    shutil.copytree(REPO / "amsip_pin", site / "amsip_pin",
+                    ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc"))  # fmt: skip
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    res = subprocess.run(
+        [sys.executable, "-m", "amsip_pin.apps.cli", "bench", "--quick"],
+        cwd=site, env={**env, "PYTHONPATH": str(site)}, capture_output=True, text=True,
+        timeout=300,
+    )  # fmt: skip
+    assert res.returncode == 2, res.stderr
+    assert res.stderr.startswith("amsip-pin bench: error: amsip-pin bench runs the benchmark")
+    assert "clone the repository" in res.stderr and "python -m benchmarks" in res.stderr
+    assert str(site / "benchmarks") in res.stderr
+
+
+def test_bench_runs_the_clones_harness_with_its_flags(capfd):
+    """From a clone, `bench` is `python -m benchmarks` in a child: its flags pass through
+    (an unknown benchmark is the harness's own usage error, exit code 2)."""
+    assert main(["bench", "--quick", "--only", "no_such_benchmark"]) == 2
+    err = capfd.readouterr().err
+    assert "usage: amsip-pin bench" in err and "invalid choice: 'no_such_benchmark'" in err

@@ -27,9 +27,9 @@ except ModuleNotFoundError:  # Python 3.10
 REPO = Path(__file__).resolve().parent.parent
 PACKAGE = REPO / "amsip_pin"
 SWEEP_MODULES = EXTRAS["sweep"]
-#: The only folders that may import the sweep extra's packages (inside functions for
-#: `benchmarks`, whose other entries need the core only).
-SWEEP_USERS = ("amsip_pin/apps/sweeps/", "amsip_pin/apps/benchmarks/")
+#: The only places that may import the sweep extra's packages (inside functions for
+#: bench-scenes, whose module the core's command line imports).
+SWEEP_USERS = ("amsip_pin/apps/sweeps/", "amsip_pin/apps/studies/scenes.py")
 
 BLOCKER = textwrap.dedent(f"""
     import sys
@@ -72,7 +72,7 @@ def _imported_modules(path: Path) -> list[tuple[str, bool]]:
     return out
 
 
-def test_only_the_sweep_engine_and_the_benchmarks_import_the_sweep_extra():
+def test_only_the_sweep_engine_and_bench_scenes_import_the_sweep_extra():
     offenders = []
     for path in sorted(PACKAGE.rglob("*.py")):
         rel = path.relative_to(REPO).as_posix()

@@ -147,3 +147,62 @@ def test_every_library_module_sits_in_a_layer_and_imports_downwards():
 
 def test_the_layer_check_catches_an_upward_import():
     assert _layer("amsip_pin.kinematics.robot") > _layer("amsip_pin.sim.loop")
+
+
+#: The benchmark harness: the clone's top-level folder, not in the wheel.
+HARNESS = "benchmarks"
+
+
+def _harness_imports(path: Path) -> list[str]:
+    """Imports of the harness in `path`, functions included: `import benchmarks...`,
+    `from benchmarks... import`, and `importlib.import_module` / `__import__` /
+    `runpy.run_module` of a name in it."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and not node.level:
+            names = [node.module or ""]
+        elif (
+            isinstance(node, ast.Call)
+            and getattr(node.func, "attr", getattr(node.func, "id", None))
+            in ("import_module", "__import__", "run_module")
+            and node.args
+            and isinstance(node.args[0], ast.Constant)
+            and isinstance(node.args[0].value, str)
+        ):
+            names = [node.args[0].value]
+        else:
+            continue
+        found += [n for n in names if n.split(".")[0] == HARNESS]
+    return found
+
+
+def test_the_package_never_imports_the_benchmark_harness():
+    """Nothing in amsip_pin imports `benchmarks/` (a wheel has none), not even inside a
+    function: `amsip-pin bench` runs it as `python -m benchmarks` in a child process."""
+    offenders = {name: _harness_imports(path) for name, path in MODULES.items()}
+    assert {k: v for k, v in offenders.items() if v} == {}
+
+
+def test_the_harness_scanner_finds_every_kind_of_import(tmp_path):
+    f = tmp_path / "m.py"
+    f.write_text(
+        "import benchmarks.suite\nimport numpy\n\ndef g():\n    from benchmarks import suite\n"
+        "    import importlib\n    importlib.import_module('benchmarks.registry')\n"
+        "    __import__('benchmarks')\n    from benchmarks_other import x\n"
+    )
+    assert sorted(_harness_imports(f)) == [
+        "benchmarks", "benchmarks", "benchmarks.registry", "benchmarks.suite"
+    ]  # fmt: skip
+
+
+def test_the_harness_is_outside_the_package_and_imports_only_the_package():
+    """`benchmarks/` sits beside `amsip_pin/` (so setuptools' `include = ["amsip_pin*"]`
+    leaves it out of the wheel) and imports no other first-party code (tests, docs)."""
+    harness = PACKAGE.parent / HARNESS
+    assert (harness / "__main__.py").is_file() and not (PACKAGE / "apps" / "benchmarks").exists()
+    for path in sorted(harness.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and not node.level and node.module:
+                assert node.module.split(".")[0] not in ("tests", "docs", "conftest"), path

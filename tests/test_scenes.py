@@ -13,8 +13,8 @@ import pytest
 from wholebody_judge import robot_judge, scene_obstacles
 
 import amsip_pin as ap
-from amsip_pin.apps.benchmarks import scenes as bench
 from amsip_pin.apps.cli import main
+from amsip_pin.apps.studies import scenes as bench
 from amsip_pin.scenarios import check_reachable, scenario, scenario_of
 from amsip_pin.scenarios import generator as rs
 

@@ -69,7 +69,7 @@ def test_more_than_the_limit_needs_a_yes():
 def test_toml_specs_and_the_shipped_noise_study_load(tmp_path):
     from amsip_pin.apps.sweeps import load_spec
 
-    spec = load_spec(Path(__file__).parent.parent / "studies" / "noise.toml")
+    spec = load_spec(Path(__file__).parent.parent / "benchmarks" / "studies" / "noise.toml")
     assert len(spec) == 7 * 2 * 3 * 10 * 3
     bad = tmp_path / "bad.toml"
     bad.write_text("[grid\nseed = [1]")

@@ -426,7 +426,7 @@ def test_wait_returns_on_timeout_and_on_sigterm():
 @pytest.mark.slow
 def test_the_viewer_timings_are_benchmarks():
     """The wall-clock bounds of the viewer live in the benchmark suite, not in these tests."""
-    from amsip_pin.apps.benchmarks.suite import BENCHMARKS
+    from benchmarks.suite import BENCHMARKS
 
     assert {"viewer_capture_timeout", "export_html", "browser_first_frame"} <= set(BENCHMARKS)
     res = BENCHMARKS["export_html"](True)

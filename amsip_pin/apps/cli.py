@@ -245,7 +245,9 @@ def _add_bench_scenes(sub) -> None:
 
 
 def _add_bench(sub) -> None:
-    p = sub.add_parser("bench", help="the benchmarks (amsip_pin.apps.benchmarks.suite)")
+    p = sub.add_parser(
+        "bench", help="the benchmarks of a clone (python -m benchmarks; not in the wheel)"
+    )
     p.add_argument("--json", default=None, help="write results as JSON")
     p.add_argument("--quick", action="store_true", help="fewer repeats")
     p.add_argument("--only", nargs="+", default=None, help="run only these benchmarks")
@@ -380,18 +382,40 @@ def _view(args) -> int:
     return 0
 
 
-def _bench(args) -> int:
-    from .benchmarks import suite
+def benchmarks_root() -> Path:
+    """The clone whose top-level `benchmarks/` `amsip-pin bench` runs: the folder above this
+    amsip_pin, when it is a repository (a `pyproject.toml` beside `benchmarks/__main__.py`).
+    `NotACloneError` from a wheel install, which carries no benchmark harness."""
+    from ..exceptions import NotACloneError
 
+    root = Path(__file__).resolve().parents[2]
+    if not (
+        (root / "pyproject.toml").is_file() and (root / "benchmarks" / "__main__.py").is_file()
+    ):
+        raise NotACloneError("amsip-pin bench", str(root / "benchmarks"))
+    return root
+
+
+def _bench(args) -> int:
+    """`python -m benchmarks` of the clone in a child process of this interpreter (the
+    package never imports the harness), with this amsip_pin first on PYTHONPATH; its output
+    passes through and its exit code is this command's."""
+    import os
+    import subprocess
+
+    root = benchmarks_root()
     _writable_file(args.json, "benchmark JSON")
     argv = (
-        (["--json", args.json] if args.json else [])
+        (["--json", str(Path(args.json).resolve())] if args.json else [])
         + (["--quick"] if args.quick else [])
         + (["--only", *args.only] if args.only else [])
         + (["--baseline", args.baseline] if args.baseline else [])
         + (["--pairs", str(args.pairs)] if args.pairs is not None else [])
     )
-    return int(suite.main(argv) or 0)
+    path = os.pathsep.join(p for p in (str(root), os.environ.get("PYTHONPATH", "")) if p)
+    env = {**os.environ, "PYTHONPATH": path}
+    cmd = [sys.executable, "-m", "benchmarks", *argv]
+    return subprocess.run(cmd, cwd=root, env=env, check=False).returncode
 
 
 def _demo(args) -> int:
@@ -440,7 +464,7 @@ def _study(args) -> int:
 
 
 def _bench_scenes(args) -> int:
-    from .benchmarks.scenes import bench_scenes, crash_lines, summary_table
+    from .studies.scenes import bench_scenes, crash_lines, summary_table
 
     out = args.out or f"results/bench-scenes-{args.robot}"
     result = bench_scenes(

@@ -1,7 +1,7 @@
 """The benchmark page from an `amsip-pin bench --json` file: reStructuredText lines.
 
 Generic over the benchmarks: each one is a section with its docstring (from
-`amsip_pin.apps.benchmarks.suite.BENCHMARKS`), a table of its scalar results (nested dicts
+`benchmarks.suite.BENCHMARKS`, the clone's harness), a table of its scalar results (nested dicts
 flattened as ``a.b``) and one table per list of rows. The targets (``meets_*`` keys) are
 gathered in one table first. Nothing is typed by hand: a new benchmark, or a new run written
 over the file, changes the page.
@@ -89,8 +89,8 @@ def row_table(rows: list[dict]) -> list[str]:
 def descriptions() -> dict[str, str]:
     """Each benchmark's docstring, first paragraph (empty if the suite cannot be imported)."""
     try:
-        from amsip_pin.apps.benchmarks.suite import BENCHMARKS
-    except ImportError:  # pragma: no cover - the docs build imports the package anyway
+        from benchmarks.suite import BENCHMARKS
+    except ImportError:  # pragma: no cover - conf.py puts the clone first on sys.path
         return {}
     out = {}
     for name, fn in BENCHMARKS.items():

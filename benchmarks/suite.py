@@ -1,7 +1,7 @@
 """Benchmarks of amsip_pin: AMSIP throughput of the population evaluator against the naive
 per-individual loop, GA generation time, and peak memory of one large evaluation.
 
-Run with `python -m amsip_pin.apps.benchmarks.suite [--quick] [--json FILE] [--only NAME ...]` (or
+Run from a clone with `python -m benchmarks [--quick] [--json FILE] [--only NAME ...]` (or
 `amsip-pin bench`). Every benchmark is a function registered in `BENCHMARKS` that takes
 `quick: bool` and returns a JSON-able dict; add one with the `@benchmark("name")` decorator.
 The machine may be shared and noisy: compare figures measured in the same run (the ratios).
@@ -27,8 +27,8 @@ import numpy as np
 
 from .baseline import tree_pss_mb as _tree_rss_mb
 
-#: The repository (or site-packages) folder holding the package, for child processes.
-_REPO = str(Path(__file__).resolve().parents[3])
+#: The repository (the clone holding `benchmarks/` and `amsip_pin/`), for child processes.
+_REPO = str(Path(__file__).resolve().parents[1])
 
 #: name -> function(quick) -> dict
 BENCHMARKS: dict[str, Callable[[bool], dict]] = {}
@@ -323,7 +323,7 @@ import numpy as np
 sys.path.insert(0, {root!r})
 import amsip_pin as ap
 from amsip_pin.planning.evaluator import PopulationEvaluator
-from amsip_pin.apps.benchmarks.suite import pa10_scene
+from benchmarks.suite import pa10_scene
 robot, scene = ap.load_robot("pa10"), pa10_scene()
 ev = PopulationEvaluator(robot, scene, backend={backend!r})
 ev.evaluate(robot.random_q(np.random.default_rng(0), 64))

@@ -1,7 +1,7 @@
 """The child process of the paired benchmarks (`baseline`): measurements of the amsip_pin that
 PYTHONPATH puts first, each answered as one JSON line.
 
-`baseline` copies this file out of the package and runs the same copy for both trees, the
+`baseline` copies this file into its work folder and runs the same copy for both trees, the
 baseline revision's and this one, so both are measured by the same code. It therefore uses
 only API that both have (`ap.load_robot`, `ap.Scene` and its primitives, `Robot.random_q`,
 `Robot.hand_position`, `PopulationEvaluator(robot, scene, backend=, parallel=).evaluate`,
@@ -56,7 +56,7 @@ def _kept(key: Any, build: Callable[[], Any]) -> Any:
 
 
 def _robot_scene() -> tuple[Any, Any]:
-    """PA10 and the 3-primitive scene of the benchmarks (`suite.pa10_scene`)."""
+    """PA10 and the 3-primitive scene of the benchmarks (`registry.pa10_scene`)."""
 
     def build() -> tuple[Any, Any]:
         ap = _ap()

@@ -6,7 +6,7 @@ child process of the same interpreter, with PYTHONPATH set to the tree measured.
 the baseline, tree B this one (the folder holding this amsip_pin). Each paired measurement
 runs A then B, `pairs` times (A B A B ...), so that both see the same state of a shared,
 noisy machine; the ratio of each pair (B faster: ratio > 1) and their median are reported.
-All children run `paired_child.py` (copied out of the package, the same file for both
+All children run `paired_child.py` (copied into a work folder, the same file for both
 trees) with NUMBA_NUM_THREADS=1 unless a measurement says otherwise: served children (one
 per tree, started afresh for each pair, `Session.paired`) answer short blocks of timing,
 and whole processes are timed for the first call and `reproduce`.
@@ -45,10 +45,10 @@ from typing import IO, Any, NamedTuple, cast
 
 import numpy as np
 
-from ...exceptions import SettingError
+from amsip_pin.exceptions import SettingError
 
-#: The folder that holds this tree's amsip_pin (the repository, or site-packages).
-THIS_ROOT = Path(__file__).resolve().parents[3]
+#: The clone that holds this tree's amsip_pin and `benchmarks/` (the repository).
+THIS_ROOT = Path(__file__).resolve().parents[1]
 
 #: The children's script (run as a copy, the same for both trees).
 CHILD_SCRIPT = Path(__file__).with_name("paired_child.py")
