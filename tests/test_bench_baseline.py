@@ -189,3 +189,20 @@ def test_an_evaluator_pair_against_head_measures_both_trees(cache):
         (pairs,) = s.paired([spec])
     ((a, b),) = pairs
     assert a["rows_per_s"] > 0 and b["rows_per_s"] > 0
+
+
+def test_the_suite_runs_its_families_in_order_and_reports_each_once():
+    """`amsip-pin bench` runs the benchmarks family by family (evaluation, control, safety,
+    sweeps, viewer) in the order they are defined; each printer of `report` is a benchmark's."""
+    from benchmarks import control, evaluation, report, safety, sweeps, viewer
+
+    families = (evaluation, control, safety, sweeps, viewer)
+    by_family = [
+        name
+        for fam in families
+        for name, fn in suite.BENCHMARKS.items()
+        if fn.__module__ == fam.__name__
+    ]
+    assert by_family == list(suite.BENCHMARKS)
+    assert by_family[:3] == ["amsip_throughput", "public_api", "compile_time"]
+    assert set(report.REPORTERS) <= set(suite.BENCHMARKS) | set(baseline.BASELINE_BENCHMARKS)
