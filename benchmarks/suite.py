@@ -1,5 +1,5 @@
-"""Benchmarks of amsip_pin: AMSIP throughput of the population evaluator against the naive
-per-individual loop, GA generation time, and peak memory of one large evaluation.
+"""Benchmarks of amsip_pin: speed and memory of the evaluator, the control period, the
+safety layer, sweeps and the viewer, each against its target.
 
 Run from a clone with `python -m benchmarks [--quick] [--json FILE] [--only NAME ...]` (or
 `amsip-pin bench`). Every benchmark is a function registered in `BENCHMARKS` that takes

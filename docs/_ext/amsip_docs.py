@@ -487,10 +487,14 @@ def layout_rows(package: str = "amsip_pin") -> list[list[str]]:
 
 
 class LayoutDirective(SphinxDirective):
-    """``.. amsip-layout::``: every module of the package with its docstring's first sentence."""
+    """``.. amsip-layout:: [PACKAGE]``: every module of the package (amsip_pin, or another
+    importable one such as the clone's ``benchmarks``) with its docstring's first sentence."""
+
+    optional_arguments = 1
 
     def run(self) -> list[nodes.Node]:
-        lines = _rst_table(["module", "what it is"], layout_rows(), "35 65")
+        rows = layout_rows(*self.arguments)
+        lines = _rst_table(["module", "what it is"], rows, "35 65")
         node = nodes.container()
         self.state.nested_parse(StringList(lines, source="<amsip-layout>"), 0, node)
         return node.children
