@@ -31,8 +31,9 @@ The helpers, in the order of one individual, by module:
                 _potential         phi(d) = 1 - exp(-(d / rho)^2)
 
 The per-row helpers are inlined into their callers (numba `inline="always"`: numba does
-not inline one compiled function into another by itself, and the calls cost ~15 % of the
-evaluator's speed); `_gram` and `_elem_sym` stay plain calls (measured faster). The numba
+not inline one compiled function into another by itself, and the calls cost a measurable
+part of the evaluator's speed: docs/design/measurements.md); `_gram` and `_elem_sym` stay
+plain calls (measured faster). The numba
 options of every function are in `jit`.
 
 Speed rule for helpers with array arguments: numba inlines at the level of its own IR,
@@ -41,8 +42,9 @@ NRT incref/decref pair that LLVM cannot remove when the helper contains loops. S
 helper must therefore not be called once per item of an inner loop (per primitive, per
 GA child): it loops over the items itself (`_clearance` dispatches over the primitives
 with scalar-only distance helpers; the GA children are bred in one loop before their
-repair). These pairs cost the split kernel ~10 % of the evaluator (measured with them
-disabled: the split kernel then matched the former one-function kernel).
+repair). These pairs cost the split kernel a measurable part of the evaluator (measured
+with them disabled, docs/design/measurements.md: the split kernel then matched the former
+one-function kernel).
 
 `compose.evaluate_rows` (the evaluator's modes, and the public AMSIP and clearances),
 `compose.matrices_rows` (manipulability, avoidance matrices, shape indices, AMSI) and

@@ -165,7 +165,7 @@ def matrices_rows(lo, hi, Q, ch, out):
                 continue
             _frame_jacobian(ji, laxes, fr[1 + i], o, z, pf, 1 + i, Jl)
             _avoidance_matrix(J, Jl, L, C, x, Mi)
-            if want_M:  # element by element (a slice assignment compiles its error path: ~3 s)
+            if want_M:  # element by element (a slice assignment compiles its error path)
                 for a in range(Mi.shape[0]):
                     for c in range(Mi.shape[1]):
                         out_M[p, i, a, c] = Mi[a, c]

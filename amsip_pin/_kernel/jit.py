@@ -56,10 +56,11 @@ def kernel_stamp() -> tuple[tuple[str, float, int], ...]:
 KERNEL_STAMP = kernel_stamp()
 
 
-#: About how long the kernels take to compile on first use [s]: the cold first call of
-#: `bench_compile_time` (import, `ap.amsi`, GA steps; 50 s) plus the control law's kernel
-#: (4.5 s), one thread, on the 2-core 2.0 GHz Xeon of the development log. Update it when
-#: the kernels' compile time changes (`amsip-pin bench --only compile_time`).
+#: About how long the kernels take to compile on first use [s], the estimate the compile
+#: notice prints: the cold first call of the `compile_time` benchmark (import, `ap.amsi`, GA
+#: steps) plus the control law's kernel, one thread, on the development machine (the
+#: measured figures: docs/design/measurements.md). Update it when the kernels' compile time
+#: changes (`amsip-pin bench --only compile_time`).
 COMPILE_ESTIMATE_S = 55
 
 #: False when numba found no writable cache folder (the kernels compile in every process).

@@ -5,9 +5,10 @@ each lane's scalars inside the lane loop: they are branch-free after LLVM's if-c
 rewritten for lanes: the face crossings sorted by a 12-comparator min/max network instead
 of an insertion sort (the same sorted values: the breakpoints 0 and 1 stay at the ends),
 each piece's quadratic branch-free, the 7 pieces a loop over the sorted breakpoints (kept
-in arrays: the unrolled pieces cost LLVM ~10 s of compilation). Its helpers take no arrays
-(a box is a tuple, `box_row`): an array argument of an inlined helper is reference-counted
-by calls that keep LLVM from vectorising the lane loop.
+in arrays: the unrolled pieces cost LLVM seconds of compilation, see
+docs/design/measurements.md). Its helpers take no arrays (a box is a tuple, `box_row`): an
+array argument of an inlined helper is reference-counted by calls that keep LLVM from
+vectorising the lane loop.
 """
 
 from __future__ import annotations

@@ -127,9 +127,9 @@ def closest_points(scene: Scene, a, b) -> Witness:
 # ----- compiled path: the same closest points, one segment-primitive pair per call ------------
 #
 # The safety layer evaluates two to three segments against a handful of primitives twice per
-# control period; on arrays that small numpy's per-call overhead dominates (0.26 ms for one
-# box). `WitnessKernel` packs a scene once and runs these scalar kernels (tested against the
-# numpy functions above).
+# control period; on arrays that small numpy's per-call overhead dominates (the figures:
+# docs/design/measurements.md). `WitnessKernel` packs a scene once and runs these scalar
+# kernels (tested against the numpy functions above).
 
 _SPHERE, _CAPSULE, _BOX = (int(k) for k in PrimitiveKind)  # the codes of `kinds`
 

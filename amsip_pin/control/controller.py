@@ -34,7 +34,7 @@ held; ``held(t, q_meas)`` is exactly what `step` returned.
 **Latency.** The GA of a controller built from settings runs numba's serial kernel (the
 results are the same as the multi-threaded one's): in a loop that does other work between
 periods, the parallel kernel's worker threads sleep, and a woken or preempted thread stalls
-its barrier for milliseconds (p99 of `step` 8-90 ms on a shared 2-core machine). Set
+its barrier for milliseconds (the measured p99: docs/design/measurements.md). Set
 ``ctrl.planner.ga.evaluator.parallel = "auto"`` to let it choose by timing.
 
 Non-finite or mis-shaped measurements are `NonFiniteError` / `ShapeError`; `step` before

@@ -177,7 +177,7 @@ class JointLimits:
 
     def _scaled(self, v: np.ndarray) -> tuple[np.ndarray, int]:
         """Step 1: v scaled by min(1, min_i v_max,i / |v_i|) (for n ~ 7, Python floats beat
-        numpy's per-call overhead 4x)."""
+        numpy's per-call overhead: docs/design/measurements.md)."""
         worst = max([abs(x) / m for x, m in zip(v.tolist(), self._v_max, strict=True)])
         if worst <= 1.0:
             return v, 0

@@ -568,10 +568,10 @@ class ActiveRowsQP:
         min 1/2 x^T H x + g^T x   s.t.   C_a x >= l_a,   lb <= x <= ub
 
     with C_a, l_a the rows within d_influence. The whole body has ~10^2 pairs of which ~20
-    are active near an obstacle: on the Panda's random scenes DAQP solves these QPs in
-    7.5 us (median) where proxsuite's dense solver takes 0.3 ms (its setup, and a warm start
-    from the previous period's multipliers that can take hundreds of iterations once the
-    active set changes); the solutions agree to 5e-12.
+    are active near an obstacle: on the Panda's random scenes DAQP solves these QPs far
+    faster than proxsuite's dense solver (its setup, and a warm start from the previous
+    period's multipliers that can take hundreds of iterations once the active set changes;
+    the times: docs/design/measurements.md); the solutions agree to 5e-12.
 
     Args:
         n: Number of variables (joints).

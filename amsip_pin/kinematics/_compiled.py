@@ -384,7 +384,8 @@ def serial_process() -> None:
 
     The initializer of worker processes that already run one per core (`reproduce`'s
     forked workers): there the multi-threaded kernels only oversubscribe the cores, and
-    loading them (and numba's thread pool) costs each worker ~50 MB of private memory.
+    loading them (and numba's thread pool) costs each worker private memory (how much:
+    docs/design/measurements.md).
     """
     global _SERIAL_PROCESS
     _SERIAL_PROCESS = True

@@ -3,17 +3,17 @@
 
 **Geometry.** Primitives (box, cylinder, sphere, capsule) load exactly. A mesh becomes its
 convex hull (qhull's, as a coal ``Convex``; `MESHES` = "convex"), measured against keeping
-the meshes: GJK/EPA on a hull takes 1.3 us per pair against 37 us for coal's mesh (BVH)
-distance, and gives signed distances (negative inside), where a mesh's distance is between
-surfaces only (0 once they cross, and "apart" for a shape inside another). A hull contains
-its mesh, so a distance to it is never above the distance to the mesh: conservative, by at
-most how far the hull's surface lies from the mesh's, 0.38 mm for the Panda's collision
-meshes (link3; their hulls enclose the same volume to 0.03 %). Measured over 2000 random
-configurations with obstacles near the hand against coal's exact mesh distance (the
-``collision_hulls`` benchmark; 101,430 obstacle and 87,663 self pairs apart): largest error
-0.14 mm on obstacle pairs, 0.11 mm on self pairs, 0.05 mm on the whole-body clearance,
-median 0, never above the mesh's (to 2e-10 m). ``meshes="mesh"`` keeps the meshes (for that
-measurement).
+the meshes: GJK/EPA on a hull is over an order of magnitude faster per pair than coal's mesh
+(BVH) distance (docs/design/measurements.md), and gives signed distances (negative inside),
+where a mesh's distance is between surfaces only (0 once they cross, and "apart" for a shape
+inside another). A hull contains its mesh, so a distance to it is never above the distance
+to the mesh: conservative, by at most how far the hull's surface lies from the mesh's,
+0.38 mm for the Panda's collision meshes (link3; their hulls enclose the same volume to 0.03 %).
+Measured over 2000 random configurations with obstacles near the hand against coal's exact
+mesh distance (the ``collision_hulls`` benchmark; 101,430 obstacle and 87,663 self pairs
+apart): largest error 0.14 mm on obstacle pairs, 0.11 mm on self pairs, 0.05 mm on the
+whole-body clearance, median 0, never above the mesh's (to 2e-10 m). ``meshes="mesh"`` keeps
+the meshes (for that measurement).
 
 **Placement.** The geometry is read against the URDF's own model and re-attached, by link
 name, to the frames of the robot's model, so a reduced model (locked fingers, locked joints)

@@ -24,7 +24,8 @@ class HandKinematics:
     velocity, on the compiled kernel (`_kernel.hand_kinematics`, `_kernel.hand_velocity`;
     Pinocchio and numpy with `compiled=False` or without numba). The control loop calls it
     at every RK4 stage; `solve_ik` (scenario set-up) uses Pinocchio, so building a scenario
-    does not load numba's compiler (~60 MB) into a process that runs no kernel."""
+    does not load numba's compiler (docs/design/measurements.md) into a process that runs no
+    kernel."""
 
     def __init__(self, robot: Robot, compiled: bool = True):
         self.model, self.data = robot.model, robot.model.createData()
