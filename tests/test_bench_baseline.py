@@ -16,8 +16,8 @@ import pytest
 
 import amsip_pin as ap
 from amsip_pin.apps import cli
-from amsip_pin.apps.benchmarks import baseline, suite
-from amsip_pin.apps.benchmarks.baseline import metric, pair_ratios, resolve_revision
+from benchmarks import baseline, suite
+from benchmarks.baseline import metric, pair_ratios, resolve_revision
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -104,10 +104,11 @@ def test_a_bad_revision_is_a_setting_error_naming_it(rev):
 
 
 @needs_git
-def test_bench_with_a_bad_revision_fails_before_any_work(cache, capsys):
+def test_bench_with_a_bad_revision_fails_before_any_work(cache, capfd):
     rc = cli.main(["bench", "--baseline", "no-such-revision-xyz", "--only", "baseline_amsip"])
-    assert rc == 2
-    assert "invalid baseline='no-such-revision-xyz'" in capsys.readouterr().err
+    assert rc == 2  # the child `python -m benchmarks`'s exit code
+    err = capfd.readouterr().err
+    assert "amsip-pin bench: error: invalid baseline='no-such-revision-xyz'" in err
     assert not cache.exists() or not any(cache.iterdir())
 
 
@@ -188,3 +189,20 @@ def test_an_evaluator_pair_against_head_measures_both_trees(cache):
         (pairs,) = s.paired([spec])
     ((a, b),) = pairs
     assert a["rows_per_s"] > 0 and b["rows_per_s"] > 0
+
+
+def test_the_suite_runs_its_families_in_order_and_reports_each_once():
+    """`amsip-pin bench` runs the benchmarks family by family (evaluation, control, safety,
+    sweeps, viewer) in the order they are defined; each printer of `report` is a benchmark's."""
+    from benchmarks import control, evaluation, report, safety, sweeps, viewer
+
+    families = (evaluation, control, safety, sweeps, viewer)
+    by_family = [
+        name
+        for fam in families
+        for name, fn in suite.BENCHMARKS.items()
+        if fn.__module__ == fam.__name__
+    ]
+    assert by_family == list(suite.BENCHMARKS)
+    assert by_family[:3] == ["amsip_throughput", "public_api", "compile_time"]
+    assert set(report.REPORTERS) <= set(suite.BENCHMARKS) | set(baseline.BASELINE_BENCHMARKS)

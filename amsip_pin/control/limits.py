@@ -187,7 +187,8 @@ class JointLimits:
         return v, first | second
 
     def _worst(self, v: np.ndarray) -> float:
-        """max_i |v_i| / v_max,i (Python floats: for n ~ 7 they beat numpy's call overhead)."""
+        """max_i |v_i| / v_max,i (Python floats: for n ~ 7 they beat numpy's per-call overhead:
+        docs/design/measurements.md)."""
         return max([abs(x) / m for x, m in zip(v.tolist(), self._v_max, strict=True)])
 
     def _scaled(self, v: np.ndarray, task: Task | None = None) -> tuple[np.ndarray, int]:
