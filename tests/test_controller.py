@@ -345,3 +345,22 @@ def test_a_zero_order_hold_loop_outside_the_package_tracks_the_path():
         q = q + ctrl.h * qd
     assert np.sqrt(np.mean(err**2)) <= 5e-3
     assert ctrl.safety is not None and ctrl.safety.stats().periods == steps
+
+
+def test_the_run_fields_that_define_the_task_are_keywords_too():
+    """scenario_overrides and duration_s (the path check's reach) as simulate takes them;
+    the plant's fields are simulate's (a SettingError naming the field)."""
+    ctrl = ap.Controller(
+        "random", controller="none", scenario_overrides=dict(robot="panda", seed=0, index=1)
+    )
+    assert ctrl.robot.name == "panda"
+    ap.Controller("straight", controller="none", duration_s=2.0)
+    for bad, name in ((dict(scenario_overrides=5), "scenario_overrides"),
+                      (dict(scenario_overrides=dict(foo=1)), "foo"),
+                      (dict(duration_s=-1.0), "duration_s"),
+                      (dict(plant="dynamic"), "plant")):  # fmt: skip
+        with pytest.raises(ap.SettingError, match=name):
+            ap.Controller("straight", **bad)
+    sc = ap.scenario("straight")
+    with pytest.raises(ap.SettingError, match="scenario_overrides"):
+        ap.Controller(sc, scenario_overrides=dict(speed_m_s=0.1))

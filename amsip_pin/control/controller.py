@@ -58,7 +58,13 @@ from ..kinematics.ik import HandKinematics
 from ..kinematics.robot import check_robot
 from ..planning.ga import OneStepGA
 from ..planning.preview import PreviewPlanner
-from ..scenarios.library import Scenario, check_reachable, scenario_names
+from ..scenarios.library import (
+    Scenario,
+    check_overrides,
+    check_reachable,
+    check_scenario_name,
+    scenario_names,
+)
 from ..scenarios.library import scenario as named_scenario
 from .base import ControlLaw, HeldCommand, default_mask, law_class
 from .limits import JointLimits, LimitedCommand, limit_names, task_of
@@ -127,12 +133,19 @@ class RunSettings(Protocol):
     ) -> tuple[RunSettings, Scenario]: ...
 
 
-def _scenario(sc: object) -> Scenario:
-    """The scenario of a name or an `ap.Scenario` (SettingError otherwise)."""
+def _scenario(sc: object, overrides: dict | None = None) -> Scenario:
+    """The scenario of a name (with its `overrides`) or an `ap.Scenario` (SettingError
+    otherwise)."""
     if isinstance(sc, Scenario):
+        if overrides:
+            raise SettingError("scenario_overrides", overrides, "{} with an ap.Scenario object")
         return sc
+    if overrides is not None and not isinstance(overrides, dict):
+        raise SettingError("scenario_overrides", overrides, "a dict of scenario keywords")
     if isinstance(sc, str):
-        return named_scenario(sc)
+        check_scenario_name(sc)
+        check_overrides(sc, overrides or {})
+        return named_scenario(sc, **(overrides or {}))
     raise SettingError(
         "scenario",
         type(sc).__name__,
@@ -217,6 +230,12 @@ class Controller:
             self._build(run.controller_settings(), sc, run.duration_s)
             self.settings: ControllerSettings | RunSettings | None = run
             return
+        # the run's fields that define the Controller's task: the scenario, the path check's
+        # reach (the other run fields belong to the plant and the sensor: `simulate`'s)
+        overrides = keywords.pop("scenario_overrides", None)
+        duration_s = keywords.pop("duration_s", None)
+        if duration_s is not None:
+            duration_s = check_number("duration_s", duration_s, lo=0.0, lo_open=True)
         if settings is None:
             cs = ControllerSettings(**known_fields(ControllerSettings, keywords))
         elif isinstance(settings, ControllerSettings):
@@ -225,7 +244,7 @@ class Controller:
             raise SettingError(
                 "settings", type(settings).__name__, "an ap.ControllerSettings or ap.SimSettings"
             )
-        self._build(cs, _scenario(scenario), None)
+        self._build(cs, _scenario(scenario, overrides), duration_s)
         self.settings = cs
 
     # ----- construction -------------------------------------------------------------------
