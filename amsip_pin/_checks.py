@@ -5,6 +5,7 @@ exceptions (every other module may use it)."""
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
@@ -21,6 +22,42 @@ ARRAY_MAX = 1e150
 #: numpy dtype kinds accepted as real numbers (signed, unsigned integers, floats).
 REAL_KINDS = "iuf"
 _FLOAT64 = np.dtype(np.float64)
+
+#: The backends of the public API: "numba" (the compiled kernel), "numpy" (the readable
+#: numpy path, the test oracle) and "auto" (numba if it imports, else numpy).
+BACKENDS = ("auto", "numba", "numpy")
+
+#: Former spellings of a backend, accepted with a `DeprecationWarning` (issue 28).
+_OLD_BACKENDS = {"compiled": "numba"}
+
+
+def check_backend(backend, *, stacklevel: int = 3) -> str:
+    """`backend` validated: one of `BACKENDS`, a former spelling ("compiled") mapped to its
+    new name with a `DeprecationWarning`; `SettingError` naming the allowed values otherwise.
+    `stacklevel` points the warning at the public caller."""
+    if isinstance(backend, str) and backend in _OLD_BACKENDS:
+        new = _OLD_BACKENDS[backend]
+        deprecated(f"backend={backend!r}", f"backend={new!r}", stacklevel=stacklevel + 1)
+        backend = new
+    if not isinstance(backend, str) or backend not in BACKENDS:
+        raise SettingError("backend", backend, " | ".join(BACKENDS))
+    return backend
+
+
+def resolve_backend(backend, have_numba: bool, *, stacklevel: int = 3) -> str:
+    """`check_backend`, then "auto" resolved: "numba" if `have_numba`, else "numpy";
+    `SettingError` for "numba" without numba."""
+    backend = check_backend(backend, stacklevel=stacklevel + 1)
+    if backend == "auto":
+        return "numba" if have_numba else "numpy"
+    if backend == "numba" and not have_numba:
+        raise SettingError("backend", backend, "auto | numpy (numba is not installed)")
+    return backend
+
+
+def deprecated(old: str, new: str, *, stacklevel: int = 3) -> None:
+    """A `DeprecationWarning`: `old` still works for now; `new` is the spelling to use."""
+    warnings.warn(f"{old} is deprecated; use {new}", DeprecationWarning, stacklevel=stacklevel)
 
 
 def _is_real_scalar(x) -> bool:

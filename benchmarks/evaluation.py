@@ -115,9 +115,9 @@ def bench_public_api(quick: bool) -> dict:
     except ImportError:
         out["rtb_manipulability_per_s"] = "not installed"
     for name, fn in (("manipulability", ap.manipulability), ("amsi", ap.amsi)):
-        for backend in ("compiled", "numpy"):
+        for label, backend in (("compiled", "numba"), ("numpy", "numpy")):  # docs/data keys
             rate = calls_per_s(lambda fn=fn, b=backend: fn(panda, q, backend=b), min_time)
-            out[f"{name}_{backend}_per_s"] = rate
+            out[f"{name}_{label}_per_s"] = rate
         peer_rate = out["rtb_manipulability_per_s"]
         if isinstance(peer_rate, float):
             out[f"{name}_vs_rtb"] = out[f"{name}_compiled_per_s"] / peer_rate

@@ -1,7 +1,7 @@
-"""The public functions' compiled path (backend="compiled", the default) against the numpy
-reference (backend="numpy"), single and batched, on the PA10, planar4, the Panda, the
-repository's PA10 URDF loaded by path and example-robot-data's xArm7 loaded by path; at
-random configurations and at and near singularities.
+"""The public functions' compiled path (backend="numba"; "auto", the default, is numba where
+it imports) against the numpy reference (backend="numpy"), single and batched, on the PA10,
+planar4, the Panda, the repository's PA10 URDF loaded by path and example-robot-data's xArm7
+loaded by path; at random configurations and at and near singularities.
 
 The avoidance matrices and the ellipsoids' radii are held to a bound from an error analysis
 (`derived_bound`: condition number x eps x a constant for the operation count, configuration
@@ -191,7 +191,7 @@ def test_compiled_equals_numpy_single_and_batch(arms, name, fn):
     f = FUNCTIONS[fn]
     Q = _configurations(robot, np.random.default_rng(len(name)))
     band = np.linalg.svd(robot.kinematics(Q).J_hand, compute_uv=False)[:, -1] < 2 * PINV_EPS
-    batch, ref = f(robot, Q, "compiled"), f(robot, Q, "numpy")
+    batch, ref = f(robot, Q, "numba"), f(robot, Q, "numpy")
     if fn in ("avoidance_matrices", "ellipsoid_radii"):
         _within_derived_bound(robot, Q, fn, batch, ref)
     else:  # manipulability near singularities: to the scale
@@ -201,7 +201,7 @@ def test_compiled_equals_numpy_single_and_batch(arms, name, fn):
             loose = np.any(w < 1e-6 * w.max(), axis=-1)
         _close(batch, ref, scale_only=fn == "manipulability", loose=loose, band=band)
     for p in (0, 24, 25, len(Q) - 1):  # random, stretched, near it, (0.5, 0, ...)
-        single = f(robot, Q[p], "compiled")
+        single = f(robot, Q[p], "numba")
         assert np.shape(single) == np.shape(ref[p])
         assert isinstance(single, float) == (np.ndim(ref[p]) == 0)
         # the single call is the batch call with P = 1: identical
@@ -226,7 +226,7 @@ def test_backend_is_checked_and_inputs_use_the_same_checks(arms):
     robot = arms["pa10"]
     with pytest.raises(AmsipError, match="backend"):
         ap.amsi(robot, np.zeros(7), backend="fast")
-    for backend in ("compiled", "numpy"):
+    for backend in ("auto", "numba", "numpy"):
         for bad in (np.zeros(6), np.full(7, np.nan), "abc"):
             with pytest.raises(AmsipError):
                 ap.amsi(robot, bad, backend=backend)
@@ -234,6 +234,45 @@ def test_backend_is_checked_and_inputs_use_the_same_checks(arms):
             ap.amsi("pa10", np.zeros(7), backend=backend)
         with pytest.raises(AmsipError):
             ap.link_distances(robot, np.zeros(7), None, backend=backend)
+
+
+def test_former_backend_spellings_warn_and_give_the_same_values(arms):
+    """Issue 28: one vocabulary, backend="auto" | "numba" | "numpy"; the former spellings
+    still work for a while, with a DeprecationWarning naming the new one."""
+    from amsip_pin.avoidance.witness import WitnessKernel
+    from amsip_pin.kinematics.ik import HandKinematics
+
+    robot = arms["pa10"]
+    Q = _configurations(robot, np.random.default_rng(5))[:4]
+    with pytest.warns(DeprecationWarning, match="backend='numba'"):
+        old = ap.amsi(robot, Q, backend="compiled")
+    np.testing.assert_array_equal(old, ap.amsi(robot, Q, backend="numba"))
+    with pytest.warns(DeprecationWarning, match="backend='numba'"):
+        old = ap.link_distances(robot, Q, _scene(), backend="compiled")
+    np.testing.assert_array_equal(old, ap.link_distances(robot, Q, _scene(), backend="numba"))
+    for compiled, new in ((True, "numba"), (False, "numpy")):
+        with pytest.warns(DeprecationWarning, match=f"backend='{new}'"):
+            hand = HandKinematics(robot, compiled=compiled)
+        assert hand.backend == new
+        J, x = hand(Q[0])
+        J0, x0 = HandKinematics(robot, backend=new)(Q[0])
+        np.testing.assert_array_equal(J, J0)
+        np.testing.assert_array_equal(x, x0)
+    with pytest.warns(DeprecationWarning, match="backend='auto'"):
+        assert WitnessKernel(_scene(), None).backend == "numba"
+    with pytest.warns(DeprecationWarning, match="backend='numba'"):
+        assert ap.PopulationEvaluator(robot, backend="compiled").backend == "numba"
+    with pytest.warns(DeprecationWarning, match="backend='numba'"):
+        assert ap.GAOptions(backend="compiled").backend == "numba"
+    for make in (
+        lambda: ap.amsi(robot, Q, backend="fast"),
+        lambda: HandKinematics(robot, backend="fast"),
+        lambda: WitnessKernel(_scene(), "fast"),
+        lambda: ap.PopulationEvaluator(robot, backend="fast"),
+        lambda: ap.GAOptions(backend="fast"),
+    ):
+        with pytest.raises(ap.SettingError, match=r"allowed: auto \| numba \| numpy"):
+            make()
 
 
 def test_non_contiguous_and_read_only_inputs(arms):

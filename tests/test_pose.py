@@ -176,7 +176,7 @@ def test_pose_amsi_equals_robotics_toolbox(panda6):
     Q = _regular(panda6, rng, 12)
     want = np.array([_rtb_amsi(rtb_panda, q, panda6.generic_ranks) for q in Q])
     assert want.min() > 1e-3  # a meaningful comparison
-    for backend in ("compiled", "numpy"):
+    for backend in ("numba", "numpy"):
         got = ap.amsi(panda6, Q, backend=backend)
         np.testing.assert_allclose(got, want, rtol=1e-6, atol=0)
 
@@ -573,7 +573,7 @@ def test_the_kernels_orientation_error_is_log3_up_to_pi(panda6, rng):
     symmetric part)."""
     from amsip_pin.kinematics.ik import HandKinematics
 
-    compiled, reference = HandKinematics(panda6), HandKinematics(panda6, compiled=False)
+    compiled, reference = HandKinematics(panda6), HandKinematics(panda6, backend="numpy")
     q = _regular(panda6, rng, 1)[0]
     x = panda6.hand_task(q)
     zero, l, mask = np.zeros(6), np.zeros(7), np.ones(7)

@@ -61,7 +61,7 @@ def test_compiled_witnesses_equal_the_numpy_path():
     for name in Witness._fields:
         np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), atol=1e-12)
     np.testing.assert_array_equal(WitnessKernel(scene, "numpy")(a, b).d, ref.d)
-    with pytest.raises(ap.SceneError, match="backend"):
+    with pytest.raises(ap.SettingError, match=r"auto \| numba \| numpy"):
         WitnessKernel(scene, "fortran")
 
 

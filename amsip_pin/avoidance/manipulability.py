@@ -2,9 +2,10 @@
 
 Every function takes `q` of shape (n,) or (P, n) and returns the matching shape; the single
 case is the batch case with P = 1. The public functions run compiled by default
-(`backend="compiled"`, through a kernel cached per robot, see `amsip_pin.kinematics._compiled`);
-`backend="numpy"` is the readable numpy path below, kept as the test oracle. The two agree to
-1e-10 relative to each quantity's scale (tests/test_compiled_api.py states the bounds).
+(`backend="auto"`: numba if it imports; `backend="numba"` insists), through a kernel cached per
+robot (`amsip_pin.kinematics._compiled`); `backend="numpy"` is the readable numpy path below,
+kept as the test oracle. The two agree to 1e-10 relative to each quantity's scale
+(tests/test_compiled_api.py states the bounds).
 
 Definitions (the paper's section II):
     N   = I_n - J_n^+ J_n                       null-space projector of J_n           eq (1)
@@ -109,21 +110,22 @@ def _out(x: np.ndarray, single: bool):
 
 # ----- public API ----------------------------------------------------------------------------
 #
-# backend="compiled" (the default) runs the compiled kernel through the robot's cached
-# `CompiledRobot`; backend="numpy" the readable numpy path above (the test oracle). Both
+# backend="numba" runs the compiled kernel through the robot's cached `CompiledRobot`;
+# backend="numpy" the readable numpy path above (the test oracle); backend="auto" (the
+# default) numba if it imports, else numpy. Both
 # validate the robot and q with the same checks (`check_robot`, `Robot.check_q`) first.
 
 
 def _compiled_output(robot: Robot, q, what: str, backend) -> tuple[np.ndarray, bool] | None:
     """(the compiled output `what` (`_compiled.public_outputs`), single), or None for the
     numpy path."""
-    if not use_compiled(backend):
+    if not use_compiled(backend, stacklevel=4):
         return None
     Q, single = robot.check_q(q)
     return public_outputs(compiled(robot), Q, empty_scene(), what), single
 
 
-def avoidance_matrices(robot: Robot, q, *, backend: str = "compiled") -> np.ndarray:
+def avoidance_matrices(robot: Robot, q, *, backend: str = "auto") -> np.ndarray:
     """Avoidance matrices M_i (eq 4) of every link point: (k, m_links, n) or (P, k, m_links,
     n) (m_links = m for a position task)."""
     robot = check_robot(robot)
@@ -134,7 +136,7 @@ def avoidance_matrices(robot: Robot, q, *, backend: str = "compiled") -> np.ndar
     return _out(avoidance_matrices_from(kin), kin.single)
 
 
-def shape_indices(robot: Robot, q, *, backend: str = "compiled") -> np.ndarray:
+def shape_indices(robot: Robot, q, *, backend: str = "auto") -> np.ndarray:
     """Shape indices w_i (volume measure of the avoidance ellipsoid, eq 6): (k,) or (P, k).
 
     w_i = product of the p_i largest singular values of M_i, p_i = `robot.generic_ranks[i]`
@@ -162,7 +164,7 @@ def shape_indices_svd(robot: Robot, q) -> np.ndarray:
     return _out(w, kin.single)
 
 
-def amsi(robot: Robot, q, *, backend: str = "compiled"):
+def amsi(robot: Robot, q, *, backend: str = "auto"):
     """Avoidance Manipulability Shape Index: AMSI = sum_i w_i. float or (P,)."""
     robot = check_robot(robot)
     res = _compiled_output(robot, q, "amsi", backend)
@@ -172,7 +174,7 @@ def amsi(robot: Robot, q, *, backend: str = "compiled"):
     return _out(shape_indices_from(kin, robot.generic_ranks).sum(axis=-1), kin.single)
 
 
-def manipulability(robot: Robot, q, *, backend: str = "compiled"):
+def manipulability(robot: Robot, q, *, backend: str = "auto"):
     """Yoshikawa manipulability of the hand task, sqrt(det(J_n J_n^T)) (J_n the task axes'
     rows: the hand position's, or its pose's with angular task axes). float or (P,)."""
     robot = check_robot(robot)
@@ -184,7 +186,7 @@ def manipulability(robot: Robot, q, *, backend: str = "compiled"):
     return _out(np.sqrt(np.clip(np.linalg.det(G), 0.0, None)), kin.single)
 
 
-def avoidance_ellipsoids(robot: Robot, q, *, backend: str = "compiled"):
+def avoidance_ellipsoids(robot: Robot, q, *, backend: str = "auto"):
     """Principal axes of the avoidance manipulability ellipsoid (eq 6) of every link point.
 
     The ellipsoid {M_i l : |l| <= 1} has semi-axes sigma_j u_j (SVD M_i = U S V^T; the

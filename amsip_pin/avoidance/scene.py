@@ -340,10 +340,10 @@ def pack_scene(scene: Scene | None) -> tuple[np.ndarray, float]:
 
 
 # ----- public API ----------------------------------------------------------------------------
-# backend="compiled" (default) or "numpy", as in `amsip_pin.avoidance.manipulability`.
+# backend="auto" (default), "numba" or "numpy", as in `amsip_pin.avoidance.manipulability`.
 
 
-def link_distances(robot: Robot, q, scene: Scene, *, backend: str = "compiled") -> np.ndarray:
+def link_distances(robot: Robot, q, scene: Scene, *, backend: str = "auto") -> np.ndarray:
     """Clearance d_i [m] of every link segment's capsule to the scene: (k,) or (P, k)."""
     scene = check_scene(scene, allow_none=False)
     robot = check_robot(robot)
@@ -367,7 +367,7 @@ def amsip_terms(kin, robot: Robot, scene: Scene | None):
     return w, d, (w * scene.potential(d)).sum(axis=-1)
 
 
-def amsip(robot: Robot, q, scene: Scene | None = None, *, backend: str = "compiled"):
+def amsip(robot: Robot, q, scene: Scene | None = None, *, backend: str = "auto"):
     """AMSI with potential: sum_i w_i phi(d_i). Equals AMSI without a scene. float or (P,)."""
     scene = check_scene(scene)
     robot = check_robot(robot)

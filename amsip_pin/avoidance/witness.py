@@ -23,6 +23,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .. import _kernel
+from .._checks import deprecated, resolve_backend
 from .._kernel import PrimitiveKind
 from ..exceptions import SceneError
 from .scene import (
@@ -258,14 +259,19 @@ class WitnessKernel:
 
     Args:
         scene: The primitives.
-        backend: "numba" (default where numba imports) or "numpy" (`closest_points`).
+        backend: "numba", "numpy" (`closest_points`) or "auto" (the default: numba if it
+            imports, else numpy).
+
+    Raises:
+        SettingError: unknown backend, or "numba" requested without numba installed.
     """
 
-    def __init__(self, scene: Scene, backend: str | None = None):
+    def __init__(self, scene: Scene, backend: str = "auto"):
         self.scene = scene
-        self.backend = backend or ("numba" if HAVE_NUMBA else "numpy")
-        if self.backend not in ("numba", "numpy") or (self.backend == "numba" and not HAVE_NUMBA):
-            raise SceneError(f"witness backend must be numba (installed) or numpy, got {backend!r}")
+        if backend is None:  # the former spelling of "auto" (issue 28)
+            deprecated("backend=None", "backend='auto'")
+            backend = "auto"
+        self.backend = resolve_backend(backend, HAVE_NUMBA)
         N = len(scene.primitives)
         self.kinds = np.empty(N, np.int64)
         self.params = np.zeros((N, 7))

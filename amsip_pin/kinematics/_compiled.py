@@ -21,8 +21,9 @@ from typing import Any
 import numpy as np
 
 from .. import _kernel
+from .._checks import resolve_backend
 from .._kernel import JointKind, KernelMode
-from ..exceptions import RobotLoadError, SettingError
+from ..exceptions import RobotLoadError
 from .linalg import PINV_EPS, PINV_LAMBDA_MAX
 from .robot import Robot
 
@@ -31,8 +32,6 @@ HAVE_NUMBA = _kernel.HAVE_NUMBA
 if HAVE_NUMBA:
     import numba
 
-#: The backends of the public functions.
-PUBLIC_BACKENDS = ("compiled", "numpy")
 
 _REVOLUTE = {
     "JointModelRX": (1.0, 0.0, 0.0),
@@ -258,14 +257,11 @@ def kernel_scene(scene: object, pack: Callable[[Any], tuple[np.ndarray, float]])
     return ks
 
 
-def use_compiled(backend: object) -> bool:
-    """Validate a public function's `backend` ("compiled" or "numpy"); whether the compiled
-    path runs (it falls back to numpy without numba)."""
-    if backend == "compiled":
-        return HAVE_NUMBA
-    if backend == "numpy":
-        return False
-    raise SettingError("backend", backend, " | ".join(PUBLIC_BACKENDS))
+def use_compiled(backend: object, *, stacklevel: int = 3) -> bool:
+    """Validate a public function's `backend` ("auto", "numba" or "numpy"; the former
+    "compiled" is "numba", with a `DeprecationWarning`); whether the compiled path runs
+    ("auto" falls back to numpy without numba)."""
+    return resolve_backend(backend, HAVE_NUMBA, stacklevel=stacklevel + 1) == "numba"
 
 
 _CACHE: weakref.WeakKeyDictionary[Robot, CompiledRobot] = weakref.WeakKeyDictionary()

@@ -8,6 +8,7 @@ import numpy as np
 import pinocchio as pin
 
 from .. import _kernel
+from .._checks import deprecated, resolve_backend
 from ._compiled import HAVE_NUMBA, call_kernel, contiguous
 from ._compiled import compiled as _compiled_robot
 from .linalg import damped_pinv, jacobian6
@@ -22,18 +23,25 @@ def _compiled_chain(robot: Robot):
 class HandKinematics:
     """Hand task vector and Jacobian of one configuration, and the redundancy laws' joint
     velocity, on the compiled kernel (`_kernel.hand_kinematics`, `_kernel.hand_velocity`;
-    Pinocchio and numpy with `compiled=False` or without numba). The control loop calls it
+    Pinocchio and numpy with `backend="numpy"`; `backend="auto"`, the default, is numba if it
+    imports, else numpy). The control loop calls it
     at every RK4 stage; `solve_ik` (scenario set-up) uses Pinocchio, so building a scenario
     does not load numba's compiler (docs/design/measurements.md) into a process that runs no
     kernel."""
 
-    def __init__(self, robot: Robot, compiled: bool = True):
+    def __init__(self, robot: Robot, backend: str = "auto", *, compiled: bool | None = None):
+        if isinstance(backend, bool):  # the former positional `compiled`
+            backend, compiled = "auto", backend
+        if compiled is not None:  # the former spelling (issue 28)
+            backend = "numba" if compiled else "numpy"
+            deprecated(f"compiled={compiled}", f"backend={backend!r}")
+        self.backend = resolve_backend(backend, HAVE_NUMBA)
         self.model, self.data = robot.model, robot.model.createData()
         self.fid, self.ax = robot.hand_frame_id, list(robot.task_axes)
         self.task_axes = robot.task_axes
         self.n, self.m, self.size = robot.nq, robot.m, robot.task_size
         self.pose = bool(robot.rotation_axes)
-        self._kchain = _compiled_chain(robot) if HAVE_NUMBA and compiled else None
+        self._kchain = _compiled_chain(robot) if self.backend == "numba" else None
 
     def __call__(self, q) -> tuple[np.ndarray, np.ndarray]:
         """(J (m, n), x (task_size,)) of the hand at q: the task axes' rows of its
@@ -125,7 +133,7 @@ def solve_ik(
     """
     q = np.array(q_seed, float)
     q_rest = q if q_rest is None else np.asarray(q_rest, float)
-    hand = HandKinematics(robot, compiled=False)
+    hand = HandKinematics(robot, backend="numpy")
     pose = bool(robot.rotation_axes)
     if monotone:
         return _monotone_ik(robot, hand, target, q, q_rest, iters, tol_m, rest_gain)

@@ -53,7 +53,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .. import _kernel
-from .._checks import check_array, check_int, check_number
+from .._checks import check_array, check_int, check_number, resolve_backend
 from .._kernel import KernelMode
 from ..avoidance.manipulability import damped_pinv, elementary_symmetric
 from ..avoidance.scene import Scene, pack_scene
@@ -73,7 +73,6 @@ from ..kinematics._compiled import (
 from ..kinematics.pose import task_error, task_vector
 from ..kinematics.robot import Robot, check_robot
 
-BACKENDS = ("auto", "numba", "numpy")
 #: Hand error [m] below which the repair stops early (the step would not change q).
 REPAIR_TOL = 1e-9
 #: Individuals per chunk of the numpy backend (bounds its peak memory).
@@ -246,15 +245,12 @@ class PopulationEvaluator:
     ):
         if parallel not in ("auto", True, False):
             raise SettingError("parallel", parallel, '"auto", True or False')
-        if backend not in BACKENDS:
-            raise SettingError("backend", backend, " | ".join(BACKENDS))
-        if backend == "numba" and not HAVE_NUMBA:
-            raise SettingError("backend", backend, "numpy (numba is not installed)")
+        backend = resolve_backend(backend, HAVE_NUMBA)
         if scene is not None and not isinstance(scene, Scene):
             raise SettingError("scene", scene, "an amsip_pin.Scene or None")
         self.robot = check_robot(robot)
         self.scene = scene if scene is not None and scene.primitives else None
-        self.backend = ("numba" if HAVE_NUMBA else "numpy") if backend == "auto" else backend
+        self.backend = backend
         self._compiled = compiled(self.robot)
         self.chain: Chain = self._compiled.chain
         if HAVE_NUMBA:

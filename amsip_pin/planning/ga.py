@@ -38,13 +38,13 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._checks import check_array, check_int, check_memory, check_number
+from .._checks import check_array, check_backend, check_int, check_memory, check_number
 from .._kernel import SEED_STRIDE, KernelMode
 from ..avoidance.scene import Scene
 from ..exceptions import SettingError
 from ..kinematics.pose import error_norms, task_error
 from ..kinematics.robot import Robot, check_robot
-from .evaluator import BACKENDS, PopulationEvaluator, check_target_rotations
+from .evaluator import PopulationEvaluator, check_target_rotations
 
 
 class GAResult(NamedTuple):
@@ -113,8 +113,7 @@ class GAOptions:
         }
         for name, kw in checks.items():
             object.__setattr__(self, name, check_number(name, getattr(self, name), **kw))
-        if self.backend not in BACKENDS:
-            raise SettingError("backend", self.backend, " | ".join(BACKENDS))
+        object.__setattr__(self, "backend", check_backend(self.backend, stacklevel=4))
 
     @classmethod
     def names(cls) -> tuple[str, ...]:

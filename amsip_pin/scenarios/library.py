@@ -226,7 +226,7 @@ class Miss(NamedTuple):
 
 def hand_miss(robot: Robot, target: np.ndarray, q: np.ndarray) -> Miss:
     """The `Miss` of the hand at q from `target` (a task vector, `kinematics.pose`)."""
-    _, x = HandKinematics(robot, compiled=False)(q)
+    _, x = HandKinematics(robot, backend="numpy")(q)
     if not robot.rotation_axes:
         return Miss(float(np.linalg.norm(np.asarray(target) - x)), 0.0)
     e = task_error(robot.task_axes, target, x)
