@@ -122,7 +122,8 @@ def _neo(sc):
 
 
 def test_neo_relaxes_an_infeasible_qp_then_stops(monkeypatch):
-    from amsip_pin.control.safety import SafetyError, relaxed
+    from amsip_pin.control.qp import relaxed
+    from amsip_pin.exceptions import SafetyError
 
     sc = ap.scenario("straight")
     neo = _neo(sc)

@@ -285,7 +285,7 @@ def test_without_limits_measurements_are_not_range_checked():
 def test_a_failing_law_qp_is_reported_in_step_info_and_resolved(monkeypatch):
     """NEO's QP made to fail in every period: the run goes on, each period says "stopped" in
     StepInfo.degraded and run.resolved["law_qp"] counts them."""
-    from amsip_pin.control.safety import SafetyError
+    from amsip_pin.exceptions import SafetyError
 
     def fail(H, g, cons):
         raise SafetyError("no joint velocity (forced)")

@@ -16,8 +16,9 @@ from .base import (
 )
 from .baselines import ManipulabilityGradient, Neo, PinkIK, VelocityLaw, require_pink
 from .controller import Controller, RunSettings, StepInfo
+from .dampers import Dampers
 from .laws import DEFAULT_K_V, AmsipGradient, MultiPreview, NoRedundancy, Predictive, amsip_gradient
-from .safety import Dampers, HeldVelocity, SafetyFilter, SafetyStats
+from .safety import HeldVelocity, SafetyFilter, SafetyStats
 from .settings import ControllerSettings
 from .stability import (
     RINGING_MAX,

@@ -166,7 +166,7 @@ class ControlLaw(ABC):
     #: How the last period's QP ended (set by every `command` of the laws that solve one,
     #: NEO and pink): None (solved as posed, or no QP), "relaxed" (solved with the damper
     #: rows relaxed to "no approach") or "stopped" (q' = 0 in the joint box); as the safety
-    #: layer degrades (`control.safety.solve_or_degrade`).
+    #: layer degrades (`control.qp.solve_or_degrade`).
     degraded: str | None = None
 
     def __init__(self, K_p: float = 10.0, mask=None, weights=(1.0,), K_R: float | None = None):

@@ -24,7 +24,7 @@ control period like the safety layer's output (`VelocityLaw`); `neo` keeps the s
 layer's dampers itself (`uses_dampers`), so with ``safety=True`` the filter rarely changes
 its output. A period whose QP has no solution degrades as the safety layer's does: the
 damper rows relaxed to "no approach", failing that q' = 0 in the joint box
-(`control.safety.solve_or_degrade`); `degraded` says how the last period ended and
+(`control.qp.solve_or_degrade`); `degraded` says how the last period ended and
 `qp_stats()` counts them since `reset`.
 """
 
@@ -40,17 +40,10 @@ from ..exceptions import AmsipError, SettingError
 from ..kinematics.hessian import hand_jacobian6, manipulability_jacobian_from
 from ..kinematics.pose import task_vector
 from .base import ControlLaw, register_law, task_feedback
+from .dampers import ArmKinematics, Dampers
 from .laws import AmsipGradient
-from .safety import (
-    HAND_TASK_WEIGHT,
-    ArmKinematics,
-    DamperQP,
-    Dampers,
-    Degraded,
-    DegradedPeriods,
-    HeldVelocity,
-    solve_or_degrade,
-)
+from .qp import DamperQP, Degraded, DegradedPeriods, solve_or_degrade
+from .safety import HAND_TASK_WEIGHT, HeldVelocity
 
 if TYPE_CHECKING:
     from ..avoidance.scene import Scene

@@ -17,7 +17,8 @@ from pink.tasks import FrameTask, PostureTask
 from ..kinematics.pose import exp3, task_vector
 from ..kinematics.robot import Robot
 from .base import task_feedback
-from .safety import ArmKinematics, Dampers, Degraded
+from .dampers import ArmKinematics, Dampers
+from .qp import Degraded
 
 #: proxqp tolerance of pink's QP (qpsolvers' default for proxqp, 1e-3, is coarse for a
 #: step of Delta q = h q' ~ 0.03 rad).
@@ -57,7 +58,7 @@ class LinkClearanceBarrier(Barrier):
 class RelaxedBarrier(Barrier):
     """A `LinkClearanceBarrier` relaxed to "no approach": h(q) = max(d_ij - d_safe, 0), so
     a pair below d_safe need not retreat and none may come closer (the safety layer's
-    relaxed rows, `control.safety.relaxed`). Shares the barrier's rows (its own cache:
+    relaxed rows, `control.qp.relaxed`). Shares the barrier's rows (its own cache:
     pink caches a barrier's values by q)."""
 
     def __init__(self, barrier: LinkClearanceBarrier):

@@ -26,8 +26,8 @@ from ..estimation import ORDERS, Estimator, predictor_class
 from ..exceptions import SettingError
 from ..planning.ga import GAOptions
 from .base import check_mask, check_weights, law_class
+from .dampers import check_dampers
 from .limits import LIMIT_MODES
-from .safety import check_dampers
 from .stability import FORM_PREDICTOR
 
 #: GA options of the on-line (1-step) use, over `GAOptions`' defaults. Random immigrants
