@@ -326,7 +326,7 @@ def test_generic_rank_sees_a_real_offset(tmp_path):
 
 
 def test_rank_rule_gap_floor_and_quorum():
-    from amsip_pin.kinematics.robot import gap_ranks, quorum_rank
+    from amsip_pin.kinematics.ranks import gap_ranks, quorum_rank
 
     s = np.array([[1.0, 1e-2, 1e-12], [1.0, 1e-9, 1e-20], [1e-12, 0.0, 0.0], [1, 0.5, 0.2]])
     np.testing.assert_array_equal(gap_ranks(s, 1.0), [2, 1, 0, 3])
