@@ -11,13 +11,12 @@ animation); `live` holds `LiveView` (stream frames while `simulate` runs,
 line); `export` holds `replay` (a saved run as a MeshCat animation: play / pause / scrub in the
 browser), `static_html` / `export_html` (the same animation as one self-contained HTML file:
 no server, no network) and `screenshot_png` (a PNG of the view rendered in headless Chromium).
-Imports go one way: bridge <- server, transport <- drawing <- live, export.
+Imports go one way: bridge <- server, transport, geometry <- drawing <- live, export.
 """
 
 from __future__ import annotations
 
-from .drawing import COLORS, ELLIPSOID_FLAT_M, ELLIPSOID_SIZE_M
-from .drawing import _ellipsoid_transforms as _ellipsoid_transforms
+from .drawing import COLORS
 from .export import (
     CHROMIUM,
     Replay,
@@ -27,6 +26,8 @@ from .export import (
     screenshot_png,
     static_html,
 )
+from .geometry import ELLIPSOID_FLAT_M, ELLIPSOID_SIZE_M
+from .geometry import _ellipsoid_transforms as _ellipsoid_transforms
 from .live import LiveView, WaitResult, wait
 from .server import MeshcatServer
 from .transport import ZMQ_TIMEOUT_S

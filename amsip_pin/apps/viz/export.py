@@ -19,7 +19,8 @@ from numpy.typing import ArrayLike
 from ...exceptions import ViewerError
 from ...results import atomic_write_bytes, atomic_write_text
 from ...scenarios.library import scenario_of
-from .drawing import COLORS, _embed, _ghost_flags, _path_points, _SceneView
+from .drawing import COLORS, _ghost_flags, _SceneView
+from .geometry import _embed, _path_points
 from .server import MeshcatServer
 from .transport import _import_meshcat, _Raw, _RecordingWindow, _ZmqWindow
 

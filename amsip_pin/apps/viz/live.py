@@ -13,7 +13,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ...exceptions import SettingError, ViewerError
-from .drawing import _embed, _ghost_flags, _path_points, _SceneView
+from .drawing import _ghost_flags, _SceneView
+from .geometry import _embed, _path_points
 from .server import MeshcatServer
 from .transport import _import_meshcat, _ZmqWindow
 
