@@ -29,7 +29,11 @@ PACKAGE = REPO / "amsip_pin"
 SWEEP_MODULES = EXTRAS["sweep"]
 #: The only places that may import the sweep extra's packages (inside functions for
 #: bench-scenes, whose module the core's command line imports).
-SWEEP_USERS = ("amsip_pin/apps/sweeps/", "amsip_pin/apps/studies/scenes.py")
+SWEEP_USERS = (
+    "amsip_pin/apps/sweeps/",
+    "amsip_pin/apps/studies/scenes.py",
+    "amsip_pin/apps/studies/scenes_report.py",
+)
 
 BLOCKER = textwrap.dedent(f"""
     import sys
@@ -80,7 +84,7 @@ def test_only_the_sweep_engine_and_bench_scenes_import_the_sweep_extra():
             if module not in SWEEP_MODULES:
                 continue
             allowed = rel.startswith(SWEEP_USERS[0]) or (
-                rel.startswith(SWEEP_USERS[1]) and not at_top
+                rel.startswith(SWEEP_USERS[1:]) and not at_top
             )
             if not allowed:
                 offenders.append(f"{rel}: {module}")
