@@ -290,7 +290,7 @@ def _check_seconds(seconds) -> None:
 
 def _reproduce(args) -> int:
     from .._checks import check_int
-    from .paper.claims import reproduce
+    from .paper.reproduce import reproduce
 
     check_int("jobs", args.jobs, lo=1)
 
