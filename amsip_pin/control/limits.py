@@ -116,6 +116,13 @@ class JointLimits:
         # per-joint floats of the period's fast path: v_max, and the interval strictly
         # inside which no damper acts
         self._v_max = self.v_max.tolist()
+        self._range = list(
+            zip(
+                (self.lower - MEASUREMENT_TOL).tolist(),
+                (self.upper + MEASUREMENT_TOL).tolist(),
+                strict=True,
+            )
+        )
         self._inner = list(
             zip(
                 (self.lower + JOINT_INFLUENCE_RAD).tolist(),
@@ -140,6 +147,8 @@ class JointLimits:
 
     def check_measurement(self, q_meas: np.ndarray) -> None:
         """Refuse a measurement outside a joint's range by more than `MEASUREMENT_TOL`."""
+        if all([lo <= x <= hi for (lo, hi), x in zip(self._range, q_meas.tolist(), strict=True)]):
+            return
         out = (q_meas < self.lower - MEASUREMENT_TOL) | (q_meas > self.upper + MEASUREMENT_TOL)
         if out.any():
             i = int(np.flatnonzero(out)[0])
@@ -183,7 +192,7 @@ class JointLimits:
     ) -> tuple[np.ndarray, int]:
         """The command within every limit at q (steps 1-3) and the limits that bound."""
         v, first = self.shape(v, v_prev, task)
-        v, second = self._positioned(v, q)
+        v, second = self._positioned(v, q, first & VELOCITY != 0)
         return v, first | second
 
     def _worst(self, v: np.ndarray) -> float:
@@ -204,11 +213,15 @@ class JointLimits:
             return v_t * (1.0 / worst_t), VELOCITY
         return v_t + null_share(v_t, v - v_t, self.v_max) * (v - v_t), VELOCITY
 
-    def _positioned(self, v: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, int]:
+    def _positioned(
+        self, v: np.ndarray, q: np.ndarray, scaled: bool = True
+    ) -> tuple[np.ndarray, int]:
         """Step 3: v within the box at q (exactly within +-v_max; `POSITION` where a damper
-        changed it)."""
+        changed it). `scaled`: v may lie an ulp beyond v_max (False: v is within it, as a
+        command whose max |v_i| / v_max,i <= 1 is)."""
         if all([lo < x < hi for (lo, hi), x in zip(self._inner, q.tolist(), strict=True)]):
-            return np.clip(v, -self.v_max, self.v_max), 0  # no damper acts: the box is +-v_max
+            # no damper acts: the box is +-v_max
+            return (np.clip(v, -self.v_max, self.v_max) if scaled else v), 0
         lb, ub = self.box(q)
         held = np.clip(v, lb, ub)
         inside = np.clip(v, -self.v_max, self.v_max)  # what velocity alone would give
