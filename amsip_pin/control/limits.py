@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .._checks import check_number
-from ..exceptions import MeasurementError, SettingError
+from ..exceptions import MeasurementError
 
 if TYPE_CHECKING:
     from ..kinematics.robot import Robot
@@ -147,15 +147,10 @@ class JointLimits:
 
     def check_measurement(self, q_meas: np.ndarray) -> None:
         """Refuse a measurement outside a joint's range by more than `MEASUREMENT_TOL`."""
-        if all([lo <= x <= hi for (lo, hi), x in zip(self._range, q_meas.tolist(), strict=True)]):
-            return
-        out = (q_meas < self.lower - MEASUREMENT_TOL) | (q_meas > self.upper + MEASUREMENT_TOL)
-        if out.any():
-            i = int(np.flatnonzero(out)[0])
-            raise MeasurementError(
-                self.names[i], float(q_meas[i]), (float(self.lower[i]), float(self.upper[i])),
-                MEASUREMENT_TOL,
-            )  # fmt: skip
+        for i, ((lo, hi), x) in enumerate(zip(self._range, q_meas.tolist(), strict=True)):
+            if not lo <= x <= hi:
+                allowed = (float(self.lower[i]), float(self.upper[i]))
+                raise MeasurementError(self.names[i], x, allowed, MEASUREMENT_TOL)
 
     def box(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(lb, ub) [rad/s] at q: `joint_box`, and no held step past rho_s."""
@@ -273,13 +268,6 @@ def task_of(law: object, t: float, q: np.ndarray) -> Task | None:
     return None if part is None else (lambda: part(t, q))
 
 
-def check_limits_mode(value: object) -> str:
-    """The `limits` setting (SettingError naming the modes)."""
-    if not isinstance(value, str) or value not in LIMIT_MODES:
-        raise SettingError("limits", value, " | ".join(LIMIT_MODES))
-    return value
-
-
 __all__ = [
     "ACCELERATION",
     "DEFAULT_VELOCITY_LIMIT",
@@ -292,7 +280,6 @@ __all__ = [
     "VELOCITY",
     "JointLimits",
     "LimitedCommand",
-    "check_limits_mode",
     "joint_box",
     "limit_names",
     "null_share",
