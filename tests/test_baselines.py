@@ -10,8 +10,9 @@ import pytest
 
 import amsip_pin as ap
 from amsip_pin.avoidance.scene import segment_point_distance
-from amsip_pin.control import law_class, law_names
+from amsip_pin.control import Period, law_class, law_names
 from amsip_pin.kinematics.hessian import hand_jacobian6, manipulability_jacobian, position_hessian
+from amsip_pin.kinematics.ik import HandKinematics
 
 D_SAFE = 0.02
 
@@ -52,6 +53,10 @@ def test_position_hessian_against_finite_differences_of_the_jacobian():
 # ----- park and neo ------------------------------------------------------------------------------
 
 
+def _period(robot, q, path, t=0.0):
+    return Period(t, q, path, HandKinematics(robot))
+
+
 def _settings(controller, **kw):
     return ap.SimSettings(controller=controller, **kw)
 
@@ -59,9 +64,10 @@ def _settings(controller, **kw):
 def test_park_is_the_manipulability_gradient_in_the_null_space():
     sc = ap.scenario("straight")
     robot, s = sc.robot, _settings("park", manipulability_gain=3.0)
-    law = law_class("park").from_settings(s, s.raw_weights(), np.ones(7), robot, sc.scene)
+    law = law_class("park").from_settings(s, robot, sc.scene)
     q = sc.q0 + 0.05
-    np.testing.assert_allclose(law.redundant_term(q), 3.0 * manipulability_jacobian(robot, q))
+    l = law.redundant_term(_period(robot, q, sc.path))
+    np.testing.assert_allclose(l, 3.0 * manipulability_jacobian(robot, q))
     plain = ap.simulate(sc, controller="none", duration_s=3.0)
     park = ap.simulate(sc, controller="park", duration_s=3.0)
     m = [ap.manipulability(robot, r.q).mean() for r in (plain, park)]
@@ -74,12 +80,12 @@ def test_neo_without_active_dampers_is_park_in_the_null_space():
     robot = ap.load_robot("pa10")
     far = ap.Scene([ap.Sphere(center=(3.0, 3.0, 3.0), radius=0.1)])
     s = _settings("neo", manipulability_gain=4.0)
-    neo = law_class("neo").from_settings(s, s.raw_weights(), np.ones(7), robot, far)
+    neo = law_class("neo").from_settings(s, robot, far)
     rng, checked = np.random.default_rng(4), 0
     for _ in range(20):
         q = robot.random_q(rng, margin=0.6)
         r_d, rdot_d = robot.hand_position(q) + 0.001, np.array([0.05, 0.0, -0.02])
-        v = neo.velocity(0.0, q, lambda t, r_d=r_d, rdot_d=rdot_d: (r_d, rdot_d))
+        v = neo.velocity(_period(robot, q, lambda t, r_d=r_d, rdot_d=rdot_d: (r_d, rdot_d)))
         J = robot.jacobian(q)
         N = np.eye(7) - np.linalg.pinv(J) @ J
         if np.abs(v).max() >= 0.99 or np.linalg.svd(J, compute_uv=False)[-1] < 0.2:
@@ -99,12 +105,14 @@ def test_neo_keeps_d_safe_by_itself():
     assert np.abs(run.r - run.r_d).max() < 1e-3
 
 
-def test_velocity_laws_have_no_separate_redundant_term():
+def test_velocity_laws_hold_one_velocity_and_read_no_plan():
     s = _settings("neo")
     sc = ap.scenario("straight")
-    neo = law_class("neo").from_settings(s, s.raw_weights(), np.ones(7), sc.robot, sc.scene)
-    with pytest.raises(ap.AmsipError, match="whole joint velocity"):
-        neo.redundant_term(sc.q0)
+    neo = law_class("neo").from_settings(s, sc.robot, sc.scene)
+    assert not hasattr(neo, "redundant_term") and not (neo.uses_plan or neo.uses_prediction)
+    held = neo.command(_period(sc.robot, sc.q0, sc.path))
+    v = held(0.0, sc.q0)
+    np.testing.assert_array_equal(held(0.015, sc.q0 + 0.01), v)  # held over the step
 
 
 # ----- a QP without a solution degrades, it does not abort the run -------------------------------
@@ -118,7 +126,7 @@ def _conflicting(cons):
 
 def _neo(sc):
     s = _settings("neo")
-    return law_class("neo").from_settings(s, s.raw_weights(), np.ones(7), sc.robot, sc.scene)
+    return law_class("neo").from_settings(s, sc.robot, sc.scene)
 
 
 def test_neo_relaxes_an_infeasible_qp_then_stops(monkeypatch):
@@ -136,7 +144,9 @@ def test_neo_relaxes_an_infeasible_qp_then_stops(monkeypatch):
 
     monkeypatch.setattr(neo.dampers, "constraints", conflicting)
     assert neo.degraded is None and neo.qp_stats() == {"relaxed_periods": 0, "stopped_periods": 0}
-    v = neo.velocity(0.0, sc.q0, sc.path)  # proxsuite finds no solution, the relaxed QP does
+    v = neo.velocity(
+        _period(sc.robot, sc.q0, sc.path, 0.0)
+    )  # proxsuite finds no solution, the relaxed QP does
     assert neo.degraded == "relaxed"
     assert not seen[-1].satisfied_by(v, tol=1e-6) and relaxed(seen[-1]).satisfied_by(v, 1e-6)
 
@@ -144,12 +154,12 @@ def test_neo_relaxes_an_infeasible_qp_then_stops(monkeypatch):
         raise SafetyError("no joint velocity")
 
     monkeypatch.setattr(neo.qp, "solve", fail)
-    v = neo.velocity(0.03, sc.q0, sc.path)
+    v = neo.velocity(_period(sc.robot, sc.q0, sc.path, 0.03))
     assert neo.degraded == "stopped"
     np.testing.assert_array_equal(v, np.clip(np.zeros(7), seen[-1].lb, seen[-1].ub))
     assert neo.qp_stats() == {"relaxed_periods": 1, "stopped_periods": 1}
     monkeypatch.undo()
-    neo.velocity(0.06, sc.q0, sc.path)
+    neo.velocity(_period(sc.robot, sc.q0, sc.path, 0.06))
     assert neo.degraded is None and neo.qp_stats()["relaxed_periods"] == 1
     neo.reset()
     assert neo.qp_stats() == {"relaxed_periods": 0, "stopped_periods": 0}
@@ -158,8 +168,8 @@ def test_neo_relaxes_an_infeasible_qp_then_stops(monkeypatch):
 def test_laws_without_a_qp_never_degrade():
     sc = ap.scenario("straight")
     s = _settings("park")
-    law = law_class("park").from_settings(s, s.raw_weights(), np.ones(7), sc.robot, sc.scene)
-    law.redundant_term(sc.q0)
+    law = law_class("park").from_settings(s, sc.robot, sc.scene)
+    law.redundant_term(_period(sc.robot, sc.q0, sc.path))
     assert law.degraded is None
     assert law.qp_stats() == {"relaxed_periods": 0, "stopped_periods": 0}
 
@@ -183,7 +193,7 @@ def test_pink_relaxes_its_barriers_then_stops(monkeypatch):
 
     sc = ap.scenario("straight")
     s = _settings("pink")
-    law = law_class("pink").from_settings(s, s.raw_weights(), np.ones(7), sc.robot, sc.scene)
+    law = law_class("pink").from_settings(s, sc.robot, sc.scene)
     real, calls = pink_ik.pink.solve_ik, []
 
     def refuse(relaxed_too):
@@ -199,7 +209,7 @@ def test_pink_relaxes_its_barriers_then_stops(monkeypatch):
     monkeypatch.setattr(pink_ik.pink, "solve_ik", refuse(relaxed_too=False))
     law.reset()
     q = sc.q0 + 0.01
-    v = law.velocity(0.0, q, sc.path)
+    v = law.velocity(_period(sc.robot, q, sc.path, 0.0))
     assert calls == [False, True] and law.degraded == "relaxed"
     assert np.all(np.isfinite(v)) and np.abs(v).max() > 0
     # the relaxed barrier: h = max(d - d_safe, 0), the rows unchanged
@@ -209,14 +219,14 @@ def test_pink_relaxes_its_barriers_then_stops(monkeypatch):
     np.testing.assert_array_equal(loose.compute_barrier(conf), np.maximum(h, 0.0))
     np.testing.assert_array_equal(loose.compute_jacobian(conf), barrier.compute_jacobian(conf))
     monkeypatch.setattr(pink_ik.pink, "solve_ik", refuse(relaxed_too=True))
-    v = law.velocity(0.03, q, sc.path)
+    v = law.velocity(_period(sc.robot, q, sc.path, 0.03))
     lb, ub = law.solver.dampers.box(q)
     assert law.degraded == "stopped"
     np.testing.assert_array_equal(v, np.clip(np.zeros(7), lb, ub))
     assert law.qp_stats() == {"relaxed_periods": 1, "stopped_periods": 1}
     assert law.solver.failures == 2
     monkeypatch.undo()
-    law.velocity(0.06, q, sc.path)
+    law.velocity(_period(sc.robot, q, sc.path, 0.06))
     assert law.degraded is None
     law.reset()
     assert law.qp_stats() == {"relaxed_periods": 0, "stopped_periods": 0}

@@ -7,6 +7,8 @@ import amsip_pin as ap
 from amsip_pin import Predictor, scenario, simulate
 from amsip_pin.control import (
     RINGING_MAX,
+    HeldCommand,
+    Period,
     default_mask,
     law_class,
     predictive_loop_poles,
@@ -14,6 +16,7 @@ from amsip_pin.control import (
     stable_gain,
     stable_gain_limit,
 )
+from amsip_pin.kinematics.ik import HandKinematics
 
 
 def _scalar_loop(order, h, preview, K_v, steps=400, form="paper"):
@@ -69,13 +72,41 @@ def test_default_mask_drops_joints_that_move_nothing():
     assert default_mask(ap.load_robot("planar4")).tolist() == [1, 1, 1, 1]
 
 
+def _period(q, q_pred=None, q_tilde=None):
+    robot = ap.load_robot("pa10")
+    path = ap.LinePath(robot.hand_position(q), robot.hand_position(q) + 0.1, 1.0)
+    return Period(0.0, q, path, HandKinematics(robot), q_pred, q_tilde)
+
+
 def test_redundant_terms_of_the_laws():
     q = np.arange(7) * 0.1
     q_tilde = np.tile(q + 0.2, (3, 1))
     q_pred = np.tile(q + 0.05, (3, 1))
     mp = law_class("multi-preview")(K_p=1.0, K_v=2.0, weights=[1, 1, 1], mask=[1] * 7)
-    np.testing.assert_allclose(mp.redundant_term(q, q_tilde), 2.0 * 0.2)  # eq (7)
+    np.testing.assert_allclose(mp.redundant_term(_period(q, None, q_tilde)), 2.0 * 0.2)  # eq (7)
     pr = law_class("predictive")(K_p=1.0, K_v=2.0, weights=[1, 1, 1], mask=[1] * 7)
-    np.testing.assert_allclose(pr.redundant_term(q, q_tilde, q_pred), 2.0 * 0.15)  # eq (9)
-    none = law_class("none")(K_p=1.0, weights=[1], mask=[1] * 7)
-    assert not none.redundant_term(q).any()
+    l_pr = pr.redundant_term(_period(q, q_pred, q_tilde))
+    np.testing.assert_allclose(l_pr, 2.0 * 0.15)  # eq (9)
+    none = law_class("none")(K_p=1.0, mask=[1] * 7)
+    assert not none.redundant_term(_period(q)).any()
+
+
+def test_a_null_space_command_is_eq_1_and_keeps_its_task_part():
+    """The held command at (t, q) is J^+ (r'_d + K_p (r_d - r)) + (I - J^+ J) S l (eq 1,
+    numpy's pinv of Pinocchio's Jacobian as the reference) and its task part the same law
+    with l = 0, bit for bit."""
+    robot = ap.load_robot("pa10")
+    q = robot.random_q(np.random.default_rng(3), margin=0.5)
+    law = law_class("multi-preview")(K_p=3.0, K_v=2.0, weights=[1], mask=[1] * 7)
+    period = _period(q, None, q[None, :] + 0.1)
+    held = law.command(period)
+    v, task = held.parts(0.0, q)
+    J, r = robot.jacobian(q), robot.hand_position(q)
+    r_d, rdot_d = period.target
+    J_pinv = np.linalg.pinv(J)
+    l = 2.0 * np.full(7, 0.1)
+    expected_task = J_pinv @ (rdot_d + 3.0 * (r_d - r))
+    np.testing.assert_allclose(task, expected_task, atol=1e-9)
+    np.testing.assert_allclose(v, expected_task + (np.eye(7) - J_pinv @ J) @ l, atol=1e-9)
+    zero = HeldCommand.null_space(np.zeros(7), 3.0, np.ones(7), period.hand, period.path)
+    np.testing.assert_array_equal(zero(0.0, q), task)

@@ -522,7 +522,7 @@ def test_a_run_that_crashes_inside_the_package_is_named_and_fails_the_command(
     `crashed` rows, the command names the error at the end and exits with status 1."""
     from amsip_pin.control import NoRedundancy
 
-    def boom(self, q_meas, q_tilde=None, q_pred=None):
+    def boom(self, period):
         raise RuntimeError("boom in the law")
 
     monkeypatch.setattr(NoRedundancy, "redundant_term", boom)
@@ -549,7 +549,7 @@ def test_a_run_that_crashes_inside_the_package_is_named_and_fails_the_command(
     assert "2 x RuntimeError: boom in the law" in (out / "bench_scenes.md").read_text()
     # a run's own failure (an AmsipError: an error row) does not fail the command
 
-    def unreachable(self, q_meas, q_tilde=None, q_pred=None):
+    def unreachable(self, period):
         raise ap.UnreachablePathError("the path left the workspace")
 
     monkeypatch.setattr(NoRedundancy, "redundant_term", unreachable)

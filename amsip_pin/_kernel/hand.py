@@ -38,8 +38,10 @@ def hand_kinematics(q, ch, r_out, J_out):
 
 
 @jit
-def hand_velocity(q, ch, law, out):
-    """The joint velocity of the redundancy laws (`control.joint_velocity`) at q:
+def hand_velocity(q, ch, law, out, task_out):
+    """The joint velocity of the redundancy laws (`control.joint_velocity`) at q, into `out`,
+    and its task part J^+ (r'_d + K_p (r_d - r)) into `task_out` (the law with l = 0, bit
+    for bit, for the joint limits' task-first scaling):
 
         q'_d = J^+ (r'_d + K_p (r_d - r)) + S l - J^+ (J S l),
 
@@ -78,3 +80,4 @@ def hand_velocity(q, ch, law, out):
             task += J[r, c] * x[r]
             back += J[r, c] * y[r]
         out[c] = (task + mask[c] * l[c]) - back
+        task_out[c] = (task + 0.0) - 0.0  # as with l = 0 (a -0.0 becomes 0.0)

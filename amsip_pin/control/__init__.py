@@ -1,11 +1,13 @@
 """Redundancy control: one class per law (`laws`, the baselines in `baselines`), their common
-form and registry (`base`), the stability analysis of the predictive loop (`stability`) and
-the QP safety layer (`safety`), the controller's settings (`settings`: `ControllerSettings`)
-and `Controller`, one control period as a call (`controller`)."""
+form, the period's command and their registry (`base`), one period's inputs (`period`), the
+stability analysis of the predictive loop (`stability`) and the QP safety layer (`safety`),
+the controller's settings (`settings`: `ControllerSettings`) and `Controller`, one control
+period as a call (`controller`)."""
 
 from .base import (
     ControlLaw,
     HeldCommand,
+    NullSpaceLaw,
     check_mask,
     check_weights,
     default_mask,
@@ -13,12 +15,14 @@ from .base import (
     law_class,
     law_names,
     register_law,
+    resolve_mask,
 )
 from .baselines import ManipulabilityGradient, Neo, PinkIK, VelocityLaw, require_pink
 from .controller import Controller, RunSettings, StepInfo
 from .dampers import Dampers
 from .laws import DEFAULT_K_V, AmsipGradient, MultiPreview, NoRedundancy, Predictive, amsip_gradient
-from .safety import HeldVelocity, SafetyFilter, SafetyStats
+from .period import Period
+from .safety import SafetyFilter, SafetyStats
 from .settings import ControllerSettings
 from .stability import (
     RINGING_MAX,
@@ -47,11 +51,12 @@ __all__ = [
     "ControlLaw",
     "Dampers",
     "HeldCommand",
-    "HeldVelocity",
     "ManipulabilityGradient",
     "MultiPreview",
     "Neo",
     "NoRedundancy",
+    "NullSpaceLaw",
+    "Period",
     "PinkIK",
     "Predictive",
     "SafetyFilter",
@@ -68,6 +73,7 @@ __all__ = [
     "predictive_loop_radius",
     "register_law",
     "require_pink",
+    "resolve_mask",
     "stable_gain",
     "stable_gain_limit",
 ]

@@ -9,11 +9,13 @@ task term is J_n^+ (xi_d + K e): xi_d the desired twist (linear, then world angu
 velocity rows), e the task error (p_d - p, e_R = log3(R_d R^T)), K = K_p on the position
 rows and K_R on the angular rows (K_R = K_p unless given: 1/s on both, so a position error
 and an angle error decay alike); the laws differ in the redundant term l(t)
-(`ControlLaw.redundant_term`). `K_p = 0` reproduces the paper's literal eq (7); `S` is the
+(`NullSpaceLaw.redundant_term`). `K_p = 0` reproduces the paper's literal eq (7); `S` is the
 diagonal mask of the redundant joints used (eq 8). Each law declares what it needs: the
 planner's imaginary manipulators (`uses_plan`), the estimator's predictions
-(`uses_prediction`). A law returns a `HeldCommand`: l(t) and the period's measurement
-error held over the step, which the plant evaluates at every integrator stage.
+(`uses_prediction`), and reads them from the period's `Period` (`control.period`); the
+whole-velocity laws (NEO, pink: `control.baselines.VelocityLaw`) read neither. A law
+returns the period's `HeldCommand` (l(t) held, or a held velocity), which the plant
+evaluates at every integrator stage.
 """
 
 from __future__ import annotations
@@ -34,6 +36,8 @@ from ..kinematics.pose import task_error
 if TYPE_CHECKING:
     from ..avoidance.scene import Scene
     from ..kinematics.robot import Robot
+    from .limits import JointLimits
+    from .period import Period
 
 
 def check_weights(
@@ -85,96 +89,144 @@ def joint_velocity(
 
 
 class HeldCommand:
-    """q'_d(t, q) over one control period, with l(t) and the measurement error held.
+    """The command of one control period as the plant evaluates it: (stage time [s],
+    measured stage angles (n,)) -> q' (n,) [rad/s]. The one command type of every law, the
+    safety layer and the joint limits, in one of two forms:
 
-    Args:
-        l: The redundant term (n,) of the period.
-        K_p: Hand feedback gain [1/s] (the position rows).
-        mask: Diagonal of S (n,).
-        hand: q -> (J_hand (m, n), r_hand (task_size,)) of a configuration.
-        path: t -> (r_d, r'_d) [m, m/s] (task vectors and twists, `kinematics.pose`).
-        measure: q -> the configuration as the controller measures it (q + the period's
-            measurement error).
-        K_R: Feedback gain of the angular rows [1/s] (None: K_p).
-        task_axes: The robot's task axes (for a `hand` that is not a `HandKinematics`).
+    - ``HeldCommand.hold(v)``: v held over the step (zero-order hold: the whole-velocity
+      laws, NEO and pink, and the safety layer's output);
+    - ``HeldCommand.null_space(l, ...)``: a null-space law with l(t) held, q'_d =
+      J^+ (r'_d + K e) + (I - J^+ J) S l (eq 1) evaluated at each stage (the kinematic
+      plant's RK4), its task part J^+ (r'_d + K e) kept for the limits;
+
+    either within the joint limits (`within`, `control.limits`): the task part first, then
+    acceleration and position. ``bound`` holds the limits that bound its last evaluation.
     """
 
-    __slots__ = ("l", "K_p", "mask", "hand", "path", "measure", "K_R", "task_axes", "_path_at")
+    __slots__ = ("v", "l", "K_p", "K_R", "mask", "hand", "path", "limits", "v_prev",
+                 "bound", "_path_at", "_task")  # fmt: skip
 
-    def __init__(
-        self,
+    def __init__(self, v: np.ndarray | None = None):
+        self.v = v
+        self.l: np.ndarray | None = None
+        self.K_p = 0.0
+        self.K_R: float | None = None
+        self.mask: np.ndarray | None = None
+        self.hand: HandKinematics | None = None
+        self.path: Callable | None = None
+        self.limits: JointLimits | None = None
+        self.v_prev: np.ndarray | None = None
+        self.bound = 0
+        self._path_at: tuple = (None, None)  # (t, path(t)) of the last call
+        self._task: np.ndarray | None = None
+
+    @classmethod
+    def hold(cls, v: np.ndarray) -> HeldCommand:
+        """v [rad/s] held over the period."""
+        return cls(v)
+
+    @classmethod
+    def null_space(
+        cls,
         l: np.ndarray,
         K_p: float,
         mask: np.ndarray,
-        hand: Callable,
+        hand: HandKinematics,
         path: Callable,
-        measure: Callable[[np.ndarray], np.ndarray],
         K_R: float | None = None,
-        task_axes: tuple[int, ...] | None = None,
-    ):
-        self.l, self.K_p, self.mask = l, K_p, mask
-        self.hand, self.path, self.measure = hand, path, measure
-        self.K_R, self.task_axes = K_R, task_axes
-        self._path_at: tuple = (None, None)  # (t, path(t)) of the last call
+        target: tuple[np.ndarray, np.ndarray] | None = None,
+        t: float | None = None,
+    ) -> HeldCommand:
+        """The null-space law with the redundant term `l` (n,) held.
+
+        Args:
+            l: The redundant term (n,) of the period.
+            K_p: Hand feedback gain [1/s] (the position rows).
+            mask: Diagonal of S (n,).
+            hand: The hand's `HandKinematics` (the task term and the pseudo-inverse in one
+                compiled call).
+            path: t -> (r_d, r'_d) [m, m/s] (task vectors and twists, `kinematics.pose`).
+            K_R: Feedback gain of the angular rows [1/s] (None: K_p).
+            target, t: path(t) already read at t (the period's `Period.target`).
+        """
+        self = cls()
+        self.l, self.K_p, self.K_R, self.mask = l, K_p, K_R, mask
+        self.hand, self.path = hand, path
+        if target is not None:
+            self._path_at = (t, target)
+        return self
+
+    def within(self, limits: JointLimits | None, v_prev: np.ndarray | None) -> HeldCommand:
+        """This command within the joint `limits` (None: as it is); `v_prev` is the last
+        period's command (the acceleration limit's reference)."""
+        self.limits, self.v_prev = limits, v_prev
+        return self
 
     def __call__(self, t: float, q: np.ndarray) -> np.ndarray:
-        return self._velocity(t, q, self.l)
+        v, task = self.parts(t, q)
+        if self.limits is None:
+            return v
+        v, self.bound = self.limits.apply(np.asarray(v, float), q, self.v_prev, task)
+        return v
 
-    def task(self, t: float, q: np.ndarray) -> np.ndarray:
-        """The task part J^+ (r'_d + K e) of the command at (t, q): the law with l = 0 (the
-        joint limits keep it and cut the null-space part first, `control.limits`)."""
-        return self._velocity(t, q, np.zeros_like(self.l))
-
-    def _velocity(self, t: float, q: np.ndarray, l: np.ndarray) -> np.ndarray:
+    def parts(self, t: float, q: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """(q', its task part) at (t, q) before the limits: the held velocity and None, or the
+        null-space law's q'_d and J^+ (r'_d + K e), in one compiled call."""
+        if self.l is None:
+            assert self.v is not None  # the held form
+            return self.v, None
         rd, rdot = self._path(t)
-        if isinstance(self.hand, HandKinematics):  # the kinematics and the law in one call
-            return self.hand.joint_velocity(self.measure(q), rd, rdot, l, self.K_p, self.mask,
-                                            self.K_R)  # fmt: skip
-        J, r = self.hand(self.measure(q))
-        return joint_velocity(J, r, rd, rdot, l, self.K_p, self.mask, self.K_R, self.task_axes)
+        if self._task is None:
+            self._task = np.empty(q.shape[-1])
+        task = self._task
+        assert self.hand is not None and self.l is not None  # the null-space form
+        v = self.hand.joint_velocity(q, rd, rdot, self.l, self.K_p, self.mask, self.K_R, task)
+        return v, task
 
     def _path(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """path(t), read once for the RK4's two middle stages (at the same time)."""
         t_last, value = self._path_at
         if t != t_last:
+            assert self.path is not None
             value = self.path(t)
             self._path_at = (t, value)
         return value
 
 
 class ControlLaw(ABC):
-    """Base of the redundancy control laws (module docstring).
+    """Base of the control laws: one period's `Period` -> the period's `HeldCommand`
+    (`command`). The null-space laws (`NullSpaceLaw`: eq 1 with the redundant term l(t)) and
+    the whole-velocity laws (`control.baselines.VelocityLaw`: one QP per period) derive from
+    it.
 
     Args:
         K_p: Hand-position feedback gain [1/s] (>= 0).
-        mask: Diagonal of S (n,), 0 or 1 per joint.
-        weights: Preview weights k_i (p,), each >= 0, not all 0; normalised to sum 1.
         K_R: Hand-orientation feedback gain [1/s] (>= 0) of the angular task axes; None:
             the same as K_p.
     """
 
     #: Name in the registry (the `controller` setting).
     name: ClassVar[str] = ""
-    #: Needs the planner's imaginary manipulators q~_d(t + i t~).
+    #: Needs the planner's imaginary manipulators q~_d(t + i t~) (`Period.q_tilde`).
     uses_plan: ClassVar[bool] = False
-    #: Needs the estimator's predictions q^(t + i t~).
+    #: Needs the estimator's predictions q^(t + i t~) (`Period.q_pred`).
     uses_prediction: ClassVar[bool] = False
     #: Keeps the link and joint velocity dampers itself (NEO, pink's barriers).
     uses_dampers: ClassVar[bool] = False
     #: The null-space gain K_v [1/s] of the laws that have one (None otherwise).
     K_v: float | None = None
+    #: The preview weights k_i (normalised) of the laws that use the plan; (1.0,) for the
+    #: others (one preview point, as the run's `resolved["weights"]` reports).
+    weights: tuple[float, ...] = (1.0,)
     #: How the last period's QP ended (set by every `command` of the laws that solve one,
     #: NEO and pink): None (solved as posed, or no QP), "relaxed" (solved with the damper
     #: rows relaxed to "no approach") or "stopped" (q' = 0 in the joint box); as the safety
     #: layer degrades (`control.qp.solve_or_degrade`).
     degraded: str | None = None
 
-    def __init__(self, K_p: float = 10.0, mask=None, weights=(1.0,), K_R: float | None = None):
+    def __init__(self, K_p: float = 10.0, K_R: float | None = None):
         self.K_p = check_number("K_p", K_p, lo=0.0)
         self.K_R: float | None = None if K_R is None else check_number("K_R", K_R, lo=0.0)
-        w = check_weights(weights)
-        self.weights = tuple(w / w.sum())
-        self.mask: tuple | None = None if mask is None else tuple(check_mask(mask))
 
     def reset(self) -> None:
         """Forget what the law carries from period to period (a new run); the laws with a
@@ -188,33 +240,10 @@ class ControlLaw(ABC):
         return {"relaxed_periods": 0, "stopped_periods": 0}
 
     @abstractmethod
-    def redundant_term(self, q_meas: np.ndarray, q_tilde=None, q_pred=None) -> np.ndarray:
-        """l(t) of the law, shape (n,), before the mask S."""
-
-    def command(
-        self,
-        q_meas: np.ndarray,
-        q_tilde,
-        q_pred,
-        hand: Callable,
-        path: Callable,
-        measure: Callable[[np.ndarray], np.ndarray],
-        t: float = 0.0,
-    ) -> Callable[[float, np.ndarray], np.ndarray]:
-        """The joint-velocity law of this period (l(t) held over the step), a function of
-        (stage time, stage state); `t` is the period's start [s] (laws that evaluate the path
-        once per period read it)."""
-        mask = np.ones(q_meas.shape[-1]) if self.mask is None else np.asarray(self.mask)
-        return HeldCommand(
-            self.redundant_term(q_meas, q_tilde, q_pred),
-            self.K_p,
-            mask,
-            hand,
-            path,
-            measure,
-            self.K_R,
-            getattr(hand, "task_axes", None),
-        )
+    def command(self, period: Period) -> HeldCommand:
+        """The period's command, a `HeldCommand` the plant evaluates at each stage, from the
+        period's `Period` (t, q_meas, and the plan and the prediction for the laws that
+        declared them)."""
 
     @property
     def gain_R(self) -> float:
@@ -235,16 +264,34 @@ class ControlLaw(ABC):
 
     @classmethod
     @abstractmethod
-    def from_settings(
-        cls,
-        s: Any,
-        weights: np.ndarray,
-        mask: np.ndarray,
-        robot: Robot,
-        scene: Scene | None,
-    ) -> ControlLaw:
-        """The law of the `ControllerSettings` `s`: `weights` (p,) as given (not yet
-        normalised), `mask` (n,)."""
+    def from_settings(cls, s: Any, robot: Robot, scene: Scene | None) -> ControlLaw:
+        """The law of the `ControllerSettings` `s` on `robot` in `scene` (each law reads
+        its own settings: gains, the mask `resolve_mask(s.mask, robot)`, the weights)."""
+
+
+class NullSpaceLaw(ControlLaw):
+    """A law of the common form (paper eqs 1, 7-9; module docstring): q'_d = J^+ (r'_d +
+    K e) + (I - J^+ J) S l(t), with the law's redundant term l(t) (`redundant_term`) held
+    over the period.
+
+    Args:
+        K_p, K_R: as `ControlLaw`.
+        mask: Diagonal of S (n,), 0 or 1 per joint (None: every joint).
+    """
+
+    def __init__(self, K_p: float = 10.0, mask=None, K_R: float | None = None):
+        super().__init__(K_p, K_R)
+        self.mask: tuple | None = None if mask is None else tuple(check_mask(mask))
+
+    @abstractmethod
+    def redundant_term(self, period: Period) -> np.ndarray:
+        """l(t) of the law, shape (n,), before the mask S."""
+
+    def command(self, period: Period) -> HeldCommand:
+        q = period.q
+        mask = np.ones(q.shape[-1]) if self.mask is None else np.asarray(self.mask)
+        return HeldCommand.null_space(self.redundant_term(period), self.K_p, mask, period.hand,
+                                      period.path, self.K_R, period.target, period.t)  # fmt: skip
 
 
 #: The control laws by name (the `controller` setting).
@@ -269,6 +316,22 @@ def law_names() -> tuple[str, ...]:
 def law_class(name: str) -> type[ControlLaw]:
     """The control law registered as `name` (SettingError listing the names)."""
     return LAWS[name]
+
+
+def resolve_mask(mask: tuple[float, ...] | str | None, robot: Robot) -> np.ndarray:
+    """The diagonal of S (eq 8) of a `mask` setting: None (all joints), 'auto'
+    (`default_mask`) or one 0/1 per joint."""
+    n = robot.nq
+    if mask == "auto":
+        return default_mask(robot)
+    return check_array(
+        "mask",
+        np.ones(n) if mask is None else mask,
+        (n,),
+        f"({n},): 0 or 1 per joint, or 'auto'",
+        setting=True,
+        allow_bool=True,
+    )
 
 
 def default_mask(robot: Robot, samples: int = 50, seed: int = 7) -> np.ndarray:

@@ -30,24 +30,26 @@ damper rows relaxed to "no approach", failing that q' = 0 in the joint box
 
 from __future__ import annotations
 
+from abc import abstractmethod
 from collections.abc import Callable
 from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
 from .._checks import check_number
-from ..exceptions import AmsipError, SettingError
+from ..exceptions import SettingError
 from ..kinematics.hessian import hand_jacobian6, manipulability_jacobian_from
 from ..kinematics.pose import task_vector
-from .base import ControlLaw, register_law, task_feedback
+from .base import ControlLaw, HeldCommand, check_mask, register_law, resolve_mask, task_feedback
 from .dampers import ArmKinematics, Dampers
 from .laws import AmsipGradient
 from .qp import DamperQP, Degraded, DegradedPeriods, solve_or_degrade
-from .safety import HAND_TASK_WEIGHT, HeldVelocity
+from .safety import HAND_TASK_WEIGHT
 
 if TYPE_CHECKING:
     from ..avoidance.scene import Scene
     from ..kinematics.robot import Robot
+    from .period import Period
     from .settings import ControllerSettings
 
 #: Weight of pink's posture task relative to its hand task [cost / rad vs cost / m]. At 1e-3
@@ -73,20 +75,19 @@ class ManipulabilityGradient(AmsipGradient):
     instead of the AMSIP gradient; `gradient_gain` holds k_m)."""
 
     @classmethod
-    def from_settings(
-        cls, s: ControllerSettings, weights, mask, robot, scene
-    ) -> ManipulabilityGradient:
-        return cls(
-            manipulability_gradient(robot), s.manipulability_gain, s.K_p, mask, weights, s.K_R
-        )
+    def from_settings(cls, s: ControllerSettings, robot, scene) -> ManipulabilityGradient:
+        mask = resolve_mask(s.mask, robot)
+        return cls(manipulability_gradient(robot), s.manipulability_gain, s.K_p, mask, s.K_R)
 
 
 class VelocityLaw(ControlLaw):
     """A law that computes the whole joint velocity once per period (a QP), held over the
-    step; its `velocity` records how the period's QP ended (`_record`)."""
+    step (`HeldCommand.hold`); it reads the period's time, measured angles and hand target,
+    neither the plan nor the prediction. `velocity` records how the period's QP ended
+    (`_record`)."""
 
-    def __init__(self, K_p: float = 10.0, mask=None, weights=(1.0,), K_R: float | None = None):
-        super().__init__(K_p, mask, weights, K_R)
+    def __init__(self, K_p: float = 10.0, K_R: float | None = None):
+        super().__init__(K_p, K_R)
         self._degraded_periods = DegradedPeriods()
 
     def reset(self) -> None:
@@ -102,18 +103,12 @@ class VelocityLaw(ControlLaw):
         self.degraded = how
         self._degraded_periods.record(how)
 
-    def redundant_term(self, q_meas, q_tilde=None, q_pred=None) -> np.ndarray:
-        raise AmsipError(
-            f"controller {self.name!r} commands the whole joint velocity (`velocity`); it has "
-            "no separate redundant term l(t)"
-        )
+    @abstractmethod
+    def velocity(self, period: Period) -> np.ndarray:
+        """The joint velocity [rad/s] of the period, at its measured angles."""
 
-    def velocity(self, t: float, q_meas: np.ndarray, path: Callable) -> np.ndarray:
-        """The joint velocity [rad/s] of the period starting at t, at the measured angles."""
-        raise NotImplementedError
-
-    def command(self, q_meas, q_tilde, q_pred, hand, path, measure, t: float = 0.0):
-        return HeldVelocity(self.velocity(t, q_meas, path))
+    def command(self, period: Period) -> HeldCommand:
+        return HeldCommand.hold(self.velocity(period))
 
 
 @register_law("neo")
@@ -130,7 +125,8 @@ class Neo(VelocityLaw):
         robot: The arm.
         dampers: The constraints (the run's d_safe, d_influence, damper_gain).
         manipulability_gain: k_m (>= 0).
-        K_p, mask, weights, K_R: as `ControlLaw` (S masks J_m).
+        K_p, K_R: as `ControlLaw`.
+        mask: Diagonal of S (n,), 0 or 1 per joint, masking J_m (None: every joint).
         hand_weight: w of the hand task's slack.
     """
 
@@ -143,11 +139,11 @@ class Neo(VelocityLaw):
         manipulability_gain: float = 5.0,
         K_p: float = 10.0,
         mask=None,
-        weights=(1.0,),
         hand_weight: float = HAND_TASK_WEIGHT,
         K_R: float | None = None,
     ):
-        super().__init__(K_p, mask, weights, K_R)
+        super().__init__(K_p, K_R)
+        self.mask: tuple | None = None if mask is None else tuple(check_mask(mask))
         self.robot, self.dampers = robot, dampers
         self.manipulability_gain = check_number("manipulability_gain", manipulability_gain, lo=0)
         self.hand_weight = check_number("hand_weight", hand_weight, lo=0.0, lo_open=True)
@@ -155,10 +151,10 @@ class Neo(VelocityLaw):
         self.qp = DamperQP(robot.nq, dampers.n_rows)
         self.ax = list(robot.task_axes)
 
-    def objective(self, t: float, q_meas: np.ndarray, path: Callable):
+    def objective(self, period: Period):
         """(H, g, the arm's state) of the period's QP 1/2 x^T H x + g^T x."""
-        state = self.kinematics(q_meas)
-        r_d, rdot_d = path(t)
+        state = self.kinematics(period.q)
+        r_d, rdot_d = period.target
         if self.robot.rotation_axes:
             J = state.J_hand6[self.ax]
             R_hand = cast(np.ndarray, state.R_hand)  # ArmKinematics always gives it
@@ -178,11 +174,12 @@ class Neo(VelocityLaw):
         super().reset()
         self.qp.reset()
 
-    def velocity(self, t: float, q_meas: np.ndarray, path: Callable) -> np.ndarray:
+    def velocity(self, period: Period) -> np.ndarray:
         """The QP's minimiser (the unconstrained one where it meets the constraints); where
         proxsuite finds none, relaxed rows, then a stop (`solve_or_degrade`); the step
         shortened by the exact end-of-step check (`Dampers.checked_step`)."""
-        H, g, state = self.objective(t, q_meas, path)
+        q_meas = period.q
+        H, g, state = self.objective(period)
         cons = self.dampers.constraints(state, q_meas)
         free = np.linalg.solve(H, -g)
         if cons.satisfied_by(free):
@@ -193,9 +190,10 @@ class Neo(VelocityLaw):
         return self.dampers.checked_step(self.kinematics, q_meas, v, cons)[0]
 
     @classmethod
-    def from_settings(cls, s: ControllerSettings, weights, mask, robot, scene) -> Neo:
+    def from_settings(cls, s: ControllerSettings, robot, scene) -> Neo:
         dampers = Dampers(robot, scene, s.d_safe, s.d_influence, s.damper_gain, s.h_s)
-        return cls(robot, dampers, s.manipulability_gain, s.K_p, mask, weights, K_R=s.K_R)
+        mask = resolve_mask(s.mask, robot)
+        return cls(robot, dampers, s.manipulability_gain, s.K_p, mask, K_R=s.K_R)
 
 
 def require_pink() -> None:
@@ -231,13 +229,13 @@ class PinkIK(VelocityLaw):
 
     Args:
         solver: The `pink_ik.PinkSolver`.
-        K_p, mask, weights, K_R: as `ControlLaw`.
+        K_p, K_R: as `ControlLaw`.
     """
 
     uses_dampers = True
 
-    def __init__(self, solver, K_p: float = 10.0, mask=None, weights=(1.0,), K_R=None):
-        super().__init__(K_p, mask, weights, K_R)
+    def __init__(self, solver, K_p: float = 10.0, K_R=None):
+        super().__init__(K_p, K_R)
         self.solver = solver
 
     def reset(self) -> None:
@@ -246,8 +244,8 @@ class PinkIK(VelocityLaw):
         super().reset()
         self.solver.reset()
 
-    def velocity(self, t: float, q_meas: np.ndarray, path: Callable) -> np.ndarray:
-        v = self.solver.velocity(t, q_meas, path, self.K_p, self.gain_R)
+    def velocity(self, period: Period) -> np.ndarray:
+        v = self.solver.velocity(period.q, period.target, self.K_p, self.gain_R)
         self._record(self.solver.last_degraded)
         return v
 
@@ -256,15 +254,13 @@ class PinkIK(VelocityLaw):
         require_pink()
 
     @classmethod
-    def from_settings(
-        cls, s: ControllerSettings, weights, mask, robot, scene: Scene | None
-    ) -> PinkIK:
+    def from_settings(cls, s: ControllerSettings, robot, scene: Scene | None) -> PinkIK:
         require_pink()
         from .pink_ik import PinkSolver
 
         dampers = Dampers(robot, scene, s.d_safe, s.d_influence, s.damper_gain, s.h_s)
         solver = PinkSolver(robot, dampers, s.h_s, PINK_POSTURE_COST)
-        return cls(solver, s.K_p, mask, weights, s.K_R)
+        return cls(solver, s.K_p, s.K_R)
 
 
 __all__ = [

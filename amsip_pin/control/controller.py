@@ -66,9 +66,10 @@ from ..scenarios.library import (
     scenario_names,
 )
 from ..scenarios.library import scenario as named_scenario
-from .base import ControlLaw, HeldCommand, default_mask, law_class
-from .limits import JointLimits, LimitedCommand, limit_names, task_of
-from .safety import HeldVelocity, SafetyFilter
+from .base import ControlLaw, HeldCommand, law_class, resolve_mask
+from .limits import JointLimits, limit_names
+from .period import Period
+from .safety import SafetyFilter
 from .settings import ControllerSettings, known_fields
 
 if TYPE_CHECKING:
@@ -100,22 +101,6 @@ class StepInfo(NamedTuple):
     #: or the safety layer's; the worse of the two): "relaxed" (its damper rows to "no
     #: approach") or "stopped" (q' = 0 within the joint box); None: no failure
     degraded: str | None = None
-
-
-def resolve_mask(mask: tuple[float, ...] | str | None, robot: Robot) -> np.ndarray:
-    """The diagonal of S (eq 8) of a `mask` setting: None (all joints), 'auto'
-    (`default_mask`) or one 0/1 per joint."""
-    n = robot.nq
-    if mask == "auto":
-        return default_mask(robot)
-    return check_array(
-        "mask",
-        np.ones(n) if mask is None else mask,
-        (n,),
-        f"({n},): 0 or 1 per joint, or 'auto'",
-        setting=True,
-        allow_bool=True,
-    )
 
 
 @runtime_checkable
@@ -252,8 +237,7 @@ class Controller:
         """The blocks of `s` for the scenario `sc`; `duration_s`: the run's simulated time
         (None: the scenario's), the reach of the path check with the preview horizon."""
         robot = sc.robot
-        mask = resolve_mask(s.mask, robot)
-        law = law_class(s.controller).from_settings(s, s.raw_weights(), mask, robot, sc.scene)
+        law = law_class(s.controller).from_settings(s, robot, sc.scene)
         estimator = s.make_estimator()
         duration = sc.duration_s if duration_s is None else duration_s
         if s.path_check:
@@ -279,7 +263,8 @@ class Controller:
                     s.preview_offsets(), sc.q0, limits)  # fmt: skip
         self.controller_settings: ControllerSettings | None = s
         self.scenario: Scenario | None = sc
-        self.resolved.update(mask=mask.tolist())
+        w = s.raw_weights()  # as given, normalised (the law's own, for the laws with a plan)
+        self.resolved.update(mask=resolve_mask(s.mask, robot).tolist(), weights=list(w / w.sum()))
 
     @classmethod
     def from_parts(
@@ -420,8 +405,10 @@ class Controller:
         self.estimator.update(q_meas, self._last if applied is None else applied)
         q_pred = self.estimator.predict(self.offsets_s)
         q_tilde = self.planner.plan(t) if self.planner is not None else None
-        law = self.law.command(q_meas, q_tilde, q_pred, self.hand, self.path, _same, t=t)
-        held, v, bound = self._command(law, q_meas, t)
+        period = Period(t, q_meas, self.path, self.hand,
+                        q_pred if self.law.uses_prediction else None, q_tilde)  # fmt: skip
+        law = self.law.command(period)
+        held, v, bound = self._command(law, period)
         self._held, self._last = held, v
         k = self._clock.k
         self.info = self._info(t, k, q_pred, q_tilde, law, v, kind, time.perf_counter() - tic)
@@ -439,23 +426,21 @@ class Controller:
         found = {self.law.degraded, self.safety.last_degraded if self.safety else None}
         return "stopped" if "stopped" in found else "relaxed" if "relaxed" in found else None
 
-    def _command(
-        self, law: Callable[[float, np.ndarray], np.ndarray], q_meas: np.ndarray, t: float
-    ) -> tuple[Callable[[float, np.ndarray], np.ndarray], np.ndarray, int]:
+    def _command(self, law: HeldCommand, period: Period) -> tuple[HeldCommand, np.ndarray, int]:
         """(the period's held command, its value at (t, q_meas), the limits that bound it):
-        the law, through the safety layer and the joint limits (`control.limits`)."""
-        lim = self.limits
-        if lim is None:
-            held = law if self.safety is None else self.safety.filter(q_meas, law(t, q_meas))
-            return held, held(t, q_meas), 0
+        the law's command, through the safety layer and the joint limits (`control.limits`)."""
+        lim, t, q = self.limits, period.t, period.q
         if self.safety is None:
-            limited = LimitedCommand(law, lim, self._last)
-            v = limited(t, q_meas)
-            return limited, v, limited.bound
-        v0, first = lim.shape(np.asarray(law(t, q_meas), float), self._last,
-                              task_of(law, t, q_meas))  # fmt: skip
-        v, second = lim.hold(self.safety.filter(q_meas, v0).v, q_meas)
-        return HeldVelocity(v), v, first | second
+            law.within(lim, self._last)
+            v = law(t, q)
+            return law, v, law.bound
+        v, task = law.parts(t, q)
+        if lim is None:
+            v = self.safety.filter(period, v)
+            return HeldCommand.hold(v), v, 0
+        v0, first = lim.shape(np.asarray(v, float), self._last, task)
+        v, second = lim.hold(self.safety.filter(period, v0), q)
+        return HeldCommand.hold(v), v, first | second
 
     def counts(self) -> dict[str, Any]:
         """What the limits and the law's QP did since `reset` (in `run.resolved`): the periods
@@ -483,7 +468,7 @@ class Controller:
             k=k,
             q_pred=q_pred,
             q_tilde=q_tilde,
-            redundant=law.l if isinstance(law, HeldCommand) else None,
+            redundant=law.l,
             command=v,
             safety_rows=rows,
             clearance_m=clearance,
@@ -541,12 +526,6 @@ def _check_parts(
     return offsets_s, q0
 
 
-def _same(q: np.ndarray) -> np.ndarray:
-    """The controller's measurement of a stage configuration: the configuration itself (a
-    simulator with sensor noise passes its stage states measured)."""
-    return q
-
-
 def _run_settings(
     scenario: object, settings: object, keywords: dict[str, Any]
 ) -> tuple[RunSettings, Scenario] | None:
@@ -567,5 +546,5 @@ __all__ = [
     "Controller",
     "StepInfo",
     "RunSettings",
-    "resolve_mask",
+    "resolve_mask",  # re-exported from control.base, where it moved
 ]

@@ -128,6 +128,11 @@ class Dampers:
         self.v_max, self.lower, self.upper = self.joints.v_max, robot.lower, robot.upper
         self._kinematics: ArmKinematics | None = None
 
+    @property
+    def geometry_key(self) -> tuple:
+        """What `measure` depends on: the robot's link capsules (`BodyDampers.geometry_key`)."""
+        return (id(self.robot), "capsules")
+
     def measure(self, q: np.ndarray) -> ArmState:
         """The `ArmState` at q (the safety filter's entry point)."""
         if self._kinematics is None:
@@ -272,6 +277,12 @@ class BodyDampers:
         #: pairs computed exactly by the last `measure` and the last step checks
         self.exact_pairs = 0
         self.checked_pairs = 0
+
+    @property
+    def geometry_key(self) -> tuple:
+        """What `measure` depends on (the robot, the scene, d_influence): dampers with equal
+        keys share one measurement per period (`control.period.Period.body`)."""
+        return (id(self.robot), id(self.scene), self.d_influence)
 
     def measure(self, q: np.ndarray) -> BodyState:
         """Kinematics, distances (broad phase, then coal), witnesses and rows at q."""

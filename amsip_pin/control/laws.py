@@ -9,18 +9,19 @@ gradient       l = k_g grad_q AMSIP(q)                         (local baseline, 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
 from .._checks import check_number
 from ..exceptions import SettingError
-from .base import ControlLaw, register_law
+from .base import NullSpaceLaw, check_weights, register_law, resolve_mask
 from .stability import default_gain, gain_limit, loop_radius
 
 if TYPE_CHECKING:
     from ..avoidance.scene import Scene
     from ..kinematics.robot import Robot
+    from .period import Period
     from .settings import ControllerSettings
 
 #: K_v [1/s] of multi-preview when none is given.
@@ -28,24 +29,27 @@ DEFAULT_K_V = 2.0
 
 
 @register_law("none")
-class NoRedundancy(ControlLaw):
+class NoRedundancy(NullSpaceLaw):
     """The plain pseudo-inverse: l = 0 (the baseline without configuration control)."""
 
-    def redundant_term(self, q_meas, q_tilde=None, q_pred=None) -> np.ndarray:
-        return np.zeros_like(q_meas)
+    def redundant_term(self, period: Period) -> np.ndarray:
+        return np.zeros_like(period.q)
 
     @classmethod
-    def from_settings(cls, s: ControllerSettings, weights, mask, robot, scene) -> NoRedundancy:
-        return cls(K_p=s.K_p, mask=mask, weights=weights, K_R=s.K_R)
+    def from_settings(cls, s: ControllerSettings, robot, scene) -> NoRedundancy:
+        return cls(K_p=s.K_p, mask=resolve_mask(s.mask, robot), K_R=s.K_R)
 
 
 @register_law("multi-preview")
-class MultiPreview(ControlLaw):
+class MultiPreview(NullSpaceLaw):
     """Multi-Preview control, eqs (7)-(8): l = K_v (sum_i k_i q~_d(t_i*) - q(t)).
 
     Args:
+        K_p: Hand-position feedback gain [1/s] (>= 0).
         K_v: Null-space gain [1/s] (>= 0).
-        K_p, mask, weights, K_R: as `ControlLaw`.
+        mask: Diagonal of S (n,), 0 or 1 per joint (None: every joint).
+        weights: Preview weights k_i (p,), each >= 0, not all 0; normalised to sum 1.
+        K_R: Hand-orientation feedback gain [1/s] (None: K_p).
     """
 
     uses_plan = True
@@ -58,16 +62,18 @@ class MultiPreview(ControlLaw):
         weights=(1.0,),
         K_R: float | None = None,
     ):
-        super().__init__(K_p, mask, weights, K_R)
+        super().__init__(K_p, mask, K_R)
         self.K_v = check_number("K_v", K_v, lo=0.0)
+        w = check_weights(weights)
+        self.weights = tuple(w / w.sum())
 
-    def redundant_term(self, q_meas, q_tilde=None, q_pred=None) -> np.ndarray:
-        return self.K_v * (np.asarray(self.weights) @ q_tilde - q_meas)  # eq (7)
+    def redundant_term(self, period: Period) -> np.ndarray:
+        return self.K_v * (np.asarray(self.weights) @ period.q_tilde - period.q)  # eq (7)
 
     @classmethod
-    def from_settings(cls, s: ControllerSettings, weights, mask, robot, scene) -> MultiPreview:
+    def from_settings(cls, s: ControllerSettings, robot, scene) -> MultiPreview:
         K_v = DEFAULT_K_V if s.K_v is None else s.K_v
-        return cls(K_p=s.K_p, K_v=K_v, mask=mask, weights=weights, K_R=s.K_R)
+        return cls(s.K_p, K_v, resolve_mask(s.mask, robot), s.raw_weights(), s.K_R)
 
 
 @register_law("predictive")
@@ -81,7 +87,8 @@ class Predictive(MultiPreview):
 
     uses_prediction = True
 
-    def redundant_term(self, q_meas, q_tilde=None, q_pred=None) -> np.ndarray:
+    def redundant_term(self, period: Period) -> np.ndarray:
+        q_tilde, q_pred = cast(np.ndarray, period.q_tilde), cast(np.ndarray, period.q_pred)
         return self.K_v * (np.asarray(self.weights) @ (q_tilde - q_pred))  # eq (9)
 
     @classmethod
@@ -108,19 +115,20 @@ class Predictive(MultiPreview):
             )
 
     @classmethod
-    def from_settings(cls, s: ControllerSettings, weights, mask, robot, scene) -> Predictive:
+    def from_settings(cls, s: ControllerSettings, robot, scene) -> Predictive:
+        weights = s.raw_weights()
         K_v = cls.default_gain(s, weights) if s.K_v is None else s.K_v
-        return cls(K_p=s.K_p, K_v=K_v, mask=mask, weights=weights, K_R=s.K_R)
+        return cls(s.K_p, K_v, resolve_mask(s.mask, robot), weights, s.K_R)
 
 
 @register_law("gradient")
-class AmsipGradient(ControlLaw):
+class AmsipGradient(NullSpaceLaw):
     """The local baseline: l = k_g grad_q AMSIP(q) of the measured configuration (no GA).
 
     Args:
         gradient: q (n,) -> grad_q AMSIP (n,) (`amsip_gradient`).
         gradient_gain: k_g (>= 0).
-        K_p, mask, weights, K_R: as `ControlLaw`.
+        K_p, mask, K_R: as `NullSpaceLaw`.
     """
 
     def __init__(
@@ -129,19 +137,19 @@ class AmsipGradient(ControlLaw):
         gradient_gain: float = 50.0,
         K_p: float = 10.0,
         mask=None,
-        weights=(1.0,),
         K_R: float | None = None,
     ):
-        super().__init__(K_p, mask, weights, K_R)
+        super().__init__(K_p, mask, K_R)
         self.gradient = gradient
         self.gradient_gain = check_number("gradient_gain", gradient_gain, lo=0.0)
 
-    def redundant_term(self, q_meas, q_tilde=None, q_pred=None) -> np.ndarray:
-        return self.gradient_gain * self.gradient(q_meas)
+    def redundant_term(self, period: Period) -> np.ndarray:
+        return self.gradient_gain * self.gradient(period.q)
 
     @classmethod
-    def from_settings(cls, s: ControllerSettings, weights, mask, robot, scene) -> AmsipGradient:
-        return cls(amsip_gradient(robot, scene), s.gradient_gain, s.K_p, mask, weights, s.K_R)
+    def from_settings(cls, s: ControllerSettings, robot, scene) -> AmsipGradient:
+        mask = resolve_mask(s.mask, robot)
+        return cls(amsip_gradient(robot, scene), s.gradient_gain, s.K_p, mask, s.K_R)
 
 
 def amsip_gradient(

@@ -34,7 +34,6 @@ measurement range check.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -45,8 +44,6 @@ from ..exceptions import MeasurementError
 if TYPE_CHECKING:
     from ..kinematics.robot import Robot
 
-#: () -> the task part (n,) [rad/s] of a period's command (`task_of`).
-Task = Callable[[], np.ndarray]
 #: The `limits` setting: the URDF's velocity and position limits, or none (the paper's laws).
 LIMIT_MODES = ("urdf", "none")
 #: Joint dampers: stop rho_s [rad] inside each limit, act within rho_i [rad] of it.
@@ -162,11 +159,11 @@ class JointLimits:
         return lb, np.maximum(lb, ub)
 
     def shape(
-        self, v: np.ndarray, v_prev: np.ndarray | None, task: Task | None = None
+        self, v: np.ndarray, v_prev: np.ndarray | None, task: np.ndarray | None = None
     ) -> tuple[np.ndarray, int]:
         """Steps 1-2 (velocity, acceleration): the command and the limits that bound.
-        `task`: () -> the command's task part (a null-space law's), computed only where v
-        is too fast."""
+        `task`: the command's task part (n,) (a null-space law's; None: a whole-velocity
+        law's command, scaled as a whole)."""
         v, bound = self._scaled(v, task)
         if self.a_max is not None:
             prev = np.zeros_like(v) if v_prev is None else v_prev
@@ -183,7 +180,11 @@ class JointLimits:
         return v, first | second
 
     def apply(
-        self, v: np.ndarray, q: np.ndarray, v_prev: np.ndarray | None, task: Task | None = None
+        self,
+        v: np.ndarray,
+        q: np.ndarray,
+        v_prev: np.ndarray | None,
+        task: np.ndarray | None = None,
     ) -> tuple[np.ndarray, int]:
         """The command within every limit at q (steps 1-3) and the limits that bound."""
         v, first = self.shape(v, v_prev, task)
@@ -195,14 +196,14 @@ class JointLimits:
         docs/design/measurements.md)."""
         return max([abs(x) / m for x, m in zip(v.tolist(), self._v_max, strict=True)])
 
-    def _scaled(self, v: np.ndarray, task: Task | None = None) -> tuple[np.ndarray, int]:
+    def _scaled(self, v: np.ndarray, task: np.ndarray | None = None) -> tuple[np.ndarray, int]:
         """Step 1: v within the velocity limits, the task part first (module docstring)."""
         worst = self._worst(v)
         if worst <= 1.0:
             return v, 0
         if task is None:
             return v * (1.0 / worst), VELOCITY
-        v_t = np.asarray(task(), float)
+        v_t = task
         worst_t = self._worst(v_t)
         if worst_t >= 1.0:
             return v_t * (1.0 / worst_t), VELOCITY
@@ -238,36 +239,6 @@ def limit_names(bound: int) -> tuple[str, ...]:
     return tuple(name for bit, name in LIMIT_NAMES if bound & bit)
 
 
-class LimitedCommand:
-    """A period's law within the joint limits: (stage time, measured stage angles) -> q'.
-
-    Args:
-        law: The period's law (a `HeldCommand`, or any (t, q) -> q'_d).
-        limits: The `JointLimits`.
-        v_prev: The last period's command (the acceleration limit's reference).
-    """
-
-    __slots__ = ("law", "limits", "v_prev", "bound")
-
-    def __init__(self, law, limits: JointLimits, v_prev: np.ndarray | None):
-        self.law, self.limits, self.v_prev = law, limits, v_prev
-        self.bound = 0  # the limits that bound the last evaluation
-
-    def __call__(self, t: float, q: np.ndarray) -> np.ndarray:
-        law = self.law
-        v = np.asarray(law(t, q), float)
-        task = task_of(law, t, q)
-        v, self.bound = self.limits.apply(v, q, self.v_prev, task)
-        return v
-
-
-def task_of(law: object, t: float, q: np.ndarray) -> Task | None:
-    """() -> the task part of a null-space law's command at (t, q) (a `HeldCommand`'s
-    `task`), or None for a whole-velocity law."""
-    part = getattr(law, "task", None)
-    return None if part is None else (lambda: part(t, q))
-
-
 __all__ = [
     "ACCELERATION",
     "DEFAULT_VELOCITY_LIMIT",
@@ -279,10 +250,8 @@ __all__ = [
     "POSITION",
     "VELOCITY",
     "JointLimits",
-    "LimitedCommand",
     "joint_box",
     "limit_names",
     "null_share",
-    "task_of",
     "velocity_limits",
 ]

@@ -5,8 +5,6 @@ Imported only by `PinkIK.from_settings`, after `require_pink` checked that pink 
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 import pink
 import pinocchio as pin
@@ -133,9 +131,14 @@ class PinkSolver:
         self.last_degraded = None
 
     def velocity(
-        self, t: float, q_meas: np.ndarray, path: Callable, K_p: float, K_R: float | None = None
+        self,
+        q_meas: np.ndarray,
+        target: tuple[np.ndarray, np.ndarray],
+        K_p: float,
+        K_R: float | None = None,
     ) -> np.ndarray:
-        """pink's joint velocity [rad/s] at the measured angles for the period at t.
+        """pink's joint velocity [rad/s] at the measured angles for the period whose hand
+        target is `target` = (r_d, r'_d).
 
         The hand target is one period ahead: r + h (r'_d + K_p (r_d - r)) on the linear task
         axes (the others held), and with angular task axes the rotation exp3(h (omega_d +
@@ -152,7 +155,7 @@ class PinkSolver:
             self.posture.set_target(q)
             self._posture_set = True
         hand = conf.get_transform_frame_to_world(self.robot.hand_frame)
-        r_d, rdot_d = path(t)
+        r_d, rdot_d = target
         self.hand.set_target(self._target(hand, r_d, rdot_d, K_p, K_R))
         attempts: tuple[tuple[Degraded, list], ...] = (
             (None, self.barriers),

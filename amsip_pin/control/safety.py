@@ -101,22 +101,10 @@ from .qp import (
 if TYPE_CHECKING:
     from ..avoidance.scene import Scene
     from ..kinematics.robot import Robot
+    from .period import Period
 
 #: Weight w of the hand task's slack (module docstring).
 HAND_TASK_WEIGHT = 1e4
-
-
-class HeldVelocity:
-    """A joint velocity q' [rad/s] held constant over one control period (zero-order hold):
-    the plant's command for every integrator stage."""
-
-    __slots__ = ("v",)
-
-    def __init__(self, v: np.ndarray):
-        self.v = v
-
-    def __call__(self, t: float, q: np.ndarray) -> np.ndarray:
-        return self.v
 
 
 class SafetyStats(NamedTuple):
@@ -186,14 +174,18 @@ class SafetyFilter:
         """H = I + w J^T J of the cost 1/2 |q' - q'_d|^2 + w/2 |J (q' - q'_d)|^2."""
         return np.eye(J.shape[1]) + self.hand_weight * (J.T @ J)
 
-    def solve(self, q_meas: np.ndarray, qdot_d: np.ndarray) -> tuple[np.ndarray, Constraints]:
-        """The safe joint velocity of q'_d at q_meas, and the constraints it met.
+    def solve(
+        self, q_meas: np.ndarray, qdot_d: np.ndarray, state=None
+    ) -> tuple[np.ndarray, Constraints]:
+        """The safe joint velocity of q'_d at q_meas, and the constraints it met; `state`:
+        the dampers' state at q_meas when already measured (None: measured here).
 
         Where q'_d meets every constraint it is the QP's minimiser (cost 0) and is returned
         as is, without a solve.
         """
-        state = self.dampers.measure(q_meas)
-        cons = self.dampers.constraints(state, q_meas)  # type: ignore[arg-type]
+        if state is None:
+            state = self.dampers.measure(q_meas)
+        cons = self.dampers.constraints(state, q_meas)
         self._count(cons)
         if cons.satisfied_by(qdot_d):
             v = qdot_d
@@ -237,12 +229,15 @@ class SafetyFilter:
             if d.size:
                 self._min[i] = min(self._min[i], float(d.min()))
 
-    def filter(self, q_meas: np.ndarray, qdot_d: np.ndarray) -> HeldVelocity:
-        """The plant's command of this period: the safe q', held over the step."""
+    def filter(self, period: Period, qdot_d: np.ndarray) -> np.ndarray:
+        """The period's safe q' [rad/s] of the law's q'_d at its measured angles, on the
+        period's whole-body state (`Period.body`: measured once, shared with a law that
+        keeps the same dampers); the `Controller` holds it over the step."""
         t0 = time.perf_counter()
-        v, self.last_constraints = self.solve(q_meas, np.asarray(qdot_d, float))
+        state = period.body(self.dampers)
+        v, self.last_constraints = self.solve(period.q, np.asarray(qdot_d, float), state)
         self.filter_times.append(time.perf_counter() - t0)
-        return HeldVelocity(v)
+        return v
 
     def reset(self) -> None:
         """Forget the QP's warm start, the counters and the timings (a new run)."""
@@ -300,7 +295,6 @@ __all__ = [
     "Dampers",
     "Degraded",
     "DegradedPeriods",
-    "HeldVelocity",
     "JointDampers",
     "SafetyFilter",
     "SafetyStats",

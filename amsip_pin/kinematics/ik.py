@@ -63,26 +63,25 @@ class HandKinematics:
         return J, r
 
     def joint_velocity(
-        self, q, r_d, rdot_d, l, K_p: float, mask, K_R: float | None = None
+        self,
+        q,
+        r_d,
+        rdot_d,
+        l,
+        K_p: float,
+        mask,
+        K_R: float | None = None,
+        task_out: np.ndarray | None = None,
     ) -> np.ndarray:
         """q'_d = J^+ (xi_d + K e) + (I - J^+ J) S l at q (`control.joint_velocity`; K = K_p
         on the position rows, K_R (default K_p) on the angular rows) in one compiled call
-        [rad/s]."""
+        [rad/s]; its task part J^+ (xi_d + K e) (the law with l = 0, bit for bit) into
+        `task_out` (n,) when given."""
         K_R = K_p if K_R is None else K_R
         if self._kchain is None:
-            from .linalg import damped_pinv as pinv
-
-            J, r = self(q)
-            J_pinv = pinv(J)
-            Sl = np.asarray(mask) * l
-            if not self.pose:
-                return J_pinv @ (rdot_d + K_p * (r_d - r)) + Sl - J_pinv @ (J @ Sl)
-            e = task_error(self.task_axes, r_d, r)
-            n_pos = self.size - 9
-            e[:n_pos] *= K_p
-            e[n_pos:] *= K_R
-            return J_pinv @ (rdot_d + e) + Sl - J_pinv @ (J @ Sl)
+            return self._joint_velocity_numpy(q, r_d, rdot_d, l, K_p, mask, K_R, task_out)
         out = np.empty(self.n)
+        task = np.empty(self.n) if task_out is None else task_out
         law = (
             contiguous(r_d),
             contiguous(rdot_d),
@@ -91,8 +90,28 @@ class HandKinematics:
             float(K_p),
             float(K_R),
         )
-        call_kernel(_kernel.hand_velocity, contiguous(q), self._kchain, law, out)
+        call_kernel(_kernel.hand_velocity, contiguous(q), self._kchain, law, out, task)
         return out
+
+    def _joint_velocity_numpy(self, q, r_d, rdot_d, l, K_p, mask, K_R, task_out):
+        """`joint_velocity` with Pinocchio and numpy (the compiled kernel's oracle)."""
+        from .linalg import damped_pinv as pinv
+
+        J, r = self(q)
+        J_pinv = pinv(J)
+        if not self.pose:
+            e = K_p * (r_d - r)
+        else:
+            e = task_error(self.task_axes, r_d, r)
+            n_pos = self.size - 9
+            e[:n_pos] *= K_p
+            e[n_pos:] *= K_R
+        task = J_pinv @ (rdot_d + e)
+        if task_out is not None:  # as with l = 0
+            zero = np.zeros(self.n)
+            task_out[:] = task + zero - J_pinv @ (J @ zero)
+        Sl = np.asarray(mask) * l
+        return task + Sl - J_pinv @ (J @ Sl)
 
 
 #: Halvings of a `solve_ik` step with ``monotone=True`` before it gives up, and the share
