@@ -98,11 +98,16 @@ def test_neo_without_active_dampers_is_park_in_the_null_space():
 
 
 def test_neo_keeps_d_safe_by_itself():
+    """NEO's dampers are the safety layer's: the whole body (the URDF's collision geometry)
+    stays d_safe from the scene, judged by the run's own coal clearance."""
     run = ap.simulate("straight", controller="neo")
     none = ap.simulate("straight", controller="none")
-    assert none.dist.min() < D_SAFE  # the plain pseudo-inverse comes closer
-    assert run.dist.min() >= D_SAFE - 1e-5
-    assert np.abs(run.r - run.r_d).max() < 1e-3
+    assert none.clearance.min() < D_SAFE  # the plain pseudo-inverse comes closer
+    assert run.clearance.min() >= D_SAFE - 1e-5
+    assert run.self_clearance.min() > 0.0
+    # the hand yields through the slack only where the dampers bind (whole body: bulkier
+    # than the link capsules): a few millimetres, not a drift
+    assert np.abs(run.r - run.r_d).max() < 5e-3
 
 
 def test_velocity_laws_hold_one_velocity_and_read_no_plan():

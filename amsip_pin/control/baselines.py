@@ -41,7 +41,7 @@ from ..exceptions import SettingError
 from ..kinematics.hessian import hand_jacobian6, manipulability_jacobian_from
 from ..kinematics.pose import task_vector
 from .base import ControlLaw, HeldCommand, check_mask, register_law, resolve_mask, task_feedback
-from .dampers import ArmKinematics, Dampers
+from .dampers import BodyDampers, Dampers
 from .laws import AmsipGradient
 from .qp import DamperQP, Degraded, DegradedPeriods, solve_or_degrade
 from .safety import HAND_TASK_WEIGHT
@@ -118,8 +118,10 @@ class Neo(VelocityLaw):
 
     The slack delta is eliminated: the cost 1/2 |q'|^2 - k_m (S J_m) q' + w/2 |J q' - nu|^2,
     nu = r'_d + K_p (r_d - r) (xi_d + K e with angular task axes: `control.task_feedback`),
-    under the safety layer's link and joint dampers and velocity limits (`Dampers`), solved
-    by proxsuite, warm-started.
+    under the safety layer's dampers on the whole body (`BodyDampers`: every pair of the
+    URDF's collision geometry and the scene, and the allowed self pairs) and its joint
+    dampers and velocity limits, solved by proxsuite, warm-started. With the safety layer on,
+    the two read one whole-body state per period (`Period.body`).
 
     Args:
         robot: The arm.
@@ -135,7 +137,7 @@ class Neo(VelocityLaw):
     def __init__(
         self,
         robot: Robot,
-        dampers: Dampers,
+        dampers: BodyDampers,
         manipulability_gain: float = 5.0,
         K_p: float = 10.0,
         mask=None,
@@ -147,21 +149,20 @@ class Neo(VelocityLaw):
         self.robot, self.dampers = robot, dampers
         self.manipulability_gain = check_number("manipulability_gain", manipulability_gain, lo=0)
         self.hand_weight = check_number("hand_weight", hand_weight, lo=0.0, lo_open=True)
-        self.kinematics = ArmKinematics(robot)
         self.qp = DamperQP(robot.nq, dampers.n_rows)
         self.ax = list(robot.task_axes)
 
     def objective(self, period: Period):
         """(H, g, the arm's state) of the period's QP 1/2 x^T H x + g^T x."""
-        state = self.kinematics(period.q)
+        state = period.body(self.dampers)
         r_d, rdot_d = period.target
+        r_hand = cast(np.ndarray, state.r_hand)  # BodyDampers.measure always gives both
         if self.robot.rotation_axes:
             J = state.J_hand6[self.ax]
-            R_hand = cast(np.ndarray, state.R_hand)  # ArmKinematics always gives it
-            x = task_vector(self.robot.task_axes, state.r_hand, R_hand)
+            x = task_vector(self.robot.task_axes, r_hand, cast(np.ndarray, state.R_hand))
             nu = rdot_d + task_feedback(r_d, x, self.K_p, self.K_R, self.robot.task_axes)
         else:
-            J, r = state.J_hand6[:3][self.ax], state.r_hand[self.ax]
+            J, r = state.J_hand6[:3][self.ax], r_hand[self.ax]
             nu = rdot_d + self.K_p * (r_d - r)
         _, J_m = manipulability_jacobian_from(state.J_hand6, self.ax)
         S = np.ones(self.robot.nq) if self.mask is None else np.asarray(self.mask)
@@ -177,7 +178,7 @@ class Neo(VelocityLaw):
     def velocity(self, period: Period) -> np.ndarray:
         """The QP's minimiser (the unconstrained one where it meets the constraints); where
         proxsuite finds none, relaxed rows, then a stop (`solve_or_degrade`); the step
-        shortened by the exact end-of-step check (`Dampers.checked_step`)."""
+        shortened by the exact end-of-step check (`BodyDampers.check_step`)."""
         q_meas = period.q
         H, g, state = self.objective(period)
         cons = self.dampers.constraints(state, q_meas)
@@ -187,11 +188,11 @@ class Neo(VelocityLaw):
         else:
             v, how = solve_or_degrade(lambda c: self.qp.solve(H, g, c), cons)
         self._record(how)
-        return self.dampers.checked_step(self.kinematics, q_meas, v, cons)[0]
+        return self.dampers.check_step(q_meas, v, cons)[0]
 
     @classmethod
     def from_settings(cls, s: ControllerSettings, robot, scene) -> Neo:
-        dampers = Dampers(robot, scene, s.d_safe, s.d_influence, s.damper_gain, s.h_s)
+        dampers = BodyDampers(robot, scene, s.d_safe, s.d_influence, s.damper_gain, s.h_s)
         mask = resolve_mask(s.mask, robot)
         return cls(robot, dampers, s.manipulability_gain, s.K_p, mask, K_R=s.K_R)
 

@@ -240,6 +240,8 @@ class BodyState(NamedTuple):
     active: np.ndarray  # (A,) the pairs within d_influence
     rows: np.ndarray  # (A, n) their rates: d' = rows @ q'
     witnesses: Witnesses  # their witness points and normals
+    r_hand: np.ndarray | None = None  # (3,) the hand's position [m] (world)
+    R_hand: np.ndarray | None = None  # (3, 3) the hand's rotation (world)
 
 
 class BodyDampers:
@@ -297,8 +299,10 @@ class BodyDampers:
         w = Witnesses(*(x[movable] for x in w))
         ref = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         J_hand6 = pin.getFrameJacobian(body.model, body.data, self._hand, ref)
+        oMh = pin.updateFramePlacement(body.model, body.data, self._hand)
         self.exact_pairs = int(pd.exact.sum())
-        return BodyState(J_hand6, pd.d, pd.exact, w.pairs, rows[movable], w)
+        return BodyState(J_hand6, pd.d, pd.exact, w.pairs, rows[movable], w,
+                         oMh.translation.copy(), oMh.rotation.copy())  # fmt: skip
 
     def constraints(self, state: BodyState, q: np.ndarray) -> Constraints:
         """The QP's constraints at q: rows in pair order, -inf beyond d_influence."""
