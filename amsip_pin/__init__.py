@@ -12,7 +12,7 @@ from .avoidance.manipulability import (
     manipulability,
     shape_indices,
 )
-from .avoidance.scene import Box, Capsule, Scene, Sphere, amsip, link_distances
+from .avoidance.scene import Box, Capsule, Cylinder, Scene, Sphere, amsip, link_distances
 from .control import Controller, ControllerSettings, StepInfo
 from .estimation import Predictor, noise_gain
 from .exceptions import (
@@ -106,6 +106,7 @@ __all__ = [
     "load_robot",
     "Box",
     "Capsule",
+    "Cylinder",
     "Scene",
     "Sphere",
     "amsip",

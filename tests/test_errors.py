@@ -162,7 +162,7 @@ def test_non_finite_q(pa10, fn, bad):
         ),
         (lambda: ap.Scene([ap.Sphere((0, 0, 0), 0.1)], rho=0.0), "rho.*> 0"),
         (lambda: ap.Scene([ap.Sphere((0, 0, 0), 0.1)], rho=-1.0), "rho.*> 0"),
-        (lambda: ap.Scene(["a box"]), "Box, Sphere or Capsule"),
+        (lambda: ap.Scene(["a box"]), "Box, Sphere, Capsule or Cylinder"),
     ],
 )
 def test_bad_scene_primitives(make, match):

@@ -27,6 +27,7 @@ def test_core_names_of_spec_section_8_are_public():
         "Box",
         "Sphere",
         "Capsule",
+        "Cylinder",
         "manipulability",
         "AmsipError",
         "Robot",

@@ -11,11 +11,12 @@ from .manipulability import (
     manipulability,
     shape_indices,
 )
-from .scene import Box, Capsule, Scene, Sphere, amsip, link_distances
+from .scene import Box, Capsule, Cylinder, Scene, Sphere, amsip, link_distances
 
 __all__ = [
     "Box",
     "Capsule",
+    "Cylinder",
     "Scene",
     "Sphere",
     "amsi",

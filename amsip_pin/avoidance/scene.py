@@ -2,9 +2,10 @@
 AMSI weighted by a potential of each link's distance to the object).
 
 A `Scene` holds the target object (the workpiece the hand works on; by convention the first
-primitive) and optional obstacles, as boxes, spheres and capsules. Each link point i has a link
-segment (a capsule); d_i is the clearance between that capsule and the nearest primitive
-(0 when touching or penetrating). The potential factor is phi(d) = 1 - exp(-(d / rho)^2) and
+primitive) and optional obstacles, as boxes, spheres, capsules and cylinders. Each link point i
+has a link segment (a capsule); d_i is the clearance between that capsule and the nearest
+primitive (0 when touching or penetrating). The potential factor is
+phi(d) = 1 - exp(-(d / rho)^2) and
 
     AMSIP = sum_i w_i * phi(d_i).
 
@@ -52,12 +53,22 @@ def _vec3(name: str, v) -> np.ndarray:
 
 def _positive(name: str, x, allow_zero: bool = False) -> None:
     x = _as_float_array(name, x)
-    if x.ndim != 0 and name.endswith(("radius", "rho")):
+    if x.ndim != 0 and name.endswith(("radius", "rho", "height")):
         raise SceneError(f"{name} must be one number [m], got {x.tolist()}")
     bad = (x < 0) if allow_zero else (x <= 0)
     if not np.all(np.isfinite(x)) or np.any(bad) or np.any(x > SCENE_MAX_M):
         rng = ">= 0" if allow_zero else "> 0"
         raise SceneError(f"{name} must be {rng} and <= {SCENE_MAX_M:g} [m], got {x.tolist()}")
+
+
+def _rotation(name: str, R) -> tuple:
+    """A 3x3 rotation matrix (orthonormal, det +1) as a tuple of rows."""
+    R = _as_float_array(name, R)
+    if R.shape != (3, 3):
+        raise ShapeError(name, "(3, 3)", R.shape)
+    if not np.allclose(R.T @ R, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+        raise SceneError(f"{name} must be a rotation matrix (orthonormal, det +1)")
+    return tuple(map(tuple, R))
 
 
 @dataclass(frozen=True)
@@ -73,12 +84,7 @@ class Box:
         _positive("Box.size", _vec3("Box.size", self.size))
         object.__setattr__(self, "size", tuple(float(s) for s in self.size))
         if self.rotation is not None:
-            R = _as_float_array("Box.rotation", self.rotation)
-            if R.shape != (3, 3):
-                raise ShapeError("Box.rotation", "(3, 3)", R.shape)
-            if not np.allclose(R.T @ R, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
-                raise SceneError("Box.rotation must be a rotation matrix (orthonormal, det +1)")
-            object.__setattr__(self, "rotation", tuple(map(tuple, R)))
+            object.__setattr__(self, "rotation", _rotation("Box.rotation", self.rotation))
 
     @property
     def R(self) -> np.ndarray:
@@ -113,7 +119,47 @@ class Capsule:
         object.__setattr__(self, "radius", float(self.radius))
 
 
-Primitive = Box | Sphere | Capsule
+@dataclass(frozen=True)
+class Cylinder:
+    """A solid cylinder: `center` [m] (world), `radius` [m], `height` [m] along its axis, the
+    local z (as MoveIt's and coal's), optional `rotation` (3x3, world; None: axis = world z).
+
+    The AMSIP kernel models it by the capsule on its axis segment, center +- (height / 2) z
+    with the same radius (`axis_capsule`): that capsule contains the cylinder, so the model's
+    distance d_model never exceeds the exact one and 0 <= d_exact - d_model <= radius (the
+    bound is reached on the axis beyond a cap). The whole-body clearance, the safety layer and
+    MuJoCo use the exact cylinder.
+    """
+
+    center: tuple
+    radius: float
+    height: float
+    rotation: tuple | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "center", tuple(_vec3("Cylinder.center", self.center)))
+        _positive("Cylinder.radius", self.radius)
+        object.__setattr__(self, "radius", float(self.radius))
+        _positive("Cylinder.height", self.height)
+        object.__setattr__(self, "height", float(self.height))
+        if self.rotation is not None:
+            object.__setattr__(self, "rotation", _rotation("Cylinder.rotation", self.rotation))
+
+    @property
+    def R(self) -> np.ndarray:
+        return np.eye(3) if self.rotation is None else np.asarray(self.rotation)
+
+    @property
+    def axis_capsule(self) -> Capsule:
+        """The capsule on the axis segment (the kernel's conservative model of the cylinder)."""
+        c, half = np.asarray(self.center), 0.5 * self.height * self.R[:, 2]
+        return Capsule(tuple(c - half), tuple(c + half), self.radius)
+
+
+Primitive = Box | Sphere | Capsule | Cylinder
+#: The primitive kinds, for `isinstance` checks and error messages.
+PRIMITIVE_TYPES = (Box, Sphere, Capsule, Cylinder)
+_KINDS = "Box, Sphere, Capsule or Cylinder"
 
 
 @dataclass(frozen=True)
@@ -121,21 +167,21 @@ class Scene:
     """The target object (first primitive) and obstacles, with the potential's range `rho` [m]."""
 
     #: Any sequence of primitives; stored as a tuple.
-    primitives: Sequence[Box | Sphere | Capsule] = field(default_factory=tuple)
+    primitives: Sequence[Primitive] = field(default_factory=tuple)
     rho: float = 0.10
 
     def __post_init__(self):
-        if isinstance(self.primitives, Box | Sphere | Capsule):
+        if isinstance(self.primitives, PRIMITIVE_TYPES):
             raise SceneError("Scene takes a list of primitives: Scene([primitive, ...])")
         try:
             prims = tuple(self.primitives)
         except TypeError:
             raise SceneError(
-                f"Scene takes a list of Box, Sphere or Capsule primitives, got {self.primitives!r}"
+                f"Scene takes a list of {_KINDS} primitives, got {self.primitives!r}"
             ) from None
         for p in prims:
-            if not isinstance(p, Box | Sphere | Capsule):
-                raise SceneError(f"scene primitives must be Box, Sphere or Capsule, got {p!r}")
+            if not isinstance(p, PRIMITIVE_TYPES):
+                raise SceneError(f"scene primitives must be {_KINDS}, got {p!r}")
         object.__setattr__(self, "primitives", prims)
         _positive("Scene.rho", self.rho)
         object.__setattr__(self, "rho", float(self.rho))
@@ -334,7 +380,7 @@ def pack_scene(scene: Scene | None) -> tuple[np.ndarray, float]:
             par[s, :3], par[s, 3:6] = p.center, 0.5 * np.asarray(p.size)
             par[s, 6:15] = p.R.reshape(-1)
         else:  # pragma: no cover - Scene validates its primitives
-            raise SettingError("scene primitive", p, "Box, Sphere or Capsule")
+            raise SettingError("scene primitive", p, _KINDS)
     rho = 1.0 if scene is None else scene.rho
     return par, rho
 

@@ -12,8 +12,10 @@ envelope theorem gives the distance's rate from the witness point's velocity alo
 wherever the closest points are unique. For d >= 0 the distance equals
 `scene.primitive_distance` (the closed forms of `amsip_pin.avoidance.scene`, kept separate so the
 AMSIP path does not pay for the witnesses); inside a box the depth is that of the segment
-point found, and n points out through the nearest face. `WitnessKernel` is the compiled
-path of the same formulas for the safety layer's few segments (numba; equal to 1e-12).
+point found, and n points out through the nearest face. A cylinder is its axis capsule (the
+conservative model of `amsip_pin.avoidance.scene.Cylinder`: d never exceeds the exact one).
+`WitnessKernel` is the compiled path of the same formulas for the safety layer's few segments
+(numba; equal to 1e-12).
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from ..exceptions import SceneError
 from .scene import (
     Box,
     Capsule,
+    Cylinder,
     Primitive,
     Scene,
     Sphere,
@@ -106,6 +109,8 @@ def primitive_closest(prim: Primitive, a, b):
         return _capsule(prim, a, b)
     if isinstance(prim, Box):
         return _box(prim, a, b)
+    if isinstance(prim, Cylinder):  # the kernel's conservative model: its axis capsule
+        return _capsule(prim.axis_capsule, a, b)
     raise SceneError(f"unknown primitive {prim!r}")
 
 
@@ -280,10 +285,11 @@ class WitnessKernel:
             if isinstance(prim, Sphere):
                 self.kinds[j] = _SPHERE
                 self.params[j, :3], self.params[j, 6] = prim.center, prim.radius
-            elif isinstance(prim, Capsule):
+            elif isinstance(prim, Capsule | Cylinder):  # a cylinder: its axis capsule
+                cap = prim.axis_capsule if isinstance(prim, Cylinder) else prim
                 self.kinds[j] = _CAPSULE
-                self.params[j, :3], self.params[j, 3:6] = prim.a, prim.b
-                self.params[j, 6] = prim.radius
+                self.params[j, :3], self.params[j, 3:6] = cap.a, cap.b
+                self.params[j, 6] = cap.radius
             else:
                 self.kinds[j] = _BOX
                 self.params[j, :3], self.params[j, 3:6] = prim.center, 0.5 * np.asarray(prim.size)
