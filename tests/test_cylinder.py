@@ -1,11 +1,16 @@
-"""Cylinder: the primitive, its validation, its place in a Scene and the public API."""
+"""Cylinder: the primitive and its validation, coal's exact distance against a closed form,
+the kernel's conservative model (its axis capsule) against the exact distance on every
+backend, the whole-body clearance, MuJoCo's geom, the viewer and the run file."""
 
 from __future__ import annotations
 
+import coal
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import amsip_pin as ap
+from amsip_pin.avoidance.scene import coal_shape, primitive_distance
 
 
 def _rot_x(angle: float) -> np.ndarray:
@@ -75,3 +80,218 @@ def test_cylinder_is_exported():
     from amsip_pin import avoidance
 
     assert "Cylinder" in avoidance.__all__ and avoidance.Cylinder is ap.Cylinder
+
+
+# ----- the oracles: a closed form and coal ----------------------------------------------------
+
+_REQ = coal.DistanceRequest()
+_REQ.gjk_tolerance = 1e-12
+
+
+def _random_rotation(rng) -> np.ndarray:
+    Q, R = np.linalg.qr(rng.normal(size=(3, 3)))
+    Q = Q * np.sign(np.diag(R))
+    return Q if np.linalg.det(Q) > 0 else -Q
+
+
+def _random_cylinder(rng) -> ap.Cylinder:
+    return ap.Cylinder(
+        center=tuple(rng.uniform(-0.5, 0.5, 3)),
+        radius=float(rng.uniform(0.02, 0.2)),
+        height=float(rng.uniform(0.02, 0.6)),
+        rotation=_random_rotation(rng),
+    )
+
+
+def point_cylinder_distance(p_local: np.ndarray, radius: float, height: float) -> float:
+    """Distance of a point (cylinder frame) to the solid cylinder: the radial and the axial
+    excess combined (0 inside)."""
+    dr = max(float(np.hypot(p_local[0], p_local[1])) - radius, 0.0)
+    dz = max(abs(float(p_local[2])) - 0.5 * height, 0.0)
+    return float(np.hypot(dr, dz))
+
+
+def segment_cylinder_distance(a, b, cyl: ap.Cylinder) -> float:
+    """Distance of the segment [a, b] to the solid cylinder: the point distance is convex
+    along the segment, so a ternary search finds its minimum (to rounding)."""
+    c, R = np.asarray(cyl.center), cyl.R
+    pa, pb = (np.asarray(a) - c) @ R, (np.asarray(b) - c) @ R
+
+    def f(t):
+        return point_cylinder_distance(pa + t * (pb - pa), cyl.radius, cyl.height)
+
+    lo, hi = 0.0, 1.0
+    for _ in range(150):
+        m1, m2 = lo + (hi - lo) / 3, hi - (hi - lo) / 3
+        if f(m1) < f(m2):
+            hi = m2
+        else:
+            lo = m1
+    return min(f(0.5 * (lo + hi)), f(0.0), f(1.0))
+
+
+def _coal_cylinder(cyl: ap.Cylinder):
+    """coal's cylinder, placed here from the fields (not through `coal_shape`)."""
+    return coal.Cylinder(cyl.radius, cyl.height), coal.Transform3s(cyl.R, np.asarray(cyl.center))
+
+
+def _coal_capsule(a, b, radius):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    L = float(np.linalg.norm(b - a))
+    R = pin.Quaternion.FromTwoVectors(np.array([0.0, 0, 1]), (b - a) / L).matrix()
+    return coal.Capsule(radius, L), coal.Transform3s(R, 0.5 * (a + b))
+
+
+def _coal_distance(s1, s2) -> float:
+    res = coal.DistanceResult()
+    coal.distance(s1[0], s1[1], s2[0], s2[1], _REQ, res)
+    return float(res.min_distance)
+
+
+def _segments_near(rng, cyl: ap.Cylinder, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """n random segments around the cylinder, and for each third one the worst case of the
+    model: a segment on the axis beyond a cap."""
+    c = np.asarray(cyl.center)
+    a = c + rng.uniform(-0.8, 0.8, (n, 3))
+    b = a + rng.uniform(-0.4, 0.4, (n, 3))
+    z = cyl.R[:, 2]
+    for i in range(0, n, 3):
+        gap = rng.uniform(1.5, 3.0) * cyl.radius  # beyond the model capsule's cap
+        sign = 1.0 if i % 2 else -1.0
+        a[i] = c + sign * (0.5 * cyl.height + gap) * z
+        b[i] = a[i] + sign * rng.uniform(0.0, 0.3) * z
+    return a, b
+
+
+def test_closed_form_against_dense_sampling():
+    """The ternary search's oracle against the minimum over 20001 points of the segment."""
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        cyl = _random_cylinder(rng)
+        a, b = _segments_near(rng, cyl, 3)
+        for ai, bi in zip(a, b, strict=True):
+            t = np.linspace(0.0, 1.0, 20001)
+            p = ((ai + t[:, None] * (bi - ai)) - np.asarray(cyl.center)) @ cyl.R
+            dr = np.maximum(np.hypot(p[:, 0], p[:, 1]) - cyl.radius, 0.0)
+            dz = np.maximum(np.abs(p[:, 2]) - 0.5 * cyl.height, 0.0)
+            dense = float(np.min(np.hypot(dr, dz)))
+            got = segment_cylinder_distance(ai, bi, cyl)
+            assert got <= dense + 1e-15
+            assert dense - got <= 1e-4 * np.linalg.norm(bi - ai) + 1e-12
+
+
+def test_coal_cylinder_against_the_closed_form():
+    """coal's capsule-cylinder distance (the whole body's, the cylinder placed from its
+    fields and through `coal_shape`) equals the closed form minus the capsule's radius."""
+    rng = np.random.default_rng(2)
+    checked = 0
+    for _ in range(30):
+        cyl = _random_cylinder(rng)
+        shape, M = coal_shape(cyl)
+        assert isinstance(shape, coal.Cylinder)
+        assert shape.radius == cyl.radius and shape.halfLength == 0.5 * cyl.height
+        np.testing.assert_array_equal(M.rotation, cyl.R)
+        via_shape = (shape, coal.Transform3s(M.rotation, M.translation))
+        a, b = _segments_near(rng, cyl, 6)
+        for ai, bi in zip(a, b, strict=True):
+            r = float(rng.uniform(0.01, 0.05))
+            want = segment_cylinder_distance(ai, bi, cyl) - r
+            if want < 1e-3:  # apart only (coal's depth inside is another algorithm)
+                continue
+            cap = _coal_capsule(ai, bi, r)
+            assert _coal_distance(cap, _coal_cylinder(cyl)) == pytest.approx(want, abs=1e-8)
+            assert _coal_distance(cap, via_shape) == pytest.approx(want, abs=1e-8)
+            checked += 1
+    assert checked > 100
+
+
+# ----- the kernel's model: the axis capsule -----------------------------------------------------
+
+
+def test_model_is_a_lower_bound_within_the_radius():
+    """numpy's `primitive_distance` of a cylinder: <= the exact distance, and exact - model
+    <= radius; the bound is reached (on the axis beyond a cap)."""
+    rng = np.random.default_rng(3)
+    worst = 0.0
+    for _ in range(40):
+        cyl = _random_cylinder(rng)
+        a, b = _segments_near(rng, cyl, 12)
+        model = primitive_distance(cyl, a, b)
+        np.testing.assert_array_equal(model, primitive_distance(cyl.axis_capsule, a, b))
+        exact = np.array(
+            [segment_cylinder_distance(ai, bi, cyl) for ai, bi in zip(a, b, strict=True)]
+        )
+        assert np.all(model <= exact + 1e-12)
+        assert np.all(exact - model <= cyl.radius + 1e-12)
+        worst = max(worst, float(np.max((exact - model) / cyl.radius)))
+    assert worst > 1.0 - 1e-9  # the bound is tight
+
+
+def _cylinders_near_links(robot, q, rng, n):
+    """n random cylinders, each centred 0-20 cm off a random link segment at q."""
+    kin = robot.kinematics(q)
+    out = []
+    for _ in range(n):
+        i = int(rng.integers(len(robot.segments)))
+        t = rng.uniform()
+        p = kin.seg_a[0, i] + t * (kin.seg_b[0, i] - kin.seg_a[0, i])
+        cyl = _random_cylinder(rng)
+        out.append(ap.Cylinder(tuple(p + rng.uniform(-0.2, 0.2, 3)), cyl.radius, cyl.height, cyl.R))
+    return out
+
+
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_link_clearances_of_a_cylinder(backend):
+    """`link_distances` (the AMSIP kernel for numba, `primitive_distance` for numpy) of a
+    cylinder: the axis capsule's bit for bit, <= the exact clearance (the closed form minus
+    the link radius, clipped) and within the cylinder's radius of it."""
+    robot = ap.load_robot("pa10")
+    rng = np.random.default_rng(4)
+    radii = np.array([s.radius for s in robot.segments])
+    for q in robot.random_q(rng, 6):
+        kin = robot.kinematics(q)
+        for cyl in _cylinders_near_links(robot, q, rng, 5):
+            model = ap.link_distances(robot, q, ap.Scene([cyl]), backend=backend)
+            capsule = ap.link_distances(robot, q, ap.Scene([cyl.axis_capsule]), backend=backend)
+            np.testing.assert_array_equal(model, capsule)
+            seg = zip(kin.seg_a[0], kin.seg_b[0], strict=True)
+            exact = np.array([segment_cylinder_distance(a, b, cyl) for a, b in seg])
+            exact = np.maximum(exact - radii, 0.0)
+            assert np.all(model <= exact + 1e-12)
+            assert np.all(exact - model <= cyl.radius + 1e-12)
+
+
+def test_backends_agree_on_cylinders():
+    """numba's AMSIP and clearances of a scene with cylinders against numpy's (to rounding:
+    the kinematics differ in the last bits, as for every primitive); each backend's
+    cylinder is its axis capsule bit for bit."""
+    robot = ap.load_robot("panda")
+    rng = np.random.default_rng(5)
+    Q = robot.random_q(rng, 40)
+    cyls = _cylinders_near_links(robot, Q[0], rng, 3)
+    scene = ap.Scene([ap.Box((0.6, 0, 0.2), (0.2, 0.3, 0.4)), *cyls], rho=0.1)
+    as_capsules = ap.Scene([scene.primitives[0], *(c.axis_capsule for c in cyls)], rho=0.1)
+    for f in (ap.amsip, ap.link_distances):
+        numba = f(robot, Q, scene, backend="numba")
+        numpy_ = f(robot, Q, scene, backend="numpy")
+        np.testing.assert_allclose(numba, numpy_, rtol=1e-12, atol=1e-12)
+        np.testing.assert_array_equal(numba, f(robot, Q, as_capsules, backend="numba"))
+        np.testing.assert_array_equal(numpy_, f(robot, Q, as_capsules, backend="numpy"))
+
+
+def test_witnesses_of_a_cylinder_are_its_axis_capsules():
+    """The link dampers' witnesses (compiled and numpy) of a cylinder: its axis capsule's."""
+    from amsip_pin.avoidance.witness import WitnessKernel
+
+    rng = np.random.default_rng(6)
+    cyl = _random_cylinder(rng)
+    a, b = _segments_near(rng, cyl, 9)
+    for backend in ("numba", "numpy"):
+        got = WitnessKernel(ap.Scene([cyl]), backend)(a, b)
+        want = WitnessKernel(ap.Scene([cyl.axis_capsule]), backend)(a, b)
+        for x, y in zip(got, want, strict=True):
+            np.testing.assert_array_equal(x, y)
+    got = WitnessKernel(ap.Scene([cyl]), "numba")(a, b)
+    want = WitnessKernel(ap.Scene([cyl]), "numpy")(a, b)
+    for x, y in zip(got, want, strict=True):
+        np.testing.assert_allclose(x, y, atol=1e-12)

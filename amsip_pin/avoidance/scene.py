@@ -10,7 +10,15 @@ phi(d) = 1 - exp(-(d / rho)^2) and
     AMSIP = sum_i w_i * phi(d_i).
 
 Distances are computed in closed form, batched over configurations (the exact distance from
-coal is the test oracle).
+coal is the test oracle). A cylinder (center c, radius r, height h, axis z = R[:, 2]) enters
+AMSIP by a conservative model: the capsule on its axis segment c +- (h / 2) z with radius r.
+That capsule contains the cylinder, so the modelled clearance never exceeds the exact one and
+
+    0 <= d_exact - d_model <= r
+
+(the gap is largest, r, for a point on the axis beyond a cap). The model needs no kernel of
+its own, so every backend (numba, its SIMD lanes, numpy) computes it as it does a capsule. The
+whole-body clearance (`amsip_pin.avoidance.body`, coal) and MuJoCo use the exact cylinder.
 """
 
 from __future__ import annotations
@@ -325,7 +333,11 @@ def segment_box_closest(a, b, center, half, R) -> tuple[np.ndarray, np.ndarray, 
 
 
 def primitive_distance(prim, a, b) -> np.ndarray:
-    """Distance from segments [a, b] (..., 3) to the primitive's surface (negative never)."""
+    """Distance from segments [a, b] (..., 3) to the primitive's surface (negative never).
+
+    Exact for a Sphere, a Capsule and a Box; a Cylinder is its `Cylinder.axis_capsule` (the
+    kernel's model, a lower bound: exact - model in [0, radius]).
+    """
     if isinstance(prim, Sphere):
         return np.maximum(segment_point_distance(a, b, np.asarray(prim.center)) - prim.radius, 0.0)
     if isinstance(prim, Capsule):
@@ -335,6 +347,8 @@ def primitive_distance(prim, a, b) -> np.ndarray:
         return segment_box_distance(
             a, b, np.asarray(prim.center), 0.5 * np.asarray(prim.size), prim.R
         )
+    if isinstance(prim, Cylinder):  # the conservative model: exact - model in [0, radius]
+        return primitive_distance(prim.axis_capsule, a, b)
     raise SceneError(f"unknown primitive {prim!r}")
 
 
@@ -342,7 +356,8 @@ def coal_shape(prim: Primitive):
     """A primitive as a coal shape and its world placement: (coal.CollisionGeometry, pin.SE3).
 
     Sphere -> ``coal.Sphere``; Box -> ``coal.Box`` of its edge lengths, rotated; Capsule ->
-    ``coal.Capsule`` (coal's axis is the local z, centred), from a to b.
+    ``coal.Capsule`` (coal's axis is the local z, centred), from a to b; Cylinder ->
+    ``coal.Cylinder(radius, height)`` at (R, center) (the same convention: exact).
     """
     import coal
     import pinocchio as pin
@@ -357,6 +372,8 @@ def coal_shape(prim: Primitive):
         length = float(np.linalg.norm(axis))
         R = z_axis_rotation(axis / length if length > 0 else np.array([0.0, 0.0, 1.0]))
         return coal.Capsule(prim.radius, length), pin.SE3(R, 0.5 * (a + b))
+    if isinstance(prim, Cylinder):
+        return coal.Cylinder(prim.radius, prim.height), pin.SE3(prim.R, np.asarray(prim.center))
     raise SceneError(f"unknown primitive {prim!r}")
 
 
@@ -365,10 +382,18 @@ def pack_scene(scene: Scene | None) -> tuple[np.ndarray, float]:
 
     Sphere: center, radius. Capsule: a, b, radius. Box: center, half sizes, R (row-major).
     Column 15 is the kind (`PrimitiveKind`: 0 sphere, 1 capsule, 2 box).
+
+    A Cylinder is packed as its `Cylinder.axis_capsule` (a capsule row, no kernel change):
+    the capsule on its axis segment, center +- (height / 2) R[:, 2], with its radius. It
+    contains the cylinder, so the kernel's distance d_model never exceeds the exact d and
+    d - d_model <= radius (reached on the axis beyond a cap, where the capsule's cap bulges
+    by the radius); every backend computes the same capsule's distance.
     """
     prims = () if scene is None else scene.primitives
     par = np.zeros((len(prims), 16))
     for s, p in enumerate(prims):
+        if isinstance(p, Cylinder):
+            p = p.axis_capsule
         if isinstance(p, Sphere):
             par[s, 15] = PrimitiveKind.SPHERE
             par[s, :3], par[s, 3] = p.center, p.radius
