@@ -49,6 +49,12 @@ def _scene():
             ap.Box(center=(0.6, 0.0, 0.2), size=(0.3, 0.4, 0.4)),
             ap.Sphere(center=(0.4, 0.3, 0.6), radius=0.1),
             ap.Capsule(a=(0.3, -0.4, 0.0), b=(0.3, -0.4, 0.8), radius=0.05),
+            ap.Cylinder(
+                center=(-0.2, 0.4, 0.5),
+                radius=0.06,
+                height=0.3,
+                rotation=((1.0, 0.0, 0.0), (0.0, 0.8, -0.6), (0.0, 0.6, 0.8)),
+            ),
         ],
         rho=0.10,
     )

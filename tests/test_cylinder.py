@@ -4,12 +4,17 @@ backend, the whole-body clearance, MuJoCo's geom, the viewer and the run file.""
 
 from __future__ import annotations
 
+import base64
+import json
+import re
+
 import coal
 import numpy as np
 import pinocchio as pin
 import pytest
 
 import amsip_pin as ap
+from amsip_pin.avoidance.body import body_clearance
 from amsip_pin.avoidance.scene import coal_shape, primitive_distance
 
 
@@ -227,16 +232,19 @@ def test_model_is_a_lower_bound_within_the_radius():
     assert worst > 1.0 - 1e-9  # the bound is tight
 
 
-def _cylinders_near_links(robot, q, rng, n):
-    """n random cylinders, each centred 0-20 cm off a random link segment at q."""
+def _cylinders_near_links(robot, q, rng, n, off_m=(0.0, 0.2), scale=1.0):
+    """n random cylinders (sizes times `scale`), each centred `off_m` [m] off a random
+    point of a random link segment at q, in a random direction."""
     kin = robot.kinematics(q)
     out = []
     for _ in range(n):
         i = int(rng.integers(len(robot.segments)))
         t = rng.uniform()
         p = kin.seg_a[0, i] + t * (kin.seg_b[0, i] - kin.seg_a[0, i])
+        u = rng.normal(size=3)
+        c = p + rng.uniform(*off_m) * u / np.linalg.norm(u)
         cyl = _random_cylinder(rng)
-        out.append(ap.Cylinder(tuple(p + rng.uniform(-0.2, 0.2, 3)), cyl.radius, cyl.height, cyl.R))
+        out.append(ap.Cylinder(tuple(c), scale * cyl.radius, scale * cyl.height, cyl.R))
     return out
 
 
@@ -295,3 +303,157 @@ def test_witnesses_of_a_cylinder_are_its_axis_capsules():
     want = WitnessKernel(ap.Scene([cyl]), "numpy")(a, b)
     for x, y in zip(got, want, strict=True):
         np.testing.assert_allclose(x, y, atol=1e-12)
+
+
+# ----- the whole body, MuJoCo, the viewer, the run file ---------------------------------------
+
+
+@pytest.mark.parametrize("name", ["pa10", "panda"])
+def test_whole_body_clearance_of_cylinders_equals_the_judge(name):
+    """`body_clearance` of cylinders near the arm against the independent judge (yourdfpy,
+    trimesh meshes, coal): equal to 1e-6 m where apart, never above it (hulls contain their
+    meshes), contact where it sees contact."""
+    from wholebody_judge import robot_judge, scene_obstacles
+
+    robot, judge = ap.load_robot(name), robot_judge(name)
+    rng = np.random.default_rng(7)
+    q0 = robot.random_q(rng, 1, margin=0.3)[0]
+    Q = np.clip(q0 + rng.normal(0.0, 0.1, (12, robot.nq)), robot.lower, robot.upper)
+    scene = ap.Scene(_cylinders_near_links(robot, q0, rng, 3, off_m=(0.25, 0.4), scale=0.4))
+    ours = body_clearance(robot, Q, scene)
+    want = np.array([judge.obstacle_distance(q, scene_obstacles(scene)) for q in Q])
+    apart = want > 0
+    np.testing.assert_allclose(ours[apart], want[apart], atol=1e-6)
+    assert np.all(ours <= want + 1e-9)
+    assert np.all(ours[~apart] <= 1e-9)
+    assert apart.sum() >= 3 and np.sum(want[apart] < 0.1) >= 2  # near, and apart
+
+
+def test_mujoco_cylinder_geom_against_the_closed_form():
+    """MuJoCo's cylinder obstacles (size [radius, half-height], quat from R), random and
+    rotated: mj_geomDistance from the PA10's shoulder sphere (r = 0.09) and from a capsule
+    obstacle equals the closed form (and coal's)."""
+    mujoco = pytest.importorskip("mujoco")
+    from amsip_pin.sim.mujoco_plant import build_mujoco_model
+
+    rng = np.random.default_rng(8)
+    robot = ap.load_robot("pa10")
+    q = robot.random_q(rng, 1)[0]
+    p = robot.frame_position(q, "shoulder")  # the sphere's centre
+    checked = 0
+    for _ in range(8):
+        cyl = ap.Cylinder(
+            center=tuple(p + rng.uniform(-0.4, 0.4, 3)),
+            radius=float(rng.uniform(0.02, 0.12)),
+            height=float(rng.uniform(0.05, 0.5)),
+            rotation=_random_rotation(rng),
+        )
+        probe = ap.Capsule(tuple(rng.uniform(-0.6, 0.6, 3)), tuple(rng.uniform(-0.6, 0.6, 3)), 0.03)
+        mj = build_mujoco_model(robot, ap.Scene([cyl, probe]), 1e-3)
+        m, d = mj.model, mujoco.MjData(mj.model)
+        g_cyl, g_cap = (int(g) for g in mj.obstacle_geoms)
+        assert m.geom_type[g_cyl] == mujoco.mjtGeom.mjGEOM_CYLINDER
+        np.testing.assert_allclose(m.geom_size[g_cyl][:2], [cyl.radius, 0.5 * cyl.height])
+        (sphere,) = [
+            g
+            for g in mj.robot_geoms
+            if m.geom_bodyid[g] == m.body("link2").id
+            and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE
+        ]
+        d.qpos[mj.qpos] = q
+        mujoco.mj_kinematics(m, d)
+        from_sphere = point_cylinder_distance((p - cyl.center) @ cyl.R, cyl.radius, cyl.height)
+        from_capsule = segment_cylinder_distance(probe.a, probe.b, cyl)
+        for g, want in ((sphere, from_sphere - 0.09), (g_cap, from_capsule - 0.03)):
+            if want > 1e-3:
+                got = mujoco.mj_geomDistance(m, d, g, g_cyl, 10.0, None)
+                assert got == pytest.approx(want, abs=1e-6)
+                checked += 1
+        if from_sphere - 0.09 > 1e-3:
+            ball = (coal.Sphere(0.09), coal.Transform3s(np.eye(3), p))
+            assert _coal_distance(ball, _coal_cylinder(cyl)) == pytest.approx(
+                from_sphere - 0.09, abs=1e-8
+            )
+    assert checked >= 10
+
+
+def _embedded_commands(html: str) -> list[dict]:
+    import umsgpack
+
+    m = re.search(r"var cmds = (\[.*?\]);", html, re.S)
+    return [umsgpack.unpackb(base64.b64decode(b)) for b in json.loads(m.group(1))]
+
+
+def test_viewer_draws_a_cylinder_along_its_axis():
+    """The HTML view of a scene with a rotated cylinder: a meshcat cylinder of its height
+    and radius whose local y (meshcat's axis) is the cylinder's axis R[:, 2], at its centre."""
+    pytest.importorskip("meshcat")
+    from amsip_pin.apps import viz
+
+    sc = ap.scenario("straight")
+    R = _random_rotation(np.random.default_rng(9))
+    cyl = ap.Cylinder(center=(0.2, -0.4, 0.5), radius=0.05, height=0.3, rotation=R)
+    scene = ap.Scene([*sc.scene.primitives, cyl], rho=sc.scene.rho)
+    scs = ap.Scenario("cylinder", sc.robot, scene, sc.path, sc.q0, sc.duration_s)
+    path = f"/meshcat/scene/obstacle_{len(scene.primitives) - 1}"
+    cmds = _embedded_commands(viz.static_html(scs))
+    (obj,) = [c for c in cmds if c["type"] == "set_object" and c["path"] == path]
+    geom = obj["object"]["geometries"][0]
+    assert geom["type"] == "CylinderGeometry"
+    assert geom["height"] == 0.3 and geom["radiusTop"] == geom["radiusBottom"] == 0.05
+    (tf,) = [c for c in cmds if c["type"] == "set_transform" and c["path"] == path]
+    T = np.asarray(tf["matrix"], float).reshape(4, 4).T  # three.js: column-major
+    np.testing.assert_allclose(T[:3, 1], R[:, 2], atol=1e-6)  # meshcat's axis y -> the axis
+    np.testing.assert_allclose(T[:3, 3], cyl.center, atol=1e-6)
+    np.testing.assert_allclose(T[:3, :3].T @ T[:3, :3], np.eye(3), atol=1e-6)
+    assert np.linalg.det(T[:3, :3]) == pytest.approx(1.0, abs=1e-6)
+
+
+def test_a_run_with_a_cylinder_saves_and_loads(tmp_path):
+    """A run in a scene with a cylinder (kinematic plant, the safety layer on: the whole
+    body's coal cylinder and the link dampers' axis capsule) round-trips through a run
+    file; its clearances are those of the scene (link model and whole body)."""
+    sc = ap.scenario("straight")
+    # 3.4 cm above the PA10's forearm at q0 (whole body; 2.2 cm by the link capsule model)
+    cyl = ap.Cylinder(center=(0.25, -0.19, 0.98), radius=0.05, height=0.4, rotation=_rot_x(0.5))
+    scene = ap.Scene([*sc.scene.primitives, cyl], rho=sc.scene.rho)
+    scs = ap.Scenario("cylinder", sc.robot, scene, sc.path, sc.q0, sc.duration_s)
+    run = ap.simulate(scs, duration_s=0.3, safety=True)
+    back = ap.load_run(run.save(tmp_path / "cylinder.npz"))
+    for name in ("t", "q", "amsip", "dist", "clearance"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(run, name))
+    assert back.settings == run.settings
+    np.testing.assert_allclose(run.dist, ap.link_distances(sc.robot, run.q, scene), atol=1e-12)
+    np.testing.assert_allclose(run.clearance, body_clearance(sc.robot, run.q, scene), atol=1e-9)
+    near = body_clearance(sc.robot, run.q, ap.Scene([cyl]))
+    assert np.all(near < 0.05) and np.all(run.clearance == near)  # the cylinder is the nearest
+
+
+def test_paper_figure_draws_a_cylinder_on_its_surface():
+    """`draw_scene_3d` draws a cylinder as a wireframe whose points lie on its side surface
+    (radius r about the axis, within the caps), not as a sphere."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from amsip_pin.apps.paper.figures import draw_scene_3d
+
+    cyl = ap.Cylinder(center=(0.1, 0.2, 0.3), radius=0.05, height=0.4, rotation=_rot_x(0.7))
+    fig = plt.figure()
+    ax = fig.add_subplot(projection="3d")
+    draw_scene_3d(ax, ap.Scene([cyl]))
+    (wire,) = ax.collections
+    pts = np.concatenate([np.asarray(s) for s in wire._segments3d]).reshape(-1, 3)
+    plt.close(fig)
+    local = (pts - np.asarray(cyl.center)) @ cyl.R
+    np.testing.assert_allclose(np.hypot(local[:, 0], local[:, 1]), cyl.radius, atol=1e-12)
+    assert np.all(np.abs(local[:, 2]) <= 0.5 * cyl.height + 1e-12)
+    assert np.ptp(local[:, 2]) == pytest.approx(cyl.height)
+
+
+def test_scenes_report_counts_cylinders_only_when_there_are_some():
+    from amsip_pin.apps.studies.scenes_report import _kinds_listed
+
+    assert _kinds_listed(["Sphere", "Box"]) == ["Sphere", "Box", "Capsule"]
+    assert _kinds_listed(["Cylinder", "Box"]) == ["Sphere", "Box", "Capsule", "Cylinder"]

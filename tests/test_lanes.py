@@ -44,6 +44,12 @@ def every_kind_scene() -> ap.Scene:
             ap.Sphere(center=(0.4, 0.3, 0.6), radius=0.1),
             ap.Capsule(a=(0.3, -0.4, 0.0), b=(0.3, -0.4, 0.8), radius=0.05),
             ap.Capsule(a=(-0.2, -0.2, 0.3), b=(-0.2, -0.2, 0.3), radius=0.04),  # a point
+            ap.Cylinder(  # packed as its axis capsule
+                center=(0.1, 0.5, 0.4),
+                radius=0.06,
+                height=0.3,
+                rotation=((1.0, 0.0, 0.0), (0.0, 0.8, -0.6), (0.0, 0.6, 0.8)),
+            ),
         ],
         rho=0.1,
     )

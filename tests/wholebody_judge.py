@@ -118,6 +118,9 @@ def scene_obstacles(scene) -> list:
         elif isinstance(p, ap.Box):
             M[:3, :3], M[:3, 3] = p.R, p.center
             out.append((coal.Box(*p.size), M))
+        elif isinstance(p, ap.Cylinder):  # coal's axis: the local z, as the Cylinder's
+            M[:3, :3], M[:3, 3] = p.R, p.center
+            out.append((coal.Cylinder(p.radius, p.height), M))
         else:
             a, b = np.asarray(p.a), np.asarray(p.b)
             L = float(np.linalg.norm(b - a))

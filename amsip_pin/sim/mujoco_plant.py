@@ -19,13 +19,13 @@ The model (`build_mujoco_model`). The robot's URDF goes in through `mujoco.MjSpe
   damping and friction loss (the dynamic plant models the damping only); gravity is
   Pinocchio's.
 
-The scene's primitives (Sphere, Box, Capsule; the target object too) are static world
-geoms. Contacts: a robot
-geom collides with an obstacle geom (contype 1 / conaffinity 0 on the robot, contype 0 /
-conaffinity 1 on the obstacles); robot self-contacts are off, as in the package's
-controllers and other plants, which model no self-collision (and the URDF's primitives of
-links two joints apart overlap at the joints between them, e.g. the PA10's link1 and link3
-at the shoulder). A zero-radius Capsule (a segment) gets a radius of `MIN_RADIUS_M`.
+The scene's primitives (Sphere, Box, Capsule, Cylinder; the target object too) are static
+world geoms. Contacts: a robot geom collides with an obstacle geom (contype 1 / conaffinity 0
+on the robot, contype 0 / conaffinity 1 on the obstacles); robot self-contacts are off, as in
+the package's controllers and other plants, which model no self-collision (and the URDF's
+primitives of links two joints apart overlap at the joints between them, e.g. the PA10's
+link1 and link3 at the shoulder). A zero-radius Capsule (a segment) gets a radius of
+`MIN_RADIUS_M`; a Cylinder is MuJoCo's (size [radius, half-height], axis its local z).
 
 The drive. Each control period the law's joint velocity q'_d (a zero-order hold, evaluated
 once at the period's start, with the measured angles) is clipped to the URDF's velocity
@@ -69,7 +69,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._checks import check_number
-from ..avoidance.scene import Box, Capsule, Scene, Sphere
+from ..avoidance.scene import Box, Capsule, Cylinder, Scene, Sphere
 from ..exceptions import DivergenceError, RobotLoadError
 from ..kinematics.robot import Robot
 from .dynamics import SERVO_BANDWIDTH_HZ, SERVO_RATE_HZ, check_inertias, check_limits
@@ -180,6 +180,10 @@ def _add_obstacle(mujoco, spec, name: str, prim) -> None:
         else:
             fromto = np.concatenate([a, b])
             spec.worldbody.add_geom(type=g.mjGEOM_CAPSULE, fromto=fromto, size=[r, 0, 0], **kw)
+    elif isinstance(prim, Cylinder):  # MuJoCo's size: [radius, half-height], axis local z
+        quat = _quat_wxyz(prim.R)
+        size = [prim.radius, 0.5 * prim.height, 0]
+        spec.worldbody.add_geom(type=g.mjGEOM_CYLINDER, pos=prim.center, quat=quat, size=size, **kw)
 
 
 def _quat_wxyz(R: np.ndarray) -> np.ndarray:

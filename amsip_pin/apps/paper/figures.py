@@ -409,6 +409,11 @@ def draw_scene_3d(ax, scene):
             ax.add_collection3d(
                 Poly3DCollection(_box_faces(p), facecolor=color, alpha=0.35, edgecolor="k", lw=0.3)
             )
+        elif hasattr(p, "height"):  # a cylinder: its wireframe, axis R[:, 2]
+            u, z = np.mgrid[0 : 2 * np.pi : 16j, -0.5:0.5:5j]
+            local = np.stack([p.radius * np.cos(u), p.radius * np.sin(u), p.height * z], -1)
+            w = np.asarray(p.center) + local @ p.R.T
+            ax.plot_wireframe(*w.transpose(2, 0, 1), color=color, lw=0.4)
         else:
             u, v = np.mgrid[0 : 2 * np.pi : 16j, 0 : np.pi : 9j]
             s = np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)], -1) * p.radius

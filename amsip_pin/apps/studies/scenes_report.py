@@ -283,7 +283,7 @@ def bench_markdown(result: BenchResult) -> str:
         f"Scenes: {paths.count('LinePath')} lines, {paths.count('ArcPath')} arcs; "
         + ", ".join(f"{counts.count(k)} with {k} obstacle(s)" for k in range(1, 5))
         + "; "
-        + ", ".join(f"{kinds.count(k)} {k.lower()}(s)" for k in ("Sphere", "Box", "Capsule"))
+        + ", ".join(f"{kinds.count(k)} {k.lower()}(s)" for k in _kinds_listed(kinds))
         + ".",
         "",
         "Controller settings beyond the SimSettings defaults: "
@@ -295,6 +295,11 @@ def bench_markdown(result: BenchResult) -> str:
         "",
     ]
     return "\n".join(text)
+
+
+def _kinds_listed(kinds: list[str]) -> list[str]:
+    """The primitive kinds a report counts: the random scenes' three, and Cylinder if any."""
+    return ["Sphere", "Box", "Capsule"] + (["Cylinder"] if "Cylinder" in kinds else [])
 
 
 __all__ = [

@@ -154,10 +154,14 @@ def _draw_floor(vis, half_m: float = 1.0, step_m: float = 0.1) -> None:
     vis.set_object(mg.LineSegments(mg.PointsGeometry(pts), mg.LineBasicMaterial(color=0xB4B4B4)))
 
 
+#: The rotation about x by +90 deg, taking meshcat's cylinder axis (local y) onto local z.
+_Y_TO_Z = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+
+
 def _draw_primitive(vis, prim, key: str) -> None:
     import meshcat.geometry as mg
 
-    from ...avoidance.scene import Box, Capsule, Sphere
+    from ...avoidance.scene import Box, Capsule, Cylinder, Sphere
 
     mat = _material(key)
     if isinstance(prim, Box):
@@ -172,6 +176,9 @@ def _draw_primitive(vis, prim, key: str) -> None:
         for name, c in (("cap_a", a), ("cap_b", b)):
             vis[name].set_object(mg.Sphere(prim.radius), mat)
             vis[name].set_transform(_se3_matrix(p=c))
+    elif isinstance(prim, Cylinder):  # meshcat's cylinder axis is its local y: turn y onto z
+        vis.set_object(mg.Cylinder(prim.height, prim.radius), mat)
+        vis.set_transform(_se3_matrix(prim.R @ _Y_TO_Z, prim.center))
 
 
 def _visual_model(robot) -> pin.GeometryModel:

@@ -128,7 +128,7 @@ def _auto_ellipsoid_scale(robot, q0=None) -> float:
 
 def _scene_points(robot, scene, q0, path_points) -> np.ndarray:
     """Points that the default camera keeps in view: path, scene, robot at q0, base."""
-    from ...avoidance.scene import Box, Capsule, Sphere
+    from ...avoidance.scene import Box, Capsule, Cylinder, Sphere
 
     pts = [np.asarray(path_points, float).reshape(-1, 3), np.zeros((1, 3))]
     kin = robot.kinematics(q0)
@@ -141,6 +141,10 @@ def _scene_points(robot, scene, q0, path_points) -> np.ndarray:
             pts.append(np.asarray(prim.center) + prim.radius * np.vstack([np.eye(3), -np.eye(3)]))
         elif isinstance(prim, Capsule):
             pts.append(np.array([prim.a, prim.b]))
+        elif isinstance(prim, Cylinder):  # the corners of its bounding box
+            corners = np.array(np.meshgrid(*[[-0.5, 0.5]] * 3)).reshape(3, -1).T
+            size = np.array([2 * prim.radius, 2 * prim.radius, prim.height])
+            pts.append(np.asarray(prim.center) + (corners * size) @ prim.R.T)
     return np.vstack(pts)
 
 
