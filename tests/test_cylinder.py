@@ -53,6 +53,7 @@ def test_cylinder_fields_and_axis():
         (dict(center=(0, 0, 0), radius=0.1, height=(0.2, 0.3)), "height.*one number"),
         (dict(center=(0, 0, 0), radius="a", height=0.2), "real numbers"),
         (dict(center=(0, 0, 0), radius=0.1, height=0.2, rotation=np.eye(2)), r"\(3, 3\)"),
+        (dict(center=(0, 0, 9e5), radius=0.1, height=3e5), "axis ends.*within"),
         (
             dict(center=(0, 0, 0), radius=0.1, height=0.2, rotation=np.diag([1.0, 1, -1])),
             "Cylinder.rotation must be a rotation",

@@ -152,6 +152,11 @@ class Cylinder:
         object.__setattr__(self, "height", float(self.height))
         if self.rotation is not None:
             object.__setattr__(self, "rotation", _rotation("Cylinder.rotation", self.rotation))
+        ends = np.asarray(self.center) + np.outer((-0.5, 0.5), self.height * self.R[:, 2])
+        if np.any(np.abs(ends) > SCENE_MAX_M):  # the axis capsule's ends, as any point's
+            raise SceneError(
+                f"Cylinder's axis ends must be within +-{SCENE_MAX_M:g} m, got {ends.tolist()}"
+            )
 
     @property
     def R(self) -> np.ndarray:
