@@ -303,8 +303,8 @@ def test_a_failing_law_qp_is_reported_in_step_info_and_resolved(monkeypatch):
 def _unconstrained_is_infeasible(objective):
     """NEO solves only when its free minimiser breaks a constraint: ask for a fast motion."""
 
-    def fast(t, q_meas, path):
-        H, g, cons = objective(t, q_meas, path)
+    def fast(period):
+        H, g, cons = objective(period)
         return H, g - 1e3 * np.ones_like(g), cons
 
     return fast
@@ -345,7 +345,7 @@ def test_the_limits_cut_the_redundant_part_before_the_task(pa10, controller):
     for k in range(12):
         v = ctrl.step(q, k * ctrl.h)
         held = ctrl.held
-        v_t = held.law.task(k * ctrl.h, q)
+        v_t = held.parts(k * ctrl.h, q)[1]
         assert np.max(np.abs(v) / ctrl.limits.v_max) <= 1.0 + RATIO_TOL
         if ctrl.info.limited:
             bound += 1
