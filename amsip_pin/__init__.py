@@ -3,6 +3,7 @@ configuration control of redundant manipulators, on Pinocchio."""
 
 from typing import Any
 
+from . import problems as problems  # ap.problems: the problem sets
 from ._version import __version__
 from .avoidance.body import body_clearance, self_clearance
 from .avoidance.manipulability import (
@@ -26,6 +27,8 @@ from .exceptions import (
     NonFiniteError,
     NotACloneError,
     PathWarning,
+    ProblemDataError,
+    ProblemFileError,
     ResourceError,
     RobotLoadError,
     RunFileError,
@@ -43,6 +46,7 @@ from .exceptions import (
 from .kinematics.robot import Kinematics, LinkSegment, Robot, load_robot
 from .planning.evaluator import Evaluation, PopulationEvaluator
 from .planning.ga import GAOptions, GAResult, OneStepGA
+from .problems import MotionRequest, load_motion_request, load_planning_scene
 from .results import Run, load_run
 from .scenarios import (
     ArcPath,
@@ -83,6 +87,8 @@ __all__ = [
     "NotACloneError",
     "GeometryWarning",
     "PathWarning",
+    "ProblemDataError",
+    "ProblemFileError",
     "ResourceError",
     "RobotLoadError",
     "RunFileError",
@@ -111,6 +117,9 @@ __all__ = [
     "Sphere",
     "amsip",
     "link_distances",
+    "MotionRequest",
+    "load_motion_request",
+    "load_planning_scene",
     "body_clearance",
     "self_clearance",
     "Predictor",

@@ -63,6 +63,21 @@ class SceneError(AmsipError, ValueError):
     """An invalid scene primitive or scene parameter."""
 
 
+class ProblemFileError(AmsipError, ValueError):
+    """A planning-scene or motion-request file (MoveIt YAML) that cannot be read: not YAML,
+    a missing or malformed field, an unsupported object (a mesh, a cone, a plane) or a joint
+    the robot has and the file lacks. Names the file and the field."""
+
+    def __init__(self, path: object, field: str, message: str):
+        self.path, self.field = str(path), field
+        super().__init__(f"{self.path}: {field}: {message}" if field else f"{self.path}: {message}")
+
+
+class ProblemDataError(AmsipError, OSError):
+    """A problem set's data that is neither on disk nor fetchable (offline, a failed or
+    corrupt download, an unknown set); says what to do (e.g. give ``problems_dir``)."""
+
+
 class SettingError(AmsipError, ValueError):
     """A setting outside its allowed range; names the setting and the range."""
 

@@ -99,6 +99,7 @@ def test_star_import_is_all():
 LAYERS = (
     ("amsip_pin.sim",),
     ("amsip_pin.control",),
+    ("amsip_pin.problems",),
     ("amsip_pin.scenarios",),
     ("amsip_pin.planning", "amsip_pin.estimation"),
     ("amsip_pin.avoidance",),
