@@ -30,7 +30,9 @@ class Scenario:
     """A robot, its scene, a desired hand path and the initial configuration.
 
     `path(t)` returns (r_d, r'_d) in the task axes of the robot [m, m/s] (with angular task
-    axes the task vector and the twist, `scenarios.paths`).
+    axes the task vector and the twist, `scenarios.paths`). `q_posture` (n,) [rad], where
+    set, is the configuration the task ends in (a reaching problem's goal): the null-space
+    posture target of the laws that take one; None for a path-following task.
     """
 
     name: str
@@ -40,6 +42,7 @@ class Scenario:
     q0: np.ndarray
     duration_s: float
     overrides: dict = field(default_factory=dict)
+    q_posture: np.ndarray | None = None
 
 
 SCENARIOS = ("straight", "planar", "curve")
@@ -323,6 +326,7 @@ def make_scenario(
     name: str = "custom",
     q_seed=None,
     check_path: bool = True,
+    q_posture=None,
 ) -> Scenario:
     """A `Scenario` from its parts: your arm, your scene, your path.
 
@@ -343,6 +347,9 @@ def make_scenario(
         check_path: Check that IK reaches the path on [0, duration_s] (`check_reachable`);
             False skips it, for a reactive task whose path is not known ahead (a
             `Controller` checks again unless its settings say ``path_check=False``).
+        q_posture: The configuration (n,) [rad] within the joint limits the task ends in,
+            the null-space posture target of the laws that take one (`Scenario.q_posture`);
+            None: none.
 
     Raises:
         UnreachablePathError: No IK start reaches r_d(0), or the path leaves the workspace
@@ -365,7 +372,9 @@ def make_scenario(
         q0 = _configuration("q0", q0, robot)
     if not isinstance(check_path, bool):
         raise SettingError("check_path", check_path, "True or False")
-    sc = Scenario(name, robot, scene, path, q0, duration_s)
+    if q_posture is not None:
+        q_posture = _configuration("q_posture", q_posture, robot)
+    sc = Scenario(name, robot, scene, path, q0, duration_s, q_posture=q_posture)
     if check_path:
         check_reachable(sc, duration_s)
     return sc
