@@ -18,7 +18,7 @@ def test_help_lists_every_command(capsys):
         main(["--help"])
     assert info.value.code == 0
     out = capsys.readouterr().out
-    for command in ("reproduce", "figure", "simulate", "view", "bench"):
+    for command in ("reproduce", "figure", "simulate", "view", "bench", "problems"):
         assert command in out
 
 

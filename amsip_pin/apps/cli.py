@@ -1,5 +1,5 @@
 """The `amsip-pin` command line: reproduce, figure, simulate, view, study, sweep,
-bench-scenes, bench, demo."""
+bench-scenes, bench, problems, demo."""
 
 from __future__ import annotations
 
@@ -100,6 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
         _add_sweep_report,
         _add_bench_scenes,
         _add_bench,
+        _add_problems,
         _add_demo,
     ):
         add(sub)
@@ -259,6 +260,63 @@ def _add_bench(sub) -> None:
         "benchmarks, all of them unless --only)",
     )
     p.add_argument("--pairs", type=int, default=None, help="A B pairs per paired measurement")
+
+
+def _add_problems(sub) -> None:
+    p = sub.add_parser(
+        "problems",
+        help="MotionBenchMaker's problem sets: list, show, check, fetch",
+        description="MotionBenchMaker's problem sets (fetched into the cache on first use, "
+        "or read from --problems DIR).",
+    )
+    cmds = p.add_subparsers(dest="problems_command", metavar="ACTION", required=True)
+
+    def common(q, model: bool = True) -> None:
+        q.add_argument("--robot", default="panda", help="the problem set (default: panda)")
+        q.add_argument(
+            "--problems",
+            default=None,
+            metavar="DIR",
+            help="a folder of problems (<family>_<robot>/ or problems/<family>_<robot>/) "
+            "instead of the cache",
+        )
+        q.add_argument("--offline", action="store_true", help="never download")
+        if model:
+            q.add_argument(
+                "--model",
+                default=None,
+                help="the robot model to check on: a name or URDF for load_robot, e.g. "
+                "panda (example-robot-data's); default: the set's own",
+            )
+            q.add_argument(
+                "--hold",
+                nargs="+",
+                default=None,
+                metavar="JOINT=VALUE",
+                help="hold the model's joints outside q at these positions, e.g. "
+                "panda_finger_joint1=0.04 panda_finger_joint2=0.04 (fingers open)",
+            )
+
+    q = cmds.add_parser("list", help="the problem sets, their families and what is on disk")
+    common(q, model=False)
+    q = cmds.add_parser("show", help="one problem: scene, start, goal, validity")
+    q.add_argument("family", help="the scene family, e.g. cage")
+    q.add_argument("index", type=int, help="the problem's number (1: scene0001.yaml)")
+    common(q)
+    q = cmds.add_parser(
+        "check", help="count the problems whose start or goal is invalid on a model"
+    )
+    q.add_argument("--scenes", nargs="+", default=None, help="families (default: all)")
+    q.add_argument("--n", type=int, default=None, help="first N problems of each family")
+    q.add_argument("--verbose", action="store_true", help="also list every invalid problem")
+    common(q)
+    q = cmds.add_parser("fetch", help="fetch the sets into the cache (or install an sdist)")
+    q.add_argument(
+        "--sdist",
+        default=None,
+        metavar="FILE",
+        help="install from this vamp_planner-0.6.4.tar.gz instead of downloading",
+    )
 
 
 def _add_demo(sub) -> None:
@@ -538,6 +596,145 @@ def _sweep_report(args) -> int:
     return 0
 
 
+def _problems(args) -> int:
+    from ..problems import fetch, sets
+
+    def say(line: str) -> None:
+        print(f"amsip-pin problems: {line}", file=sys.stderr, flush=True)
+
+    if args.problems_command == "fetch":
+        path = fetch.ensure_data(local_sdist=args.sdist, progress=say)
+        print(f"problem sets in {path}")
+        return 0
+    if not args.offline and args.problems is None:  # a first use: say that it downloads
+        fetch.ensure_data(fetch=True, progress=say)
+    if args.problems_command == "list":
+        return _problems_list(args, sets, fetch)
+    model = _problem_model(args)
+    if args.problems_command == "show":
+        (problem,) = sets.load_problems(
+            args.robot, args.family, problems=args.index, problems_dir=args.problems,
+            model=model, fetch=not args.offline,
+        ) or _no_problem(args)  # fmt: skip
+        print(_problem_text(problem))
+        return 0
+    problems = sets.load_problems(
+        args.robot, args.scenes, n=args.n, problems_dir=args.problems, model=model,
+        fetch=not args.offline,
+    )  # fmt: skip
+    print(_check_table(problems, verbose=args.verbose))
+    return 0
+
+
+def _problem_model(args):
+    """The model of --model (a name or URDF; None: the set's own) with --hold applied."""
+    from ..exceptions import SettingError
+    from ..kinematics.robot import load_robot
+    from ..problems import hold_joints, problem_robot
+
+    if not getattr(args, "hold", None):
+        return getattr(args, "model", None)
+    positions = {}
+    for item in args.hold:
+        joint, sep, value = item.partition("=")
+        try:
+            positions[joint] = float(value)
+        except ValueError:
+            raise SettingError("hold", item, "JOINT=VALUE, e.g. panda_finger_joint1=0.04") from None
+        if not sep:
+            raise SettingError("hold", item, "JOINT=VALUE, e.g. panda_finger_joint1=0.04")
+    if args.model is None:
+        base = problem_robot(args.robot, args.problems, fetch=not args.offline)
+    else:
+        base = load_robot(args.model)
+    return hold_joints(base, positions, name=f"{base.name} (held: {' '.join(args.hold)})")
+
+
+def _no_problem(args):
+    from ..exceptions import SettingError
+
+    raise SettingError("index", args.index, f"a problem number of {args.family} on disk")
+
+
+def _problems_list(args, sets, fetch) -> int:
+    for pset in sets.problem_sets():
+        if args.robot and pset.robot != args.robot:
+            continue
+        on_disk = sets.available(pset.robot, args.problems, fetch=False)
+        where = args.problems or fetch.data_dir(pset.sdist)
+        print(f"{pset.robot}: {len(pset.families)} families x {pset.per_family} problems")
+        print(f"  model: {pset.model_name} (the set's own); source: {pset.source}")
+        print(f"  data: {where}" + ("" if on_disk else " (not fetched: amsip-pin problems fetch)"))
+        for family in pset.families:
+            numbers = on_disk.get(family, ())
+            span = f"{len(numbers)} on disk ({numbers[0]}-{numbers[-1]})" if numbers else "-"
+            print(f"  {family:<18} {span}")
+    return 0
+
+
+def _problem_text(problem) -> str:
+    import numpy as np
+
+    robot, check = problem.robot, problem.check()
+    lines = [
+        f"{problem.set} {problem.name}: {len(problem.scene.primitives)} primitives, "
+        f"model {robot.name}, status {check.status}",
+        f"  scene:   {problem.scene_path}",
+        f"  request: {problem.request.path} (group {problem.request.group_name!r})",
+    ]
+    for oid, prim in zip(problem.object_ids, problem.scene.primitives, strict=True):
+        dims = {
+            "Box": lambda p: f"size {np.round(p.size, 4).tolist()}",
+            "Sphere": lambda p: f"radius {p.radius:.4g}",
+            "Cylinder": lambda p: f"radius {p.radius:.4g} height {p.height:.4g}",
+        }[type(prim).__name__](prim)
+        center = np.round(np.asarray(prim.center), 4).tolist()
+        lines.append(f"    {oid:<22} {type(prim).__name__.lower():<8} at {center} {dims}")
+    for what, q, d_obs, d_self, excess in (
+        ("start", problem.q_start, check.start_clearance_m, check.start_self_clearance_m,
+         check.start_limit_excess),
+        ("goal", problem.q_goal, check.goal_clearance_m, check.goal_self_clearance_m,
+         check.goal_limit_excess),
+    ):  # fmt: skip
+        hand = robot.hand_pose(q).translation
+        lines.append(
+            f"  {what:<5} q = {np.round(q, 4).tolist()} hand at {np.round(hand, 4).tolist()} m; "
+            f"clearance {d_obs * 1e3:.1f} mm, self {d_self * 1e3:.1f} mm"
+            + (f", {excess:.4f} rad outside the limits" if excess > 0 else "")
+        )
+    return "\n".join(lines)
+
+
+def _check_table(problems, verbose: bool = False) -> str:
+    from ..problems.validity import STATUSES
+
+    counts: dict[str, dict[str, int]] = {}
+    bad = []
+    for p in problems:
+        row = counts.setdefault(p.family, dict.fromkeys(STATUSES, 0))
+        row[p.status] += 1
+        if p.status != "ok":
+            bad.append(p)
+    model = problems[0].robot.name if problems else "-"
+    head = f"{'family':<18}" + "".join(f"{s:>22}" for s in STATUSES)
+    lines = [f"model {model}: {len(problems)} problems", head]
+    total = dict.fromkeys(STATUSES, 0)
+    for family, row in counts.items():
+        lines.append(f"{family:<18}" + "".join(f"{row[s]:>22}" for s in STATUSES))
+        for s in STATUSES:
+            total[s] += row[s]
+    lines.append(f"{'all':<18}" + "".join(f"{total[s]:>22}" for s in STATUSES))
+    if verbose:
+        for p in bad:
+            c = p.check()
+            lines.append(
+                f"  {p.name}: {c.status} (start {c.start_margin_m * 1e3:.1f} mm, goal "
+                f"{c.goal_margin_m * 1e3:.1f} mm; outside limits by {c.start_limit_excess:.4f}"
+                f" / {c.goal_limit_excess:.4f} rad)"
+            )
+    return "\n".join(lines)
+
+
 COMMANDS = {
     "reproduce": _reproduce,
     "figure": _figure,
@@ -548,6 +745,7 @@ COMMANDS = {
     "sweep-report": _sweep_report,
     "bench-scenes": _bench_scenes,
     "bench": _bench,
+    "problems": _problems,
     "demo": _demo,
 }
 

@@ -434,19 +434,26 @@ def cli_lines() -> list[str]:
 
     parser = build_parser()
     lines = [_escape(parser.description or ""), ""]
-    helps = {}
-    for action in parser._actions:
-        if isinstance(action, argparse._SubParsersAction):
-            helps = {a.dest: a.help or "" for a in action._choices_actions}
-    for name, sub in _subparsers(parser).items():
-        title = f"amsip-pin {name}"
-        lines += [title, "-" * len(title), "", _escape(helps.get(name, "")), ""]
+    for title, help_, sub in _commands(parser, "amsip-pin"):
+        lines += [title, "-" * len(title), "", _escape(help_), ""]
         usage = " ".join(sub.format_usage().split())
         lines += [".. code-block:: text", "", "   " + usage.removeprefix("usage: "), ""]
         rows = [r for r in (_action_row(a) for a in sub._actions) if r]
         if rows:
             lines += _rst_table(["argument", "value", "default", "meaning"], rows, "22 22 12 44")
     return lines
+
+
+def _commands(parser: argparse.ArgumentParser, prefix: str):
+    """(title, help, parser) of every command under `parser`, a command's own actions
+    (``amsip-pin problems list``) after it."""
+    helps: dict[str, str] = {}
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            helps = {a.dest: a.help or "" for a in action._choices_actions}
+    for name, sub in _subparsers(parser).items():
+        yield f"{prefix} {name}", helps.get(name, ""), sub
+        yield from _commands(sub, f"{prefix} {name}")
 
 
 class CliDirective(SphinxDirective):
