@@ -22,7 +22,9 @@ README = REPO / "README.md"
 CHROMIUM = Path("/usr/bin/chromium")
 BUILD_COMMAND = "sphinx-build -W -b html docs docs/_build/html"
 #: The subpackages whose __all__ the API reference documents (with amsip_pin itself).
-SUBPACKAGES = ("kinematics", "avoidance", "planning", "estimation", "control", "scenarios", "sim")
+SUBPACKAGES = (
+    "kinematics", "avoidance", "planning", "estimation", "control", "scenarios", "problems", "sim",
+)  # fmt: skip
 #: Pages whose ```python blocks run, in order, as one script per page.
 CODE_PAGES = (
     "getting_started.md",

@@ -12,19 +12,18 @@ keeps what the sets need, in `cache_dir()`:
 
 **How it is fetched.** ``pip download vamp-planner==0.6.4 --no-deps --no-binary :all:`` is
 no option: pip prepares the sdist's metadata first, which with ``:all:`` builds its build
-dependencies from source (CMake among them: minutes of compiling, measured still at it
-after 3 minutes); ``--no-binary vamp-planner`` takes 13 s, most of it installing
-scikit-build-core, nanobind and CMake to prepare metadata that is not needed. So amsip_pin
-asks pip's index itself, as pip would, and builds nothing: the project's page of the simple
-repository API (PEP 691 JSON, or the PEP 503 HTML page) at the index URL
-(`index_url`: ``$AMSIP_PIN_INDEX_URL``, ``$PIP_INDEX_URL``, pip's configured
-``index-url``, else PyPI's), the sdist's file from it, checked against the SHA-256 pinned
-here (`VAMP_SDIST.sha256`; the page's hash too, where it gives one), then only the members
-listed extracted. Everything is written in a temporary folder beside the cache entry and
-renamed into place at the end, so a cache entry is complete or absent, never half-written.
-An sdist downloaded by other means (``pip download vamp-planner==0.6.4 --no-deps
---no-binary vamp-planner``) installs the same way offline: ``ensure_data(sdist=PATH)``,
-``amsip-pin problems fetch --sdist PATH``.
+dependencies from source (CMake among them); ``--no-binary vamp-planner`` works, but installs
+scikit-build-core, nanobind and CMake to prepare metadata that is not needed (the times are
+in docs/design/problem_sets.md). So amsip_pin asks pip's index itself, as pip would, and
+builds nothing: the project's page of the simple repository API (PEP 691 JSON, or the PEP
+503 HTML page) at the index URL (`index_url`: ``$AMSIP_PIN_INDEX_URL``, ``$PIP_INDEX_URL``,
+pip's configured ``index-url``, else PyPI's), the sdist's file from it, checked against the
+SHA-256 pinned here (`VAMP_SDIST.sha256`; the page's hash too, where it gives one), then
+only the members listed extracted. Everything is written in a temporary folder beside the
+cache entry and renamed into place at the end, so a cache entry is complete or absent,
+never half-written. An sdist downloaded by other means (``pip download vamp-planner==0.6.4
+--no-deps --no-binary vamp-planner``) installs the same way offline:
+``ensure_data(local_sdist=PATH)``, ``amsip-pin problems fetch --sdist PATH``.
 """
 
 from __future__ import annotations

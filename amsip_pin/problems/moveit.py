@@ -180,28 +180,16 @@ def _kind(value: object) -> str:
 
 
 class PlanningSceneFile(NamedTuple):
-    """What `read_planning_scene` reads of a moveit_msgs/PlanningScene.
+    """What `read_planning_scene` reads of a moveit_msgs/PlanningScene."""
 
-    Attributes:
-        scene: The obstacles as an `ap.Scene` (robot base frame; module docstring).
-        ids: One per primitive: its object's id ("id" or "id/k" for the k-th primitive of
-            an object with several).
-        name: The scene's ``name``.
-        robot_model_name: ``robot_model_name`` ("" where absent).
-        joint_positions: ``robot_state.joint_state`` as {joint name: position}.
-        base: The robot's root placement in the planning frame (T_base).
-        planning_frame: The planning frame's name ("" where the file names none).
-        path: The file.
-    """
-
-    scene: Scene
-    ids: tuple[str, ...]
-    name: str
-    robot_model_name: str
-    joint_positions: dict[str, float]
-    base: pin.SE3
-    planning_frame: str
-    path: Path
+    scene: Scene  # the obstacles, in the robot's base frame (module docstring)
+    ids: tuple[str, ...]  # one per primitive: its object's id ("id/k": the k-th of several)
+    name: str  # the scene's name
+    robot_model_name: str  # "" where absent
+    joint_positions: dict[str, float]  # robot_state.joint_state {joint: position}
+    base: pin.SE3  # the robot's root placement in the planning frame (T_base)
+    planning_frame: str  # "" where the file names none
+    path: Path  # the file
 
 
 def read_planning_scene(
@@ -420,28 +408,17 @@ def _primitive(r: _Reader, prim: object, field: str, M: pin.SE3, oid: str):
 
 
 class PoseGoal(NamedTuple):
-    """A pose goal: the first position and orientation constraints of a goal.
+    """A pose goal: the first position and orientation constraints of a goal. `position` is
+    the centre of the constraint region's first primitive (in `frame`), where the link's
+    point (its origin plus `offset`, in the link's frame) must be."""
 
-    Attributes:
-        link: The constrained link (``link_name``).
-        frame: The constraints' ``header.frame_id``.
-        position: The target point [m] in `frame`: the centre of the constraint region's
-            first primitive, where the link's point (its origin plus `offset`) must be; or
-            None.
-        offset: ``target_point_offset`` (3,) [m], in the link's frame (zeros where absent).
-        position_tolerance_m: The region's size: a sphere's radius, a box's largest half
-            edge (None without a position constraint or a region).
-        rotation: The target rotation (3, 3), or None.
-        orientation_tolerance_rad: The absolute x, y, z axis tolerances (3,), or None.
-    """
-
-    link: str
-    frame: str
-    position: np.ndarray | None
-    offset: np.ndarray
-    position_tolerance_m: float | None
-    rotation: np.ndarray | None
-    orientation_tolerance_rad: np.ndarray | None
+    link: str  # the constrained link (link_name)
+    frame: str  # the constraints' header.frame_id
+    position: np.ndarray | None  # (3,) [m], None without a position constraint
+    offset: np.ndarray  # (3,) [m] target_point_offset (zeros where absent)
+    position_tolerance_m: float | None  # a sphere region's radius, a box's largest half edge
+    rotation: np.ndarray | None  # (3, 3) the target rotation, None without one
+    orientation_tolerance_rad: np.ndarray | None  # (3,) absolute x, y, z axis tolerances
 
     @property
     def pose(self) -> pin.SE3 | None:
@@ -452,23 +429,14 @@ class PoseGoal(NamedTuple):
 
 
 class MotionRequest(NamedTuple):
-    """A MotionPlanRequest's start and goal (`load_motion_request`).
+    """A MotionPlanRequest's start and goal (`load_motion_request`)."""
 
-    Attributes:
-        q_start: The start configuration (n,) [rad], in `joint_names` order.
-        q_goal: The joint goal (n,) [rad], or None (a pose goal only).
-        pose_goal: The pose goal (`PoseGoal`), or None.
-        joint_names: The joints of q (the robot's, or without a robot the joint goal's).
-        group_name: The planning group (``group_name``, "" where absent).
-        path: The file.
-    """
-
-    q_start: np.ndarray
-    q_goal: np.ndarray | None
-    pose_goal: PoseGoal | None
-    joint_names: tuple[str, ...]
-    group_name: str
-    path: Path
+    q_start: np.ndarray  # (n,) [rad] the start, in joint_names order
+    q_goal: np.ndarray | None  # (n,) [rad] the joint goal, None for a pose goal only
+    pose_goal: PoseGoal | None  # the pose goal, or None
+    joint_names: tuple[str, ...]  # the joints of q: the robot's, without one the goal's
+    group_name: str  # the planning group ("" where absent)
+    path: Path  # the file
 
 
 def robot_joint_names(robot: Robot) -> tuple[str, ...]:

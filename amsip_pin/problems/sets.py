@@ -373,7 +373,7 @@ def load_problems(
         n: The first n problems of each family (None: all).
         problems: Only these problem numbers (1 is ``scene0001.yaml``; None: all).
         problems_dir: A folder of problems (module docstring); None: the cache, fetched on
-            first use (65 MB, a few seconds).
+            first use (a 65 MB download, 17 MB kept).
         model: The robot model to run them on: an `ap.Robot`, or a name or URDF path for
             `ap.load_robot` (e.g. "panda": example-robot-data's); None: the set's own
             (`problem_robot`).

@@ -36,24 +36,15 @@ STATUSES = (
 
 class ProblemCheck(NamedTuple):
     """A problem's start and goal checked on one robot model (`check_configurations`).
+    Clearances are signed (negative: penetration), inf where there is nothing to meet."""
 
-    Attributes:
-        status: One of `STATUSES`.
-        start_clearance_m, goal_clearance_m: Smallest signed distance [m] of the robot to
-            the scene (negative: penetration; inf without obstacles).
-        start_self_clearance_m, goal_self_clearance_m: Smallest signed distance [m] of the
-            robot's allowed self pairs.
-        start_limit_excess, goal_limit_excess: How far the configuration is outside its
-            joint limits [rad] (0 within).
-    """
-
-    status: str
-    start_clearance_m: float
-    start_self_clearance_m: float
-    goal_clearance_m: float
-    goal_self_clearance_m: float
-    start_limit_excess: float
-    goal_limit_excess: float
+    status: str  # one of STATUSES
+    start_clearance_m: float  # [m] smallest distance of the start to the scene
+    start_self_clearance_m: float  # [m] smallest distance of its allowed self pairs
+    goal_clearance_m: float  # [m] the same at the goal
+    goal_self_clearance_m: float  # [m]
+    start_limit_excess: float  # [rad] how far the start is outside the limits (0 within)
+    goal_limit_excess: float  # [rad] the same for the goal
 
     @property
     def ok(self) -> bool:
