@@ -44,7 +44,7 @@ def test_cli_list_show_check(capsys):
 def test_cli_errors(capsys, tmp_path):
     assert main(["problems", "show", "cage", "7", "--problems", str(DATA)]) == 2
     assert "a problem number of cage on disk" in capsys.readouterr().err
-    assert main(["problems", "list", "--offline"]) == 0  # nothing cached: says so
+    assert main(["problems", "list"]) == 0  # nothing cached: says so, fetches nothing
     assert "not fetched" in capsys.readouterr().out
     assert main(["problems", "check", "--offline"]) == 2
     assert "fetching is off" in capsys.readouterr().err

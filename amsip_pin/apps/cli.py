@@ -606,10 +606,10 @@ def _problems(args) -> int:
         path = fetch.ensure_data(local_sdist=args.sdist, progress=say)
         print(f"problem sets in {path}")
         return 0
-    if not args.offline and args.problems is None:  # a first use: say that it downloads
-        fetch.ensure_data(fetch=True, progress=say)
-    if args.problems_command == "list":
+    if args.problems_command == "list":  # what is on disk: never downloads
         return _problems_list(args, sets, fetch)
+    if not args.offline and args.problems is None:  # a first use: say that it downloads
+        fetch.ensure_data(sets.problem_set(args.robot).sdist, progress=say)
     model = _problem_model(args)
     if args.problems_command == "show":
         (problem,) = sets.load_problems(
