@@ -50,6 +50,7 @@ from .problems import MotionRequest, load_motion_request, load_planning_scene
 from .results import Run, load_run
 from .scenarios import (
     ArcPath,
+    JointPath,
     LinePath,
     PosePath,
     Scenario,
@@ -130,6 +131,7 @@ __all__ = [
     "SimSettings",
     "StepFrame",
     "ArcPath",
+    "JointPath",
     "LinePath",
     "PosePath",
     "make_scenario",

@@ -110,3 +110,25 @@ def test_a_null_space_command_is_eq_1_and_keeps_its_task_part():
     np.testing.assert_allclose(v, expected_task + (np.eye(7) - J_pinv @ J) @ l, atol=1e-9)
     zero = HeldCommand.null_space(np.zeros(7), 3.0, np.ones(7), period.hand, period.path)
     np.testing.assert_array_equal(zero(0.0, q), task)
+
+
+def test_the_posture_term_draws_the_null_space_toward_the_target():
+    """With a posture target q_p and gain k_q, l gains k_q (q_p - q) (eq 1 with numpy's pinv
+    as the reference); without a target, or with k_q = 0, the command is the law's own, bit
+    for bit."""
+    robot = ap.load_robot("pa10")
+    q = robot.random_q(np.random.default_rng(5), margin=0.5)
+    q_p = robot.random_q(np.random.default_rng(6), margin=0.5)
+    law = law_class("none")(K_p=3.0, mask=[1] * 7)
+    plain = _period(q)
+    with_target = Period(0.0, q, plain.path, plain.hand, q_posture=q_p)
+    v_plain, _ = law.command(plain).parts(0.0, q)
+    np.testing.assert_array_equal(law.command(with_target).parts(0.0, q)[0], v_plain)
+    v, _ = law.with_posture(1.5).command(with_target).parts(0.0, q)
+    np.testing.assert_array_equal(law.command(plain).parts(0.0, q)[0], v_plain)
+    J = robot.jacobian(q)
+    J_pinv = np.linalg.pinv(J)
+    np.testing.assert_allclose(v - v_plain, (np.eye(7) - J_pinv @ J) @ (1.5 * (q_p - q)), atol=1e-9)
+    np.testing.assert_allclose(J @ (v - v_plain), 0.0, atol=1e-9)  # the hand does not see it
+    with pytest.raises(ap.SettingError, match="posture_gain"):
+        law.with_posture(-1.0)

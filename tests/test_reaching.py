@@ -81,3 +81,43 @@ def test_the_posture_target_is_optional():
     with pytest.raises(ap.SettingError, match="q_posture"):
         ap.make_scenario("planar4", None, ap.LinePath((0.6, 0.0), (0.6, 0.1), 1.0), 1.0,
                          q_posture=[0.1, 0.2])  # fmt: skip
+
+
+def test_a_joint_path_is_the_line_between_its_ends():
+    """q_r(t) = a + (t / T)(b - a) on [0, T), held outside; q_r' its derivative (central
+    differences: exact for a line up to rounding, 1e-6 s steps, error ~ eps |q| / 1e-6)."""
+    a, b = np.array([0.1, -0.4, 0.9]), np.array([0.5, 0.2, -0.3])
+    path = ap.JointPath(tuple(a), tuple(b), 2.0)
+    for t in (0.0, 0.5, 1.3):
+        q, dq = path(t)
+        np.testing.assert_allclose(q, a + t / 2.0 * (b - a), rtol=0, atol=1e-15)
+        fd = (path(t + 1e-6)[0] - path(t - 1e-6)[0]) / 2e-6 if t > 0 else dq
+        np.testing.assert_allclose(dq, fd, rtol=0, atol=1e-8)
+    np.testing.assert_array_equal(path(-1.0)[0], a)
+    np.testing.assert_array_equal(path(2.0)[0], b)
+    assert not path(5.0)[1].any() and not path(-1.0)[1].any()
+    with pytest.raises(ap.SettingError, match="JointPath.end"):
+        ap.JointPath((0.0, 1.0), (0.0,), 1.0)
+    with pytest.raises(ap.SettingError, match="JointPath.duration_s"):
+        ap.JointPath((0.0,), (1.0,), 0.0)
+
+
+def test_a_reaching_task_moves_its_posture_reference_with_the_hand(cage1):
+    """The reference runs from the start configuration to the goal's over the hand's motion,
+    and the controller's period reads it at t (`Period.q_posture`)."""
+    sc = cage1.scenario()
+    T = sc.path.duration_s
+    np.testing.assert_array_equal(sc.posture(0.0)[0], cage1.q_start)
+    np.testing.assert_array_equal(sc.posture(T)[0], cage1.q_goal)
+    np.testing.assert_array_equal(sc.posture(sc.duration_s)[0], sc.q_posture)
+    c = ap.Controller(sc, controller="none", path_check=False)
+    for t in (0.0, 0.4 * T, T, T + 1.0):
+        np.testing.assert_array_equal(c._posture_at(t), sc.posture(t)[0])
+    line = ap.LinePath((0.6, 0.0), (0.6, 0.1), 1.0)
+    with pytest.raises(ap.SettingError, match="posture"):
+        ap.make_scenario(
+            "planar4", None, line, 1.0, posture=ap.JointPath((0.0,) * 4, (0.1,) * 4, 1.0)
+        )
+    with pytest.raises(ap.SettingError, match="posture"):
+        ap.make_scenario("planar4", None, line, 1.0, q_posture=[0.1] * 4,
+                         posture=ap.JointPath((0.0,) * 3, (0.1,) * 3, 1.0))  # fmt: skip

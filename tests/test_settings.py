@@ -89,6 +89,7 @@ def test_key_is_stable_across_processes_and_changes_with_every_field():
         population=32, gradient_gain=10.0, ga_options={"mutation_std": 0.1}, plant="dynamic",
         servo_bandwidth_hz=2.0, servo_rate_hz=500.0, manipulability_gain=2.0, safety=True,
         d_safe=0.03, d_influence=0.2, damper_gain=0.5, limits="none", a_max=5.0,
+        posture_gain=0.5,
     )  # fmt: skip
     assert set(changes) == set(SimSettings.field_names())
     base = SimSettings()

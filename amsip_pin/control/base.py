@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 
 import numpy as np
 
@@ -269,19 +269,42 @@ class ControlLaw(ABC):
         its own settings: gains, the mask `resolve_mask(s.mask, robot)`, the weights)."""
 
 
+_Law = TypeVar("_Law", bound="NullSpaceLaw")
+
+
 class NullSpaceLaw(ControlLaw):
     """A law of the common form (paper eqs 1, 7-9; module docstring): q'_d = J^+ (r'_d +
     K e) + (I - J^+ J) S l(t), with the law's redundant term l(t) (`redundant_term`) held
     over the period.
+
+    With a posture target q_p (`Period.q_posture`: the scenario's, e.g. a problem's goal
+    configuration) and a posture gain k_q > 0 (`with_posture`), the redundant term gains a
+    posture term, l(t) + k_q (q_p - q(t)): the null-space motion is also drawn toward q_p
+    (a joint-space attractor; with J^+ J it moves only in the null space, so the hand task
+    is unchanged). Without a target, or with k_q = 0, l(t) is the law's own, bit for bit.
 
     Args:
         K_p, K_R: as `ControlLaw`.
         mask: Diagonal of S (n,), 0 or 1 per joint (None: every joint).
     """
 
+    #: The posture gain k_q [1/s] (0: no posture term; `with_posture`).
+    posture_gain: float = 0.0
+
     def __init__(self, K_p: float = 10.0, mask=None, K_R: float | None = None):
         super().__init__(K_p, K_R)
         self.mask: tuple | None = None if mask is None else tuple(check_mask(mask))
+
+    def with_posture(self: _Law, gain: float) -> _Law:
+        """This law with the posture gain k_q = `gain` [1/s] (>= 0; class docstring)."""
+        self.posture_gain = check_number("posture_gain", gain, lo=0.0)
+        return self
+
+    def posture_term(self, period: Period, l: np.ndarray) -> np.ndarray:
+        """l(t) with the posture term k_q (q_p - q) added where the period has a target."""
+        if self.posture_gain == 0.0 or period.q_posture is None:
+            return l
+        return l + self.posture_gain * (period.q_posture - period.q)
 
     @abstractmethod
     def redundant_term(self, period: Period) -> np.ndarray:
@@ -290,7 +313,8 @@ class NullSpaceLaw(ControlLaw):
     def command(self, period: Period) -> HeldCommand:
         q = period.q
         mask = np.ones(q.shape[-1]) if self.mask is None else np.asarray(self.mask)
-        return HeldCommand.null_space(self.redundant_term(period), self.K_p, mask, period.hand,
+        l = self.posture_term(period, self.redundant_term(period))
+        return HeldCommand.null_space(l, self.K_p, mask, period.hand,
                                       period.path, self.K_R, period.target, period.t)  # fmt: skip
 
 

@@ -77,7 +77,8 @@ class ManipulabilityGradient(AmsipGradient):
     @classmethod
     def from_settings(cls, s: ControllerSettings, robot, scene) -> ManipulabilityGradient:
         mask = resolve_mask(s.mask, robot)
-        return cls(manipulability_gradient(robot), s.manipulability_gain, s.K_p, mask, s.K_R)
+        law = cls(manipulability_gradient(robot), s.manipulability_gain, s.K_p, mask, s.K_R)
+        return law.with_posture(s.posture_gain)
 
 
 class VelocityLaw(ControlLaw):

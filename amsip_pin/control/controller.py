@@ -201,6 +201,10 @@ class Controller:
         law, estimator, planner, safety: The blocks (planner/safety None when absent).
         info: `StepInfo` of the last step (None before the first).
         resolved: The values the controller resolved (K_v, weights, mask, ...).
+        q_posture: The posture target (n,) [rad] of the laws that take one (the scenario's
+            `Scenario.q_posture`; None: none).
+        posture: The scenario's posture reference t -> (q_r, q_r') on the way to
+            `q_posture` (`Scenario.posture`; None: `q_posture` throughout).
     """
 
     def __init__(
@@ -263,6 +267,7 @@ class Controller:
                     s.preview_offsets(), sc.q0, limits)  # fmt: skip
         self.controller_settings: ControllerSettings | None = s
         self.scenario: Scenario | None = sc
+        self.q_posture, self.posture = sc.q_posture, sc.posture
         w = s.raw_weights()  # as given, normalised (the law's own, for the laws with a plan)
         self.resolved.update(mask=resolve_mask(s.mask, robot).tolist(), weights=list(w / w.sum()))
 
@@ -281,6 +286,7 @@ class Controller:
         offsets_s: np.ndarray | None = None,
         q0: np.ndarray | None = None,
         limits: JointLimits | str = "urdf",
+        q_posture: np.ndarray | None = None,
     ) -> Controller:
         """A controller from your own blocks.
 
@@ -300,6 +306,8 @@ class Controller:
             limits: "urdf" (the robot's velocity and position limits, `control.limits`),
                 "none" (the law's command as it is) or your own `JointLimits` (e.g. with
                 ``a_max``).
+            q_posture: The posture target (n,) [rad] of the laws that take one
+                (`Period.q_posture`; None: none).
 
         Raises:
             SettingError: An argument of the wrong kind or shape (named), h <= 0, or a law
@@ -316,6 +324,10 @@ class Controller:
         self._setup(robot, scene, path, law, estimator, planner, safety, h,
                     np.asarray(offsets_s, float), q0, _limits(limits, robot, h))  # fmt: skip
         self.settings, self.controller_settings, self.scenario = None, None, None
+        if q_posture is not None:
+            n = robot.nq
+            q_posture = check_array("q_posture", q_posture, (n,), f"({n},) joint angles [rad]")
+        self.q_posture, self.posture = q_posture, None
         return self
 
     def _setup(
@@ -406,7 +418,8 @@ class Controller:
         q_pred = self.estimator.predict(self.offsets_s)
         q_tilde = self.planner.plan(t) if self.planner is not None else None
         period = Period(t, q_meas, self.path, self.hand,
-                        q_pred if self.law.uses_prediction else None, q_tilde)  # fmt: skip
+                        q_pred if self.law.uses_prediction else None, q_tilde,
+                        self._posture_at(t))  # fmt: skip
         law = self.law.command(period)
         held, v, bound = self._command(law, period)
         self._held, self._last = held, v
@@ -420,6 +433,13 @@ class Controller:
         if degraded is not None:
             self.info = self.info._replace(degraded=degraded)
         return v.copy()
+
+    def _posture_at(self, t: float) -> np.ndarray | None:
+        """The posture target of the period at t: the scenario's reference q_r(t) where it
+        has one (`Scenario.posture`), else its fixed `q_posture` (None: none)."""
+        if self.posture is not None:
+            return self.posture(t)[0]
+        return self.q_posture
 
     def _degraded(self) -> str | None:
         """The period's worst QP degradation, of the law's and the safety layer's."""

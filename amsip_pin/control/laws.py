@@ -37,7 +37,8 @@ class NoRedundancy(NullSpaceLaw):
 
     @classmethod
     def from_settings(cls, s: ControllerSettings, robot, scene) -> NoRedundancy:
-        return cls(K_p=s.K_p, mask=resolve_mask(s.mask, robot), K_R=s.K_R)
+        law = cls(K_p=s.K_p, mask=resolve_mask(s.mask, robot), K_R=s.K_R)
+        return law.with_posture(s.posture_gain)
 
 
 @register_law("multi-preview")
@@ -73,7 +74,8 @@ class MultiPreview(NullSpaceLaw):
     @classmethod
     def from_settings(cls, s: ControllerSettings, robot, scene) -> MultiPreview:
         K_v = DEFAULT_K_V if s.K_v is None else s.K_v
-        return cls(s.K_p, K_v, resolve_mask(s.mask, robot), s.raw_weights(), s.K_R)
+        law = cls(s.K_p, K_v, resolve_mask(s.mask, robot), s.raw_weights(), s.K_R)
+        return law.with_posture(s.posture_gain)
 
 
 @register_law("predictive")
@@ -118,7 +120,8 @@ class Predictive(MultiPreview):
     def from_settings(cls, s: ControllerSettings, robot, scene) -> Predictive:
         weights = s.raw_weights()
         K_v = cls.default_gain(s, weights) if s.K_v is None else s.K_v
-        return cls(s.K_p, K_v, resolve_mask(s.mask, robot), weights, s.K_R)
+        law = cls(s.K_p, K_v, resolve_mask(s.mask, robot), weights, s.K_R)
+        return law.with_posture(s.posture_gain)
 
 
 @register_law("gradient")
@@ -149,7 +152,8 @@ class AmsipGradient(NullSpaceLaw):
     @classmethod
     def from_settings(cls, s: ControllerSettings, robot, scene) -> AmsipGradient:
         mask = resolve_mask(s.mask, robot)
-        return cls(amsip_gradient(robot, scene), s.gradient_gain, s.K_p, mask, s.K_R)
+        law = cls(amsip_gradient(robot, scene), s.gradient_gain, s.K_p, mask, s.K_R)
+        return law.with_posture(s.posture_gain)
 
 
 def amsip_gradient(

@@ -15,6 +15,10 @@ joint limits. Two engines evaluate q_meas at most once each: the compiled chain 
 hand Jacobian, bit for bit the GA kernel's kinematics) and Pinocchio (the collision
 geometry, only with dampers); `tests/test_period.py` counts them.
 
+``q_posture`` is the scenario's null-space posture target (`Scenario.q_posture`, e.g. a
+problem's goal configuration; None without one), read by the laws that take a posture
+(`NullSpaceLaw.posture_term`, pink's posture task).
+
 A law reads only what it declared: `ControlLaw.uses_plan` (``q_tilde``),
 `ControlLaw.uses_prediction` (``q_pred``); the others are None.
 """
@@ -39,9 +43,10 @@ class Period:
         hand: The controller's `HandKinematics` (the law's task term, compiled).
         q_pred: The estimator's predictions (p, n) [rad] (None: the law does not use them).
         q_tilde: The GA's imaginary manipulators (p, n) [rad] (None: no plan).
+        q_posture: The posture target (n,) [rad] (None: none).
     """
 
-    __slots__ = ("t", "q", "q_pred", "q_tilde", "path", "hand", "_target", "_body")
+    __slots__ = ("t", "q", "q_pred", "q_tilde", "q_posture", "path", "hand", "_target", "_body")
 
     def __init__(
         self,
@@ -51,8 +56,10 @@ class Period:
         hand: HandKinematics,
         q_pred: np.ndarray | None = None,
         q_tilde: np.ndarray | None = None,
+        q_posture: np.ndarray | None = None,
     ):
         self.t, self.q, self.q_pred, self.q_tilde = t, q, q_pred, q_tilde
+        self.q_posture = q_posture
         self.path, self.hand = path, hand
         self._target: tuple[np.ndarray, np.ndarray] | None = None
         self._body: tuple[Any, Any] | None = None  # (geometry key, state)

@@ -167,6 +167,14 @@ class ControllerSettings:
     mask: tuple[float, ...] | str | None = _f(
         None, "redundant-joint mask S, one 0/1 per joint, or 'auto' (default: all joints)"
     )
+    posture_gain: float = _f(
+        3.0,
+        "null-space posture gain k_q [1/s] of the null-space laws: l + k_q (q_p - q) toward "
+        "the scenario's posture target q_p (a problem's goal configuration); no effect "
+        "without one; 0: off",
+        kind="number",
+        lo=0.0,
+    )
     allow_unstable: bool = _f(False, "accept an unstable predictive K_v", kind="bool")
     population: int = _f(64, "GA population per preview point", kind="int", lo=4)
     gradient_gain: float = _f(50.0, "k_g of the gradient baseline", kind="number", lo=0.0)

@@ -11,7 +11,15 @@ at constant rates) in
 0.5 rad/s (`ANGULAR_SPEED_RAD_S`), at least 1 s (`MIN_MOVE_S`), held 2 s (`HOLD_S`). The
 scenario starts at the start configuration and records the goal configuration as its
 null-space posture target (`Scenario.q_posture`): the hand path fixes the pose, not the arm's
-configuration along it, and a redundant arm can reach the goal pose in another one.
+configuration along it, and a redundant arm can reach the goal pose in another one. The
+posture reference on the way (`Scenario.posture`) is the joint-space line from the start
+configuration to the goal's over the same T (`ap.JointPath`), so the null-space term draws
+the arm along the configurations between the two as the hand moves, never toward the goal's
+configuration while the hand is still near the start (measured on MotionBenchMaker's problems 1-3 of
+each scene, the set's own Panda, safety layer on: with the moving reference and k_q = 3
+(the `posture_gain` default) multi-preview solves 9 of 21, none and predictive 10; with
+the goal configuration as a fixed target (k_q = 1) 2, 8 and 8; without a posture term 2,
+11 and 11).
 """
 
 from __future__ import annotations
@@ -26,7 +34,7 @@ from ..exceptions import SettingError
 from ..kinematics.pose import POSE_AXES, POSITION_AXES
 from ..kinematics.robot import Robot, check_robot
 from ..scenarios.library import Scenario, make_scenario
-from ..scenarios.paths import LinePath, PosePath
+from ..scenarios.paths import JointPath, LinePath, PosePath
 
 #: Hand speed along the straight line [m/s].
 HAND_SPEED_M_S = 0.1
@@ -99,4 +107,5 @@ def reaching_scenario(
         name=name,
         check_path=check_path,
         q_posture=q_goal,
+        posture=JointPath(tuple(q_start), tuple(q_goal), T),
     )

@@ -12,11 +12,12 @@ from .library import (
     scenario_names,
     scenario_of,
 )
-from .paths import ArcPath, LinePath, PosePath
+from .paths import ArcPath, JointPath, LinePath, PosePath
 
 __all__ = [
     "SCENARIOS",
     "ArcPath",
+    "JointPath",
     "LinePath",
     "PosePath",
     "Scenario",

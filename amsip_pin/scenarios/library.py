@@ -32,7 +32,10 @@ class Scenario:
     `path(t)` returns (r_d, r'_d) in the task axes of the robot [m, m/s] (with angular task
     axes the task vector and the twist, `scenarios.paths`). `q_posture` (n,) [rad], where
     set, is the configuration the task ends in (a reaching problem's goal): the null-space
-    posture target of the laws that take one; None for a path-following task.
+    posture target of the laws that take one; None for a path-following task. `posture`,
+    where set, is the posture reference on the way, t -> (q_r(t), q_r'(t)) ending at
+    `q_posture` (a `JointPath`: a reaching task's goes from q0 to the goal as the hand
+    moves); None: the posture target is `q_posture` throughout.
     """
 
     name: str
@@ -43,6 +46,7 @@ class Scenario:
     duration_s: float
     overrides: dict = field(default_factory=dict)
     q_posture: np.ndarray | None = None
+    posture: Callable | None = None
 
 
 SCENARIOS = ("straight", "planar", "curve")
@@ -316,6 +320,21 @@ START_TOL_M = 1e-9
 START_SEEDS = 16
 
 
+def _check_posture(posture: object, q_posture: np.ndarray | None, n: int) -> None:
+    """A posture reference is a callable giving (n,) angles, and comes with its end."""
+    if posture is None:
+        return
+    if q_posture is None:
+        raise SettingError("posture", posture, "None without a q_posture (its end)")
+    if not callable(posture):
+        raise SettingError(
+            "posture", posture, "a callable t -> (q (n,), q' (n,)), e.g. ap.JointPath"
+        )
+    q_r = np.asarray(posture(0.0)[0])
+    if q_r.shape != (n,):
+        raise SettingError("posture", posture, f"a reference of ({n},) joint angles")
+
+
 def make_scenario(
     robot: Robot | str | os.PathLike,
     scene: Scene | None,
@@ -327,6 +346,7 @@ def make_scenario(
     q_seed=None,
     check_path: bool = True,
     q_posture=None,
+    posture: Callable | None = None,
 ) -> Scenario:
     """A `Scenario` from its parts: your arm, your scene, your path.
 
@@ -350,6 +370,9 @@ def make_scenario(
         q_posture: The configuration (n,) [rad] within the joint limits the task ends in,
             the null-space posture target of the laws that take one (`Scenario.q_posture`);
             None: none.
+        posture: The posture reference on the way to `q_posture`, t -> (q_r (n,), q_r'
+            (n,)) [rad, rad/s], e.g. an `ap.JointPath` (`Scenario.posture`; needs
+            `q_posture`); None: `q_posture` throughout.
 
     Raises:
         UnreachablePathError: No IK start reaches r_d(0), or the path leaves the workspace
@@ -374,7 +397,8 @@ def make_scenario(
         raise SettingError("check_path", check_path, "True or False")
     if q_posture is not None:
         q_posture = _configuration("q_posture", q_posture, robot)
-    sc = Scenario(name, robot, scene, path, q0, duration_s, q_posture=q_posture)
+    _check_posture(posture, q_posture, robot.nq)
+    sc = Scenario(name, robot, scene, path, q0, duration_s, q_posture=q_posture, posture=posture)
     if check_path:
         check_reachable(sc, duration_s)
     return sc

@@ -350,3 +350,45 @@ class PosePath:
         p, R, ds = self._at(t)
         twist = np.concatenate([ds * self._dp, ds * self._w])
         return np.concatenate([p[self._pos], R.reshape(9)]), twist[self._rows]
+
+
+@dataclass(frozen=True)
+class JointPath:
+    """A joint-space reference from `start` to `end` [rad] in `duration_s` [s]:
+    q_r(t) = start + s(t) (end - start), s(t) = t / T on [0, T) (`LinePath`'s "once"), held
+    at `start` before 0 and at `end` from T on. A reaching task's posture reference
+    (`Scenario.posture`): the configuration the null-space term is drawn toward moves from
+    the start configuration to the goal's as the hand moves (`NullSpaceLaw.posture_term`).
+
+    Args:
+        start: The first configuration (n,) [rad].
+        end: The last configuration (n,) [rad], as many angles as `start`.
+        duration_s: T [s] > 0.
+    """
+
+    start: tuple
+    end: tuple
+    duration_s: float
+
+    if TYPE_CHECKING:  # set by __post_init__
+        _a: np.ndarray = field(init=False)
+        _ab: np.ndarray = field(init=False)
+
+    def __post_init__(self):
+        a = check_array("JointPath.start", self.start, (-1,), "(n,) joint angles [rad]",
+                        setting=True)  # fmt: skip
+        n = a.size
+        b = check_array("JointPath.end", self.end, (n,), f"({n},) joint angles [rad]",
+                        setting=True)  # fmt: skip
+        check_number("JointPath.duration_s", self.duration_s, lo=0.0, lo_open=True)
+        object.__setattr__(self, "start", tuple(a.tolist()))
+        object.__setattr__(self, "end", tuple(b.tolist()))
+        object.__setattr__(self, "_a", a)
+        object.__setattr__(self, "_ab", b - a)
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(q_r(t) (n,) [rad], q_r'(t) (n,) [rad/s])."""
+        s, ds = _progress("once", self.duration_s, _time(t))
+        if s == 1.0:  # held: the end itself (a + (b - a) may differ from b in the last bit)
+            return np.array(self.end), np.zeros_like(self._a)
+        return self._a + s * self._ab, ds * self._ab

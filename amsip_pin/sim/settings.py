@@ -37,6 +37,7 @@ KEY_OMITTED_DEFAULTS: dict[str, Any] = {
     "path_check": True,
     "limits": "none",
     "a_max": None,
+    "posture_gain": 3.0,  # acts only on scenarios with a posture target (added with it)
 }
 _CONTROLLER_FIELDS = {f.name: f for f in fields(ControllerSettings)}
 
@@ -94,6 +95,7 @@ class SimSettings:
     K_R: float | None = _cf("K_R")
     weights: tuple[float, ...] | None = _cf("weights")
     mask: tuple[float, ...] | str | None = _cf("mask")
+    posture_gain: float = _cf("posture_gain")
     allow_unstable: bool = _cf("allow_unstable")
     plant: str = _f(
         "kinematic",
