@@ -27,6 +27,7 @@ from .exceptions import (
     NonFiniteError,
     NotACloneError,
     PathWarning,
+    PlanningError,
     ProblemDataError,
     ProblemFileError,
     ResourceError,
@@ -46,6 +47,7 @@ from .exceptions import (
 from .kinematics.robot import Kinematics, LinkSegment, Robot, load_robot
 from .planning.evaluator import Evaluation, PopulationEvaluator
 from .planning.ga import GAOptions, GAResult, OneStepGA
+from .planning.motion import PlannedPath, plan
 from .problems import MotionRequest, load_motion_request, load_planning_scene
 from .results import Run, load_run
 from .scenarios import (
@@ -86,6 +88,7 @@ __all__ = [
     "MissingExtraError",
     "NonFiniteError",
     "NotACloneError",
+    "PlanningError",
     "GeometryWarning",
     "PathWarning",
     "ProblemDataError",
@@ -145,5 +148,7 @@ __all__ = [
     "GAOptions",
     "GAResult",
     "OneStepGA",
+    "PlannedPath",
+    "plan",
     "__version__",
 ]

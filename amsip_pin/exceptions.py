@@ -126,6 +126,11 @@ class PathWarning(AmsipError, UserWarning):
     the miss."""
 
 
+class PlanningError(AmsipError, RuntimeError):
+    """The motion planner found no path (within its time budget, or from an invalid start or
+    goal); names the reason, the budget and the checks made."""
+
+
 class SafetyError(AmsipError, RuntimeError):
     """The safety layer's QP found no joint velocity meeting its constraints."""
 

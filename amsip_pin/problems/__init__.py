@@ -13,7 +13,7 @@ from .moveit import (
     load_planning_scene,
     read_planning_scene,
 )
-from .reaching import reaching_scenario
+from .reaching import planned_scenario, reaching_scenario
 from .sets import (
     PROBLEM_SETS,
     Problem,
@@ -45,6 +45,7 @@ __all__ = [
     "load_problems",
     "problem_robot",
     "problem_set",
+    "planned_scenario",
     "problem_sets",
     "reaching_scenario",
     "read_planning_scene",

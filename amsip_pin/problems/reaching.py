@@ -33,6 +33,7 @@ from ..avoidance.scene import Scene
 from ..exceptions import SettingError
 from ..kinematics.pose import POSE_AXES, POSITION_AXES
 from ..kinematics.robot import Robot, check_robot
+from ..planning.motion import HandPath, PlannedPath
 from ..scenarios.library import Scenario, make_scenario
 from ..scenarios.paths import JointPath, LinePath, PosePath
 
@@ -108,4 +109,49 @@ def reaching_scenario(
         check_path=check_path,
         q_posture=q_goal,
         posture=JointPath(tuple(q_start), tuple(q_goal), T),
+    )
+
+
+def planned_scenario(
+    robot: Robot,
+    scene: Scene | None,
+    planned: PlannedPath,
+    *,
+    hold_s: float = HOLD_S,
+    task: str = "pose",
+    name: str = "plan",
+) -> Scenario:
+    """The task of tracking a plan (`ap.plan`): the hand along the plan's hand path
+    (`PlannedPath.path`, the hand's motion along q(t)), then held `hold_s` [s] at the goal;
+    q0 the plan's start, its q(t) the posture reference (`Scenario.posture`) and its end the
+    posture target, so the laws that take a posture follow the planned configurations in
+    their null space (``posture_gain=0`` leaves the AMSIP laws their own).
+
+    Args:
+        robot: The robot; with ``task="pose"`` a copy with the pose task axes runs the task.
+        scene: The obstacles (None: none).
+        planned: The plan.
+        hold_s: How long the goal is held [s] >= 0.
+        task: "pose" | "position".
+        name: The scenario's name.
+    """
+    robot = check_robot(robot)
+    hold = check_number("hold_s", hold_s, lo=0.0)
+    if task not in TASKS:
+        raise SettingError("task", task, " | ".join(TASKS))
+    axes = POSE_AXES if task == "pose" else POSITION_AXES
+    if robot.task_axes != axes:
+        robot = dataclasses.replace(robot, task_axes=axes)
+    W = planned.waypoints
+    T = planned.duration_s
+    return make_scenario(
+        robot,
+        scene,
+        HandPath(robot, planned.timed),
+        T + hold,
+        q0=W[0],
+        name=name,
+        check_path=False,
+        q_posture=W[-1],
+        posture=planned.reference,
     )
