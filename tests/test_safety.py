@@ -190,7 +190,7 @@ def _drive(robot, scene, q, qdot, steps, h=0.03, **kw):
     f = _filter(robot, scene, h_s=h, **kw)
     qs = [q]
     for _ in range(steps):
-        q = q + h * f.filter(q, qdot(q)).v
+        q = q + h * f.solve(q, qdot(q))[0]
         qs.append(q)
     return np.array(qs), f
 

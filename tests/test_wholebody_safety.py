@@ -31,7 +31,7 @@ def _drive(f, q, qdot, steps, h=0.03):
     """Hold q'_d (a function of q) through the filter for `steps` periods: (steps + 1, n)."""
     qs = [q]
     for _ in range(steps):
-        q = q + h * f.filter(q, qdot(q)).v
+        q = q + h * f.solve(q, qdot(q))[0]
         qs.append(q)
     return np.array(qs)
 
