@@ -13,7 +13,7 @@ from .avoidance.manipulability import (
     manipulability,
     shape_indices,
 )
-from .avoidance.scene import Box, Capsule, Cylinder, Scene, Sphere, amsip, link_distances
+from .avoidance.scene import Box, Capsule, Cylinder, Moving, Scene, Sphere, amsip, link_distances
 from .control import Controller, ControllerSettings, StepInfo
 from .estimation import Predictor, noise_gain
 from .exceptions import (
@@ -117,6 +117,7 @@ __all__ = [
     "Box",
     "Capsule",
     "Cylinder",
+    "Moving",
     "Scene",
     "Sphere",
     "amsip",

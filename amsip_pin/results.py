@@ -50,6 +50,8 @@ OPTIONAL_ARRAYS = {
     "R_d": "(T, 3, 3) desired hand rotation, world (a task with angular axes)",
     "clearance": "(T,) smallest signed whole-body distance to any obstacle [m] (inf: none)",
     "self_clearance": "(T,) smallest signed distance between allowed self pairs [m]",
+    "obstacle_offsets": "(T, k, 3) each primitive's displacement from its t = 0 place [m] "
+    "(a scene that moves, `ap.Moving`)",
 }
 #: The run-file format written; `load_run` reads every format of FORMATS.
 FORMAT = "amsip_pin.run/3"
@@ -89,6 +91,7 @@ class Run:
     R_d: np.ndarray | None = None
     clearance: np.ndarray | None = None
     self_clearance: np.ndarray | None = None
+    obstacle_offsets: np.ndarray | None = None
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Every recorded array: the required ones, then the optional ones present."""

@@ -11,12 +11,13 @@ from .manipulability import (
     manipulability,
     shape_indices,
 )
-from .scene import Box, Capsule, Cylinder, Scene, Sphere, amsip, link_distances
+from .scene import Box, Capsule, Cylinder, Moving, Scene, Sphere, amsip, link_distances
 
 __all__ = [
     "Box",
     "Capsule",
     "Cylinder",
+    "Moving",
     "Scene",
     "Sphere",
     "amsi",

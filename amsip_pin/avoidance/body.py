@@ -163,6 +163,8 @@ class BodyDistances:
             [o.placement.act(c) for o, (c, _) in zip(objs, spheres, strict=True)]
         ).reshape(-1, 3)
         self.radius = np.array([r for _, r in spheres])
+        #: the obstacles' bounding-sphere centres in their shapes' frames (`move`)
+        self._obstacle_centres = [c for c, _ in spheres[self.n_robot :]]
         self._moving = [int(j) for j in np.unique(self.joint) if j]  # joints with geometry
         # support[j, k] = 1 where joint k's velocity moves the body of joint j
         self._support = np.zeros((self.model.njoints, self.model.nv))
@@ -178,6 +180,16 @@ class BodyDistances:
         # held references to the C++ results (indexing the vector each time is slow)
         self._results = list(self.gdata.distanceResults)
         self._placements = np.tile(np.eye(4), (self.model.njoints, 1, 1))
+
+    def move(self, scene: Scene) -> None:
+        """Place the obstacles where `scene`'s primitives are (the same primitives, moved:
+        a `Scene.at(t)` of the scene this was built with), for the next `update`."""
+        objs = self.geometry.geometryObjects
+        for k, prim in enumerate(scene.primitives):
+            g = self.n_robot + k
+            _, placement = coal_shape(prim)
+            objs[g].placement = placement
+            self.centre_local[g] = placement.act(self._obstacle_centres[k])
 
     # ----- one configuration ------------------------------------------------------------------
     def update(self, q: np.ndarray, jacobians: bool = True) -> None:

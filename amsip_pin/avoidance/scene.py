@@ -23,7 +23,8 @@ whole-body clearance (`amsip_pin.avoidance.body`, coal) and MuJoCo use the exact
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import dataclasses
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Literal, overload
 
@@ -175,15 +176,101 @@ PRIMITIVE_TYPES = (Box, Sphere, Capsule, Cylinder)
 _KINDS = "Box, Sphere, Capsule or Cylinder"
 
 
+def translated(prim: Primitive, offset) -> Primitive:
+    """`prim` moved by `offset` (3,) [m] (its rotation kept)."""
+    d = np.asarray(offset, float)
+    if isinstance(prim, Capsule):
+        return Capsule(tuple(np.asarray(prim.a) + d), tuple(np.asarray(prim.b) + d), prim.radius)
+    return dataclasses.replace(prim, center=tuple(np.asarray(prim.center) + d))
+
+
+def reference_point(prim: Primitive) -> np.ndarray:
+    """The point a primitive's motion is recorded by: its centre (a capsule's midpoint)."""
+    if isinstance(prim, Capsule):
+        return 0.5 * (np.asarray(prim.a) + np.asarray(prim.b))
+    return np.asarray(prim.center, float)
+
+
+@dataclass(frozen=True, eq=False)
+class Moving:
+    """A primitive that moves by translation: at t it is `primitive` translated by
+    path(t)[0] - path(0)[0], at the velocity path(t)[1] [m/s].
+
+    Args:
+        primitive: A `Box`, `Sphere`, `Capsule` or `Cylinder`, placed where it is at t = 0.
+        path: t -> (position (3,) [m], velocity (3,) [m/s]), e.g. an `ap.LinePath` (only
+            its displacement from t = 0 moves the primitive).
+    """
+
+    primitive: Primitive
+    path: Callable
+    _p0: np.ndarray = field(init=False, repr=False)  # path(0)'s position
+
+    def __post_init__(self):
+        if not isinstance(self.primitive, PRIMITIVE_TYPES):
+            raise SceneError(f"Moving takes a {_KINDS}, got {self.primitive!r}")
+        if not callable(self.path):
+            raise SettingError("Moving.path", self.path, "a callable t -> (position, velocity)")
+        p0, v0 = self._sample(0.0)
+        object.__setattr__(self, "_p0", p0)
+
+    def _sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        out = self.path(t)
+        try:
+            p, v = (np.asarray(x, float) for x in out)
+        except (TypeError, ValueError):
+            raise SettingError(
+                "Moving.path", self.path, "t -> (position (3,), velocity (3,)) [m, m/s]"
+            ) from None
+        if (
+            p.shape != (3,)
+            or v.shape != (3,)
+            or not (np.isfinite(p).all() and np.isfinite(v).all())
+        ):
+            raise SettingError(
+                "Moving.path", self.path, "t -> (position (3,), velocity (3,)), finite [m, m/s]"
+            )
+        return p, v
+
+    def offset(self, t: float) -> np.ndarray:
+        """The displacement at t from where the primitive is at t = 0 [m]."""
+        return self._sample(t)[0] - self._p0
+
+    def velocity(self, t: float) -> np.ndarray:
+        """The primitive's velocity at t [m/s]."""
+        return self._sample(t)[1]
+
+    def at(self, t: float) -> Primitive:
+        """The primitive where it is at t."""
+        return translated(self.primitive, self.offset(t))
+
+
 @dataclass(frozen=True)
 class Scene:
     """The target object (first primitive) and obstacles, with the potential's range `rho` [m]."""
 
-    #: Any sequence of primitives; stored as a tuple.
+    #: Any sequence of primitives (and `Moving` primitives); stored as a tuple of the
+    #: primitives where they are at t = 0.
     primitives: Sequence[Primitive] = field(default_factory=tuple)
     rho: float = 0.10
+    #: (index, `Moving`) of the primitives that move (set from `primitives`).
+    motions: tuple = field(default=(), init=False)
 
     def __post_init__(self):
+        items = self.primitives
+        if not isinstance(items, PRIMITIVE_TYPES + (Moving,)):
+            try:
+                items = tuple(items)
+            except TypeError:
+                items = self.primitives
+            else:
+                motions = tuple((k, p) for k, p in enumerate(items) if isinstance(p, Moving))
+                object.__setattr__(self, "motions", motions)
+                object.__setattr__(self, "primitives", tuple(
+                    p.primitive if isinstance(p, Moving) else p for p in items))  # fmt: skip
+        self._check_primitives()
+
+    def _check_primitives(self) -> None:
         if isinstance(self.primitives, PRIMITIVE_TYPES):
             raise SceneError("Scene takes a list of primitives: Scene([primitive, ...])")
         try:
@@ -198,6 +285,28 @@ class Scene:
         object.__setattr__(self, "primitives", prims)
         _positive("Scene.rho", self.rho)
         object.__setattr__(self, "rho", float(self.rho))
+
+    @property
+    def moving(self) -> bool:
+        """Whether some primitive moves (`Moving`)."""
+        return bool(self.motions)
+
+    def at(self, t: float) -> Scene:
+        """The scene at t: every primitive where it is then, none moving (self when none
+        moves)."""
+        if not self.motions:
+            return self
+        prims = list(self.primitives)
+        for k, m in self.motions:
+            prims[k] = m.at(t)
+        return Scene(prims, self.rho)
+
+    def velocities(self, t: float) -> np.ndarray:
+        """(k, 3) every primitive's velocity at t [m/s] (0 for a fixed one)."""
+        v = np.zeros((len(self.primitives), 3))
+        for k, m in self.motions:
+            v[k] = m.velocity(t)
+        return v
 
     @property
     def target(self):

@@ -233,6 +233,11 @@ class ControlLaw(ABC):
         warm-started solver or a remembered target override it."""
         return None
 
+    def move_obstacles(self, t: float) -> None:
+        """Place a moving scene's obstacles where they are at the period's time t (`ap.Moving`;
+        the laws that keep the scene's geometry themselves override it)."""
+        return None
+
     def qp_stats(self) -> dict[str, int]:
         """The periods since `reset` whose QP was solved only relaxed and that stopped the
         arm (`degraded`): {"relaxed_periods": int, "stopped_periods": int}; zeros for the

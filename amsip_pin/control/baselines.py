@@ -153,6 +153,9 @@ class Neo(VelocityLaw):
         self.qp = DamperQP(robot.nq, dampers.n_rows)
         self.ax = list(robot.task_axes)
 
+    def move_obstacles(self, t: float) -> None:
+        self.dampers.move(t)
+
     def objective(self, period: Period):
         """(H, g, the arm's state) of the period's QP 1/2 x^T H x + g^T x."""
         state = period.body(self.dampers)

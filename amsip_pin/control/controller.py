@@ -188,6 +188,11 @@ class Controller:
     or a `SimSettings` given beside a scenario, the base the keywords (any `SimSettings`
     field) override. Or from your own parts with `Controller.from_parts`.
 
+    A scene whose primitives move (`ap.Moving`) is read at each step's t: the GA's evaluator,
+    the law's own geometry (the gradient law, NEO) and the safety layer see the obstacles
+    where they are in that period, and the safety layer's rows their velocity (design
+    notes, the safety layer's derivation).
+
     Replay contract: for the kinematic plant, ``run.v[k]`` of ``simulate(...)`` is exactly
     (bit for bit) what a fresh Controller with the run's settings returns for
     ``step(run.q_meas[k], run.t[k])``, replayed in order from ``reset()``.
@@ -414,6 +419,8 @@ class Controller:
             return self._last.copy()
         if kind == "skipped":
             self.estimator.reset()
+        if self.scene is not None and self.scene.moving:
+            self._move_obstacles(t)
         self.estimator.update(q_meas, self._last if applied is None else applied)
         q_pred = self.estimator.predict(self.offsets_s)
         q_tilde = self.planner.plan(t) if self.planner is not None else None
@@ -433,6 +440,16 @@ class Controller:
         if degraded is not None:
             self.info = self.info._replace(degraded=degraded)
         return v.copy()
+
+    def _move_obstacles(self, t: float) -> None:
+        """Every block that sees the scene reads it at the period's time t (`ap.Moving`): the
+        GA's evaluator, the law's dampers (NEO) and the safety layer's."""
+        assert self.scene is not None
+        if self.planner is not None:
+            self.planner.ga.evaluator.set_scene(self.scene.at(t))
+        self.law.move_obstacles(t)
+        if self.safety is not None:
+            self.safety.move_obstacles(t)
 
     def _posture_at(self, t: float) -> np.ndarray | None:
         """The posture target of the period at t: the scenario's reference q_r(t) where it

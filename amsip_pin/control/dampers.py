@@ -242,6 +242,7 @@ class BodyState(NamedTuple):
     witnesses: Witnesses  # their witness points and normals
     r_hand: np.ndarray | None = None  # (3,) the hand's position [m] (world)
     R_hand: np.ndarray | None = None  # (3, 3) the hand's rotation (world)
+    drift: np.ndarray | None = None  # (A,) n^T v_o: d' = rows @ q' + drift (moving obstacles)
 
 
 class BodyDampers:
@@ -255,6 +256,12 @@ class BodyDampers:
     bounding spheres are d_influence apart or more are not computed (the broad phase). The
     end-of-step check (`check_step`) uses the same geometry, exactly where the bounds are
     below d_safe.
+
+    With obstacles that move (`ap.Moving`, placed each period by `move`), an obstacle pair's
+    clearance changes also by the obstacle's own velocity v_o: d' = n^T (J_p2 - J_p1) q' +
+    n^T v_o, so its row asks n^T (J_p2 - J_p1) q' >= -xi (d - d_s) / (d_i - d_s) - n^T v_o
+    (the design notes, "the safety layer's derivation"), and the end-of-step check places the
+    obstacles where they are at t + h.
 
     Args: as `Dampers`.
     """
@@ -273,7 +280,10 @@ class BodyDampers:
         )
         self.robot, self.scene, self.h_s = robot, scene, h_s
         self.joints = JointDampers(robot, h_s)
-        self.body = BodyDistances(robot, scene)
+        self.body = BodyDistances(robot, None if scene is None else scene.at(0.0))
+        #: the period's time and the obstacles' velocities (k, 3) [m/s] (`move`)
+        self._t = 0.0
+        self._v_obs: np.ndarray | None = None
         self.n_rows, self.n_obstacle_rows = self.body.n_pairs, self.body.n_obstacle_pairs
         self._hand = robot.hand_frame_id
         #: pairs computed exactly by the last `measure` and the last step checks
@@ -285,6 +295,28 @@ class BodyDampers:
         """What `measure` depends on (the robot, the scene, d_influence): dampers with equal
         keys share one measurement per period (`control.period.Period.body`)."""
         return (id(self.robot), id(self.scene), self.d_influence)
+
+    def move(self, t: float) -> None:
+        """The obstacles of a scene that moves (`ap.Moving`) where they are at the period's
+        time t, with their velocities (the rows' drift, `measure`); nothing for a fixed
+        scene."""
+        if self.scene is None or not self.scene.moving:
+            return
+        self._t = float(t)
+        self.body.move(self.scene.at(self._t))
+        self._v_obs = self.scene.velocities(self._t)
+
+    def _drift(self, w: Witnesses) -> np.ndarray | None:
+        """n^T v_o of the witnessed pairs (0 for the self pairs): the obstacle's own share of
+        d' (n from the robot's shape toward the obstacle, so an approaching obstacle has
+        n^T v_o < 0)."""
+        if self._v_obs is None:
+            return None
+        k = self.body.second[w.pairs] - self.body.n_robot
+        out = np.zeros(len(w.pairs))
+        obs = w.pairs < self.n_obstacle_rows
+        out[obs] = np.einsum("ax,ax->a", w.n[obs], self._v_obs[k[obs]])
+        return out
 
     def measure(self, q: np.ndarray) -> BodyState:
         """Kinematics, distances (broad phase, then coal), witnesses and rows at q."""
@@ -302,7 +334,7 @@ class BodyDampers:
         oMh = pin.updateFramePlacement(body.model, body.data, self._hand)
         self.exact_pairs = int(pd.exact.sum())
         return BodyState(J_hand6, pd.d, pd.exact, w.pairs, rows[movable], w,
-                         oMh.translation.copy(), oMh.rotation.copy())  # fmt: skip
+                         oMh.translation.copy(), oMh.rotation.copy(), self._drift(w))  # fmt: skip
 
     def constraints(self, state: BodyState, q: np.ndarray) -> Constraints:
         """The QP's constraints at q: rows in pair order, -inf beyond d_influence."""
@@ -313,6 +345,8 @@ class BodyDampers:
         ds, di = self.d_safe + DAMPER_MARGIN, self.d_influence
         lb, ub = self.joints.box(q)
         la = (-self.damper_gain / (di - ds)) * (state.d[a] - ds)
+        if state.drift is not None:  # rows q' + n^T v_o >= la (an obstacle that moves)
+            la = la - state.drift
         retreat = la > 0
         if np.any(retreat):  # below d_s: at most a share of what the box allows
             rows = state.rows[retreat]
@@ -328,6 +362,12 @@ class BodyDampers:
         if self.n_rows == 0 or not np.any(cons.active()):
             return v, 0
         floor = np.minimum(cons.clearance, self.d_safe) - STEP_TOL_M
+        if self._v_obs is not None:  # the step's end: the obstacles where they are at t + h
+            assert self.scene is not None
+            self.body.move(self.scene.at(self._t + self.h_s))
+            # an obstacle that comes closer by itself: no worse than where stopping leaves it
+            self.body.update(q, jacobians=False)
+            floor = np.minimum(floor, self.body.distances(self.d_safe).d - STEP_TOL_M)
         alpha, checked = 1.0, 0
         for cuts in range(MAX_HALVINGS + 1):
             self.body.update(q + alpha * self.h_s * v, jacobians=False)

@@ -145,14 +145,23 @@ class AmsipGradient(NullSpaceLaw):
         super().__init__(K_p, mask, K_R)
         self.gradient = gradient
         self.gradient_gain = check_number("gradient_gain", gradient_gain, lo=0.0)
+        #: the scene the gradient sees (a moving one is read at each period's t)
+        self.scene: Scene | None = None
 
     def redundant_term(self, period: Period) -> np.ndarray:
         return self.gradient_gain * self.gradient(period.q)
+
+    def move_obstacles(self, t: float) -> None:
+        """The gradient's evaluator on the scene at t (a gradient of `amsip_gradient`)."""
+        evaluator = getattr(self.gradient, "evaluator", None)
+        if evaluator is not None and self.scene is not None:
+            evaluator.set_scene(self.scene.at(t))
 
     @classmethod
     def from_settings(cls, s: ControllerSettings, robot, scene) -> AmsipGradient:
         mask = resolve_mask(s.mask, robot)
         law = cls(amsip_gradient(robot, scene), s.gradient_gain, s.K_p, mask, s.K_R)
+        law.scene = scene
         return law.with_posture(s.posture_gain)
 
 
@@ -170,4 +179,5 @@ def amsip_gradient(
         vals = evaluator.evaluate(q[None, :] + E).amsip
         return (vals[:n] - vals[n:]) / (2 * step)
 
+    grad.evaluator = evaluator  # type: ignore[attr-defined]  # moved with the scene
     return grad

@@ -64,6 +64,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from .._checks import check_number
+from ..exceptions import SettingError
 from .dampers import (
     DAMPER_MARGIN,
     MAX_HALVINGS,
@@ -238,6 +239,16 @@ class SafetyFilter:
         v, self.last_constraints = self.solve(period.q, np.asarray(qdot_d, float), state)
         self.filter_times.append(time.perf_counter() - t0)
         return v
+
+    def move_obstacles(self, t: float) -> None:
+        """A moving scene's obstacles where they are at the period's time t, with their
+        velocities in the damper rows (`BodyDampers.move`; the link-capsule `Dampers` see a
+        fixed scene only)."""
+        if not isinstance(self.dampers, BodyDampers):
+            raise SettingError(
+                "scene", "a moving scene", "fixed obstacles with link-capsule Dampers"
+            )
+        self.dampers.move(t)
 
     def reset(self) -> None:
         """Forget the QP's warm start, the counters and the timings (a new run)."""

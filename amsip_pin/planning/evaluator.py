@@ -353,6 +353,20 @@ class PopulationEvaluator:
         return self.threads.n_threads
 
     # ----- public API ---------------------------------------------------------------------------
+    def set_scene(self, scene: Scene | None) -> None:
+        """Evaluate against `scene` from now on: a moving scene's `Scene.at(t)`, its
+        primitives where they are at the period's time (packed anew each call, not cached:
+        a moving scene is a new scene every period)."""
+        if scene is not None and not isinstance(scene, Scene):
+            raise SettingError("scene", scene, "an amsip_pin.Scene or None")
+        self.scene = scene if scene is not None and scene.primitives else None
+        if HAVE_NUMBA:
+            if self.scene is None:
+                self._kscene = kernel_scene(None, pack_scene)
+            else:
+                par, rho = pack_scene(self.scene)
+                self._kscene = _kernel.KScene(np.ascontiguousarray(par, dtype=float), float(rho))
+
     def evaluate(self, Q) -> Evaluation:
         """AMSIP, AMSI, hand position (task axes), clearances and shape indices of `Q`.
 

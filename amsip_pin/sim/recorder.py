@@ -94,7 +94,10 @@ class Recorder:
         """The `Run` record, with the true configuration's quantities computed in one batch."""
         kin = robot.kinematics(self.q)
         w, dist, amsip_v = amsip_terms(kin, robot, scene)
-        clearance, self_clearance = BodyDistances(robot, scene).clearances(self.q)
+        if scene is not None and scene.moving:
+            dist, amsip_v, clearance, self_clearance = self._moving_terms(robot, scene, kin, w)
+        else:
+            clearance, self_clearance = BodyDistances(robot, scene).clearances(self.q)
         return Run(
             t=self.t,
             q=self.q,
@@ -114,4 +117,34 @@ class Recorder:
             R_d=self.R_d,
             clearance=clearance,
             self_clearance=self_clearance,
+            obstacle_offsets=_offsets(scene, self.t),
         )
+
+    def _moving_terms(self, robot: Robot, scene: Scene, kin, w: np.ndarray) -> tuple:
+        """(dist, amsip, clearance, self clearance) of a moving scene: each step against the
+        scene where it is at t_k (`Scene.at`; `kin`, `w` the run's kinematics and shape
+        indices)."""
+        T = len(self.t)
+        radii = np.array([s.radius for s in robot.segments])
+        dist, amsip_v = np.empty((T, robot.n_links)), np.empty(T)
+        clearance, self_clearance = np.empty(T), np.empty(T)
+        body = BodyDistances(robot, scene.at(0.0))
+        for k, t in enumerate(self.t):
+            at = scene.at(float(t))
+            dist[k] = at.distances(kin.seg_a[k], kin.seg_b[k], radii)
+            amsip_v[k] = float((w[k] * at.potential(dist[k])).sum())
+            body.move(at)
+            c, sc = body.clearances(self.q[k : k + 1])
+            clearance[k], self_clearance[k] = c[0], sc[0]
+        return dist, amsip_v, clearance, self_clearance
+
+
+def _offsets(scene: Scene | None, t: np.ndarray) -> np.ndarray | None:
+    """(T, k, 3) each primitive's displacement from where it is at t = 0 [m] (zeros for a
+    fixed one), for a scene that moves (None otherwise)."""
+    if scene is None or not scene.moving:
+        return None
+    out = np.zeros((len(t), len(scene.primitives), 3))
+    for k, m in scene.motions:
+        out[:, k] = [m.offset(float(x)) for x in t]
+    return out
