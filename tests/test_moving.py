@@ -170,3 +170,33 @@ def test_the_controller_moves_every_block(monkeypatch):
     np.testing.assert_allclose(run.amsip[k], ap.amsip(sc.robot, run.q[k], at), rtol=1e-12)
     np.testing.assert_allclose(run.clearance[k], ap.body_clearance(sc.robot, run.q[k], at),
                                atol=1e-12)  # fmt: skip
+
+
+def test_the_html_replay_moves_the_obstacles_and_the_closest_pair():
+    """The replay's animation moves each moving primitive's node by the run's recorded
+    offsets (float32), and the closest pair's gap is the clearance to the scene at t_k."""
+    import base64
+    import json
+    import re
+
+    import umsgpack
+
+    from amsip_pin.apps import viz
+
+    sc = _moving_straight()
+    run = ap.simulate(sc, controller="none", duration_s=1.5)
+    html = viz.static_html(run, scenario=sc, show_collision=True)
+    cmds = [umsgpack.unpackb(base64.b64decode(b))
+            for b in json.loads(re.search(r"var cmds = (\[.*?\]);", html, re.S).group(1))]  # fmt: skip
+    (anim,) = [c for c in cmds if c["type"] == "set_animation"]
+    tracks = {a["path"]: a["clip"]["tracks"] for a in anim["animations"]}
+
+    def values(path, k=0):
+        return np.frombuffer(tracks[path][k]["values"].data, np.float32).reshape(len(run.t), -1)
+
+    j = len(sc.scene.primitives) - 1
+    expected = np.asarray(sc.scene.primitives[j].center) + run.obstacle_offsets[:, j]
+    np.testing.assert_allclose(values(f"/meshcat/scene/obstacle_{j}"), expected, atol=1e-6)
+    assert not any(p.startswith("/meshcat/scene/obstacle_1") for p in tracks)  # fixed
+    gap = np.linalg.norm(values("/meshcat/closest/p2") - values("/meshcat/closest/p1"), axis=1)
+    np.testing.assert_allclose(gap, np.abs(run.clearance), atol=1e-5)  # float32 positions

@@ -430,8 +430,11 @@ class _SceneView:
         clips = _arm_clips(self.arm, run.q, t)
         if self.collision_arm is not None:
             clips += _arm_clips(self.collision_arm, run.q, t)
+        offsets = getattr(run, "obstacle_offsets", None)
         if self.has_closest:
-            clips += _closest_clips(self._body, run.q, t)
+            clips += _closest_clips(self._body, run.q, t, self._scenes(offsets))
+        if offsets is not None and self.scene is not None:
+            clips += _obstacle_clips(self.scene, offsets, t)
         for kind, Q in (("imaginary", run.q_tilde), ("predicted", run.q_pred)):
             for i, ghost in enumerate(self.ghosts[kind]):
                 finite = np.all(np.isfinite(Q[:, i]), axis=-1)
@@ -463,6 +466,17 @@ class _SceneView:
             "animations": clips,
             "options": {"play": True, "repetitions": int(repetitions)},
         }
+
+    def _scenes(self, offsets: np.ndarray | None) -> list | None:
+        """The scene at each frame of a run whose obstacles move (its recorded
+        `Run.obstacle_offsets` applied to the primitives), None for a fixed scene."""
+        if offsets is None or self.scene is None:
+            return None
+        from ...avoidance.scene import Scene, translated
+
+        prims, rho = self.scene.primitives, self.scene.rho
+        return [Scene([translated(p, o) for p, o in zip(prims, off, strict=True)], rho)
+                for off in offsets]  # fmt: skip
 
     def _trace_clips(self, r: np.ndarray, t: np.ndarray) -> list[dict]:
         """The hand trace `r` in chunks, each revealed at its end time (discrete visibility
@@ -510,10 +524,28 @@ def _clip(path: str, tracks: list[dict]) -> dict:
     return {"path": path, "clip": {"fps": 1.0, "name": "default", "tracks": tracks}}
 
 
-def _closest_clips(body, Q: np.ndarray, t: np.ndarray) -> list[dict]:
-    """The clips of the closest pair of the whole body and the scene along Q: its witness
-    points and the segment between them."""
-    p1, p2, quat, length = _closest_transforms(body, Q)
+def _obstacle_clips(scene, offsets: np.ndarray, t: np.ndarray) -> list[dict]:
+    """The clips of the primitives that move (`Run.obstacle_offsets` (T, k, 3)): each node's
+    position along the run (a box's, sphere's or cylinder's node sits at its centre; a
+    capsule's children are placed in the world, so its node moves by the offset)."""
+    from ...avoidance.scene import Capsule
+
+    clips = []
+    for j, prim in enumerate(scene.primitives):
+        if not np.any(offsets[:, j]):
+            continue
+        base = np.zeros(3) if isinstance(prim, Capsule) else np.asarray(prim.center, float)
+        name = "target_object" if j == 0 else f"obstacle_{j}"
+        track = _track("position", "vector3", t, base + offsets[:, j])
+        clips.append(_clip(f"/meshcat/scene/{name}", [track]))
+    return clips
+
+
+def _closest_clips(body, Q: np.ndarray, t: np.ndarray, scenes: list | None = None) -> list[dict]:
+    """The clips of the closest pair of the whole body and the scene along Q (`scenes`: the
+    scene at each frame, where its obstacles move): its witness points and the segment
+    between them."""
+    p1, p2, quat, length = _closest_transforms(body, Q, scenes)
     scale = np.stack([np.ones_like(length), np.maximum(length, 1e-6), np.ones_like(length)], 1)
     gap = [
         _track("position", "vector3", t, 0.5 * (p1 + p2)),

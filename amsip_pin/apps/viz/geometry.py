@@ -16,15 +16,19 @@ ELLIPSOID_SIZE_M = 0.15
 ELLIPSOID_FLAT_M = 0.002
 
 
-def _closest_transforms(body, Q) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _closest_transforms(
+    body, Q, scenes=None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The closest pair of the whole body and the scene along Q (T, n) (`body`: their
-    `BodyDistances`): witness points p1 (T, 3) on the robot and p2 (T, 3) on the obstacle,
-    and the gap segment's quaternion xyzw (T, 4) (meshcat's cylinder axis y onto p2 - p1)
-    and length (T,)."""
+    `BodyDistances`; `scenes`: the scene at each row, where its obstacles move): witness
+    points p1 (T, 3) on the robot and p2 (T, 3) on the obstacle, and the gap segment's
+    quaternion xyzw (T, 4) (meshcat's cylinder axis y onto p2 - p1) and length (T,)."""
     robot = body.robot
     T = len(Q)
     p1, p2 = np.zeros((T, 3)), np.zeros((T, 3))
     for t, q in enumerate(Q):
+        if scenes is not None:
+            body.move(scenes[t])
         if not np.all(np.isfinite(q)):
             q = pin.neutral(robot.model)
         w = body.closest(np.asarray(q, float))
