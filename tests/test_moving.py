@@ -186,8 +186,8 @@ def test_the_html_replay_moves_the_obstacles_and_the_closest_pair():
     sc = _moving_straight()
     run = ap.simulate(sc, controller="none", duration_s=1.5)
     html = viz.static_html(run, scenario=sc, show_collision=True)
-    cmds = [umsgpack.unpackb(base64.b64decode(b))
-            for b in json.loads(re.search(r"var cmds = (\[.*?\]);", html, re.S).group(1))]  # fmt: skip
+    embedded = re.search(r"var cmds = (\[.*?\]);", html, re.S).group(1)
+    cmds = [umsgpack.unpackb(base64.b64decode(b)) for b in json.loads(embedded)]
     (anim,) = [c for c in cmds if c["type"] == "set_animation"]
     tracks = {a["path"]: a["clip"]["tracks"] for a in anim["animations"]}
 
