@@ -15,11 +15,8 @@ configuration along it, and a redundant arm can reach the goal pose in another o
 posture reference on the way (`Scenario.posture`) is the joint-space line from the start
 configuration to the goal's over the same T (`ap.JointPath`), so the null-space term draws
 the arm along the configurations between the two as the hand moves, never toward the goal's
-configuration while the hand is still near the start (measured on MotionBenchMaker's problems 1-3 of
-each scene, the set's own Panda, safety layer on: with the moving reference and k_q = 3
-(the `posture_gain` default) multi-preview solves 9 of 21, none and predictive 10; with
-the goal configuration as a fixed target (k_q = 1) 2, 8 and 8; without a posture term 2,
-11 and 11).
+configuration while the hand is still near the start (the design notes' problem-sets page
+compares the two on MotionBenchMaker's problems).
 """
 
 from __future__ import annotations
