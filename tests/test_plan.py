@@ -174,3 +174,23 @@ def test_bad_plans_are_named(shelf, monkeypatch):
     monkeypatch.setattr(motion, "find_spec", lambda name: None)
     with pytest.raises(ap.MissingExtraError, match=r"amsip_pin\[plan\]"):
         ap.plan(*args)
+
+
+def test_the_validity_check_agrees_with_the_exact_clearance(shelf):
+    """A configuration is valid iff it is within the limits and its exact smallest distance
+    (every pair, coal's distance) is >= the margin; checked on 400 random configurations,
+    those within coal's GJK tolerance (1e-9 m) of the margin left out."""
+    from amsip_pin.avoidance.body import GJK_TOLERANCE
+    from amsip_pin.planning.validity import StateValidity
+
+    margin = 0.005
+    v = StateValidity(shelf.robot, shelf.scene, margin)
+    Q = shelf.robot.random_q(np.random.default_rng(8), 400)
+    valid = np.array([v(q) for q in Q])
+    exact = np.array([v.clearance(q) for q in Q])
+    clear = np.abs(exact - margin) > 2 * GJK_TOLERANCE
+    np.testing.assert_array_equal(valid[clear], exact[clear] >= margin)
+    assert 0 < valid.sum() < len(Q) and v.checks == 400 and v.check_us > 0
+    outside = shelf.q_start.copy()
+    outside[0] = shelf.robot.upper[0] + 1e-3
+    assert not v(outside)

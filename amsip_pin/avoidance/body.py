@@ -179,6 +179,7 @@ class BodyDistances:
             req.gjk_tolerance, req.epa_tolerance = GJK_TOLERANCE, EPA_TOLERANCE
         # held references to the C++ results (indexing the vector each time is slow)
         self._results = list(self.gdata.distanceResults)
+        self._margin: float | None = None  # the collision requests' security margin
         self._placements = np.tile(np.eye(4), (self.model.njoints, 1, 1))
 
     def move(self, scene: Scene) -> None:
@@ -244,6 +245,20 @@ class BodyDistances:
             if not np.all(d[idx] > INVALID_M):
                 self._repair(d, idx)
         return PairDistances(d, exact)
+
+    def any_within(self, margin: float) -> bool:
+        """Whether some pair is closer than `margin` [m] at the last `update`: the broad
+        phase, then coal's collision test of the pairs it leaves with `margin` as security
+        margin, stopping at the first (no distances computed: a planner's validity check)."""
+        idx = np.flatnonzero(self.lower_bounds() < margin)
+        if idx.size == 0:
+            return False
+        if self._margin != margin:
+            for req in self.gdata.collisionRequests:
+                req.security_margin, req.enable_contact = float(margin), False
+            self._margin = margin
+        self._activate(idx)
+        return bool(pin.computeCollisions(self.geometry, self.gdata, True))
 
     def all_distances(self) -> np.ndarray:
         """(P,) every pair's exact distance at the last `update` (one coal pass, no culling)."""

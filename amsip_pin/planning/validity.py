@@ -1,11 +1,13 @@
 """The motion planner's state validity: a configuration is valid when it is within the joint
 limits and its whole body clears the scene and itself by the stated margin.
 
-The check is the runs' own whole-body clearance (`avoidance.body.BodyDistances`: the URDF's
+The check is the runs' own whole-body model (`avoidance.body.BodyDistances`: the URDF's
 collision geometry against every primitive of the scene, cylinders exact, and the allowed
 self pairs, by coal) with its broad phase as the cut-off: a pair whose bounding spheres are
-at least `margin_m` apart is valid without a coal call, so a check computes only the pairs
-that could be closer than the margin (measured per check, `StateValidity.check_us`).
+at least `margin_m` apart is valid without a coal call, and the pairs left get coal's
+collision test with `margin_m` as its security margin, which stops at the first pair within
+it (`BodyDistances.any_within`; no distance is computed). Its time per check is measured
+(`StateValidity.check_us`).
 """
 
 from __future__ import annotations
@@ -45,7 +47,7 @@ class StateValidity:
         ok = bool(np.all(q >= self.lower) and np.all(q <= self.upper))
         if ok:
             self.body.update(q, jacobians=False)
-            ok = bool(self.body.distances(self.margin_m).d.min() >= self.margin_m)
+            ok = not self.body.any_within(self.margin_m)
         self.checks += 1
         self.seconds += time.perf_counter() - tic
         return ok
