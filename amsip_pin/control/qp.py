@@ -48,6 +48,12 @@ class Constraints(NamedTuple):
         return rows_ok and bool(np.all(v >= self.lb - tol) and np.all(v <= self.ub + tol))
 
 
+#: proxsuite's iteration limits for `DamperQP` (outer, inner): a solve that needs more is
+#: "not solved" (`solve_or_degrade` then relaxes the rows, then stops the arm).
+PROXQP_MAX_ITER = 1000
+PROXQP_MAX_ITER_IN = 150
+
+
 class DamperQP:
     """A dense proxsuite QP of fixed dimensions, warm-started from period to period:
     min 1/2 x^T H x + g^T x s.t. C x >= l, lb <= x <= ub.
@@ -73,6 +79,10 @@ class DamperQP:
         self.qp.settings.eps_abs = QP_EPS_ABS
         self.qp.settings.eps_rel = 0.0
         self.qp.settings.verbose = False
+        # bounded work: an infeasible QP (rows asking more than the joints give) otherwise
+        # runs proxsuite's 10^4 outer x 1.5 10^3 inner iterations before it gives up
+        self.qp.settings.max_iter = PROXQP_MAX_ITER
+        self.qp.settings.max_iter_in = PROXQP_MAX_ITER_IN
         self._initialised = False
 
     def solve(self, H: np.ndarray, g: np.ndarray, cons: Constraints) -> np.ndarray:
