@@ -1,31 +1,16 @@
 """The MuJoCo plant: the robot's URDF and the scene in MuJoCo, the joints under PD servos.
 
-The model (`build_mujoco_model`). The robot's URDF goes in through `mujoco.MjSpec`:
-
-- ``package://`` and relative mesh paths are resolved to files (the robot's
-  `package_dirs`, the URDF's folder). MuJoCo reads STL and OBJ meshes, not COLLADA (DAE):
-  visual geometry is discarded (``discardvisual``; the viewer shows the collision geometry),
-  and a DAE *collision* mesh is replaced by an STL/OBJ file of the same name beside it, else
-  converted by trimesh, else dropped; each such replacement is reported in
-  ``run.resolved["mujoco_mesh_fallbacks"]``.
-- ``fusestatic`` is off, so every URDF link is a MuJoCo body of the same name (the hand and
-  link-point frames of the package among them); bodies without an ``<inertial>`` weigh
-  nothing, as in Pinocchio (``inertiafromgeom`` off).
-- Joints the `Robot` does not move (the Panda's fingers, ``locked_joints``) become fixed
-  joints at the value the Robot holds them at (0 clipped into their limits).
-- The URDF's joint limits are MuJoCo joint limits (a physical stop; the kinematic and
-  dynamic plants do not enforce them), its effort limits clamp each joint's total
-  actuator force (``actfrcrange``), its ``damping`` and ``friction`` are MuJoCo's joint
-  damping and friction loss (the dynamic plant models the damping only); gravity is
-  Pinocchio's.
-
-The scene's primitives (Sphere, Box, Capsule, Cylinder; the target object too) are static
-world geoms. Contacts: a robot geom collides with an obstacle geom (contype 1 / conaffinity 0
-on the robot, contype 0 / conaffinity 1 on the obstacles); robot self-contacts are off, as in
-the package's controllers and other plants, which model no self-collision (and the URDF's
-primitives of links two joints apart overlap at the joints between them, e.g. the PA10's
-link1 and link3 at the shoulder). A zero-radius Capsule (a segment) gets a radius of
-`MIN_RADIUS_M`; a Cylinder is MuJoCo's (size [radius, half-height], axis its local z).
+The model is the kinematics layer's (`amsip_pin.kinematics.mujoco_model`: the URDF through
+`mujoco.MjSpec`, every link a body, the joints the Robot does not move fixed, the scene's
+primitives as static world geoms, robot-obstacle contacts only, ``run.resolved
+["mujoco_mesh_fallbacks"]`` reporting the meshes MuJoCo cannot read); the plant adds the
+drive, the timestep and the integrator. The URDF's joint limits are a physical stop here (the
+kinematic and dynamic plants do not enforce them), its effort limits clamp each joint's
+total actuator force, its ``damping`` and ``friction`` are MuJoCo's joint damping and
+friction loss (the dynamic plant models the damping only). Robot self-contacts are off, as
+in the package's controllers and other plants, which model no self-collision (and the
+URDF's primitives of links two joints apart overlap at the joints between them, e.g. the
+PA10's link1 and link3 at the shoulder).
 
 The drive. Each control period the law's joint velocity q'_d (a zero-order hold, evaluated
 once at the period's start, with the measured angles) is clipped to the URDF's velocity
@@ -59,271 +44,52 @@ for an empty scene; capped at `DISTMAX_M`), ``mujoco_steps``, ``mujoco_saturated
 
 from __future__ import annotations
 
-import xml.etree.ElementTree as ET
 from collections.abc import Callable
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
 from .._checks import check_number
-from ..avoidance.scene import Box, Capsule, Cylinder, Scene, Sphere
-from ..exceptions import DivergenceError, RobotLoadError
+from ..avoidance.scene import Scene
+from ..exceptions import DivergenceError
+from ..kinematics.mujoco_model import (
+    MujocoModel,
+    compile_model,
+    mujoco_spec,
+    mujoco_urdf,
+    require_mujoco,
+)
 from ..kinematics.robot import Robot
 from .dynamics import SERVO_BANDWIDTH_HZ, SERVO_RATE_HZ, check_inertias, check_limits
-from .plant import PlantSettings, PlantState, register_plant, require_mujoco, servo_steps
+from .plant import PlantSettings, PlantState, register_plant, servo_steps
 
-#: Radius [m] given to a zero-radius Capsule obstacle (MuJoCo geoms need a positive size).
-MIN_RADIUS_M = 1e-4
 #: Search range of `mj_geomDistance` [m]: a larger clearance reads as this.
 DISTMAX_M = 10.0
-#: Mesh files MuJoCo reads.
-MESH_SUFFIXES = (".stl", ".obj", ".msh")
-#: Name prefix of the obstacle geoms.
-OBSTACLE = "amsip_obstacle_"
-
-
-@dataclass(frozen=True)
-class MujocoModel:
-    """A compiled MuJoCo model of a robot and its scene, and the indices the plant uses."""
-
-    model: Any  # mujoco.MjModel
-    qpos: np.ndarray  # (n,) qpos address of each robot joint (the Robot's joint order)
-    dof: np.ndarray  # (n,) dof address of each robot joint
-    actuators: np.ndarray  # (n,) actuator id of each joint's servo
-    ctrl: np.ndarray  # (n,) its ctrl address: ctrl[a] = q_ref, ctrl[a + 1] = q'_d
-    robot_geoms: np.ndarray  # geom ids on moving robot bodies
-    obstacle_geoms: np.ndarray  # geom ids of the scene's primitives (scene order)
-    mesh_fallbacks: tuple[str, ...]  # what was done for meshes MuJoCo cannot read
 
 
 def build_mujoco_model(robot: Robot, scene: Scene | None, timestep: float) -> MujocoModel:
-    """The MuJoCo model of `robot` (its URDF, see the module docstring) in `scene`, with one
-    pid servo per joint (unit gains, set by the plant) and the timestep `timestep` [s]."""
+    """The MuJoCo model of `robot` in `scene` (`kinematics.mujoco_model.mujoco_spec`) with
+    one pid servo per joint (unit gains, set by the plant), gravity compensation counted as
+    actuator force, and the timestep `timestep` [s] (``implicitfast``)."""
     mujoco = require_mujoco()
-    urdf, dae_meshes, fallbacks = mujoco_urdf(robot)
-    spec = mujoco.MjSpec.from_string(urdf)
-    spec.strippath = False  # the resolved absolute mesh paths
-    spec.compiler.fusestatic = False  # keep every link (the hand and link-point frames)
-    spec.compiler.discardvisual = True
-    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+    spec, fallbacks = mujoco_spec(robot, scene)
     spec.option.timestep = timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    spec.option.gravity = np.asarray(robot.model.gravity.linear, float)
-    for link, name, vertices, faces, pos, quat in dae_meshes:
-        spec.add_mesh(name=name, uservert=vertices.ravel(), userface=faces.ravel())
-        spec.body(link).add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name, pos=pos, quat=quat)
-    for geom in spec.geoms:  # the robot's (the obstacles come next)
-        geom.contype, geom.conaffinity = 1, 0  # robot-obstacle contacts only
-    joints = [str(j) for j in robot.model.names[1:]]
     for body in spec.bodies:
         body.gravcomp = 1.0  # the servo's gravity compensation ...
     for joint in spec.joints:
         joint.actgravcomp = True  # ... counted (and clamped) as actuator force
-    for j in joints:
+    for j in robot.model.names[1:]:
         act = spec.add_actuator(name=f"servo_{j}", target=j, trntype=mujoco.mjtTrn.mjTRN_JOINT)
         act.set_to_pid(kp=1.0, kv=1.0)  # force kp (u_pos - q) + kv (u_vel - q')
-    for i, prim in enumerate(() if scene is None else scene.primitives):
-        _add_obstacle(mujoco, spec, f"{OBSTACLE}{i}", prim)
-    try:
-        model = spec.compile()
-    except Exception as exc:  # MuJoCo's compiler error names the element
-        raise RobotLoadError(
-            f"MuJoCo cannot compile {robot.name} ({robot.urdf_path}): {exc}"
-        ) from exc
-    return _indexed(mujoco, model, robot, joints, tuple(fallbacks))
+    return compile_model(spec, robot, fallbacks)
 
 
-def _indexed(mujoco, model, robot: Robot, joints: list[str], fallbacks) -> MujocoModel:
-    names = [model.joint(i).name for i in range(model.njnt)]
-    if sorted(names) != sorted(joints):
-        raise RobotLoadError(
-            f"MuJoCo's model of {robot.name} has the joints {names}, the Robot {joints}"
-        )
-    ids = [model.joint(j).id for j in joints]
-    acts = [model.actuator(f"servo_{j}").id for j in joints]
-    geom_names = [model.geom(g).name for g in range(model.ngeom)]
-    obstacles = [g for g, name in enumerate(geom_names) if name.startswith(OBSTACLE)]
-    moving = model.body_weldid[model.geom_bodyid] != 0
-    robot_geoms = [g for g in range(model.ngeom) if moving[g] and g not in obstacles]
-    return MujocoModel(
-        model=model,
-        qpos=np.array([model.jnt_qposadr[i] for i in ids]),
-        dof=np.array([model.jnt_dofadr[i] for i in ids]),
-        actuators=np.array(acts),
-        ctrl=np.array([model.actuator_ctrladr[a] for a in acts]),
-        robot_geoms=np.array(robot_geoms, int),
-        obstacle_geoms=np.array(obstacles, int),
-        mesh_fallbacks=fallbacks,
-    )
-
-
-def _add_obstacle(mujoco, spec, name: str, prim) -> None:
-    """One static world geom of a scene primitive (translucent red)."""
-    kw: dict[str, Any] = dict(name=name, contype=0, conaffinity=1, rgba=[0.85, 0.2, 0.2, 0.5])
-    g = mujoco.mjtGeom
-    if isinstance(prim, Sphere):
-        spec.worldbody.add_geom(
-            type=g.mjGEOM_SPHERE, pos=prim.center, size=[prim.radius, 0, 0], **kw
-        )
-    elif isinstance(prim, Box):
-        quat = _quat_wxyz(prim.R)
-        half = 0.5 * np.asarray(prim.size)
-        spec.worldbody.add_geom(type=g.mjGEOM_BOX, pos=prim.center, quat=quat, size=half, **kw)
-    elif isinstance(prim, Capsule):
-        a, b = np.asarray(prim.a), np.asarray(prim.b)
-        r = max(prim.radius, MIN_RADIUS_M)
-        if np.linalg.norm(b - a) < 1e-9:  # a point: a sphere
-            spec.worldbody.add_geom(type=g.mjGEOM_SPHERE, pos=a, size=[r, 0, 0], **kw)
-        else:
-            fromto = np.concatenate([a, b])
-            spec.worldbody.add_geom(type=g.mjGEOM_CAPSULE, fromto=fromto, size=[r, 0, 0], **kw)
-    elif isinstance(prim, Cylinder):  # MuJoCo's size: [radius, half-height], axis local z
-        quat = _quat_wxyz(prim.R)
-        size = [prim.radius, 0.5 * prim.height, 0]
-        spec.worldbody.add_geom(type=g.mjGEOM_CYLINDER, pos=prim.center, quat=quat, size=size, **kw)
-
-
-def _quat_wxyz(R: np.ndarray) -> np.ndarray:
-    x, y, z, w = pin.Quaternion(np.asarray(R, float)).coeffs()
-    return np.array([w, x, y, z])
-
-
-# ----- the URDF as MuJoCo reads it ------------------------------------------------------------
-
-
-def mujoco_urdf(robot: Robot) -> tuple[str, list[tuple], list[str]]:
-    """The robot's URDF text for `mujoco.MjSpec.from_string`.
-
-    Mesh paths resolved to absolute files, visual elements removed, joints the Robot does
-    not move made fixed. Returns (the text, the collision meshes MuJoCo cannot read that
-    trimesh converted, as (link, mesh name, vertices (V, 3), faces (F, 3), pos, quat wxyz),
-    a line for each mesh MuJoCo cannot read saying what was done).
-    """
-    if robot.urdf_path is None:
-        raise RobotLoadError(
-            f"the mujoco plant reads the robot's URDF file, and {robot.name} has none "
-            "(robot.urdf_path is None: e.g. planar4 with link_lengths); save the URDF "
-            "(amsip_pin.kinematics.robot.planar_urdf) and load_robot(path, ...)"
-        )
-    path = Path(robot.urdf_path)
-    root = ET.parse(path).getroot()
-    movable = {str(j) for j in robot.model.names[1:]}
-    for joint in root.findall("joint"):  # direct children: not <transmission><joint>
-        kind = joint.get("type")
-        if kind in ("revolute", "continuous", "prismatic") and joint.get("name") not in movable:
-            _fix_joint(joint)
-    converted: list[tuple] = []
-    fallbacks: list[str] = []
-    for link in root.findall("link"):
-        for visual in link.findall("visual"):
-            link.remove(visual)
-        for k, collision in enumerate(link.findall("collision")):
-            mesh = collision.find("geometry/mesh")
-            if mesh is None:
-                continue
-            file = _resolve_mesh(str(mesh.get("filename")), path, robot.package_dirs)
-            name, where = str(link.get("name")), f"{link.get('name')}: {file.name}"
-            sibling = _readable(file)
-            if sibling is not None:
-                mesh.set("filename", str(sibling))
-                if sibling != file:
-                    fallbacks.append(f"{where} read as {sibling.name}")
-                continue
-            link.remove(collision)
-            mesh_data = _convert_mesh(file, collision, mesh)
-            if mesh_data is None:
-                fallbacks.append(f"{where} dropped (MuJoCo reads STL/OBJ; trimesh failed)")
-            else:
-                converted.append((name, f"{name}_collision{k}", *mesh_data))
-                fallbacks.append(f"{where} converted by trimesh")
-    return ET.tostring(root, encoding="unicode"), converted, fallbacks
-
-
-def _readable(file: Path) -> Path | None:
-    """`file` if MuJoCo reads it, else an STL/OBJ file of the same name beside it, or None."""
-    if file.suffix.lower() in MESH_SUFFIXES:
-        return file
-    return next(
-        (file.with_suffix(x) for x in (".stl", ".STL", ".obj") if file.with_suffix(x).is_file()),
-        None,
-    )
-
-
-def _numbers(el: ET.Element | None, attr: str, default: str) -> np.ndarray:
-    text = default if el is None else el.get(attr, default)
-    return np.array([float(v) for v in text.split()])
-
-
-def _origin(el: ET.Element) -> pin.SE3:
-    """The placement of an element's ``<origin xyz rpy>`` (identity without one)."""
-    origin = el.find("origin")
-    rpy = _numbers(origin, "rpy", "0 0 0")
-    return pin.SE3(pin.rpy.rpyToMatrix(*rpy), _numbers(origin, "xyz", "0 0 0"))
-
-
-def _fix_joint(joint: ET.Element) -> None:
-    """Make a movable URDF joint fixed at 0 clipped into its limits (where `load_robot`
-    locks it), folding that value into the joint's origin."""
-    limit = joint.find("limit")
-    lo, hi = (float(_numbers(limit, key, "0")[0]) for key in ("lower", "upper"))
-    value = 0.0 if joint.get("type") == "continuous" else float(np.clip(0.0, lo, hi))
-    if value != 0.0:
-        axis = _numbers(joint.find("axis"), "xyz", "1 0 0")
-        axis = axis / np.linalg.norm(axis)
-        if joint.get("type") == "prismatic":
-            motion = pin.SE3(np.eye(3), value * axis)
-        else:
-            motion = pin.SE3(pin.exp3(value * axis), np.zeros(3))
-        placement = _origin(joint) * motion
-        origin = joint.find("origin")
-        if origin is None:
-            origin = ET.SubElement(joint, "origin")
-        origin.set("xyz", " ".join(repr(float(v)) for v in placement.translation))
-        rpy = pin.rpy.matrixToRpy(placement.rotation)
-        origin.set("rpy", " ".join(repr(float(v)) for v in rpy))
-    joint.set("type", "fixed")
-    for tag in ("limit", "axis", "mimic", "dynamics", "safety_controller", "calibration"):
-        for el in joint.findall(tag):
-            joint.remove(el)
-
-
-def _resolve_mesh(filename: str, urdf: Path, package_dirs: tuple[str, ...]) -> Path:
-    """The file of a URDF mesh ``filename``: ``package://PKG/rest`` under one of
-    `package_dirs` (as Pinocchio resolves it), ``file://`` or a path relative to the URDF."""
-    if filename.startswith("package://"):
-        rest = filename[len("package://") :]
-        for d in package_dirs:
-            if (Path(d) / rest).is_file():
-                return Path(d) / rest
-        raise RobotLoadError(
-            f"{urdf}: mesh {filename} not found under the package folders {list(package_dirs)}"
-        )
-    file = Path(filename.removeprefix("file://"))
-    file = file if file.is_absolute() else urdf.parent / file
-    if not file.is_file():
-        raise RobotLoadError(f"{urdf}: mesh file {file} not found")
-    return file
-
-
-def _convert_mesh(file: Path, collision: ET.Element, mesh: ET.Element) -> tuple | None:
-    """(vertices, faces, pos, quat wxyz) of a mesh MuJoCo cannot read, by trimesh (with
-    pycollada for DAE), scaled and placed by the collision's origin; None if that fails."""
-    try:
-        import trimesh
-
-        tm: Any = trimesh.load(str(file), force="mesh")
-        vertices = np.asarray(tm.vertices, dtype=float)
-        faces = np.asarray(tm.faces, dtype=np.int32)
-    except Exception:  # noqa: BLE001 - trimesh/pycollada missing or the file unreadable
-        return None
-    if vertices.size == 0 or faces.size == 0:
-        return None
-    placement = _origin(collision)
-    scale = _numbers(mesh, "scale", "1 1 1")
-    return vertices * scale, faces, placement.translation, _quat_wxyz(placement.rotation)
+def servo_indices(mj: MujocoModel, robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    """(the actuator id of each joint's servo (n,), its ctrl address (n,): ctrl[a] = q_ref,
+    ctrl[a + 1] = q'_d), in the Robot's joint order."""
+    acts = [mj.model.actuator(f"servo_{j}").id for j in robot.model.names[1:]]
+    return np.array(acts), np.array([mj.model.actuator_ctrladr[a] for a in acts])
 
 
 # ----- the plant ---------------------------------------------------------------------------
@@ -359,6 +125,7 @@ class MujocoPlant:
         self.dt = h_s / self.steps
         self.w = 2.0 * np.pi * bw
         self.mj = build_mujoco_model(robot, scene, self.dt)
+        self.actuators, self.ctrl = servo_indices(self.mj, robot)
         self.model = self.mj.model
         self.data = self.mujoco.MjData(self.model)
         self.n = robot.nq
@@ -396,8 +163,8 @@ class MujocoPlant:
         self.data.qvel[self.mj.dof] = v
 
     def _set_reference(self, q_ref: np.ndarray, v_ref: np.ndarray) -> None:
-        self.data.ctrl[self.mj.ctrl] = q_ref
-        self.data.ctrl[self.mj.ctrl + 1] = v_ref
+        self.data.ctrl[self.ctrl] = q_ref
+        self.data.ctrl[self.ctrl + 1] = v_ref
 
     def _set_gains(self, q0: np.ndarray) -> None:
         """K_p = w^2 M_ii(q0), K_d = 2 w M_ii(q0) (the pid actuator's bias -K_p q - K_d q')."""
@@ -406,8 +173,8 @@ class MujocoPlant:
         M = np.zeros((m.nv, m.nv))
         mujoco.mj_fullM(m, d, M)
         inertia = np.diag(M)[self.mj.dof]
-        m.actuator_biasprm[self.mj.actuators, 1] = -self.w * self.w * inertia
-        m.actuator_biasprm[self.mj.actuators, 2] = -2.0 * self.w * inertia
+        m.actuator_biasprm[self.actuators, 1] = -self.w * self.w * inertia
+        m.actuator_biasprm[self.actuators, 2] = -2.0 * self.w * inertia
 
     def _clearance(self) -> None:
         """The smallest signed robot-obstacle geom distance at the current q (fresh kinematics)."""
@@ -521,4 +288,4 @@ class MujocoPlant:
         }
 
 
-__all__ = ["MujocoModel", "MujocoPlant", "build_mujoco_model", "mujoco_urdf"]
+__all__ = ["MujocoModel", "MujocoPlant", "build_mujoco_model", "mujoco_urdf", "servo_indices"]

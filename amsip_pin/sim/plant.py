@@ -23,10 +23,6 @@ if TYPE_CHECKING:
     from ..avoidance.scene import Scene
     from ..kinematics.robot import Robot
 
-#: The MuJoCo plant's floor version (MjSpec's URDF import, mj_geomDistance, the pid actuator
-#: with position and velocity setpoints) and the extra that installs it.
-MUJOCO_MIN_VERSION = (4, 1)
-MUJOCO_EXTRA = "pip install amsip_pin[mujoco]"
 #: Fastest servo rate of the dynamic plant [Hz] (real joint servos run at <= 40 kHz; each
 #: servo step is one ABA call).
 MAX_SERVO_RATE_HZ = 1e6
@@ -164,29 +160,6 @@ def servo_steps(h_s: float, servo_rate_hz: float) -> int:
             f"(h_s x rate = {n:g}), e.g. {1.0 / h_s * max(1, round(n)):g}",
         )
     return int(round(n))
-
-
-def require_mujoco() -> Any:
-    """The `mujoco` module (the MuJoCo plant's optional extra), else a SettingError naming
-    the extra: not installed, or older than `MUJOCO_MIN_VERSION`."""
-    try:
-        import mujoco
-    except ImportError as exc:
-        raise SettingError(
-            "plant",
-            "mujoco",
-            f"an installed MuJoCo: {MUJOCO_EXTRA} (or pip install "
-            f"'mujoco>={MUJOCO_MIN_VERSION[0]}.{MUJOCO_MIN_VERSION[1]}'); import failed: {exc}",
-        ) from None
-    version = tuple(int(p) for p in mujoco.__version__.split(".")[:2] if p.isdigit())
-    if version < MUJOCO_MIN_VERSION:
-        raise SettingError(
-            "plant",
-            "mujoco",
-            f"MuJoCo >= {MUJOCO_MIN_VERSION[0]}.{MUJOCO_MIN_VERSION[1]} (installed: "
-            f"{mujoco.__version__}): {MUJOCO_EXTRA}",
-        )
-    return mujoco
 
 
 @register_plant("kinematic")
