@@ -25,13 +25,14 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
+import pinocchio as pin
 
 from .._checks import check_array, check_number
 from .._registry import Registry
 from ..avoidance.manipulability import damped_pinv
 from ..exceptions import SettingError
 from ..kinematics.ik import HandKinematics
-from ..kinematics.pose import task_error
+from ..kinematics.pose import exp3, task_error, task_vector
 
 if TYPE_CHECKING:
     from ..avoidance.scene import Scene
@@ -75,6 +76,28 @@ def task_feedback(
     e[:n_pos] *= K_p
     e[n_pos:] *= K_p if K_R is None else K_R
     return e
+
+
+def step_target(
+    robot: Robot, hand: pin.SE3, r_d, rdot_d, K_p: float, K_R: float | None, h_s: float
+) -> pin.SE3:
+    """The hand pose one control period h_s ahead of `hand` under the task term xi_d + K e:
+    r + h_s (r'_d + K_p (r_d - r)) on the linear task axes (the others held), and with
+    angular task axes the rotation exp3(h_s (omega_d + K_R e_R)) R (the target of the peers'
+    hand tasks, pink's and mink's: `pink_ik.PinkSolver.velocity`)."""
+    pos, rot = list(robot.position_axes), list(robot.rotation_axes)
+    target = hand.translation.copy()
+    if not rot:
+        r = target[pos]
+        target[pos] = r + h_s * (rdot_d + K_p * (r_d - r))
+        return pin.SE3(hand.rotation, target)
+    x = task_vector(robot.task_axes, hand.translation, hand.rotation)
+    xi = rdot_d + task_feedback(r_d, x, K_p, K_R, robot.task_axes)
+    n_pos = len(pos)
+    target[pos] = target[pos] + h_s * xi[:n_pos]
+    omega = np.zeros(3)
+    omega[rot] = xi[n_pos:]
+    return pin.SE3(exp3(h_s * omega) @ hand.rotation, target)
 
 
 def joint_velocity(

@@ -12,9 +12,8 @@ from pink.barriers import Barrier
 from pink.exceptions import NoSolutionFound
 from pink.tasks import FrameTask, PostureTask
 
-from ..kinematics.pose import exp3, task_vector
 from ..kinematics.robot import Robot
-from .base import task_feedback
+from .base import step_target
 from .dampers import ArmKinematics, Dampers
 from .qp import Degraded
 
@@ -68,26 +67,6 @@ class RelaxedBarrier(Barrier):
 
     def compute_jacobian(self, configuration) -> np.ndarray:
         return self.barrier.compute_jacobian(configuration)
-
-
-def step_target(
-    robot: Robot, hand: pin.SE3, r_d, rdot_d, K_p: float, K_R: float | None, h_s: float
-) -> pin.SE3:
-    """The hand pose one control period h_s ahead under the task term xi_d + K e
-    (`PinkSolver.velocity`)."""
-    pos, rot = list(robot.position_axes), list(robot.rotation_axes)
-    target = hand.translation.copy()
-    if not rot:
-        r = target[pos]
-        target[pos] = r + h_s * (rdot_d + K_p * (r_d - r))
-        return pin.SE3(hand.rotation, target)
-    x = task_vector(robot.task_axes, hand.translation, hand.rotation)
-    xi = rdot_d + task_feedback(r_d, x, K_p, K_R, robot.task_axes)
-    n_pos = len(pos)
-    target[pos] = target[pos] + h_s * xi[:n_pos]
-    omega = np.zeros(3)
-    omega[rot] = xi[n_pos:]
-    return pin.SE3(exp3(h_s * omega) @ hand.rotation, target)
 
 
 class PinkSolver:
