@@ -22,9 +22,15 @@ The robot's URDF goes in through `mujoco.MjSpec` (`mujoco_spec`):
 The scene's primitives (Sphere, Box, Capsule, Cylinder; the target object too) are static
 world geoms named ``amsip_obstacle_<i>``. Contacts: a robot geom collides with an obstacle
 geom (contype 1 / conaffinity 0 on the robot, contype 0 / conaffinity 1 on the obstacles);
-robot self-contacts are off unless asked (``self_collision``: robot conaffinity 1, for a
-law that picks its own self pairs). A zero-radius Capsule (a segment) gets a radius of
+robot self-contacts are off. A zero-radius Capsule (a segment) gets a radius of
 `MIN_RADIUS_M`; a Cylinder is MuJoCo's (size [radius, half-height], axis its local z).
+
+A model for inverse kinematics (``ik=True``, the mink peer's) differs in three ways, none
+of which moves a geom: robot self-contacts are on (robot conaffinity 1: the law picks its
+own self pairs), the obstacles sit on a static mocap body ``amsip_scene`` at the origin
+(mink skips the geom pairs whose bodies are welded or parent and child, and the world is
+the parent of the base's first moving link: on the world itself the obstacles would never
+be checked against it), and a site `HAND_SITE` marks the hand frame.
 
 The primitives are read by their fields (center, radius, size, a, b, height, R), not by
 their classes: the scene lives in `amsip_pin.avoidance`, a layer above this one.
@@ -57,8 +63,10 @@ MIN_RADIUS_M = 1e-4
 MESH_SUFFIXES = (".stl", ".obj", ".msh")
 #: Name prefix of the obstacle geoms.
 OBSTACLE = "amsip_obstacle_"
-#: Name of the site at the robot's hand frame (`build_model(..., hand_site=True)`).
+#: Name of the site at the robot's hand frame in a model for IK (`build_model`).
 HAND_SITE = "amsip_hand"
+#: Name of the mocap body that carries the obstacles in a model for IK.
+SCENE_BODY = "amsip_scene"
 
 
 class SceneLike(Protocol):
@@ -112,22 +120,20 @@ class MujocoModel:
         return out
 
 
-def build_model(
-    robot: Robot, scene: SceneLike | None, hand_site: bool = False, self_collision: bool = False
-) -> MujocoModel:
-    """The kinematic MuJoCo model of `robot` in `scene` (no actuators): `mujoco_spec`,
-    with a site at the hand frame (`HAND_SITE`) when `hand_site`."""
-    spec, fallbacks = mujoco_spec(robot, scene, self_collision)
-    if hand_site:
+def build_model(robot: Robot, scene: SceneLike | None, ik: bool = False) -> MujocoModel:
+    """The kinematic MuJoCo model of `robot` in `scene` (no actuators; `mujoco_spec`), as a
+    model for inverse kinematics when `ik` (module docstring)."""
+    spec, fallbacks = mujoco_spec(robot, scene, ik)
+    if ik:
         add_hand_site(spec, robot)
     return compile_model(spec, robot, fallbacks)
 
 
 def mujoco_spec(
-    robot: Robot, scene: SceneLike | None, self_collision: bool = False
+    robot: Robot, scene: SceneLike | None, ik: bool = False
 ) -> tuple[Any, tuple[str, ...]]:
     """(the `mujoco.MjSpec` of `robot`'s URDF in `scene` (module docstring), the mesh
-    fallbacks). Robot geoms get contype 1 and conaffinity 1 if `self_collision` else 0."""
+    fallbacks); with `ik`, robot self-contacts on and the obstacles on a mocap body."""
     mujoco = require_mujoco()
     urdf, dae_meshes, fallbacks = mujoco_urdf(robot)
     spec = mujoco.MjSpec.from_string(urdf)
@@ -140,9 +146,10 @@ def mujoco_spec(
         spec.add_mesh(name=name, uservert=vertices.ravel(), userface=faces.ravel())
         spec.body(link).add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name, pos=pos, quat=quat)
     for geom in spec.geoms:  # the robot's (the obstacles come next)
-        geom.contype, geom.conaffinity = 1, int(self_collision)
+        geom.contype, geom.conaffinity = 1, int(ik)
+    holder = spec.worldbody.add_body(name=SCENE_BODY, mocap=True) if ik else spec.worldbody
     for i, prim in enumerate(() if scene is None else scene.primitives):
-        spec.worldbody.add_geom(**obstacle_geom(mujoco, f"{OBSTACLE}{i}", prim))
+        holder.add_geom(**obstacle_geom(mujoco, f"{OBSTACLE}{i}", prim))
     return spec, tuple(fallbacks)
 
 
@@ -184,7 +191,7 @@ def compile_model(spec: Any, robot: Robot, fallbacks: tuple[str, ...] = ()) -> M
     ids = [model.joint(j).id for j in joints]
     geom_names = [model.geom(g).name for g in range(model.ngeom)]
     obstacles = [g for g, name in enumerate(geom_names) if name.startswith(OBSTACLE)]
-    moving = model.body_weldid[model.geom_bodyid] != 0
+    moving = model.body_weldid[model.geom_bodyid] != 0  # (the mocap scene body's too)
     robot_geoms = [g for g in range(model.ngeom) if moving[g] and g not in obstacles]
     site = next((s for s in range(model.nsite) if model.site(s).name == HAND_SITE), -1)
     return MujocoModel(
@@ -364,6 +371,7 @@ __all__ = [
     "HAND_SITE",
     "MUJOCO_EXTRA",
     "MUJOCO_MIN_VERSION",
+    "SCENE_BODY",
     "MujocoModel",
     "add_hand_site",
     "build_model",
