@@ -46,7 +46,7 @@ def bench_controller_step(quick: bool) -> dict:
     rows: list[dict[str, Any]] = []
     for robot, sc in scenes.items():
         for controller in CONTROLLERS:
-            if controller == "pink" and not has_module("pink"):
+            if controller in ("pink", "mink") and not has_module(controller):
                 continue
             for safety in (False, True):
                 kw: dict[str, Any] = dict(controller=controller, safety=safety)

@@ -275,7 +275,7 @@ def test_every_controller_keeps_d_safe_where_none_collides(capsys):
     assert ap.simulate(check, controller="none").dist.min() == 0.0  # "none" collides
     worst = {}
     for controller in law_names():
-        if controller == "pink" and pytest.importorskip("pink") is None:
+        if controller in ("pink", "mink") and pytest.importorskip(controller) is None:
             continue
         run = ap.simulate(check, controller=controller, safety=True)
         assert np.all(np.isfinite(run.q))

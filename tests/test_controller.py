@@ -31,6 +31,7 @@ REPLAYS = {
     "park": ("straight", dict(controller="park", noise_std=0.005, seed=5)),
     "neo": ("straight", dict(controller="neo", noise_std=0.005, seed=6)),
     "pink": ("straight", dict(controller="pink", noise_std=0.005, seed=7)),
+    "mink": ("straight", dict(controller="mink", noise_std=0.005, seed=8)),
 }
 #: the hand's pose as the task (one redundant degree of freedom on the Panda)
 POSE = dict(scenario_overrides=dict(robot="panda", seed=0, index=2, task="pose"))
@@ -42,7 +43,7 @@ for _name in ("none", "multi-preview", "predictive", "neo"):
 #: a random scene where the safety layer's QP binds within the first half second for every
 #: controller (1-16 solves; a low damper gain makes the dampers bind early)
 SAFE = dict(scenario_overrides=dict(robot="panda", seed=0, index=1), safety=True, damper_gain=0.05)
-for _name in ("none", "multi-preview", "predictive", "gradient", "park", "neo", "pink"):
+for _name in ("none", "multi-preview", "predictive", "gradient", "park", "neo", "pink", "mink"):
     REPLAYS[f"{_name}-safety-noise"] = (
         "random",
         dict(controller=_name, noise_std=0.002, seed=11, **SAFE),
@@ -50,8 +51,8 @@ for _name in ("none", "multi-preview", "predictive", "gradient", "park", "neo", 
 
 
 def _needs(kw: dict) -> None:
-    if kw.get("controller") == "pink":
-        pytest.importorskip("pink")
+    if kw.get("controller") in ("pink", "mink"):
+        pytest.importorskip(kw["controller"])
 
 
 def _replay(ctrl: ap.Controller, run: ap.Run) -> np.ndarray:

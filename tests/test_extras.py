@@ -109,7 +109,7 @@ def test_the_core_dependencies_leave_out_the_sweep_extra_and_test_installs_it():
     assert {"numba", "scipy", "proxsuite"} <= core
     assert not core & {"dask", "pyarrow", "pandas"}
     assert extras["sweep"] == {"dask", "pyarrow", "pandas"}
-    assert extras["sweep"] | extras["pink"] <= extras["test"]
+    assert extras["sweep"] | extras["pink"] | extras["mink"] <= extras["test"]
 
 
 def test_the_lint_tools_are_pinned_once_and_ci_and_test_install_them():

@@ -16,7 +16,9 @@ import amsip_pin as ap
 from amsip_pin.control import limits as L
 from amsip_pin.control.limits import JointLimits, joint_box, velocity_limits
 
-CONTROLLERS = ("none", "multi-preview", "predictive", "gradient", "park", "neo", "pink")
+CONTROLLERS = ("none", "multi-preview", "predictive", "gradient", "park", "neo", "pink", "mink")
+#: the peers on optional extras (skipped where their package is missing)
+OPTIONAL = ("pink", "mink")
 #: ratio bound of the targets: the box is exact, the scaling rounds once (1 ulp)
 RATIO_TOL = 1e-9
 
@@ -128,8 +130,8 @@ def _run_with_jump(controller: str, safety: bool, jump: float = 0.3, steps: int 
 @pytest.mark.parametrize("safety", [False, True], ids=["safety-off", "safety-on"])
 @pytest.mark.parametrize("controller", CONTROLLERS)
 def test_every_law_keeps_the_velocity_limits_through_a_jump(controller, safety):
-    if controller == "pink":
-        pytest.importorskip("pink")
+    if controller in OPTIONAL:
+        pytest.importorskip(controller)
     ctrl, v, q = _run_with_jump(controller, safety)
     v_max = velocity_limits(ctrl.robot)
     assert np.max(np.abs(v) / v_max) <= 1.0 + RATIO_TOL
@@ -152,8 +154,8 @@ def test_simulated_runs_stay_within_every_limit(controller):
     """`simulate` (RK4 of the held, limited law at every stage) with noise, on a scene whose
     path drives the PA10's joints toward their limits: run.v within v_max, run.q within the
     range."""
-    if controller == "pink":
-        pytest.importorskip("pink")
+    if controller in OPTIONAL:
+        pytest.importorskip(controller)
     run = ap.simulate(
         "straight",
         controller=controller,

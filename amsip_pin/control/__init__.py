@@ -17,7 +17,15 @@ from .base import (
     register_law,
     resolve_mask,
 )
-from .baselines import ManipulabilityGradient, Neo, PinkIK, VelocityLaw, require_pink
+from .baselines import (
+    ManipulabilityGradient,
+    MinkIK,
+    Neo,
+    PinkIK,
+    VelocityLaw,
+    require_mink,
+    require_pink,
+)
 from .controller import Controller, RunSettings, StepInfo
 from .dampers import Dampers
 from .laws import DEFAULT_K_V, AmsipGradient, MultiPreview, NoRedundancy, Predictive, amsip_gradient
@@ -33,7 +41,7 @@ from .stability import (
 )
 
 #: The registered controller names ("none", "multi-preview", "predictive", "gradient", "park",
-#: "neo", "pink").
+#: "neo", "pink", "mink").
 CONTROLLERS = law_names()
 #: Controllers that need the 1-step GA's imaginary manipulators.
 USES_GA = tuple(n for n in CONTROLLERS if law_class(n).uses_plan)
@@ -52,6 +60,7 @@ __all__ = [
     "Dampers",
     "HeldCommand",
     "ManipulabilityGradient",
+    "MinkIK",
     "MultiPreview",
     "Neo",
     "NoRedundancy",
@@ -72,6 +81,7 @@ __all__ = [
     "predictive_loop_poles",
     "predictive_loop_radius",
     "register_law",
+    "require_mink",
     "require_pink",
     "resolve_mask",
     "stable_gain",

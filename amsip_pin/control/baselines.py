@@ -10,6 +10,10 @@ pink   pink's differential IK: a hand FrameTask (position; and orientation when 
        angular axes), a PostureTask, pink's
        configuration and velocity limits and one pink barrier per link-primitive pair
        (optional extra: pip install amsip_pin[pink])
+mink   mink's differential IK on MuJoCo's model of the URDF: the same hand and posture tasks,
+       mink's configuration, velocity and collision-avoidance limits (the whole body's
+       MuJoCo geoms against the scene's and themselves), daqp
+       (optional extra: pip install amsip_pin[mink])
 
 m = sqrt(det(J_n J_n^T)) is the hand's manipulability of `ap.manipulability` and J_m = dm/dq
 its analytic gradient (`amsip_pin.kinematics.hessian`); J_n, the task term xi_d + K e and
@@ -19,7 +23,7 @@ same k_m, NEO without active constraints and with an infinite slack weight is Pa
 (its null-space motion is exactly k_m N J_m), so the two differ only in the dampers and the
 slack.
 
-`neo` and `pink` command the whole joint velocity once per period (a QP), held over the
+`neo`, `pink` and `mink` command the whole joint velocity once per period (a QP), held over the
 control period like the safety layer's output (`VelocityLaw`); `neo` keeps the safety
 layer's dampers itself (`uses_dampers`), so with ``safety=True`` the filter rarely changes
 its output. A period whose QP has no solution degrades as the safety layer's does: the
@@ -39,6 +43,7 @@ import numpy as np
 from .._checks import check_number
 from ..exceptions import SettingError
 from ..kinematics.hessian import hand_jacobian6, manipulability_jacobian_from
+from ..kinematics.mujoco_model import require_mujoco
 from ..kinematics.pose import task_vector
 from .base import ControlLaw, HeldCommand, check_mask, register_law, resolve_mask, task_feedback
 from .dampers import BodyDampers, Dampers
@@ -56,6 +61,8 @@ if TYPE_CHECKING:
 #: the QP is so flat in the null space that pink's velocities chatter between the limits when
 #: two barriers are active, and proxqp reports false infeasibility (measured on `straight`).
 PINK_POSTURE_COST = 1e-2
+#: How the "mink" peer is installed.
+MINK_EXTRA = "pip install amsip_pin[mink]"
 
 
 def manipulability_gradient(robot: Robot) -> Callable[[np.ndarray], np.ndarray]:
@@ -264,12 +271,94 @@ class PinkIK(VelocityLaw):
         return cls(solver, s.K_p, s.K_R)
 
 
+def require_mink() -> None:
+    """SettingError unless mink (PyPI `mink`) and MuJoCo can be imported."""
+    try:
+        import mink  # noqa: F401
+    except ImportError as exc:
+        raise SettingError(
+            "controller",
+            "mink",
+            "an installed controller: 'mink' needs mink's differential IK, "
+            f"{MINK_EXTRA} (or pip install mink); import failed: {exc}",
+        ) from None
+    require_mujoco("controller", "mink", MINK_EXTRA)
+
+
+@register_law("mink")
+class MinkIK(VelocityLaw):
+    """mink's differential IK (`amsip_pin.control.mink_ik`), the MuJoCo peer of `PinkIK`.
+
+    mink's `Configuration` on the kinematics layer's MuJoCo model of the URDF and the scene
+    (`kinematics.mujoco_model.build_model`, with a site at the hand frame), updated to the
+    measured angles each period. Tasks: a `FrameTask` on the hand site aiming at pink's
+    target (`control.base.step_target`: r + h (r'_d + K_p (r_d - r)), and with angular
+    task axes the orientation, cost 1 per rad as 1 per m), and a `PostureTask` (cost
+    `PINK_POSTURE_COST`) toward the period's `q_posture` (the scenario's, where the period
+    carries one), else the run's first configuration. Limits: mink's `ConfigurationLimit`
+    (the URDF's joint ranges), `VelocityLimit` (`control.limits.velocity_limits`) and a
+    `CollisionAvoidanceLimit` on every moving robot geom against every scene geom and on
+    the robot's self pairs that the collision model allows (`kinematics.collision`: the
+    SRDF's), keeping d_safe, active below d_influence, a pair closing at most
+    h damper_gain (d - d_safe) / (d_influence - d_safe) per period (the safety layer's
+    damper). Solved by daqp (`solve_ik`). S is not used.
+
+    The whole-body geometry is MuJoCo's import of the URDF's collision elements: primitives
+    exact, meshes as MuJoCo's convex hulls, so mink sees the hulls, not coal's meshes
+    (coal's hulls, `kinematics.collision`, are qhull's of the same meshes). The Panda's
+    finger joints, which the Robot locks, are fixed joints in that model: mink's q is the
+    Robot's (mapped through `MujocoModel.qpos`). A period whose QP has no solution is
+    solved again with the collision rows relaxed to "no approach", failing that commands
+    q' = 0 (`degraded`, `qp_stats`; `mink_ik.MinkSolver.velocity`). The controller's joint
+    limits bound the command as every law's.
+
+    Args:
+        solver: The `mink_ik.MinkSolver`.
+        K_p, K_R: as `ControlLaw`.
+    """
+
+    uses_dampers = True
+
+    def __init__(self, solver, K_p: float = 10.0, K_R=None):
+        super().__init__(K_p, K_R)
+        self.solver = solver
+
+    def reset(self) -> None:
+        """The posture target is taken again from the next period; no degraded period
+        counted."""
+        super().reset()
+        self.solver.reset()
+
+    def velocity(self, period: Period) -> np.ndarray:
+        q_posture = getattr(period, "q_posture", None)
+        v = self.solver.velocity(period.q, period.target, self.K_p, self.gain_R, q_posture)
+        self._record(self.solver.last_degraded)
+        return v
+
+    @classmethod
+    def check_settings(cls, s: ControllerSettings, weights: np.ndarray) -> None:
+        require_mink()
+
+    @classmethod
+    def from_settings(cls, s: ControllerSettings, robot, scene: Scene | None) -> MinkIK:
+        require_mink()
+        from .mink_ik import MinkSolver
+
+        solver = MinkSolver(
+            robot, scene, s.h_s, PINK_POSTURE_COST, s.d_safe, s.d_influence, s.damper_gain
+        )
+        return cls(solver, s.K_p, s.K_R)
+
+
 __all__ = [
+    "MINK_EXTRA",
     "PINK_POSTURE_COST",
     "ManipulabilityGradient",
+    "MinkIK",
     "Neo",
     "PinkIK",
     "VelocityLaw",
     "manipulability_gradient",
+    "require_mink",
     "require_pink",
 ]
