@@ -47,6 +47,14 @@ def test_mink_missing_is_a_clear_setting_error(monkeypatch, blocked):
     ap.SimSettings(controller="neo")  # the others are unaffected
 
 
+def test_a_robot_without_a_urdf_file_is_refused():
+    pytest.importorskip("mink")
+    robot = ap.load_robot("planar4", link_lengths=[0.3, 0.3, 0.2])
+    s = ap.ControllerSettings(controller="mink")
+    with pytest.raises(ap.RobotLoadError, match="urdf_path is None"):
+        law_class("mink").from_settings(s, robot, None)
+
+
 # ----- the model against Pinocchio -------------------------------------------------------------
 
 

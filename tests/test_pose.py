@@ -395,13 +395,13 @@ def test_tracking_a_pose_path_noise_free(pose_line, controller):
 
 
 @pytest.mark.parametrize("controller, bound", [("gradient", 0.5e-3), ("park", 0.5e-3),
-                                               ("pink", 2e-3)])  # fmt: skip
+                                               ("pink", 2e-3), ("mink", 2e-3)])  # fmt: skip
 def test_the_other_controllers_track_the_pose(pose_line, controller, bound):
     """With the joint limits (the default): the gradient law's k_g = 50 null-space term
     reaches the Panda's velocity limits, and the limits cut it, not the task (with the whole
     command scaled the hand lagged 1.6 mm / 5 mrad; `control.limits`)."""
-    if controller == "pink":
-        pytest.importorskip("pink")
+    if controller in ("pink", "mink"):
+        pytest.importorskip(controller)
     run = ap.simulate(pose_line, controller=controller)
     ep, eR = _pose_errors(pose_line.robot, pose_line.path, run)
     assert ep.max() <= bound and eR.max() <= bound, (ep.max(), eR.max())
