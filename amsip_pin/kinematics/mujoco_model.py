@@ -76,7 +76,7 @@ class SceneLike(Protocol):
     def primitives(self) -> Sequence[Any]: ...
 
 
-def require_mujoco(setting: str = "plant", value: str = "mujoco", extra: str = MUJOCO_EXTRA):
+def require_mujoco(setting: str = "plant", value: str = "mujoco", extra: str = MUJOCO_EXTRA) -> Any:
     """The `mujoco` module, else a SettingError naming the setting that needs it and the
     extra that installs it: not installed, or older than `MUJOCO_MIN_VERSION`."""
     floor = f"{MUJOCO_MIN_VERSION[0]}.{MUJOCO_MIN_VERSION[1]}"
