@@ -200,3 +200,37 @@ def test_the_html_replay_moves_the_obstacles_and_the_closest_pair():
     assert not any(p.startswith("/meshcat/scene/obstacle_1") for p in tracks)  # fixed
     gap = np.linalg.norm(values("/meshcat/closest/p2") - values("/meshcat/closest/p1"), axis=1)
     np.testing.assert_allclose(gap, np.abs(run.clearance), atol=1e-5)  # float32 positions
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(600)
+def test_mujoco_and_mink_move_the_obstacle_geoms():
+    """The MuJoCo plant places a moving primitive's geom at each physics step (its world
+    position after a period: where the primitive is at the period's last physics step),
+    and mink's model at each period (mink's collision limit sees where the obstacle is, not
+    how fast it comes: the design notes measure what that costs)."""
+    pytest.importorskip("mujoco")
+    import mujoco
+
+    from amsip_pin.sim.mujoco_plant import MujocoPlant
+
+    sc = _moving_straight()
+    plant = MujocoPlant(sc.robot, sc.scene, 0.03)
+    state = plant.initial(sc.q0)
+    g = int(plant.mj.obstacle_geoms[-1])
+    moving = sc.scene.motions[0][1]
+    for k in range(3):
+        t = 0.03 * k
+        state, _ = plant.step(t, state, lambda t_, q_: np.zeros(7))
+        mujoco.mj_kinematics(plant.model, plant.data)
+        last = t + (plant.steps - 1) * plant.dt
+        expected = np.asarray(moving.primitive.center) + moving.offset(last)
+        np.testing.assert_allclose(plant.data.geom_xpos[g], expected, atol=1e-12)
+    pytest.importorskip("mink")
+    c = ap.Controller(sc, controller="mink", path_check=False)
+    c.reset()
+    c.step(sc.q0, 0.0)
+    c.step(sc.q0, 0.6)
+    solver = c.law.solver
+    xpos = solver.configuration.data.geom_xpos[int(solver.mj.obstacle_geoms[-1])]
+    np.testing.assert_allclose(xpos, sc.scene.at(0.6).primitives[-1].center, atol=1e-12)

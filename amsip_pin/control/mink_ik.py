@@ -13,7 +13,7 @@ import pinocchio as pin
 from mink.exceptions import NoSolutionFound
 
 from ..kinematics.collision import robot_collision
-from ..kinematics.mujoco_model import HAND_SITE, MujocoModel, build_model
+from ..kinematics.mujoco_model import HAND_SITE, MovingGeoms, MujocoModel, build_model
 from ..kinematics.robot import Robot
 from .base import step_target
 from .limits import velocity_limits
@@ -72,6 +72,7 @@ class MinkSolver:
     ):
         self.robot, self.h_s = robot, h_s
         self.mj = build_model(robot, scene, ik=True)
+        self.moving = MovingGeoms(self.mj, scene)
         model = self.mj.model
         self.configuration = mink.Configuration(model)
         self._qpos = model.qpos0.copy()
@@ -110,6 +111,11 @@ class MinkSolver:
         self._posture_set = False
         self.failures = 0
         self.last_degraded = None
+
+    def move(self, t: float) -> None:
+        """A moving scene's geoms where they are at t (placed in the world at `update`)."""
+        if self.moving:
+            self.moving.place(t)
 
     def update(self, q_meas: np.ndarray) -> None:
         """mink's configuration at the measured angles (clipped into the joint limits, as

@@ -205,6 +205,33 @@ def compile_model(spec: Any, robot: Robot, fallbacks: tuple[str, ...] = ()) -> M
     )
 
 
+class MovingGeoms:
+    """The geoms of a scene's moving primitives (`ap.Moving`: `scene.motions`), placed at t:
+    each where it was built plus its primitive's displacement path(t)[0] - path(0)[0] (the
+    primitives only translate, so only the geom's position changes; MuJoCo's kinematics
+    place it in the world at the next `mj_kinematics`). A geom moved so has no velocity of
+    its own for MuJoCo's contact dynamics: it is where it is at each physics step.
+
+    Args:
+        mj: The model (its `obstacle_geoms` in the scene's order).
+        scene: The scene it was built from (None or a fixed scene: nothing moves).
+    """
+
+    def __init__(self, mj: MujocoModel, scene: Any):
+        self.model = mj.model
+        motions = () if scene is None else getattr(scene, "motions", ())
+        self.motions = [(int(mj.obstacle_geoms[k]), m) for k, m in motions]
+        self.base = {g: mj.model.geom_pos[g].copy() for g, _ in self.motions}
+
+    def __bool__(self) -> bool:
+        return bool(self.motions)
+
+    def place(self, t: float) -> None:
+        """Every moving geom where its primitive is at t."""
+        for g, motion in self.motions:
+            self.model.geom_pos[g] = self.base[g] + motion.offset(t)
+
+
 def obstacle_geom(mujoco: Any, name: str, prim: Any) -> dict[str, Any]:
     """The keywords of `add_geom` for a scene primitive: a static world geom (translucent
     red), by the primitive's fields: Cylinder (height), Box (size), Capsule (a, b), Sphere."""
@@ -378,6 +405,7 @@ __all__ = [
     "compile_model",
     "mujoco_spec",
     "mujoco_urdf",
+    "MovingGeoms",
     "obstacle_geom",
     "require_mujoco",
 ]

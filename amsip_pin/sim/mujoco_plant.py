@@ -53,6 +53,7 @@ from .._checks import check_number
 from ..avoidance.scene import Scene
 from ..exceptions import DivergenceError
 from ..kinematics.mujoco_model import (
+    MovingGeoms,
     MujocoModel,
     compile_model,
     mujoco_spec,
@@ -125,6 +126,7 @@ class MujocoPlant:
         self.dt = h_s / self.steps
         self.w = 2.0 * np.pi * bw
         self.mj = build_mujoco_model(robot, scene, self.dt)
+        self._moving = MovingGeoms(self.mj, scene)
         self.actuators, self.ctrl = servo_indices(self.mj, robot)
         self.model = self.mj.model
         self.data = self.mujoco.MjData(self.model)
@@ -264,6 +266,8 @@ class MujocoPlant:
         assert state.v is not None
         self._set_state(state.q, state.v)
         for i in range(self.steps):
+            if self._moving:  # a scene that moves: its geoms where they are at this step
+                self._moving.place(t + i * self.dt)
             self._set_reference(self.q_ref + (i * self.dt) * v_cmd, v_cmd)
             self._physics_step()
             if i == 0:
