@@ -28,11 +28,12 @@ REPO = Path(__file__).resolve().parent.parent
 PACKAGE = REPO / "amsip_pin"
 SWEEP_MODULES = EXTRAS["sweep"]
 #: The only places that may import the sweep extra's packages (inside functions for
-#: bench-scenes, whose module the core's command line imports).
+#: the benchmarks, whose modules the core's command line imports).
 SWEEP_USERS = (
     "amsip_pin/apps/sweeps/",
     "amsip_pin/apps/studies/scenes.py",
     "amsip_pin/apps/studies/scenes_report.py",
+    "amsip_pin/apps/studies/_bench.py",
 )
 
 BLOCKER = textwrap.dedent(f"""

@@ -50,7 +50,6 @@ file and a rename. ``workers`` > 1 runs on a Dask LocalCluster of the sweep engi
 from __future__ import annotations
 
 import time
-import traceback
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -59,8 +58,7 @@ import numpy as np
 
 from ..._checks import check_int, check_number
 from ...avoidance.manipulability import avoidance_ellipsoids, manipulability
-from ...control import law_class, law_names
-from ...exceptions import AmsipError, SettingError
+from ...exceptions import SettingError
 from ...kinematics.robot import load_robot
 from ...results import ensure_folder, versions
 from ...scenarios import scenario
@@ -69,6 +67,16 @@ from ...sim import build_simulation, run_simulation
 from ...sim.metrics import DIVERGED_HAND_ERROR_M, diverged, orientation_errors
 from ...sim.settings import SimSettings
 from ..extras import require_extra
+from ._bench import (
+    CONTROLLER_SETTINGS,
+    SAFETY_MODES,
+    accepted_pairs,
+    check_controllers,
+    failure,
+    run_jobs,
+    safety_modes,
+    warm_up,
+)
 from .scenes_report import (
     _METRICS,
     SUCCESS_ANGLE_ERROR_RAD,
@@ -80,7 +88,7 @@ from .scenes_report import (
     write_bench,
 )
 
-# re-exported (their home is the report)
+# re-exported (their home is the report, or the benchmarks' shared `_bench`)
 from .scenes_report import ROW_COLUMNS as ROW_COLUMNS
 from .scenes_report import SUMMARY_COLUMNS as SUMMARY_COLUMNS
 from .scenes_report import bench_markdown as bench_markdown
@@ -88,36 +96,6 @@ from .scenes_report import crash_lines as crash_lines
 from .scenes_report import pose_cost as pose_cost
 from .scenes_report import pose_cost_table as pose_cost_table
 from .scenes_report import summary_table as summary_table
-
-#: The safety axis: mode -> SimSettings overrides.
-SAFETY_MODES: dict[str, dict[str, Any]] = {"off": {}, "on": {"safety": True}}
-#: Settings of a controller beyond the SimSettings defaults: the predictive law with the
-#: Kalman predictor of order 1 (stable at K_v = 2 /s; the paper's FIR predictors need a
-#: gain near 0, see the README).
-CONTROLLER_SETTINGS: dict[str, dict[str, Any]] = {
-    "predictive": {"predictor": "kalman", "order": 1},
-}
-
-
-def check_controllers(controllers: Sequence[str] | None) -> tuple[str, ...]:
-    """Registered controller names, each once (None: every registered one)."""
-    if controllers is None:
-        return law_names()
-    if isinstance(controllers, str) or not controllers:
-        raise SettingError("controllers", controllers, "a list of: " + " | ".join(law_names()))
-    return tuple(dict.fromkeys(law_class(c).name for c in controllers))
-
-
-def safety_modes(modes: Sequence[str] | None = None) -> tuple[str, ...]:
-    """The safety modes to run (None: every mode of `SAFETY_MODES`), each once."""
-    if modes is None:
-        return tuple(SAFETY_MODES)
-    if isinstance(modes, str) or not modes:
-        raise SettingError("safety", modes, "a list of: " + " | ".join(SAFETY_MODES))
-    for m in modes:
-        if m not in SAFETY_MODES:
-            raise SettingError("safety", m, " | ".join(SAFETY_MODES))
-    return tuple(dict.fromkeys(modes))
 
 
 def check_tasks(tasks: Sequence[str] | None) -> tuple[str, ...]:
@@ -168,20 +146,10 @@ def _accepted_pairs(
     skip: bool,
 ) -> tuple[list[tuple[str, str]], list[str]]:
     """The (controller, mode) pairs whose settings `SimSettings` accepts, and a message per
-    pair it refuses (e.g. an optional controller whose package is missing). With `skip`
-    False (controllers named by the caller) a refused pair is the error itself."""
-    pairs, refused = [], []
-    for c in names:
-        for m in modes:
-            try:
-                run_settings(robot, seed, 0, c, m, duration_s)
-            except AmsipError as exc:
-                if not skip:
-                    raise
-                refused.append(f"controller {c!r} with safety {m!r} skipped: {exc}")
-                continue
-            pairs.append((c, m))
-    return pairs, refused
+    pair it refuses (`_bench.accepted_pairs`)."""
+    return accepted_pairs(
+        lambda c, m: run_settings(robot, seed, 0, c, m, duration_s), names, modes, skip
+    )
 
 
 def _divergence(err: np.ndarray) -> str:
@@ -264,10 +232,9 @@ def bench_row(settings: dict[str, Any], mode: str) -> tuple[dict[str, Any], list
             and err.max() < SUCCESS_HAND_ERROR_M
             and angle.max() < SUCCESS_ANGLE_ERROR_RAD
         )
-    except AmsipError as exc:
-        row.update(status="error", error=f"{type(exc).__name__}: {exc}")
     except Exception as exc:  # noqa: BLE001 - a failing run is a row; `crashes` names it
-        row.update(status="crashed", error=traceback.format_exception_only(exc)[-1].strip())
+        status, error = failure(exc)
+        row.update(status=status, error=error)
     row["wall_s"] = time.perf_counter() - t0
     return row, periods
 
@@ -288,17 +255,11 @@ def _position_robot(robot: Any) -> Any:
 
 
 _POSITION_ROBOTS: dict[str, Any] = {}
-#: (controller, safety mode, task) warmed up in this process.
-_WARM: set[tuple[str, str, str]] = set()
 
 
 def _warm_up(s: SimSettings, sc: Any, mode: str) -> None:
-    """A 3-period run of each controller x mode x task once per process before the timed
-    runs: numba compiles the GA's kernels at their first call, a cost no control period has."""
-    key = (s.controller, mode, s.scenario_overrides.get("task", "position"))
-    if key not in _WARM:
-        run_simulation(build_simulation(s.replace(duration_s=3 * s.h_s), sc))
-        _WARM.add(key)
+    """Each controller x mode x task warmed up once per process (`_bench.warm_up`)."""
+    warm_up(s, sc, (s.controller, mode, s.scenario_overrides.get("task", "position")))
 
 
 def bench_scenes(
@@ -313,6 +274,7 @@ def bench_scenes(
     progress: bool = True,
     plant: str = "kinematic",
     tasks: Sequence[str] | None = None,
+    scheduler: str | None = None,
 ) -> BenchResult:
     """Run every controller x safety mode x task over `n` random scenes of `robot`; write the
     table.
@@ -329,6 +291,8 @@ def bench_scenes(
         progress: Show a progress bar.
         plant: The runs' plant, kinematic | dynamic | mujoco (`SimSettings.plant`).
         tasks: The hand tasks, names of `TASKS` (None: the position only).
+        scheduler: The address of a Dask scheduler to run on instead (its workers import
+            this amsip_pin).
     """
     t0 = time.perf_counter()
     require_extra("sweep", "bench-scenes (its Parquet table and its Dask workers)")
@@ -354,7 +318,7 @@ def bench_scenes(
         for task in task_names
         for c, m in pairs
     ]
-    results = _run_all(jobs, workers, progress)
+    results = run_jobs(bench_row, jobs, workers, scheduler, progress, "bench-scenes")
     rows, periods = [r for r, _ in results], [p for _, p in results]
     info = {
         "robot": robot,
@@ -379,34 +343,6 @@ def bench_scenes(
     result = BenchResult(rows, summarize(rows, periods), info)
     result.paths = write_bench(out, result)
     return result
-
-
-def _run_all(
-    jobs: list[tuple[dict[str, Any], str]], workers: int, progress: bool
-) -> list[tuple[dict[str, Any], list[float]]]:
-    from tqdm import tqdm
-
-    bar = tqdm(total=len(jobs), desc="bench-scenes", unit="run", disable=not progress)
-    if workers == 1:
-        results = []
-        for settings, mode in jobs:
-            results.append(bench_row(settings, mode))
-            bar.update(1)
-        bar.close()
-        return results
-    from dask.distributed import Client, as_completed
-
-    from ..sweeps import local_cluster
-
-    with local_cluster(workers) as cluster, Client(cluster) as client:
-        futures = client.map(bench_row, [s for s, _ in jobs], [m for _, m in jobs], pure=False)
-        order = {f.key: i for i, f in enumerate(futures)}
-        done: list[Any] = [None] * len(jobs)
-        for fut in as_completed(futures):
-            done[order[fut.key]] = fut.result()
-            bar.update(1)
-    bar.close()
-    return done
 
 
 def _describe(index: int, sc: Any) -> dict[str, Any]:

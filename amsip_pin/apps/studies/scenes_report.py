@@ -5,7 +5,6 @@ comparison (`pose_cost`) and the files written (`write_bench`: parquet, markdown
 
 from __future__ import annotations
 
-import io
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,6 +13,8 @@ from typing import Any
 import numpy as np
 
 from ...results import atomic_write_bytes, atomic_write_text
+from . import _bench
+from ._bench import crash_lines, parquet_bytes
 
 #: Success: the hand within this of its path at every step [m] ...
 SUCCESS_HAND_ERROR_M = 0.005
@@ -130,39 +131,14 @@ def _group_summary(rows: list[dict[str, Any]], periods: list[list[float]]) -> di
 
 def crashes(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """The distinct errors of the `crashed` rows, most frequent first: error, runs, and
-    the first run's scene, controller and safety mode."""
-    groups: dict[str, list[dict[str, Any]]] = {}
-    for r in rows:
-        if r["status"] == "crashed":
-            groups.setdefault(r["error"], []).append(r)
-    return [
-        {"error": e, "runs": len(g), "first": f"scene {g[0]['scene']} {g[0]['controller']} "
-         f"safety {g[0]['safety']}"}
-        for e, g in sorted(groups.items(), key=lambda kv: -len(kv[1]))
-    ]  # fmt: skip
-
-
-def crash_lines(info: dict[str, Any]) -> list[str]:
-    """One line per distinct error of the crashed runs (none when no run crashed)."""
-    total = sum(c["runs"] for c in info["crashed"])
-    if not total:
-        return []
-    head = (
-        f"{total} of {info['runs']} runs crashed inside amsip_pin (not because of their scene; "
-        "their rows are in the table with status 'crashed'):"
-    )
-    return [head] + [f"  {c['runs']} x {c['error']} (first: {c['first']})" for c in info["crashed"]]
+    the first run's scene, controller and safety mode (`_bench.crashes`)."""
+    return _bench.crashes(rows, lambda r: f"scene {r['scene']}")
 
 
 def write_bench(out: Path, result: BenchResult) -> tuple[Path, ...]:
     """bench_scenes.parquet, bench_scenes.md and bench_scenes.json in `out` (atomically)."""
-    import pandas as pd
-
-    frame = pd.DataFrame(result.rows, columns=list(ROW_COLUMNS))
-    buf = io.BytesIO()
-    frame.to_parquet(buf, index=False)
     return (
-        atomic_write_bytes(out / "bench_scenes.parquet", buf.getvalue()),
+        atomic_write_bytes(out / "bench_scenes.parquet", parquet_bytes(result.rows, ROW_COLUMNS)),
         atomic_write_text(out / "bench_scenes.md", bench_markdown(result)),
         atomic_write_text(
             out / "bench_scenes.json",
