@@ -28,7 +28,7 @@ REPO = Path(__file__).resolve().parent.parent
 PACKAGE = REPO / "amsip_pin"
 SWEEP_MODULES = EXTRAS["sweep"]
 #: The only places that may import the sweep extra's packages (inside functions for
-#: the benchmarks, whose modules the core's command line imports).
+#: the benchmarks, bench-scenes and bench-mbm, whose modules the core's command line imports).
 SWEEP_USERS = (
     "amsip_pin/apps/sweeps/",
     "amsip_pin/apps/studies/scenes.py",
@@ -195,7 +195,9 @@ def test_the_sweep_commands_without_the_extra_name_it(tmp_path):
             out["import"] = type(exc).__name__
         for argv in (["sweep", {str(spec)!r}, "--out", "out", "--no-progress"],
                      ["sweep-report", "out"],
-                     ["bench-scenes", "--n", "1", "--out", "bench", "--no-progress"]):
+                     ["bench-scenes", "--n", "1", "--out", "bench", "--no-progress"],
+                     ["bench-mbm", "--n", "1", "--problems", {str(REPO / "tests/data/mbm")!r},
+                      "--out", "bench", "--no-progress"]):
             out[argv[0]] = main(argv)
         print(json.dumps(out))
         """,
@@ -207,11 +209,12 @@ def test_the_sweep_commands_without_the_extra_name_it(tmp_path):
     assert is_setting and extra == "sweep"
     assert "pip install amsip_pin[sweep]" in message and "'dask'" in message
     assert out["import"] == "MissingExtraError"
-    assert out["sweep"] == out["sweep-report"] == out["bench-scenes"] == 2
+    assert out["sweep"] == out["sweep-report"] == out["bench-scenes"] == out["bench-mbm"] == 2
     lines = res.stderr.strip().splitlines()
-    assert len(lines) == 3 and all("pip install amsip_pin[sweep]" in line for line in lines)
+    assert len(lines) == 4 and all("pip install amsip_pin[sweep]" in line for line in lines)
     assert lines[0].startswith("amsip-pin sweep: error: the parameter sweeps")
     assert lines[2].startswith("amsip-pin bench-scenes: error: bench-scenes")
+    assert lines[3].startswith("amsip-pin bench-mbm: error: bench-mbm")
     assert not (tmp_path / "out").exists() and not (tmp_path / "bench").exists()
 
 

@@ -1,5 +1,5 @@
 """The `amsip-pin` command line: reproduce, figure, simulate, view, study, sweep,
-bench-scenes, bench, problems, demo."""
+bench-scenes, bench-mbm, bench, problems, demo."""
 
 from __future__ import annotations
 
@@ -99,6 +99,7 @@ def build_parser() -> argparse.ArgumentParser:
         _add_sweep,
         _add_sweep_report,
         _add_bench_scenes,
+        _add_bench_mbm,
         _add_bench,
         _add_problems,
         _add_demo,
@@ -231,9 +232,7 @@ def _add_bench_scenes(sub) -> None:
         default=None,
         help="hand tasks, position | pose (default: position; both: compares them)",
     )
-    p.add_argument(
-        "--workers", type=int, default=1, help="1: this process; more: a Dask LocalCluster"
-    )
+    _add_dask_flags(p)
     p.add_argument(
         "--plant",
         default="kinematic",
@@ -242,6 +241,72 @@ def _add_bench_scenes(sub) -> None:
     p.add_argument(
         "--out", default=None, help="output folder (default: results/bench-scenes-ROBOT)"
     )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _add_dask_flags(p: argparse.ArgumentParser) -> None:
+    """--workers and --scheduler of the benchmarks."""
+    p.add_argument(
+        "--workers", type=int, default=1, help="1: this process; more: a Dask LocalCluster"
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDR",
+        help="address of an existing Dask scheduler to run on (its workers import this "
+        "amsip_pin and read the same files)",
+    )
+
+
+def _add_bench_mbm(sub) -> None:
+    p = sub.add_parser(
+        "bench-mbm",
+        help="every controller x safety mode on MotionBenchMaker's problems: bench_mbm.*",
+        description="Every controller x safety mode on MotionBenchMaker's problem sets, "
+        "judged by robometrics' rule on the whole body (success at 1 cm, and at 1 cm + 15 "
+        "degrees). Exit status 1 when a run crashed inside amsip_pin (named at the end); 2 "
+        "for bad arguments.",
+    )
+    p.add_argument("--robot", default="panda", help="the problem set (default: panda)")
+    p.add_argument("--scenes", nargs="+", default=None, help="scene families (default: all)")
+    p.add_argument("--n", type=int, default=100, help="first N problems per scene (default: 100)")
+    p.add_argument(
+        "--controllers",
+        nargs="+",
+        default=None,
+        help="controllers to run (default: the table's none, multi-preview, predictive, "
+        "gradient, park, neo, pink, mink, those installed)",
+    )
+    p.add_argument(
+        "--safety", nargs="+", default=None, help="safety modes, off | on (default: both)"
+    )
+    p.add_argument(
+        "--mode", default="reach", choices=["reach"], help="how a problem is posed (reach)"
+    )
+    p.add_argument(
+        "--set",
+        nargs="+",
+        action="extend",
+        default=None,
+        metavar="KEY=VALUE",
+        dest="sets",
+        help="a SimSettings field for every run, e.g. --set K_p=5 limits=urdf (repeatable)",
+    )
+    p.add_argument(
+        "--problems",
+        default=None,
+        metavar="DIR",
+        help="a folder of problems (<family>_<robot>/ or problems/<family>_<robot>/) instead "
+        "of the cache",
+    )
+    p.add_argument(
+        "--model",
+        default=None,
+        help="the robot model: a name or URDF for load_robot (default: the set's own)",
+    )
+    p.add_argument("--offline", action="store_true", help="never download the problems")
+    _add_dask_flags(p)
+    p.add_argument("--out", default=None, help="output folder (default: results/bench-mbm-ROBOT)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -537,6 +602,7 @@ def _bench_scenes(args) -> int:
         progress=not args.no_progress,
         plant=args.plant,
         tasks=args.task,
+        scheduler=args.scheduler,
     )
     print(summary_table(result.summary))
     print(
@@ -546,6 +612,39 @@ def _bench_scenes(args) -> int:
     crashed = crash_lines(result.info)
     for line in crashed:
         print(f"amsip-pin bench-scenes: {line}", file=sys.stderr)
+    return 1 if crashed else 0
+
+
+def _bench_mbm(args) -> int:
+    from .studies._bench import crash_lines, parse_sets
+    from .studies.mbm import RESERVED, bench_mbm
+    from .studies.mbm_report import summary_table
+
+    out = args.out or f"results/bench-mbm-{args.robot}"
+    result = bench_mbm(
+        out,
+        robot=args.robot,
+        scenes=args.scenes,
+        n=args.n,
+        controllers=args.controllers,
+        safety=args.safety,
+        mode=args.mode,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        problems_dir=args.problems,
+        model=args.model,
+        settings=parse_sets(args.sets, RESERVED),
+        fetch=not args.offline,
+        progress=not args.no_progress,
+    )
+    print(summary_table(result.summary))
+    print(
+        f"wrote bench_mbm.parquet, .md, .json and figures to {out}/ ({result.info['runs']} "
+        f"runs in {result.info['wall_s']:.1f} s)"
+    )
+    crashed = crash_lines(result.info)
+    for line in crashed:
+        print(f"amsip-pin bench-mbm: {line}", file=sys.stderr)
     return 1 if crashed else 0
 
 
@@ -744,6 +843,7 @@ COMMANDS = {
     "sweep": _sweep,
     "sweep-report": _sweep_report,
     "bench-scenes": _bench_scenes,
+    "bench-mbm": _bench_mbm,
     "bench": _bench,
     "problems": _problems,
     "demo": _demo,
