@@ -214,17 +214,27 @@ def test_failures_are_classified_in_order():
         "final_self_clearance_m": 0.0214,
         "final_limit_margin_rad": 0.2,
     }
+    held, free = bench.Stops(0.02, True, 0.05), bench.Stops(0.02, False, 0.0)
     classify = bench.classify
-    assert classify(base, 0.02, held=True) == "local_minimum"
-    assert classify({**base, "final_clearance_m": 0.0205}, 0.02, held=True) == "stalled"
-    assert classify({**base, "final_self_clearance_m": 0.0202}, 0.02, held=True) == "stalled"
-    assert classify({**base, "final_clearance_m": 0.0205}, 0.02, held=False) == "local_minimum"
-    assert classify({**base, "final_limit_margin_rad": 1e-4}, 0.02, held=True) == "joint_limits"
-    assert classify({**base, "limit_violation": True}, 0.02, held=False) == "joint_limits"
+    assert classify(base, held) == "local_minimum"
+    assert classify({**base, "final_clearance_m": 0.0205}, held) == "stalled"
+    assert classify({**base, "final_self_clearance_m": 0.0202}, held) == "stalled"
+    assert classify({**base, "final_clearance_m": 0.0205}, free) == "local_minimum"
+    assert classify({**base, "final_limit_margin_rad": 0.0502}, held) == "joint_limits"
+    assert classify({**base, "final_limit_margin_rad": 0.0502}, free) == "local_minimum"
+    assert classify({**base, "limit_violation": True}, free) == "joint_limits"
     contact = {**base, "self_contact": True, "limit_violation": True}
-    assert classify(contact, 0.02, held=False) == "contact"
-    assert classify({**base, "final_position_error_m": 0.001}, 0.02, held=True) == "orientation"
-    assert classify({**base, "success_1cm_15deg": True}, 0.02, held=True) == ""
+    assert classify(contact, free) == "contact"
+    assert classify({**base, "final_position_error_m": 0.001}, held) == "orientation"
+    assert classify({**base, "success_1cm_15deg": True}, held) == ""
+
+
+def test_the_stops_follow_the_settings():
+    stops = bench.stops_of(ap.SimSettings(controller="none"))
+    assert stops == bench.Stops(0.02, False, 0.05)
+    assert bench.stops_of(ap.SimSettings(controller="none", safety=True)).obstacles
+    assert bench.stops_of(ap.SimSettings(controller="neo")).obstacles
+    assert bench.stops_of(ap.SimSettings(limits="none")).joint_stop_rad == 0.0
 
 
 @pytest.mark.slow

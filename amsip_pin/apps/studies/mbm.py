@@ -38,7 +38,8 @@ own model every problem of MotionBenchMaker's Panda set is valid.
 - ``failure``: why a posed problem fails ``success_1cm_15deg`` (`FAILURES`, "" on success;
   `classify`), the first that applies: "crashed", "error", "contact" (scene or self),
   "joint_limits" (a violation, or the final error >= 1 cm with a joint within
-  `AT_LIMIT_RAD` of its limit), "stalled" (the final error >= 1 cm, the safety layer on or
+  `AT_LIMIT_RAD` of where the joint dampers stop it, 0.05 rad inside its limit with
+  ``limits="urdf"``), "stalled" (the final error >= 1 cm, the safety layer on or
   a law with its own dampers, and the final clearance to the scene or between self pairs
   within `STALL_MARGIN_M` of d_safe: the arm held at an obstacle), "local_minimum" (the
   final error >= 1 cm otherwise), "orientation" (within 1 cm, not within 15 degrees);
@@ -72,12 +73,13 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from ..._checks import check_int
 from ...control import law_class
+from ...control.limits import JOINT_SAFE_RAD
 from ...exceptions import PathWarning, SettingError
 from ...kinematics.pose import log3
 from ...problems import STATUSES, Problem, load_problems, problem_set, problem_sets
@@ -197,8 +199,7 @@ def mbm_row(job: MbmJob) -> dict[str, Any]:
             warm_up(s, sc, ("mbm", job.mode, job.controller, job.safety))
             sim = build_simulation(s, sc)
             run = run_simulation(sim)
-        held = s.safety or law_class(s.controller).uses_dampers
-        row.update(judge(run, problem, sim.recorder.period_s, s.d_safe, held))
+        row.update(judge(run, problem, sim.recorder.period_s, stops_of(s)))
     except Exception as exc:  # noqa: BLE001 - a failing run is a row; `crashes` names it
         status, error = failure(exc)
         row.update(status=status, error=error, success_1cm=False, success_1cm_15deg=False,
@@ -207,12 +208,9 @@ def mbm_row(job: MbmJob) -> dict[str, Any]:
     return row
 
 
-def judge(
-    run: Any, problem: Problem, period_s: np.ndarray, d_safe: float, held: bool = False
-) -> dict[str, Any]:
+def judge(run: Any, problem: Problem, period_s: np.ndarray, stops: Stops) -> dict[str, Any]:
     """The judged columns and the numbers of a finished run of `problem` (module docstring);
-    `period_s` the wall time of each control period [s], `d_safe` the run's [m], `held`
-    whether something kept the arm at d_safe (the safety layer, a law's dampers)."""
+    `period_s` the wall time of each control period [s], `stops` what held the arm."""
     robot = problem.robot
     goal = robot.hand_pose(problem.q_goal)
     err = np.linalg.norm(run.r - goal.translation, axis=1)
@@ -243,7 +241,7 @@ def judge(
     clean = not (m["env_contact"] or m["self_contact"] or m["limit_violation"])
     m["success_1cm"] = bool(clean and m["final_position_error_m"] < SUCCESS_POSITION_M)
     m["success_1cm_15deg"] = bool(m["success_1cm"] and angle < SUCCESS_ANGLE_RAD)
-    m["failure"] = classify(m, d_safe, held)
+    m["failure"] = classify(m, stops)
     return m
 
 
@@ -258,20 +256,36 @@ def time_to(t: np.ndarray, err: np.ndarray, within: float) -> float:
     return float(t[bad[-1] + 1])
 
 
-def classify(m: dict[str, Any], d_safe: float, held: bool) -> str:
+class Stops(NamedTuple):
+    """What holds a run's arm short of an obstacle or a joint limit (`classify`)."""
+
+    d_safe_m: float  # [m] the clearance kept ...
+    obstacles: bool  # ... when the safety layer is on or the law has its own dampers
+    joint_stop_rad: float  # [rad] inside each limit where the joint dampers stop a joint
+
+
+def stops_of(s: SimSettings) -> Stops:
+    """The `Stops` of a run's settings: d_safe with the safety layer or a law with its own
+    dampers (neo, pink); the joint dampers' stop with ``limits="urdf"`` (else the limit)."""
+    held = s.safety or law_class(s.controller).uses_dampers
+    return Stops(s.d_safe, held, JOINT_SAFE_RAD if s.limits == "urdf" else 0.0)
+
+
+def classify(m: dict[str, Any], stops: Stops) -> str:
     """Why a finished run fails ``success_1cm_15deg`` (`FAILURES`, in their order; "" when
-    it succeeds): `m` its judged columns, `d_safe` [m], `held` whether the safety layer or
-    the law's dampers keep d_safe."""
+    it succeeds): `m` its judged columns, `stops` what held its arm."""
     if m["success_1cm_15deg"]:
         return ""
     if m["env_contact"] or m["self_contact"]:
         return "contact"
     short = m["final_position_error_m"] >= SUCCESS_POSITION_M
-    if m["limit_violation"] or (short and m["final_limit_margin_rad"] < AT_LIMIT_RAD):
+    at_limit = m["final_limit_margin_rad"] < stops.joint_stop_rad + AT_LIMIT_RAD
+    if m["limit_violation"] or (short and at_limit):
         return "joint_limits"
     if short:
         final = min(m["final_clearance_m"], m["final_self_clearance_m"])
-        return "stalled" if held and final < d_safe + STALL_MARGIN_M else "local_minimum"
+        stalled = stops.obstacles and final < stops.d_safe_m + STALL_MARGIN_M
+        return "stalled" if stalled else "local_minimum"
     return "orientation"
 
 

@@ -25,7 +25,8 @@ SUCCESS_ANGLE_RAD = float(np.radians(15.0))
 #: clearance (scene or self) is within this of d_safe [m] stalled at the obstacle (1 mm: the
 #: Panda's adjacent links sit 21.3-21.8 mm apart at rest, never held).
 STALL_MARGIN_M = 0.001
-#: A failed run with a joint within this of its limit at the end [rad] is held by the limit.
+#: A failed run with a joint within this of its stop at the end [rad] (the joint dampers'
+#: stop, 0.05 rad inside the limit, with ``limits="urdf"``) is held by the limit.
 AT_LIMIT_RAD = 1e-3
 #: Why a posed problem fails (`failure` column), in the order they are tested.
 FAILURES = ("crashed", "error", "contact", "joint_limits", "stalled", "local_minimum",
@@ -232,9 +233,10 @@ def bench_markdown(result: BenchResult) -> str:
         "## Why it fails (1 cm + 15°)",
         "",
         "contact: the scene or itself touched; joint limits: a joint outside its range, or "
-        f"short of the goal (≥ 1 cm) with a joint within {AT_LIMIT_RAD * 1e3:.0f} mrad of its "
-        "limit at the end; stalled: short of the goal with the safety layer on (or a law "
-        "with its own dampers: neo, pink) and the final clearance to the scene or between "
+        f"short of the goal (≥ 1 cm) with a joint within {AT_LIMIT_RAD * 1e3:.0f} mrad of where "
+        "the joint dampers stop it at the end (50 mrad inside the limit); stalled: short of "
+        "the goal with the safety layer on (or a law with its own dampers: neo, pink) and "
+        "the final clearance to the scene or between "
         f"self pairs within {STALL_MARGIN_M * 1e3:.0f} mm of d_safe = "
         f"{info['d_safe_m'] * 1e3:.0f} mm (the arm held at an obstacle); local minimum: "
         "short of the goal otherwise (clearance well above d_safe, no limit reached); "
