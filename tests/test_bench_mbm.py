@@ -251,3 +251,20 @@ def test_on_a_local_cluster_the_rows_are_those_of_the_process_and_no_process_is_
     left = [p for p in psutil.Process().children(recursive=True)
             if "resource_tracker" not in " ".join(p.cmdline())]  # fmt: skip
     assert not left
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_on_an_existing_scheduler_the_bench_runs_there_and_leaves_it_open(tmp_path):
+    from dask.distributed import Client
+
+    from amsip_pin.apps.sweeps import local_cluster
+
+    kw = dict(scenes=["box"], n=1, controllers=["none"], safety=["off"], problems_dir=DATA,
+              progress=False, settings={"duration_s": 0.3})  # fmt: skip
+    with local_cluster(1) as cluster:
+        result = bench.bench_mbm(tmp_path / "a", scheduler=cluster.scheduler_address, **kw)
+        assert result.rows[0]["status"] == "ok" and result.info["scheduler"]
+        with Client(cluster) as client:  # the bench closed its client, not the cluster
+            assert len(client.scheduler_info()["workers"]) == 1
+    assert (tmp_path / "a" / "bench_mbm.parquet").is_file()

@@ -346,7 +346,7 @@ def bench_mbm(
     )
     for msg in skipped:
         print(f"bench-mbm: {msg}", flush=True)
-    folder = None if problems_dir is None else str(problems_dir)
+    folder = None if problems_dir is None else str(Path(problems_dir).expanduser().resolve())
     chosen = load_problems(robot, scenes, n=n, problems=problems, problems_dir=folder,
                            model=model, fetch=fetch)  # fmt: skip
     if not chosen:
