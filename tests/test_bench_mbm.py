@@ -39,8 +39,8 @@ def _argv(out: Path, *flags: str) -> list[str]:
 @pytest.mark.timeout(300)
 def test_a_tiny_run_writes_one_judged_row_per_problem_controller_and_safety(tmp_path, capsys):
     out = tmp_path / "mbm"
-    argv = _argv(out, "--scenes", "cage", "--n", "2", "--controllers", "none", "gradient",
-                 "--safety", "off", "on")  # fmt: skip
+    argv = _argv(out, "--scenes", "box", "cage", "--n", "1", "--controllers", "none",
+                 "gradient", "--safety", "off", "on")  # fmt: skip
     assert main(argv) == 0
     assert "| none | off | 2 |" in capsys.readouterr().out
     assert sorted(p.name for p in out.iterdir()) == FILES  # nothing half-written left
@@ -48,7 +48,7 @@ def test_a_tiny_run_writes_one_judged_row_per_problem_controller_and_safety(tmp_
     assert list(rows.columns) == ROW_COLUMNS
     keys = list(zip(rows.scene, rows.problem, rows.controller, rows.safety, strict=True))
     assert len(keys) == len(set(keys)) == 8
-    assert set(keys) == {("cage", k, c, m) for k in (1, 2) for c in ("none", "gradient")
+    assert set(keys) == {(f, 1, c, m) for f in ("box", "cage") for c in ("none", "gradient")
                          for m in ("off", "on")}  # fmt: skip
     assert (rows.status == "ok").all() and set(rows.model) == {"mbm-panda"}
     # robometrics' rule, from the row's own columns
@@ -62,9 +62,9 @@ def test_a_tiny_run_writes_one_judged_row_per_problem_controller_and_safety(tmp_
     assert (rows.self_contact == (rows.min_self_clearance_m < 0)).all()
     assert ((rows.failure == "") == rows.success_1cm_15deg).all()
     # a row against its run, simulated again here and judged independently
-    (problem,) = load_problems("panda", "cage", problems=2, problems_dir=DATA)
+    (problem,) = load_problems("panda", "box", problems=1, problems_dir=DATA)
     run = ap.simulate(problem.scenario(), controller="gradient", safety=True)
-    row = rows[(rows.problem == 2) & (rows.controller == "gradient") & (rows.safety == "on")]
+    row = rows[(rows.scene == "box") & (rows.controller == "gradient") & (rows.safety == "on")]
     row = row.iloc[0]
     robot = problem.robot
     goal, end = robot.hand_pose(problem.q_goal), robot.hand_pose(run.q[-1])
@@ -80,6 +80,7 @@ def test_a_tiny_run_writes_one_judged_row_per_problem_controller_and_safety(tmp_
     margin = np.minimum(run.q[-1] - robot.lower, robot.upper - run.q[-1]).min()
     assert row.final_limit_margin_rad == pytest.approx(margin, abs=1e-12)
     assert row.final_clearance_m == run.clearance[-1]
+    _judged_independently(problem, run)
     assert row.n_steps == len(run.t) and row.mean_amsip == pytest.approx(run.amsip.mean())
     hand = np.array([robot.hand_pose(q).translation for q in run.q])
     assert row.hand_path_m == pytest.approx(
@@ -93,6 +94,24 @@ def test_a_tiny_run_writes_one_judged_row_per_problem_controller_and_safety(tmp_
         assert s["env_contact_runs"] == group.env_contact.sum()
     md = (out / "bench_mbm.md").read_text()
     assert "## Why it fails" in md and "| gradient | on | 2 |" in md
+
+
+def _judged_independently(problem, run, every: int = 25) -> None:
+    """The run's whole-body clearances (hulls of the meshes; boxes and cylinders exact)
+    against yourdfpy + trimesh meshes + coal (`wholebody_judge`) at every `every`-th step:
+    never above the meshes' distance (to coal's 1e-8 m), at most 1 mm below it (a hull's
+    face nearer than its mesh: 0.75 mm at most on this run)."""
+    from wholebody_judge import Judge, scene_obstacles
+
+    assert any(isinstance(p, ap.Cylinder) for p in problem.scene.primitives)
+    judge = Judge(DATA / "panda.urdf", [f"panda_joint{i}" for i in range(1, 8)],
+                  package_root=DATA, srdf=DATA / "panda.srdf")  # fmt: skip
+    obstacles = scene_obstacles(problem.scene)
+    for k in range(0, len(run.t), every):
+        for got, want in ((run.clearance[k], judge.obstacle_distance(run.q[k], obstacles)),
+                          (run.self_clearance[k], judge.self_distance(run.q[k]))):  # fmt: skip
+            assert got <= want + 1e-8
+            assert got >= want - 1e-3 if want > 0 else got <= 1e-8
 
 
 def test_problems_invalid_on_the_model_are_not_run_and_counted_apart(tmp_path, capsys):
