@@ -215,6 +215,13 @@ def test_set_values_are_parsed_as_json_then_checked_by_the_settings():
         _bench.parse_sets(["posturegain=1"])
 
 
+def test_a_run_lost_with_its_worker_is_a_crashed_row():
+    job = bench.MbmJob("panda", "cage", 1, "none", "on")
+    row = bench.lost_row((job,), RuntimeError("worker died"))
+    assert set(row) == set(ROW_COLUMNS) and row["status"] == row["failure"] == "crashed"
+    assert row["error"] == "RuntimeError: worker died" and row["success_1cm"] is False
+
+
 def test_time_to_1cm_is_when_the_hand_stays_within():
     t = np.arange(5) * 0.1
     assert bench.time_to(t, np.array([0.5, 0.005, 0.02, 0.004, 0.003]), 0.01) == t[3]
@@ -286,4 +293,12 @@ def test_on_an_existing_scheduler_the_bench_runs_there_and_leaves_it_open(tmp_pa
         assert result.rows[0]["status"] == "ok" and result.info["scheduler"]
         with Client(cluster) as client:  # the bench closed its client, not the cluster
             assert len(client.scheduler_info()["workers"]) == 1
+        # a task Dask returns as an exception (a dead worker's KilledWorker, here a raise)
+        # is the caller's `lost` row, the others are kept
+        import operator
+
+        done = _bench.run_jobs(operator.truediv, [(1, 2), (1, 0)], scheduler=
+                               cluster.scheduler_address, progress=False,
+                               lost=lambda job, exc: ("lost", job, type(exc).__name__))  # fmt: skip
+        assert done == [0.5, ("lost", (1, 0), "ZeroDivisionError")]
     assert (tmp_path / "a" / "bench_mbm.parquet").is_file()

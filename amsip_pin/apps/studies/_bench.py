@@ -131,11 +131,13 @@ def run_jobs(
     scheduler: str | None = None,
     progress: bool = True,
     desc: str = "bench",
+    lost: Callable[[tuple[Any, ...], BaseException], Any] | None = None,
 ) -> list[Any]:
     """``fn(*job)`` of every job, in the jobs' order: in this process (`workers` 1, no
     `scheduler`), on the sweep engine's `LocalCluster` of `workers` processes (127.0.0.1,
     closed at the end), or on the Dask scheduler at `scheduler` (whose workers must import
-    this amsip_pin and read the same files)."""
+    this amsip_pin and read the same files). A task that Dask loses (its worker died: a
+    segfault, out of memory) is ``lost(job, exception)`` where given, else the error."""
     from tqdm import tqdm
 
     bar = tqdm(total=len(jobs), desc=desc, unit="run", disable=not progress)
@@ -157,7 +159,13 @@ def run_jobs(
             order = {f.key: i for i, f in enumerate(futures)}
             done: list[Any] = [None] * len(jobs)
             for fut in as_completed(futures):
-                done[order[fut.key]] = fut.result()
+                i = order[fut.key]
+                try:
+                    done[i] = fut.result()
+                except Exception as exc:
+                    if lost is None:
+                        raise
+                    done[i] = lost(jobs[i], exc)
                 bar.update(1)
     finally:
         if cluster is not None:

@@ -208,6 +208,14 @@ def mbm_row(job: MbmJob) -> dict[str, Any]:
     return row
 
 
+def lost_row(job: tuple[MbmJob], exc: BaseException) -> dict[str, Any]:
+    """The "crashed" row of a run whose Dask worker died (`run_jobs`' `lost`)."""
+    row = base_row(job[0], job[0].model or "", "crashed")
+    error = f"{type(exc).__name__}: {exc}".strip()
+    row.update(error=error, success_1cm=False, success_1cm_15deg=False, failure="crashed")
+    return row
+
+
 def judge(run: Any, problem: Problem, period_s: np.ndarray, stops: Stops) -> dict[str, Any]:
     """The judged columns and the numbers of a finished run of `problem` (module docstring);
     `period_s` the wall time of each control period [s], `stops` what held the arm."""
@@ -353,7 +361,8 @@ def bench_mbm(
         raise SettingError("problems", problems, f"problems on disk in {folder or 'the cache'}")
     jobs, rows = _jobs(chosen, pairs, folder, model, mode, user)
     t_load = time.perf_counter() - t0
-    ran = run_jobs(mbm_row, [(j,) for j in jobs], workers, scheduler, progress, "bench-mbm")
+    ran = run_jobs(mbm_row, [(j,) for j in jobs], workers, scheduler, progress, "bench-mbm",
+                   lost_row)  # fmt: skip
     rows = _in_order(rows + ran)
     info = _info(robot, chosen, names, modes, pairs, skipped, user, mode, workers, scheduler)
     info.update(runs=len(ran), rows=len(rows), load_s=t_load, wall_s=time.perf_counter() - t0)
