@@ -30,9 +30,9 @@ own model every problem of MotionBenchMaker's Panda set is valid.
 - ``robot`` (the set), ``model`` (the robot model), ``scene`` (the family), ``problem``
   (its number), ``controller``, ``safety`` ("off" | "on"), ``mode`` ("reach");
 - ``status``: "ok" (the run finished), "error" (an `AmsipError`: the run's problem or
-  settings, e.g. an infeasible QP or a divergence), "crashed" (any other exception: a
-  defect, named at the end; the command exits with status 1), or the check's status of a
-  problem not posed; ``error``: the exception's message;
+  settings, e.g. an infeasible QP or a divergence), "crashed" (any other exception, or
+  its Dask worker died: a defect, named at the end; the command exits with status 1), or
+  the check's status of a problem not posed; ``error``: the exception's message;
 - ``success_1cm``, ``success_1cm_15deg`` (bool; NA for a problem not posed; False for an
   error or a crash);
 - ``failure``: why a posed problem fails ``success_1cm_15deg`` (`FAILURES`, "" on success;
