@@ -25,7 +25,7 @@ ROW_COLUMNS = [
     "limit_violation", "min_clearance_m", "min_self_clearance_m", "final_clearance_m",
     "final_self_clearance_m", "final_limit_margin_rad", "final_position_error_m",
     "final_orientation_error_rad", "time_to_1cm_s", "hand_path_m", "joint_path_rad",
-    "mean_amsip", "ms_per_step", "n_steps", "wall_s",
+    "mean_amsip", "ms_per_step", "planning_s", "n_steps", "wall_s",
 ]  # fmt: skip
 FILES = ["bench_mbm.json", "bench_mbm.md", "bench_mbm.parquet", "contacts_by_scene.png",
          "success_by_scene.png"]  # fmt: skip
@@ -192,10 +192,58 @@ def test_bad_arguments_are_amsip_errors(tmp_path):
     assert not (tmp_path / "b").exists()
 
 
-def test_mode_has_its_flag_with_reach_only(capsys):
+def test_mode_has_its_flag_with_its_three_choices(capsys):
     with pytest.raises(SystemExit):
-        main(["bench-mbm", "--mode", "plan"])
-    assert "invalid choice: 'plan'" in capsys.readouterr().err
+        main(["bench-mbm", "--mode", "fly"])
+    assert "invalid choice: 'fly'" in capsys.readouterr().err
+    with pytest.raises(ap.SettingError, match="reach | plan | dynamic"):
+        bench.check_mode("fly")
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(600)
+def test_plan_and_dynamic_modes_plan_then_track(tmp_path, capsys):
+    """``--mode plan``: the problem planned (`ap.plan`, seed 0), then tracked; the row has
+    the planning time; ``dynamic``: the same plan with a sphere crossing it (a moving
+    obstacle in the run's scene: the run records its offsets)."""
+    pytest.importorskip("ompl")
+    for mode in ("plan", "dynamic"):
+        out = tmp_path / mode
+        argv = _argv(out, "--scenes", "bookshelf_small", "--n", "1", "--controllers", "none",
+                     "--safety", "on", "--mode", mode)  # fmt: skip
+        assert main(argv) == 0
+        rows = pd.read_parquet(out / "bench_mbm.parquet")
+        assert list(rows.columns) == ROW_COLUMNS and len(rows) == 1
+        row = rows.iloc[0]
+        assert row["mode"] == mode and row["status"] == "ok" and row["planning_s"] > 0
+    job = bench.MbmJob("panda", "bookshelf_small", 1, "none", "on", str(DATA), mode="dynamic")
+    sc, _ = bench.posed(bench.load_problem(job), job)
+    assert sc.scene.moving and len(sc.scene.motions) == 1
+    again, _ = bench.posed(bench.load_problem(job), job)
+    assert again.scene.primitives[-1] == sc.scene.primitives[-1]  # seeded
+
+
+def test_the_crossing_sphere_meets_the_plan_at_its_middle(panda):
+    """The sphere is at one of the arm's points (hand or link point) at q(t_m), t_m = T / 2,
+    with a radius and speed in their ranges, horizontal, and the same for the same seed."""
+    from amsip_pin.planning.timing import TimedPath
+    from amsip_pin.problems.dynamic import RADIUS_M, SPEED_M_S, crossing_sphere
+
+    q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8])
+    planned = ap.PlannedPath(panda, TimedPath([q0, q0 + 0.4], panda.model.velocityLimit, 2.0),
+                             "rrtconnect", 0.1, 0.1, 1, 1.0, 0.005, 0.02, 0)  # fmt: skip
+    T = planned.duration_s
+    for seed in range(5):
+        m = crossing_sphere(panda, planned, 3.0 * T, seed)
+        c = np.asarray(m.at(T / 2).center)
+        points = [panda.frame_position(planned.q(T / 2), f)
+                  for f in (panda.hand_frame, *panda.link_frames)]  # fmt: skip
+        assert min(np.linalg.norm(c - p) for p in points) < 1e-9
+        v = m.velocity(T / 2)
+        assert SPEED_M_S[0] <= np.linalg.norm(v) <= SPEED_M_S[1] and v[2] == 0.0
+        assert RADIUS_M[0] <= m.primitive.radius <= RADIUS_M[1]
+        same = crossing_sphere(panda, planned, 3.0 * T, seed)
+        assert same.primitive == m.primitive and np.array_equal(same.velocity(0.3), m.velocity(0.3))
 
 
 def test_default_controllers_are_the_tables_registered_ones():

@@ -281,7 +281,11 @@ def _add_bench_mbm(sub) -> None:
         "--safety", nargs="+", default=None, help="safety modes, off | on (default: both)"
     )
     p.add_argument(
-        "--mode", default="reach", choices=["reach"], help="how a problem is posed (reach)"
+        "--mode",
+        default="reach",
+        choices=["reach", "plan", "dynamic"],
+        help="how a problem is posed: reach (the straight hand path), plan (ap.plan, then "
+        "tracked), dynamic (plan, and a sphere the planner never saw crosses it)",
     )
     p.add_argument(
         "--set",

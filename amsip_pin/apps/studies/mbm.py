@@ -78,12 +78,23 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ..._checks import check_int
+from ...avoidance.scene import Scene
 from ...control import law_class
 from ...control.limits import JOINT_SAFE_RAD
-from ...exceptions import PathWarning, SettingError
+from ...exceptions import PathWarning, PlanningError, SettingError
 from ...kinematics.pose import log3
-from ...problems import STATUSES, Problem, load_problems, problem_set, problem_sets
+from ...planning.motion import PlannedPath, plan
+from ...problems import (
+    STATUSES,
+    Problem,
+    load_problems,
+    planned_scenario,
+    problem_set,
+    problem_sets,
+)
+from ...problems.dynamic import crossing_sphere
 from ...results import versions
+from ...scenarios.library import Scenario
 from ...sim import build_simulation, run_simulation
 from ...sim.settings import SimSettings
 from ..extras import require_extra
@@ -111,7 +122,9 @@ from .mbm_report import FAILURES as FAILURES  # re-exported (its home is the rep
 from .scenes_report import BenchResult
 
 #: The tasks a problem is posed as: the reactive reach (later: plan, dynamic).
-MODES = ("reach",)
+MODES = ("reach", "plan", "dynamic")
+#: The planner's budget per problem in the modes that plan [s] (RRTConnect, seed 0).
+PLAN_TIME_S = 5.0
 #: The controllers of the benchmark's table, run by default where registered and installed.
 BENCH_CONTROLLERS = ("none", "multi-preview", "predictive", "gradient", "park", "neo", "pink",
                      "mink")  # fmt: skip
@@ -195,17 +208,47 @@ def mbm_row(job: MbmJob) -> dict[str, Any]:
         row["model"] = problem.robot.name
         with warnings.catch_warnings():  # a reach the arm follows only roughly: its job
             warnings.simplefilter("ignore", PathWarning)
-            s, sc = SimSettings.of(problem.scenario(), job.keywords())
+            scenario, row["planning_s"] = posed(problem, job)
+            s, sc = SimSettings.of(scenario, job.keywords())
             warm_up(s, sc, ("mbm", job.mode, job.controller, job.safety))
             sim = build_simulation(s, sc)
             run = run_simulation(sim)
         row.update(judge(run, problem, sim.recorder.period_s, stops_of(s)))
     except Exception as exc:  # noqa: BLE001 - a failing run is a row; `crashes` names it
         status, error = failure(exc)
+        why = "no_plan" if isinstance(exc, PlanningError) else status
         row.update(status=status, error=error, success_1cm=False, success_1cm_15deg=False,
-                   failure=status)  # fmt: skip
+                   failure=why)  # fmt: skip
     row["wall_s"] = time.perf_counter() - t0
     return row
+
+
+#: Plans made in this process, by problem (a plan repeats for its seed, so every worker
+#: that plans a problem plans the same path).
+_PLANS: dict[tuple[Any, ...], PlannedPath] = {}
+
+
+def posed(problem: Problem, job: MbmJob) -> tuple[Scenario, float]:
+    """(the task of `problem` in the job's mode, the planning time [s]; NaN without a plan):
+    "reach" the straight reaching task; "plan" the plan's hand path tracked, its q(t) the
+    posture reference (`planned_scenario`); "dynamic" the same with a sphere the planner
+    never saw crossing the motion at its middle (`problems.dynamic.crossing_sphere`, seeded
+    by the problem)."""
+    if job.mode == "reach":
+        return problem.scenario(), float("nan")
+    key = (job.robot, job.problems_dir, job.model, job.scene, job.problem)
+    if key not in _PLANS:
+        _PLANS[key] = plan(problem.robot, problem.scene, problem.q_start, problem.q_goal,
+                           time_s=PLAN_TIME_S, seed=0)  # fmt: skip
+    planned = _PLANS[key]
+    sc = planned_scenario(problem.robot, problem.scene, planned)
+    if job.mode == "dynamic":
+        index = [f for p in problem_sets() for f in p.families].index(job.scene)
+        sphere = crossing_sphere(sc.robot, planned, sc.duration_s, (index, job.problem))
+        items: list[Any] = [*problem.scene.primitives, sphere]  # a Scene takes Moving ones
+        scene = Scene(items, problem.scene.rho)
+        sc = planned_scenario(problem.robot, scene, planned)
+    return sc, planned.planning_s
 
 
 def lost_row(job: tuple[MbmJob], exc: BaseException) -> dict[str, Any]:

@@ -29,8 +29,8 @@ STALL_MARGIN_M = 0.001
 #: stop, 0.05 rad inside the limit, with ``limits="urdf"``) is held by the limit.
 AT_LIMIT_RAD = 1e-3
 #: Why a posed problem fails (`failure` column), in the order they are tested.
-FAILURES = ("crashed", "error", "contact", "joint_limits", "stalled", "local_minimum",
-            "orientation")  # fmt: skip
+FAILURES = ("crashed", "no_plan", "error", "contact", "joint_limits", "stalled",
+            "local_minimum", "orientation")  # fmt: skip
 #: The columns of ``bench_mbm.parquet``, in order (module docstring).
 ROW_COLUMNS = (
     "robot", "model", "scene", "problem", "controller", "safety", "mode", "status", "error",
@@ -38,7 +38,7 @@ ROW_COLUMNS = (
     "limit_violation", "min_clearance_m", "min_self_clearance_m", "final_clearance_m",
     "final_self_clearance_m", "final_limit_margin_rad", "final_position_error_m",
     "final_orientation_error_rad", "time_to_1cm_s", "hand_path_m", "joint_path_rad",
-    "mean_amsip", "ms_per_step", "n_steps", "wall_s",
+    "mean_amsip", "ms_per_step", "planning_s", "n_steps", "wall_s",
 )  # fmt: skip
 #: The judged columns (NA for a problem not posed).
 JUDGED = ("success_1cm", "success_1cm_15deg", "env_contact", "self_contact", "limit_violation")
