@@ -241,6 +241,12 @@ class BodyDistances:
     def _active_distances(self) -> np.ndarray:
         """(P,) the pairs' distances of one coal pass, every pair active, failures repaired."""
         pin.computeDistances(self.geometry, self.gdata)
+        return self.pass_distances()
+
+    def pass_distances(self) -> np.ndarray:
+        """(P,) the pairs' distances of the last coal pass over every pair of `geometry` and
+        `gdata` (`all_distances`, or a caller's ``pin.computeDistances`` on them: pink's
+        `Configuration`), failures repaired (`_repair`)."""
         d = np.fromiter(map(_MIN_DISTANCE, self._results), float, self.n_pairs)
         if not (d > INVALID_M).all():
             self._repair(d, np.arange(self.n_pairs))
@@ -293,13 +299,16 @@ class BodyDistances:
             :, None, :
         ]
 
-    def rates(self, w: Witnesses) -> np.ndarray:
+    def rates(self, w: Witnesses, J: np.ndarray | None = None) -> np.ndarray:
         """(A, n) rows with d' = row @ q' of the witnessed pairs (module docstring):
         n^T (J_p2 - J_p1), as n^T J_v,k + (p x n)^T w_k over each body's support (the same
-        as `point_jacobians`, without forming them)."""
+        as `point_jacobians`, without forming them). `J`: the world-frame joint Jacobians
+        (6, n) of ``computeJointJacobians`` at the witnesses' configuration (None: this
+        object's, at the last `update`; the floating capsules read this object's frames)."""
         out = np.empty((len(w.pairs), self.model.nv))
         g1, g2 = self.first[w.pairs], self.second[w.pairs]
-        _rates(self.data.J, self._support, self.joint[g1], self.joint[g2], w.p1, w.p2, w.n, out)
+        J = self.data.J if J is None else J
+        _rates(J, self._support, self.joint[g1], self.joint[g2], w.p1, w.p2, w.n, out)
         for f, _ in self._floating:  # world-attached: add their axis point's motion
             for rows, p, sign in ((g1 == f.geometry, w.p1, -1.0), (g2 == f.geometry, w.p2, 1.0)):
                 if np.any(rows):
