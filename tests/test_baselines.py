@@ -218,14 +218,14 @@ def test_pink_relaxes_its_barriers_then_stops(monkeypatch):
     assert calls == [False, True] and law.degraded == "relaxed"
     assert np.all(np.isfinite(v)) and np.abs(v).max() > 0
     # the relaxed barrier: h = max(d - d_safe, 0), the rows unchanged
-    conf = pink_ik.pink.Configuration(law.solver.model, law.solver.data, q)
+    conf = law.solver.configuration(q)
     barrier, loose = law.solver.barriers[0], law.solver.relaxed_barriers[0]
     h = barrier.compute_barrier(conf)
     np.testing.assert_array_equal(loose.compute_barrier(conf), np.maximum(h, 0.0))
     np.testing.assert_array_equal(loose.compute_jacobian(conf), barrier.compute_jacobian(conf))
     monkeypatch.setattr(pink_ik.pink, "solve_ik", refuse(relaxed_too=True))
     v = law.velocity(_period(sc.robot, q, sc.path, 0.03))
-    lb, ub = law.solver.dampers.box(q)
+    lb, ub = law.solver.joints.box(q)
     assert law.degraded == "stopped"
     np.testing.assert_array_equal(v, np.clip(np.zeros(7), lb, ub))
     assert law.qp_stats() == {"relaxed_periods": 1, "stopped_periods": 1}
@@ -275,7 +275,7 @@ def test_every_controller_keeps_d_safe_where_none_collides(capsys):
     assert ap.simulate(check, controller="none").dist.min() == 0.0  # "none" collides
     worst = {}
     for controller in law_names():
-        if controller == "pink" and pytest.importorskip("pink") is None:
+        if controller.startswith("pink") and pytest.importorskip("pink") is None:
             continue
         run = ap.simulate(check, controller=controller, safety=True)
         assert np.all(np.isfinite(run.q))

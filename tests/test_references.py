@@ -131,7 +131,9 @@ CASES: dict[str, tuple[str, dict]] = {
     "straight-park": ("straight", dict(controller="park")),
     "straight-neo": ("straight", dict(controller="neo")),
     "panda-random7-neo-safety": ("random", dict(controller="neo", safety=True, **PANDA_7)),
-    "straight-pink": ("straight", dict(controller="pink")),
+    # the link-capsule law that "pink" was before its whole-body barrier (issue 29): the
+    # arrays recorded for "pink" then, bit for bit
+    "straight-pink": ("straight", dict(controller="pink-capsules")),
     # the fourth stage: the joint limits on (their default; BASE switches them off above):
     # the velocity scaling binds in 6 periods, a_max in 3, and with the safety layer's QP
     "straight-predictive-1-noise-limits": (

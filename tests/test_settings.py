@@ -182,10 +182,10 @@ def test_ga_options_are_nested_settings_over_the_online_defaults():
 
 def test_registries_name_every_law_and_scenario():
     names = ("none", "multi-preview", "predictive", "gradient", "park", "neo", "pink")
-    assert law_names() == CONTROLLERS == names
-    assert [law_class(n).uses_plan for n in CONTROLLERS] == [False, True, True] + [False] * 4
-    assert [law_class(n).uses_prediction for n in CONTROLLERS] == [False, False, True] + [False] * 4
-    assert [law_class(n).uses_dampers for n in CONTROLLERS] == [False] * 5 + [True, True]
+    assert law_names() == CONTROLLERS == (*names, "pink-capsules")
+    assert [law_class(n).uses_plan for n in CONTROLLERS] == [False, True, True] + [False] * 5
+    assert [law_class(n).uses_prediction for n in CONTROLLERS] == [False, False, True] + [False] * 5
+    assert [law_class(n).uses_dampers for n in CONTROLLERS] == [False] * 5 + [True] * 3
     assert scenario_names()[:3] == ("straight", "planar", "curve")
 
 

@@ -162,7 +162,7 @@ def test_every_controller_keeps_the_whole_body_clear_on_random_scenes(robot, cap
     worst = {}
     for sc in scenes:
         for controller in law_names():
-            if controller == "pink" and pytest.importorskip("pink") is None:
+            if controller.startswith("pink") and pytest.importorskip("pink") is None:
                 continue
             kw = {"predictor": "kalman", "order": 1} if controller == "predictive" else {}
             run = ap.simulate(sc, controller=controller, safety=True, **kw)

@@ -17,7 +17,14 @@ from .base import (
     register_law,
     resolve_mask,
 )
-from .baselines import ManipulabilityGradient, Neo, PinkIK, VelocityLaw, require_pink
+from .baselines import (
+    ManipulabilityGradient,
+    Neo,
+    PinkCapsules,
+    PinkIK,
+    VelocityLaw,
+    require_pink,
+)
 from .controller import Controller, RunSettings, StepInfo
 from .dampers import Dampers
 from .laws import DEFAULT_K_V, AmsipGradient, MultiPreview, NoRedundancy, Predictive, amsip_gradient
@@ -33,7 +40,7 @@ from .stability import (
 )
 
 #: The registered controller names ("none", "multi-preview", "predictive", "gradient", "park",
-#: "neo", "pink").
+#: "neo", "pink", "pink-capsules").
 CONTROLLERS = law_names()
 #: Controllers that need the 1-step GA's imaginary manipulators.
 USES_GA = tuple(n for n in CONTROLLERS if law_class(n).uses_plan)
@@ -57,6 +64,7 @@ __all__ = [
     "NoRedundancy",
     "NullSpaceLaw",
     "Period",
+    "PinkCapsules",
     "PinkIK",
     "Predictive",
     "SafetyFilter",

@@ -7,8 +7,9 @@ neo    min 1/2 |q'|^2 - k_m J_m q' + w/2 |delta|^2   NEO (Haviland & Corke 2021)
        s.t. J q' + delta = xi_d + K e,              the manipulability Jacobian as linear
        the link and joint dampers, velocity limits  cost and a slack on the hand task
 pink   pink's differential IK: a hand FrameTask (position; and orientation when the task has
-       angular axes), a PostureTask, pink's
-       configuration and velocity limits and one pink barrier per link-primitive pair
+       angular axes), a PostureTask, pink's configuration and velocity limits and pink's
+       coal-based collision barrier on the whole body (the safety layer's pairs); as
+       "pink-capsules" one pink barrier per link-capsule-primitive pair instead
        (optional extra: pip install amsip_pin[pink])
 
 m = sqrt(det(J_n J_n^T)) is the hand's manipulability of `ap.manipulability` and J_m = dm/dq
@@ -21,11 +22,11 @@ slack.
 
 `neo` and `pink` command the whole joint velocity once per period (a QP), held over the
 control period like the safety layer's output (`VelocityLaw`); `neo` keeps the safety
-layer's dampers itself (`uses_dampers`), so with ``safety=True`` the filter rarely changes
-its output. A period whose QP has no solution degrades as the safety layer's does: the
-damper rows relaxed to "no approach", failing that q' = 0 in the joint box
-(`control.qp.solve_or_degrade`); `degraded` says how the last period ended and
-`qp_stats()` counts them since `reset`.
+layer's dampers itself and `pink` barriers on the same pairs (`uses_dampers`), so with
+``safety=True`` the filter rarely changes its output. A period whose QP has no solution
+degrades as the safety layer's does: the damper rows relaxed to "no approach", failing that
+q' = 0 in the joint box (`control.qp.solve_or_degrade`); `degraded` says how the last
+period ended and `qp_stats()` counts them since `reset`.
 """
 
 from __future__ import annotations
@@ -197,15 +198,15 @@ class Neo(VelocityLaw):
         return cls(robot, dampers, s.manipulability_gain, s.K_p, mask, K_R=s.K_R)
 
 
-def require_pink() -> None:
-    """SettingError unless pink (PyPI `pin-pink`) can be imported."""
+def require_pink(name: str = "pink") -> None:
+    """SettingError unless pink (PyPI `pin-pink`) can be imported (`name`: the controller)."""
     try:
         import pink  # noqa: F401
     except ImportError as exc:
         raise SettingError(
             "controller",
-            "pink",
-            "an installed controller: 'pink' needs pink's differential IK, "
+            name,
+            f"an installed controller: {name!r} needs pink's differential IK, "
             f"pip install amsip_pin[pink] (or pip install pin-pink); import failed: {exc}",
         ) from None
 
@@ -217,16 +218,18 @@ class PinkIK(VelocityLaw):
     Tasks: the hand position (a `FrameTask` with no orientation cost) aiming at
     r + h (r'_d + K_p (r_d - r)), the same hand velocity as every law (with angular task
     axes also the orientation, cost 1 per rad as 1 per m, aiming at exp3(h (omega_d + K_R
-    e_R)) R; `pink_ik.PinkSolver`), and a `PostureTask`
-    toward the run's first configuration (cost `PINK_POSTURE_COST`); pink's configuration
-    and velocity limits; one pink `Barrier` per link-segment-primitive pair,
-    h(q) = d(q) - d_safe with gain damper_gain / (d_influence - d_safe) (pink's built-in
-    barriers, `PositionBarrier` and `BodySphericalBarrier`, bound frame positions and
-    frame-to-frame distances, not a link's distance to a box or a capsule). Runs on a copy
-    of the robot's model (pink adds attributes to the model it is given). S is not used.
-    A period where pink's QP finds no solution (proxqp: infeasible) is solved again with the
-    barriers relaxed to "no approach", failing that commands q' = 0 in the joint box
-    (`degraded`, `qp_stats`; `PinkSolver.velocity`).
+    e_R)) R; `pink_ik.PinkSolver`), and a `PostureTask` toward the period's posture target
+    (`Period.q_posture`, the scenario's), or without one the run's first configuration
+    (cost `PINK_POSTURE_COST`); pink's configuration and velocity limits; and pink's
+    coal-based collision barrier on the whole body (`pink_ik.BodyClearanceBarrier`, a
+    `SelfCollisionBarrier`): every pair of the safety layer's dampers, the URDF's collision
+    geometry against the scene and the SRDF's allowed self pairs, h(q) = d(q) - d_safe with
+    gain damper_gain / (d_influence - d_safe), every pair at every period (pink's barrier
+    has no influence distance). `PinkCapsules` ("pink-capsules") is the same on the paper's
+    link capsules. Runs on a copy of the robot's model (pink adds attributes to the model
+    it is given). S is not used. A period where pink's QP finds no solution (proxqp:
+    infeasible) is solved again with the barriers relaxed to "no approach", failing that
+    commands q' = 0 in the joint box (`degraded`, `qp_stats`; `PinkSolver.velocity`).
 
     Args:
         solver: The `pink_ik.PinkSolver`.
@@ -246,21 +249,43 @@ class PinkIK(VelocityLaw):
         self.solver.reset()
 
     def velocity(self, period: Period) -> np.ndarray:
-        v = self.solver.velocity(period.q, period.target, self.K_p, self.gain_R)
+        q_posture = getattr(period, "q_posture", None)
+        v = self.solver.velocity(period.q, period.target, self.K_p, self.gain_R, q_posture)
         self._record(self.solver.last_degraded)
         return v
 
     @classmethod
     def check_settings(cls, s: ControllerSettings, weights: np.ndarray) -> None:
-        require_pink()
+        require_pink(cls.name)
 
     @classmethod
     def from_settings(cls, s: ControllerSettings, robot, scene: Scene | None) -> PinkIK:
-        require_pink()
-        from .pink_ik import PinkSolver
+        require_pink(cls.name)
+        from .pink_ik import BodyClearanceBarrier, PinkSolver
+
+        dampers = BodyDampers(robot, scene, s.d_safe, s.d_influence, s.damper_gain, s.h_s)
+        barrier = BodyClearanceBarrier(dampers) if dampers.n_rows else None
+        solver = PinkSolver(robot, barrier, dampers.joints, s.h_s, PINK_POSTURE_COST)
+        return cls(solver, s.K_p, s.K_R)
+
+
+@register_law("pink-capsules")
+class PinkCapsules(PinkIK):
+    """`PinkIK` with one pink `Barrier` per link-capsule-primitive pair of the paper's link
+    capsules (`pink_ik.LinkClearanceBarrier`: the rows of the safety layer's `Dampers`),
+    h(q) = d(q) - d_safe with gain damper_gain / (d_influence - d_safe), instead of the
+    whole-body collision barrier; no self pairs. pink's built-in barriers,
+    `PositionBarrier` and `BodySphericalBarrier`, bound frame positions and frame-to-frame
+    distances, not a link's distance to a box or a capsule."""
+
+    @classmethod
+    def from_settings(cls, s: ControllerSettings, robot, scene: Scene | None) -> PinkCapsules:
+        require_pink(cls.name)
+        from .pink_ik import LinkClearanceBarrier, PinkSolver
 
         dampers = Dampers(robot, scene, s.d_safe, s.d_influence, s.damper_gain, s.h_s)
-        solver = PinkSolver(robot, dampers, s.h_s, PINK_POSTURE_COST)
+        barrier = LinkClearanceBarrier(robot, dampers) if dampers.n_rows else None
+        solver = PinkSolver(robot, barrier, dampers.joints, s.h_s, PINK_POSTURE_COST)
         return cls(solver, s.K_p, s.K_R)
 
 
@@ -268,6 +293,7 @@ __all__ = [
     "PINK_POSTURE_COST",
     "ManipulabilityGradient",
     "Neo",
+    "PinkCapsules",
     "PinkIK",
     "VelocityLaw",
     "manipulability_gradient",
