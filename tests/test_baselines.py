@@ -190,15 +190,19 @@ def test_pink_follows_the_path_and_keeps_d_safe():
     assert np.all(np.isfinite(run.v))
 
 
-def test_pink_relaxes_its_barriers_then_stops(monkeypatch):
+@pytest.mark.parametrize("controller", ["pink", "pink-capsules"])
+def test_pink_relaxes_its_barriers_then_stops(monkeypatch, controller):
+    """The whole-body barrier ("pink") and the capsules' degrade alike."""
     pytest.importorskip("pink")
     from pink.exceptions import NoSolutionFound
 
     from amsip_pin.control import pink_ik
 
     sc = ap.scenario("straight")
-    s = _settings("pink")
-    law = law_class("pink").from_settings(s, sc.robot, sc.scene)
+    s = _settings(controller)
+    law = law_class(controller).from_settings(s, sc.robot, sc.scene)
+    kind = pink_ik.BodyClearanceBarrier if controller == "pink" else pink_ik.LinkClearanceBarrier
+    assert [type(b) for b in law.solver.barriers] == [kind]
     real, calls = pink_ik.pink.solve_ik, []
 
     def refuse(relaxed_too):
