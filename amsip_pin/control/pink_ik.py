@@ -46,9 +46,9 @@ class BodyClearanceBarrier(SelfCollisionBarrier):
     - the rows use coal's normal (pink's normalises p1 - p2, which flips inside an overlap
       and is zeroed where ``np.allclose(p1, p2)``: within ~5 um of contact at 0.5 m from
       the origin); a failed EPA depth (-DBL_MAX) is recomputed (`BodyDistances`);
-    - a pair no joint moves (its row below `ROW_MIN`, e.g. the base link and a table) has
-      h clamped at 0: its row 0 >= -gain h would make the QP infeasible below d_safe
-      (the safety layer drops such rows).
+    - a pair no joint moves (its row below `ROW_MIN`, e.g. the base link and an obstacle)
+      has its row set to 0 and h clamped at 0: a row 0 >= -gain h would make the QP
+      infeasible below d_safe (the safety layer drops such rows).
 
     pink's barrier has no influence distance: every pair is computed by coal and is a
     row of the QP at every period, however far (the safety layer's broad phase skips pairs
@@ -79,6 +79,7 @@ class BodyClearanceBarrier(SelfCollisionBarrier):
         self.collision_model, self.collision_data = body.geometry, body.gdata
         self._q: np.ndarray | None = None
         self._rows: tuple[np.ndarray, np.ndarray] = (np.zeros((0, body.model.nv)), np.zeros(0))
+        self._fixed = np.zeros(0, bool)
 
     def distances(self, configuration) -> np.ndarray:
         """(P,) every pair's signed distance [m] at the configuration, in pair order."""
@@ -96,14 +97,15 @@ class BodyClearanceBarrier(SelfCollisionBarrier):
             d = self.body.pass_distances()
             w = self.body.witnesses(np.arange(self.body.n_pairs))
             rows = self.body.rates(w, configuration.data.J)
-            self._q, self._rows = np.array(q), (rows, d)
+            fixed = np.abs(rows).max(axis=1, initial=0.0) <= ROW_MIN
+            rows[fixed] = 0.0  # exactly, as the safety layer drops them (~1e-17 otherwise)
+            self._q, self._rows, self._fixed = np.array(q), (rows, d), fixed
         return self._rows
 
     def compute_barrier(self, configuration) -> np.ndarray:
-        rows, d = self._at(configuration)
+        d = self._at(configuration)[1]
         h = d - self.d_min
-        fixed = np.abs(rows).max(axis=1, initial=0.0) <= ROW_MIN
-        return np.where(fixed, np.maximum(h, 0.0), h)
+        return np.where(self._fixed, np.maximum(h, 0.0), h)
 
     def compute_jacobian(self, configuration) -> np.ndarray:
         return self._at(configuration)[0]
