@@ -162,7 +162,9 @@ def test_every_controller_keeps_the_whole_body_clear_on_random_scenes(robot, cap
     worst = {}
     for sc in scenes:
         for controller in law_names():
-            if controller in ("pink", "mink") and pytest.importorskip(controller) is None:
+            if (controller.startswith("pink") or controller == "mink") and pytest.importorskip(
+                "mink" if controller == "mink" else "pink"
+            ) is None:
                 continue
             kw = {"predictor": "kalman", "order": 1} if controller == "predictive" else {}
             run = ap.simulate(sc, controller=controller, safety=True, **kw)

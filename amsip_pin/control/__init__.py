@@ -21,6 +21,7 @@ from .baselines import (
     ManipulabilityGradient,
     MinkIK,
     Neo,
+    PinkCapsules,
     PinkIK,
     VelocityLaw,
     require_mink,
@@ -41,7 +42,7 @@ from .stability import (
 )
 
 #: The registered controller names ("none", "multi-preview", "predictive", "gradient", "park",
-#: "neo", "pink", "mink").
+#: "neo", "pink", "pink-capsules", "mink").
 CONTROLLERS = law_names()
 #: Controllers that need the 1-step GA's imaginary manipulators.
 USES_GA = tuple(n for n in CONTROLLERS if law_class(n).uses_plan)
@@ -66,6 +67,7 @@ __all__ = [
     "NoRedundancy",
     "NullSpaceLaw",
     "Period",
+    "PinkCapsules",
     "PinkIK",
     "Predictive",
     "SafetyFilter",
