@@ -165,6 +165,15 @@ def test_the_controller_moves_every_block(monkeypatch):
     g.step(sc.q0, 0.0)
     g.step(sc.q0, 0.51)
     assert g.law.gradient.evaluator.scene == sc.scene.at(0.51)
+    pytest.importorskip("pink")
+    pk = ap.Controller(sc, controller="pink", path_check=False)
+    pk.reset()
+    pk.step(sc.q0, 0.0)
+    pk.step(sc.q0, 0.42)
+    body = pk.law.solver.barriers[0].body
+    k = body.n_robot + len(sc.scene.primitives) - 1
+    np.testing.assert_allclose(body.geometry.geometryObjects[k].placement.translation,
+                               sc.scene.at(0.42).primitives[-1].center, atol=1e-15)  # fmt: skip
     k = 5
     at = sc.scene.at(float(run.t[k]))
     np.testing.assert_allclose(run.amsip[k], ap.amsip(sc.robot, run.q[k], at), rtol=1e-12)

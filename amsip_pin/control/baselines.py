@@ -259,6 +259,9 @@ class PinkIK(VelocityLaw):
         super().reset()
         self.solver.reset()
 
+    def move_obstacles(self, t: float) -> None:
+        self.solver.move(t)
+
     def velocity(self, period: Period) -> np.ndarray:
         q_posture = getattr(period, "q_posture", None)
         v = self.solver.velocity(period.q, period.target, self.K_p, self.gain_R, q_posture)

@@ -202,6 +202,14 @@ class PinkSolver:
         #: How the last period's QP ended: None, "relaxed" or "stopped".
         self.last_degraded: Degraded = None
 
+    def move(self, t: float) -> None:
+        """A moving scene's obstacles where they are at t, in the whole-body barrier's
+        geometry (pink's `Configuration` places them at its next update; the link-capsule
+        barrier sees a fixed scene)."""
+        for b in self.barriers:
+            if isinstance(b, BodyClearanceBarrier):
+                b.dampers.move(t)
+
     def _target(self, hand: pin.SE3, r_d, rdot_d, K_p: float, K_R: float | None) -> pin.SE3:
         return step_target(self.robot, hand, r_d, rdot_d, K_p, K_R, self.h_s)
 
