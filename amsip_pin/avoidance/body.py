@@ -182,11 +182,14 @@ class BodyDistances:
         self._margin: float | None = None  # the collision requests' security margin
         self._placements = np.tile(np.eye(4), (self.model.njoints, 1, 1))
 
-    def move(self, scene: Scene) -> None:
+    def move(self, scene: Scene, which=None) -> None:
         """Place the obstacles where `scene`'s primitives are (the same primitives, moved:
-        a `Scene.at(t)` of the scene this was built with), for the next `update`."""
+        a `Scene.at(t)` of the scene this was built with), for the next `update`; `which`:
+        only the primitives of these indices (the moving ones; None: all)."""
         objs = self.geometry.geometryObjects
-        for k, prim in enumerate(scene.primitives):
+        prims = scene.primitives
+        for k in range(len(prims)) if which is None else which:
+            prim = prims[k]
             g = self.n_robot + k
             _, placement = coal_shape(prim)
             objs[g].placement = placement

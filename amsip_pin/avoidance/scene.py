@@ -293,13 +293,19 @@ class Scene:
 
     def at(self, t: float) -> Scene:
         """The scene at t: every primitive where it is then, none moving (self when none
-        moves)."""
+        moves; the last one asked for is kept, as a period's blocks all ask for it)."""
         if not self.motions:
             return self
+        t = float(t)
+        last = self.__dict__.get("_at")
+        if last is not None and last[0] == t:
+            return last[1]
         prims = list(self.primitives)
         for k, m in self.motions:
             prims[k] = m.at(t)
-        return Scene(prims, self.rho)
+        scene = Scene(prims, self.rho)
+        object.__setattr__(self, "_at", (t, scene))
+        return scene
 
     def velocities(self, t: float) -> np.ndarray:
         """(k, 3) every primitive's velocity at t [m/s] (0 for a fixed one)."""

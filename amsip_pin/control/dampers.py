@@ -284,6 +284,7 @@ class BodyDampers:
         #: the period's time and the obstacles' velocities (k, 3) [m/s] (`move`)
         self._t = 0.0
         self._v_obs: np.ndarray | None = None
+        self._moving = [k for k, _ in scene.motions] if scene is not None else []
         self.n_rows, self.n_obstacle_rows = self.body.n_pairs, self.body.n_obstacle_pairs
         self._hand = robot.hand_frame_id
         #: pairs computed exactly by the last `measure` and the last step checks
@@ -303,7 +304,7 @@ class BodyDampers:
         if self.scene is None or not self.scene.moving:
             return
         self._t = float(t)
-        self.body.move(self.scene.at(self._t))
+        self.body.move(self.scene.at(self._t), self._moving)
         self._v_obs = self.scene.velocities(self._t)
 
     def _drift(self, w: Witnesses) -> np.ndarray | None:
@@ -362,21 +363,25 @@ class BodyDampers:
         if self.n_rows == 0 or not np.any(cons.active()):
             return v, 0
         floor = np.minimum(cons.clearance, self.d_safe) - STEP_TOL_M
-        if self._v_obs is not None:  # the step's end: the obstacles where they are at t + h
+        moving = self._v_obs is not None
+        if moving:  # the step's end: the obstacles where they are at t + h
             assert self.scene is not None
-            self.body.move(self.scene.at(self._t + self.h_s))
-            # an obstacle that comes closer by itself: no worse than where stopping leaves it
-            self.body.update(q, jacobians=False)
-            floor = np.minimum(floor, self.body.distances(self.d_safe).d - STEP_TOL_M)
-        alpha, checked = 1.0, 0
-        for cuts in range(MAX_HALVINGS + 1):
+            self.body.move(self.scene.at(self._t + self.h_s), self._moving)
+        alpha, checked, cuts = 1.0, 0, 0
+        while cuts <= MAX_HALVINGS:
             self.body.update(q + alpha * self.h_s * v, jacobians=False)
             pd = self.body.distances(self.d_safe)
             checked += int(pd.exact.sum())
             if np.all(pd.d >= floor):
                 self.checked_pairs = checked
                 return alpha * v, cuts
+            if moving:  # an obstacle that comes closer by itself: no worse than stopping
+                moving = False
+                self.body.update(q, jacobians=False)
+                floor = np.minimum(floor, self.body.distances(self.d_safe).d - STEP_TOL_M)
+                continue  # the same step against that floor
             alpha *= 0.5
+            cuts += 1
         self.checked_pairs = checked
         return np.zeros_like(v), MAX_HALVINGS + 1
 
