@@ -293,3 +293,53 @@ def test_every_controller_keeps_d_safe_where_none_collides(capsys):
               {c: round(d * 1000, 3) for c, d in worst.items()})  # fmt: skip
     assert min(worst.values()) >= D_SAFE - 1e-5, worst
     assert set(worst) == set(law_names())
+
+
+@pytest.mark.parametrize("controller", ["pink", "pink-capsules", "mink"])
+def test_the_ik_peers_keep_the_joint_dampers_box(controller):
+    """pink's and mink's commands stay within the package's joint-damper box (`JointDampers`:
+    slowed from 0.3 rad before a limit, stopped 0.05 rad before it), so the controller's
+    joint limits never rescale them after their collision constraints held (tolerance: the
+    QP solvers' 1e-9 absolute accuracy)."""
+    pytest.importorskip("mink" if controller == "mink" else "pink")
+    from amsip_pin.control.dampers import JointDampers
+
+    sc = ap.scenario("straight")
+    robot = sc.robot
+    law = law_class(controller).from_settings(_settings(controller), robot, sc.scene)
+    law.reset()
+    q = sc.q0.copy()
+    q[1] = robot.upper[1] - 0.1  # inside the damper band of joint 2
+    lb, ub = JointDampers(robot, 0.03).box(q)
+    assert ub[1] < 0.5 * robot.model.velocityLimit[1]  # the band binds
+    v = law.velocity(_period(robot, q, sc.path))
+    assert np.all(v >= lb - 1e-8) and np.all(v <= ub + 1e-8)
+
+
+def test_the_joint_damper_limits_are_the_box():
+    """G dq <= h of the pink and mink limits is lb <= dq / dt <= ub of `JointDampers.box`."""
+    pytest.importorskip("mink")
+    pytest.importorskip("pink")
+    from amsip_pin.control.dampers import JointDampers
+    from amsip_pin.control.mink_ik import JointDamperLimit as MinkLimit
+    from amsip_pin.control.pink_ik import JointDamperLimit as PinkLimit
+
+    sc = ap.scenario("straight")
+    robot = sc.robot
+    joints = JointDampers(robot, 0.03)
+    q = sc.q0.copy()
+    q[1] = robot.upper[1] - 0.1
+    lb, ub = joints.box(q)
+
+    class Conf:
+        pass
+
+    conf = Conf()
+    conf.q = q
+    n, dt = robot.nq, 0.03
+    for G, h in (
+        PinkLimit(joints).compute_qp_inequalities(conf, dt),
+        MinkLimit(joints, np.arange(n), np.arange(n), n).compute_qp_inequalities(conf, dt),
+    ):
+        np.testing.assert_array_equal(G, np.vstack([np.eye(n), -np.eye(n)]))
+        np.testing.assert_allclose(h, np.concatenate([ub, -lb]) * dt, rtol=1e-15)

@@ -212,8 +212,8 @@ def test_mink_relaxes_its_collision_rows_then_stops(monkeypatch):
     v = law.velocity(_period(sc.robot, q, sc.path, 0.0))
     assert calls == [False, True] and law.degraded == "relaxed"
     assert np.all(np.isfinite(v)) and np.abs(v).max() > 0
-    (relaxed,) = law.solver.relaxed_limits[2:]
-    assert relaxed.gain == 0.0 and law.solver.limits[2].gain > 0  # "no approach"
+    (relaxed,) = law.solver.relaxed_limits[3:]
+    assert relaxed.gain == 0.0 and law.solver.limits[3].gain > 0  # "no approach"
     monkeypatch.setattr(mink_ik.mink, "solve_ik", refuse(relaxed_too=True))
     v = law.velocity(_period(sc.robot, q, sc.path, 0.03))
     assert law.degraded == "stopped" and np.array_equal(v, np.zeros(sc.robot.nq))

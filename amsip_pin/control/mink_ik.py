@@ -16,6 +16,7 @@ from ..kinematics.collision import robot_collision
 from ..kinematics.mujoco_model import HAND_SITE, MovingGeoms, MujocoModel, build_model
 from ..kinematics.robot import Robot
 from .base import step_target
+from .dampers import JointDampers
 from .limits import velocity_limits
 from .qp import Degraded
 
@@ -45,6 +46,25 @@ def collision_pairs(robot: Robot, mj: MujocoModel) -> GeomPairs:
         if a and b:
             pairs.append((a, b))
     return pairs
+
+
+class JointDamperLimit(mink.Limit):
+    """The package's joint dampers and velocity limits as a mink limit: lb(q) <= q' <= ub(q)
+    (`JointDampers.box`) on the robot's joints (MuJoCo's dof `dof`, qpos `qpos`), as
+    G dq <= h with dq = h_s q'. mink's configuration limit stops a joint only at its
+    limit; the controller's joint limits slow it from 0.3 rad before, and would otherwise
+    rescale mink's command after mink kept its collision limit."""
+
+    def __init__(self, joints: JointDampers, qpos: np.ndarray, dof: np.ndarray, nv: int):
+        self.joints, self.qpos, self.dof = joints, np.asarray(qpos), np.asarray(dof)
+        n = self.dof.size
+        self.G = np.zeros((2 * n, nv))
+        self.G[np.arange(n), self.dof] = 1.0
+        self.G[n + np.arange(n), self.dof] = -1.0
+
+    def compute_qp_inequalities(self, configuration, dt: float) -> mink.Constraint:
+        lb, ub = self.joints.box(np.asarray(configuration.q, float)[self.qpos])
+        return mink.Constraint(self.G, np.concatenate([ub * dt, -lb * dt]))
 
 
 class MinkSolver:
@@ -83,7 +103,8 @@ class MinkSolver:
         self.posture = mink.PostureTask(model, cost=posture_cost)
         joints = [str(j) for j in robot.model.names[1:]]
         v_max = dict(zip(joints, velocity_limits(robot), strict=True))
-        box = [mink.ConfigurationLimit(model), mink.VelocityLimit(model, v_max)]
+        dampers = JointDamperLimit(JointDampers(robot, h_s), self.mj.qpos, self.mj.dof, model.nv)
+        box = [mink.ConfigurationLimit(model), mink.VelocityLimit(model, v_max), dampers]
         self.pairs = collision_pairs(robot, self.mj)
         #: per period, a pair may close at most gain (d - d_safe): the safety layer's damper
         #: xi (d - d_safe) / (d_influence - d_safe) held over h_s

@@ -13,6 +13,7 @@ import pink
 import pinocchio as pin
 from pink.barriers import Barrier, SelfCollisionBarrier
 from pink.exceptions import NoSolutionFound
+from pink.limits import Limit
 from pink.tasks import FrameTask, PostureTask
 
 from ..exceptions import ControllerStateError, SettingError
@@ -157,6 +158,21 @@ class RelaxedBarrier(Barrier):
         return self.barrier.compute_jacobian(configuration)
 
 
+class JointDamperLimit(Limit):
+    """The package's joint dampers and velocity limits as a pink limit: lb(q) <= q' <= ub(q)
+    (`JointDampers.box`), as G dq <= h with dq = h_s q'. pink's own configuration limit stops
+    a joint only at its limit; the controller's joint limits (`control.limits`) slow it from
+    0.3 rad before, and would otherwise rescale pink's command after pink kept its barrier."""
+
+    def __init__(self, joints: JointDampers):
+        self.joints = joints
+
+    def compute_qp_inequalities(self, configuration, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        lb, ub = self.joints.box(np.asarray(configuration.q, float))
+        n = lb.size
+        return np.vstack([np.eye(n), -np.eye(n)]), np.concatenate([ub * dt, -lb * dt])
+
+
 class PinkSolver:
     """One pink IK step per control period (see `PinkIK`).
 
@@ -187,6 +203,7 @@ class PinkSolver:
         )
         self.posture = PostureTask(cost=posture_cost)
         self.joints = joints
+        self.joint_limit = JointDamperLimit(joints)
         self.barriers = [] if barrier is None else [barrier]
         self.relaxed_barriers = [RelaxedBarrier(b) for b in self.barriers]
         #: pink's `Configuration` collision arguments (the whole-body barrier's geometry)
@@ -280,6 +297,7 @@ class PinkSolver:
             [self.hand, self.posture],
             self.h_s,
             solver="proxqp",
+            limits=[conf.model.configuration_limit, self.joint_limit],
             barriers=barriers,
             safety_break=False,
             eps_abs=PINK_EPS_ABS,
