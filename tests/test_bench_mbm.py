@@ -185,8 +185,8 @@ def test_bad_arguments_are_amsip_errors(tmp_path):
         bench.bench_mbm(tmp_path / "b", controllers=["none", "nope"], problems_dir=DATA)
     with pytest.raises(ap.SettingError, match="kitchen.*cage"):
         bench.bench_mbm(tmp_path / "b", scenes=["kitchen"], problems_dir=DATA)
-    with pytest.raises(ap.SettingError, match="mode.*allowed: reach"):
-        bench.bench_mbm(tmp_path / "b", mode="plan", problems_dir=DATA)
+    with pytest.raises(ap.SettingError, match="mode.*allowed: reach | plan | dynamic"):
+        bench.bench_mbm(tmp_path / "b", mode="fly", problems_dir=DATA)
     with pytest.raises(ap.SettingError, match="safety"):
         bench.bench_mbm(tmp_path / "b", settings={"safety": True}, problems_dir=DATA)
     assert not (tmp_path / "b").exists()
