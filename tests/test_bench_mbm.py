@@ -16,6 +16,7 @@ import amsip_pin as ap
 from amsip_pin.apps.cli import main
 from amsip_pin.apps.studies import _bench
 from amsip_pin.apps.studies import mbm as bench
+from amsip_pin.avoidance.body import GJK_TOLERANCE
 from amsip_pin.problems import load_problems
 
 DATA = Path(__file__).resolve().parent / "data" / "mbm"
@@ -320,8 +321,11 @@ def test_on_a_local_cluster_the_rows_are_those_of_the_process_and_no_process_is_
     there = bench.bench_mbm(tmp_path / "b", workers=2, **kw)
     a, b = here.rows[0], there.rows[0]
     assert a["status"] == b["status"] == "ok"
-    for column in ("final_position_error_m", "min_clearance_m", "mean_amsip", "hand_path_m"):
-        assert a[column] == b[column]
+    for column in ("final_position_error_m", "mean_amsip", "hand_path_m"):
+        assert a[column] == b[column]  # the run itself: bit for bit
+    # coal's distances converge to its GJK tolerance from warm starts that depend on what
+    # the process computed before (measured: 2.5e-11 m apart after other tests ran first)
+    assert abs(a["min_clearance_m"] - b["min_clearance_m"]) <= 2 * GJK_TOLERANCE
     left = [p for p in psutil.Process().children(recursive=True)
             if "resource_tracker" not in " ".join(p.cmdline())]  # fmt: skip
     assert not left
