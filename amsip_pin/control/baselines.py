@@ -222,8 +222,41 @@ def require_pink(name: str = "pink") -> None:
         ) from None
 
 
+class SolverLaw(VelocityLaw):
+    """A peer library's differential IK as a law: its solver (`pink_ik.PinkSolver`,
+    `mink_ik.MinkSolver`) holds the tasks, the limits, the collision geometry and the QP;
+    each period it gets the measured angles, the hand target and the posture target
+    (`Period.q_posture`, None without one), and a moving scene's time (`move_obstacles`).
+
+    Args:
+        solver: The solver.
+        K_p, K_R: as `ControlLaw`.
+    """
+
+    uses_dampers = True
+
+    def __init__(self, solver, K_p: float = 10.0, K_R=None):
+        super().__init__(K_p, K_R)
+        self.solver = solver
+
+    def reset(self) -> None:
+        """The posture target is taken again from the next period; no degraded period
+        counted."""
+        super().reset()
+        self.solver.reset()
+
+    def move_obstacles(self, t: float) -> None:
+        self.solver.move(t)
+
+    def velocity(self, period: Period) -> np.ndarray:
+        v = self.solver.velocity(period.q, period.target, self.K_p, self.gain_R,
+                                 period.q_posture)  # fmt: skip
+        self._record(self.solver.last_degraded)
+        return v
+
+
 @register_law("pink")
-class PinkIK(VelocityLaw):
+class PinkIK(SolverLaw):
     """pink's differential IK as the ecosystem's reference (`amsip_pin.control.pink_ik`).
 
     Tasks: the hand position (a `FrameTask` with no orientation cost) aiming at
@@ -246,27 +279,6 @@ class PinkIK(VelocityLaw):
         solver: The `pink_ik.PinkSolver`.
         K_p, K_R: as `ControlLaw`.
     """
-
-    uses_dampers = True
-
-    def __init__(self, solver, K_p: float = 10.0, K_R=None):
-        super().__init__(K_p, K_R)
-        self.solver = solver
-
-    def reset(self) -> None:
-        """The posture target is taken again from the next measurement; no degraded
-        period counted."""
-        super().reset()
-        self.solver.reset()
-
-    def move_obstacles(self, t: float) -> None:
-        self.solver.move(t)
-
-    def velocity(self, period: Period) -> np.ndarray:
-        q_posture = getattr(period, "q_posture", None)
-        v = self.solver.velocity(period.q, period.target, self.K_p, self.gain_R, q_posture)
-        self._record(self.solver.last_degraded)
-        return v
 
     @classmethod
     def check_settings(cls, s: ControllerSettings, weights: np.ndarray) -> None:
@@ -318,7 +330,7 @@ def require_mink() -> None:
 
 
 @register_law("mink")
-class MinkIK(VelocityLaw):
+class MinkIK(SolverLaw):
     """mink's differential IK (`amsip_pin.control.mink_ik`), the MuJoCo peer of `PinkIK`.
 
     mink's `Configuration` on the kinematics layer's MuJoCo model of the URDF and the scene
@@ -349,27 +361,6 @@ class MinkIK(VelocityLaw):
         K_p, K_R: as `ControlLaw`.
     """
 
-    uses_dampers = True
-
-    def __init__(self, solver, K_p: float = 10.0, K_R=None):
-        super().__init__(K_p, K_R)
-        self.solver = solver
-
-    def reset(self) -> None:
-        """The posture target is taken again from the next period; no degraded period
-        counted."""
-        super().reset()
-        self.solver.reset()
-
-    def move_obstacles(self, t: float) -> None:
-        self.solver.move(t)
-
-    def velocity(self, period: Period) -> np.ndarray:
-        q_posture = getattr(period, "q_posture", None)
-        v = self.solver.velocity(period.q, period.target, self.K_p, self.gain_R, q_posture)
-        self._record(self.solver.last_degraded)
-        return v
-
     @classmethod
     def check_settings(cls, s: ControllerSettings, weights: np.ndarray) -> None:
         require_mink()
@@ -393,6 +384,7 @@ __all__ = [
     "Neo",
     "PinkCapsules",
     "PinkIK",
+    "SolverLaw",
     "VelocityLaw",
     "manipulability_gradient",
     "require_mink",
