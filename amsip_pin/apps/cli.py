@@ -591,7 +591,7 @@ def _study(args) -> int:
 
 
 def _bench_scenes(args) -> int:
-    from .studies.scenes import bench_scenes, crash_lines, summary_table
+    from .studies.scenes import bench_scenes, summary_table
 
     out = args.out or f"results/bench-scenes-{args.robot}"
     result = bench_scenes(
@@ -608,19 +608,12 @@ def _bench_scenes(args) -> int:
         tasks=args.task,
         scheduler=args.scheduler,
     )
-    print(summary_table(result.summary))
-    print(
-        f"wrote bench_scenes.parquet, bench_scenes.md and bench_scenes.json to {out}/ "
-        f"({result.info['runs']} runs in {result.info['wall_s']:.1f} s)"
-    )
-    crashed = crash_lines(result.info)
-    for line in crashed:
-        print(f"amsip-pin bench-scenes: {line}", file=sys.stderr)
-    return 1 if crashed else 0
+    wrote = "bench_scenes.parquet, bench_scenes.md and bench_scenes.json"
+    return _bench_done("bench-scenes", summary_table(result.summary), wrote, out, result.info)
 
 
 def _bench_mbm(args) -> int:
-    from .studies._bench import crash_lines, parse_sets
+    from .studies._bench import parse_sets
     from .studies.mbm import RESERVED, bench_mbm
     from .studies.mbm_report import summary_table
 
@@ -641,14 +634,20 @@ def _bench_mbm(args) -> int:
         fetch=not args.offline,
         progress=not args.no_progress,
     )
-    print(summary_table(result.summary))
-    print(
-        f"wrote bench_mbm.parquet, .md, .json and figures to {out}/ ({result.info['runs']} "
-        f"runs in {result.info['wall_s']:.1f} s)"
-    )
-    crashed = crash_lines(result.info)
+    wrote = "bench_mbm.parquet, .md, .json and figures"
+    return _bench_done("bench-mbm", summary_table(result.summary), wrote, out, result.info)
+
+
+def _bench_done(command: str, table: str, wrote: str, out: str, info: dict) -> int:
+    """Print a bench's summary table, what it wrote and its crashed runs (stderr): the exit
+    status, 1 when a run crashed."""
+    from .studies._bench import crash_lines
+
+    print(table)
+    print(f"wrote {wrote} to {out}/ ({info['runs']} runs in {info['wall_s']:.1f} s)")
+    crashed = crash_lines(info)
     for line in crashed:
-        print(f"amsip-pin bench-mbm: {line}", file=sys.stderr)
+        print(f"amsip-pin {command}: {line}", file=sys.stderr)
     return 1 if crashed else 0
 
 

@@ -40,16 +40,24 @@ def check_controllers(
     return tuple(dict.fromkeys(law_class(c).name for c in controllers))
 
 
+def choices(
+    values: Sequence[str] | None, allowed: Sequence[str], name: str, item: str
+) -> tuple[str, ...] | None:
+    """`values`, each once, if a non-empty list of `allowed` ones (SettingError naming
+    `name` for a bad list, `item` for a bad value, with the allowed ones); None for None."""
+    if values is None:
+        return None
+    if isinstance(values, str) or not values:
+        raise SettingError(name, values, "a list of: " + " | ".join(allowed))
+    for v in values:
+        if v not in allowed:
+            raise SettingError(item, v, " | ".join(allowed))
+    return tuple(dict.fromkeys(values))
+
+
 def safety_modes(modes: Sequence[str] | None = None) -> tuple[str, ...]:
     """The safety modes to run (None: every mode of `SAFETY_MODES`), each once."""
-    if modes is None:
-        return tuple(SAFETY_MODES)
-    if isinstance(modes, str) or not modes:
-        raise SettingError("safety", modes, "a list of: " + " | ".join(SAFETY_MODES))
-    for m in modes:
-        if m not in SAFETY_MODES:
-            raise SettingError("safety", m, " | ".join(SAFETY_MODES))
-    return tuple(dict.fromkeys(modes))
+    return choices(modes, tuple(SAFETY_MODES), "safety", "safety") or tuple(SAFETY_MODES)
 
 
 def accepted_pairs(

@@ -72,6 +72,7 @@ from ._bench import (
     SAFETY_MODES,
     accepted_pairs,
     check_controllers,
+    choices,
     failure,
     run_jobs,
     safety_modes,
@@ -100,14 +101,7 @@ from .scenes_report import summary_table as summary_table
 
 def check_tasks(tasks: Sequence[str] | None) -> tuple[str, ...]:
     """The hand tasks to run (None: the position only), each once."""
-    if tasks is None:
-        return ("position",)
-    if isinstance(tasks, str) or not tasks:
-        raise SettingError("tasks", tasks, "a list of: " + " | ".join(TASKS))
-    for t in tasks:
-        if t not in TASKS:
-            raise SettingError("task", t, " | ".join(TASKS))
-    return tuple(dict.fromkeys(tasks))
+    return choices(tasks, TASKS, "tasks", "task") or ("position",)
 
 
 def run_settings(
