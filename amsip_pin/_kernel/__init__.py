@@ -61,6 +61,9 @@ arithmetic as the one-row helpers, operation for operation; `lanes_compose` says
 vectorisation is checked). Evaluations of at least `_compiled.LANES_MIN_ROWS` rows use it;
 the one-row kernel stays the fast entry of a single configuration.
 
+`trig.sincos` is the kernel's sine and cosine: a branch-free polynomial (2 ulp) that the
+lane loops vectorise, libm outside its domain (|q| > 1024 rad).
+
 `constants` holds the numbers shared with the callers: the modes of `evaluate_rows`
 (`KernelMode`), the joint kinds of `KChain.ji` (`JointKind`), the primitive kinds of
 `KScene.par` (`PrimitiveKind`) and the random streams' layout. It imports no numba:

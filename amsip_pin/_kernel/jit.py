@@ -2,6 +2,12 @@
 floating-point operations are those of the numpy reference, up to their order), numpy's
 error model, the GIL released.
 
+No FMA contraction either (fastmath={"contract"}, which LLVM fuses per instruction): measured
+on an AVX-512 Xeon against the same kernel without it, it added 1.36x -> 1.40x on the
+16384-row evaluator and nothing on the GA generation (1.10x both, `bench --baseline`), and it
+makes the lanes and the one-row kernel round differently (tests/test_lanes.py's bit
+equality fails by 2e-18 on AMSIP); kept off.
+
     jit             a compiled helper or composer;
     inline          a helper inlined into its callers (numba IR inlining: numba does not
                     inline one compiled function into another by itself);

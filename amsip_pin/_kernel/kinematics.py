@@ -11,13 +11,22 @@ import numpy as np
 from .constants import JointKind
 from .jit import inline
 from .linalg import _chol_solve
+from .trig import needs_libm, sincos
 
 
 @inline
 def _sincos(q, sn, cn):
+    """sn, cn = sin q, cos q (`trig.sincos`; libm outside its domain)."""
     for c in range(q.shape[0]):
-        sn[c] = np.sin(q[c])
-        cn[c] = np.cos(q[c])
+        sn[c], cn[c] = _sincos_of(q[c])
+
+
+@inline
+def _sincos_of(v):
+    """(sin v, cos v): `trig.sincos`, libm outside its domain."""
+    if needs_libm(v):
+        return np.sin(v), np.cos(v)
+    return sincos(v)
 
 
 @inline
@@ -115,20 +124,6 @@ def _frame_jacobian(ji, axes, jf, o, z, pf, f, Jt):
                     Jt[r, cidx] = z[j, 0] * dy - z[j, 1] * dx
                 else:
                     Jt[r, cidx] = z[j, ax - 3]
-
-
-@inline
-def _sincos_step(s0, c0, dq, v):
-    """(sin, cos) of q + dq from (sin q, cos q) = (s0, c0): by the addition theorem (Taylor)
-    for a small step, else directly of v = q + dq."""
-    if abs(dq) < 0.05:
-        d2 = dq * dq
-        sd = dq * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))))
-        cd = 1.0 - d2 / 2.0 * (
-            1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0)))
-        )
-        return s0 * cd + c0 * sd, c0 * cd - s0 * sd
-    return np.sin(v), np.cos(v)
 
 
 @inline
@@ -244,7 +239,7 @@ def _task_error(targets, t, axes, nl, xh, x):
 @inline
 def _dls_step(J, L, x, lower, upper, q, sn, cn):
     """The damped-least-squares step q <- clip(q + J^+ x) (J^+ x = J^T (L L^T)^-1 x),
-    updating the sines and cosines."""
+    updating the sines and cosines (of the new q, `_sincos_of`)."""
     m = J.shape[0]
     _chol_solve(L, x)
     for c in range(q.shape[0]):
@@ -252,6 +247,5 @@ def _dls_step(J, L, x, lower, upper, q, sn, cn):
         for r in range(m):
             acc += J[r, c] * x[r]
         v = min(max(q[c] + acc, lower[c]), upper[c])
-        dq = v - q[c]
         q[c] = v
-        sn[c], cn[c] = _sincos_step(sn[c], cn[c], dq, v)
+        sn[c], cn[c] = _sincos_of(v)

@@ -139,7 +139,7 @@ def evaluate_lanes(lo, hi, mode, Q, ch, sc, rep, ga, out):
             if n_act == 0:  # every lane converged; the FK above is theirs if all took part
                 fk_all = was == B
                 break
-            dls_step_lanes(J, L, x, lower, upper, q, sn, cn, acc, big, n_act)
+            dls_step_lanes(J, L, x, lower, upper, q, sn, cn, acc, n_act)
         if mode != KernelMode.REPAIR:  # the evaluation: eqs (4) and (6), clearances, AMSIP
             if not fk_all:
                 fk_lanes(ji, jd, q, sn, cn, R, o, z, B)
@@ -317,6 +317,7 @@ def evaluate_lanes_parallel(n_chunks, mode, Q, ch, sc, rep, ga, out):
 #: The hot helpers whose machine code must hold packed double arithmetic.
 HOT_HELPERS = (
     breed_lanes,
+    sincos_lanes,
     fk_lanes,
     frame_points_lanes,
     frame_jacobian_lanes,
@@ -328,7 +329,7 @@ HOT_HELPERS = (
     dls_step_lanes,
 )
 
-_PACKED = re.compile(r"\bv(?:mul|add|sub|div|sqrt|max|min)pd\s+[^\n]*\b([yz])mm")
+_PACKED = re.compile(r"\bv(?:mul|add|sub|div|sqrt|max|min|round)pd\s+[^\n]*\b([yz])mm")
 
 
 def lanes_vectorised() -> dict[str, dict[str, int]]:

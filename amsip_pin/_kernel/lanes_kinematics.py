@@ -7,7 +7,7 @@ Each lane performs, operation for operation, the sequence of the scalar helper o
 name (same operands, same order, no reassociation): the results are bit-identical to the
 scalar kernel's. Lane-divergent branches become selects (both sides computed, one kept)
 where both sides are cheap, and a scalar fix-up loop over the lanes that need the rare side
-(the libm sine and cosine of a large repair step).
+(libm's sine and cosine outside `trig.sincos`'s domain).
 """
 
 from __future__ import annotations
@@ -18,13 +18,25 @@ from .constants import JointKind
 from .jit import lanes
 from .kinematics import _task_error
 from .lanes_linalg import chol_solve_lanes
+from .trig import needs_libm, sincos
 
 
 @lanes
 def sincos_lanes(q, sn, cn, B):
-    """sn, cn = sin q, cos q (libm, one lane at a time: the calls do not vectorize)."""
+    """sn, cn = sin q, cos q: `trig.sincos` on every lane (vectorised), libm on the rare
+    lanes outside its domain."""
     for c in range(q.shape[0]):
         for lane in range(B):
+            sn[c, lane], cn[c, lane] = sincos(q[c, lane])
+        _libm_fixup(q, sn, cn, c, B)
+
+
+@lanes
+def _libm_fixup(q, sn, cn, c, B):
+    """libm's sine and cosine of joint c on the lanes where `trig.sincos` does not hold
+    (`kinematics._sincos_of`, lane by lane)."""
+    for lane in range(B):
+        if needs_libm(q[c, lane]):
             sn[c, lane] = np.sin(q[c, lane])
             cn[c, lane] = np.cos(q[c, lane])
 
@@ -197,10 +209,9 @@ def task_error_lanes(targets, tgt, axes, nl, xh, x, e2, xs, xhs, B):
 
 
 @lanes
-def dls_step_lanes(J, L, x, lower, upper, q, sn, cn, acc, big, B):
+def dls_step_lanes(J, L, x, lower, upper, q, sn, cn, acc, B):
     """`kinematics._dls_step` on the first B lanes (all still repairing): q <- clip(q + J^+
-    x), with the sines and cosines by `kinematics._sincos_step` (its Taylor side
-    vectorised, libm for the lanes whose step is >= 0.05 rad). acc and big (W,) are
+    x), with the sines and cosines of the new q (`sincos_lanes`' arithmetic). acc (W,) is
     work."""
     m = J.shape[0]
     chol_solve_lanes(L, x, B)
@@ -212,22 +223,7 @@ def dls_step_lanes(J, L, x, lower, upper, q, sn, cn, acc, big, B):
                 acc[lane] += J[r, c, lane] * x[r, lane]
         lo, hi = lower[c], upper[c]
         for lane in range(B):
-            q0 = q[c, lane]
-            v = min(max(q0 + acc[lane], lo), hi)
-            dq = v - q0
-            s0, c0 = sn[c, lane], cn[c, lane]
-            d2 = dq * dq
-            sd = dq * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))))
-            cd = 1.0 - d2 / 2.0 * (
-                1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0)))
-            )
+            v = min(max(q[c, lane] + acc[lane], lo), hi)
             q[c, lane] = v
-            acc[lane] = v  # the new q, for the libm side below
-            small = abs(dq) < 0.05
-            sn[c, lane] = s0 * cd + c0 * sd if small else s0
-            cn[c, lane] = c0 * cd - s0 * sd if small else c0
-            big[lane] = not small  # the lanes for libm
-        for lane in range(B):
-            if big[lane]:
-                sn[c, lane] = np.sin(acc[lane])
-                cn[c, lane] = np.cos(acc[lane])
+            sn[c, lane], cn[c, lane] = sincos(v)
+        _libm_fixup(q, sn, cn, c, B)
