@@ -17,27 +17,20 @@ from .registry import benchmark, has_module
 
 
 def _zoh_latencies(ctrl, steps: int) -> np.ndarray:
-    """Wall times [s] of `ctrl.step` in a zero-order-hold loop (q += h q'_d, 1 mrad noise)."""
-    rng = np.random.default_rng(0)
-    q = ctrl.scenario.q0.copy()
-    ctrl.reset(q0=q)
-    lat = np.empty(steps)
-    for k in range(steps):
-        q_meas = q + rng.normal(0.0, 1e-3, q.size)
-        t0 = time.perf_counter()
-        qd = ctrl.step(q_meas, k * ctrl.h)
-        lat[k] = time.perf_counter() - t0
-        q = q + ctrl.h * qd
-    return lat
+    """Wall times [s] of `ctrl.step` in a zero-order-hold loop (`paired_child.zoh_latencies`)."""
+    from .paired_child import zoh_latencies
+
+    return zoh_latencies(ctrl, steps)
 
 
 @benchmark("controller_step")
 def bench_controller_step(quick: bool) -> dict:
     """`Controller.step` latency, p50 and p99, in a zero-order-hold loop on `straight` (PA10)
-    and random Panda scene 0, for every controller with safety off and on; beside it the
-    `simulate` period of predictive + GA on the PA10 measured in the same run (the reference
-    of the issue's target: step p50 <= 0.3 ms and p99 <= 1.5 ms for predictive + GA + safety
-    where that period measured 0.30 ms)."""
+    and random Panda scene 0, for every controller with safety off and on; the headline
+    rows: p50, p99 and max over 10,000 periods of predictive + Kalman + GA + safety on the
+    PA10 and on the Panda (pose task, whole-body safety, 4 obstacles), plain and in
+    `Controller.realtime()` (targets: PA10 p50 <= 0.25 ms, p99 <= 0.5 ms; Panda p50 <= 0.5
+    ms, p99 <= 1 ms); beside them the `simulate` period of predictive + GA on the PA10."""
     import amsip_pin as ap
     from amsip_pin.control import CONTROLLERS
 
@@ -70,17 +63,40 @@ def bench_controller_step(quick: bool) -> dict:
     sim = build_simulation(settings, ap.scenario("straight"))
     run_simulation(sim)
     period_ms = float(np.nanmedian(sim.recorder.period_s)) * 1e3
-    key = next(r for r in rows if r["robot"] == "pa10" and r["controller"] == "predictive"
-               and r["safety"])  # fmt: skip
     return {
         "steps": steps,
         "rows": rows,
         "simulate_period_ms": period_ms,
-        "target_p50_ms": 0.3,
-        "target_p99_ms": 1.5,
-        "predictive_safety_p50_over_period": key["p50_ms"] / period_ms,
-        "meets_target": key["p50_ms"] <= 0.3 and key["p99_ms"] <= 1.5,
+        "headline": _headline(1000 if quick else 10_000),
+        "targets_ms": {
+            "pa10": {"p50": 0.25, "p99": 0.5},
+            "panda": {"p50": 0.5, "p99": 1.0},
+        },
     }
+
+
+def _headline(periods: int) -> list[dict[str, Any]]:
+    """p50, p99 and max [ms] of `Controller.step` over `periods` periods on the issue's two
+    controllers (`paired_child.step_controller`), plain and in `Controller.realtime()`."""
+    from .paired_child import step_controller, zoh_latencies
+
+    rows = []
+    for robot in ("pa10", "panda"):
+        ctrl = step_controller(robot)
+        zoh_latencies(ctrl, 50)
+        for realtime in (False, True):
+            lat = zoh_latencies(ctrl, periods, realtime) * 1e3
+            rows.append(
+                {
+                    "robot": robot,
+                    "realtime": realtime,
+                    "periods": periods,
+                    "p50_ms": float(np.median(lat)),
+                    "p99_ms": float(np.quantile(lat, 0.99)),
+                    "max_ms": float(lat.max()),
+                }
+            )
+    return rows
 
 
 @benchmark("control_period")

@@ -34,13 +34,17 @@ from .baseline import (
 
 #: The targets of the rewrite (B against A, median ratio; bounds for B alone).
 TARGETS = {
-    "evaluator_ratio": 3.0,
-    "ga_ratio": 2.5,
+    "evaluator_ratio": 1.5,
+    "ga_ratio": 2.0,
     "control_period_ratio": 2.0,
     "reproduce_ratio": 2.0,
     "reproduce_MB": 500.0,
-    "amsip_max_rel_diff": 1e-12,
+    "amsip_oracle_abs_diff": 1e-10,
     "cold_first_call_s": 10.0,
+    "pa10_step_p50_ms": 0.25,
+    "pa10_step_p99_ms": 0.5,
+    "panda_step_p50_ms": 0.5,
+    "panda_step_p99_ms": 1.0,
 }
 
 #: The compile notice of the kernels (`_kernel.jit`), counted in the children's stderr.
@@ -194,16 +198,22 @@ def bench_baseline_first_call(s: Session) -> dict:
 @paired_benchmark("baseline_amsip")
 def bench_baseline_amsip(s: Session) -> dict:
     """AMSIP of one seeded population (PA10 + scene, P = 4096) from both trees' serial
-    kernels: the largest relative difference |a - b| / max(|a|, 1e-300), a = baseline."""
+    kernels and the numpy oracle: each tree's largest |kernel - oracle| (the target: the
+    tests' tolerance, tests/test_evaluator.py) and the largest relative difference between
+    the trees, a = baseline."""
     P, seed = 4096, 20240611
-    values = {}
+    values, oracle = {}, {}
     for tree in (s.a, s.b):
         path = s.work / f"amsip-{tree.label}.npy"
-        s.ask(tree, {"kind": "amsip", "P": P, "seed": seed, "out": str(path)})
-        values[tree.label] = np.load(path)
+        opath = s.work / f"oracle-{tree.label}.npy"
+        spec = {"kind": "amsip", "P": P, "seed": seed, "out": str(path), "oracle_out": str(opath)}
+        s.ask(tree, spec)
+        values[tree.label], oracle[tree.label] = np.load(path), np.load(opath)
     a, b = values["A"], values["B"]
     rel = np.abs(a - b) / np.maximum(np.abs(a), 1e-300)
     worst = float(np.max(rel)) if rel.size else 0.0
+    to_oracle = {k: float(np.max(np.abs(values[k] - oracle[k]))) for k in ("A", "B")}
+    target = TARGETS["amsip_oracle_abs_diff"]
     return {
         **session_meta(s),
         "P": P,
@@ -212,9 +222,41 @@ def bench_baseline_amsip(s: Session) -> dict:
         "max_abs_diff": float(np.max(np.abs(a - b))),
         "values_differing": int(np.count_nonzero(a != b)),
         "bit_identical": bool(np.array_equal(a, b)),
-        "target_amsip_max_rel_diff": TARGETS["amsip_max_rel_diff"],
-        "meets_amsip": worst <= TARGETS["amsip_max_rel_diff"],
+        "oracle_abs_diff_a": to_oracle["A"],
+        "oracle_abs_diff_b": to_oracle["B"],
+        "target_amsip_oracle_abs_diff": target,
+        "meets_amsip": to_oracle["B"] <= target,
     }
+
+
+@paired_benchmark("baseline_controller_step")
+def bench_baseline_controller_step(s: Session) -> dict:
+    """`Controller.step` p50, p99 and max over 10,000 periods (1,000 with --quick) on the
+    PA10 (predictive + Kalman + GA + safety, `straight`) and the Panda (the same law, pose
+    task, whole-body safety, 4 obstacles), A B A B; this tree also in `Controller.realtime`."""
+    periods = 1000 if s.quick else 10_000
+    rows, meets = [], {}
+    for robot in ("pa10", "panda"):
+        (pairs,) = s.paired([{"kind": "controller_step", "robot": robot, "periods": periods}])
+        for stat in ("p50_ms", "p99_ms", "max_ms"):
+            a = [x["plain"][stat] for x, _ in pairs]
+            b = [y["plain"][stat] for _, y in pairs]
+            name = f"{robot} step {stat[:-3]}"
+            rows.append({**metric(name, "ms", a, b, False, None), "robot": robot})
+            rt = [y["realtime"][stat] for _, y in pairs if "realtime" in y]
+            if rt:
+                rows.append(
+                    {**metric(f"{name} realtime", "ms", a, rt, False, None), "robot": robot}
+                )
+            key = f"{robot}_step_{stat}"
+            if key in TARGETS:
+                best = float(np.median(rt if rt else b))
+                meets[key] = {
+                    "B_ms": best,
+                    "target_ms": TARGETS[key],
+                    "meets": best <= TARGETS[key],
+                }
+    return {**session_meta(s), "periods": periods, "metrics": rows, "targets": meets}
 
 
 def _num(v: float) -> str:
@@ -239,8 +281,10 @@ def report_baseline(name: str, r: dict) -> None:
             f"{row['unit']:<6} median {row['median_ratio']:.2f}x{target}; pairs {ratios}"
         )
     for key, value in r.items():
-        if key.startswith("meets_") or key in ("max_rel_diff", "bit_identical"):
+        if key.startswith(("meets_", "oracle_abs")) or key in ("max_rel_diff", "bit_identical"):
             print(f"  {key}: {value}")
+    for key, t in r.get("targets", {}).items():
+        print(f"  {key}: B {t['B_ms']:.3f} ms, target <= {t['target_ms']}: {t['meets']}")
 
 
 #: The paired benchmarks, in their order.

@@ -5,8 +5,9 @@ PYTHONPATH puts first, each answered as one JSON line.
 baseline revision's and this one, so both are measured by the same code. It therefore uses
 only API that both have (`ap.load_robot`, `ap.Scene` and its primitives, `Robot.random_q`,
 `Robot.hand_position`, `PopulationEvaluator(robot, scene, backend=, parallel=).evaluate`,
-`ap.OneStepGA(...).step`, `ap.simulate`, `ap.scenario`, `ap.amsi`) and imports nothing else
-from amsip_pin.
+`ap.OneStepGA(...).step`, `ap.simulate`, `ap.scenario`, `ap.amsi`, `ap.random_scenes`,
+`ap.Controller` with `reset`/`step`; `Controller.realtime` where the tree has it) and
+imports nothing else from amsip_pin.
 
     python paired_child.py '{"kind": "first_call"}'    one measurement, then exit
     python paired_child.py --serve                      one JSON spec per stdin line, one
@@ -21,7 +22,8 @@ Kinds (the spec's other keys are their parameters): "probe" (which amsip_pin, no
 "warm" (every kernel the others call, to fill the numba cache), "evaluator" (rows/s of one
 P), "ga" (median ms of a block of generations), "control_period" (ms per simulated step,
 one long-minus-short difference), "amsip" (writes the AMSIP of a seeded population to an
-.npy file), "first_call" (import, first `ap.amsi`, first GA steps, s; one-shot only).
+.npy file, and the numpy oracle's), "controller_step" (`Controller.step` p50, p99, max),
+"first_call" (import, first `ap.amsi`, first GA steps, s; one-shot only).
 """
 
 from __future__ import annotations
@@ -178,12 +180,74 @@ def control_period(spec: dict) -> dict:
 
 
 def amsip(spec: dict) -> dict:
-    """AMSIP of a seeded population (PA10 + scene, serial kernel) saved to spec["out"]."""
-    robot, _ = _robot_scene()
+    """AMSIP of a seeded population (PA10 + scene, serial kernel) saved to spec["out"], and
+    the numpy oracle's (`backend="numpy"`) to spec["oracle_out"] when given."""
+    from amsip_pin.planning.evaluator import PopulationEvaluator
+
+    robot, scene = _robot_scene()
     Q = robot.random_q(np.random.default_rng(int(spec["seed"])), int(spec["P"]))
     values = _evaluator(False).evaluate(Q).amsip
     np.save(spec["out"], np.asarray(values, dtype=np.float64))
+    if spec.get("oracle_out"):
+        oracle = PopulationEvaluator(robot, scene, backend="numpy").evaluate(Q).amsip
+        np.save(spec["oracle_out"], np.asarray(oracle, dtype=np.float64))
     return {"P": int(spec["P"])}
+
+
+def step_controller(robot: str) -> Any:
+    """The `Controller` of `controller_step`: predictive + Kalman (order 1) + GA + safety on
+    `straight` (PA10), or on random Panda scene 3 with the pose as the task (4 obstacles,
+    whole-body safety)."""
+    ap = _ap()
+    if robot == "pa10":
+        sc = ap.scenario("straight")
+    else:
+        sc = ap.random_scenes(4, robot="panda", task="pose")[3]
+    return ap.Controller(sc, controller="predictive", predictor="kalman", order=1, safety=True)
+
+
+def zoh_latencies(ctrl: Any, periods: int, realtime: bool = False) -> np.ndarray:
+    """Wall times [s] of `ctrl.step` in a zero-order-hold loop (q += h q'_d, 1 mrad noise,
+    the noise drawn before the loop), inside `ctrl.realtime()` with `realtime`."""
+    rng = np.random.default_rng(0)
+    q = ctrl.scenario.q0.copy()
+    noise = rng.normal(0.0, 1e-3, (periods, q.size))
+    ctrl.reset(q0=q)
+    lat = np.empty(periods)
+    mode = ctrl.realtime() if realtime else _nothing()
+    with mode:
+        for k in range(periods):
+            t0 = time.perf_counter()
+            qd = ctrl.step(q + noise[k], k * ctrl.h)
+            lat[k] = time.perf_counter() - t0
+            q = q + ctrl.h * qd
+    return lat
+
+
+class _nothing:
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, *exc: object) -> None:
+        return None
+
+
+def controller_step(spec: dict) -> dict:
+    """`Controller.step` latency [ms] over spec["periods"] periods (`step_controller`):
+    p50, p99 and max, plain and (where this tree has it) in `Controller.realtime()`."""
+    ctrl = _kept(("controller", spec["robot"]), lambda: step_controller(spec["robot"]))
+    zoh_latencies(ctrl, 50)  # warm-up: kernels, caches
+    out: dict[str, Any] = {}
+    modes = (False, True) if hasattr(ctrl, "realtime") else (False,)
+    for realtime in modes:
+        lat = zoh_latencies(ctrl, int(spec["periods"]), realtime) * 1e3
+        key = "realtime" if realtime else "plain"
+        out[key] = {
+            "p50_ms": float(np.median(lat)),
+            "p99_ms": float(np.quantile(lat, 0.99)),
+            "max_ms": float(lat.max()),
+        }
+    return out
 
 
 def first_call(spec: dict) -> dict:
@@ -215,6 +279,7 @@ KINDS: dict[str, Callable[[dict], dict]] = {
     "ga": ga,
     "control_period": control_period,
     "amsip": amsip,
+    "controller_step": controller_step,
     "first_call": first_call,
 }
 

@@ -143,12 +143,17 @@ def _report_controller_step(r: dict) -> None:
     for row in r["rows"]:
         print(f"{row['robot']:<6} {row['controller']:<14} {str(row['safety']):<6} "
               f"{row['p50_ms']:>7.3f} {row['p99_ms']:>7.3f}")  # fmt: skip
-    print(
-        f"simulate period (predictive + GA, PA10, same run): {r['simulate_period_ms']:.3f} ms; "
-        f"predictive + GA + safety step p50 / period = "
-        f"{r['predictive_safety_p50_over_period']:.2f}; target p50 <= {r['target_p50_ms']} ms, "
-        f"p99 <= {r['target_p99_ms']} ms: {r['meets_target']}"
-    )
+    print(f"simulate period (predictive + GA, PA10, same run): {r['simulate_period_ms']:.3f} ms")
+    for row in r.get("headline", []):
+        target = r["targets_ms"][row["robot"]]
+        meets = row["p50_ms"] <= target["p50"] and row["p99_ms"] <= target["p99"]
+        mode = "realtime" if row["realtime"] else "plain"
+        print(
+            f"{row['robot']:<6} predictive + Kalman + GA + safety, {mode:<8} "
+            f"({row['periods']} periods): p50 {row['p50_ms']:.3f} p99 {row['p99_ms']:.3f} "
+            f"max {row['max_ms']:.3f} ms; target p50 <= {target['p50']}, p99 <= "
+            f"{target['p99']}: {meets}"
+        )
 
 
 def _report_wholebody_safety(wb: dict) -> None:

@@ -89,6 +89,29 @@ def test_reset_replays_the_same_commands_again():
     assert np.array_equal(first, again) and np.array_equal(first, run.v)
 
 
+def test_realtime_mode_commands_the_same_bits_and_restores_the_collector():
+    """`Controller.realtime()`: the same commands as outside it, the cyclic collector off and
+    the heap frozen inside, both restored after (also when the block raises)."""
+    import gc
+
+    run = ap.simulate("random", controller="predictive", noise_std=0.01, **SAFE, **SHORT)
+    ctrl = ap.Controller(ap.SimSettings.from_dict(run.settings))
+    with pytest.raises(ap.ControllerStateError, match="reset"):
+        with ctrl.realtime():
+            pass
+    ctrl.reset()
+    assert gc.isenabled()
+    with ctrl.realtime():
+        assert not gc.isenabled() and gc.get_freeze_count() > 0
+        v = np.array([ctrl.step(q, t) for q, t in zip(run.q_meas, run.t, strict=True)])
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+    assert np.array_equal(v, run.v)
+    ctrl.reset()
+    with pytest.raises(RuntimeError, match="inside"), ctrl.realtime():
+        raise RuntimeError("inside")
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+
+
 def test_the_dynamic_plant_passes_its_clipped_command_as_applied():
     """The dynamic plant clips the command to the velocity limits and `simulate` passes that
     as `applied`: replaying with the clipped commands gives the run's predictions exactly

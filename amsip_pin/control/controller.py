@@ -37,15 +37,24 @@ periods, the parallel kernel's worker threads sleep, and a woken or preempted th
 its barrier for milliseconds (the measured p99: docs/design/measurements.md). Set
 ``ctrl.planner.ga.evaluator.parallel = "auto"`` to let it choose by timing.
 
+**Real-time mode.** ``with ctrl.realtime(): ...`` around a driver's loop (after `reset`)
+collects once, moves every live object to the permanent generation (`gc.freeze`) and turns
+the cyclic garbage collector off until the block ends, so that no collection pause lands in
+a period: a period allocates only short-lived, acyclic objects (numpy arrays, the
+`StepInfo`), freed by reference counting. `amsip-pin bench --only controller_step` reports
+p50, p99 and the maximum over 10,000 periods with and without it.
+
 Non-finite or mis-shaped measurements are `NonFiniteError` / `ShapeError`; `step` before
 `reset` is a `ControllerStateError`.
 """
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING, Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
@@ -478,6 +487,24 @@ class Controller:
         v0, first = lim.shape(np.asarray(v, float), self._last, task)
         v, second = lim.hold(self.safety.filter(period, v0), q)
         return HeldCommand.hold(v), v, first | second
+
+    @contextlib.contextmanager
+    def realtime(self) -> Iterator[Controller]:
+        """Real-time mode for the block (module docstring): one `gc.collect`, `gc.freeze`,
+        the cyclic collector off; on exit it is restored as it was (`gc.unfreeze`). Enter it
+        after `reset` (a `ControllerStateError` before)."""
+        if self._clock is None:
+            raise ControllerStateError("call reset() before entering realtime()")
+        enabled = gc.isenabled()
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+        try:
+            yield self
+        finally:
+            gc.unfreeze()
+            if enabled:
+                gc.enable()
 
     def counts(self) -> dict[str, Any]:
         """What the limits and the law's QP did since `reset` (in `run.resolved`): the periods
