@@ -171,6 +171,7 @@ def _workload(robots) -> None:
     sc = ap.scenario("straight")
     ap.simulate(sc, controller="predictive", duration_s=0.1)
     ap.simulate(sc, controller="multi-preview", safety=True, duration_s=0.1)
+    ap.simulate(ap.random_scenes(1, robot="panda", task="pose")[0], duration_s=0.05)
 
 
 def test_each_kernel_is_called_with_one_signature(pa10, panda, monkeypatch):
@@ -200,6 +201,7 @@ def test_each_kernel_is_called_with_one_signature(pa10, panda, monkeypatch):
     _workload([pa10, panda, ap.load_robot("panda", task_axes="pose")])
     names = {d.py_func.__name__ for d in seen}
     assert names >= {"evaluate_rows", "matrices_rows", "hand_kinematics", "hand_velocity"}
+    assert "pose_velocity" in names  # the pose task's law, its own kernel
     direct = [body._bounds, body._rates, witness._closest_kernel]
     for d in direct:
         seen[d] = set(d.signatures)

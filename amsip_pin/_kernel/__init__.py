@@ -48,7 +48,8 @@ one-function kernel).
 
 `compose.evaluate_rows` (the evaluator's modes, and the public AMSIP and clearances),
 `compose.matrices_rows` (manipulability, avoidance matrices, shape indices, AMSI) and
-`hand.hand_velocity` (the control law) compose them. All random numbers come from `_u01`
+`hand.hand_velocity` and `hand.pose_velocity` (the control law of a position task and of a
+pose task) compose them. All random numbers come from `_u01`
 (the layout of one child's stream is in `STREAM_LAYOUT`; `ga.draws_numpy` is its numpy
 mirror). Compiled with cache=True, fastmath=False: the floating-point operations are those of
 the numpy reference, up to their order.
@@ -88,7 +89,7 @@ else:
         matrices_rows,
         matrices_rows_parallel,
     )
-    from .hand import hand_kinematics, hand_velocity
+    from .hand import hand_kinematics, hand_velocity, pose_velocity
     from .lanes_compose import LANES, evaluate_lanes, evaluate_lanes_parallel
 
 __all__ = [
@@ -111,6 +112,7 @@ __all__ = [
     "evaluate_rows_parallel",
     "hand_kinematics",
     "hand_velocity",
+    "pose_velocity",
     "matrices_rows",
     "matrices_rows_parallel",
 ]

@@ -22,7 +22,8 @@ def _compiled_chain(robot: Robot):
 
 class HandKinematics:
     """Hand task vector and Jacobian of one configuration, and the redundancy laws' joint
-    velocity, on the compiled kernel (`_kernel.hand_kinematics`, `_kernel.hand_velocity`;
+    velocity, on the compiled kernel (`_kernel.hand_kinematics`, `_kernel.hand_velocity` or
+    `_kernel.pose_velocity` by the task;
     Pinocchio and numpy with `backend="numpy"`; `backend="auto"`, the default, is numba if it
     imports, else numpy). The control loop calls it
     at every RK4 stage; `solve_ik` (scenario set-up) uses Pinocchio, so building a scenario
@@ -90,7 +91,9 @@ class HandKinematics:
             float(K_p),
             float(K_R),
         )
-        call_kernel(_kernel.hand_velocity, contiguous(q), self._kchain, law, out, task)
+        ch = self._kchain
+        kernel = _kernel.pose_velocity if ch.axes.shape[0] > ch.laxes.shape[0] else None
+        call_kernel(kernel or _kernel.hand_velocity, contiguous(q), ch, law, out, task)
         return out
 
     def _joint_velocity_numpy(self, q, r_d, rdot_d, l, K_p, mask, K_R, task_out):

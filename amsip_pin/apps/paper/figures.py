@@ -57,8 +57,35 @@ class RunCache:
     def __len__(self) -> int:
         return len(self._runs)
 
+    def warm(self, specs, jobs: int = 1) -> int:
+        """Simulate the first run of `specs` that uses the GA, alone, so that the kernels
+        compile once into numba's on-disk cache before anything is timed or forked: in this
+        process with one job, else in one spawned process (this process must not run a
+        parallel kernel itself before forking: OpenMP does not survive fork()). Returns the
+        runs it simulated (0 or 1)."""
+        todo = [(name, s) for name, s in specs if self._key(name, s) not in self._runs]
+        first = next(
+            (p for p in todo if law_class(p[1].get("controller", "predictive")).uses_plan), None
+        )
+        if first is None:
+            return 0
+        name, s = first
+        if jobs <= 1:
+            self.get(name, **s)
+            return 1
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn")) as pool:
+            self._runs[self._key(name, s)] = pool.submit(_simulate_spec, name, s).result()
+        return 1
+
     def prefill(self, specs, jobs: int = 1, on_done: Callable[[], None] | None = None) -> None:
-        """Simulate every (scenario name, settings) of `specs`, in `jobs` processes."""
+        """Simulate every (scenario name, settings) of `specs`, in `jobs` processes (after
+        `warm`, so that the workers load the kernels compiled once)."""
+        for _ in range(self.warm(specs, jobs)):
+            if on_done:
+                on_done()
         todo = [(name, s) for name, s in specs if self._key(name, s) not in self._runs]
         if jobs <= 1:
             for name, s in todo:
@@ -69,26 +96,9 @@ class RunCache:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
-        # Compile the numba kernels once, into numba's on-disk cache, in one spawned process:
-        # otherwise every worker compiles them on a fresh install. This process must not run
-        # a parallel kernel itself before forking (OpenMP does not survive fork()); forked
-        # workers share its imported pages, which keeps the peak memory low.
-        first_ga = next(
-            (
-                i
-                for i, (_, s) in enumerate(todo)
-                if law_class(s.get("controller", "predictive")).uses_plan
-            ),
-            None,
-        )
-        if first_ga is not None:
-            name, s = todo.pop(first_ga)
-            with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn")) as pool:
-                self._runs[self._key(name, s)] = pool.submit(_simulate_spec, name, s).result()
-            if on_done:
-                on_done()
         method = "fork" if _forkable() else "spawn"
-        # One process per core: the workers run the serial kernels only (`serial_process`).
+        # One process per core: the workers run the serial kernels only (`serial_process`);
+        # forked workers share this process's imported pages, which keeps the peak memory low.
         with ProcessPoolExecutor(
             jobs, mp_context=mp.get_context(method), initializer=serial_process
         ) as pool:

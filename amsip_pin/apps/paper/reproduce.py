@@ -160,7 +160,16 @@ def reproduce(
     out = ensure_folder(out)
     cache = RunCache()
     specs = run_specs()
-    bar = tqdm(total=len(specs) + len(FIGURES), desc="reproduce", unit="step", disable=not progress)
+    # the first GA run (where the kernels compile, on a fresh install) before the bar, so
+    # that its estimate starts from the runs' own pace, not from the compile's
+    done = cache.warm(specs, jobs=jobs)
+    bar = tqdm(
+        total=len(specs) + len(FIGURES),
+        initial=done,
+        desc="reproduce",
+        unit="step",
+        disable=not progress,
+    )
     cache.prefill(specs, jobs=jobs, on_done=lambda: bar.update(1))
     figures = []
     for number in FIGURES:
