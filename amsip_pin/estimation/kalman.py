@@ -59,6 +59,7 @@ class KalmanPredictor(Estimator):
 
     def __init__(self, order: int, h_s: float, noise_std: float = 0.0, **options: Any):
         super().__init__(order, h_s, noise_std, **options)
+        self._outputs: dict[tuple[float, ...], np.ndarray] = {}
         q = self.options["process_std"]
         q = (
             PROCESS_STD[self.order]
@@ -96,7 +97,15 @@ class KalmanPredictor(Estimator):
         return P[:, 0] / (P[0, 0] + self.R)
 
     def _output(self, offsets_s: np.ndarray) -> np.ndarray:
-        return np.stack([transition(self.order, float(dt))[0] for dt in offsets_s])  # (p, d)
+        """The output rows (p, d) of the offsets: the first rows of F(dt), built once per
+        offsets (a controller asks for the same ones every period)."""
+        key = tuple(np.asarray(offsets_s, dtype=float).tolist())
+        cache = self._outputs
+        if key not in cache:
+            rows = np.stack([transition(self.order, dt)[0] for dt in key])  # (p, d)
+            rows.setflags(write=False)
+            cache[key] = rows
+        return cache[key]
 
     def predict(self, offsets_s: np.ndarray) -> np.ndarray:
         if self.x is None:
