@@ -160,36 +160,44 @@ def bench_baseline_reproduce(s: Session) -> dict:
 
 @paired_benchmark("baseline_first_call")
 def bench_baseline_first_call(s: Session) -> dict:
-    """Import + first `ap.amsi` + first GA steps in a fresh process: with an empty
-    NUMBA_CACHE_DIR (cold: compiling) and again with the same one (warm: loading)."""
+    """Two first calls in fresh processes, each with an empty NUMBA_CACHE_DIR (cold:
+    compiling) and again with the same one (warm: loading): import + first `ap.amsi` + first
+    GA steps, and import + a first ``ap.simulate("straight", duration_s=0.3)`` (issue 31's,
+    the one the target is for)."""
     n = s.runs
-    samples: dict[str, list[dict]] = {f"{t}_{c}": [] for t in "AB" for c in ("cold", "warm")}
+    kinds = ("first_call", "first_simulate")
+    samples: dict[str, list[dict]] = {
+        f"{k}_{t}_{c}": [] for k in kinds for t in "AB" for c in ("cold", "warm")
+    }
     for i in range(n):
-        for tree in (s.a, s.b):
-            cache = s.work / f"first-call-{tree.label}-{i}"
-            cache.mkdir()
-            for label in ("cold", "warm"):
-                res = s.child(tree, {"kind": "first_call"}, numba_cache=cache)
-                res["notices"] = sum(NOTICE in line for line in res.pop("stderr").splitlines())
-                samples[f"{tree.label}_{label}"].append(res)
-            shutil.rmtree(cache, ignore_errors=True)
+        for kind in kinds:
+            for tree in (s.a, s.b):
+                cache = s.work / f"{kind}-{tree.label}-{i}"
+                cache.mkdir()
+                for label in ("cold", "warm"):
+                    res = s.child(tree, {"kind": kind}, numba_cache=cache)
+                    err = res.pop("stderr").splitlines()
+                    res["notices"] = sum(NOTICE in line for line in err)
+                    samples[f"{kind}_{tree.label}_{label}"].append(res)
+                shutil.rmtree(cache, ignore_errors=True)
     rows = [
         metric(
-            f"first call, {c} cache",
+            f"{kind}, {c} cache",
             "s",
-            [r["total_s"] for r in samples[f"A_{c}"]],
-            [r["total_s"] for r in samples[f"B_{c}"]],
+            [r["total_s"] for r in samples[f"{kind}_A_{c}"]],
+            [r["total_s"] for r in samples[f"{kind}_B_{c}"]],
             False,
         )
+        for kind in kinds
         for c in ("cold", "warm")
     ]
-    cold_b = rows[0]["B_median"]
+    cold_b = rows[2]["B_median"]  # first_simulate, cold
     return {
         **session_meta(s),
         "metrics": rows,
         "samples": samples,
-        "B_cold_notices": [r["notices"] for r in samples["B_cold"]],
-        "B_warm_notices": [r["notices"] for r in samples["B_warm"]],
+        "B_cold_notices": [r["notices"] for r in samples["first_simulate_B_cold"]],
+        "B_warm_notices": [r["notices"] for r in samples["first_simulate_B_warm"]],
         "target_cold_first_call_s": TARGETS["cold_first_call_s"],
         "meets_cold_first_call": cold_b <= TARGETS["cold_first_call_s"],
     }

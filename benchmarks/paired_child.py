@@ -23,7 +23,8 @@ Kinds (the spec's other keys are their parameters): "probe" (which amsip_pin, no
 P), "ga" (median ms of a block of generations), "control_period" (ms per simulated step,
 one long-minus-short difference), "amsip" (writes the AMSIP of a seeded population to an
 .npy file, and the numpy oracle's), "controller_step" (`Controller.step` p50, p99, max),
-"first_call" (import, first `ap.amsi`, first GA steps, s; one-shot only).
+"first_call" (import, first `ap.amsi`, first GA steps, s; one-shot only), "first_simulate"
+(import and a first 0.3-s `ap.simulate`, s; one-shot only).
 """
 
 from __future__ import annotations
@@ -272,6 +273,16 @@ def first_call(spec: dict) -> dict:
     }
 
 
+def first_simulate(spec: dict) -> dict:
+    """Import and a first ``ap.simulate("straight", duration_s=0.3)`` [s] of this process
+    (issue 31's first call; one-shot only)."""
+    ap = _ap()
+    t1 = time.perf_counter()
+    ap.simulate("straight", duration_s=0.3)
+    t2 = time.perf_counter()
+    return {"import_s": t1 - T_START, "simulate_s": t2 - t1, "total_s": t2 - T_START}
+
+
 KINDS: dict[str, Callable[[dict], dict]] = {
     "probe": probe,
     "warm": warm,
@@ -281,6 +292,7 @@ KINDS: dict[str, Callable[[dict], dict]] = {
     "amsip": amsip,
     "controller_step": controller_step,
     "first_call": first_call,
+    "first_simulate": first_simulate,
 }
 
 
