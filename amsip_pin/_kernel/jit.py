@@ -63,11 +63,11 @@ KERNEL_STAMP = kernel_stamp()
 
 
 #: About how long the kernels take to compile on first use [s], the estimate the compile
-#: notice prints: the cold first call of the `compile_time` benchmark (import, `ap.amsi`, GA
-#: steps) plus the control law's kernel, one thread, on the development machine (the
-#: measured figures: docs/design/measurements.md). Update it when the kernels' compile time
-#: changes (`amsip-pin bench --only compile_time`).
-COMPILE_ESTIMATE_S = 55
+#: notice prints: a cold ``ap.simulate("straight", duration_s=0.3)`` (the block kernel and
+#: the control law) took 35 s in `bench --baseline`'s first_simulate (one thread, a 2-core
+#: Xeon) and 41-43 s on the same machine while shared (docs/design/layout.rst). Update it
+#: when the kernels' compile time changes (`amsip-pin bench --only baseline_first_call`).
+COMPILE_ESTIMATE_S = 40
 
 #: False when numba found no writable cache folder (the kernels compile in every process).
 CACHED = True
