@@ -404,6 +404,65 @@ def test_thread_choice_backs_off_from_the_slower_kernel(monkeypatch):
         assert tf.choose("k", 100) is forced
 
 
+def test_auto_compiles_the_threaded_kernel_only_after_its_compile_time_of_serial_work(
+    monkeypatch,
+):
+    """Ski rental: with the multi-threaded kernel neither compiled nor cached, "auto" runs
+    the serial one until it has spent `PARALLEL_COMPILE_S` on the key (its first call, which
+    may compile, not counted), then tries the other; an available one is tried at once."""
+    tc = _compiled.ThreadChoice("auto", min_rows=10)
+    monkeypatch.setattr(tc, "n_threads", 2)
+    asked = []
+
+    def unavailable() -> bool:
+        asked.append(1)
+        return False
+
+    dt = _compiled.PARALLEL_COMPILE_S / 10
+    tc.record("k", 100, False, 40.0)  # a first call that compiled the serial kernel
+    for _ in range(10):
+        assert tc.choose("k", 100, unavailable) is False
+        tc.record("k", 100, False, dt)
+    assert len(asked) == 10
+    assert tc.choose("k", 100, unavailable) is True  # rented for as long as buying costs
+    fresh = _compiled.ThreadChoice("auto", min_rows=10)
+    monkeypatch.setattr(fresh, "n_threads", 2)
+    assert fresh.choose("k", 100, lambda: True) is True
+
+
+def test_kernel_available_reads_memory_and_numba_s_disk_cache(tmp_path):
+    """`kernel_available`: True for a compiled overload, False for an uncompiled dispatcher
+    (its cache has no entry for the types), True again in a new dispatcher of the same
+    cached function once the first one compiled it (numba's on-disk index)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import json, numpy as np\n"
+        "from amsip_pin.kinematics._compiled import kernel_available\n"
+        "import sys\n"
+        "sys.path.insert(0, '.')\n"
+        "from f import f\n"
+        "args = (np.ones(3),)\n"
+        "before = kernel_available(f, args)\n"
+        "f(*args)\n"
+        "print(json.dumps([before, kernel_available(f, args)]))\n"
+    )
+    (tmp_path / "f.py").write_text(
+        "from numba import njit\n\n\n@njit(cache=True)\ndef f(x):\n    return x.sum()\n"
+    )
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    run = [sys.executable, "-c", code]
+    first = subprocess.run(run, cwd=tmp_path, env=env, capture_output=True, text=True,
+                           timeout=300, check=True)  # fmt: skip
+    second = subprocess.run(run, cwd=tmp_path, env=env, capture_output=True, text=True,
+                            timeout=300, check=True)  # fmt: skip
+    assert json.loads(first.stdout.splitlines()[-1]) == [False, True]
+    assert json.loads(second.stdout.splitlines()[-1]) == [True, True]  # from the disk cache
+
+
 def test_serial_process_forces_the_serial_kernels(monkeypatch):
     """`serial_process` (the initializer of reproduce's workers) overrides a forced choice."""
     tc = _compiled.ThreadChoice(True, min_rows=10)

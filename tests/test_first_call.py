@@ -63,6 +63,19 @@ def test_the_notice_is_printed_once_when_kernels_compile_and_not_when_they_load(
     assert NOTICE not in err
 
 
+def test_a_notice_shown_by_a_child_of_the_run_is_not_printed_again(tmp_path):
+    """`jit.notice_shown()` (what `reproduce` calls after its compiling child printed the
+    line): the process's own first compile prints nothing more."""
+    mods = _tiny_module(tmp_path / "mods")
+    env = _env(NUMBA_CACHE_DIR=str(tmp_path / "cache"), PYTHONPATH=f"{mods}:{REPO}")
+    code = (
+        "from amsip_pin._kernel.jit import notice_shown; notice_shown()\n"
+        "import tiny_kernels as t; print(t.twice(1.0))"
+    )
+    out, err = _run(code, env, tmp_path)
+    assert out.split() == ["4.0"] and NOTICE not in err
+
+
 def test_no_notice_for_numba_functions_that_are_not_kernels(tmp_path):
     env = _env(NUMBA_CACHE_DIR=str(tmp_path / "cache"), PYTHONPATH=str(REPO))
     code = """

@@ -106,6 +106,12 @@ NOTICE = _CompileNotice()
 event.register("numba:compile", NOTICE)
 
 
+def notice_shown() -> None:
+    """Count the compile notice as printed in this process: a child process of the same run
+    (`reproduce`'s compiling child) printed it already, so the run prints it once."""
+    NOTICE.printed = True
+
+
 def _noalias_flags(flags: Any) -> Any:
     """numba's compiler flags with `noalias` set (array arguments do not overlap)."""
     flags.noalias = True

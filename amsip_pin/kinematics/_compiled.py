@@ -318,6 +318,30 @@ def numba_threads() -> int:
     return int(vars(config)["NUMBA_NUM_THREADS"])  # set at numba's import from the environment
 
 
+#: Serial kernel time [s] an "auto" `ThreadChoice` spends on one key before it compiles a
+#: multi-threaded kernel that is neither compiled in this process nor in numba's disk cache
+#: (ski rental: compiling it costs about this much, measured 28-37 s for
+#: `evaluate_lanes_parallel` and `matrices_rows_parallel` on a 2-core Xeon; waiting this
+#: long costs at most twice what compiling at once would, and nothing when the process ends
+#: sooner). A compiled or cached one is tried at once.
+PARALLEL_COMPILE_S = 30.0
+
+
+def kernel_available(dispatcher: Any, args: tuple) -> bool:
+    """Whether `dispatcher` runs `args` without compiling: an overload in this process, or
+    one in numba's on-disk cache for their types (numba's cache index, read without loading
+    the code; False where it cannot be read)."""
+    if dispatcher.overloads:
+        return True
+    cache: Any = getattr(dispatcher, "_cache", None)
+    try:
+        sig = tuple(numba.typeof(a) for a in args)
+        key = cache._index_key(sig, dispatcher.targetctx.codegen())
+        return key in cache._cache_file._load_index()
+    except Exception:  # noqa: BLE001 - numba's private cache API: unknown means "compile"
+        return False
+
+
 class ThreadChoice:
     """Serial or multi-threaded kernel for a call of `rows` rows (results are identical).
 
@@ -326,7 +350,10 @@ class ThreadChoice:
     again after 32 calls, and after twice as many calls each time it is still slower (up to
     4096): on a shared machine, or between kernel calls interleaved with other work (the
     control loop), the worker threads sleep and a woken or preempted thread stalls the
-    parallel kernel's barrier for milliseconds.
+    parallel kernel's barrier for milliseconds. "auto" first tries the multi-threaded kernel
+    only where it needs no compiling (`available`), or once the serial one has run
+    `PARALLEL_COMPILE_S` on this key (a fresh install does not pay a second compile for
+    work shorter than it).
     """
 
     def __init__(self, parallel: bool | str = "auto", min_rows: int = PARALLEL_MIN_P):
@@ -336,8 +363,12 @@ class ThreadChoice:
         self.timings: dict = {}
         #: (key, rows) -> [calls until the slower choice is tried again, interval]
         self.retry: dict = {}
+        #: key -> serial kernel time [s] so far (the ski rental of `PARALLEL_COMPILE_S`)
+        self.serial_s: dict = {}
 
-    def choose(self, key: object, rows: int) -> bool:
+    def choose(self, key: object, rows: int, available: Callable[[], bool] | None = None) -> bool:
+        """Whether the call runs the multi-threaded kernel; `available()`: whether that
+        kernel runs without compiling (`kernel_available`; None: assumed)."""
         if _SERIAL_PROCESS or self.n_threads < 2 or rows < self.min_rows or self.parallel is False:
             return False
         if self.parallel is True:
@@ -345,7 +376,9 @@ class ThreadChoice:
         t_par = self.timings.get((key, rows, True))
         t_ser = self.timings.get((key, rows, False))
         if t_par is None:
-            return True
+            if available is None or self.serial_s.get(key, 0.0) >= PARALLEL_COMPILE_S:
+                return True
+            return bool(available())
         if t_ser is None:
             return False
         best = t_par <= t_ser
@@ -358,6 +391,8 @@ class ThreadChoice:
         if self.parallel != "auto" or rows < self.min_rows:
             return
         k = (key, rows, parallel)
+        if not parallel and k in self.timings:  # not the first call: that one may compile
+            self.serial_s[key] = self.serial_s.get(key, 0.0) + dt
         old = self.timings.get(k)
         # quick to believe an improvement, slow to believe one slow call (OS preemption)
         self.timings[k] = dt if old is None or dt < old else 0.7 * old + 0.3 * dt
@@ -453,7 +488,9 @@ def public_outputs(c: CompiledRobot, Q: np.ndarray, kscene: Any, what: str) -> n
     if P < threads.min_rows:
         call_kernel(kernels[0], 0, P, *args)
         return results[what]
-    use = threads.choose(what, P)
+    use = threads.choose(
+        what, P, lambda: kernel_available(kernels[1], (2 * threads.n_threads, *args))
+    )
     t0 = time.perf_counter()
     if use:
         call_kernel(kernels[1], 2 * threads.n_threads, *args)

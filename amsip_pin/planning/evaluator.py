@@ -13,8 +13,11 @@ Python loop over individuals:
                      from the per-robot cache of `amsip_pin.kinematics._compiled`; from
                      `parallel_min_rows` (128) rows on it may run multi-threaded (prange over
                      chunks of individuals), chosen by timing (`parallel="auto"`): on a shared
-                     machine a preempted thread stalls the parallel barrier. Results are
-                     identical either way;
+                     machine a preempted thread stalls the parallel barrier; a
+                     multi-threaded kernel not yet compiled (nor in numba's cache) is tried
+                     only after `_compiled.PARALLEL_COMPILE_S` of serial work, about its
+                     compile time (`_compiled.ThreadChoice`). Results are identical either
+                     way;
     backend="numpy"  batched numpy: forward kinematics over (P, ...) arrays, then the core's own
                      batched `damped_pinv`, `elementary_symmetric` and `Scene.distances`.
     backend="auto"   numba if it imports, else numpy.
@@ -68,6 +71,7 @@ from ..kinematics._compiled import (
     compiled,
     contiguous,
     evaluation_kernels,
+    kernel_available,
     kernel_scene,
 )
 from ..kinematics.pose import task_error, task_vector
@@ -318,10 +322,13 @@ class PopulationEvaluator:
             )
         args = (int(mode), contiguous(Q), c.kchain, self._kscene, rep, kga, out)
         serial, multi = evaluation_kernels(rows)
-        parallel = self.threads.choose(mode, rows)
+        n_chunks = 2 * self.threads.n_threads
+        parallel = self.threads.choose(
+            mode, rows, lambda: kernel_available(multi, (n_chunks, *args))
+        )
         t0 = time.perf_counter()
         if parallel:
-            call_kernel(multi, 2 * self.threads.n_threads, *args)
+            call_kernel(multi, n_chunks, *args)
         else:
             call_kernel(serial, 0, rows, *args)
         self.threads.record(mode, rows, parallel, time.perf_counter() - t0)

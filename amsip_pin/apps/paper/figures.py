@@ -76,8 +76,13 @@ class RunCache:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
+        from ..._kernel.jit import notice_shown
+
         with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn")) as pool:
-            self._runs[self._key(name, s)] = pool.submit(_simulate_spec, name, s).result()
+            run, printed = pool.submit(_simulate_noting, name, s).result()
+        self._runs[self._key(name, s)] = run
+        if printed:  # that child printed the compile notice: the run prints it once
+            notice_shown()
         return 1
 
     def prefill(self, specs, jobs: int = 1, on_done: Callable[[], None] | None = None) -> None:
@@ -124,6 +129,13 @@ def _settings(name: str, settings: dict) -> SimSettings:
 
 def _simulate_spec(name: str, settings: dict) -> Run:
     return simulate(_settings(name, settings))
+
+
+def _simulate_noting(name: str, settings: dict) -> tuple[Run, bool]:
+    """`_simulate_spec` in a child process, and whether it printed the compile notice."""
+    from ..._kernel.jit import NOTICE
+
+    return _simulate_spec(name, settings), NOTICE.printed
 
 
 def paper_settings(
