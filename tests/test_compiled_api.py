@@ -420,11 +420,11 @@ def test_auto_compiles_the_threaded_kernel_only_after_its_compile_time_of_serial
 
     dt = _compiled.PARALLEL_COMPILE_S / 10
     tc.record("k", 100, False, 40.0)  # a first call that compiled the serial kernel
-    for _ in range(10):
-        assert tc.choose("k", 100, unavailable) is False
-        tc.record("k", 100, False, dt)
-    assert len(asked) == 10
-    assert tc.choose("k", 100, unavailable) is True  # rented for as long as buying costs
+    for i in range(10):  # row counts that change every call count for the key
+        assert tc.choose("k", 100 + i, unavailable) is False
+        tc.record("k", 100 + i, False, dt)
+    assert len(asked) == 1  # the disk is read once, not every call
+    assert tc.choose("k", 500, unavailable) is True  # rented for as long as buying costs
     fresh = _compiled.ThreadChoice("auto", min_rows=10)
     monkeypatch.setattr(fresh, "n_threads", 2)
     assert fresh.choose("k", 100, lambda: True) is True

@@ -110,6 +110,15 @@ def test_realtime_mode_commands_the_same_bits_and_restores_the_collector():
     with pytest.raises(RuntimeError, match="inside"), ctrl.realtime():
         raise RuntimeError("inside")
     assert gc.isenabled() and gc.get_freeze_count() == 0
+    gc.freeze()  # the application's own freeze (before a fork, say) is left as it was
+    try:
+        frozen = gc.get_freeze_count()
+        ctrl.reset()
+        with ctrl.realtime(), ctrl.realtime():  # nested: the outer one's freeze stays too
+            pass
+        assert gc.isenabled() and gc.get_freeze_count() >= frozen > 0
+    finally:
+        gc.unfreeze()
 
 
 def test_the_dynamic_plant_passes_its_clipped_command_as_applied():

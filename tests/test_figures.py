@@ -39,6 +39,22 @@ def test_run_cache_simulates_each_setting_once():
     assert a is b and len(cache) == 1
 
 
+def test_the_warm_up_run_is_simulated_once_then_prefill_does_the_rest(monkeypatch):
+    """`reproduce` warms before its bar, then prefills: the first GA run alone once (not
+    again in `prefill`), then every other run once, each counted by `on_done` once."""
+    simulated = []
+    monkeypatch.setattr(
+        "amsip_pin.apps.paper.figures._simulate_spec", lambda name, s: simulated.append(s) or s
+    )
+    specs = [("straight", {"controller": "none"}), ("straight", {"controller": "predictive"}),
+             ("straight", {"controller": "multi-preview"})]  # fmt: skip
+    cache, done = RunCache(), []
+    assert cache.warm(specs) == 1 and simulated == [specs[1][1]]  # the first GA run
+    assert cache.warm(specs) == 0
+    cache.prefill(specs, on_done=lambda: done.append(1))
+    assert len(simulated) == 3 and len(done) == 2 and len(cache) == 3
+
+
 def test_reproduce_specs_are_unique_and_valid():
     specs = run_specs()
     keys = [(s, tuple(sorted(d.items()))) for s, d in specs]

@@ -35,7 +35,10 @@ held; ``held(t, q_meas)`` is exactly what `step` returned.
 results are the same as the multi-threaded one's): in a loop that does other work between
 periods, the parallel kernel's worker threads sleep, and a woken or preempted thread stalls
 its barrier for milliseconds (the measured p99: docs/design/measurements.md). Set
-``ctrl.planner.ga.evaluator.parallel = "auto"`` to let it choose by timing.
+``ctrl.planner.ga.evaluator.parallel = "auto"`` to let it choose by timing; on a fresh
+install, where the threaded kernel is neither compiled nor cached, "auto" compiles it only
+after 30 s of serial work (`_compiled.PARALLEL_COMPILE_S`), which then stalls one period for
+as long: compile it before the loop (one call with ``parallel = True``).
 
 **Real-time mode.** ``with ctrl.realtime(): ...`` around a driver's loop (after `reset`)
 collects once, moves every live object to the permanent generation (`gc.freeze`) and turns
@@ -491,18 +494,20 @@ class Controller:
     @contextlib.contextmanager
     def realtime(self) -> Iterator[Controller]:
         """Real-time mode for the block (module docstring): one `gc.collect`, `gc.freeze`,
-        the cyclic collector off; on exit it is restored as it was (`gc.unfreeze`). Enter it
-        after `reset` (a `ControllerStateError` before)."""
+        the cyclic collector off; on exit both are restored as they were (`gc.unfreeze`
+        only where nothing was frozen before: an application's own freeze, or an outer
+        block's, stays). Enter it after `reset` (a `ControllerStateError` before)."""
         if self._clock is None:
             raise ControllerStateError("call reset() before entering realtime()")
-        enabled = gc.isenabled()
+        enabled, frozen = gc.isenabled(), gc.get_freeze_count() > 0
         gc.collect()
         gc.freeze()
         gc.disable()
         try:
             yield self
         finally:
-            gc.unfreeze()
+            if not frozen:  # an application's own freeze (before a fork, an outer block) stays
+                gc.unfreeze()
             if enabled:
                 gc.enable()
 

@@ -363,8 +363,12 @@ class ThreadChoice:
         self.timings: dict = {}
         #: (key, rows) -> [calls until the slower choice is tried again, interval]
         self.retry: dict = {}
-        #: key -> serial kernel time [s] so far (the ski rental of `PARALLEL_COMPILE_S`)
+        #: key -> serial kernel time [s] so far (the ski rental of `PARALLEL_COMPILE_S`),
+        #: from the key's second call on (its first may compile the serial kernel)
         self.serial_s: dict = {}
+        #: keys whose multi-threaded kernel was found neither compiled nor cached (not
+        #: asked again: the question reads numba's cache index from disk)
+        self.unavailable: set = set()
 
     def choose(self, key: object, rows: int, available: Callable[[], bool] | None = None) -> bool:
         """Whether the call runs the multi-threaded kernel; `available()`: whether that
@@ -378,7 +382,12 @@ class ThreadChoice:
         if t_par is None:
             if available is None or self.serial_s.get(key, 0.0) >= PARALLEL_COMPILE_S:
                 return True
-            return bool(available())
+            if key in self.unavailable:
+                return False
+            if available():
+                return True
+            self.unavailable.add(key)
+            return False
         if t_ser is None:
             return False
         best = t_par <= t_ser
@@ -391,8 +400,11 @@ class ThreadChoice:
         if self.parallel != "auto" or rows < self.min_rows:
             return
         k = (key, rows, parallel)
-        if not parallel and k in self.timings:  # not the first call: that one may compile
-            self.serial_s[key] = self.serial_s.get(key, 0.0) + dt
+        if not parallel:
+            if key in self.serial_s:  # not the key's first call: that one may compile
+                self.serial_s[key] += dt
+            else:
+                self.serial_s[key] = 0.0
         old = self.timings.get(k)
         # quick to believe an improvement, slow to believe one slow call (OS preemption)
         self.timings[k] = dt if old is None or dt < old else 0.7 * old + 0.3 * dt

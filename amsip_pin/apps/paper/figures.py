@@ -43,6 +43,7 @@ class RunCache:
 
     def __init__(self) -> None:
         self._runs: dict[str, Run] = {}
+        self._warmed = False
 
     @staticmethod
     def _key(scenario_name: str, settings: dict) -> str:
@@ -62,7 +63,10 @@ class RunCache:
         compile once into numba's on-disk cache before anything is timed or forked: in this
         process with one job, else in one spawned process (this process must not run a
         parallel kernel itself before forking: OpenMP does not survive fork()). Returns the
-        runs it simulated (0 or 1)."""
+        runs it simulated (0 or 1; 0 once it has run)."""
+        if self._warmed:
+            return 0
+        self._warmed = True
         todo = [(name, s) for name, s in specs if self._key(name, s) not in self._runs]
         first = next(
             (p for p in todo if law_class(p[1].get("controller", "predictive")).uses_plan), None
