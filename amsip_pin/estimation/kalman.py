@@ -36,6 +36,8 @@ from .base import Estimator, LinearModel, register_predictor
 
 #: Floor of the measurement noise [rad] of the filter's model.
 MEASUREMENT_STD_MIN = 1e-3
+#: Output rows kept per filter (one entry per distinct preview offsets asked for).
+OUTPUT_CACHE_SIZE = 16
 #: Default process noise: white acceleration [rad/s^2] (order 1), jerk [rad/s^3] (order 2).
 PROCESS_STD = {1: 1.0, 2: 1.0}
 
@@ -101,6 +103,8 @@ class KalmanPredictor(Estimator):
         offsets (a controller asks for the same ones every period)."""
         key = tuple(np.asarray(offsets_s, dtype=float).tolist())
         cache = self._outputs
+        if key not in cache and len(cache) >= OUTPUT_CACHE_SIZE:  # offsets that keep changing
+            cache.clear()
         if key not in cache:
             rows = np.stack([transition(self.order, dt)[0] for dt in key])  # (p, d)
             rows.setflags(write=False)
@@ -131,4 +135,4 @@ class KalmanPredictor(Estimator):
     def linear_model(self, offsets_s: np.ndarray) -> LinearModel:
         K, d = self.steady_gain(), self.order + 1
         A = (np.eye(d) - np.outer(K, np.eye(d)[0])) @ self.F
-        return LinearModel(A, K, np.zeros(d), self._output(offsets_s))
+        return LinearModel(A, K, np.zeros(d), self._output(offsets_s).copy())
