@@ -200,7 +200,6 @@ def test_each_kernel_is_called_with_one_signature(pa10, panda, monkeypatch):
 
     from amsip_pin.avoidance import body, witness
     from amsip_pin.kinematics import _compiled, ik
-    from amsip_pin.planning import evaluator
 
     seen: dict = {}
     real = _compiled.call_kernel
@@ -209,7 +208,7 @@ def test_each_kernel_is_called_with_one_signature(pa10, panda, monkeypatch):
         seen.setdefault(dispatcher, set()).add(tuple(numba.typeof(a) for a in args))
         return real(dispatcher, *args)
 
-    for module in (_compiled, ik, evaluator):
+    for module in (_compiled, ik):  # the evaluator calls through ThreadChoice.run
         monkeypatch.setattr(module, "call_kernel", recording)
     _workload([pa10, panda, ap.load_robot("panda", task_axes="pose")])
     names = {d.py_func.__name__ for d in seen}

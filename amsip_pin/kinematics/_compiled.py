@@ -395,6 +395,18 @@ class ThreadChoice:
         r[0] -= 1
         return best if r[0] > 0 else not best
 
+    def run(self, key: object, rows: int, serial: Any, multi: Any, args: tuple) -> None:
+        """Call `serial(0, rows, *args)` or `multi(2 n_threads, *args)` (the kernels'
+        calling conventions), as `choose` says for (key, rows), and `record` its time."""
+        n_chunks = 2 * self.n_threads
+        parallel = self.choose(key, rows, lambda: kernel_available(multi, (n_chunks, *args)))
+        t0 = time.perf_counter()
+        if parallel:
+            call_kernel(multi, n_chunks, *args)
+        else:
+            call_kernel(serial, 0, rows, *args)
+        self.record(key, rows, parallel, time.perf_counter() - t0)
+
     def record(self, key: object, rows: int, parallel: bool, dt: float) -> None:
         """Remember the time [s] of a call (only where "auto" chooses by timing)."""
         if self.parallel != "auto" or rows < self.min_rows:
@@ -496,17 +508,5 @@ def public_outputs(c: CompiledRobot, Q: np.ndarray, kscene: Any, what: str) -> n
         args = (Q, c.kchain, out)
         kernels = (_kernel.matrices_rows, _kernel.matrices_rows_parallel)
         results = {"manip": manip, "M": M, "w": w, "amsi": amsi}
-    threads = _PUBLIC_THREADS
-    if P < threads.min_rows:
-        call_kernel(kernels[0], 0, P, *args)
-        return results[what]
-    use = threads.choose(
-        what, P, lambda: kernel_available(kernels[1], (2 * threads.n_threads, *args))
-    )
-    t0 = time.perf_counter()
-    if use:
-        call_kernel(kernels[1], 2 * threads.n_threads, *args)
-    else:
-        call_kernel(kernels[0], 0, P, *args)
-    threads.record(what, P, use, time.perf_counter() - t0)
+    _PUBLIC_THREADS.run(what, P, *kernels, args)
     return results[what]

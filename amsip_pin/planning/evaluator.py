@@ -50,7 +50,6 @@ mode `KernelMode.EVALUATE`.
 
 from __future__ import annotations
 
-import time
 from typing import NamedTuple
 
 import numpy as np
@@ -67,11 +66,9 @@ from ..kinematics._compiled import (
     Chain,
     JointType,
     ThreadChoice,
-    call_kernel,
     compiled,
     contiguous,
     evaluation_kernels,
-    kernel_available,
     kernel_scene,
 )
 from ..kinematics.pose import task_error, task_vector
@@ -321,17 +318,7 @@ class PopulationEvaluator:
                 float(eps_fit),
             )
         args = (int(mode), contiguous(Q), c.kchain, self._kscene, rep, kga, out)
-        serial, multi = evaluation_kernels(rows)
-        n_chunks = 2 * self.threads.n_threads
-        parallel = self.threads.choose(
-            mode, rows, lambda: kernel_available(multi, (n_chunks, *args))
-        )
-        t0 = time.perf_counter()
-        if parallel:
-            call_kernel(multi, n_chunks, *args)
-        else:
-            call_kernel(serial, 0, rows, *args)
-        self.threads.record(mode, rows, parallel, time.perf_counter() - t0)
+        self.threads.run(mode, rows, *evaluation_kernels(rows), args)
         return out
 
     @property
