@@ -260,24 +260,26 @@ def test_kalman_needs_process_noise_and_its_loop_limit_is_unbounded():
     assert loop_radius(est, OFFSETS, W, 2.0 / H) < 1.0
 
 
-def test_kalman_output_rows_are_cached_boundedly_and_not_shared():
-    """The Kalman filter's output rows of each offsets are built once (read-only) and kept
-    for at most `OUTPUT_CACHE_SIZE` offsets; predictions equal a fresh filter's, and
-    `linear_model` hands out a writable copy."""
-    from amsip_pin.estimation.kalman import OUTPUT_CACHE_SIZE, KalmanPredictor
+@pytest.mark.parametrize("name", ["kalman", "paper"])
+def test_offset_rows_are_cached_boundedly_and_not_shared(name):
+    """The rows of each preview offsets (the Kalman filter's output rows, a FIR predictor's
+    coefficients) are built once (read-only) and kept for at most `OFFSETS_CACHE_SIZE`
+    offsets; predictions equal a fresh estimator's, and `linear_model` hands out a writable
+    copy."""
+    from amsip_pin.estimation.base import OFFSETS_CACHE_SIZE
 
-    def filtered() -> KalmanPredictor:
-        k = KalmanPredictor(2, 0.01, 0.001)
+    def filtered():
+        est = predictor_class(name)(2, 0.01, 0.001)
         for i in range(5):
-            k.update(np.full(3, 0.01 * i))
-        return k
+            est.update(np.full(3, 0.01 * i))
+        return est
 
-    k = filtered()
-    for i in range(3 * OUTPUT_CACHE_SIZE):
+    est = filtered()
+    for i in range(3 * OFFSETS_CACHE_SIZE):
         offsets = np.array([0.01 * (i + 1), 0.02 * (i + 1)])
-        assert np.array_equal(k.predict(offsets), filtered().predict(offsets))
-        assert len(k._outputs) <= OUTPUT_CACHE_SIZE
-    rows = k._output(np.array([0.1]))
-    assert not rows.flags.writeable
-    model = k.linear_model(np.array([0.1]))
-    assert model.C.flags.writeable and not np.shares_memory(model.C, rows)
+        assert np.array_equal(est.predict(offsets), filtered().predict(offsets))
+        assert len(est._by_offsets) <= OFFSETS_CACHE_SIZE
+    model = est.linear_model(np.array([0.1]))
+    kept = est._by_offsets[(0.1,)]
+    assert not kept.flags.writeable
+    assert model.C.flags.writeable and not np.shares_memory(model.C, kept)

@@ -28,6 +28,10 @@ from ..exceptions import SettingError
 
 ORDERS = (1, 2)
 
+#: Rows kept per estimator by `Estimator.per_offsets` (one entry per distinct preview offsets
+#: asked for; a controller asks for the same ones every period).
+OFFSETS_CACHE_SIZE = 16
+
 
 class LinearModel(NamedTuple):
     """One joint of an estimator as a linear system (module docstring); state dimension m."""
@@ -67,6 +71,23 @@ class Estimator(ABC):
                 "predictor_options", sorted(unknown)[0], f"the options of {self.name!r}: {allowed}"
             )
         self.options: dict[str, Any] = {**self.OPTIONS, **options}
+        self._by_offsets: dict[tuple[float, ...], np.ndarray] = {}
+
+    def per_offsets(
+        self, offsets_s: np.ndarray, build: Callable[[tuple[float, ...]], np.ndarray]
+    ) -> np.ndarray:
+        """`build(offsets)` (the offsets [s] as a tuple of floats): rows that depend on the
+        offsets only, built once per offsets and kept read-only, for at most
+        `OFFSETS_CACHE_SIZE` offsets (all dropped beyond: offsets that keep changing)."""
+        key = tuple(np.asarray(offsets_s, dtype=float).tolist())
+        cache = self._by_offsets
+        if key not in cache:
+            if len(cache) >= OFFSETS_CACHE_SIZE:
+                cache.clear()
+            rows = build(key)
+            rows.setflags(write=False)
+            cache[key] = rows
+        return cache[key]
 
     @abstractmethod
     def linear_model(self, offsets_s: np.ndarray) -> LinearModel:

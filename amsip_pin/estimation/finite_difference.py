@@ -113,7 +113,6 @@ class FIRPredictor(Estimator):
 
     def __init__(self, order: int, h_s: float, noise_std: float = 0.0, **options: Any):
         super().__init__(order, h_s, noise_std, **options)
-        self._fir: dict[tuple[float, ...], np.ndarray] = {}
         self.reset()
 
     @property
@@ -126,10 +125,7 @@ class FIRPredictor(Estimator):
         """(p, W) coefficients for the offsets a = dt / h (in steps)."""
 
     def fir(self, offsets_s: np.ndarray) -> np.ndarray:
-        key = tuple(np.asarray(offsets_s, dtype=float).tolist())
-        if key not in self._fir:
-            self._fir[key] = self._coefficients(np.asarray(offsets_s, float) / self.h_s)
-        return self._fir[key]
+        return self.per_offsets(offsets_s, lambda key: self._coefficients(np.array(key) / self.h_s))
 
     def reset(self) -> None:
         self._history: list[np.ndarray] = []  # q(t), q(t - h), ..., q(t - (W-1) h)
@@ -150,7 +146,7 @@ class FIRPredictor(Estimator):
         W = self.window
         A = np.eye(W, k=-1)  # shift register: s_k = (y_k, y_{k-1}, ..., y_{k-W+1})
         B_y = np.eye(W)[0]
-        return LinearModel(A, B_y, np.zeros(W), self.fir(offsets_s))
+        return LinearModel(A, B_y, np.zeros(W), self.fir(offsets_s).copy())
 
 
 @register_predictor("paper")

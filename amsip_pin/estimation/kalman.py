@@ -36,8 +36,6 @@ from .base import Estimator, LinearModel, register_predictor
 
 #: Floor of the measurement noise [rad] of the filter's model.
 MEASUREMENT_STD_MIN = 1e-3
-#: Output rows kept per filter (one entry per distinct preview offsets asked for).
-OUTPUT_CACHE_SIZE = 16
 #: Default process noise: white acceleration [rad/s^2] (order 1), jerk [rad/s^3] (order 2).
 PROCESS_STD = {1: 1.0, 2: 1.0}
 
@@ -61,7 +59,6 @@ class KalmanPredictor(Estimator):
 
     def __init__(self, order: int, h_s: float, noise_std: float = 0.0, **options: Any):
         super().__init__(order, h_s, noise_std, **options)
-        self._outputs: dict[tuple[float, ...], np.ndarray] = {}
         q = self.options["process_std"]
         q = (
             PROCESS_STD[self.order]
@@ -99,17 +96,10 @@ class KalmanPredictor(Estimator):
         return P[:, 0] / (P[0, 0] + self.R)
 
     def _output(self, offsets_s: np.ndarray) -> np.ndarray:
-        """The output rows (p, d) of the offsets: the first rows of F(dt), built once per
-        offsets (a controller asks for the same ones every period)."""
-        key = tuple(np.asarray(offsets_s, dtype=float).tolist())
-        cache = self._outputs
-        if key not in cache and len(cache) >= OUTPUT_CACHE_SIZE:  # offsets that keep changing
-            cache.clear()
-        if key not in cache:
-            rows = np.stack([transition(self.order, dt)[0] for dt in key])  # (p, d)
-            rows.setflags(write=False)
-            cache[key] = rows
-        return cache[key]
+        """The output rows (p, d) of the offsets: the first rows of F(dt) (`per_offsets`)."""
+        return self.per_offsets(
+            offsets_s, lambda key: np.stack([transition(self.order, dt)[0] for dt in key])
+        )
 
     def predict(self, offsets_s: np.ndarray) -> np.ndarray:
         if self.x is None:
