@@ -13,14 +13,8 @@ from typing import Any
 import numpy as np
 
 from .baseline import tree_pss_mb as _tree_rss_mb
+from .paired_child import latency_summary, step_controller, zoh_latencies
 from .registry import benchmark, has_module
-
-
-def _zoh_latencies(ctrl, steps: int) -> np.ndarray:
-    """Wall times [s] of `ctrl.step` in a zero-order-hold loop (`paired_child.zoh_latencies`)."""
-    from .paired_child import zoh_latencies
-
-    return zoh_latencies(ctrl, steps)
 
 
 @benchmark("controller_step")
@@ -46,16 +40,11 @@ def bench_controller_step(quick: bool) -> dict:
                 if controller == "predictive":
                     kw.update(predictor="kalman", order=1)
                 ctrl = ap.Controller(sc, **kw)
-                _zoh_latencies(ctrl, 10)  # warm-up (numba, caches)
-                lat = _zoh_latencies(ctrl, steps) * 1e3
+                zoh_latencies(ctrl, 10)  # warm-up (numba, caches)
+                lat = zoh_latencies(ctrl, steps) * 1e3
                 rows.append(
-                    {
-                        "robot": robot,
-                        "controller": controller,
-                        "safety": safety,
-                        "p50_ms": float(np.median(lat)),
-                        "p99_ms": float(np.quantile(lat, 0.99)),
-                    }
+                    {"robot": robot, "controller": controller, "safety": safety}
+                    | latency_summary(lat)
                 )
     from amsip_pin.sim import build_simulation, run_simulation
 
@@ -78,8 +67,6 @@ def bench_controller_step(quick: bool) -> dict:
 def _headline(periods: int) -> list[dict[str, Any]]:
     """p50, p99 and max [ms] of `Controller.step` over `periods` periods on the issue's two
     controllers (`paired_child.step_controller`), plain and in `Controller.realtime()`."""
-    from .paired_child import step_controller, zoh_latencies
-
     rows = []
     for robot in ("pa10", "panda"):
         ctrl = step_controller(robot)
@@ -87,14 +74,7 @@ def _headline(periods: int) -> list[dict[str, Any]]:
         for realtime in (False, True):
             lat = zoh_latencies(ctrl, periods, realtime) * 1e3
             rows.append(
-                {
-                    "robot": robot,
-                    "realtime": realtime,
-                    "periods": periods,
-                    "p50_ms": float(np.median(lat)),
-                    "p99_ms": float(np.quantile(lat, 0.99)),
-                    "max_ms": float(lat.max()),
-                }
+                {"robot": robot, "realtime": realtime, "periods": periods} | latency_summary(lat)
             )
     return rows
 

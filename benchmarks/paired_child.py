@@ -29,6 +29,7 @@ one long-minus-short difference), "amsip" (writes the AMSIP of a seeded populati
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import sys
@@ -215,7 +216,7 @@ def zoh_latencies(ctrl: Any, periods: int, realtime: bool = False) -> np.ndarray
     noise = rng.normal(0.0, 1e-3, (periods, q.size))
     ctrl.reset(q0=q)
     lat = np.empty(periods)
-    mode = ctrl.realtime() if realtime else _nothing()
+    mode = ctrl.realtime() if realtime else contextlib.nullcontext()
     with mode:
         for k in range(periods):
             t0 = time.perf_counter()
@@ -225,12 +226,13 @@ def zoh_latencies(ctrl: Any, periods: int, realtime: bool = False) -> np.ndarray
     return lat
 
 
-class _nothing:
-    def __enter__(self) -> None:
-        return None
-
-    def __exit__(self, *exc: object) -> None:
-        return None
+def latency_summary(lat_ms: np.ndarray) -> dict[str, float]:
+    """p50, p99 and the maximum [ms] of latencies [ms]."""
+    return {
+        "p50_ms": float(np.median(lat_ms)),
+        "p99_ms": float(np.quantile(lat_ms, 0.99)),
+        "max_ms": float(lat_ms.max()),
+    }
 
 
 def controller_step(spec: dict) -> dict:
@@ -242,12 +244,7 @@ def controller_step(spec: dict) -> dict:
     modes = (False, True) if hasattr(ctrl, "realtime") else (False,)
     for realtime in modes:
         lat = zoh_latencies(ctrl, int(spec["periods"]), realtime) * 1e3
-        key = "realtime" if realtime else "plain"
-        out[key] = {
-            "p50_ms": float(np.median(lat)),
-            "p99_ms": float(np.quantile(lat, 0.99)),
-            "max_ms": float(lat.max()),
-        }
+        out["realtime" if realtime else "plain"] = latency_summary(lat)
     return out
 
 
